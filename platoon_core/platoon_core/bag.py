@@ -1,0 +1,190 @@
+"""Writing runs as rosbag2 bags: a directory with metadata.yaml and one MCAP file.
+
+Messages go in as serialized CDR bytes, never decoded. Schemas are the ros2msg
+definitions generated from the interface files (platoon_msgs and the standard
+ones) by ``rosbags``; the QoS each topic was offered with is recorded the way
+rosbag2 does. metadata.yaml is rewritten atomically while recording (status
+"recording") and at the end with how the run ended, so a bag stays
+self-describing even when its writer is interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.writer import CompressionType, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+STORE = Stores.ROS2_KILTED
+METADATA_VERSION = 9
+INFINITE = {"sec": 9223372036, "nsec": 854775807}
+STATE_TYPE = "platoon_msgs/msg/VehicleState"
+DISTURBANCE_TYPE = "platoon_msgs/msg/Disturbance"
+CONFIG_TYPE = "platoon_msgs/msg/PlatoonConfig"
+
+
+def msg_directories() -> list[Path]:
+    """Where platoon_msgs' .msg files are: installed prefixes first, then the source tree."""
+    prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    candidates = [p / "share" / "platoon_msgs" / "msg" for p in [Path(sys.prefix), *prefixes]]
+    candidates.append(Path(__file__).resolve().parents[2] / "platoon_msgs" / "msg")
+    return [c for c in candidates if c.is_dir()]
+
+
+_TYPESTORE: Typestore | None = None
+
+
+def typestore() -> Typestore:
+    """The kilted type store with the platoon messages registered (cached)."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        directories = msg_directories()
+        if not directories:
+            raise FileNotFoundError("platoon_msgs/msg not found; run `make setup`")
+        store = get_typestore(STORE)
+        types: dict[str, Any] = {}
+        for path in sorted(directories[0].glob("*.msg")):
+            types.update(get_types_from_msg(path.read_text(), f"platoon_msgs/msg/{path.stem}"))
+        store.register(types)
+        _TYPESTORE = store
+    return _TYPESTORE
+
+
+@dataclass(frozen=True)
+class Qos:
+    """The QoS a topic is offered with, as rosbag2 records it."""
+
+    reliability: str = "reliable"
+    durability: str = "volatile"
+    depth: int = 10
+    history: str = "keep_last"
+
+    def to_yaml(self) -> str:
+        profile = {
+            "history": self.history,
+            "depth": self.depth,
+            "reliability": self.reliability,
+            "durability": self.durability,
+            "deadline": INFINITE,
+            "lifespan": INFINITE,
+            "liveliness": "automatic",
+            "liveliness_lease_duration": INFINITE,
+            "avoid_ros_namespace_conventions": False,
+        }
+        return yaml.safe_dump([profile], sort_keys=False)
+
+
+class BagWriter:
+    """A rosbag2-layout MCAP bag written from serialized messages."""
+
+    def __init__(self, directory: str | Path, chunk_size: int = 1 << 20, compression: bool = True) -> None:
+        self.directory = Path(directory)
+        if self.directory.exists() and any(self.directory.iterdir()):
+            raise FileExistsError(f"bag directory {self.directory} exists and is not empty")
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.file_name = f"{self.directory.name}_0.mcap"
+        self._stream = open(self.directory / self.file_name, "wb")
+        self._writer = Writer(
+            self._stream,
+            chunk_size=chunk_size,
+            compression=CompressionType.ZSTD if compression else CompressionType.NONE,
+        )
+        self._writer.start(profile="ros2", library="platoon")
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+        self._topics: dict[str, dict[str, Any]] = {}
+        self._counts: dict[str, int] = {}
+        self._sequence = 0
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self.custom: dict[str, str] = {"status": "recording"}
+        self._closed = False
+        self._last_metadata = 0.0
+        self.write_metadata()
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
+        """Declare a topic before writing to it."""
+        if topic in self._channels:
+            return
+        if msgtype not in self._schemas:
+            definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+            self._schemas[msgtype] = self._writer.register_schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+        self._channels[topic] = self._writer.register_channel(
+            topic=topic,
+            message_encoding="cdr",
+            schema_id=self._schemas[msgtype],
+            metadata={"offered_qos_profiles": qos.to_yaml()},
+        )
+        self._topics[topic] = {"name": topic, "type": msgtype, "serialization_format": "cdr", "offered_qos_profiles": qos.to_yaml(), "type_description_hash": ""}
+        self._counts[topic] = 0
+
+    def write(self, topic: str, time_ns: int, data: bytes) -> None:
+        """Append one serialized message received (or stamped) at ``time_ns``."""
+        self._writer.add_message(channel_id=self._channels[topic], log_time=time_ns, data=data, publish_time=time_ns, sequence=self._sequence)
+        self._sequence += 1
+        self._counts[topic] += 1
+        if self.start_ns is None or time_ns < self.start_ns:
+            self.start_ns = time_ns
+        if self.end_ns is None or time_ns > self.end_ns:
+            self.end_ns = time_ns
+
+    @property
+    def message_count(self) -> int:
+        return sum(self._counts.values())
+
+    def metadata(self) -> dict[str, Any]:
+        """The rosbag2 metadata of what is written so far."""
+        start = self.start_ns or 0
+        duration = (self.end_ns - start) if self.end_ns is not None else 0
+        count = self.message_count
+        return {
+            "rosbag2_bagfile_information": {
+                "version": METADATA_VERSION,
+                "storage_identifier": "mcap",
+                "duration": {"nanoseconds": duration},
+                "starting_time": {"nanoseconds_since_epoch": start},
+                "message_count": count,
+                "topics_with_message_count": [
+                    {"topic_metadata": self._topics[t], "message_count": self._counts[t]} for t in self._topics
+                ],
+                "compression_format": "",
+                "compression_mode": "",
+                "relative_file_paths": [self.file_name],
+                "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start}, "duration": {"nanoseconds": duration}, "message_count": count}],
+                "custom_data": dict(self.custom),
+                "ros_distro": "kilted",
+            }
+        }
+
+    def write_metadata(self) -> None:
+        """Rewrite metadata.yaml atomically."""
+        target = self.directory / "metadata.yaml"
+        partial = target.with_suffix(".yaml.part")
+        partial.write_text(yaml.safe_dump(self.metadata(), sort_keys=False))
+        os.replace(partial, target)
+        self._last_metadata = time.monotonic()
+
+    def maybe_write_metadata(self, period: float = 1.0) -> None:
+        """Rewrite metadata.yaml if ``period`` seconds passed since the last time."""
+        if time.monotonic() - self._last_metadata >= period:
+            self._stream.flush()
+            self.write_metadata()
+
+    def close(self, status: str = "completed", details: Mapping[str, str] | None = None) -> None:
+        """Finish the MCAP file (summary, footer) and write the final metadata."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.finish()
+        self._stream.close()
+        self.custom["status"] = status
+        self.custom.update({k: str(v) for k, v in (details or {}).items()})
+        self.write_metadata()

@@ -1,0 +1,82 @@
+"""Bulk CDR encoding and decoding of the fixed-size platoon messages with numpy.
+
+Within one run every VehicleState (and every Disturbance) has the same size,
+because header.frame_id always holds the run ID; a structured dtype then maps a
+whole array of messages at once, instead of one Python object per message.
+Byte layout: XCDR1 little-endian, 4-byte encapsulation header, natural
+alignment of each primitive relative to the end of that header.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
+
+STATE_FIELDS = ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error")
+
+
+def _align(offset: int, size: int) -> int:
+    return (offset + size - 1) // size * size
+
+
+def _header_layout(frame_id_length: int) -> tuple[list[tuple[str, str, int]], int]:
+    """Fields of encapsulation + std_msgs/Header, and the offset after them."""
+    string_bytes = frame_id_length + 1  # terminating NUL
+    fields = [("encapsulation", "V4", 0), ("sec", "<i4", 4), ("nanosec", "<u4", 8), ("frame_id_size", "<u4", 12), ("frame_id", f"S{string_bytes}", 16)]
+    return fields, 12 + string_bytes  # body offset (excluding the 4 encapsulation bytes)
+
+
+def _dtype(frame_id_length: int, body: list[tuple[str, str, int]]) -> np.dtype:
+    fields, offset = _header_layout(frame_id_length)
+    names, formats, offsets = [f[0] for f in fields], [f[1] for f in fields], [f[2] for f in fields]
+    for name, fmt, size in body:
+        offset = _align(offset, size)
+        names.append(name)
+        formats.append(fmt)
+        offsets.append(4 + offset)
+        offset += size
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + offset})
+
+
+def vehicle_state_dtype(frame_id_length: int) -> np.dtype:
+    """dtype of one serialized platoon_msgs/VehicleState."""
+    return _dtype(frame_id_length, [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS])
+
+
+def disturbance_dtype(frame_id_length: int) -> np.dtype:
+    """dtype of one serialized platoon_msgs/Disturbance."""
+    return _dtype(frame_id_length, [("index", "<u4", 4), ("step", "<u8", 8), ("last_step", "<u8", 8), ("force", "<f8", 8)])
+
+
+def frame_id_length(message: bytes) -> int:
+    """Length of header.frame_id (without NUL) of a serialized message with a Header first."""
+    return int(np.frombuffer(message, dtype="<u4", count=1, offset=12)[0]) - 1
+
+
+def empty(dtype: np.dtype, count: int, frame_id: str) -> npt.NDArray[np.void]:
+    """Zeroed records with the encapsulation and frame_id already filled in."""
+    records = np.zeros(count, dtype=dtype)
+    records["encapsulation"] = np.frombuffer(ENCAPSULATION, dtype="V4")[0]
+    records["frame_id_size"] = len(frame_id) + 1
+    records["frame_id"] = frame_id.encode()
+    return records
+
+
+def decode(messages: list[bytes], dtype_for: type | None = None, kind: str = "state") -> npt.NDArray[np.void]:
+    """Decode equally sized serialized messages in one go."""
+    if not messages:
+        return np.zeros(0, dtype=vehicle_state_dtype(0))
+    length = frame_id_length(messages[0])
+    dtype = vehicle_state_dtype(length) if kind == "state" else disturbance_dtype(length)
+    blob = b"".join(messages)
+    if len(blob) != dtype.itemsize * len(messages):
+        raise ValueError(f"messages are not all {dtype.itemsize}-byte {kind} messages with one frame_id length")
+    return np.frombuffer(blob, dtype=dtype)
+
+
+def set_stamp(records: npt.NDArray[np.void], time_ns: npt.NDArray[np.int64]) -> None:
+    """Fill header.stamp from nanoseconds."""
+    records["sec"] = time_ns // 1_000_000_000
+    records["nanosec"] = time_ns % 1_000_000_000

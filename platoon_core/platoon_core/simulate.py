@@ -1,0 +1,151 @@
+"""Centralized reference simulators.
+
+``sampled``: every vehicle holds its control force (and its disturbance) over
+one period dt and integrates its double integrator exactly - the computation a
+distributed lockstep run performs, in the same order, so the two agree to
+round-off. ``continuous``: the continuous-time closed loop of the paper,
+integrated by DOP853 at rtol = atol = 1e-10 (disturbances, which scenarios
+define per step, are held over each output period).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from platoon_core.control import control_forces, hold_step, spacing_errors
+from platoon_core.params import FloatArray, PlatoonParams
+from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
+
+CONTINUOUS_TOLERANCE = 1e-10
+
+
+@dataclass
+class Trajectory:
+    """States at steps 0..K and the inputs held over each interval [t_k, t_k+1).
+
+    ``force[k]``, ``disturbance[k]`` and ``spacing_error[k]`` are what was used to
+    go from step k to k+1 (K rows); states have K+1 rows.
+    """
+
+    params: PlatoonParams
+    dt: float
+    time: FloatArray  # (K+1,)
+    leader: FloatArray  # (K+1, 3): x0, v0, a0
+    position: FloatArray  # (K+1, N)
+    velocity: FloatArray  # (K+1, N)
+    force: FloatArray  # (K, N)
+    disturbance: FloatArray  # (K, N)
+    spacing_error: FloatArray  # (K, N), Delta at t_k
+    diverged_at: tuple[int, int] | None = None  # (step, vehicle) where a state became non-finite or huge
+
+    @property
+    def num_steps(self) -> int:
+        return len(self.time) - 1
+
+    def spacing_errors_at_states(self) -> FloatArray:
+        """Delta_i(t_k) for every recorded step k (K+1 rows)."""
+        predecessors = np.concatenate((self.leader[:, :1], self.position[:, :-1]), axis=1)
+        return predecessors - self.position - self.params.spacing
+
+    def velocity_errors(self) -> FloatArray:
+        return self.velocity - self.leader[:, 1:2]
+
+
+#: |state| beyond which a run counts as diverged (unstable settings).
+DIVERGENCE_LIMIT = 1e12
+
+
+def initial_state(params: PlatoonParams, leader: LeaderProfile) -> tuple[FloatArray, FloatArray]:
+    """Equilibrium behind the leader: Delta = 0, every vehicle at the leader's initial speed."""
+    x0 = leader.state(0.0)[0]
+    return params.initial_positions(x0), np.full(params.N, leader.initial_velocity())
+
+
+def simulate_sampled(
+    params: PlatoonParams,
+    leader: LeaderProfile,
+    disturbance: DisturbanceProfile,
+    dt: float,
+    num_steps: int,
+    on_step: Callable[[int, FloatArray, FloatArray], None] | None = None,
+    record: bool = True,
+) -> Trajectory:
+    """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state."""
+    N = params.N
+    position, velocity = initial_state(params, leader)
+    rows = num_steps + 1 if record else 1
+    out_x = np.empty((rows, N))
+    out_v = np.empty((rows, N))
+    out_f = np.empty((max(rows - 1, 0), N))
+    out_d = np.empty((max(rows - 1, 0), N))
+    out_e = np.empty((max(rows - 1, 0), N))
+    leader_states = np.array([leader.state(k * dt) for k in range(num_steps + 1)])
+    diverged: tuple[int, int] | None = None
+    if record:
+        out_x[0], out_v[0] = position, velocity
+    executed = num_steps
+    for k in range(num_steps):
+        x0, v0, _ = leader_states[k]
+        force, spacing_error = control_forces(params, x0, v0, position, velocity)
+        d = disturbance.forces(k, lambda: velocity - v0)
+        position, velocity = hold_step(position, velocity, (force + d) / params.m, dt)
+        if record:
+            out_x[k + 1], out_v[k + 1] = position, velocity
+            out_f[k], out_d[k], out_e[k] = force, d, spacing_error
+        if on_step is not None:
+            on_step(k + 1, position, velocity)
+        bad = np.flatnonzero(~(np.abs(position - leader_states[k + 1, 0]) < DIVERGENCE_LIMIT))
+        if bad.size:
+            diverged = (k + 1, int(bad[0]) + 1)
+            executed = k + 1
+            break
+    if not record:
+        out_x[0], out_v[0] = position, velocity
+        return Trajectory(params, dt, np.array([executed * dt]), leader_states[executed : executed + 1], out_x, out_v, out_f, out_d, out_e, diverged)
+    end = executed + 1
+    return Trajectory(
+        params, dt, np.arange(end) * dt, leader_states[:end], out_x[:end], out_v[:end], out_f[: end - 1], out_d[: end - 1], out_e[: end - 1], diverged
+    )
+
+
+def simulate_continuous(
+    params: PlatoonParams,
+    leader: LeaderProfile,
+    disturbance: DisturbanceProfile,
+    dt: float,
+    num_steps: int,
+) -> Trajectory:
+    """Continuous-time run sampled every dt (DOP853, rtol = atol = 1e-10)."""
+    N = params.N
+    position, velocity = initial_state(params, leader)
+    time = np.arange(num_steps + 1) * dt
+
+    def forces_at(t: float, x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        x0, v0, _ = leader.state(t)
+        force, spacing_error = control_forces(params, x0, v0, x, v)
+        step = min(int(np.floor(t / dt + 1e-9)), num_steps - 1)
+        d = disturbance.forces(step, lambda: v - v0)
+        return force, d, spacing_error
+
+    def rhs(t: float, y: FloatArray) -> FloatArray:
+        x, v = y[:N], y[N:]
+        force, d, _ = forces_at(t, x, v)
+        return np.concatenate((v, (force + d) / params.m))
+
+    solution = solve_ivp(
+        rhs, (0.0, time[-1]), np.concatenate((position, velocity)), method="DOP853", t_eval=time,
+        rtol=CONTINUOUS_TOLERANCE, atol=CONTINUOUS_TOLERANCE,
+    )
+    if not solution.success:
+        raise RuntimeError(f"continuous integration failed: {solution.message}")
+    x, v = solution.y[:N].T, solution.y[N:].T
+    leader_states = np.array([leader.state(t) for t in time])
+    pairs = [forces_at(t, xi, vi) for t, xi, vi in zip(time[:-1], x[:-1], v[:-1])]
+    force = np.array([p[0] for p in pairs]).reshape(num_steps, N)
+    dist = np.array([p[1] for p in pairs]).reshape(num_steps, N)
+    errors = np.array([spacing_errors(params, ls[0], xi) for ls, xi in zip(leader_states[:-1], x[:-1])]).reshape(num_steps, N)
+    return Trajectory(params, dt, time, leader_states, x, v, force, dist, errors)

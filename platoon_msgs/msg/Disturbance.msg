@@ -1,0 +1,15 @@
+# External force on one vehicle, published by the supervisor.
+#
+# The force is held constant over every control step from `step` to
+# `last_step` inclusive, so that a constant (or zero) disturbance costs one
+# message per window instead of one per step. In lockstep mode a vehicle does
+# not compute step k+1 before it holds a disturbance covering step k.
+std_msgs/Header header
+
+# Vehicle the force acts on (1..N).
+uint32 index
+# First and last control step the force applies to.
+uint64 step
+uint64 last_step
+# Force d_i [N] along the lane.
+float64 force

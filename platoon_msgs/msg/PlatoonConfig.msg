@@ -1,0 +1,42 @@
+# Everything needed to reinterpret a run offline. Published once by the
+# supervisor on /platoon/config (reliable, transient_local) and recorded.
+std_msgs/Header header
+
+# Unique ID of the run; every state message carries it in header.frame_id.
+string run_id
+# Version of the platoon software that produced the run.
+string software_version
+
+# Number of vehicles N (the virtual leader is not counted).
+uint32 num_vehicles
+# Velocity and position asymmetries h_p and h_Delta of the control law.
+float64 hp
+float64 hd
+# Per-vehicle parameters, each of length N: velocity coupling r_i [N s/m],
+# position coupling a_i [N/m], mass m_i [kg] and desired spacing to the
+# predecessor spacing_i (delta_ref) [m].
+float64[] r
+float64[] a
+float64[] m
+float64[] spacing
+
+# "lockstep" or "realtime".
+string mode
+# Control period [s] and run length [s]; num_steps = round(duration / dt).
+float64 dt
+float64 duration
+uint64 num_steps
+
+# Scenario specifications, in the same syntax as the command line
+# (e.g. "step:speed=1", "pulse:vehicle=3,force=1,start=0,width=1").
+string leader
+string disturbance
+# Seed of every random choice of the run (noise, loss).
+uint64 seed
+
+# Lockstep flow control: the supervisor never runs more than `window` steps
+# ahead of the slowest vehicle.
+uint32 window
+# Realtime mode only: per-link delay [ms] and loss probability [0, 1).
+float64 delay_ms
+float64 loss

@@ -1,0 +1,28 @@
+# State of one vehicle of the platoon (or of the virtual leader, index 0) at
+# one control step. SI units; x runs along the lane in the direction of travel
+# (REP 103).
+#
+# header.stamp is the (sim) time of the step, t = step * dt in lockstep mode.
+# header.frame_id carries the run ID, so that a node never mixes two runs.
+std_msgs/Header header
+
+# 0 = virtual leader, 1..N = vehicles from the front.
+uint32 index
+# Control step k of this state.
+uint64 step
+
+# Position x_i(t_k) [m], velocity v_i(t_k) [m/s].
+float64 position
+float64 velocity
+
+# The inputs held over the sampling interval [t_{k-1}, t_k) that led to this
+# state (all zero at step 0): acceleration (F_i + d_i) / m_i [m/s^2],
+# control force F_i [N] and disturbance force d_i [N].
+float64 acceleration
+float64 control_force
+float64 disturbance
+
+# Spacing error Delta_i = x_{i-1} - x_i - spacing_i [m] that the controller
+# used for that interval, i.e. evaluated at t_{k-1} (0 for the leader and at
+# step 0).
+float64 spacing_error
