@@ -71,7 +71,9 @@ mkdir -p "$BUILD"
 )
 
 echo "setup: installing platoon_core and platoon_nodes (editable)"
-pip_install --no-deps --no-build-isolation -e platoon_core -e platoon_nodes
+# compat mode: a plain path entry, so that the repository folders of the same
+# name (namespace packages when run from the root) never shadow the packages.
+pip_install --no-deps --no-build-isolation --config-settings editable_mode=compat -e platoon_core -e platoon_nodes
 
 verify
 fingerprint > "$STAMP"

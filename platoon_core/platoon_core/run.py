@@ -1,0 +1,167 @@
+"""A run's configuration: the command-line flags shared by spawn_platoon.py and simulate.py.
+
+Both scripts parse the same flags into a :class:`RunConfig`, record the same
+``PlatoonConfig`` and so produce bags that every analysis tool reads alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import uuid
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from typing import Any
+
+import numpy as np
+
+from platoon_core import __version__
+from platoon_core.params import FloatArray, ParameterError, PlatoonParams
+from platoon_core.scenarios import DisturbanceProfile, LeaderProfile, parse_disturbance, parse_leader
+
+MODES = ("lockstep", "realtime")
+DEFAULT_WINDOW = 8
+
+
+def _float_list(text: str) -> float | list[float]:
+    values = [float(v) for v in text.split(",")]
+    return values[0] if len(values) == 1 else values
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags that define a run (model, scenario, timing, output)."""
+    model = parser.add_argument_group("model")
+    model.add_argument("--N", type=int, default=None, help="number of vehicles (>= 1; default 30)")
+    model.add_argument("--hp", type=float, default=None, help="velocity asymmetry h_p (default 0)")
+    model.add_argument("--hd", type=float, default=None, help="position asymmetry h_Delta (default 0)")
+    for name, text in (("r", "velocity coupling r_i [N s/m]"), ("a", "position coupling a_i [N/m]"), ("m", "mass m_i [kg]"), ("spacing", "desired spacing delta_ref_i [m]")):
+        model.add_argument(f"--{name}", type=str, default=None, help=f"{text}: a scalar or a comma list of N values")
+    model.add_argument("--params", type=str, default=None, metavar="FILE.yaml", help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)")
+    scenario = parser.add_argument_group("scenario")
+    scenario.add_argument("--leader", default="step:speed=1", help="leader profile: constant, step, ramp, sine, brake (default step:speed=1)")
+    scenario.add_argument("--disturbance", default="none", help="none, pulse, impulse, step, sine, noise, worst, gramian-worst (default none)")
+    scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    timing = parser.add_argument_group("timing")
+    timing.add_argument("--mode", default="lockstep", help="lockstep (deterministic, default) or realtime")
+    timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
+    timing.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    output = parser.add_argument_group("output")
+    output.add_argument("--out", default="runs", help="directory that receives the run's bag (default runs/)")
+    output.add_argument("--name", default=None, help="run name, the bag directory's name (default: a time stamp)")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything a run is made of; ``to_message_fields`` is what gets recorded."""
+
+    params: PlatoonParams
+    leader: LeaderProfile
+    disturbance: DisturbanceProfile
+    mode: str
+    dt: float
+    duration: float
+    num_steps: int
+    seed: int
+    run_id: str
+    name: str
+    window: int = DEFAULT_WINDOW
+    delay_ms: float = 0.0
+    loss: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def to_message_fields(self) -> dict[str, Any]:
+        """Field values of platoon_msgs/PlatoonConfig (header excluded)."""
+        p = self.params
+        return {
+            "run_id": self.run_id,
+            "software_version": f"platoon {__version__}",
+            "num_vehicles": p.N,
+            "hp": p.hp,
+            "hd": p.hd,
+            "r": p.r.tolist(),
+            "a": p.a.tolist(),
+            "m": p.m.tolist(),
+            "spacing": p.spacing.tolist(),
+            "mode": self.mode,
+            "dt": self.dt,
+            "duration": self.duration,
+            "num_steps": self.num_steps,
+            "leader": str(self.leader.spec),
+            "disturbance": str(self.disturbance.spec),
+            "seed": self.seed,
+            "window": self.window,
+            "delay_ms": self.delay_ms,
+            "loss": self.loss,
+        }
+
+    @classmethod
+    def from_message_fields(cls, fields: dict[str, Any], name: str = "") -> RunConfig:
+        """Rebuild a run from a recorded config (the bag is self-describing)."""
+        params = PlatoonParams.create(
+            int(fields["num_vehicles"]), fields["hp"], fields["hd"], np.asarray(fields["r"]), np.asarray(fields["a"]),
+            np.asarray(fields["m"]), np.asarray(fields["spacing"]), warn=False,
+        )
+        steps = int(fields["num_steps"])
+        return cls(
+            params=params,
+            leader=parse_leader(fields["leader"]),
+            disturbance=parse_disturbance(fields["disturbance"], params, float(fields["dt"]), steps, int(fields["seed"])),
+            mode=fields["mode"], dt=float(fields["dt"]), duration=float(fields["duration"]), num_steps=steps,
+            seed=int(fields["seed"]), run_id=fields["run_id"], name=name, window=int(fields["window"]),
+            delay_ms=float(fields["delay_ms"]), loss=float(fields["loss"]),
+        )
+
+    def initial_state(self) -> tuple[FloatArray, FloatArray]:
+        from platoon_core.simulate import initial_state
+
+        return initial_state(self.params, self.leader)
+
+
+def _per_vehicle(name: str, text: str | None) -> float | list[float] | None:
+    if text is None:
+        return None
+    try:
+        return _float_list(text)
+    except ValueError as error:
+        raise ParameterError(name, f"must be a number or a comma list of numbers, got {text!r}") from error
+
+
+def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
+    """Check every flag; raise :class:`ParameterError` naming the bad one."""
+    overrides = {"N": args.N, "hp": args.hp, "hd": args.hd, **{n: _per_vehicle(n, getattr(args, n)) for n in ("r", "a", "m", "spacing")}}
+    if args.params:
+        params = PlatoonParams.from_yaml(args.params, **overrides)
+    else:
+        params = PlatoonParams.create(**{"N": 30, **{k: v for k, v in overrides.items() if v is not None}})
+    if args.mode not in MODES:
+        raise ParameterError("mode", f"must be one of {', '.join(MODES)}, got {args.mode!r}")
+    if not (math.isfinite(args.dt) and 0 < args.dt <= 10):
+        raise ParameterError("dt", f"must be in (0, 10] s, got {args.dt}")
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ParameterError("duration", f"must be > 0 s, got {args.duration}")
+    if args.seed < 0:
+        raise ParameterError("seed", f"must be >= 0, got {args.seed}")
+    num_steps = max(1, int(round(args.duration / args.dt)))
+    leader = parse_leader(args.leader)
+    disturbance = parse_disturbance(args.disturbance, params, args.dt, num_steps, args.seed)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    name = args.name or f"{stamp}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
+    if "/" in name or name in ("", ".", ".."):
+        raise ParameterError("name", f"must be a plain directory name, got {name!r}")
+    return RunConfig(
+        params=params, leader=leader, disturbance=disturbance, mode=args.mode, dt=args.dt, duration=args.duration,
+        num_steps=num_steps, seed=args.seed, run_id=uuid.uuid4().hex[:12], name=name, **extra,
+    )
+
+
+def disturbance_segments(forces: FloatArray, first_step: int) -> list[tuple[int, int, int, float]]:
+    """Run-length encode a (steps, N) block of forces into (vehicle, first, last, force) segments."""
+    segments = []
+    steps, N = forces.shape
+    for i in range(N):
+        column = forces[:, i]
+        change = np.flatnonzero(np.diff(column) != 0) + 1
+        starts = np.concatenate(([0], change))
+        ends = np.concatenate((change - 1, [steps - 1]))
+        segments.extend((i + 1, first_step + int(s), first_step + int(e), float(column[s])) for s, e in zip(starts, ends))
+    return segments

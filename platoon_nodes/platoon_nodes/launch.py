@@ -1,0 +1,230 @@
+"""spawn_platoon: start the supervisor and the vehicle processes of one run, and clean up after them."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import IO, Any
+
+import yaml
+
+from platoon_core.bagread import BagError, read_run
+from platoon_core.control import LocalGains
+from platoon_core.metrics import summary
+from platoon_core.params import ParameterError
+from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
+from platoon_nodes import topics
+from platoon_nodes.process import parse_indices
+
+#: Participants a LOCALHOST discovery reaches (measured: 32, with margin for the supervisor).
+LOCALHOST_PARTICIPANTS = 31
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="spawn_platoon.py", description=__doc__)
+    add_run_arguments(parser)
+    layout = parser.add_argument_group("processes")
+    layout.add_argument("--processes", type=int, default=None, help="processes the vehicles are spread over (1..N; default min(N, 2))")
+    layout.add_argument("--vehicles", default=None, metavar="A-B", help="start only these vehicles (for several hosts)")
+    layout.add_argument("--no-supervisor", action="store_true", help="start no supervisor (another host runs it)")
+    layout.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
+    layout.add_argument("--window", type=int, default=DEFAULT_WINDOW, help=f"lockstep flow-control window in steps (default {DEFAULT_WINDOW})")
+    layout.add_argument("--delay-ms", type=float, default=0.0, help="realtime: per-link delay [ms]")
+    layout.add_argument("--loss", type=float, default=0.0, help="realtime: per-link loss probability [0, 1)")
+    layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
+    layout.add_argument("--quiet", action="store_true", help="no progress display")
+    return parser
+
+
+def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
+    indices = parse_indices(args.vehicles) if args.vehicles else list(range(1, N + 1))
+    if indices[-1] > N:
+        raise ParameterError("vehicles", f"must lie in 1..N = {N}, got {args.vehicles}")
+    processes = args.processes if args.processes is not None else min(len(indices), 2)
+    if not 1 <= processes <= len(indices):
+        raise ParameterError("processes", f"must be in 1..{len(indices)} (the vehicles started), got {processes}")
+    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST" and processes + 1 > LOCALHOST_PARTICIPANTS:
+        raise ParameterError("processes", f"LOCALHOST discovery reaches about 32 processes; use at most {LOCALHOST_PARTICIPANTS - 1}")
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise ParameterError("domain-id", f"must be in 0..232, got {args.domain_id}")
+    if not 1 <= args.window <= 10_000:
+        raise ParameterError("window", f"must be in 1..10000, got {args.window}")
+    if not (math.isfinite(args.delay_ms) and args.delay_ms >= 0):
+        raise ParameterError("delay-ms", f"must be >= 0, got {args.delay_ms}")
+    if not 0 <= args.loss < 1:
+        raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
+    return indices, processes
+
+
+def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, Any]:
+    """The params file: one section per node, keyed by its fully qualified name."""
+    p = config.params
+    fields = config.to_message_fields()
+    common = {k: fields[k] for k in ("hp", "hd", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")}
+    common["num_vehicles"] = p.N
+    positions, velocities = config.initial_state()
+    sections: dict[str, Any] = {f"{namespace}/supervisor": {"ros__parameters": {**fields, "num_vehicles": p.N, "bag": str(bag)}}}
+    for index in range(1, p.N + 1):
+        g = LocalGains.of_vehicle(p, index)
+        sections[f"{namespace}/vehicle_{index}"] = {
+            "ros__parameters": {
+                **common, "r": g.r, "a": g.a, "m": g.m, "spacing": g.spacing, "r_follower": g.r_follower, "a_follower": g.a_follower,
+                "spacing_follower": g.spacing_follower, "initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1]),
+            }
+        }
+    return sections
+
+
+def split(indices: list[int], parts: int) -> list[list[int]]:
+    """Contiguous, nearly equal groups (neighbours share a process where possible)."""
+    size, extra = divmod(len(indices), parts)
+    groups, start = [], 0
+    for part in range(parts):
+        end = start + size + (1 if part < extra else 0)
+        groups.append(indices[start:end])
+        start = end
+    return groups
+
+
+class Progress:
+    """Renders the supervisor's JSON progress lines on a terminal."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.final: dict[str, Any] | None = None
+        self.tty = sys.stderr.isatty()
+
+    def follow(self, stream: IO[str]) -> None:
+        for line in stream:
+            try:
+                data = json.loads(line)
+            except json.JSONDecodeError:
+                sys.stderr.write(line)
+                continue
+            if "status" in data:
+                self.final = data
+            if not self.quiet:
+                text = f"step {data['step']}/{data['num_steps']}  t = {data['sim_time']:.2f} s  {data['steps_per_s']:.0f} steps/s"
+                sys.stderr.write(("\r" + text + "   ") if self.tty else text + "\n")
+                sys.stderr.flush()
+        if self.tty and not self.quiet:
+            sys.stderr.write("\n")
+
+
+def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -> None:
+    """SIGINT, then SIGKILL what is still there after ``grace`` seconds."""
+    for proc in processes:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace
+    for proc in processes:
+        try:
+            proc.wait(timeout=max(deadline - time.monotonic(), 0.1))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss)
+        indices, processes = check_layout(args, config.params.N)
+    except ParameterError as error:
+        parser.error(f"argument --{error.name}: {error}")
+    bag = Path(args.out) / config.name
+    if bag.exists():
+        parser.error(f"argument --name: {bag} exists already; choose another --name or --out")
+
+    env = dict(os.environ)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(args.domain_id)
+    env["PYTHONUNBUFFERED"] = "1"
+    workdir = tempfile.TemporaryDirectory(prefix="platoon-")
+    params_file = Path(workdir.name) / "params.yaml"
+    params_file.write_text(yaml.safe_dump(node_parameters(config, bag.resolve(), args.namespace), sort_keys=False))
+    ros_args = ["--ros-args", "--params-file", str(params_file)]
+    python = sys.executable
+
+    started = time.monotonic()
+    children: list[subprocess.Popen[Any]] = []
+    supervisor: subprocess.Popen[str] | None = None
+    progress = Progress(args.quiet)
+    interrupted: list[int] = []
+
+    def on_signal(number: int, _frame: object) -> None:
+        interrupted.append(number)
+        if supervisor is not None and supervisor.poll() is None:
+            supervisor.send_signal(signal.SIGINT)
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    try:
+        if not args.no_supervisor:
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            supervisor = subprocess.Popen(
+                [python, "-m", "platoon_nodes.supervisor", "--namespace", args.namespace, *ros_args],
+                env=env, stdout=subprocess.PIPE, text=True, start_new_session=True,
+            )
+            reader = threading.Thread(target=progress.follow, args=(supervisor.stdout,), daemon=True)
+            reader.start()
+        for group in split(indices, processes):
+            children.append(
+                subprocess.Popen(
+                    [python, "-m", "platoon_nodes.vehicle", "--indices", f"{group[0]}-{group[-1]}", "--namespace", args.namespace, *ros_args],
+                    env=env, start_new_session=True,
+                )
+            )
+        if supervisor is not None:
+            code = supervisor.wait()
+            reader.join(timeout=5)
+        else:
+            while not interrupted and all(c.poll() is None for c in children):
+                time.sleep(0.2)
+            code = 130 if interrupted else max((c.returncode or 0) for c in children)
+    finally:
+        stop_processes(([supervisor] if supervisor is not None else []) + children)
+        workdir.cleanup()
+    wall = time.monotonic() - started
+    if supervisor is None:
+        return code
+    final = progress.final or {}
+    print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
+    print_summary(bag, wall)
+    return code
+
+
+def print_summary(bag: Path, wall: float) -> None:
+    """Read the bag back and print the run's key figures."""
+    try:
+        run = read_run(bag)
+    except BagError as error:
+        print(f"bag: {error}")
+        return
+    trajectory = run.trajectory()
+    complete = ~(run.counts == 0).any(axis=0)
+    steps = int(complete.sum()) - 1
+    keep = slice(0, max(steps, 0) + 1)
+    trajectory.position, trajectory.velocity = trajectory.position[keep], trajectory.velocity[keep]
+    trajectory.leader, trajectory.time = trajectory.leader[keep], trajectory.time[keep]
+    trajectory.force, trajectory.disturbance = trajectory.force[: max(steps, 0)], trajectory.disturbance[: max(steps, 0)]
+    s = summary(trajectory)
+    bound = "n/a" if not math.isfinite(s["energy_bound"]) else f"{s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'})"
+    print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")
+    print(f"steps:        {steps} of {run.config.num_steps} (sim time {steps * run.config.dt:.2f} s)")
+    print(f"max |Delta|:  {s['max_abs_spacing_error']:.4g} m")
+    print(f"max |F|:      {s['max_abs_control_force']:.4g} N")
+    print(f"H_max:        {s['h_max']:.4g} J   (H(0) + ||d||^2 / (2 sigma_min) = {bound})")
+    print(f"sigma_min:    {s['sigma_min']:.4g}")
+    print(f"wall time:    {wall:.1f} s  ({steps / wall:.0f} steps/s, {steps * run.config.params.N / wall:.0f} vehicle-steps/s)")

@@ -1,0 +1,63 @@
+"""Process-level plumbing shared by the node executables: signals, spinning, index ranges."""
+
+from __future__ import annotations
+
+import signal
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+from platoon_core.params import ParameterError
+
+
+def parse_indices(text: str) -> list[int]:
+    """'3' or '1-15' to a list of vehicle indices."""
+    first, sep, last = text.partition("-")
+    try:
+        lo = int(first)
+        hi = int(last) if sep else lo
+    except ValueError as error:
+        raise ParameterError("vehicles", f"must be an index or a range A-B, got {text!r}") from error
+    if lo < 1 or hi < lo:
+        raise ParameterError("vehicles", f"must be a range A-B with 1 <= A <= B, got {text!r}")
+    return list(range(lo, hi + 1))
+
+
+class Stop:
+    """A flag set by SIGINT/SIGTERM so that the spin loop ends and cleanup runs."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+        for number in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(number, self._handler)
+
+    def _handler(self, number: int, _frame: object) -> None:
+        self.signal = number
+
+    def __bool__(self) -> bool:
+        return self.signal is not None
+
+
+def spin_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False, tick: Callable[[], None] | None = None) -> int:
+    """Spin the nodes on one EventsExecutor until a signal or ``done()``.
+
+    The EventsExecutor is the fastest rclpy executor here; it only sees
+    entities created before add_node, so nodes are complete when passed in. It
+    is polled with a timeout, because without one it runs no callbacks.
+    """
+    stop = Stop()
+    executor = EventsExecutor()
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        while not stop and not done() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            if tick is not None:
+                tick()
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+    return 0

@@ -1,0 +1,299 @@
+"""Supervisor node: drives the virtual leader and the disturbances, keeps time, watches, records.
+
+In lockstep mode it publishes the leader state and the disturbances of step k
+only when every vehicle has reported step k - window (k for disturbances that
+depend on the state), so no node runs more than a bounded window ahead; it
+ends the run at num_steps, when the states diverge, or when a vehicle stops
+reporting, and it always closes the bag with how the run ended.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import rclpy
+from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, BagWriter
+from platoon_core.cdr import vehicle_state_dtype
+from platoon_core.params import ParameterError
+from platoon_core.run import RunConfig, disturbance_segments
+from platoon_core.simulate import DIVERGENCE_LIMIT
+from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
+from platoon_nodes import topics
+from platoon_nodes.lean import declare, lean_node
+from platoon_nodes.process import spin_until_shutdown
+
+#: Exit codes, also recorded (as text) in the bag's metadata.
+EXIT = {"completed": 0, "interrupted": 130, "diverged": 3, "vehicle_lost": 4, "error": 1}
+
+PARAMETERS: dict[str, Any] = {
+    "num_vehicles": 1,
+    "hp": 0.0,
+    "hd": 0.0,
+    "r": [1.0],
+    "a": [1.0],
+    "m": [1.0],
+    "spacing": [0.0],
+    "mode": "lockstep",
+    "dt": 0.05,
+    "duration": 30.0,
+    "num_steps": 600,
+    "leader": "step:speed=1",
+    "disturbance": "none",
+    "seed": 0,
+    "run_id": "",
+    "window": 8,
+    "delay_ms": 0.0,
+    "loss": 0.0,
+    "bag": "",
+    "liveness_timeout": 10.0,
+    "startup_timeout": 120.0,
+}
+
+
+class Supervisor:
+    """Leader, disturbances, /clock, liveness, divergence and the recorder of one run."""
+
+    def __init__(self, namespace: str = topics.DEFAULT_NAMESPACE) -> None:
+        self.node = lean_node("supervisor", namespace)
+        p = declare(self.node, PARAMETERS)
+        self.config = RunConfig.from_message_fields(p)
+        self.liveness_timeout = float(p["liveness_timeout"])
+        self.startup_timeout = float(p["startup_timeout"])
+        c = self.config
+        N, K = c.params.N, c.num_steps
+        self.realtime = c.mode == "realtime"
+        depth = topics.history_depth(N, c.window)
+        stream = topics.stream_qos(depth)
+        self.bag = BagWriter(p["bag"])
+        self.bag.custom.update({"run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})
+
+        def advertise(topic: str, msgtype: str, qos: Any) -> None:
+            self.bag.add_topic(topic, msgtype, topics.recorded_qos(qos))
+
+        self.config_topic = topics.config_topic(namespace)
+        self.leader_topic = topics.state_topic(0, namespace)
+        self.config_pub = self.node.create_publisher(PlatoonConfig, self.config_topic, topics.config_qos())
+        self.leader_pub = self.node.create_publisher(VehicleState, self.leader_topic, stream)
+        self.clock_pub = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos())
+        self.disturbance_topics = [topics.disturbance_topic(i, namespace) for i in range(1, N + 1)]
+        self.disturbance_pubs = [self.node.create_publisher(Disturbance, t, stream) for t in self.disturbance_topics]
+        advertise(self.config_topic, CONFIG_TYPE, topics.config_qos())
+        advertise(topics.CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", topics.clock_qos())
+        advertise(self.leader_topic, STATE_TYPE, stream)
+        self.state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
+        for i, topic in enumerate(self.state_topics, start=1):
+            advertise(topic, STATE_TYPE, stream)
+            advertise(self.disturbance_topics[i - 1], DISTURBANCE_TYPE, stream)
+            self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), stream, raw=True)
+
+        self.dtype = vehicle_state_dtype(len(c.run_id))
+        self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
+        self.velocity_error: dict[int, np.ndarray] = {}  # step -> v - v0, for state-dependent disturbances
+        self.velocity_count: dict[int, int] = {}
+        self.latest_velocity = np.zeros(N)
+        self.next_input = 0  # next step whose leader state is not yet published
+        self.disturbance_until = -1  # last step covered by published disturbances
+        self.leader_states = np.array([c.leader.state(k * c.dt) for k in range(K + 1)])
+        self.status: str | None = None
+        self.message = ""
+        self.started = time.monotonic()
+        self.last_progress = self.started
+        self.last_advance = self.started
+        self.progress_min = -1
+        self.seen_publishers = np.zeros(N, dtype=bool)
+        self.node.create_timer(0.5, self.watch)
+        if self.realtime:
+            self.node.create_timer(c.dt, self.realtime_tick)
+
+    # ------------------------------------------------------------------ output
+
+    def _send(self, publisher: Any, topic: str, msg: Any) -> None:
+        """Serialize once, record, publish the same bytes."""
+        data = serialize_message(msg)
+        self.bag.write(topic, time.time_ns(), data)
+        publisher.publish(data)
+
+    def start(self) -> None:
+        msg = PlatoonConfig(**self.config.to_message_fields())
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        msg.header.frame_id = self.config.run_id
+        self._send(self.config_pub, self.config_topic, msg)
+        if not self.realtime:
+            self.publish_inputs()
+
+    def _publish_leader(self, k: int) -> None:
+        c = self.config
+        x0, v0, a0 = self.leader_states[k]
+        msg = VehicleState(index=0, step=k, position=float(x0), velocity=float(v0), acceleration=float(a0))
+        nanoseconds = round(k * c.dt * 1e9)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+        msg.header.frame_id = c.run_id
+        self._send(self.leader_pub, self.leader_topic, msg)
+        clock = Clock()
+        clock.clock = msg.header.stamp
+        self._send(self.clock_pub, topics.CLOCK_TOPIC, clock)
+
+    def _publish_disturbances(self, first: int, forces: np.ndarray) -> None:
+        stamp = self.node.get_clock().now().to_msg()
+        for index, step, last, force in disturbance_segments(forces, first):
+            msg = Disturbance(index=index, step=step, last_step=last, force=force)
+            msg.header.stamp = stamp
+            msg.header.frame_id = self.config.run_id
+            self._send(self.disturbance_pubs[index - 1], self.disturbance_topics[index - 1], msg)
+        self.disturbance_until = first + forces.shape[0] - 1
+
+    def publish_inputs(self) -> None:
+        """Lockstep flow control: publish every input the window allows."""
+        c = self.config
+        K = c.num_steps
+        slowest = int(self.last_step.min())
+        profile = c.disturbance
+        while self.next_input <= K and self.next_input <= slowest + c.window:
+            k = self.next_input
+            if k < K and k > self.disturbance_until:
+                if profile.state_dependent:
+                    if self.velocity_count.get(k, 0) < c.params.N:
+                        return  # needs every vehicle's state at step k
+                    errors = self.velocity_error.pop(k)
+                    self.velocity_count.pop(k)
+                    self._publish_disturbances(k, profile.forces(k, lambda: errors)[None, :])
+                else:
+                    last = min(k + c.window, K)
+                    self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, last)]))
+            self._publish_leader(k)
+            self.next_input += 1
+
+    def realtime_tick(self) -> None:
+        """Realtime: leader and disturbances follow the wall clock."""
+        c = self.config
+        k = self.next_input
+        if self.status is not None or k > c.num_steps:
+            return
+        if k < c.num_steps:
+            forces = c.disturbance.forces(k, lambda: self.latest_velocity - self.leader_states[k, 1])
+            if k == 0 or self._changed(forces):
+                self._publish_disturbances(k, forces[None, :])
+                self._last_forces = forces
+        self._publish_leader(k)
+        self.next_input += 1
+
+    def _changed(self, forces: np.ndarray) -> bool:
+        return bool(np.any(forces != getattr(self, "_last_forces", None)))
+
+    # ------------------------------------------------------------------ input
+
+    def _state_callback(self, index: int, topic: str) -> Any:
+        def callback(data: bytes) -> None:
+            self.on_state(index, topic, data)
+
+        return callback
+
+    def on_state(self, index: int, topic: str, data: bytes) -> None:
+        self.bag.write(topic, time.time_ns(), data)
+        if self.status is not None:
+            return
+        if len(data) != self.dtype.itemsize:
+            return self.finish("error", f"vehicle {index} sent a {len(data)}-byte state (expected {self.dtype.itemsize}): wrong run?")
+        state = np.frombuffer(data, dtype=self.dtype)[0]
+        step = int(state["step"])
+        i = index - 1
+        if not self.realtime and step != self.last_step[i] + 1:
+            return self.finish("error", f"vehicle {index} sent step {step} after step {self.last_step[i]}")
+        self.last_step[i] = step
+        position, velocity = float(state["position"]), float(state["velocity"])
+        k = min(step, self.config.num_steps)
+        if not (abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT and math.isfinite(velocity)):
+            return self.finish("diverged", f"states diverged: vehicle {index} at step {step} has position {position:.3g} m (unstable settings?)")
+        self.latest_velocity[i] = velocity
+        if self.config.disturbance.state_dependent and not self.realtime:
+            errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
+            errors[i] = velocity - self.leader_states[k, 1]
+            self.velocity_count[step] = self.velocity_count.get(step, 0) + 1
+        if not self.realtime:
+            self.publish_inputs()
+        if int(self.last_step.min()) >= self.config.num_steps:
+            self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}")
+
+    # ------------------------------------------------------------------ watching
+
+    def watch(self) -> None:
+        """Liveness, progress and periodic metadata."""
+        if self.status is not None:
+            return
+        now = time.monotonic()
+        slowest = int(self.last_step.min())
+        if slowest > self.progress_min:
+            self.progress_min = slowest
+            self.last_advance = now
+        for i, topic in enumerate(self.state_topics):
+            alive = self.node.count_publishers(topic) > 0
+            if alive:
+                self.seen_publishers[i] = True
+            elif self.seen_publishers[i] and self.last_step[i] < self.config.num_steps:
+                return self.finish("vehicle_lost", f"vehicle {i + 1} is not alive: its publisher is gone (last step {self.last_step[i]})")
+        limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
+        if now - self.last_advance > limit:
+            lagging = int(np.argmin(self.last_step)) + 1
+            return self.finish("vehicle_lost", f"vehicle {lagging} is not alive: no step after {self.last_step[lagging - 1]} for {limit:.0f} s")
+        self.report_progress()
+        self.bag.maybe_write_metadata()
+
+    def report_progress(self, final: bool = False) -> None:
+        c = self.config
+        elapsed = time.monotonic() - self.started
+        done = max(int(self.last_step.min()), 0)
+        line = {"step": done, "num_steps": c.num_steps, "sim_time": done * c.dt, "wall_time": elapsed, "steps_per_s": done / elapsed if elapsed > 0 else 0.0}
+        if final:
+            line.update(status=self.status, message=self.message, messages=self.bag.message_count)
+        print(json.dumps(line), flush=True)
+
+    def finish(self, status: str, message: str) -> None:
+        if self.status is not None:
+            return
+        self.status, self.message = status, message
+        self.bag.close(status, {"message": message, "last_steps": str(int(self.last_step.min()))})
+        self.report_progress(final=True)
+
+    @property
+    def done(self) -> bool:
+        return self.status is not None
+
+
+def main(argv: list[str] | None = None) -> int:
+    args_in = sys.argv if argv is None else argv
+    rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
+    supervisor: Supervisor | None = None
+    try:
+        parser = argparse.ArgumentParser(prog="supervisor", description="Drive, watch and record a platoon run.")
+        parser.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE)
+        args = parser.parse_args(rclpy.utilities.remove_ros_args(args_in)[1:])
+        try:
+            supervisor = Supervisor(args.namespace)
+        except (ParameterError, FileExistsError) as error:
+            print(f"supervisor: error: {error}", file=sys.stderr)
+            return 2
+        supervisor.start()
+        sup = supervisor
+        spin_until_shutdown([sup.node], done=lambda: sup.done)
+        if not sup.done:
+            sup.finish("interrupted", "stopped by a signal")
+        return EXIT.get(sup.status or "error", 1)
+    finally:
+        if supervisor is not None and not supervisor.done:
+            supervisor.finish("error", "the supervisor failed")
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

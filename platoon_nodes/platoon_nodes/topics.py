@@ -1,0 +1,66 @@
+"""Topic names and QoS of the platoon graph, in one place.
+
+QoS, per topic:
+
+* vehicle and leader states, disturbances: reliable, transient_local,
+  keep_last(depth). Lockstep must lose nothing; transient_local lets a node that
+  matches late (start-up races) still receive the first steps, and the depth is
+  larger than anything flow control lets a writer run ahead of its slowest
+  reader (N + 2 window), so keep_last never drops an unread sample.
+* config: reliable, transient_local, depth 1: published once, latched for late
+  joiners and for ``ros2 topic echo``.
+* /clock: reliable, volatile, depth 10: compatible with the best-effort
+  subscription of use_sim_time nodes.
+"""
+
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from platoon_core.bag import Qos
+
+DEFAULT_NAMESPACE = "/platoon"
+
+
+def state_topic(index: int, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """State topic of vehicle ``index``; index 0 is the virtual leader."""
+    return f"{namespace}/leader/state" if index == 0 else f"{namespace}/vehicle_{index}/state"
+
+
+def disturbance_topic(index: int, namespace: str = DEFAULT_NAMESPACE) -> str:
+    return f"{namespace}/vehicle_{index}/disturbance"
+
+
+def config_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
+    return f"{namespace}/config"
+
+
+CLOCK_TOPIC = "/clock"
+
+
+def history_depth(num_vehicles: int, window: int) -> int:
+    """keep_last depth of the lockstep topics (see module docstring)."""
+    return num_vehicles + 2 * window + 16
+
+
+def stream_qos(depth: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+    )
+
+
+def config_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def clock_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+def recorded_qos(profile: QoSProfile) -> Qos:
+    """The bag's description of an rclpy QoS profile."""
+    return Qos(
+        reliability="reliable" if profile.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
+        durability="transient_local" if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+        depth=profile.depth,
+    )

@@ -1,0 +1,24 @@
+#!/usr/bin/env python3
+"""Start a distributed platoon: the supervisor and N vehicle nodes over K processes.
+
+    python scripts/spawn_platoon.py --N 30 --hp 0.5
+
+It records the run as a bag in --out/--name, shows progress, prints a summary
+and exits 0 when the run completed. Ctrl-C stops every process it started and
+keeps the bag.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv  # noqa: E402
+
+ensure_venv()
+
+from platoon_nodes.launch import main  # noqa: E402
+
+if __name__ == "__main__":
+    sys.exit(main())
