@@ -59,9 +59,14 @@ def empty(dtype: np.dtype, count: int, frame_id: str) -> npt.NDArray[np.void]:
     """Zeroed records with the encapsulation and frame_id already filled in."""
     records = np.zeros(count, dtype=dtype)
     records["encapsulation"] = np.frombuffer(ENCAPSULATION, dtype="V4")[0]
-    records["frame_id_size"] = len(frame_id) + 1
-    records["frame_id"] = frame_id.encode()
+    if "frame_id" in dtype.names:
+        records["frame_id_size"] = len(frame_id) + 1
+        records["frame_id"] = frame_id.encode()
     return records
+
+
+#: rosgraph_msgs/Clock: encapsulation + builtin_interfaces/Time.
+CLOCK_DTYPE = np.dtype({"names": ["encapsulation", "sec", "nanosec"], "formats": ["V4", "<i4", "<u4"], "offsets": [0, 4, 8], "itemsize": 12})
 
 
 def decode(messages: list[bytes], dtype_for: type | None = None, kind: str = "state") -> npt.NDArray[np.void]:

@@ -18,6 +18,9 @@ from __future__ import annotations
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from platoon_core.bag import Qos
+from platoon_core.record import history_depth
+
+__all__ = ["history_depth"]
 
 DEFAULT_NAMESPACE = "/platoon"
 
@@ -36,11 +39,6 @@ def config_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
 
 
 CLOCK_TOPIC = "/clock"
-
-
-def history_depth(num_vehicles: int, window: int) -> int:
-    """keep_last depth of the lockstep topics (see module docstring)."""
-    return num_vehicles + 2 * window + 16
 
 
 def stream_qos(depth: int) -> QoSProfile:

@@ -1,0 +1,87 @@
+"""Writing a reference trajectory as the same bag a distributed run records."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, BagWriter, Qos, typestore
+from platoon_core.cdr import CLOCK_DTYPE, disturbance_dtype, empty, set_stamp, vehicle_state_dtype
+from platoon_core.run import RunConfig, disturbance_segments
+from platoon_core.simulate import Trajectory
+
+NAMESPACE = "/platoon"
+
+
+def history_depth(num_vehicles: int, window: int) -> int:
+    """Same keep_last depth as the nodes' lockstep topics."""
+    return num_vehicles + 2 * window + 16
+
+
+def disturbance_blocks(config: RunConfig, steps: int) -> list[tuple[int, int]]:
+    """The (first, end) step blocks in which the supervisor publishes disturbances."""
+    size = 1 if config.disturbance.state_dependent else config.window
+    return [(k, min(k + size, steps)) for k in range(0, steps, size)]
+
+
+def _serialize_config(config: RunConfig, stamp_ns: int) -> bytes:
+    store = typestore()
+    Header = store.types["std_msgs/msg/Header"]
+    Time = store.types["builtin_interfaces/msg/Time"]
+    Config = store.types[CONFIG_TYPE]
+    fields = config.to_message_fields()
+    for key in ("r", "a", "m", "spacing"):
+        fields[key] = np.asarray(fields[key], dtype=np.float64)
+    header = Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000), frame_id=config.run_id)
+    return bytes(store.serialize_cdr(Config(header=header, **fields), CONFIG_TYPE))
+
+
+def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
+    """Record ``trajectory`` with the topics, types, QoS and layout of a lockstep run."""
+    N, K = config.params.N, trajectory.num_steps
+    stream = Qos(reliability="reliable", durability="transient_local", depth=history_depth(N, config.window))
+    bag = BagWriter(directory)
+    bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
+    bag.add_topic(f"{NAMESPACE}/config", CONFIG_TYPE, Qos(durability="transient_local", depth=1))
+    bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", Qos(depth=10))
+    bag.add_topic(f"{NAMESPACE}/leader/state", STATE_TYPE, stream)
+    for i in range(1, N + 1):
+        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/state", STATE_TYPE, stream)
+        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/disturbance", DISTURBANCE_TYPE, stream)
+    start = time.time_ns()
+    times = start + np.round(trajectory.time * 1e9).astype(np.int64)
+    sim_ns = np.round(trajectory.time * 1e9).astype(np.int64)
+    bag.write(f"{NAMESPACE}/config", start, _serialize_config(config, start))
+
+    states = empty(vehicle_state_dtype(len(config.run_id)), (K + 1) * (N + 1), config.run_id).reshape(K + 1, N + 1)
+    states["index"] = np.arange(N + 1)[None, :]
+    states["step"] = np.arange(K + 1)[:, None]
+    set_stamp(states, np.broadcast_to(sim_ns[:, None], (K + 1, N + 1)))
+    states["position"][:, 0], states["velocity"][:, 0], states["acceleration"][:, 0] = trajectory.leader.T
+    states["position"][:, 1:] = trajectory.position
+    states["velocity"][:, 1:] = trajectory.velocity
+    states["control_force"][1:, 1:] = trajectory.force
+    states["disturbance"][1:, 1:] = trajectory.disturbance
+    states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / config.params.m
+    states["spacing_error"][1:, 1:] = trajectory.spacing_error
+    clock = empty(CLOCK_DTYPE, K + 1, "")
+    set_stamp(clock, sim_ns)
+
+    blocks = dict(disturbance_blocks(config, K))
+    dist_dtype = disturbance_dtype(len(config.run_id))
+    for k in range(K + 1):
+        t = int(times[k])
+        if k in blocks:
+            segments = disturbance_segments(trajectory.disturbance[k : blocks[k]], k)
+            records = empty(dist_dtype, len(segments), config.run_id)
+            set_stamp(records, np.full(len(segments), t))
+            for record, (index, first, last, force) in zip(records, segments):
+                record["index"], record["step"], record["last_step"], record["force"] = index, first, last, force
+                bag.write(f"{NAMESPACE}/vehicle_{index}/disturbance", t, record.tobytes())
+        bag.write("/clock", t, clock[k].tobytes())
+        bag.write(f"{NAMESPACE}/leader/state", t, states[k, 0].tobytes())
+        for i in range(1, N + 1):
+            bag.write(f"{NAMESPACE}/vehicle_{i}/state", t, states[k, i].tobytes())
+    return bag

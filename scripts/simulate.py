@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""Centralized reference run, with the flags and the bag output of spawn_platoon.py.
+
+    python scripts/simulate.py --N 30 --hp 0.5 [--integrator continuous]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv  # noqa: E402
+
+ensure_venv()
+
+from platoon_core.metrics import summary  # noqa: E402
+from platoon_core.params import ParameterError  # noqa: E402
+from platoon_core.record import write_trajectory_bag  # noqa: E402
+from platoon_core.run import DEFAULT_WINDOW, add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.simulate import simulate_continuous, simulate_sampled  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="simulate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_run_arguments(parser)
+    parser.add_argument("--integrator", default="sampled", choices=("sampled", "continuous"), help="sampled-data (as the nodes) or continuous-time")
+    parser.add_argument("--window", type=int, default=DEFAULT_WINDOW, help="recorded flow-control window (as spawn_platoon.py)")
+    args = parser.parse_args(argv)
+    try:
+        config = config_from_args(args, window=args.window)
+    except ParameterError as error:
+        parser.error(f"argument --{error.name}: {error}")
+    directory = Path(args.out) / config.name
+    if directory.exists():
+        parser.error(f"argument --name: {directory} exists already")
+    started = time.monotonic()
+    run = simulate_sampled if args.integrator == "sampled" else simulate_continuous
+    trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
+    bag = write_trajectory_bag(config, trajectory, directory)
+    status = "diverged" if trajectory.diverged_at else "completed"
+    message = f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}" if trajectory.diverged_at else "reference run completed"
+    bag.close(status, {"message": message, "integrator": args.integrator})
+    s = summary(trajectory)
+    print(f"run: {status}: {message}")
+    print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")
+    print(f"max |Delta| = {s['max_abs_spacing_error']:.4g} m, max |F| = {s['max_abs_control_force']:.4g} N, H_max = {s['h_max']:.4g} J, "
+          f"bound = {s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'}), sigma_min = {s['sigma_min']:.4g}")
+    return 3 if trajectory.diverged_at else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

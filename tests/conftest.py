@@ -1,0 +1,17 @@
+"""Test-run isolation: every pytest run gets its own ROS_DOMAIN_ID and LOCALHOST discovery.
+
+Set in os.environ at import, so every process a test starts inherits it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+# Domain IDs 1..100, from the pid, so that concurrent test runs do not meet.
+os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.pop("ROS_LOCALHOST_ONLY", None)
+PYTHON = sys.executable
