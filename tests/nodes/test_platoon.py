@@ -1,0 +1,168 @@
+"""The distributed platoon, with real processes and real DDS, against the reference simulator."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+from platoon_core.bag import typestore
+from platoon_core.bagread import read_run
+from tests.helpers import SCRIPTS, run_script
+
+HETEROGENEOUS = ["--N", "5", "--hp", "0.4", "--hd", "0.1", "--r", "2,1.8,1.5,1.5,1", "--a", "1,2,1.5,1,0.5", "--m", "1,2,1.5,1,0.8", "--spacing", "5,6,5,7,6"]
+
+
+def children_of(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(p) for p in out]
+
+
+def cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def assert_readable_by_rosbags_and_mcap(directory: Path) -> int:
+    with AnyReader([directory], default_typestore=typestore()) as reader:
+        count = sum(1 for connection, _, raw in reader.messages() if reader.deserialize(raw, connection.msgtype) is not None)
+    with open(next(directory.glob("*.mcap")), "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert sum(1 for _ in reader.iter_decoded_messages()) == count
+    return count
+
+
+def relative_error(a: np.ndarray, b: np.ndarray) -> float:
+    scale = np.maximum(np.abs(b), 1e-300)
+    return float(np.nanmax(np.abs(a - b) / scale))
+
+
+@pytest.mark.parametrize(("processes", "disturbance"), [("1", "pulse:vehicle=3,force=2,start=0.5,width=0.5"), ("5", "worst:tf=1")])
+def test_lockstep_run_equals_the_reference_simulator(tmp_path: Path, processes: str, disturbance: str) -> None:
+    common = [*HETEROGENEOUS, "--leader", "step:speed=1", "--disturbance", disturbance, "--dt", "0.05", "--duration", "3", "--out", str(tmp_path)]
+    distributed = run_script("spawn_platoon.py", *common, "--name", "ros", "--processes", processes, "--quiet")
+    assert distributed.returncode == 0, distributed.stdout + distributed.stderr
+    reference = run_script("simulate.py", *common, "--name", "ref")
+    assert reference.returncode == 0, reference.stderr
+    ros, ref = read_run(tmp_path / "ros"), read_run(tmp_path / "ref")
+    assert ros.status == "completed"
+    assert (ros.counts == 1).all(), "every step of every vehicle (and of the leader) exactly once"
+    assert (ref.counts == 1).all()
+    for name in ros.states:
+        assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
+    assert assert_readable_by_rosbags_and_mcap(tmp_path / "ros") == sum(len(v) for v in ros.raw.values())
+
+
+def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> None:
+    result = run_script("spawn_platoon.py", "--N", "4", "--hp", "0.5", "--mode", "realtime", "--dt", "0.02", "--duration", "2", "--out", str(tmp_path), "--name", "rt", "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    run = read_run(tmp_path / "rt")
+    assert (run.counts[1:] == 1).all()
+    assert_readable_by_rosbags_and_mcap(tmp_path / "rt")
+
+
+def start_spawn(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, str(SCRIPTS / "spawn_platoon.py"), *args, "--out", str(tmp_path), "--name", "run", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) -> None:
+    """Wait until the bag's metadata reports some progress."""
+    import yaml
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            info = yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            if info["message_count"] >= minimum_messages:
+                return
+        except (OSError, TypeError, KeyError):
+            pass
+        time.sleep(0.2)
+    raise AssertionError("the run made no progress")
+
+
+def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> None:
+    spawn = start_spawn(tmp_path, "--N", "4", "--hp", "0.5", "--duration", "100000", "--processes", "4")
+    try:
+        wait_for_steps(tmp_path / "run", 500)
+        victims = [pid for pid in children_of(spawn.pid) if "--indices 3-3" in cmdline(pid)]
+        assert len(victims) == 1
+        os.kill(victims[0], signal.SIGKILL)
+        out, err = spawn.communicate(timeout=60)
+    finally:
+        if spawn.poll() is None:
+            spawn.kill()
+    assert spawn.returncode == 4, out + err
+    assert "vehicle 3 is not alive" in out
+    run = read_run(tmp_path / "run")
+    assert run.status == "vehicle_lost" and "vehicle 3" in run.metadata["custom_data"]["message"]
+    last = run.counts[3].nonzero()[0].max()
+    assert (run.counts[3, : last + 1] == 1).all(), "everything vehicle 3 sent before the fault is kept, once"
+
+
+def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
+    spawn = start_spawn(tmp_path, "--N", "3", "--hp", "0.5", "--duration", "100000", "--processes", "3")
+    try:
+        wait_for_steps(tmp_path / "run", 300)
+        started = children_of(spawn.pid)
+        assert len(started) == 4  # supervisor and three vehicle processes
+        spawn.send_signal(signal.SIGINT)
+        out, err = spawn.communicate(timeout=60)
+    finally:
+        if spawn.poll() is None:
+            spawn.kill()
+    assert spawn.returncode == 130, out + err
+    assert not [pid for pid in started if alive(pid)], "no process left behind"
+    run = read_run(tmp_path / "run")
+    assert run.status == "interrupted"
+    steps = run.counts.sum(axis=0)
+    complete = int(np.flatnonzero(steps == 4).max())
+    assert complete > 10 and (run.counts[:, : complete + 1] == 1).all()
+
+
+def test_an_unstable_configuration_stops_early_with_a_clear_message(tmp_path: Path) -> None:
+    result = run_script("spawn_platoon.py", "--N", "20", "--hp", "0", "--hd", "0.9", "--dt", "0.1", "--duration", "100000", "--out", str(tmp_path), "--name", "unstable", "--quiet")
+    assert result.returncode == 3, result.stdout + result.stderr
+    assert "diverged" in result.stdout and "vehicle" in result.stdout
+    run = read_run(tmp_path / "unstable")
+    assert run.status == "diverged"
+    assert run.counts.sum() > 0
+
+
+@pytest.mark.parametrize(
+    ("args", "name"),
+    [
+        (["--N", "0"], "--N"),
+        (["--hp", "nan"], "--hp"),
+        (["--N", "3", "--r", "1,2"], "--r"),
+        (["--leader", "teleport"], "--leader"),
+        (["--disturbance", "pulse:vehicle=99"], "--disturbance"),
+        (["--dt", "-1"], "--dt"),
+        (["--N", "3", "--processes", "4"], "--processes"),
+        (["--mode", "fast"], "--mode"),
+        (["--params", "/nonexistent.yaml"], "--params"),
+    ],
+)
+def test_bad_arguments_exit_2_naming_the_argument(tmp_path: Path, args: list[str], name: str) -> None:
+    result = run_script("spawn_platoon.py", *args, "--out", str(tmp_path), timeout=60)
+    assert result.returncode == 2
+    assert f"argument {name}" in result.stderr
+    assert not any(tmp_path.iterdir()), "nothing written"
