@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Centralized reference run, with the flags and the bag output of spawn_platoon.py.
 
-    python scripts/simulate.py --N 30 --hp 0.5 [--integrator continuous]
+python scripts/simulate.py --N 30 --hp 0.5 [--integrator continuous]
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _venv import ensure_venv  # noqa: E402
+from _venv import ensure_venv
 
 ensure_venv()
 
@@ -26,7 +26,9 @@ from platoon_core.simulate import simulate_continuous, simulate_sampled  # noqa:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="simulate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_arguments(parser)
-    parser.add_argument("--integrator", default="sampled", choices=("sampled", "continuous"), help="sampled-data (as the nodes) or continuous-time")
+    parser.add_argument(
+        "--integrator", default="sampled", choices=("sampled", "continuous"), help="sampled-data (as the nodes) or continuous-time"
+    )
     parser.add_argument("--window", type=int, default=DEFAULT_WINDOW, help="recorded flow-control window (as spawn_platoon.py)")
     args = parser.parse_args(argv)
     try:
@@ -41,13 +43,19 @@ def main(argv: list[str] | None = None) -> int:
     trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
     bag = write_trajectory_bag(config, trajectory, directory)
     status = "diverged" if trajectory.diverged_at else "completed"
-    message = f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}" if trajectory.diverged_at else "reference run completed"
+    message = (
+        f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
+        if trajectory.diverged_at
+        else "reference run completed"
+    )
     bag.close(status, {"message": message, "integrator": args.integrator})
     s = summary(trajectory)
     print(f"run: {status}: {message}")
     print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")
-    print(f"max |Delta| = {s['max_abs_spacing_error']:.4g} m, max |F| = {s['max_abs_control_force']:.4g} N, H_max = {s['h_max']:.4g} J, "
-          f"bound = {s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'}), sigma_min = {s['sigma_min']:.4g}")
+    print(
+        f"max |Delta| = {s['max_abs_spacing_error']:.4g} m, max |F| = {s['max_abs_control_force']:.4g} N, H_max = {s['h_max']:.4g} J, "
+        f"bound = {s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'}), sigma_min = {s['sigma_min']:.4g}"
+    )
     return 3 if trajectory.diverged_at else 0
 
 

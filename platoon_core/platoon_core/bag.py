@@ -91,7 +91,7 @@ class BagWriter:
             raise FileExistsError(f"bag directory {self.directory} exists and is not empty")
         self.directory.mkdir(parents=True, exist_ok=True)
         self.file_name = f"{self.directory.name}_0.mcap"
-        self._stream = open(self.directory / self.file_name, "wb")
+        self._stream = open(self.directory / self.file_name, "wb")  # noqa: SIM115 - open for the writer's lifetime
         self._writer = Writer(
             self._stream,
             chunk_size=chunk_size,
@@ -123,12 +123,20 @@ class BagWriter:
             schema_id=self._schemas[msgtype],
             metadata={"offered_qos_profiles": qos.to_yaml()},
         )
-        self._topics[topic] = {"name": topic, "type": msgtype, "serialization_format": "cdr", "offered_qos_profiles": qos.to_yaml(), "type_description_hash": ""}
+        self._topics[topic] = {
+            "name": topic,
+            "type": msgtype,
+            "serialization_format": "cdr",
+            "offered_qos_profiles": qos.to_yaml(),
+            "type_description_hash": "",
+        }
         self._counts[topic] = 0
 
     def write(self, topic: str, time_ns: int, data: bytes) -> None:
         """Append one serialized message received (or stamped) at ``time_ns``."""
-        self._writer.add_message(channel_id=self._channels[topic], log_time=time_ns, data=data, publish_time=time_ns, sequence=self._sequence)
+        self._writer.add_message(
+            channel_id=self._channels[topic], log_time=time_ns, data=data, publish_time=time_ns, sequence=self._sequence
+        )
         self._sequence += 1
         self._counts[topic] += 1
         if self.start_ns is None or time_ns < self.start_ns:
@@ -152,13 +160,18 @@ class BagWriter:
                 "duration": {"nanoseconds": duration},
                 "starting_time": {"nanoseconds_since_epoch": start},
                 "message_count": count,
-                "topics_with_message_count": [
-                    {"topic_metadata": self._topics[t], "message_count": self._counts[t]} for t in self._topics
-                ],
+                "topics_with_message_count": [{"topic_metadata": self._topics[t], "message_count": self._counts[t]} for t in self._topics],
                 "compression_format": "",
                 "compression_mode": "",
                 "relative_file_paths": [self.file_name],
-                "files": [{"path": self.file_name, "starting_time": {"nanoseconds_since_epoch": start}, "duration": {"nanoseconds": duration}, "message_count": count}],
+                "files": [
+                    {
+                        "path": self.file_name,
+                        "starting_time": {"nanoseconds_since_epoch": start},
+                        "duration": {"nanoseconds": duration},
+                        "message_count": count,
+                    }
+                ],
                 "custom_data": dict(self.custom),
                 "ros_distro": "kilted",
             }

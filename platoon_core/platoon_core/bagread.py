@@ -41,9 +41,15 @@ class RecordedRun:
         s = self.states
         x, v = s["position"].T, s["velocity"].T
         return Trajectory(
-            params=self.config.params, dt=self.config.dt, time=np.arange(x.shape[0]) * self.config.dt,
-            leader=np.stack((x[:, 0], v[:, 0], s["acceleration"][0]), axis=1), position=x[:, 1:], velocity=v[:, 1:],
-            force=s["control_force"][1:, 1:].T, disturbance=s["disturbance"][1:, 1:].T, spacing_error=s["spacing_error"][1:, 1:].T,
+            params=self.config.params,
+            dt=self.config.dt,
+            time=np.arange(x.shape[0]) * self.config.dt,
+            leader=np.stack((x[:, 0], v[:, 0], s["acceleration"][0]), axis=1),
+            position=x[:, 1:],
+            velocity=v[:, 1:],
+            force=s["control_force"][1:, 1:].T,
+            disturbance=s["disturbance"][1:, 1:].T,
+            spacing_error=s["spacing_error"][1:, 1:].T,
         )
 
 
@@ -70,13 +76,13 @@ def read_run(directory: str | Path) -> RecordedRun:
             for schema, channel, message in make_reader(stream).iter_messages(log_time_order=False):
                 raw[channel.topic].append(message.data)
                 types[channel.topic] = schema.name if schema else ""
-        except Exception as error:  # noqa: BLE001 - any decoding failure of a broken file
+        except Exception as error:
             raise BagError(f"{path}: the MCAP file is damaged ({error})") from error
     config_topics = [t for t, ty in types.items() if ty == CONFIG_TYPE]
     if not config_topics:
         raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
-    fields = typestore().deserialize_cdr(raw[config_topics[0]][0], CONFIG_TYPE)
-    config = RunConfig.from_message_fields({k: getattr(fields, k) for k in fields.__dataclass_fields__}, name=path.name)
+    config_message: Any = typestore().deserialize_cdr(raw[config_topics[0]][0], CONFIG_TYPE)
+    config = RunConfig.from_message_fields({k: getattr(config_message, k) for k in config_message.__dataclass_fields__}, name=path.name)
     N, K = config.params.N, config.num_steps
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)

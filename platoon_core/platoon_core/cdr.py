@@ -24,7 +24,13 @@ def _align(offset: int, size: int) -> int:
 def _header_layout(frame_id_length: int) -> tuple[list[tuple[str, str, int]], int]:
     """Fields of encapsulation + std_msgs/Header, and the offset after them."""
     string_bytes = frame_id_length + 1  # terminating NUL
-    fields = [("encapsulation", "V4", 0), ("sec", "<i4", 4), ("nanosec", "<u4", 8), ("frame_id_size", "<u4", 12), ("frame_id", f"S{string_bytes}", 16)]
+    fields = [
+        ("encapsulation", "V4", 0),
+        ("sec", "<i4", 4),
+        ("nanosec", "<u4", 8),
+        ("frame_id_size", "<u4", 12),
+        ("frame_id", f"S{string_bytes}", 16),
+    ]
     return fields, 12 + string_bytes  # body offset (excluding the 4 encapsulation bytes)
 
 
@@ -59,14 +65,16 @@ def empty(dtype: np.dtype, count: int, frame_id: str) -> npt.NDArray[np.void]:
     """Zeroed records with the encapsulation and frame_id already filled in."""
     records = np.zeros(count, dtype=dtype)
     records["encapsulation"] = np.frombuffer(ENCAPSULATION, dtype="V4")[0]
-    if "frame_id" in dtype.names:
+    if "frame_id" in (dtype.names or ()):
         records["frame_id_size"] = len(frame_id) + 1
         records["frame_id"] = frame_id.encode()
     return records
 
 
 #: rosgraph_msgs/Clock: encapsulation + builtin_interfaces/Time.
-CLOCK_DTYPE = np.dtype({"names": ["encapsulation", "sec", "nanosec"], "formats": ["V4", "<i4", "<u4"], "offsets": [0, 4, 8], "itemsize": 12})
+CLOCK_DTYPE = np.dtype(
+    {"names": ["encapsulation", "sec", "nanosec"], "formats": ["V4", "<i4", "<u4"], "offsets": [0, 4, 8], "itemsize": 12}
+)
 
 
 def decode(messages: list[bytes], dtype_for: type | None = None, kind: str = "state") -> npt.NDArray[np.void]:

@@ -10,7 +10,7 @@ import argparse
 import math
 import uuid
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
@@ -34,12 +34,27 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     model.add_argument("--N", type=int, default=None, help="number of vehicles (>= 1; default 30)")
     model.add_argument("--hp", type=float, default=None, help="velocity asymmetry h_p (default 0)")
     model.add_argument("--hd", type=float, default=None, help="position asymmetry h_Delta (default 0)")
-    for name, text in (("r", "velocity coupling r_i [N s/m]"), ("a", "position coupling a_i [N/m]"), ("m", "mass m_i [kg]"), ("spacing", "desired spacing delta_ref_i [m]")):
+    for name, text in (
+        ("r", "velocity coupling r_i [N s/m]"),
+        ("a", "position coupling a_i [N/m]"),
+        ("m", "mass m_i [kg]"),
+        ("spacing", "desired spacing delta_ref_i [m]"),
+    ):
         model.add_argument(f"--{name}", type=str, default=None, help=f"{text}: a scalar or a comma list of N values")
-    model.add_argument("--params", type=str, default=None, metavar="FILE.yaml", help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)")
+    model.add_argument(
+        "--params",
+        type=str,
+        default=None,
+        metavar="FILE.yaml",
+        help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)",
+    )
     scenario = parser.add_argument_group("scenario")
-    scenario.add_argument("--leader", default="step:speed=1", help="leader profile: constant, step, ramp, sine, brake (default step:speed=1)")
-    scenario.add_argument("--disturbance", default="none", help="none, pulse, impulse, step, sine, noise, worst, gramian-worst (default none)")
+    scenario.add_argument(
+        "--leader", default="step:speed=1", help="leader profile: constant, step, ramp, sine, brake (default step:speed=1)"
+    )
+    scenario.add_argument(
+        "--disturbance", default="none", help="none, pulse, impulse, step, sine, noise, worst, gramian-worst (default none)"
+    )
     scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
     timing = parser.add_argument_group("timing")
     timing.add_argument("--mode", default="lockstep", help="lockstep (deterministic, default) or realtime")
@@ -98,17 +113,30 @@ class RunConfig:
     def from_message_fields(cls, fields: dict[str, Any], name: str = "") -> RunConfig:
         """Rebuild a run from a recorded config (the bag is self-describing)."""
         params = PlatoonParams.create(
-            int(fields["num_vehicles"]), fields["hp"], fields["hd"], np.asarray(fields["r"]), np.asarray(fields["a"]),
-            np.asarray(fields["m"]), np.asarray(fields["spacing"]), warn=False,
+            int(fields["num_vehicles"]),
+            fields["hp"],
+            fields["hd"],
+            np.asarray(fields["r"]),
+            np.asarray(fields["a"]),
+            np.asarray(fields["m"]),
+            np.asarray(fields["spacing"]),
+            warn=False,
         )
         steps = int(fields["num_steps"])
         return cls(
             params=params,
             leader=parse_leader(fields["leader"]),
             disturbance=parse_disturbance(fields["disturbance"], params, float(fields["dt"]), steps, int(fields["seed"])),
-            mode=fields["mode"], dt=float(fields["dt"]), duration=float(fields["duration"]), num_steps=steps,
-            seed=int(fields["seed"]), run_id=fields["run_id"], name=name, window=int(fields["window"]),
-            delay_ms=float(fields["delay_ms"]), loss=float(fields["loss"]),
+            mode=fields["mode"],
+            dt=float(fields["dt"]),
+            duration=float(fields["duration"]),
+            num_steps=steps,
+            seed=int(fields["seed"]),
+            run_id=fields["run_id"],
+            name=name,
+            window=int(fields["window"]),
+            delay_ms=float(fields["delay_ms"]),
+            loss=float(fields["loss"]),
         )
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
@@ -144,19 +172,28 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
     num_steps = max(1, int(round(args.duration / args.dt)))
     leader = parse_leader(args.leader)
     disturbance = parse_disturbance(args.disturbance, params, args.dt, num_steps, args.seed)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%d-%H%M%S")
+    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     name = args.name or f"{stamp}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
     if "/" in name or name in ("", ".", ".."):
         raise ParameterError("name", f"must be a plain directory name, got {name!r}")
     return RunConfig(
-        params=params, leader=leader, disturbance=disturbance, mode=args.mode, dt=args.dt, duration=args.duration,
-        num_steps=num_steps, seed=args.seed, run_id=uuid.uuid4().hex[:12], name=name, **extra,
+        params=params,
+        leader=leader,
+        disturbance=disturbance,
+        mode=args.mode,
+        dt=args.dt,
+        duration=args.duration,
+        num_steps=num_steps,
+        seed=args.seed,
+        run_id=uuid.uuid4().hex[:12],
+        name=name,
+        **extra,
     )
 
 
 def disturbance_segments(forces: FloatArray, first_step: int) -> list[tuple[int, int, int, float]]:
     """Run-length encode a (steps, N) block of forces into (vehicle, first, last, force) segments."""
-    segments = []
+    segments: list[tuple[int, int, int, float]] = []
     steps, N = forces.shape
     for i in range(N):
         column = forces[:, i]

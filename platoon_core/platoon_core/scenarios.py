@@ -160,7 +160,9 @@ class DisturbanceProfile:
         o, N = self.spec.options, self.params.N
         if "vehicle" in o and not (o["vehicle"].is_integer() and 0 <= o["vehicle"] <= N):
             zero = " or 0 for all" if self.spec.kind in ("sine", "noise") else ""
-            raise ParameterError("disturbance", f"{self.spec.kind}: vehicle must be an integer in 1..{N}{zero}, got {_number(o['vehicle'])}")
+            raise ParameterError(
+                "disturbance", f"{self.spec.kind}: vehicle must be an integer in 1..{N}{zero}, got {_number(o['vehicle'])}"
+            )
         if self.spec.kind in ("pulse", "impulse", "step") and o["vehicle"] == 0:
             raise ParameterError("disturbance", f"{self.spec.kind}: vehicle must be in 1..{N}")
         if self.spec.kind == "pulse" and o["width"] <= 0:

@@ -91,7 +91,7 @@ def simulate_sampled(
     for k in range(num_steps):
         x0, v0, _ = leader_states[k]
         force, spacing_error = control_forces(params, x0, v0, position, velocity)
-        d = disturbance.forces(k, lambda: velocity - v0)
+        d = disturbance.forces(k, lambda: velocity - v0)  # noqa: B023 - called right here
         position, velocity = hold_step(position, velocity, (force + d) / params.m, dt)
         if record:
             out_x[k + 1], out_v[k + 1] = position, velocity
@@ -105,10 +105,21 @@ def simulate_sampled(
             break
     if not record:
         out_x[0], out_v[0] = position, velocity
-        return Trajectory(params, dt, np.array([executed * dt]), leader_states[executed : executed + 1], out_x, out_v, out_f, out_d, out_e, diverged)
+        return Trajectory(
+            params, dt, np.array([executed * dt]), leader_states[executed : executed + 1], out_x, out_v, out_f, out_d, out_e, diverged
+        )
     end = executed + 1
     return Trajectory(
-        params, dt, np.arange(end) * dt, leader_states[:end], out_x[:end], out_v[:end], out_f[: end - 1], out_d[: end - 1], out_e[: end - 1], diverged
+        params,
+        dt,
+        np.arange(end) * dt,
+        leader_states[:end],
+        out_x[:end],
+        out_v[:end],
+        out_f[: end - 1],
+        out_d[: end - 1],
+        out_e[: end - 1],
+        diverged,
     )
 
 
@@ -137,8 +148,13 @@ def simulate_continuous(
         return np.concatenate((v, (force + d) / params.m))
 
     solution = solve_ivp(
-        rhs, (0.0, time[-1]), np.concatenate((position, velocity)), method="DOP853", t_eval=time,
-        rtol=CONTINUOUS_TOLERANCE, atol=CONTINUOUS_TOLERANCE,
+        rhs,
+        (0.0, time[-1]),
+        np.concatenate((position, velocity)),
+        method="DOP853",
+        t_eval=time,
+        rtol=CONTINUOUS_TOLERANCE,
+        atol=CONTINUOUS_TOLERANCE,
     )
     if not solution.success:
         raise RuntimeError(f"continuous integration failed: {solution.message}")

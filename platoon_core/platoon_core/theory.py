@@ -120,9 +120,7 @@ class StabilityScan:
 
 def critical_length(hp: float, hd: float, n_max: int = 60, r: float = 1.0, a: float = 1.0, m: float = 1.0) -> StabilityScan:
     """Maximal stable string length N_stab(hp, hd) for homogeneous gains, scanning N = 1..n_max."""
-    unstable = [
-        n for n in range(1, n_max + 1) if not is_stable(PlatoonParams.create(n, hp, hd, r, a, m, warn=False))
-    ]
+    unstable = [n for n in range(1, n_max + 1) if not is_stable(PlatoonParams.create(n, hp, hd, r, a, m, warn=False))]
     return StabilityScan(n_stab=(unstable[0] - 1) if unstable else None, unstable=unstable, n_max=n_max)
 
 
@@ -176,7 +174,9 @@ def hinf_norm(params: PlatoonParams, points: int = 400) -> tuple[float, float]:
     best = int(np.argmax(gains))
     lo = omegas[max(best - 1, 0)]
     hi = omegas[min(best + 1, points - 1)]
-    result = minimize_scalar(lambda lw: -_transfer_gain(params, float(np.exp(lw))), bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 1e-6})
+    result = minimize_scalar(
+        lambda lw: -_transfer_gain(params, float(np.exp(lw))), bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 1e-6}
+    )
     peak = max(-float(result.fun), float(gains[best]), _transfer_gain(params, 0.0))
     where = float(np.exp(result.x)) if -float(result.fun) >= gains[best] else float(omegas[best])
     return peak, where

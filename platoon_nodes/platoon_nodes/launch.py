@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
-
 from platoon_core.bagread import BagError, read_run
 from platoon_core.control import LocalGains
 from platoon_core.metrics import summary
 from platoon_core.params import ParameterError
 from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
+
 from platoon_nodes import topics
 from platoon_nodes.process import parse_indices
 
@@ -37,7 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     layout.add_argument("--vehicles", default=None, metavar="A-B", help="start only these vehicles (for several hosts)")
     layout.add_argument("--no-supervisor", action="store_true", help="start no supervisor (another host runs it)")
     layout.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
-    layout.add_argument("--window", type=int, default=DEFAULT_WINDOW, help=f"lockstep flow-control window in steps (default {DEFAULT_WINDOW})")
+    layout.add_argument(
+        "--window", type=int, default=DEFAULT_WINDOW, help=f"lockstep flow-control window in steps (default {DEFAULT_WINDOW})"
+    )
     layout.add_argument("--delay-ms", type=float, default=0.0, help="realtime: per-link delay [ms]")
     layout.add_argument("--loss", type=float, default=0.0, help="realtime: per-link loss probability [0, 1)")
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
@@ -77,8 +79,16 @@ def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, A
         g = LocalGains.of_vehicle(p, index)
         sections[f"{namespace}/vehicle_{index}"] = {
             "ros__parameters": {
-                **common, "r": g.r, "a": g.a, "m": g.m, "spacing": g.spacing, "r_follower": g.r_follower, "a_follower": g.a_follower,
-                "spacing_follower": g.spacing_follower, "initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1]),
+                **common,
+                "r": g.r,
+                "a": g.a,
+                "m": g.m,
+                "spacing": g.spacing,
+                "r_follower": g.r_follower,
+                "a_follower": g.a_follower,
+                "spacing_follower": g.spacing_follower,
+                "initial_position": float(positions[index - 1]),
+                "initial_velocity": float(velocities[index - 1]),
             }
         }
     return sections
@@ -175,15 +185,28 @@ def main(argv: list[str] | None = None) -> int:
             bag.parent.mkdir(parents=True, exist_ok=True)
             supervisor = subprocess.Popen(
                 [python, "-m", "platoon_nodes.supervisor", "--namespace", args.namespace, *ros_args],
-                env=env, stdout=subprocess.PIPE, text=True, start_new_session=True,
+                env=env,
+                stdout=subprocess.PIPE,
+                text=True,
+                start_new_session=True,
             )
             reader = threading.Thread(target=progress.follow, args=(supervisor.stdout,), daemon=True)
             reader.start()
         for group in split(indices, processes):
             children.append(
                 subprocess.Popen(
-                    [python, "-m", "platoon_nodes.vehicle", "--indices", f"{group[0]}-{group[-1]}", "--namespace", args.namespace, *ros_args],
-                    env=env, start_new_session=True,
+                    [
+                        python,
+                        "-m",
+                        "platoon_nodes.vehicle",
+                        "--indices",
+                        f"{group[0]}-{group[-1]}",
+                        "--namespace",
+                        args.namespace,
+                        *ros_args,
+                    ],
+                    env=env,
+                    start_new_session=True,
                 )
             )
         if supervisor is not None:

@@ -18,15 +18,15 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from rclpy.serialization import serialize_message
-from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock
-
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, BagWriter
 from platoon_core.cdr import vehicle_state_dtype
 from platoon_core.params import ParameterError
 from platoon_core.run import RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
+from rclpy.serialization import serialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import topics
 from platoon_nodes.lean import declare, lean_node
@@ -166,7 +166,7 @@ class Supervisor:
                         return  # needs every vehicle's state at step k
                     errors = self.velocity_error.pop(k)
                     self.velocity_count.pop(k)
-                    self._publish_disturbances(k, profile.forces(k, lambda: errors)[None, :])
+                    self._publish_disturbances(k, profile.forces(k, lambda: errors)[None, :]  # noqa: B023 - called right here)
                 else:
                     last = min(k + c.window, K)
                     self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, last)]))
@@ -213,7 +213,9 @@ class Supervisor:
         position, velocity = float(state["position"]), float(state["velocity"])
         k = min(step, self.config.num_steps)
         if not (abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT and math.isfinite(velocity)):
-            return self.finish("diverged", f"states diverged: vehicle {index} at step {step} has position {position:.3g} m (unstable settings?)")
+            return self.finish(
+                "diverged", f"states diverged: vehicle {index} at step {step} has position {position:.3g} m (unstable settings?)"
+            )
         self.latest_velocity[i] = velocity
         if self.config.disturbance.state_dependent and not self.realtime:
             errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
@@ -244,7 +246,9 @@ class Supervisor:
         limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
         if now - self.last_advance > limit:
             lagging = int(np.argmin(self.last_step)) + 1
-            return self.finish("vehicle_lost", f"vehicle {lagging} is not alive: no step after {self.last_step[lagging - 1]} for {limit:.0f} s")
+            return self.finish(
+                "vehicle_lost", f"vehicle {lagging} is not alive: no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
+            )
         self.report_progress()
         self.bag.maybe_write_metadata()
 
@@ -252,7 +256,13 @@ class Supervisor:
         c = self.config
         elapsed = time.monotonic() - self.started
         done = max(int(self.last_step.min()), 0)
-        line = {"step": done, "num_steps": c.num_steps, "sim_time": done * c.dt, "wall_time": elapsed, "steps_per_s": done / elapsed if elapsed > 0 else 0.0}
+        line: dict[str, Any] = {
+            "step": done,
+            "num_steps": c.num_steps,
+            "sim_time": done * c.dt,
+            "wall_time": elapsed,
+            "steps_per_s": done / elapsed if elapsed > 0 else 0.0,
+        }
         if final:
             line.update(status=self.status, message=self.message, messages=self.bag.message_count)
         print(json.dumps(line), flush=True)

@@ -20,11 +20,11 @@ from collections import deque
 from dataclasses import dataclass
 
 import rclpy
+from platoon_core.control import LocalGains, hold_step, local_control_force
+from platoon_core.params import ParameterError
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from platoon_core.control import LocalGains, hold_step, local_control_force
-from platoon_core.params import ParameterError
 from platoon_msgs.msg import Disturbance, VehicleState
 from platoon_nodes import topics
 from platoon_nodes.lean import declare, lean_node
@@ -94,7 +94,12 @@ class VehicleNode:
             raise ParameterError("index", f"must be in 1..num_vehicles = {self.num_vehicles}, got {index}")
         self.is_last = index == self.num_vehicles
         self.gains = LocalGains(
-            hp=p["hp"], hd=p["hd"], r=p["r"], a=p["a"], m=p["m"], spacing=p["spacing"],
+            hp=p["hp"],
+            hd=p["hd"],
+            r=p["r"],
+            a=p["a"],
+            m=p["m"],
+            spacing=p["spacing"],
             r_follower=0.0 if self.is_last else p["r_follower"],
             a_follower=0.0 if self.is_last else p["a_follower"],
             spacing_follower=0.0 if self.is_last else p["spacing_follower"],
@@ -207,8 +212,13 @@ class VehicleNode:
 
     def _integrate(self, predecessor: Neighbour, follower: Neighbour | None, disturbance: float) -> None:
         force, spacing_error = local_control_force(
-            self.gains, self.position, self.velocity, predecessor.position, predecessor.velocity,
-            None if follower is None else follower.position, None if follower is None else follower.velocity,
+            self.gains,
+            self.position,
+            self.velocity,
+            predecessor.position,
+            predecessor.velocity,
+            None if follower is None else follower.position,
+            None if follower is None else follower.velocity,
         )
         acceleration = (force + disturbance) / self.gains.m
         self.position, self.velocity = hold_step(self.position, self.velocity, acceleration, self.dt)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from platoon_core.control import LocalGains, control_forces, hold_step, local_control_force
 from platoon_core.params import PlatoonParams
 
@@ -14,7 +13,14 @@ def test_local_and_vectorised_law_agree_bitwise(seed: int) -> None:
     rng = np.random.default_rng(seed)
     N = int(rng.integers(1, 12))
     p = PlatoonParams.create(
-        N, rng.uniform(-0.5, 1.5), rng.uniform(-0.5, 1.5), rng.uniform(0.1, 3, N), rng.uniform(0.1, 3, N), rng.uniform(0.5, 2, N), rng.uniform(0, 5, N), warn=False
+        N,
+        rng.uniform(-0.5, 1.5),
+        rng.uniform(-0.5, 1.5),
+        rng.uniform(0.1, 3, N),
+        rng.uniform(0.1, 3, N),
+        rng.uniform(0.5, 2, N),
+        rng.uniform(0, 5, N),
+        warn=False,
     )
     x0, v0 = rng.normal(), rng.normal()
     x, v = rng.normal(size=N) * 3, rng.normal(size=N)

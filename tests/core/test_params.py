@@ -7,7 +7,6 @@ import warnings
 
 import numpy as np
 import pytest
-
 from platoon_core.params import ParameterError, PlatoonParams, TheoryWarning
 
 

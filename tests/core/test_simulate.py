@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_continuous, simulate_sampled
@@ -32,7 +31,9 @@ def test_platoon_starts_in_equilibrium_and_follows_a_constant_leader() -> None:
     assert np.abs(run.velocity - 2.0).max() < 1e-12
 
 
-@pytest.mark.parametrize("text", ["constant:speed=3", "step:speed=1,time=2", "ramp:accel=1,end=3", "sine:amplitude=1", "brake:time=1,decel=2"])
+@pytest.mark.parametrize(
+    "text", ["constant:speed=3", "step:speed=1,time=2", "ramp:accel=1,end=3", "sine:amplitude=1", "brake:time=1,decel=2"]
+)
 def test_leader_positions_integrate_their_velocities(text: str) -> None:
     leader = parse_leader(text)
     t = np.linspace(0, 10, 20001)
@@ -41,9 +42,11 @@ def test_leader_positions_integrate_their_velocities(text: str) -> None:
     assert states[:, 0] - states[0, 0] == pytest.approx(integral, abs=1e-3)
 
 
-@pytest.mark.parametrize("text", ["pulse:vehicle=9", "step:vehicle=0", "warp", "pulse:colour=1", "sine:frequency=x", "worst:tf=0", "pulse:width=-1"])
+@pytest.mark.parametrize(
+    "text", ["pulse:vehicle=9", "step:vehicle=0", "warp", "pulse:colour=1", "sine:frequency=x", "worst:tf=0", "pulse:width=-1"]
+)
 def test_bad_disturbances_name_the_argument(text: str) -> None:
-    with pytest.raises(ParameterError, match="^disturbance:"):
+    with pytest.raises(ParameterError, match=r"^disturbance:"):
         parse_disturbance(text, PlatoonParams.create(3), 0.1, 10)
 
 

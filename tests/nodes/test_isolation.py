@@ -38,7 +38,9 @@ LISTENER = textwrap.dedent(
 
 def listen(domain: int, seconds: float) -> str:
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain)}
-    return subprocess.run([sys.executable, "-c", LISTENER, str(seconds)], env=env, capture_output=True, text=True, timeout=60).stdout.strip()
+    return subprocess.run(
+        [sys.executable, "-c", LISTENER, str(seconds)], env=env, capture_output=True, text=True, timeout=60
+    ).stdout.strip()
 
 
 def test_domains_isolate_runs() -> None:

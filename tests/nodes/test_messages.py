@@ -34,15 +34,40 @@ PUBLISHER = textwrap.dedent(
 
 def samples() -> list[object]:
     """One message of each type with every field set to a distinctive value."""
-    state = VehicleState(index=7, step=123456789012, position=-1.25e3, velocity=3.5, acceleration=-0.125, control_force=42.0, disturbance=1e-9, spacing_error=-7.75)
+    state = VehicleState(
+        index=7,
+        step=123456789012,
+        position=-1.25e3,
+        velocity=3.5,
+        acceleration=-0.125,
+        control_force=42.0,
+        disturbance=1e-9,
+        spacing_error=-7.75,
+    )
     state.header.stamp.sec, state.header.stamp.nanosec = 12, 345
     state.header.frame_id = "run-abc"
     disturbance = Disturbance(index=3, step=10, last_step=17, force=-2.5)
     disturbance.header.frame_id = "run-abc"
     config = PlatoonConfig(
-        run_id="run-abc", software_version="platoon test", num_vehicles=3, hp=0.5, hd=0.2, r=[3.0, 2.0, 1.0], a=[1.0, 1.5, 2.0],
-        m=[1.0, 1.1, 1.2], spacing=[5.0, 6.0, 7.0], mode="lockstep", dt=0.05, duration=10.0, num_steps=200, leader="step:speed=1",
-        disturbance="pulse:vehicle=2", seed=99, window=8, delay_ms=2.5, loss=0.1,
+        run_id="run-abc",
+        software_version="platoon test",
+        num_vehicles=3,
+        hp=0.5,
+        hd=0.2,
+        r=[3.0, 2.0, 1.0],
+        a=[1.0, 1.5, 2.0],
+        m=[1.0, 1.1, 1.2],
+        spacing=[5.0, 6.0, 7.0],
+        mode="lockstep",
+        dt=0.05,
+        duration=10.0,
+        num_steps=200,
+        leader="step:speed=1",
+        disturbance="pulse:vehicle=2",
+        seed=99,
+        window=8,
+        delay_ms=2.5,
+        loss=0.1,
     )
     return [state, disturbance, config]
 

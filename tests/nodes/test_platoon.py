@@ -13,13 +13,28 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from rosbags.highlevel import AnyReader
-
 from platoon_core.bag import typestore
 from platoon_core.bagread import read_run
+from rosbags.highlevel import AnyReader
+
 from tests.helpers import SCRIPTS, run_script
 
-HETEROGENEOUS = ["--N", "5", "--hp", "0.4", "--hd", "0.1", "--r", "2,1.8,1.5,1.5,1", "--a", "1,2,1.5,1,0.5", "--m", "1,2,1.5,1,0.8", "--spacing", "5,6,5,7,6"]
+HETEROGENEOUS = [
+    "--N",
+    "5",
+    "--hp",
+    "0.4",
+    "--hd",
+    "0.1",
+    "--r",
+    "2,1.8,1.5,1.5,1",
+    "--a",
+    "1,2,1.5,1,0.5",
+    "--m",
+    "1,2,1.5,1,0.8",
+    "--spacing",
+    "5,6,5,7,6",
+]
 
 
 def children_of(pid: int) -> list[int]:
@@ -57,7 +72,19 @@ def relative_error(a: np.ndarray, b: np.ndarray) -> float:
 
 @pytest.mark.parametrize(("processes", "disturbance"), [("1", "pulse:vehicle=3,force=2,start=0.5,width=0.5"), ("5", "worst:tf=1")])
 def test_lockstep_run_equals_the_reference_simulator(tmp_path: Path, processes: str, disturbance: str) -> None:
-    common = [*HETEROGENEOUS, "--leader", "step:speed=1", "--disturbance", disturbance, "--dt", "0.05", "--duration", "3", "--out", str(tmp_path)]
+    common = [
+        *HETEROGENEOUS,
+        "--leader",
+        "step:speed=1",
+        "--disturbance",
+        disturbance,
+        "--dt",
+        "0.05",
+        "--duration",
+        "3",
+        "--out",
+        str(tmp_path),
+    ]
     distributed = run_script("spawn_platoon.py", *common, "--name", "ros", "--processes", processes, "--quiet")
     assert distributed.returncode == 0, distributed.stdout + distributed.stderr
     reference = run_script("simulate.py", *common, "--name", "ref")
@@ -72,7 +99,24 @@ def test_lockstep_run_equals_the_reference_simulator(tmp_path: Path, processes: 
 
 
 def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> None:
-    result = run_script("spawn_platoon.py", "--N", "4", "--hp", "0.5", "--mode", "realtime", "--dt", "0.02", "--duration", "2", "--out", str(tmp_path), "--name", "rt", "--quiet")
+    result = run_script(
+        "spawn_platoon.py",
+        "--N",
+        "4",
+        "--hp",
+        "0.5",
+        "--mode",
+        "realtime",
+        "--dt",
+        "0.02",
+        "--duration",
+        "2",
+        "--out",
+        str(tmp_path),
+        "--name",
+        "rt",
+        "--quiet",
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     run = read_run(tmp_path / "rt")
     assert (run.counts[1:] == 1).all()
@@ -80,7 +124,12 @@ def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> No
 
 
 def start_spawn(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, str(SCRIPTS / "spawn_platoon.py"), *args, "--out", str(tmp_path), "--name", "run", "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *args, "--out", str(tmp_path), "--name", "run", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) -> None:
@@ -139,7 +188,24 @@ def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
 
 
 def test_an_unstable_configuration_stops_early_with_a_clear_message(tmp_path: Path) -> None:
-    result = run_script("spawn_platoon.py", "--N", "20", "--hp", "0", "--hd", "0.9", "--dt", "0.1", "--duration", "100000", "--out", str(tmp_path), "--name", "unstable", "--quiet")
+    result = run_script(
+        "spawn_platoon.py",
+        "--N",
+        "20",
+        "--hp",
+        "0",
+        "--hd",
+        "0.9",
+        "--dt",
+        "0.1",
+        "--duration",
+        "100000",
+        "--out",
+        str(tmp_path),
+        "--name",
+        "unstable",
+        "--quiet",
+    )
     assert result.returncode == 3, result.stdout + result.stderr
     assert "diverged" in result.stdout and "vehicle" in result.stdout
     run = read_run(tmp_path / "unstable")
