@@ -166,7 +166,8 @@ class Supervisor:
                         return  # needs every vehicle's state at step k
                     errors = self.velocity_error.pop(k)
                     self.velocity_count.pop(k)
-                    self._publish_disturbances(k, profile.forces(k, lambda: errors)[None, :]  # noqa: B023 - called right here)
+                    forces = profile.forces(k, lambda: errors)  # noqa: B023 - called right here
+                    self._publish_disturbances(k, forces[None, :])
                 else:
                     last = min(k + c.window, K)
                     self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, last)]))
