@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
 from platoon_core.control import control_forces, hold_step
 from platoon_core.matrices import position_coupling, velocity_coupling
 from platoon_core.params import PlatoonParams
@@ -41,7 +40,7 @@ def bench_sigma_min(sizes: list[int], dense_limit: int) -> list[str]:
     for N in sizes:
         p = PlatoonParams.create(N, 0.5)
         sparse_time, value = timed(sigma_min, p)
-        if N <= dense_limit:
+        if dense_limit >= N:
             dense_time, dense_value = timed(sigma_min_dense, p)
             assert abs(dense_value - value) <= 1e-8 * dense_value
             rows.append(f"| {N} | {sparse_time:.3f} | {dense_time:.2f} | {dense_time / sparse_time:.0f}x | {value:.4e} |")
@@ -86,9 +85,26 @@ def bench_platoon(N: int, processes: int, duration: float) -> str:
         env = {**os.environ, "ROS_DOMAIN_ID": str(150 + N % 50), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         started = time.perf_counter()
         result = subprocess.run(
-            [sys.executable, str(ROOT / "scripts/spawn_platoon.py"), "--N", str(N), "--hp", "0.5", "--duration", str(duration),
-             "--processes", str(processes), "--out", out, "--name", "b"],
-            capture_output=True, text=True, env=env, timeout=900,
+            [
+                sys.executable,
+                str(ROOT / "scripts/spawn_platoon.py"),
+                "--N",
+                str(N),
+                "--hp",
+                "0.5",
+                "--duration",
+                str(duration),
+                "--processes",
+                str(processes),
+                "--out",
+                out,
+                "--name",
+                "b",
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=900,
         )
         wall = time.perf_counter() - started
     rates = [float(m) for m in re.findall(r"(\d+) steps/s", result.stderr)]

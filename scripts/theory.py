@@ -1,0 +1,166 @@
+#!/usr/bin/env python3
+"""Theory of the paper, computed: sigma_min, the energy bound against the exact worst case, stability, norms.
+
+python scripts/theory.py sigma-min --hp 0,0.1,0.5 --N 10,100,1000 [--png sigma.png] [--json]
+python scripts/theory.py bound --hp 0.5 --N 5,10,20,40,80
+python scripts/theory.py critical-length --hp 0.2 --hd 0.5
+python scripts/theory.py stability-map --n-max 12 --png nstab.png
+python scripts/theory.py hinf --hp 0.5 --hd 0 --N 5,10,20
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv
+
+ensure_venv()
+
+import numpy as np  # noqa: E402
+from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
+
+from platoon_core import theory  # noqa: E402
+
+
+def floats(text: str) -> list[float]:
+    return [float(x) for x in text.split(",")]
+
+
+def ints(text: str) -> list[int]:
+    return [int(x) for x in text.split(",")]
+
+
+def sigma_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = []
+    for hp in args.hp:
+        for N in args.N:
+            p = PlatoonParams.create(N, hp, warn=False)
+            rows.append({"hp": hp, "N": N, "sigma_min": theory.sigma_min(p), "lemma_lower_bound": theory.sigma_min_lower_bound(p)})
+    return rows
+
+
+def bound_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = []
+    for hp in args.hp:
+        for hd in args.hd:
+            for N in args.N:
+                p = PlatoonParams.create(N, hp, hd, warn=False)
+                bound = theory.energy_bound(p)
+                exact = theory.worst_case_gain(p).gain
+                rows.append({"hp": hp, "hd": hd, "N": N, "paper_bound": bound, "exact_worst_gain": exact, "bound_holds": exact <= bound})
+    return rows
+
+
+def hinf_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = []
+    for hp in args.hp:
+        for hd in args.hd:
+            for N in args.N:
+                p = PlatoonParams.create(N, hp, hd, warn=False)
+                peak, omega = theory.hinf_norm(p)
+                rows.append({"hp": hp, "hd": hd, "N": N, "hinf": peak, "peak_frequency": omega, "h2": theory.h2_norm(p)})
+    return rows
+
+
+def critical_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    rows = []
+    for hp in args.hp:
+        for hd in args.hd:
+            scan = theory.critical_length(hp, hd, args.n_max)
+            rows.append({"hp": hp, "hd": hd, "n_stab": scan.n_stab, "unstable": scan.unstable, "n_max": scan.n_max})
+    return rows
+
+
+def stability_map(args: argparse.Namespace) -> list[dict[str, Any]]:
+    hps, hds = np.linspace(0, 2, args.grid), np.linspace(0, 4, args.grid)
+    return [
+        {"hp": float(hp), "hd": float(hd), "n_stab": theory.critical_length(float(hp), float(hd), args.n_max).n_stab}
+        for hp in hps
+        for hd in hds
+    ]
+
+
+def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 4))
+    if command == "sigma-min":
+        for hp in sorted({r["hp"] for r in rows}):
+            sel = [r for r in rows if r["hp"] == hp]
+            ax.loglog([r["N"] for r in sel], [r["sigma_min"] for r in sel], "o-", label=f"hp = {hp:g}")
+        Ns = np.array(sorted({r["N"] for r in rows}), dtype=float)
+        ax.loglog(Ns, 1 / Ns**2, "k:", label="1/N²")
+        ax.loglog(Ns, 1 / Ns, "k--", label="1/N")
+        ax.set(xlabel="N", ylabel="σ_min((B + hp|B|) R Bᵀ)")
+    elif command == "bound":
+        for key, style in (("paper_bound", "--"), ("exact_worst_gain", "o-")):
+            ax.loglog([r["N"] for r in rows], [r[key] for r in rows], style, label=key.replace("_", " "))
+        ax.set(xlabel="N", ylabel="sup max_t H(t) for ||d||₂ = 1 [J]")
+    elif command == "stability-map":
+        hp = np.array([r["hp"] for r in rows])
+        hd = np.array([r["hd"] for r in rows])
+        n = np.array([n_max + 1 if r["n_stab"] is None else r["n_stab"] for r in rows], dtype=float)
+        sc = ax.scatter(hp, hd, c=np.minimum(n, 11), cmap="rainbow_r", marker="s", s=30)
+        fig.colorbar(sc, label="N_stab (11 = more than 10)")
+        ax.plot([0, 1, 2], [0, 1, 1], "r-", label="hd = hp, hd < 1")
+        ax.set(xlabel="hp", ylabel="hd")
+    else:
+        for key in ("hinf", "h2"):
+            ax.loglog([r["N"] for r in rows], [r[key] for r in rows], "o-", label=key)
+        ax.set(xlabel="N", ylabel="norm from d to Δ")
+    ax.legend()
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf"))
+    parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
+    parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
+    parser.add_argument("--hd", type=floats, default=[0.0])
+    parser.add_argument("--n-max", type=int, default=30, help="longest string scanned for N_stab")
+    parser.add_argument("--grid", type=int, default=21, help="stability-map: points per axis")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    parser.add_argument("--png", default=None, help="also write a figure")
+    args = parser.parse_args(argv)
+    if any(n < 1 for n in args.N):
+        parser.error("argument --N: every N must be >= 1")
+    if not 1 <= args.n_max <= 500:
+        parser.error("argument --n-max: must be in 1..500")
+    try:
+        command = {
+            "sigma-min": sigma_rows,
+            "bound": bound_rows,
+            "hinf": hinf_rows,
+            "critical-length": critical_rows,
+            "stability-map": stability_map,
+        }
+        rows = command[args.command](args)
+    except ParameterError as error:
+        parser.error(f"argument --{error.name}: {error}")
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        keys = list(rows[0])
+        print("  ".join(f"{k:>16}" for k in keys))
+        for row in rows:
+            print("  ".join(f"{v:>16.6g}" if isinstance(v, float) else f"{v!s:>16}" for v in row.values()))
+        if args.command == "bound" and not all(r["bound_holds"] for r in rows):
+            print("NOTE: the paper's bound does NOT hold where bound_holds is False (exact worst case from the Gramian).")
+    if args.png:
+        figure(args.command, rows, args.png, args.n_max)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
