@@ -44,26 +44,25 @@ def sigma_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     return rows
 
 
+def grid(args: argparse.Namespace) -> list[PlatoonParams]:
+    """Every (hp, hd, N) combination of the command line."""
+    return [PlatoonParams.create(N, hp, hd, warn=False) for hp in args.hp for hd in args.hd for N in args.N]
+
+
 def bound_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     rows = []
-    for hp in args.hp:
-        for hd in args.hd:
-            for N in args.N:
-                p = PlatoonParams.create(N, hp, hd, warn=False)
-                bound = theory.energy_bound(p)
-                exact = theory.worst_case_gain(p).gain
-                rows.append({"hp": hp, "hd": hd, "N": N, "paper_bound": bound, "exact_worst_gain": exact, "bound_holds": exact <= bound})
+    for p in grid(args):
+        bound = theory.energy_bound(p)
+        exact = theory.worst_case_gain(p).gain
+        rows.append({"hp": p.hp, "hd": p.hd, "N": p.N, "paper_bound": bound, "exact_worst_gain": exact, "bound_holds": exact <= bound})
     return rows
 
 
 def hinf_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     rows = []
-    for hp in args.hp:
-        for hd in args.hd:
-            for N in args.N:
-                p = PlatoonParams.create(N, hp, hd, warn=False)
-                peak, omega = theory.hinf_norm(p)
-                rows.append({"hp": hp, "hd": hd, "N": N, "hinf": peak, "peak_frequency": omega, "h2": theory.h2_norm(p)})
+    for p in grid(args):
+        peak, omega = theory.hinf_norm(p)
+        rows.append({"hp": p.hp, "hd": p.hd, "N": p.N, "hinf": peak, "peak_frequency": omega, "h2": theory.h2_norm(p)})
     return rows
 
 

@@ -77,7 +77,7 @@ CLOCK_DTYPE = np.dtype(
 )
 
 
-def decode(messages: list[bytes], dtype_for: type | None = None, kind: str = "state") -> npt.NDArray[np.void]:
+def decode(messages: list[bytes], kind: str = "state") -> npt.NDArray[np.void]:
     """Decode equally sized serialized messages in one go."""
     if not messages:
         return np.zeros(0, dtype=vehicle_state_dtype(0))

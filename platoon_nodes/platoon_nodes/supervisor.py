@@ -111,6 +111,7 @@ class Supervisor:
         self.last_advance = self.started
         self.progress_min = -1
         self.seen_publishers = np.zeros(N, dtype=bool)
+        self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
         self.node.create_timer(0.5, self.watch)
         if self.realtime:
             self.node.create_timer(c.dt, self.realtime_tick)
@@ -182,14 +183,11 @@ class Supervisor:
             return
         if k < c.num_steps:
             forces = c.disturbance.forces(k, lambda: self.latest_velocity - self.leader_states[k, 1])
-            if k == 0 or self._changed(forces):
+            if self.last_forces is None or np.any(forces != self.last_forces):
                 self._publish_disturbances(k, forces[None, :])
-                self._last_forces = forces
+                self.last_forces = forces
         self._publish_leader(k)
         self.next_input += 1
-
-    def _changed(self, forces: np.ndarray) -> bool:
-        return bool(np.any(forces != getattr(self, "_last_forces", None)))
 
     # ------------------------------------------------------------------ input
 
