@@ -9,6 +9,7 @@ Each figure is measured against its baseline in the same run on the same machine
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import re
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from platoon_core.control import control_forces, hold_step
 from platoon_core.matrices import position_coupling, velocity_coupling
-from platoon_core.params import PlatoonParams
+from platoon_core.params import FloatArray, PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
 from platoon_core.theory import sigma_min, sigma_min_dense
@@ -52,7 +53,8 @@ def bench_sigma_min(sizes: list[int], dense_limit: int) -> list[str]:
 def dense_reference_steps(p: PlatoonParams, steps: int, dt: float) -> float:
     """Baseline: the same sampled-data loop with dense coupling matrices (F = -Lv v~ + P Delta)."""
     lv, pc = velocity_coupling(p).toarray(), position_coupling(p).toarray()
-    x, v = p.initial_positions(), np.zeros(p.N)
+    x: FloatArray = p.initial_positions()
+    v: FloatArray = np.zeros(p.N)
     start = time.perf_counter()
     for k in range(steps):
         x0, v0 = k * dt, 1.0
@@ -80,37 +82,142 @@ def bench_reference(N: int, steps: int, dense_steps: int) -> list[str]:
     ]
 
 
-def bench_platoon(N: int, processes: int, duration: float) -> str:
+def ros_env(N: int) -> dict[str, str]:
+    return {**os.environ, "ROS_DOMAIN_ID": str(150 + N % 50), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc's parent links)."""
+    parents: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parents.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = [], [pid]
+    while todo:
+        children = parents.get(todo.pop(), [])
+        found += children
+        todo += children
+    return found
+
+
+def pss_kib(pid: int) -> tuple[str, int]:
+    """(command line, proportional set size in KiB): shared pages split among the processes sharing them."""
+    try:
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        rollup = Path(f"/proc/{pid}/smaps_rollup").read_text()
+    except OSError:
+        return "", 0
+    match = re.search(r"^Pss:\s+(\d+) kB", rollup, re.M)
+    return cmdline, int(match.group(1)) if match else 0
+
+
+def run_platoon(N: int, processes: int, duration: float, *extra: str) -> dict[str, float]:
+    """One spawn_platoon.py run: running rate, start-up, peak memory of the vehicle and supervisor processes."""
     with tempfile.TemporaryDirectory() as out:
-        env = {**os.environ, "ROS_DOMAIN_ID": str(150 + N % 50), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-        started = time.perf_counter()
-        result = subprocess.run(
-            [
-                sys.executable,
-                str(ROOT / "scripts/spawn_platoon.py"),
-                "--N",
-                str(N),
-                "--hp",
-                "0.5",
-                "--duration",
-                str(duration),
-                "--processes",
-                str(processes),
-                "--out",
-                out,
-                "--name",
-                "b",
-            ],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=900,
+        command = [sys.executable, str(ROOT / "scripts/spawn_platoon.py"), "--N", str(N), "--hp", "0.5", "--duration", str(duration)]
+        command += ["--processes", str(processes), "--out", out, "--name", "b", "--quiet", *extra]
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ros_env(N))
+        vehicle_kib = supervisor_kib = 0
+        while proc.poll() is None:
+            time.sleep(0.5)
+            sampled = [pss_kib(pid) for pid in descendants(proc.pid)]
+            vehicle_kib = max(vehicle_kib, sum(k for c, k in sampled if "platoon_nodes.vehicle" in c))
+            supervisor_kib = max(supervisor_kib, sum(k for c, k in sampled if "platoon_nodes.supervisor" in c))
+        stdout, stderr = proc.communicate()
+    if proc.returncode != 0:
+        raise RuntimeError(f"spawn_platoon.py failed ({proc.returncode}): {stdout}{stderr}")
+
+    def figure(pattern: str) -> float:
+        match = re.search(pattern, stdout)
+        return float(match.group(1)) if match else float("nan")
+
+    return {
+        "running": figure(r"running:\s+([\d.]+) steps/s"),
+        "startup": figure(r"start-up:\s+([\d.]+) s"),
+        "vehicle_mib": vehicle_kib / 1024,
+        "supervisor_mib": supervisor_kib / 1024,
+        "missed": figure(r"realtime: (\d+) of"),
+        "periods": figure(r"of (\d+) control periods"),
+        "held": figure(r"missed, (\d+) held"),
+        "interval": figure(r"max period ([\d.]+) ms"),
+        "age": figure(r"max neighbour age ([\d.]+) ms"),
+    }
+
+
+def run_bare(N: int, processes: int, steps: int) -> float:
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "bench/bare_rclpy.py"), "--N", str(N), "--processes", str(processes), "--steps", str(steps)],
+        capture_output=True,
+        text=True,
+        env=ros_env(N),
+        timeout=900,
+        check=True,
+    )
+    return float(json.loads(result.stdout.strip().splitlines()[-1])["steps_per_s"])
+
+
+def bench_middleware(layouts: list[tuple[int, int]], duration: float, repeats: int) -> list[str]:
+    """The platoon's lockstep rate against the bare rclpy limit, interleaved, median of ``repeats``."""
+    rows = [
+        "| N | vehicle processes | bare rclpy steps/s | platoon steps/s | platoon / bare | vehicle-steps/s | faster than real time |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for N, processes in layouts:
+        bare, ours = [], []
+        for _ in range(repeats):
+            bare.append(run_bare(N, processes, int(duration / 0.05)))
+            ours.append(run_platoon(N, processes, duration)["running"])
+        b, o = float(np.median(bare)), float(np.median(ours))
+        rows.append(f"| {N} | {processes} | {b:.0f} | {o:.0f} | {o / b:.0%} | {o * N:.0f} | {o * 0.05:.1f}x |")
+        print(rows[-1], file=sys.stderr, flush=True)
+    return rows
+
+
+def bench_startup_memory(N: int, layouts: list[int], duration: float) -> list[str]:
+    rows = [
+        "| N | vehicle processes | start-up to first step [s] | vehicle processes PSS [MiB] | per vehicle [MiB] | supervisor PSS [MiB] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for processes in layouts:
+        r = run_platoon(N, processes, duration)
+        rows.append(
+            f"| {N} | {processes} | {r['startup']:.1f} | {r['vehicle_mib']:.0f} | {r['vehicle_mib'] / N:.1f} | {r['supervisor_mib']:.0f} |"
         )
-        wall = time.perf_counter() - started
-    rates = [float(m) for m in re.findall(r"(\d+) steps/s", result.stderr)]
-    peak = max(rates) if rates else float("nan")
-    steps = duration / 0.05
-    return f"| {N} | {processes} | {steps:.0f} | {wall:.1f} | {peak:.0f} | {peak * N:.0f} | {peak * 0.05:.1f}x |"
+        print(rows[-1], file=sys.stderr, flush=True)
+    return rows
+
+
+def sleep_loop_misses(rate_hz: float, duration: float) -> tuple[int, int, float]:
+    """The machine's own timer jitter: a bare Python loop sleeping to a fixed-rate schedule."""
+    period, stamps = 1 / rate_hz, [time.monotonic()]
+    deadline = stamps[0]
+    while stamps[-1] - stamps[0] < duration:
+        deadline += period
+        time.sleep(max(deadline - time.monotonic(), 0.0))
+        stamps.append(time.monotonic())
+    intervals = np.diff(stamps)
+    periods = np.maximum(np.round(intervals / period), 1)
+    return int(periods.sum()), int((periods - 1).sum()), float(intervals.max() * 1e3)
+
+
+def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float) -> list[str]:
+    periods, missed, longest = sleep_loop_misses(rate_hz, duration)
+    rows = [
+        "| N | rate | vehicle processes | control periods | missed | held | longest control period [ms] | max neighbour age [ms] |",
+        "|---|---|---|---|---|---|---|---|",
+        f"| (baseline: Python sleep loop) | {rate_hz:.0f} Hz | 1 | {periods} | {missed} ({missed / periods:.2%}) | | {longest:.1f} | |",
+    ]
+    for processes in layouts:
+        r = run_platoon(N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
+        rows.append(
+            f"| {N} | {rate_hz:.0f} Hz | {processes} | {r['periods']:.0f} | {r['missed']:.0f} ({r['missed'] / r['periods']:.2%}) |"
+            f" {r['held']:.0f} | {r['interval']:.1f} | {r['age']:.1f} |"
+        )
+        print(rows[-1], file=sys.stderr, flush=True)
+    return rows
 
 
 def main() -> int:
@@ -123,10 +230,13 @@ def main() -> int:
     print("| what | time | per step |\n|---|---|---|")
     print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
     print()
-    print("| N | processes | steps | wall incl. start-up [s] | steps/s (running) | vehicle-steps/s | faster than real time |")
-    print("|---|---|---|---|---|---|---|")
-    for N, processes in ((10, 1), (10, 2), (10, 10), (30, 1), (30, 2), (30, 30), (100, 2), (100, 4)):
-        print(bench_platoon(N, processes, 20.0 if args.quick else 60.0), flush=True)
+    duration = 20.0 if args.quick else 60.0
+    layouts = [(10, 1), (10, 2), (10, 10), (30, 1), (30, 2), (30, 30), (100, 1), (100, 2), (100, 4)]
+    print("\n".join(bench_middleware(layouts, duration, 1 if args.quick else 3)))
+    print()
+    print("\n".join(bench_startup_memory(30, [1, 2, 30], duration)))
+    print()
+    print("\n".join(bench_realtime(30, [1, 2], 20.0, duration)))
     return 0
 
 

@@ -18,9 +18,8 @@ ensure_venv()
 
 from platoon_core.metrics import summary  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
-from platoon_core.record import write_trajectory_bag  # noqa: E402
+from platoon_core.record import reference_run  # noqa: E402
 from platoon_core.run import DEFAULT_WINDOW, add_run_arguments, config_from_args  # noqa: E402
-from platoon_core.simulate import simulate_continuous, simulate_sampled  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,16 +38,7 @@ def main(argv: list[str] | None = None) -> int:
     if directory.exists():
         parser.error(f"argument --name: {directory} exists already")
     started = time.monotonic()
-    run = simulate_sampled if args.integrator == "sampled" else simulate_continuous
-    trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
-    bag = write_trajectory_bag(config, trajectory, directory)
-    status = "diverged" if trajectory.diverged_at else "completed"
-    message = (
-        f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
-        if trajectory.diverged_at
-        else "reference run completed"
-    )
-    bag.close(status, {"message": message, "integrator": args.integrator})
+    trajectory, bag, status, message = reference_run(config, directory, args.integrator)
     s = summary(trajectory)
     print(f"run: {status}: {message}")
     print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")

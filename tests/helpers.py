@@ -6,6 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from platoon_core.bag import typestore
+from rosbags.highlevel import AnyReader
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
 
@@ -13,3 +19,54 @@ SCRIPTS = ROOT / "scripts"
 def run_script(name: str, *args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
     """Run scripts/<name> with the venv's interpreter; capture its output."""
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], capture_output=True, text=True, timeout=timeout)
+
+
+HETEROGENEOUS = [
+    "--N",
+    "5",
+    "--hp",
+    "0.4",
+    "--hd",
+    "0.1",
+    "--r",
+    "2,1.8,1.5,1.5,1",
+    "--a",
+    "1,2,1.5,1,0.5",
+    "--m",
+    "1,2,1.5,1,0.8",
+    "--spacing",
+    "5,6,5,7,6",
+]
+
+
+def children_of(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
+    return [int(p) for p in out]
+
+
+def cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def assert_readable_by_rosbags_and_mcap(directory: Path) -> int:
+    with AnyReader([directory], default_typestore=typestore()) as reader:
+        count = sum(1 for connection, _, raw in reader.messages() if reader.deserialize(raw, connection.msgtype) is not None)
+    with open(next(directory.glob("*.mcap")), "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        assert sum(1 for _ in reader.iter_decoded_messages()) == count
+    return count
+
+
+def relative_error(a: np.ndarray, b: np.ndarray) -> float:
+    scale = np.maximum(np.abs(b), 1e-300)
+    return float(np.nanmax(np.abs(a - b) / scale))

@@ -29,6 +29,7 @@ INFINITE = {"sec": 9223372036, "nsec": 854775807}
 STATE_TYPE = "platoon_msgs/msg/VehicleState"
 DISTURBANCE_TYPE = "platoon_msgs/msg/Disturbance"
 CONFIG_TYPE = "platoon_msgs/msg/PlatoonConfig"
+DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 
 
 def msg_directories() -> list[Path]:
@@ -134,6 +135,8 @@ class BagWriter:
 
     def write(self, topic: str, time_ns: int, data: bytes) -> None:
         """Append one serialized message received (or stamped) at ``time_ns``."""
+        if self._closed:
+            raise ValueError(f"bag {self.directory} is closed")
         self._writer.add_message(
             channel_id=self._channels[topic], log_time=time_ns, data=data, publish_time=time_ns, sequence=self._sequence
         )
@@ -143,6 +146,10 @@ class BagWriter:
             self.start_ns = time_ns
         if self.end_ns is None or time_ns > self.end_ns:
             self.end_ns = time_ns
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
     @property
     def message_count(self) -> int:

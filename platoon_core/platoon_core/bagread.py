@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,8 +12,8 @@ import numpy as np
 import yaml
 from mcap.reader import make_reader
 
-from platoon_core.bag import CONFIG_TYPE, STATE_TYPE, typestore
-from platoon_core.cdr import STATE_FIELDS, decode
+from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestore
+from platoon_core.cdr import STATE_FIELDS, StateCodec, decode
 from platoon_core.run import RunConfig
 from platoon_core.simulate import Trajectory
 
@@ -31,10 +32,25 @@ class RecordedRun:
     states: dict[str, np.ndarray]  # field -> (N + 1, K + 1) array, row 0 = leader; NaN where missing
     counts: np.ndarray  # (N + 1, K + 1) number of messages per vehicle and step
     raw: dict[str, list[bytes]]
+    types: dict[str, str]  # topic -> message type
 
     @property
     def status(self) -> str:
         return str(self.metadata.get("custom_data", {}).get("status", "unknown"))
+
+    def diagnostics(self) -> dict[str, dict[str, str]]:
+        """The last diagnostics each node of this run reported: node name -> key -> value."""
+        latest: dict[str, dict[str, str]] = {}
+        for data in self.raw_of_type(DIAGNOSTICS_TYPE):
+            array: Any = typestore().deserialize_cdr(data, DIAGNOSTICS_TYPE)
+            for status in array.status:
+                if status.hardware_id == self.config.run_id:
+                    latest[status.name] = {kv.key: kv.value for kv in status.values}
+        return latest
+
+    def raw_of_type(self, msgtype: str) -> list[bytes]:
+        """Every recorded message of one type, topic by topic."""
+        return [data for topic, ty in self.types.items() if ty == msgtype for data in self.raw[topic]]
 
     def trajectory(self) -> Trajectory:
         """The recorded run as a :class:`Trajectory` (inputs shifted back to their interval)."""
@@ -51,6 +67,14 @@ class RecordedRun:
             disturbance=s["disturbance"][1:, 1:].T,
             spacing_error=s["spacing_error"][1:, 1:].T,
         )
+
+
+def topic_index(topic: str, N: int) -> int:
+    """The vehicle a state topic belongs to (0 = leader), or -1."""
+    if topic.endswith("/leader/state"):
+        return 0
+    match = re.search(r"/vehicle_(\d+)/state$", topic)
+    return int(match.group(1)) if match and 1 <= int(match.group(1)) <= N else -1
 
 
 def bag_file(directory: Path) -> Path:
@@ -86,14 +110,46 @@ def read_run(directory: str | Path) -> RecordedRun:
     N, K = config.params.N, config.num_steps
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
+    codec = StateCodec(config.run_id)
     for topic, ty in types.items():
-        if ty != STATE_TYPE or not raw[topic]:
+        # what the nodes would have accepted: this run's states, from the topic's own vehicle, finite
+        ours = [data for data in raw[topic] if codec.belongs(data)] if ty == STATE_TYPE else []
+        if not ours:
             continue
-        records = decode(raw[topic])
+        records = decode(ours)[::-1]  # reversed, so that the first of duplicates is written last and kept
         index = records["index"].astype(np.int64)
         step = records["step"].astype(np.int64)
-        keep = (index <= N) & (step <= K)
+        keep = (index == topic_index(topic, N)) & (step <= K) & np.isfinite(records["position"]) & np.isfinite(records["velocity"])
         np.add.at(counts, (index[keep], step[keep]), 1)
         for f in STATE_FIELDS:
             states[f][index[keep], step[keep]] = records[f][keep]
-    return RecordedRun(path, metadata, config, states, counts, dict(raw))
+    return RecordedRun(path, metadata, config, states, counts, dict(raw), types)
+
+
+def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The same state arrays as :func:`read_run`, through rosbags' generic per-message decoder.
+
+    Slower (one Python object per message), but it depends on nothing but the
+    schemas; it is the cross-check of the bulk numpy path, and the route for
+    messages that are not fixed-size.
+    """
+    from rosbags.highlevel import AnyReader
+
+    N, K = config.params.N, config.num_steps
+    states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
+    counts = np.zeros((N + 1, K + 1), dtype=np.int64)
+    seen: set[tuple[int, int]] = set()
+    with AnyReader([Path(directory)], default_typestore=typestore()) as reader:
+        connections = [c for c in reader.connections if c.msgtype == STATE_TYPE]
+        for connection, _, data in reader.messages(connections=connections):
+            msg: Any = reader.deserialize(data, connection.msgtype)
+            i, k = int(msg.index), int(msg.step)
+            usable = msg.header.frame_id == config.run_id and i == topic_index(connection.topic, N) and k <= K
+            if not (usable and np.isfinite(msg.position) and np.isfinite(msg.velocity)):
+                continue
+            counts[i, k] += 1
+            if (i, k) not in seen:  # the first of duplicates, as the nodes use it
+                seen.add((i, k))
+                for f in STATE_FIELDS:
+                    states[f][i, k] = getattr(msg, f)
+    return states, counts

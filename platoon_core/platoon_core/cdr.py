@@ -9,6 +9,8 @@ alignment of each primitive relative to the end of that header.
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 import numpy.typing as npt
 
@@ -69,6 +71,45 @@ def empty(dtype: np.dtype, count: int, frame_id: str) -> npt.NDArray[np.void]:
         records["frame_id_size"] = len(frame_id) + 1
         records["frame_id"] = frame_id.encode()
     return records
+
+
+class StateCodec:
+    """One VehicleState at a time, for the nodes' hot path (struct at the dtype's offsets).
+
+    Decoding to and from rclpy message objects costs more than the control law
+    itself; the nodes read and write the serialized bytes instead. A message is
+    accepted only if its size and frame_id (the run ID) are this run's.
+    """
+
+    def __init__(self, frame_id: str) -> None:
+        encoded = frame_id.encode()
+        dtype = vehicle_state_dtype(len(encoded))
+        self.size = dtype.itemsize
+        self._frame_id = encoded
+        self._template = empty(dtype, 1, frame_id).tobytes()
+        self._index_at = dtype.fields["index"][1]  # type: ignore[index]
+        self._step_at = dtype.fields["step"][1]  # type: ignore[index]
+        self._index = struct.Struct("<I")
+        self._body = struct.Struct("<Q" + "d" * len(STATE_FIELDS))  # step, then the contiguous float64 fields
+        self._stamp = struct.Struct("<iI")
+
+    def belongs(self, data: bytes) -> bool:
+        """True if ``data`` has this run's size and frame_id."""
+        return len(data) == self.size and data[16 : 16 + len(self._frame_id)] == self._frame_id
+
+    def decode(self, data: bytes) -> tuple[int, int, float, float]:
+        """(index, step, position, velocity) of a message that ``belongs``."""
+        (index,) = self._index.unpack_from(data, self._index_at)
+        step, position, velocity, *_ = self._body.unpack_from(data, self._step_at)
+        return index, step, position, velocity
+
+    def encode(self, stamp_ns: int, index: int, step: int, values: tuple[float, ...]) -> bytes:
+        """Serialize a state; ``values`` follow STATE_FIELDS."""
+        buffer = bytearray(self._template)
+        self._stamp.pack_into(buffer, 4, *divmod(stamp_ns, 1_000_000_000))
+        self._index.pack_into(buffer, self._index_at, index)
+        self._body.pack_into(buffer, self._step_at, step, *values)
+        return bytes(buffer)
 
 
 #: rosgraph_msgs/Clock: encapsulation + builtin_interfaces/Time.

@@ -31,3 +31,22 @@ def summary(trajectory: Trajectory) -> dict[str, Any]:
         "energy_bound": bound,
         "bound_held": bool(h_max <= bound * (1 + 1e-9)) if np.isfinite(bound) else None,
     }
+
+
+def diagnostic_totals(reports: dict[str, dict[str, str]]) -> dict[str, float]:
+    """Sum (counts), maximum (``max_*``) and mean (``mean_*``) of the vehicles' last diagnostics."""
+    totals: dict[str, float] = {"vehicles": float(len(reports))}
+    count = max(len(reports), 1)
+    for values in reports.values():
+        for key, text in values.items():
+            try:
+                value = float(text)
+            except ValueError:
+                continue
+            if key.startswith("max_"):
+                totals[key] = max(totals.get(key, value), value)
+            elif key.startswith("mean_"):
+                totals[key] = totals.get(key, 0.0) + value / count
+            elif key not in ("step", "num_steps"):
+                totals[key] = totals.get(key, 0.0) + value
+    return totals

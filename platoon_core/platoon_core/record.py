@@ -85,3 +85,20 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
         for i in range(1, N + 1):
             bag.write(f"{NAMESPACE}/vehicle_{i}/state", t, states[k, i].tobytes())
     return bag
+
+
+def reference_run(config: RunConfig, directory: str | Path, integrator: str = "sampled") -> tuple[Trajectory, BagWriter, str, str]:
+    """Simulate a run centrally and record it as the platoon would: (trajectory, bag, status, message)."""
+    from platoon_core.simulate import simulate_continuous, simulate_sampled
+
+    run = simulate_sampled if integrator == "sampled" else simulate_continuous
+    trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
+    bag = write_trajectory_bag(config, trajectory, directory)
+    status = "diverged" if trajectory.diverged_at else "completed"
+    message = (
+        f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
+        if trajectory.diverged_at
+        else "reference run completed"
+    )
+    bag.close(status, {"message": message, "integrator": integrator, "engine": "reference"})
+    return trajectory, bag, status, message

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,12 +20,15 @@ from typing import IO, Any
 import yaml
 from platoon_core.bagread import BagError, read_run
 from platoon_core.control import LocalGains
-from platoon_core.metrics import summary
+from platoon_core.metrics import diagnostic_totals, summary
 from platoon_core.params import ParameterError
 from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
 
 from platoon_nodes import topics
 from platoon_nodes.process import parse_indices
+
+RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+NAMESPACE = re.compile(r"(/[A-Za-z][A-Za-z0-9_]*)+")
 
 #: Participants a LOCALHOST discovery reaches (measured: 32, with margin for the supervisor).
 LOCALHOST_PARTICIPANTS = 31
@@ -43,6 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     layout.add_argument("--delay-ms", type=float, default=0.0, help="realtime: per-link delay [ms]")
     layout.add_argument("--loss", type=float, default=0.0, help="realtime: per-link loss probability [0, 1)")
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
+    layout.add_argument("--run-id", default=None, help="run ID shared by every host of one platoon (default: a random one)")
     layout.add_argument("--quiet", action="store_true", help="no progress display")
     return parser
 
@@ -64,6 +70,10 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
         raise ParameterError("delay-ms", f"must be >= 0, got {args.delay_ms}")
     if not 0 <= args.loss < 1:
         raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
+    if args.run_id is not None and not RUN_ID.fullmatch(args.run_id):
+        raise ParameterError("run-id", f"must be 1 to 64 letters, digits, '-' or '_', got {args.run_id!r}")
+    if not NAMESPACE.fullmatch(args.namespace):
+        raise ParameterError("namespace", f"must be an absolute ROS namespace such as /platoon, got {args.namespace!r}")
     return indices, processes
 
 
@@ -150,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss)
         indices, processes = check_layout(args, config.params.N)
+        if args.run_id is not None:
+            config = dataclasses.replace(config, run_id=args.run_id)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error}")
     bag = Path(args.out) / config.name
@@ -225,6 +237,9 @@ def main(argv: list[str] | None = None) -> int:
     final = progress.final or {}
     print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
     print_summary(bag, wall)
+    if "first_step_monotonic" in final:
+        print(f"start-up:     {final['first_step_monotonic'] - started:.1f} s to the first step")
+        print(f"running:      {final['running_steps_per_s']:.0f} steps/s after the first step")
     return code
 
 
@@ -251,3 +266,11 @@ def print_summary(bag: Path, wall: float) -> None:
     print(f"H_max:        {s['h_max']:.4g} J   (H(0) + ||d||^2 / (2 sigma_min) = {bound})")
     print(f"sigma_min:    {s['sigma_min']:.4g}")
     print(f"wall time:    {wall:.1f} s  ({steps / wall:.0f} steps/s, {steps * run.config.params.N / wall:.0f} vehicle-steps/s)")
+    d = diagnostic_totals(run.diagnostics())
+    line = f"vehicles:     {d['vehicles']:.0f} reported, {d.get('rejected', 0):.0f} messages rejected"
+    if "periods" in d:
+        line += (
+            f"; realtime: {d['missed_periods']:.0f} of {d['periods']:.0f} control periods missed, {d['held_periods']:.0f} held,"
+            f" max period {d['max_interval_ms']:.1f} ms, max neighbour age {d['max_neighbour_age_ms']:.1f} ms"
+        )
+    print(line)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from platoon_core.params import ParameterError
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -27,6 +29,22 @@ def lean_node(name: str, namespace: str, **kwargs: Any) -> Node:
     )
 
 
+def _coerce(name: str, value: Any, default: Any) -> Any:
+    """The value in the default's type; an integer is a valid float (``-p hp:=1``)."""
+    if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(default, list) and isinstance(value, list):
+        return [_coerce(name, item, default[0]) for item in value] if default else value
+    if type(value) is not type(default):
+        raise ParameterError(name, f"must be of type {type(default).__name__}, got {value!r}")
+    return value
+
+
 def declare(node: Node, values: dict[str, Any]) -> dict[str, Any]:
-    """Declare parameters with defaults and return their values."""
-    return {name: node.declare_parameter(name, default).value for name, default in values.items()}
+    """Declare parameters with defaults and return their values, checked against the defaults' types.
+
+    Dynamic typing lets a params file say ``hp: 1`` for a float; anything else of
+    the wrong type is a ParameterError that names the parameter, not a traceback.
+    """
+    dynamic = ParameterDescriptor(dynamic_typing=True)
+    return {name: _coerce(name, node.declare_parameter(name, default, dynamic).value, default) for name, default in values.items()}

@@ -39,8 +39,13 @@ class Stop:
         return self.signal is not None
 
 
-def spin_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = lambda: False, tick: Callable[[], None] | None = None) -> int:
-    """Spin the nodes on one EventsExecutor until a signal or ``done()``.
+def spin_until_shutdown(
+    nodes: Sequence[Node],
+    done: Callable[[], bool] = lambda: False,
+    tick: Callable[[], None] | None = None,
+    drain: Callable[[], None] | None = None,
+) -> int:
+    """Spin the nodes on one EventsExecutor until a signal or ``done()``; then ``drain()`` if done.
 
     The EventsExecutor is the fastest rclpy executor here; it only sees
     entities created before add_node, so nodes are complete when passed in. It
@@ -55,6 +60,8 @@ def spin_until_shutdown(nodes: Sequence[Node], done: Callable[[], bool] = lambda
             executor.spin_once(timeout_sec=0.05)
             if tick is not None:
                 tick()
+        if drain is not None and done():
+            drain()
     finally:
         executor.shutdown()
         for node in nodes:

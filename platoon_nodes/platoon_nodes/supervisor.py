@@ -19,16 +19,16 @@ from typing import Any
 import numpy as np
 import rclpy
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, BagWriter
-from platoon_core.cdr import vehicle_state_dtype
+from platoon_core.cdr import StateCodec
 from platoon_core.params import ParameterError
 from platoon_core.run import RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
-from platoon_nodes import topics
+from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import spin_until_shutdown
 
@@ -75,7 +75,7 @@ class Supervisor:
         depth = topics.history_depth(N, c.window)
         stream = topics.stream_qos(depth)
         self.bag = BagWriter(p["bag"])
-        self.bag.custom.update({"run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})
+        self.bag.custom.update({"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})
 
         def advertise(topic: str, msgtype: str, qos: Any) -> None:
             self.bag.add_topic(topic, msgtype, topics.recorded_qos(qos))
@@ -95,11 +95,17 @@ class Supervisor:
             advertise(topic, STATE_TYPE, stream)
             advertise(self.disturbance_topics[i - 1], DISTURBANCE_TYPE, stream)
             self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), stream, raw=True)
+        advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
+        self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, diagnostics.qos(), raw=True)
+        self.final_reports: set[str] = set()  # vehicles whose last diagnostics arrived
+        self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
 
-        self.dtype = vehicle_state_dtype(len(c.run_id))
+        self.codec = StateCodec(c.run_id)
+        self.rejected = 0
         self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
         self.velocity_error: dict[int, np.ndarray] = {}  # step -> v - v0, for state-dependent disturbances
-        self.velocity_count: dict[int, int] = {}
+        self.step_counts = [0] * (K + 2)  # vehicles that reported each step
+        self.complete = -1  # every vehicle has reported every step up to this one
         self.latest_velocity = np.zeros(N)
         self.next_input = 0  # next step whose leader state is not yet published
         self.disturbance_until = -1  # last step covered by published disturbances
@@ -110,6 +116,7 @@ class Supervisor:
         self.last_progress = self.started
         self.last_advance = self.started
         self.progress_min = -1
+        self.first_step_at: float | None = None  # monotonic time when every vehicle had reported step 1
         self.seen_publishers = np.zeros(N, dtype=bool)
         self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
         self.node.create_timer(0.5, self.watch)
@@ -157,16 +164,14 @@ class Supervisor:
         """Lockstep flow control: publish every input the window allows."""
         c = self.config
         K = c.num_steps
-        slowest = int(self.last_step.min())
         profile = c.disturbance
-        while self.next_input <= K and self.next_input <= slowest + c.window:
+        while self.next_input <= K and self.next_input <= self.complete + c.window:
             k = self.next_input
             if k < K and k > self.disturbance_until:
                 if profile.state_dependent:
-                    if self.velocity_count.get(k, 0) < c.params.N:
+                    if k > self.complete:
                         return  # needs every vehicle's state at step k
                     errors = self.velocity_error.pop(k)
-                    self.velocity_count.pop(k)
                     forces = profile.forces(k, lambda: errors)  # noqa: B023 - called right here
                     self._publish_disturbances(k, forces[None, :])
                 else:
@@ -198,20 +203,23 @@ class Supervisor:
         return callback
 
     def on_state(self, index: int, topic: str, data: bytes) -> None:
+        """Record every message on a state topic; act only on this run's well-formed, in-sequence ones."""
+        if self.bag.closed:
+            return
         self.bag.write(topic, time.time_ns(), data)
         if self.status is not None:
             return
-        if len(data) != self.dtype.itemsize:
-            return self.finish("error", f"vehicle {index} sent a {len(data)}-byte state (expected {self.dtype.itemsize}): wrong run?")
-        state = np.frombuffer(data, dtype=self.dtype)[0]
-        step = int(state["step"])
+        if not self.codec.belongs(data):
+            return self._reject(f"a {len(data)}-byte message on {topic} that is not a state of run {self.config.run_id!r}")
+        sender, step, position, velocity = self.codec.decode(data)
         i = index - 1
+        if sender != index or not (math.isfinite(position) and math.isfinite(velocity)):
+            return self._reject(f"a state on {topic} claiming vehicle {sender} step {step} (position {position}, velocity {velocity})")
         if not self.realtime and step != self.last_step[i] + 1:
-            return self.finish("error", f"vehicle {index} sent step {step} after step {self.last_step[i]}")
+            return self._reject(f"step {step} of vehicle {index} after step {self.last_step[i]} (duplicate or out of sequence)")
         self.last_step[i] = step
-        position, velocity = float(state["position"]), float(state["velocity"])
         k = min(step, self.config.num_steps)
-        if not (abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT and math.isfinite(velocity)):
+        if not abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT:
             return self.finish(
                 "diverged", f"states diverged: vehicle {index} at step {step} has position {position:.3g} m (unstable settings?)"
             )
@@ -219,11 +227,31 @@ class Supervisor:
         if self.config.disturbance.state_dependent and not self.realtime:
             errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
             errors[i] = velocity - self.leader_states[k, 1]
-            self.velocity_count[step] = self.velocity_count.get(step, 0) + 1
+        self.step_counts[k] += 1
+        if k != self.complete + 1 or self.step_counts[k] < self.config.params.N:
+            return
+        while self.step_counts[self.complete + 1] >= self.config.params.N:
+            self.complete += 1
         if not self.realtime:
             self.publish_inputs()
-        if int(self.last_step.min()) >= self.config.num_steps:
-            self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}")
+        if self.first_step_at is None and self.complete >= 1:
+            self.first_step_at = time.monotonic()
+        if self.complete >= self.config.num_steps:
+            self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
+
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far")
+
+    def on_diagnostics(self, data: bytes) -> None:
+        """Record vehicle diagnostics of this run; note the final ones."""
+        array = deserialize_message(data, diagnostics.DiagnosticArray)
+        if array.header.frame_id != self.config.run_id or self.bag.closed:
+            return
+        self.bag.write(diagnostics.TOPIC, time.time_ns(), data)
+        for status in array.status:
+            if any(kv.key == "final" and kv.value == "True" for kv in status.values):
+                self.final_reports.add(status.name)
 
     # ------------------------------------------------------------------ watching
 
@@ -232,7 +260,7 @@ class Supervisor:
         if self.status is not None:
             return
         now = time.monotonic()
-        slowest = int(self.last_step.min())
+        slowest = self.complete
         if slowest > self.progress_min:
             self.progress_min = slowest
             self.last_advance = now
@@ -254,7 +282,7 @@ class Supervisor:
     def report_progress(self, final: bool = False) -> None:
         c = self.config
         elapsed = time.monotonic() - self.started
-        done = max(int(self.last_step.min()), 0)
+        done = max(self.complete, 0)
         line: dict[str, Any] = {
             "step": done,
             "num_steps": c.num_steps,
@@ -264,18 +292,37 @@ class Supervisor:
         }
         if final:
             line.update(status=self.status, message=self.message, messages=self.bag.message_count)
+            if self.first_step_at is not None:
+                running = time.monotonic() - self.first_step_at
+                line["first_step_monotonic"] = self.first_step_at
+                line["running_steps_per_s"] = (done - 1) / running if running > 0 else 0.0
         print(json.dumps(line), flush=True)
 
-    def finish(self, status: str, message: str) -> None:
+    def finish(self, status: str, message: str, drain: float = 0.0) -> None:
+        """End the run; keep recording diagnostics for up to ``drain`` seconds, then close."""
         if self.status is not None:
             return
         self.status, self.message = status, message
-        self.bag.close(status, {"message": message, "last_steps": str(int(self.last_step.min()))})
+        self.drain_until = time.monotonic() + drain
+        if not drain:
+            self.close()
+
+    def close(self) -> None:
+        if self.bag.closed:
+            return
+        details = {"message": self.message, "last_steps": str(self.complete), "rejected_messages": str(self.rejected)}
+        self.bag.close(self.status or "error", details)
         self.report_progress(final=True)
 
     @property
     def done(self) -> bool:
-        return self.status is not None
+        """The run has ended and the final diagnostics are in (or did not come in time)."""
+        if self.status is None:
+            return False
+        if len(self.final_reports) < self.config.params.N and time.monotonic() < self.drain_until:
+            return False
+        self.close()
+        return True
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -294,12 +341,15 @@ def main(argv: list[str] | None = None) -> int:
         supervisor.start()
         sup = supervisor
         spin_until_shutdown([sup.node], done=lambda: sup.done)
-        if not sup.done:
+        if sup.status is None:
             sup.finish("interrupted", "stopped by a signal")
+        sup.close()
         return EXIT.get(sup.status or "error", 1)
     finally:
-        if supervisor is not None and not supervisor.done:
+        if supervisor is not None and supervisor.status is None:
             supervisor.finish("error", "the supervisor failed")
+        if supervisor is not None:
+            supervisor.close()
         if rclpy.ok():
             rclpy.shutdown()
 

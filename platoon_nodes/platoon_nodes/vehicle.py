@@ -20,13 +20,15 @@ from collections import deque
 from dataclasses import dataclass
 
 import rclpy
+from platoon_core.cdr import StateCodec
 from platoon_core.control import LocalGains, hold_step, local_control_force
 from platoon_core.params import ParameterError
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from platoon_msgs.msg import Disturbance, VehicleState
-from platoon_nodes import topics
+from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import parse_indices, spin_until_shutdown
 
@@ -35,9 +37,10 @@ from platoon_nodes.process import parse_indices, spin_until_shutdown
 class Neighbour:
     """Position and velocity a neighbour published for one step."""
 
+    step: int
     position: float
     velocity: float
-    received: float = 0.0  # monotonic receive time [s], for realtime ages
+    received: float = 0.0  # realtime: monotonic time [s] it arrives over the emulated link
 
 
 PARAMETERS = {
@@ -119,65 +122,74 @@ class VehicleNode:
         self.disturbances: deque[tuple[int, int, float]] = deque()  # (first, last, force), in order
         self.rejected = 0
         self.latest_force = 0.0
-        self.pending: deque[tuple[float, str, VehicleState]] = deque()  # realtime link delay
+        # realtime accounting: a period is missed when its timer callback did not run in it,
+        # held when the callback ran but a neighbour's state had not arrived
+        self.periods = 0
+        self.missed_periods = 0
+        self.held_periods = 0
+        self.max_interval = 0.0  # longest time between two control callbacks [s]
         self.max_age = 0.0
+        self.age_sum, self.age_count = 0.0, 0
+        self.last_callback = 0.0  # monotonic time of the last control callback
 
         depth = topics.history_depth(self.num_vehicles, int(p["window"]))
+        self.max_ahead = depth  # flow control keeps a neighbour within a window; more is not of this run
         qos = topics.stream_qos(depth)
-        self.msg = VehicleState()
-        self.msg.header.frame_id = self.run_id
-        self.msg.index = index
+        self.codec = StateCodec(self.run_id)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
-        self.node.create_subscription(VehicleState, topics.state_topic(index - 1, namespace), self.on_predecessor, qos)
+        self.node.create_subscription(VehicleState, topics.state_topic(index - 1, namespace), self.on_predecessor, qos, raw=True)
         if not self.is_last:
-            self.node.create_subscription(VehicleState, topics.state_topic(index + 1, namespace), self.on_follower, qos)
+            self.node.create_subscription(VehicleState, topics.state_topic(index + 1, namespace), self.on_follower, qos, raw=True)
         self.node.create_subscription(Disturbance, topics.disturbance_topic(index, namespace), self.on_disturbance, qos)
+        self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
+        self.node.create_timer(1.0, self.report)
+        self.reported_final = False
         if self.realtime:
             self.node.create_timer(self.dt, self.on_timer)
 
     # ------------------------------------------------------------------ input
 
-    def _valid(self, msg: VehicleState, expected_index: int) -> bool:
-        """Reject what a lockstep run must never use: foreign runs, wrong senders, non-finite states."""
-        ok = (
-            msg.header.frame_id == self.run_id
-            and msg.index == expected_index
-            and math.isfinite(msg.position)
-            and math.isfinite(msg.velocity)
-        )
-        if not ok:
-            self.rejected += 1
-            self.node.get_logger().warning(
-                f"rejected a state claiming vehicle {msg.index} step {msg.step} (run {msg.header.frame_id!r}); {self.rejected} so far"
-            )
-        return ok
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far")
 
-    def _store(self, buffer: dict[int, Neighbour], msg: VehicleState, expected_index: int) -> None:
-        if not self._valid(msg, expected_index):
+    def _decode(self, data: bytes, expected_index: int) -> tuple[int, Neighbour] | None:
+        """Reject what a lockstep run must never use: foreign runs, wrong senders, non-finite states."""
+        if not self.codec.belongs(data):
+            self._reject(f"a {len(data)}-byte state that is not of run {self.run_id!r}")
+            return None
+        index, step, position, velocity = self.codec.decode(data)
+        if index != expected_index or not (math.isfinite(position) and math.isfinite(velocity)):
+            self._reject(f"a state claiming vehicle {index} step {step} (position {position}, velocity {velocity})")
+            return None
+        return step, Neighbour(step, position, velocity)
+
+    def _store(self, buffer: dict[int, Neighbour], data: bytes, expected_index: int) -> None:
+        decoded = self._decode(data, expected_index)
+        if decoded is None:
             return
+        step, state = decoded
         if self.realtime:
             if self.loss and self.random.random() < self.loss:
                 return
-            buffer.clear()
-            buffer[msg.step] = Neighbour(msg.position, msg.velocity, time.monotonic() + self.delay)
+            state.received = time.monotonic() + self.delay  # when it "arrives" over the emulated link
+            buffer[step] = state
             return
-        if msg.step < self.step or msg.step in buffer:
-            self.rejected += 1
-            self.node.get_logger().warning(f"rejected duplicate or stale step {msg.step} from vehicle {msg.index}")
+        if step < self.step or step in buffer or step > self.step + self.max_ahead:
+            self._reject(f"step {step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
             return
-        buffer[msg.step] = Neighbour(msg.position, msg.velocity)
+        buffer[step] = state
         self.advance()
 
-    def on_predecessor(self, msg: VehicleState) -> None:
-        self._store(self.predecessor, msg, self.index - 1)
+    def on_predecessor(self, data: bytes) -> None:
+        self._store(self.predecessor, data, self.index - 1)
 
-    def on_follower(self, msg: VehicleState) -> None:
-        self._store(self.follower, msg, self.index + 1)
+    def on_follower(self, data: bytes) -> None:
+        self._store(self.follower, data, self.index + 1)
 
     def on_disturbance(self, msg: Disturbance) -> None:
-        if msg.index != self.index or not math.isfinite(msg.force) or msg.last_step < msg.step:
-            self.rejected += 1
-            self.node.get_logger().warning(f"rejected a disturbance for vehicle {msg.index} steps {msg.step}..{msg.last_step}")
+        if msg.header.frame_id != self.run_id or msg.index != self.index or not math.isfinite(msg.force) or msg.last_step < msg.step:
+            self._reject(f"a disturbance for vehicle {msg.index} steps {msg.step}..{msg.last_step} (run {msg.header.frame_id!r})")
             return
         self.latest_force = msg.force
         if not self.realtime:
@@ -191,17 +203,33 @@ class VehicleNode:
         self.publish(0.0, 0.0, 0.0, 0.0)
 
     def publish(self, acceleration: float, force: float, disturbance: float, spacing_error: float) -> None:
-        msg = self.msg
-        msg.step = self.step
-        nanoseconds = round(self.step * self.dt * 1e9)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
-        msg.position = self.position
-        msg.velocity = self.velocity
-        msg.acceleration = acceleration
-        msg.control_force = force
-        msg.disturbance = disturbance
-        msg.spacing_error = spacing_error
-        self.publisher.publish(msg)
+        values = (self.position, self.velocity, acceleration, force, disturbance, spacing_error)
+        if self.step == self.num_steps:
+            self.report()  # the final report goes out before the final state, which ends the run
+        self.publisher.publish(self.codec.encode(round(self.step * self.dt * 1e9), self.index, self.step, values))
+
+    def report(self) -> None:
+        """Publish this vehicle's diagnostics (once a second, and once more at the last step)."""
+        if self.reported_final:
+            return
+        final = self.step >= self.num_steps
+        self.reported_final = final
+        values: dict[str, object] = {"step": self.step, "num_steps": self.num_steps, "rejected": self.rejected, "final": final}
+        problems = self.rejected > 0
+        text = f"step {self.step}/{self.num_steps}, {self.rejected} messages rejected"
+        if self.realtime:
+            values.update(
+                periods=self.periods,
+                missed_periods=self.missed_periods,
+                held_periods=self.held_periods,
+                max_interval_ms=round(self.max_interval * 1e3, 3),
+                max_neighbour_age_ms=round(self.max_age * 1e3, 3),
+                mean_neighbour_age_ms=round(self.age_sum / max(self.age_count, 1) * 1e3, 3),
+            )
+            problems = problems or self.missed_periods > 0
+            text += f", {self.missed_periods} of {self.periods} control periods missed"
+        stamp = self.node.get_clock().now().to_msg()
+        self.diagnostics.publish(diagnostics.status_array(self.node.get_fully_qualified_name(), self.run_id, text, values, problems, stamp))
 
     def _disturbance_at(self, step: int) -> float | None:
         while self.disturbances and self.disturbances[0][1] < step:
@@ -239,16 +267,55 @@ class VehicleNode:
                 del self.follower[k]
             self._integrate(predecessor, follower, disturbance)
 
+    @property
+    def finished(self) -> bool:
+        """The last step and the final diagnostics are published."""
+        return self.step >= self.num_steps and self.reported_final
+
+    def flush(self, timeout: float = 5.0) -> None:
+        """Wait until every reliable reader has acknowledged what this vehicle published.
+
+        A process whose vehicles are all finished exits by itself (a host that
+        runs only vehicles ends with its run); waiting for the acknowledgements
+        keeps the last states from dying with their writer.
+        """
+        for publisher in (self.publisher, self.diagnostics):
+            publisher.wait_for_all_acked(Duration(seconds=timeout))
+
+    @staticmethod
+    def _latest_arrived(buffer: dict[int, Neighbour], now: float) -> Neighbour | None:
+        """The newest state that has arrived over the (delayed) link; older ones are dropped."""
+        arrived = [step for step, state in buffer.items() if state.received <= now]
+        for step in arrived[:-1]:
+            del buffer[step]
+        return buffer[arrived[-1]] if arrived else None
+
     def on_timer(self) -> None:
-        """Realtime: one control period with the latest neighbour states that have 'arrived'."""
+        """Realtime: one control period with the latest neighbour states that have arrived.
+
+        The period accounting starts with the first step, so that the time the
+        other vehicles take to come up is not counted as missed periods.
+        """
         if self.step >= self.num_steps:
             return
         now = time.monotonic()
-        predecessor = next(iter(self.predecessor.values()), None)
-        follower = next(iter(self.follower.values()), None)
-        if predecessor is None or predecessor.received > now or (not self.is_last and (follower is None or follower.received > now)):
+        if self.step > 0:
+            interval = now - self.last_callback  # one period when on time; a missed period makes it two
+            periods = max(round(interval / self.dt), 1)
+            self.periods += periods
+            self.missed_periods += periods - 1
+            self.max_interval = max(self.max_interval, interval)
+        self.last_callback = now
+        predecessor = self._latest_arrived(self.predecessor, now)
+        follower = None if self.is_last else self._latest_arrived(self.follower, now)
+        if predecessor is None or (follower is None and not self.is_last):
+            self.held_periods += self.step > 0
             return  # nothing (yet) from a neighbour: hold, do not guess
-        self.max_age = max(self.max_age, now - predecessor.received)
+        # age of live data: a neighbour's initial state waits for the run to start, and is not counted
+        ages = [now - state.received + self.delay for state in (predecessor, follower) if state is not None and state.step > 0]
+        self.max_age = max(self.max_age, *ages, 0.0)
+        self.age_sum += sum(ages)
+        self.age_count += len(ages)
         self._integrate(predecessor, follower, self.latest_force)
 
 
@@ -270,7 +337,12 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         for vehicle in vehicles:
             vehicle.start()
-        return spin_until_shutdown([v.node for v in vehicles])
+
+        def flush_all() -> None:
+            for vehicle in vehicles:
+                vehicle.flush()
+
+        return spin_until_shutdown([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all)
     finally:
         if rclpy.ok():
             rclpy.shutdown()

@@ -11,63 +11,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
-from platoon_core.bag import typestore
 from platoon_core.bagread import read_run
-from rosbags.highlevel import AnyReader
 
-from tests.helpers import SCRIPTS, run_script
-
-HETEROGENEOUS = [
-    "--N",
-    "5",
-    "--hp",
-    "0.4",
-    "--hd",
-    "0.1",
-    "--r",
-    "2,1.8,1.5,1.5,1",
-    "--a",
-    "1,2,1.5,1,0.5",
-    "--m",
-    "1,2,1.5,1,0.8",
-    "--spacing",
-    "5,6,5,7,6",
-]
-
-
-def children_of(pid: int) -> list[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
-    return [int(p) for p in out]
-
-
-def cmdline(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-    except OSError:
-        return ""
-
-
-def alive(pid: int) -> bool:
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
-    except OSError:
-        return False
-
-
-def assert_readable_by_rosbags_and_mcap(directory: Path) -> int:
-    with AnyReader([directory], default_typestore=typestore()) as reader:
-        count = sum(1 for connection, _, raw in reader.messages() if reader.deserialize(raw, connection.msgtype) is not None)
-    with open(next(directory.glob("*.mcap")), "rb") as stream:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-        assert sum(1 for _ in reader.iter_decoded_messages()) == count
-    return count
-
-
-def relative_error(a: np.ndarray, b: np.ndarray) -> float:
-    scale = np.maximum(np.abs(b), 1e-300)
-    return float(np.nanmax(np.abs(a - b) / scale))
+from tests.helpers import (
+    HETEROGENEOUS,
+    SCRIPTS,
+    alive,
+    assert_readable_by_rosbags_and_mcap,
+    children_of,
+    cmdline,
+    relative_error,
+    run_script,
+)
 
 
 @pytest.mark.parametrize(("processes", "disturbance"), [("1", "pulse:vehicle=3,force=2,start=0.5,width=0.5"), ("5", "worst:tf=1")])

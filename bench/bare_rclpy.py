@@ -1,0 +1,187 @@
+#!/usr/bin/env python3
+"""The middleware's own limit for the platoon's message pattern, with bare rclpy.
+
+Per step, each of N nodes publishes one VehicleState and receives two (its
+predecessor's and its follower's), and one recorder receives all N; node i
+publishes step k + 1 once it holds step k of both neighbours, and a driver
+publishes the leader's step k only when the recorder holds every step k - window.
+That is the lockstep pattern of the platoon without its control law, checks
+or bag: the same message type, QoS, executor and process layouts.
+
+    .venv/bin/python bench/bare_rclpy.py --N 30 --processes 2 --steps 400
+
+prints one JSON line: {"N": ..., "processes": ..., "steps_per_s": ...}.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+
+from platoon_msgs.msg import VehicleState
+
+
+def qos(N: int, window: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=N + 2 * window + 16,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def node(name: str) -> Node:
+    return Node(
+        name,
+        namespace="/bare",
+        enable_rosout=False,
+        start_parameter_services=False,
+        parameter_overrides=[Parameter("start_type_description_service", value=False)],
+    )
+
+
+def topic(index: int) -> str:
+    return f"/bare/state_{index}"
+
+
+class Relay:
+    """Node i: publishes step k + 1 when it holds step k of both neighbours."""
+
+    def __init__(self, index: int, N: int, steps: int, profile: QoSProfile) -> None:
+        self.node = node(f"vehicle_{index}")
+        self.index, self.steps, self.last = index, steps, index == N
+        self.step = 0
+        self.inbox: dict[int, set[int]] = {}
+        self.msg = VehicleState(index=index)
+        self.pub = self.node.create_publisher(VehicleState, topic(index), profile)
+        self.node.create_subscription(VehicleState, topic(index - 1), self.on_state, profile)
+        if not self.last:
+            self.node.create_subscription(VehicleState, topic(index + 1), self.on_state, profile)
+
+    def publish(self) -> None:
+        self.msg.step = self.step
+        self.msg.position = float(self.step)
+        self.pub.publish(self.msg)
+
+    def on_state(self, msg: VehicleState) -> None:
+        self.inbox.setdefault(msg.step, set()).add(msg.index)
+        needed = 1 if self.last else 2
+        while self.step < self.steps and len(self.inbox.get(self.step, ())) == needed:
+            del self.inbox[self.step]
+            self.step += 1
+            self.publish()
+
+
+class Driver:
+    """Leader publisher and recorder (raw bytes) with the platoon's flow control."""
+
+    def __init__(self, N: int, steps: int, window: int, profile: QoSProfile) -> None:
+        self.node = node("driver")
+        self.N, self.steps, self.window = N, steps, window
+        self.received: dict[int, int] = {}
+        self.complete = -1  # last step the recorder holds from every node
+        self.next_leader = 0
+        self.first: float | None = None
+        self.finished: float | None = None
+        self.leader = self.node.create_publisher(VehicleState, topic(0), profile)
+        for i in range(1, N + 1):
+            self.node.create_subscription(VehicleState, topic(i), self.on_raw, profile, raw=True)
+
+    def on_raw(self, data: bytes) -> None:
+        msg_step = deserialize_message(data, VehicleState).step
+        count = self.received.get(msg_step, 0) + 1
+        self.received[msg_step] = count
+        while self.received.get(self.complete + 1, 0) == self.N:
+            del self.received[self.complete + 1]
+            self.complete += 1
+            if self.complete == 1:
+                self.first = time.perf_counter()
+            if self.complete == self.steps:
+                self.finished = time.perf_counter()
+        self.drive()
+
+    def drive(self) -> None:
+        while self.next_leader <= self.steps and self.next_leader <= self.complete + self.window:
+            self.leader.publish(VehicleState(index=0, step=self.next_leader))
+            self.next_leader += 1
+
+
+def spin(nodes: list[Node], done: Callable[[], bool]) -> None:
+    executor = EventsExecutor()
+    for n in nodes:
+        executor.add_node(n)
+    while not done():
+        executor.spin_once(timeout_sec=0.05)
+    executor.shutdown()
+    for n in nodes:
+        n.destroy_node()
+
+
+def run_relays(first: int, last: int, N: int, steps: int, window: int) -> None:
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    relays = [Relay(i, N, steps, qos(N, window)) for i in range(first, last + 1)]
+    stopped: list[int] = []
+    signal.signal(signal.SIGTERM, lambda number, _frame: stopped.append(number))
+    for relay in relays:
+        relay.publish()
+    spin([r.node for r in relays], lambda: bool(stopped))
+    rclpy.shutdown()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--N", type=int, default=30)
+    parser.add_argument("--processes", type=int, default=2, help="processes hosting the N nodes (the driver has its own)")
+    parser.add_argument("--steps", type=int, default=400)
+    parser.add_argument("--window", type=int, default=8)
+    parser.add_argument("--relays", default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.relays:
+        first, last = (int(x) for x in args.relays.split("-"))
+        run_relays(first, last, args.N, args.steps, args.window)
+        return 0
+
+    env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")}
+    size, extra = divmod(args.N, args.processes)
+    children, start = [], 1
+    for part in range(args.processes):
+        end = start + size + (1 if part < extra else 0) - 1
+        command = [sys.executable, __file__, "--N", str(args.N), "--steps", str(args.steps), "--window", str(args.window)]
+        children.append(subprocess.Popen([*command, "--relays", f"{start}-{end}"], env=env, start_new_session=True))
+        start = end + 1
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    driver = Driver(args.N, args.steps, args.window, qos(args.N, args.window))
+    try:
+        spin([driver.node], lambda: driver.finished is not None)
+    finally:
+        for child in children:
+            child.terminate()
+        for child in children:
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait()
+        rclpy.shutdown()
+    assert driver.first is not None and driver.finished is not None
+    rate = (args.steps - 1) / (driver.finished - driver.first)
+    print(json.dumps({"N": args.N, "processes": args.processes, "steps_per_s": rate}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

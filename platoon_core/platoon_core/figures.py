@@ -1,0 +1,111 @@
+"""The report's figures (matplotlib, PNG), with labelled axes in SI units and the paper's log scales."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from platoon_core.scaling import Fit
+from platoon_core.simulate import Trajectory
+
+Rows = Sequence[Mapping[str, Any]]
+
+
+def _pyplot() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series(rows: Rows, key: str) -> tuple[np.ndarray, np.ndarray]:
+    ordered = sorted((r for r in rows if r.get(key) is not None), key=lambda r: r["N"])
+    return np.array([r["N"] for r in ordered], dtype=float), np.array([r[key] for r in ordered], dtype=float)
+
+
+def _save(fig: Any, path: Path) -> Path:
+    for ax in fig.axes:
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def metric_vs_n(
+    groups: Mapping[str, Rows], key: str, ylabel: str, path: Path, logx: bool = True, fits: Mapping[str, Fit] | None = None
+) -> Path:
+    """One metric against N, a line per configuration, with the chosen fit dashed."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for label, rows in groups.items():
+        N, y = _series(rows, key)
+        (line,) = ax.plot(N, y, "o-", label=label)
+        if fits and label in fits:
+            grid = np.linspace(N.min(), N.max(), 100)
+            ax.plot(grid, fits[label](grid), "--", color=line.get_color(), alpha=0.7)
+    ax.set_yscale("log")
+    if logx:
+        ax.set_xscale("log")
+    ax.set(xlabel="N (vehicles)", ylabel=ylabel)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def h_max_with_bound(groups: Mapping[str, Rows], path: Path) -> Path:
+    """H_max against N with the paper's bound H(0) + ||d||² / (2 sigma_min), dashed."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    for label, rows in groups.items():
+        N, h = _series(rows, "h_max")
+        (line,) = ax.loglog(N, h, "o-", label=f"{label}: H_max")
+        Nb, bound = _series(rows, "energy_bound")
+        ax.loglog(Nb, bound, "--", color=line.get_color(), label=f"{label}: bound")
+    ax.set(xlabel="N (vehicles)", ylabel="max_t H(t) [J]")
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+OTHER_QUANTITIES = (
+    ("max_spacing_error", "max overshoot max Δ_i [m]", False),
+    ("max_control_effort", "max control effort max |F_i| [N]", False),
+    ("convergence_time", "convergence time [s]", True),
+    ("total_error", "total error Σ∫Δ² + (v − v0)² dt [m² s]", True),
+)
+
+
+def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
+    """The paper's four panels: a) b) semilogarithmic, c) d) logarithmic."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(9, 7))
+    for ax, (key, ylabel, logx) in zip(axes.flat, OTHER_QUANTITIES):
+        for label, rows in groups.items():
+            N, y = _series(rows, key)
+            ax.plot(N, y, "o-", label=label)
+        ax.set_yscale("log")
+        if logx:
+            ax.set_xscale("log")
+        ax.set(xlabel="N (vehicles)", ylabel=ylabel)
+    axes.flat[0].legend(fontsize=7)
+    return _save(fig, path)
+
+
+def time_response(trajectories: Mapping[str, Trajectory], path: Path) -> Path:
+    """Momentum m_i v_i and spacing error Δ_i of every vehicle over time, a row per configuration."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(trajectories), 2, figsize=(10, 3.2 * len(trajectories)), squeeze=False)
+    for (label, t), (ax_p, ax_d) in zip(trajectories.items(), axes):
+        colors = plt.cm.viridis(np.linspace(0, 1, t.params.N))
+        momentum = t.velocity * t.params.m
+        spacing = t.spacing_errors_at_states()
+        for i in range(t.params.N):
+            ax_p.plot(t.time, momentum[:, i], color=colors[i], lw=0.6)
+            ax_d.plot(t.time, spacing[:, i], color=colors[i], lw=0.6)
+        ax_p.set(xlabel="t [s]", ylabel="momentum p_i [kg m/s]", title=f"{label}: momentum")
+        ax_d.set(xlabel="t [s]", ylabel="spacing error Δ_i [m]", title=f"{label}: spacing error")
+    return _save(fig, path)

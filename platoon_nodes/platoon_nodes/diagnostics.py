@@ -1,0 +1,41 @@
+"""Vehicle health on the standard /diagnostics topic (diagnostic_msgs/DiagnosticArray).
+
+Each vehicle reports, once a second and when it reaches its last step, what
+a user needs to trust a run: messages it rejected, and in realtime mode the
+control periods it missed, held for want of data, and how stale its
+neighbours' states were. rqt_robot_monitor and Foxglove's diagnostics panel
+read it as it is; the supervisor records it into the bag.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from platoon_core.bag import DIAGNOSTICS_TYPE
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+TOPIC = "/diagnostics"
+TYPE = DIAGNOSTICS_TYPE
+
+
+def qos() -> QoSProfile:
+    """Reliable, volatile, depth 10: what diagnostic_updater and its aggregators use."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+    )
+
+
+def status_array(name: str, run_id: str, message: str, values: Mapping[str, object], warn: bool, stamp: object) -> DiagnosticArray:
+    """One DiagnosticStatus named after the node; hardware_id is the run ID."""
+    status = DiagnosticStatus(
+        level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+        name=name,
+        message=message,
+        hardware_id=run_id,
+        values=[KeyValue(key=key, value=str(value)) for key, value in values.items()],
+    )
+    array = DiagnosticArray(status=[status])
+    array.header.stamp = stamp
+    array.header.frame_id = run_id
+    return array

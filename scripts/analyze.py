@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""Metrics of recorded runs, and how they scale with N.
+
+    python scripts/analyze.py runs/RUN [runs/OTHER ...]       metrics.json per run, a table
+    python scripts/analyze.py runs/sweep --scaling            + report.md / report.html with fits and figures
+
+A directory that is not a run itself stands for the runs directly inside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv
+
+ensure_venv()
+
+from platoon_core.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
+from platoon_core.bagread import BagError, read_run  # noqa: E402
+from platoon_core.report import study, write_report  # noqa: E402
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from platoon_core import scaling  # noqa: E402
+
+COLUMNS = (
+    ("N", "N"),
+    ("hp", "hp"),
+    ("hd", "hd"),
+    ("status", "status"),
+    ("h_max", "H_max [J]"),
+    ("energy_bound", "bound [J]"),
+    ("max_abs_spacing_error", "max |Δ| [m]"),
+    ("max_control_effort", "max |F| [N]"),
+    ("convergence_time", "t_conv [s]"),
+    ("total_error", "total error"),
+    ("sigma_min", "σ_min"),
+)
+
+
+def run_directories(paths: list[str]) -> list[Path]:
+    """The run directories named, or found one level inside the directories named."""
+    found: list[Path] = []
+    for text in paths:
+        path = Path(text)
+        if not path.is_dir():
+            raise BagError(f"{path}: no such directory")
+        if (path / "metadata.yaml").exists():
+            found.append(path)
+            continue
+        inside = sorted(p for p in path.iterdir() if (p / "metadata.yaml").exists())
+        if not inside:
+            raise BagError(f"{path}: neither a run (no metadata.yaml) nor a directory of runs")
+        found += inside
+    return found
+
+
+def analyze(directories: list[Path], threshold: float) -> list[dict[str, Any]]:
+    rows = []
+    for directory in directories:
+        run = read_run(directory)
+        metrics = run_metrics(run.config, run.trajectory(), run.status, threshold)
+        (directory / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        rows.append(metrics)
+    return rows
+
+
+def show(rows: list[dict[str, Any]], console: Console) -> None:
+    table = Table("run", *(title for _, title in COLUMNS))
+    for row in rows:
+        cells = []
+        for key, _ in COLUMNS:
+            value = row.get(key)
+            cells.append("—" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value))
+        table.add_row(row["name"], *cells)
+    console.print(table)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="analyze.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run directories, or directories of runs")
+    parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="convergence threshold [m, m/s] (default 0.01)")
+    parser.add_argument("--scaling", action="store_true", help="fit the metrics against N and write report.md / report.html")
+    parser.add_argument("--out", default=None, help="where the report goes (default: <first RUN_DIR>/analysis)")
+    args = parser.parse_args(argv)
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        parser.error(f"argument --threshold: must be > 0, got {args.threshold}")
+    console = Console(width=None if sys.stdout.isatty() else 200)
+    try:
+        directories = run_directories(args.runs)
+        rows = analyze(directories, args.threshold)
+    except BagError as error:
+        print(f"analyze.py: error: {error}", file=sys.stderr)
+        return 2
+    show(rows, console)
+    if args.scaling:
+        out = Path(args.out) if args.out else Path(args.runs[0]) / "analysis"
+        report = write_report(study(rows), out, " ".join((scaling.__doc__ or "").split()))
+        console.print(f"report: {report} (and report.html, figures)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,167 @@
+#!/usr/bin/env python3
+"""Run a grid of platoon runs (resumable), then analyse how they scale with N.
+
+    python scripts/sweep.py --out runs/sweep --N 5,10,20,40 --hp 0,0.5 --hd 0,0.2 --leader step
+    python scripts/sweep.py --preset paper                  the paper's Section "Examples and simulations"
+
+--engine reference runs the centralized simulator in this process; --engine ros
+runs spawn_platoon.py for each point. A run whose bag says it completed (or
+diverged) is skipped on the next call; a partial one is removed and run again.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import re
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TypeVar
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv
+
+ensure_venv()
+
+import yaml  # noqa: E402
+from platoon_core.params import ParameterError  # noqa: E402
+from platoon_core.record import reference_run  # noqa: E402
+from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
+from rich.progress import track  # noqa: E402
+
+SCRIPTS = Path(__file__).resolve().parent
+DONE = ("completed", "diverged")
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of the grid: its name and the spawn_platoon.py / simulate.py flags."""
+
+    name: str
+    flags: tuple[str, ...]
+
+
+def grid(Ns: list[int], hps: list[float], hds: list[float], leaders: list[str], disturbances: list[str], common: list[str]) -> list[Point]:
+    points = []
+    for N, hp, hd, leader, disturbance in itertools.product(Ns, hps, hds, leaders, disturbances):
+        label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")
+        flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), "--leader", leader, "--disturbance", disturbance, *common)
+        points.append(Point(f"N{N:04d}_hp{hp:g}_hd{hd:g}_{label}", flags))
+    return points
+
+
+#: The paper's set-ups (r = a = m = 1, zero spacing and initial states): SPSV, SPAV (hp = 0.5), APAV (hp = 0.5, hd = 0.2).
+PAPER_CONFIGS = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.2))
+
+
+def paper_points(engine: str) -> list[Point]:
+    """Leader step (N up to 150) and the momentum-parallel worst-case input (T_f in {200, 1000, 10000}, N up to 200)."""
+    points: list[Point] = []
+    step_Ns = [10, 20, 40, 80, 150] if engine == "reference" else [5, 10, 20]
+    duration = "1500" if engine == "reference" else "400"
+    for hp, hd in PAPER_CONFIGS:
+        points += grid(step_Ns, [hp], [hd], ["step:speed=1"], ["none"], ["--dt", "0.1", "--duration", duration])
+    worst_Ns = [25, 50, 100, 200] if engine == "reference" else [5, 10, 20]
+    for tf in (200, 1000, 10000) if engine == "reference" else (200,):
+        for hp in (0.0, 0.5):
+            common = ["--leader", "constant:speed=0", "--dt", "0.25", "--duration", str(1.2 * tf)]
+            points += grid(worst_Ns, [hp], [0.0], ["constant:speed=0"], [f"worst:tf={tf}"], common[2:])
+    return points
+
+
+def status_of(directory: Path) -> str | None:
+    try:
+        info = yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return str(info["custom_data"]["status"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return None
+
+
+def run_point(point: Point, out: Path, engine: str, processes: int | None) -> str:
+    directory = out / point.name
+    status = status_of(directory)
+    if status in DONE:
+        return "skipped"
+    if directory.exists():
+        shutil.rmtree(directory)  # a partial run: worthless, run it again
+    flags = [*point.flags, "--out", str(out), "--name", point.name]
+    if engine == "reference":
+        parser = argparse.ArgumentParser()
+        add_run_arguments(parser)
+        reference_run(config_from_args(parser.parse_args(flags)), directory)
+    else:
+        layout = ["--processes", str(processes)] if processes else []
+        result = subprocess.run(
+            [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, *layout, "--quiet"], capture_output=True, text=True
+        )
+        if result.returncode not in (0, 3):
+            raise RuntimeError(f"{point.name}: spawn_platoon.py exited {result.returncode}: {result.stdout}{result.stderr}")
+    return status_of(directory) or "unknown"
+
+
+def numbers(kind: Callable[[str], T]) -> Callable[[str], list[T]]:
+    """argparse type: a comma list of numbers."""
+
+    def parse(text: str) -> list[T]:
+        try:
+            values = [kind(x) for x in text.split(",") if x.strip()]
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(f"a comma list of numbers, got {text!r}") from error
+        if not values:
+            raise argparse.ArgumentTypeError("an empty list")
+        return values
+
+    return parse
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="sweep.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--preset", choices=("paper",), default=None, help="a predefined grid (the paper's simulations)")
+    parser.add_argument("--engine", choices=("reference", "ros"), default="reference")
+    parser.add_argument("--N", type=numbers(int), default=[5, 10, 20, 40])
+    parser.add_argument("--hp", type=numbers(float), default=[0.0, 0.5])
+    parser.add_argument("--hd", type=numbers(float), default=[0.0])
+    parser.add_argument("--leader", action="append", default=None, help="leader profile (repeat for several)")
+    parser.add_argument("--disturbance", action="append", default=None, help="disturbance profile (repeat for several)")
+    parser.add_argument("--dt", type=float, default=0.05)
+    parser.add_argument("--duration", type=float, default=60.0)
+    parser.add_argument("--processes", type=int, default=None, help="--engine ros: vehicle processes per run")
+    parser.add_argument("--out", default=None, help="directory of the runs (default runs/sweep, or runs/paper-<engine>)")
+    parser.add_argument("--no-analysis", action="store_true", help="only run the grid")
+    args = parser.parse_args(argv)
+    if args.preset:
+        points = paper_points(args.engine)
+        out = Path(args.out or f"runs/paper-{args.engine}")
+    else:
+        common = ["--dt", str(args.dt), "--duration", str(args.duration)]
+        points = grid(args.N, args.hp, args.hd, args.leader or ["step:speed=1"], args.disturbance or ["none"], common)
+        out = Path(args.out or "runs/sweep")
+    # check every point before running any: a typo must not surface an hour in
+    check = argparse.ArgumentParser(prog="sweep.py")
+    add_run_arguments(check)
+    for point in points:
+        try:
+            config_from_args(check.parse_args(list(point.flags)))
+        except ParameterError as error:
+            parser.error(f"argument --{error.name}: {error}")
+    out.mkdir(parents=True, exist_ok=True)
+    outcomes: dict[str, int] = {}
+    for point in track(points, description=f"sweep ({args.engine})"):
+        outcome = run_point(point, out, args.engine, args.processes)
+        outcomes[outcome] = outcomes.get(outcome, 0) + 1
+    print(f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items())))
+    if args.no_analysis:
+        return 0
+    analysis = subprocess.run(
+        [sys.executable, str(SCRIPTS / "analyze.py"), *[str(out / p.name) for p in points], "--scaling", "--out", str(out / "analysis")]
+    )
+    return analysis.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+"""Forged and malformed messages on the platoon's topics are rejected, counted and reported, never used."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from platoon_core.bagread import read_run
+
+from tests.helpers import HETEROGENEOUS, relative_error, run_script
+
+#: Publishes, latched (transient_local, so that every late subscriber gets them), four bad states on
+#: vehicle 2's topic: another run's, a non-finite one, one claiming to be vehicle 4, one from far ahead.
+INJECTOR = r"""
+import sys, time, rclpy
+from platoon_core.cdr import StateCodec
+from platoon_msgs.msg import VehicleState
+from platoon_nodes import topics
+rclpy.init()
+node = rclpy.create_node("injector")
+pub = node.create_publisher(VehicleState, "/platoon/vehicle_2/state", topics.stream_qos(50))
+ours, foreign = StateCodec("victim"), StateCodec("attack")
+values = (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+pub.publish(foreign.encode(0, 2, 1, values))
+pub.publish(ours.encode(0, 2, 1, (float("nan"),) + values[1:]))
+pub.publish(ours.encode(0, 4, 1, values))
+pub.publish(ours.encode(0, 2, 10**6, values))
+pub.publish(b"\x00\x01\x00\x00garbage")
+print("ready", flush=True)
+sys.stdin.read()
+"""
+
+
+def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path: Path) -> None:
+    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2", "--out", str(tmp_path)]
+    injector = subprocess.Popen([sys.executable, "-c", INJECTOR], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert injector.stdout is not None and injector.stdout.readline().strip() == "ready"
+        result = run_script("spawn_platoon.py", *common, "--run-id", "victim", "--name", "victim", "--quiet")
+    finally:
+        injector.communicate("", timeout=30)
+    assert result.returncode == 0, result.stdout + result.stderr
+    reference = run_script("simulate.py", *common, "--name", "ref")
+    assert reference.returncode == 0, reference.stderr
+    run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
+    assert (run.counts == 1).all()
+    for name in run.states:
+        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
+    reports = run.diagnostics()
+    # vehicles 1 and 3 subscribe to vehicle 2's state: each rejects all five forgeries
+    assert reports["/platoon/vehicle_1"]["rejected"] == "5"
+    assert reports["/platoon/vehicle_3"]["rejected"] == "5"
+    assert reports["/platoon/vehicle_2"]["rejected"] == "0"
+    assert run.metadata["custom_data"]["rejected_messages"] == "5", "the recorder rejects them too"
+    assert "10 messages rejected" in result.stdout
+    assert len(run.raw["/platoon/vehicle_2/state"]) == 41 + 5, "the bag keeps what was on the wire"
