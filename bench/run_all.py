@@ -20,9 +20,14 @@ import time
 from pathlib import Path
 
 import numpy as np
+from platoon_core.bag import STATE_TYPE, typestore
+from platoon_core.bagread import read_run
+from platoon_core.cdr import decode
 from platoon_core.control import control_forces, hold_step
 from platoon_core.matrices import position_coupling, velocity_coupling
 from platoon_core.params import FloatArray, PlatoonParams
+from platoon_core.record import reference_run
+from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
 from platoon_core.theory import sigma_min, sigma_min_dense
@@ -79,6 +84,28 @@ def bench_reference(N: int, steps: int, dense_steps: int) -> list[str]:
         f"| reference run, N = {N}, {steps} steps (vectorised, sparse-free) | {elapsed:.2f} s | {ours * 1e3:.3f} ms/step |",
         f"| dense-numpy baseline, N = {N}, {dense_steps} steps | {dense:.2f} s | {base * 1e3:.3f} ms/step ({base / ours:.0f}x slower) |",
         f"| (check) max force |F| at a random state | {np.abs(f).max():.3f} N | |",
+    ]
+
+
+def bench_decoders(N: int, duration: float) -> list[str]:
+    """Decoding the recorded states: bulk numpy against rosbags' per-message deserializer, same messages."""
+    with tempfile.TemporaryDirectory() as out:
+        parser = argparse.ArgumentParser()
+        add_run_arguments(parser)
+        config = config_from_args(parser.parse_args(["--N", str(N), "--hp", "0.5", "--duration", str(duration), "--name", "d"]))
+        reference_run(config, Path(out) / "d")
+        run = read_run(Path(out) / "d")
+    messages = [data for topic, ty in run.types.items() if ty == STATE_TYPE for data in run.raw[topic]]
+    store = typestore()
+    bulk_time, records = timed(decode, messages)
+    generic_time, objects = timed(lambda: [store.deserialize_cdr(m, STATE_TYPE) for m in messages])
+    assert np.array_equal(records["position"], [o.position for o in objects])
+    count = len(messages)
+    return [
+        "| decoder | messages | time [s] | messages/s |",
+        "|---|---|---|---|",
+        f"| bulk numpy (platoon_core.cdr.decode) | {count} | {bulk_time:.3f} | {count / bulk_time:,.0f} |",
+        f"| rosbags deserialize_cdr, one object each | {count} | {generic_time:.2f} | {count / generic_time:,.0f} |",
     ]
 
 
@@ -229,6 +256,8 @@ def main() -> int:
     print()
     print("| what | time | per step |\n|---|---|---|")
     print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
+    print()
+    print("\n".join(bench_decoders(100, 100.0)))
     print()
     duration = 20.0 if args.quick else 60.0
     layouts = [(10, 1), (10, 2), (10, 10), (30, 1), (30, 2), (30, 30), (100, 1), (100, 2), (100, 4)]

@@ -23,11 +23,11 @@ ensure_venv()
 
 from platoon_core.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
 from platoon_core.bagread import BagError, read_run  # noqa: E402
-from platoon_core.report import study, write_report  # noqa: E402
+from platoon_core.report import GroupResult, study, write_report  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from platoon_core import scaling  # noqa: E402
+from platoon_core import figures, scaling  # noqa: E402
 
 COLUMNS = (
     ("N", "N"),
@@ -71,6 +71,19 @@ def analyze(directories: list[Path], threshold: float) -> list[dict[str, Any]]:
     return rows
 
 
+def time_plots(groups: list[GroupResult], directories: dict[str, Path], out: Path) -> dict[str, Path]:
+    """The paper's leader-step figure: momentum and spacing error of every vehicle, largest N of each group."""
+    chosen = {}
+    for group in groups:
+        if group.scenario.startswith("step") and group.rows:
+            largest = max(group.rows, key=lambda r: r["N"])
+            chosen[f"{group.label}, N = {largest['N']}"] = read_run(directories[largest["name"]]).trajectory()
+    if not chosen:
+        return {}
+    out.mkdir(parents=True, exist_ok=True)
+    return {"Response to the leader's step": figures.time_response(chosen, out / "time_response.png")}
+
+
 def show(rows: list[dict[str, Any]], console: Console) -> None:
     table = Table("run", *(title for _, title in COLUMNS))
     for row in rows:
@@ -101,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     show(rows, console)
     if args.scaling:
         out = Path(args.out) if args.out else Path(args.runs[0]) / "analysis"
-        report = write_report(study(rows), out, " ".join((scaling.__doc__ or "").split()))
+        groups = study(rows)
+        extra = time_plots(groups, dict(zip((r["name"] for r in rows), directories)), out)
+        report = write_report(groups, out, " ".join((scaling.__doc__ or "").split()), extra)
         console.print(f"report: {report} (and report.html, figures)")
     return 0
 

@@ -24,7 +24,8 @@ def _pyplot() -> Any:
 
 
 def _series(rows: Rows, key: str) -> tuple[np.ndarray, np.ndarray]:
-    ordered = sorted((r for r in rows if r.get(key) is not None), key=lambda r: r["N"])
+    """(N, value) of the rows with a positive value (every figure here has a log scale), by N."""
+    ordered = sorted((r for r in rows if r.get(key) is not None and r[key] > 0), key=lambda r: r["N"])
     return np.array([r["N"] for r in ordered], dtype=float), np.array([r[key] for r in ordered], dtype=float)
 
 
@@ -61,6 +62,8 @@ def h_max_with_bound(groups: Mapping[str, Rows], path: Path) -> Path:
     """H_max against N with the paper's bound H(0) + ||d||² / (2 sigma_min), dashed."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
+    if not any(_series(rows, "h_max")[0].size for rows in groups.values()):
+        ax.text(0.5, 0.5, "no finite values", ha="center", va="center", transform=ax.transAxes)
     for label, rows in groups.items():
         N, h = _series(rows, "h_max")
         (line,) = ax.loglog(N, h, "o-", label=f"{label}: H_max")
@@ -84,12 +87,17 @@ def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
     plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
     for ax, (key, ylabel, logx) in zip(axes.flat, OTHER_QUANTITIES):
+        plotted = 0
         for label, rows in groups.items():
             N, y = _series(rows, key)
             ax.plot(N, y, "o-", label=label)
-        ax.set_yscale("log")
-        if logx:
-            ax.set_xscale("log")
+            plotted += len(N)
+        if plotted:
+            ax.set_yscale("log")
+            if logx:
+                ax.set_xscale("log")
+        else:  # e.g. no run converged within its duration
+            ax.text(0.5, 0.5, "no finite values", ha="center", va="center", transform=ax.transAxes)
         ax.set(xlabel="N (vehicles)", ylabel=ylabel)
     axes.flat[0].legend(fontsize=7)
     return _save(fig, path)

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import html
+import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -83,14 +84,15 @@ def _verdict(group: GroupResult) -> tuple[str, str, str]:
     return region, claim, f"{observed} ({'agrees' if agrees else 'differs'})"
 
 
-def write_report(groups: list[GroupResult], out: Path, criterion_note: str) -> Path:
-    """report.md and report.html with tables and figures, in ``out``."""
+def write_report(groups: list[GroupResult], out: Path, criterion_note: str, extra_figures: Mapping[str, Path] | None = None) -> Path:
+    """report.md and report.html with tables and figures (and ``extra_figures``, already drawn in ``out``)."""
     out.mkdir(parents=True, exist_ok=True)
     by_label = {f"{g.label} ({g.scenario})": g.rows for g in groups}
     pictures = {
         "σ_min vs N": figures.metric_vs_n(by_label, "sigma_min", "σ_min((B + hp|B|) R Bᵀ)", out / "sigma_min.png"),
         "H_max vs N, with the bound": figures.h_max_with_bound(by_label, out / "h_max.png"),
         "Other quantities vs N": figures.other_quantities(by_label, out / "other_quantities.png"),
+        **(extra_figures or {}),
     }
     summary_rows = [["configuration", "scenario", "runs (N)", "paper's region", "paper claims", "observed"]]
     for g in groups:
@@ -113,9 +115,32 @@ def write_report(groups: list[GroupResult], out: Path, criterion_note: str) -> P
         ("Fits", fit_rows),
         ("Runs", run_rows),
     ]
+    (out / "scaling.json").write_text(json.dumps([_group_json(g) for g in groups], indent=2) + "\n")
     (out / "report.md").write_text(_markdown(sections, pictures, criterion_note))
     (out / "report.html").write_text(_html(sections, pictures, criterion_note))
     return out / "report.md"
+
+
+def _group_json(group: GroupResult) -> dict[str, Any]:
+    region, claim, observed = _verdict(group)
+    fits: dict[str, Any] = {}
+    for metric, fit in group.fits.items():
+        if isinstance(fit, tuple):
+            chosen, other = fit
+            fits[metric] = {"growth": growth(chosen), "chosen": asdict(chosen), "rejected": asdict(other)}
+        else:
+            fits[metric] = {"growth": "n/a", "reason": fit}
+    return {
+        "hp": group.hp,
+        "hd": group.hd,
+        "scenario": group.scenario,
+        "N": [r["N"] for r in group.rows],
+        "paper_region": region,
+        "paper_claim": claim,
+        "observed": observed,
+        "stable_up_to": group.stable_up_to,
+        "fits": fits,
+    }
 
 
 _RUN_KEYS = ("h_max", "energy_bound", "bound_held", "max_spacing_error", "max_control_effort", "convergence_time", "total_error")

@@ -1,0 +1,54 @@
+"""sweep.py and analyze.py end to end: a small grid, resumed, analysed and classified."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tests.helpers import run_script
+
+
+def test_a_small_reference_sweep_classifies_spsv_as_quadratic_and_spav_as_linear(tmp_path: Path) -> None:
+    grid = ["--out", str(tmp_path), "--N", "5,10,20,40", "--hp", "0,0.5", "--duration", "5"]
+    first = run_script("sweep.py", *grid)
+    assert first.returncode == 0, first.stdout + first.stderr
+    assert "8 runs" in first.stdout and "8 completed" in first.stdout
+    groups = {(g["hp"], g["hd"]): g for g in json.loads((tmp_path / "analysis" / "scaling.json").read_text())}
+    spsv, spav = groups[(0.0, 0.0)], groups[(0.5, 0.0)]
+    assert spsv["paper_region"] == "B" and spsv["fits"]["inverse_sigma_min"]["growth"] == "quadratic"
+    assert spav["paper_region"] == "A" and spav["fits"]["inverse_sigma_min"]["growth"] == "linear"
+    for name in ("report.md", "report.html", "sigma_min.png", "h_max.png", "other_quantities.png"):
+        assert (tmp_path / "analysis" / name).stat().st_size > 0, name
+    metrics = json.loads((tmp_path / "N0010_hp0.5_hd0_step-speed-1-none" / "metrics.json").read_text())
+    assert metrics["N"] == 10 and metrics["status"] == "completed" and metrics["bound_held"] is True
+
+    again = run_script("sweep.py", *grid, "--no-analysis")
+    assert again.returncode == 0 and "8 skipped" in again.stdout, "a second call resumes: nothing is run twice"
+
+
+def test_a_partial_run_is_run_again(tmp_path: Path) -> None:
+    grid = ["--out", str(tmp_path), "--N", "3", "--hp", "0.5", "--duration", "1", "--no-analysis"]
+    assert run_script("sweep.py", *grid).returncode == 0
+    run = next(p for p in tmp_path.iterdir() if p.is_dir())
+    metadata = run / "metadata.yaml"
+    metadata.write_text(metadata.read_text().replace("status: completed", "status: interrupted"))
+    result = run_script("sweep.py", *grid)
+    assert result.returncode == 0 and "1 completed" in result.stdout
+
+
+def test_a_ros_engine_sweep_records_bags_the_analysis_reads(tmp_path: Path) -> None:
+    result = run_script("sweep.py", "--engine", "ros", "--out", str(tmp_path), "--N", "2,3,4", "--hp", "0.5", "--duration", "1")
+    assert result.returncode == 0, result.stdout + result.stderr
+    rows = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*/metrics.json"))]
+    assert [r["N"] for r in rows] == [2, 3, 4] and all(r["status"] == "completed" for r in rows)
+
+
+def test_analyze_rejects_what_is_not_a_run(tmp_path: Path) -> None:
+    missing = run_script("analyze.py", str(tmp_path / "nothing"))
+    assert missing.returncode == 2 and "no such directory" in missing.stderr
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "metadata.yaml").write_text("not: a bag\n")
+    foreign = run_script("analyze.py", str(tmp_path / "run"))
+    assert foreign.returncode == 2 and "metadata.yaml" in foreign.stderr
+    bad = run_script("sweep.py", "--out", str(tmp_path / "s"), "--N", "0")
+    assert bad.returncode == 2 and "argument --N" in bad.stderr and not (tmp_path / "s").exists()
