@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "vehicle = platoon_nodes.vehicle:main",
             "supervisor = platoon_nodes.supervisor:main",
+            "replay_bag = platoon_nodes.replay:main",
         ],
     },
 )

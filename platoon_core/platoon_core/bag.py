@@ -30,6 +30,7 @@ STATE_TYPE = "platoon_msgs/msg/VehicleState"
 DISTURBANCE_TYPE = "platoon_msgs/msg/Disturbance"
 CONFIG_TYPE = "platoon_msgs/msg/PlatoonConfig"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
+POSES_TYPE = "geometry_msgs/msg/PoseArray"
 
 
 def msg_directories() -> list[Path]:

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import re
+import struct
 from collections import defaultdict
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
-from mcap.reader import make_reader
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.records import Channel, Footer, Message, Schema
+from mcap.stream_reader import StreamReader
 
 from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, decode
@@ -33,6 +37,7 @@ class RecordedRun:
     counts: np.ndarray  # (N + 1, K + 1) number of messages per vehicle and step
     raw: dict[str, list[bytes]]
     types: dict[str, str]  # topic -> message type
+    truncated: str | None = None  # why the MCAP file could not be read to its end
 
     @property
     def status(self) -> str:
@@ -77,6 +82,45 @@ def topic_index(topic: str, N: int) -> int:
     return int(match.group(1)) if match and 1 <= int(match.group(1)) <= N else -1
 
 
+class BagContents:
+    """The messages of one MCAP file in file order, read as a stream.
+
+    A file cut short (a crashed writer, a full disk) has no summary and may end
+    in a partial chunk; reading stops at the last complete record and
+    ``truncated`` says why, instead of failing the whole file.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.types: dict[str, str] = {}  # topic -> message type
+        self.truncated: str | None = None
+        self.complete = False  # the footer was reached
+
+    def messages(self) -> Iterator[tuple[str, str, int, bytes]]:
+        """(topic, type, log_time [ns], serialized message) of every readable message."""
+        schemas: dict[int, str] = {}
+        channels: dict[int, str] = {}
+        try:
+            with open(self.path, "rb") as stream:
+                for record in StreamReader(stream, validate_crcs=True).records:
+                    if isinstance(record, Schema):
+                        schemas[record.id] = record.name
+                    elif isinstance(record, Channel):
+                        channels[record.id] = record.topic
+                        self.types[record.topic] = schemas.get(record.schema_id, "")
+                    elif isinstance(record, Message):
+                        topic = channels[record.channel_id]
+                        yield topic, self.types[topic], record.log_time, record.data
+                    elif isinstance(record, Footer):
+                        self.complete = True
+        except InvalidMagic as error:
+            raise BagError(f"{self.path}: not an MCAP file ({error})") from error
+        except (EndOfFile, McapError, KeyError, ValueError, OSError, struct.error) as error:
+            self.truncated = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+        if not self.complete and self.truncated is None:
+            self.truncated = "the file ends without an MCAP footer"
+
+
 def bag_file(directory: Path) -> Path:
     files = sorted(directory.glob("*.mcap"))
     if not files:
@@ -84,24 +128,28 @@ def bag_file(directory: Path) -> Path:
     return files[0]
 
 
-def read_run(directory: str | Path) -> RecordedRun:
-    """Read a platoon bag directory (metadata.yaml + MCAP)."""
-    path = Path(directory)
+def read_metadata(path: Path) -> dict[str, Any]:
+    """The rosbag2_bagfile_information of a bag directory."""
     if not path.is_dir():
         raise BagError(f"{path}: not a directory")
     try:
         metadata = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     except (OSError, KeyError, TypeError, yaml.YAMLError) as error:
-        raise BagError(f"{path}: no readable rosbag2 metadata.yaml ({error})") from error
+        raise BagError(f"{path}: no readable rosbag2 metadata.yaml ({type(error).__name__}: {error})") from error
+    if not isinstance(metadata, dict):
+        raise BagError(f"{path}: metadata.yaml has no rosbag2_bagfile_information mapping")
+    return metadata
+
+
+def read_run(directory: str | Path) -> RecordedRun:
+    """Read a platoon bag directory (metadata.yaml + MCAP)."""
+    path = Path(directory)
+    metadata = read_metadata(path)
     raw: dict[str, list[bytes]] = defaultdict(list)
-    types: dict[str, str] = {}
-    with open(bag_file(path), "rb") as stream:
-        try:
-            for schema, channel, message in make_reader(stream).iter_messages(log_time_order=False):
-                raw[channel.topic].append(message.data)
-                types[channel.topic] = schema.name if schema else ""
-        except Exception as error:
-            raise BagError(f"{path}: the MCAP file is damaged ({error})") from error
+    contents = BagContents(bag_file(path))
+    for topic, _, _, data in contents.messages():
+        raw[topic].append(data)
+    types = contents.types
     config_topics = [t for t, ty in types.items() if ty == CONFIG_TYPE]
     if not config_topics:
         raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
@@ -123,7 +171,7 @@ def read_run(directory: str | Path) -> RecordedRun:
         np.add.at(counts, (index[keep], step[keep]), 1)
         for f in STATE_FIELDS:
             states[f][index[keep], step[keep]] = records[f][keep]
-    return RecordedRun(path, metadata, config, states, counts, dict(raw), types)
+    return RecordedRun(path, metadata, config, states, counts, dict(raw), types, contents.truncated)
 
 
 def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[str, np.ndarray], np.ndarray]:

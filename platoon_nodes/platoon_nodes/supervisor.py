@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, BagWriter
+from geometry_msgs.msg import Pose, PoseArray
+from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, BagWriter
 from platoon_core.cdr import StateCodec
 from platoon_core.params import ParameterError
 from platoon_core.run import RunConfig, disturbance_segments
@@ -119,6 +120,11 @@ class Supervisor:
         self.first_step_at: float | None = None  # monotonic time when every vehicle had reported step 1
         self.seen_publishers = np.zeros(N, dtype=bool)
         self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
+        self.poses_topic = topics.poses_topic(namespace)
+        self.poses_pub = self.node.create_publisher(PoseArray, self.poses_topic, topics.poses_qos())
+        advertise(self.poses_topic, POSES_TYPE, topics.poses_qos())
+        self.latest_position = np.array(c.initial_state()[0], dtype=float)
+        self.node.create_timer(1.0 / topics.POSES_RATE_HZ, self.publish_poses)
         self.node.create_timer(0.5, self.watch)
         if self.realtime:
             self.node.create_timer(c.dt, self.realtime_tick)
@@ -180,6 +186,22 @@ class Supervisor:
             self._publish_leader(k)
             self.next_input += 1
 
+    def publish_poses(self) -> None:
+        """The platoon for viewers (RViz, Foxglove): leader first, x along the lane (REP 103), frame "platoon"."""
+        if self.status is not None:
+            return
+        k = max(self.next_input - 1, 0)
+        msg = PoseArray()
+        nanoseconds = round(k * self.config.dt * 1e9)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
+        msg.header.frame_id = topics.POSES_FRAME
+        for x in (float(self.leader_states[k, 0]), *map(float, self.latest_position)):
+            pose = Pose()
+            pose.position.x = x
+            pose.orientation.w = 1.0
+            msg.poses.append(pose)
+        self._send(self.poses_pub, self.poses_topic, msg)
+
     def realtime_tick(self) -> None:
         """Realtime: leader and disturbances follow the wall clock."""
         c = self.config
@@ -224,6 +246,7 @@ class Supervisor:
                 "diverged", f"states diverged: vehicle {index} at step {step} has position {position:.3g} m (unstable settings?)"
             )
         self.latest_velocity[i] = velocity
+        self.latest_position[i] = position
         if self.config.disturbance.state_dependent and not self.realtime:
             errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
             errors[i] = velocity - self.leader_states[k, 1]

@@ -11,6 +11,8 @@ QoS, per topic:
   joiners and for ``ros2 topic echo``.
 * /clock: reliable, volatile, depth 10: compatible with the best-effort
   subscription of use_sim_time nodes.
+* poses (geometry_msgs/PoseArray, for viewers): reliable, volatile, depth 1 at
+  a display rate; a viewer wants the newest picture, not a backlog.
 """
 
 from __future__ import annotations
@@ -37,7 +39,13 @@ def config_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
     return f"{namespace}/config"
 
 
+def poses_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
+    return f"{namespace}/poses"
+
+
 CLOCK_TOPIC = "/clock"
+POSES_FRAME = "platoon"
+POSES_RATE_HZ = 10.0
 
 
 def stream_qos(depth: int) -> QoSProfile:
@@ -55,6 +63,12 @@ def config_qos() -> QoSProfile:
 def clock_qos() -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+    )
+
+
+def poses_qos() -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
     )
 
 

@@ -36,3 +36,40 @@ def test_a_directory_without_a_bag_is_named_as_such(tmp_path: Path) -> None:
     (tmp_path / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
     with pytest.raises(BagError, match=r"no \.mcap file"):
         read_run(tmp_path)
+
+
+def test_a_truncated_bag_is_read_up_to_its_last_complete_chunk(tmp_path: Path) -> None:
+    bag = recorded(tmp_path, "--N", "10", "--hp", "0.5", "--duration", "200")
+    whole = read_run(bag)
+    assert whole.truncated is None
+    mcap = next(bag.glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) // 2])  # what a writer killed mid-run leaves: no summary, a partial chunk
+    cut = read_run(bag)
+    assert cut.truncated is not None
+    kept = int(cut.counts.sum())
+    assert 0 < kept < int(whole.counts.sum())
+    # what was read is exactly what was written, and whole steps of it are complete
+    complete = np.flatnonzero((cut.counts == 1).all(axis=0))
+    assert complete.size > 100
+    for field in cut.states:
+        assert np.array_equal(cut.states[field][:, complete], whole.states[field][:, complete])
+
+
+def test_a_file_that_is_not_mcap_or_not_a_platoon_run_is_named_as_such(tmp_path: Path) -> None:
+    bag = recorded(tmp_path, "--N", "2", "--duration", "1")
+    mcap = next(bag.glob("*.mcap"))
+    mcap.write_bytes(b"this is not an mcap file at all" * 10)
+    with pytest.raises(BagError, match="not an MCAP file"):
+        read_run(bag)
+
+
+def test_a_bag_without_a_platoon_config_is_foreign(tmp_path: Path) -> None:
+    from platoon_core.bag import BagWriter, Qos
+
+    writer = BagWriter(tmp_path / "foreign")
+    writer.add_topic("/chatter", "std_msgs/msg/String", Qos())
+    writer.write("/chatter", 1, b"\\x00\\x01\\x00\\x00\\x03\\x00\\x00\\x00hi\\x00")
+    writer.close()
+    with pytest.raises(BagError, match="not a platoon run"):
+        read_run(tmp_path / "foreign")

@@ -1,0 +1,136 @@
+#!/usr/bin/env python3
+"""What a recorded run holds, like `ros2 bag info`, plus the platoon's config and how the run ended.
+
+    python scripts/bag_info.py runs/RUN [--json]
+
+Counts come from reading the MCAP file itself, so a bag whose writer died
+(metadata still "recording", no MCAP summary) is described as far as it can be read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv
+
+ensure_venv()
+
+import yaml  # noqa: E402
+from platoon_core.bag import CONFIG_TYPE, typestore  # noqa: E402
+from platoon_core.bagread import BagContents, BagError, bag_file, read_metadata  # noqa: E402
+
+
+def describe(directory: Path) -> dict[str, Any]:
+    metadata = read_metadata(directory)
+    contents = BagContents(bag_file(directory))
+    counts: dict[str, int] = {}
+    first = last = None
+    config: dict[str, Any] | None = None
+    for topic, msgtype, log_time, data in contents.messages():
+        counts[topic] = counts.get(topic, 0) + 1
+        first = log_time if first is None else min(first, log_time)
+        last = log_time if last is None else max(last, log_time)
+        if config is None and msgtype == CONFIG_TYPE:
+            message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
+            config = {k: _plain(getattr(message, k)) for k in message.__dataclass_fields__ if k not in ("header", "__msgtype__")}
+    qos = {
+        t["topic_metadata"]["name"]: _qos(t["topic_metadata"].get("offered_qos_profiles", ""))
+        for t in metadata.get("topics_with_message_count", [])
+    }
+    custom = metadata.get("custom_data", {}) or {}
+    return {
+        "path": str(directory),
+        "files": [p.name for p in sorted(directory.glob("*.mcap"))],
+        "size_bytes": sum(p.stat().st_size for p in directory.iterdir() if p.is_file()),
+        "storage_identifier": metadata.get("storage_identifier"),
+        "ros_distro": metadata.get("ros_distro"),
+        "start_ns": first,
+        "end_ns": last,
+        "duration_ns": (last - first) if first is not None and last is not None else 0,
+        "message_count": sum(counts.values()),
+        "topics": [{"name": t, "type": contents.types[t], "count": n, "qos": qos.get(t, "")} for t, n in sorted(counts.items())],
+        "status": custom.get("status", "unknown"),
+        "message": custom.get("message", ""),
+        "truncated": contents.truncated,
+        "config": config,
+    }
+
+
+def _plain(value: Any) -> Any:
+    return value.tolist() if hasattr(value, "tolist") else value
+
+
+def _qos(text: str) -> str:
+    try:
+        profile = (yaml.safe_load(text) or [{}])[0]
+    except yaml.YAMLError:
+        return ""
+    return (
+        f"{profile.get('reliability', '?')}, {profile.get('durability', '?')}, {profile.get('history', '?')}({profile.get('depth', '?')})"
+    )
+
+
+def _time(ns: int | None) -> str:
+    if ns is None:
+        return "-"
+    stamp = datetime.fromtimestamp(ns / 1e9, UTC)
+    return f"{stamp:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
+
+
+def render(info: dict[str, Any]) -> str:
+    width = max((len(t["name"]) for t in info["topics"]), default=10)
+    lines = [
+        f"Files:             {', '.join(info['files'])}",
+        f"Bag size:          {info['size_bytes'] / 2**20:.1f} MiB",
+        f"Storage id:        {info['storage_identifier']}",
+        f"ROS Distro:        {info['ros_distro']}",
+        f"Duration:          {info['duration_ns'] / 1e9:.9f}s",
+        f"Start:             {_time(info['start_ns'])}",
+        f"End:               {_time(info['end_ns'])}",
+        f"Messages:          {info['message_count']}",
+        "Topic information: "
+        + "\n                   ".join(
+            f"Topic: {t['name']:<{width}} | Type: {t['type']} | Count: {t['count']} | Serialization Format: cdr | QoS: {t['qos']}"
+            for t in info["topics"]
+        ),
+        f"Run ended:         {info['status']}: {info['message']}",
+    ]
+    if info["status"] == "recording":
+        lines.append("                   (the recorder stopped without closing the bag: it was killed or crashed)")
+    if info["truncated"]:
+        lines.append(f"MCAP file:         cut short, read up to its last complete record ({info['truncated']})")
+    c = info["config"]
+    if c:
+        lines += [
+            f"Platoon:           N = {c['num_vehicles']}, hp = {c['hp']:g}, hd = {c['hd']:g}, mode {c['mode']}, "
+            f"dt = {c['dt']:g} s, {c['num_steps']} steps ({c['duration']:g} s)",
+            f"                   leader {c['leader']}, disturbance {c['disturbance']}, seed {c['seed']}, run ID {c['run_id']}",
+            f"                   {c['software_version']}",
+        ]
+    else:
+        lines.append("Platoon:           no platoon_msgs/msg/PlatoonConfig message: not a platoon run")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="bag_info.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("bag", metavar="RUN_DIR")
+    parser.add_argument("--json", action="store_true", help="print the description as JSON")
+    args = parser.parse_args(argv)
+    try:
+        info = describe(Path(args.bag))
+    except BagError as error:
+        print(f"bag_info.py: error: {error}", file=sys.stderr)
+        return 2
+    print(json.dumps(info, indent=2) if args.json else render(info))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,20 @@
+#!/usr/bin/env python3
+"""Replay a recorded run onto the ROS 2 graph, like `ros2 bag play`.
+
+python scripts/replay_bag.py runs/RUN [--rate 2] [--loop] [--clock] [--topics REGEX] [--remap /a:=/b]
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv
+
+ensure_venv()
+
+from platoon_nodes.replay import main  # noqa: E402
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""replay_bag.py republishes a bag byte for byte, in order, at the recorded pace scaled by --rate."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+from platoon_core.playback import load
+
+from tests.helpers import ROOT, run_script
+
+
+@pytest.fixture(scope="module")
+def realtime_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bags")
+    flags = [
+        "--N",
+        "3",
+        "--hp",
+        "0.5",
+        "--mode",
+        "realtime",
+        "--dt",
+        "0.02",
+        "--duration",
+        "2",
+        "--out",
+        str(out),
+        "--name",
+        "rt",
+        "--quiet",
+    ]
+    result = run_script("spawn_platoon.py", *flags)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return out / "rt"
+
+
+def replay_and_listen(bag: Path, tmp_path: Path, *flags: str) -> tuple[list[tuple[str, float, bytes]], str]:
+    pattern = "^/platoon/(vehicle_[0-9]+|leader)/state$"
+    messages, topics, _ = load(bag, include=pattern)
+    spec = {
+        "topics": {name: {"type": info.msgtype, "qos": info.qos} for name, info in topics.items()},
+        "count": len(messages),
+        "timeout": 60,
+    }
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    listener = subprocess.Popen(
+        [sys.executable, "-m", "tests.nodes.listener", str(tmp_path / "spec.json"), str(tmp_path / "got.pickle")],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
+        replay = run_script(
+            "replay_bag.py", str(bag), "--topics", pattern, "--wait-for-subscribers", "30", "--delay", "1", "--quiet", *flags
+        )
+        assert replay.returncode == 0, replay.stdout + replay.stderr
+        listener.wait(timeout=60)
+    finally:
+        if listener.poll() is None:
+            listener.kill()
+            listener.wait()
+    received = pickle.loads((tmp_path / "got.pickle").read_bytes())
+    return received, replay.stdout
+
+
+def test_every_message_arrives_in_order_byte_for_byte(realtime_bag: Path, tmp_path: Path) -> None:
+    messages, _, _ = load(realtime_bag, include="^/platoon/(vehicle_[0-9]+|leader)/state$")
+    received, out = replay_and_listen(realtime_bag, tmp_path)
+    expected: dict[str, list[bytes]] = defaultdict(list)
+    for m in messages:
+        expected[m.topic].append(m.data)
+    got: dict[str, list[bytes]] = defaultdict(list)
+    for topic, _, data in received:
+        got[topic].append(data)
+    assert set(got) == set(expected) == {"/platoon/leader/state", *(f"/platoon/vehicle_{i}/state" for i in (1, 2, 3))}
+    for topic in expected:
+        assert got[topic] == expected[topic], f"{topic}: every message, in order, byte for byte"
+    assert f"replayed {len(messages)} messages" in out
+
+
+def test_rate_two_takes_half_the_time(realtime_bag: Path, tmp_path: Path) -> None:
+    messages, _, _ = load(realtime_bag)
+    logged = {m.data: m.log_time / 1e9 for m in messages}
+    for rate in (1.0, 2.0):
+        (tmp_path / str(rate)).mkdir()
+        received, _ = replay_and_listen(realtime_bag, tmp_path / str(rate), "--rate", str(rate))
+        # wall time between the 20th and the last arrival, against the bag time between them
+        (_, first_wall, first), (_, last_wall, last) = received[20], received[-1]
+        bag_span = logged[last] - logged[first]
+        assert bag_span > 1.5, "the bag covers about 2 s"
+        assert (last_wall - first_wall) == pytest.approx(bag_span / rate, rel=0.1), f"--rate {rate}"
+
+
+def test_replay_names_what_is_wrong_with_its_input(tmp_path: Path, realtime_bag: Path) -> None:
+    missing = run_script("replay_bag.py", str(tmp_path / "none"))
+    assert missing.returncode == 2 and "not a directory" in missing.stderr
+    nothing = run_script("replay_bag.py", str(realtime_bag), "--topics", "^/nothing$")
+    assert nothing.returncode == 2 and "no message to replay" in nothing.stderr
+    for flags, name in ((["--rate", "0"], "--rate"), (["--remap", "a=b"], "--remap"), (["--start-offset", "-1"], "--start-offset")):
+        bad = run_script("replay_bag.py", str(realtime_bag), *flags)
+        assert bad.returncode == 2 and name in bad.stderr, bad.stderr
