@@ -1,0 +1,22 @@
+#!/usr/bin/env python3
+"""Inspect the live graph like ros2cli: list, echo, hz, info, nodes.
+
+python scripts/topic.py list -t
+python scripts/topic.py echo /platoon/vehicle_1/state --field position
+python scripts/topic.py hz /platoon/vehicle_1/state
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _venv import ensure_venv
+
+ensure_venv()
+
+from platoon_nodes.graph import main  # noqa: E402
+
+if __name__ == "__main__":
+    sys.exit(main())
