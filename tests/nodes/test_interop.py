@@ -1,0 +1,49 @@
+"""Interoperability with an independent DDS implementation: Cyclone DDS reads what the platoon publishes."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from platoon_core.bagread import read_run
+
+from tests.helpers import ROOT, SCRIPTS
+
+
+def test_a_cyclone_dds_participant_decodes_vehicle_states(tmp_path: Path) -> None:
+    flags = ["--N", "2", "--hp", "0.5", "--mode", "realtime", "--dt", "0.05", "--duration", "100000"]
+    spawn = subprocess.Popen(
+        [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, "--out", str(tmp_path), "--name", "live", "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        reader = subprocess.run(
+            [sys.executable, "-m", "tests.nodes.cyclone_reader", "/platoon/vehicle_1/state", "20", "60"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        time.sleep(0.5)
+    finally:
+        spawn.send_signal(signal.SIGINT)
+        spawn.communicate(timeout=60)
+    assert reader.returncode == 0, reader.stdout + reader.stderr
+    samples = [json.loads(line) for line in reader.stdout.splitlines()]
+    assert len(samples) >= 20
+    run = read_run(tmp_path / "live")
+    steps = [s["step"] for s in samples]
+    assert steps == list(range(steps[0], steps[0] + len(steps))), "consecutive steps, in order"
+    for s in samples:
+        assert s["index"] == 1 and s["header"]["frame_id"] == run.config.run_id
+        k = s["step"]
+        stamp = s["header"]["stamp"]["sec"] * 10**9 + s["header"]["stamp"]["nanosec"]
+        assert stamp == round(k * 0.05 * 1e9), "the stamp is the step's sim time"
+        for field in ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error"):
+            assert s[field] == run.states[field][1, k], f"{field} at step {k}: what Cyclone decoded is what was recorded"
