@@ -17,7 +17,7 @@ import numpy as np
 
 from platoon_core import __version__
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
-from platoon_core.scenarios import DisturbanceProfile, LeaderProfile, parse_disturbance, parse_leader
+from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 
 MODES = ("lockstep", "realtime")
 DEFAULT_WINDOW = 8
@@ -50,10 +50,14 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     )
     scenario = parser.add_argument_group("scenario")
     scenario.add_argument(
-        "--leader", default="step:speed=1", help="leader profile: constant, step, ramp, sine, brake (default step:speed=1)"
+        "--leader",
+        default="step:speed=1",
+        help="leader profile: constant, step, ramp, sine, brake, or bag:RUN_DIR (a recorded run's leader; default step:speed=1)",
     )
     scenario.add_argument(
-        "--disturbance", default="none", help="none, pulse, impulse, step, sine, noise, worst, gramian-worst (default none)"
+        "--disturbance",
+        default="none",
+        help="none, pulse, impulse, step, sine, noise, worst, gramian-worst, or bag:RUN_DIR (a recorded run's disturbances; default none)",
     )
     scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
     timing = parser.add_argument_group("timing")
@@ -171,7 +175,11 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
         raise ParameterError("seed", f"must be >= 0, got {args.seed}")
     num_steps = max(1, int(round(args.duration / args.dt)))
     leader = parse_leader(args.leader)
+    if leader.spec.kind == BAG:
+        check_recorded("leader", leader.spec.source, args.dt, num_steps)
     disturbance = parse_disturbance(args.disturbance, params, args.dt, num_steps, args.seed)
+    if disturbance.spec.kind == BAG:
+        check_recorded("disturbance", disturbance.spec.source, args.dt, num_steps, params.N)
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     name = args.name or f"{stamp}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
     if "/" in name or name in ("", ".", ".."):

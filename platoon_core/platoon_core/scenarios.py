@@ -7,9 +7,11 @@ and fill in defaults, and the canonical spelling is what runs record.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,8 +25,11 @@ class Spec:
 
     kind: str
     options: dict[str, float] = field(default_factory=dict)
+    source: str = ""  # kind "bag": the recorded run the inputs come from
 
     def __str__(self) -> str:
+        if self.kind == BAG:
+            return f"{BAG}:{self.source}"
         if not self.options:
             return self.kind
         return f"{self.kind}:" + ",".join(f"{k}={_number(v)}" for k, v in self.options.items())
@@ -34,9 +39,42 @@ def _number(value: float) -> str:
     return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else repr(float(value))
 
 
+#: ``bag:RUN_DIR``: the leader motion or the disturbances recorded in an earlier run.
+BAG = "bag"
+
+
+@dataclass(frozen=True)
+class RecordedInputs:
+    """What a recorded run's platoon was driven by, step by step."""
+
+    dt: float
+    num_steps: int
+    N: int
+    leader: FloatArray  # (K + 1, 3): x0, v0, a0 at each step
+    forces: FloatArray  # (K, N): the disturbance each vehicle applied over [t_k, t_k+1)
+
+
+@functools.lru_cache(maxsize=8)
+def recorded_inputs(source: str) -> RecordedInputs:
+    """Read (once) the leader states and applied disturbances of a recorded run."""
+    from platoon_core.bagread import read_run
+
+    run = read_run(source)
+    states = run.states
+    leader = np.stack((states["position"][0], states["velocity"][0], states["acceleration"][0]), axis=1)
+    forces = states["disturbance"][1:, 1:].T
+    complete = int(np.flatnonzero(np.isfinite(leader).all(axis=1)).size) - 1
+    steps = min(complete, int(np.isfinite(forces).all(axis=1).sum()))
+    return RecordedInputs(run.config.dt, steps, run.config.params.N, leader[: steps + 1], forces[:steps])
+
+
 def parse_spec(argument: str, text: str, kinds: Mapping[str, Mapping[str, float]]) -> Spec:
-    """Parse ``kind:key=value,...`` against the allowed kinds and their defaults."""
+    """Parse ``kind:key=value,...`` (or ``bag:RUN_DIR``) against the allowed kinds and their defaults."""
     kind, _, rest = text.strip().partition(":")
+    if kind == BAG:
+        if not rest:
+            raise ParameterError(argument, "bag: give the recorded run's directory, as bag:RUN_DIR")
+        return Spec(BAG, {}, str(Path(rest).expanduser().resolve()))
     if kind not in kinds:
         raise ParameterError(argument, f"unknown scenario {kind!r}; choose one of {', '.join(kinds)}")
     options = dict(kinds[kind])
@@ -77,6 +115,8 @@ class LeaderProfile:
         """(x0, v0, a0) at time t >= 0; at a speed step, t = time is already after it."""
         o = self.spec.options
         kind = self.spec.kind
+        if kind == BAG:
+            return self._recorded(t)
         if kind == "constant":
             return o["speed"] * t, o["speed"], 0.0
         if kind == "step":
@@ -104,8 +144,20 @@ class LeaderProfile:
         moving = t - t_brake < stop
         return speed * t_brake + speed * tau - 0.5 * decel * tau**2, speed - decel * tau, -decel if moving else 0.0
 
+    def _recorded(self, t: float) -> tuple[float, float, float]:
+        """The recorded leader: exact at the steps, and held acceleration between them."""
+        inputs = recorded_inputs(self.spec.source)
+        k = min(int(math.floor(t / inputs.dt + 1e-9)), inputs.num_steps)
+        x, v, a = (float(value) for value in inputs.leader[k])
+        tau = max(t - k * inputs.dt, 0.0)
+        if tau < 1e-12 * max(inputs.dt, 1.0):
+            return x, v, a
+        return x + v * tau + 0.5 * a * tau * tau, v + a * tau, a
+
     def initial_velocity(self) -> float:
         """Speed the platoon is in equilibrium with before t = 0 (the step's 'before')."""
+        if self.spec.kind == BAG:
+            return float(recorded_inputs(self.spec.source).leader[0, 1])
         if self.spec.kind in ("step", "ramp"):
             return self.spec.options["initial"]
         return self.spec.options["speed"]
@@ -210,6 +262,10 @@ class DisturbanceProfile:
                 d[:] = value
             else:
                 d[int(o["vehicle"]) - 1] = value
+        elif kind == BAG:
+            forces = recorded_inputs(self.spec.source).forces
+            if step < len(forces):
+                d = forces[step].copy()
         elif kind in ("noise", "gramian-worst"):
             assert self._table is not None
             if step < len(self._table):
@@ -228,6 +284,24 @@ class DisturbanceProfile:
 def parse_disturbance(text: str, params: PlatoonParams, dt: float, num_steps: int, seed: int = 0) -> DisturbanceProfile:
     """Check a ``--disturbance`` value such as ``pulse:vehicle=3,force=1``."""
     return DisturbanceProfile(parse_spec("disturbance", text, DISTURBANCE_KINDS), params, dt, num_steps, seed)
+
+
+def check_recorded(argument: str, source: str, dt: float, num_steps: int, N: int | None = None) -> None:
+    """Fail fast if a recorded run cannot drive this one (other dt, fewer steps, other N)."""
+    from platoon_core.bagread import BagError
+
+    try:
+        inputs = recorded_inputs(source)
+    except BagError as error:
+        raise ParameterError(argument, f"bag: {error}") from error
+    if abs(inputs.dt - dt) > 1e-12:
+        raise ParameterError(argument, f"bag: the recorded run has dt = {inputs.dt:g} s; run with --dt {inputs.dt:g}")
+    if num_steps > inputs.num_steps:
+        raise ParameterError(
+            argument, f"bag: the recorded run has {inputs.num_steps} steps; --duration is at most {inputs.num_steps * dt:g} s"
+        )
+    if N is not None and N != inputs.N:
+        raise ParameterError(argument, f"bag: the recorded run has N = {inputs.N}; its disturbances need --N {inputs.N}")
 
 
 def describe(profile: LeaderProfile | DisturbanceProfile) -> dict[str, Any]:
