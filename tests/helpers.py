@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -70,3 +73,30 @@ def assert_readable_by_rosbags_and_mcap(directory: Path) -> int:
 def relative_error(a: np.ndarray, b: np.ndarray) -> float:
     scale = np.maximum(np.abs(b), 1e-300)
     return float(np.nanmax(np.abs(a - b) / scale))
+
+
+def start_spawn(out: Path, name: str, *flags: str) -> subprocess.Popen[str]:
+    """spawn_platoon.py in the background, recording to out/name."""
+    return subprocess.Popen(
+        [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, "--out", str(out), "--name", name, "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+@contextlib.contextmanager
+def live_platoon(out: Path, *flags: str, name: str = "live") -> Iterator[subprocess.Popen[str]]:
+    """A platoon running while the block runs; stopped with SIGINT (as Ctrl-C) afterwards, and checked to end so."""
+    spawn = start_spawn(out, name, *flags)
+    try:
+        yield spawn
+    finally:
+        spawn.send_signal(signal.SIGINT)
+        try:
+            spawn.communicate(timeout=60)
+        finally:
+            if spawn.poll() is None:
+                spawn.kill()
+                spawn.wait()
+    assert spawn.returncode == 130, f"Ctrl-C ends a run with 130, got {spawn.returncode}"

@@ -24,7 +24,7 @@ from platoon_core.metrics import diagnostic_totals, summary
 from platoon_core.params import ParameterError
 from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
 
-from platoon_nodes import topics
+from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.process import parse_indices
 
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
@@ -49,6 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     layout.add_argument("--loss", type=float, default=0.0, help="realtime: per-link loss probability [0, 1)")
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
     layout.add_argument("--run-id", default=None, help="run ID shared by every host of one platoon (default: a random one)")
+    foxglove_bridge.add_argument(layout, "the run")
     layout.add_argument("--quiet", action="store_true", help="no progress display")
     return parser
 
@@ -72,6 +73,8 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
         raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
     if args.run_id is not None and not RUN_ID.fullmatch(args.run_id):
         raise ParameterError("run-id", f"must be 1 to 64 letters, digits, '-' or '_', got {args.run_id!r}")
+    if (problem := foxglove_bridge.check_port(args.foxglove)) is not None:
+        raise ParameterError("foxglove", problem)
     if not NAMESPACE.fullmatch(args.namespace):
         raise ParameterError("namespace", f"must be an absolute ROS namespace such as /platoon, got {args.namespace!r}")
     return indices, processes
@@ -175,7 +178,12 @@ def main(argv: list[str] | None = None) -> int:
     env["PYTHONUNBUFFERED"] = "1"
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     params_file = Path(workdir.name) / "params.yaml"
-    params_file.write_text(yaml.safe_dump(node_parameters(config, bag.resolve(), args.namespace), sort_keys=False))
+    sections = node_parameters(config, bag.resolve(), args.namespace)
+    if args.foxglove:
+        sections[f"{args.namespace}/supervisor"]["ros__parameters"]["foxglove_port"] = args.foxglove
+        if not args.quiet:
+            print(f"foxglove: open ws://127.0.0.1:{args.foxglove} in Foxglove (layout: foxglove/platoon.json)", file=sys.stderr)
+    params_file.write_text(yaml.safe_dump(sections, sort_keys=False))
     ros_args = ["--ros-args", "--params-file", str(params_file)]
     python = sys.executable
 

@@ -29,7 +29,8 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from platoon_nodes import topics
+from platoon_nodes import foxglove_bridge, topics
+from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node
 from platoon_nodes.process import Stop
 
@@ -62,6 +63,10 @@ class Player:
             for name, info in topic_info.items()
         }
         self.clock = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos()) if args.clock else None
+        self.bridge = FoxgloveBridge(args.foxglove) if args.foxglove else None
+        for name, info in topic_info.items():
+            if self.bridge is not None:
+                self.bridge.add_topic(name, info.msgtype)
         self.paused = threading.Event()
         self.step_requests = 0
         self.lock = threading.Lock()
@@ -145,6 +150,8 @@ class Player:
                     break
                 time.sleep(min(due - now, 0.01))
             self.publishers[message.topic].publish(message.data)
+            if self.bridge is not None:
+                self.bridge.forward(message.topic, time.time_ns(), message.data)
             self.published += 1
             if time.monotonic() - last_progress > 0.2 or index == len(self.messages) - 1:
                 self._progress(message, index)
@@ -194,6 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="before playing, wait up to this long until every replayed topic has a matched subscriber",
     )
+    foxglove_bridge.add_argument(parser, "the replay")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
@@ -205,6 +213,8 @@ def main(argv: list[str] | None = None) -> int:
         value = getattr(args, name)
         if not (math.isfinite(value) and value > 0):
             parser.error(f"argument --{name.replace('_', '-')}: must be > 0, got {value}")
+    if (problem := foxglove_bridge.check_port(args.foxglove)) is not None:
+        parser.error(f"argument --foxglove: {problem}")
     for name in ("start_offset", "delay", "wait_for_subscribers"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
@@ -238,6 +248,8 @@ def main(argv: list[str] | None = None) -> int:
         finished.set()
         spinner.join(timeout=2)
         player.node.destroy_node()
+        if player.bridge is not None:
+            player.bridge.close()
         rclpy.shutdown()
         if not args.quiet:
             sys.stderr.write("\n")

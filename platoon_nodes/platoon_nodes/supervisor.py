@@ -30,6 +30,7 @@ from rosgraph_msgs.msg import Clock
 
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
+from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import spin_until_shutdown
 
@@ -58,6 +59,7 @@ PARAMETERS: dict[str, Any] = {
     "bag": "",
     "liveness_timeout": 10.0,
     "startup_timeout": 120.0,
+    "foxglove_port": 0,  # > 0: serve the run live to Foxglove on localhost at this port
 }
 
 
@@ -78,8 +80,12 @@ class Supervisor:
         self.bag = BagWriter(p["bag"])
         self.bag.custom.update({"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})
 
+        self.bridge = FoxgloveBridge(int(p["foxglove_port"])) if p["foxglove_port"] else None
+
         def advertise(topic: str, msgtype: str, qos: Any) -> None:
             self.bag.add_topic(topic, msgtype, topics.recorded_qos(qos))
+            if self.bridge is not None:
+                self.bridge.add_topic(topic, msgtype)
 
         self.config_topic = topics.config_topic(namespace)
         self.leader_topic = topics.state_topic(0, namespace)
@@ -134,8 +140,15 @@ class Supervisor:
     def _send(self, publisher: Any, topic: str, msg: Any) -> None:
         """Serialize once, record, publish the same bytes."""
         data = serialize_message(msg)
-        self.bag.write(topic, time.time_ns(), data)
+        self._record(topic, data)
         publisher.publish(data)
+
+    def _record(self, topic: str, data: bytes) -> None:
+        """Into the bag (and to a live Foxglove view, if one is open)."""
+        stamp = time.time_ns()
+        self.bag.write(topic, stamp, data)
+        if self.bridge is not None:
+            self.bridge.forward(topic, stamp, data)
 
     def start(self) -> None:
         msg = PlatoonConfig(**self.config.to_message_fields())
@@ -228,7 +241,7 @@ class Supervisor:
         """Record every message on a state topic; act only on this run's well-formed, in-sequence ones."""
         if self.bag.closed:
             return
-        self.bag.write(topic, time.time_ns(), data)
+        self._record(topic, data)
         if self.status is not None:
             return
         if not self.codec.belongs(data):
@@ -271,7 +284,7 @@ class Supervisor:
         array = deserialize_message(data, diagnostics.DiagnosticArray)
         if array.header.frame_id != self.config.run_id or self.bag.closed:
             return
-        self.bag.write(diagnostics.TOPIC, time.time_ns(), data)
+        self._record(diagnostics.TOPIC, data)
         for status in array.status:
             if any(kv.key == "final" and kv.value == "True" for kv in status.values):
                 self.final_reports.add(status.name)
@@ -335,6 +348,8 @@ class Supervisor:
             return
         details = {"message": self.message, "last_steps": str(self.complete), "rejected_messages": str(self.rejected)}
         self.bag.close(self.status or "error", details)
+        if self.bridge is not None:
+            self.bridge.close()
         self.report_progress(final=True)
 
     @property

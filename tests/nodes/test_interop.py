@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -11,18 +10,12 @@ from pathlib import Path
 
 from platoon_core.bagread import read_run
 
-from tests.helpers import ROOT, SCRIPTS
+from tests.helpers import ROOT, live_platoon
 
 
 def test_a_cyclone_dds_participant_decodes_vehicle_states(tmp_path: Path) -> None:
     flags = ["--N", "2", "--hp", "0.5", "--mode", "realtime", "--dt", "0.05", "--duration", "100000"]
-    spawn = subprocess.Popen(
-        [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, "--out", str(tmp_path), "--name", "live", "--quiet"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
+    with live_platoon(tmp_path, *flags):
         reader = subprocess.run(
             [sys.executable, "-m", "tests.nodes.cyclone_reader", "/platoon/vehicle_1/state", "20", "60"],
             cwd=ROOT,
@@ -31,9 +24,6 @@ def test_a_cyclone_dds_participant_decodes_vehicle_states(tmp_path: Path) -> Non
             timeout=120,
         )
         time.sleep(0.5)
-    finally:
-        spawn.send_signal(signal.SIGINT)
-        spawn.communicate(timeout=60)
     assert reader.returncode == 0, reader.stdout + reader.stderr
     samples = [json.loads(line) for line in reader.stdout.splitlines()]
     assert len(samples) >= 20

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -15,13 +13,13 @@ from platoon_core.bagread import read_run
 
 from tests.helpers import (
     HETEROGENEOUS,
-    SCRIPTS,
     alive,
     assert_readable_by_rosbags_and_mcap,
     children_of,
     cmdline,
     relative_error,
     run_script,
+    start_spawn,
 )
 
 
@@ -78,15 +76,6 @@ def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> No
     assert_readable_by_rosbags_and_mcap(tmp_path / "rt")
 
 
-def start_spawn(tmp_path: Path, *args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen(
-        [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *args, "--out", str(tmp_path), "--name", "run", "--quiet"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-
-
 def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) -> None:
     """Wait until the bag's metadata reports some progress."""
     import yaml
@@ -104,7 +93,7 @@ def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) 
 
 
 def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> None:
-    spawn = start_spawn(tmp_path, "--N", "4", "--hp", "0.5", "--duration", "100000", "--processes", "4")
+    spawn = start_spawn(tmp_path, "run", "--N", "4", "--hp", "0.5", "--duration", "100000", "--processes", "4")
     try:
         wait_for_steps(tmp_path / "run", 500)
         victims = [pid for pid in children_of(spawn.pid) if "--indices 3-3" in cmdline(pid)]
@@ -123,7 +112,7 @@ def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> No
 
 
 def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
-    spawn = start_spawn(tmp_path, "--N", "3", "--hp", "0.5", "--duration", "100000", "--processes", "3")
+    spawn = start_spawn(tmp_path, "run", "--N", "3", "--hp", "0.5", "--duration", "100000", "--processes", "3")
     try:
         wait_for_steps(tmp_path / "run", 300)
         started = children_of(spawn.pid)

@@ -1,0 +1,65 @@
+"""Live view: forward the platoon's serialized messages to Foxglove over a local WebSocket (foxglove-sdk).
+
+Messages go out as the CDR bytes the ROS graph carries, with their ros2msg
+schemas, so Foxglove decodes them exactly as it decodes the recorded MCAP;
+nothing is converted. The server listens on localhost only.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from platoon_core.bag import typestore
+
+DEFAULT_PORT = 8765
+
+
+def add_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup, what: str) -> None:
+    """``--foxglove [PORT]``: serve ``what`` live to Foxglove on localhost."""
+    parser.add_argument(
+        "--foxglove",
+        type=int,
+        nargs="?",
+        const=DEFAULT_PORT,
+        default=None,
+        metavar="PORT",
+        help=f"serve {what} live to Foxglove on localhost (port {DEFAULT_PORT} if not given)",
+    )
+
+
+def check_port(port: int | None) -> str | None:
+    """Why ``--foxglove PORT`` is not usable, or None."""
+    if port is not None and not 1024 <= port <= 65535:
+        return f"must be a port in 1024..65535, got {port}"
+    return None
+
+
+class FoxgloveBridge:
+    """A Foxglove WebSocket server with one channel per forwarded topic."""
+
+    def __init__(self, port: int = DEFAULT_PORT, name: str = "platoon") -> None:
+        import foxglove  # only when a live view is asked for: it costs start-up time otherwise
+
+        self._foxglove = foxglove
+        self.server = foxglove.start_server(name=name, host="127.0.0.1", port=port)
+        self.channels: dict[str, Any] = {}
+
+    @property
+    def port(self) -> int:
+        return int(self.server.port)
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        if topic in self.channels:
+            return
+        definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+        schema = self._foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+        self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr")
+
+    def forward(self, topic: str, time_ns: int, data: bytes) -> None:
+        channel = self.channels.get(topic)
+        if channel is not None:
+            channel.log(bytes(data), log_time=time_ns)
+
+    def close(self) -> None:
+        self.server.stop()
