@@ -6,10 +6,12 @@ import contextlib
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from platoon_core.bag import typestore
@@ -100,3 +102,17 @@ def live_platoon(out: Path, *flags: str, name: str = "live") -> Iterator[subproc
                 spawn.kill()
                 spawn.wait()
     assert spawn.returncode == 130, f"Ctrl-C ends a run with 130, got {spawn.returncode}"
+
+
+def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) -> None:
+    """Wait until the bag's metadata reports some progress."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            info = yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            if info["message_count"] >= minimum_messages:
+                return
+        except (OSError, TypeError, KeyError):
+            pass
+        time.sleep(0.2)
+    raise AssertionError("the run made no progress")

@@ -11,6 +11,7 @@ self-describing even when its writer is interrupted.
 from __future__ import annotations
 
 import os
+import shutil
 import sys
 import time
 from collections.abc import Mapping
@@ -84,10 +85,16 @@ class Qos:
         return yaml.safe_dump([profile], sort_keys=False)
 
 
+#: Chunks are closed at this many bytes: a writer killed without warning loses at most the open chunk.
+CHUNK_SIZE = 256 * 1024
+#: Free space below which a recorder stops a run rather than fill the disk (room to finish the file).
+LOW_SPACE = 4 * CHUNK_SIZE + (1 << 20)
+
+
 class BagWriter:
     """A rosbag2-layout MCAP bag written from serialized messages."""
 
-    def __init__(self, directory: str | Path, chunk_size: int = 1 << 20, compression: bool = True) -> None:
+    def __init__(self, directory: str | Path, chunk_size: int = CHUNK_SIZE, compression: bool = True) -> None:
         self.directory = Path(directory)
         if self.directory.exists() and any(self.directory.iterdir()):
             raise FileExistsError(f"bag directory {self.directory} exists and is not empty")
@@ -151,6 +158,14 @@ class BagWriter:
     @property
     def closed(self) -> bool:
         return self._closed
+
+    def free_bytes(self) -> int:
+        """Free space on the bag's file system."""
+        return shutil.disk_usage(self.directory).free
+
+    @property
+    def low_on_space(self) -> bool:
+        return self.free_bytes() < LOW_SPACE
 
     @property
     def message_count(self) -> int:

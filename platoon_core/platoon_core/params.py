@@ -95,10 +95,11 @@ class PlatoonParams:
         for name in ("r", "a", "m"):
             bad = np.flatnonzero(~(np.isfinite(arrays[name]) & (arrays[name] > 0)))
             if bad.size:
-                raise ParameterError(name, f"must be finite and > 0 for every vehicle; vehicle {bad[0] + 1} has {arrays[name][bad[0]]!r}")
+                value = float(arrays[name][bad[0]])
+                raise ParameterError(name, f"must be finite and > 0 for every vehicle; vehicle {bad[0] + 1} has {value}")
         bad = np.flatnonzero(~np.isfinite(arrays["spacing"]))
         if bad.size:
-            raise ParameterError("spacing", f"must be finite; vehicle {bad[0] + 1} has {arrays['spacing'][bad[0]]!r}")
+            raise ParameterError("spacing", f"must be finite; vehicle {bad[0] + 1} has {float(arrays['spacing'][bad[0]])}")
         params = cls(N=N, hp=values["hp"], hd=values["hd"], **arrays)
         if warn:
             for message in params.assumption_violations():
@@ -128,7 +129,13 @@ class PlatoonParams:
             raise ParameterError("params", f"{path} is not valid YAML: {error}") from error
         if not isinstance(data, Mapping):
             raise ParameterError("params", f"{path} must hold a mapping of parameter names to values")
-        return cls.from_mapping(data, **overrides)
+        given = {k for k, v in overrides.items() if v is not None}
+        try:
+            return cls.from_mapping(data, **overrides)
+        except ParameterError as error:
+            if error.name in given:
+                raise  # a flag's value: the flag is named
+            raise ParameterError("params", f"{path}: {error}") from error
 
     def assumption_violations(self) -> list[str]:
         """Where the parameters leave the paper's stable theory (not errors)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import ctypes
 import dataclasses
 import json
 import math
@@ -23,6 +24,7 @@ from platoon_core.control import LocalGains
 from platoon_core.metrics import diagnostic_totals, summary
 from platoon_core.params import ParameterError
 from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
+from platoon_core.salvage import salvage
 
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.process import parse_indices
@@ -50,6 +52,13 @@ def build_parser() -> argparse.ArgumentParser:
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
     layout.add_argument("--run-id", default=None, help="run ID shared by every host of one platoon (default: a random one)")
     foxglove_bridge.add_argument(layout, "the run")
+    layout.add_argument(
+        "--liveness-timeout",
+        type=float,
+        default=10.0,
+        metavar="SECONDS",
+        help="a vehicle without a step for this long is lost (default 10)",
+    )
     layout.add_argument("--quiet", action="store_true", help="no progress display")
     return parser
 
@@ -73,6 +82,8 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
         raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
     if args.run_id is not None and not RUN_ID.fullmatch(args.run_id):
         raise ParameterError("run-id", f"must be 1 to 64 letters, digits, '-' or '_', got {args.run_id!r}")
+    if not (math.isfinite(args.liveness_timeout) and args.liveness_timeout > 0):
+        raise ParameterError("liveness-timeout", f"must be > 0 s, got {args.liveness_timeout}")
     if (problem := foxglove_bridge.check_port(args.foxglove)) is not None:
         raise ParameterError("foxglove", problem)
     if not NAMESPACE.fullmatch(args.namespace):
@@ -143,6 +154,36 @@ class Progress:
             sys.stderr.write("\n")
 
 
+EXIT_SUPERVISOR_LOST = 5  # supervisor.EXIT["supervisor_lost"]; not imported, to keep rclpy out of the launcher
+
+
+def die_with_parent() -> None:
+    """In a child, before exec: get SIGTERM when the launcher dies, even by SIGKILL (Linux prctl)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+PR_SET_PDEATHSIG = 1
+
+
+def bag_status(bag: Path) -> str | None:
+    try:
+        return str(yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]["status"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return None
+
+
+def salvage_bag(bag: Path, code: int) -> dict[str, Any]:
+    """The supervisor died without closing the bag: make the bag whole and say so."""
+    how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exited with {code} without closing the bag"
+    message = f"the supervisor died ({how}); the bag holds everything recorded up to then"
+    try:
+        kept = salvage(bag, "supervisor_lost", message)
+    except (BagError, OSError) as error:
+        return {"status": "supervisor_lost", "message": f"{message}; the bag could not be salvaged: {error}"}
+    return {"status": "supervisor_lost", "message": f"{message} ({kept} messages)"}
+
+
 def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -> None:
     """SIGINT, then SIGKILL what is still there after ``grace`` seconds."""
     for proc in processes:
@@ -179,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     params_file = Path(workdir.name) / "params.yaml"
     sections = node_parameters(config, bag.resolve(), args.namespace)
+    sections[f"{args.namespace}/supervisor"]["ros__parameters"]["liveness_timeout"] = args.liveness_timeout
     if args.foxglove:
         sections[f"{args.namespace}/supervisor"]["ros__parameters"]["foxglove_port"] = args.foxglove
         if not args.quiet:
@@ -209,6 +251,7 @@ def main(argv: list[str] | None = None) -> int:
                 stdout=subprocess.PIPE,
                 text=True,
                 start_new_session=True,
+                preexec_fn=die_with_parent,
             )
             reader = threading.Thread(target=progress.follow, args=(supervisor.stdout,), daemon=True)
             reader.start()
@@ -227,6 +270,7 @@ def main(argv: list[str] | None = None) -> int:
                     ],
                     env=env,
                     start_new_session=True,
+                    preexec_fn=die_with_parent,
                 )
             )
         if supervisor is not None:
@@ -243,6 +287,9 @@ def main(argv: list[str] | None = None) -> int:
     if supervisor is None:
         return code
     final = progress.final or {}
+    if code < 0 or bag_status(bag) == "recording":
+        final = salvage_bag(bag, code)
+        code = EXIT_SUPERVISOR_LOST
     print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
     print_summary(bag, wall)
     if "first_step_monotonic" in final:

@@ -10,8 +10,10 @@ reporting, and it always closes the bag with how the run ended.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import os
 import sys
 import time
 from typing import Any
@@ -35,7 +37,16 @@ from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import spin_until_shutdown
 
 #: Exit codes, also recorded (as text) in the bag's metadata.
-EXIT = {"completed": 0, "interrupted": 130, "diverged": 3, "vehicle_lost": 4, "error": 1}
+EXIT = {
+    "completed": 0,
+    "interrupted": 130,
+    "diverged": 3,
+    "vehicle_lost": 4,
+    "supervisor_lost": 5,  # set by the launcher when it finds the supervisor dead (see platoon_core.salvage)
+    "launcher_lost": 6,
+    "disk_full": 7,
+    "error": 1,
+}
 
 PARAMETERS: dict[str, Any] = {
     "num_vehicles": 1,
@@ -123,7 +134,8 @@ class Supervisor:
         self.last_progress = self.started
         self.last_advance = self.started
         self.progress_min = -1
-        self.first_step_at: float | None = None  # monotonic time when every vehicle had reported step 1
+        self.first_step_at: float | None = None
+        self.parent = os.getppid()  # monotonic time when every vehicle had reported step 1
         self.seen_publishers = np.zeros(N, dtype=bool)
         self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
         self.poses_topic = topics.poses_topic(namespace)
@@ -146,7 +158,11 @@ class Supervisor:
     def _record(self, topic: str, data: bytes) -> None:
         """Into the bag (and to a live Foxglove view, if one is open)."""
         stamp = time.time_ns()
-        self.bag.write(topic, stamp, data)
+        try:
+            self.bag.write(topic, stamp, data)
+        except OSError as error:  # the space check in watch() should have stopped the run before this
+            self.finish("disk_full", f"the recorder cannot write {self.bag.directory}: {error.strerror}")
+            return
         if self.bridge is not None:
             self.bridge.forward(topic, stamp, data)
 
@@ -312,8 +328,25 @@ class Supervisor:
             return self.finish(
                 "vehicle_lost", f"vehicle {lagging} is not alive: no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
             )
+        if self.bag.low_on_space:
+            return self.finish(
+                "disk_full",
+                f"only {self.bag.free_bytes() // 1024} KiB left on the disk of {self.bag.directory}: stopped at step {self.complete}"
+                " while the bag can still be finished",
+            )
+        if self.launcher_gone(wait=0.0):
+            return self.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
         self.report_progress()
         self.bag.maybe_write_metadata()
+
+    def launcher_gone(self, wait: float = 1.0) -> bool:
+        """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""
+        deadline = time.monotonic() + wait
+        while os.getppid() == self.parent:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+        return True
 
     def report_progress(self, final: bool = False) -> None:
         c = self.config
@@ -332,7 +365,8 @@ class Supervisor:
                 running = time.monotonic() - self.first_step_at
                 line["first_step_monotonic"] = self.first_step_at
                 line["running_steps_per_s"] = (done - 1) / running if running > 0 else 0.0
-        print(json.dumps(line), flush=True)
+        with contextlib.suppress(BrokenPipeError, ValueError):  # the launcher reading this is gone; the bag tells
+            print(json.dumps(line), flush=True)
 
     def finish(self, status: str, message: str, drain: float = 0.0) -> None:
         """End the run; keep recording diagnostics for up to ``drain`` seconds, then close."""
@@ -379,6 +413,8 @@ def main(argv: list[str] | None = None) -> int:
         supervisor.start()
         sup = supervisor
         spin_until_shutdown([sup.node], done=lambda: sup.done)
+        if sup.status is None and sup.launcher_gone():
+            sup.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
         if sup.status is None:
             sup.finish("interrupted", "stopped by a signal")
         sup.close()

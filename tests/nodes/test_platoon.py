@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import time
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from tests.helpers import (
     relative_error,
     run_script,
     start_spawn,
+    wait_for_steps,
 )
 
 
@@ -74,22 +74,6 @@ def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> No
     run = read_run(tmp_path / "rt")
     assert (run.counts[1:] == 1).all()
     assert_readable_by_rosbags_and_mcap(tmp_path / "rt")
-
-
-def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) -> None:
-    """Wait until the bag's metadata reports some progress."""
-    import yaml
-
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            info = yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-            if info["message_count"] >= minimum_messages:
-                return
-        except (OSError, TypeError, KeyError):
-            pass
-        time.sleep(0.2)
-    raise AssertionError("the run made no progress")
 
 
 def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> None:

@@ -1,0 +1,131 @@
+"""kill -9 of any process of a run, a stalled vehicle, a full disk: nothing is lost, the fault is named.
+
+Every test checks the bag after the fault: readable by rosbags and mcap, every
+step up to the fault recorded exactly once, and the fault in metadata.yaml.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from platoon_core.bagread import RecordedRun, read_run
+
+from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, start_spawn, wait_for_steps
+
+LONG_RUN = ["--hp", "0.5", "--duration", "100000"]
+
+
+def assert_kept_up_to_the_fault(run: RecordedRun, minimum_steps: int = 10) -> int:
+    """Every step every vehicle completed before the fault is in the bag exactly once; returns that step."""
+    complete = np.flatnonzero((run.counts >= 1).all(axis=0))
+    last = int(complete.max()) if complete.size else -1
+    assert last >= minimum_steps, f"only {last} complete steps"
+    assert (run.counts[:, : last + 1] == 1).all(), "nothing twice, nothing missing"
+    return last
+
+
+def finished(spawn: subprocess.Popen[str], timeout: float = 90) -> tuple[str, str]:
+    try:
+        return spawn.communicate(timeout=timeout)
+    finally:
+        if spawn.poll() is None:
+            spawn.kill()
+            spawn.wait()
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_kill_9_of_a_vehicle_process_at_a_random_step(tmp_path: Path, seed: int) -> None:
+    rng = random.Random(seed)
+    spawn = start_spawn(tmp_path, "run", "--N", "6", "--processes", "3", *LONG_RUN)
+    wait_for_steps(tmp_path / "run", rng.randrange(200, 3000))
+    vehicles = [pid for pid in children_of(spawn.pid) if "platoon_nodes.vehicle" in cmdline(pid)]
+    victim = rng.choice(vehicles)
+    hosted = cmdline(victim).split("--indices ")[1].split()[0]
+    os.kill(victim, signal.SIGKILL)
+    out, err = finished(spawn)
+    assert spawn.returncode == 4, out + err
+    first, last = (int(x) for x in hosted.split("-"))
+    named = [i for i in range(first, last + 1) if f"vehicle {i} is not alive" in out]
+    assert named, f"the killed process hosted vehicles {hosted}: {out}"
+    run = read_run(tmp_path / "run")
+    assert run.status == "vehicle_lost" and f"vehicle {named[0]}" in run.metadata["custom_data"]["message"]
+    assert_kept_up_to_the_fault(run)
+    assert_readable_by_rosbags_and_mcap(tmp_path / "run")
+    assert not [pid for pid in vehicles if alive(pid)], "no process left behind"
+
+
+def test_kill_9_of_the_supervisor_leaves_a_salvaged_bag(tmp_path: Path) -> None:
+    spawn = start_spawn(tmp_path, "run", "--N", "4", *LONG_RUN)
+    wait_for_steps(tmp_path / "run", 2000)
+    children = children_of(spawn.pid)
+    (supervisor,) = [pid for pid in children if "platoon_nodes.supervisor" in cmdline(pid)]
+    os.kill(supervisor, signal.SIGKILL)
+    out, err = finished(spawn)
+    assert spawn.returncode == 5, out + err
+    assert "the supervisor died (killed by SIGKILL)" in out
+    run = read_run(tmp_path / "run")
+    assert run.status == "supervisor_lost" and run.truncated is None, "the bag is whole again"
+    assert "SIGKILL" in run.metadata["custom_data"]["message"]
+    assert_kept_up_to_the_fault(run)
+    assert run.metadata["message_count"] == sum(len(v) for v in run.raw.values())
+    assert_readable_by_rosbags_and_mcap(tmp_path / "run")
+    assert not [pid for pid in children if alive(pid)]
+
+
+def test_kill_9_of_spawn_platoon_stops_its_children_and_closes_the_bag(tmp_path: Path) -> None:
+    spawn = start_spawn(tmp_path, "run", "--N", "4", *LONG_RUN)
+    wait_for_steps(tmp_path / "run", 2000)
+    children = children_of(spawn.pid)
+    assert len(children) == 3
+    os.kill(spawn.pid, signal.SIGKILL)
+    spawn.wait()
+    deadline = time.monotonic() + 30
+    while [pid for pid in children if alive(pid)] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [pid for pid in children if alive(pid)], "the children die with their launcher"
+    run = read_run(tmp_path / "run")
+    assert run.status == "launcher_lost" and "spawn_platoon.py" in run.metadata["custom_data"]["message"]
+    assert run.truncated is None
+    assert_kept_up_to_the_fault(run)
+    assert_readable_by_rosbags_and_mcap(tmp_path / "run")
+
+
+def test_a_stalled_vehicle_is_named(tmp_path: Path) -> None:
+    spawn = start_spawn(tmp_path, "run", "--N", "3", "--processes", "3", "--liveness-timeout", "2", *LONG_RUN)
+    wait_for_steps(tmp_path / "run", 1000)
+    (stalled,) = [pid for pid in children_of(spawn.pid) if "--indices 2-2" in cmdline(pid)]
+    os.kill(stalled, signal.SIGSTOP)
+    out, err = finished(spawn)
+    assert spawn.returncode == 4, out + err
+    assert "vehicle 2 is not alive: no step after" in out
+    run = read_run(tmp_path / "run")
+    assert run.status == "vehicle_lost"
+    assert_kept_up_to_the_fault(run)
+    assert not alive(stalled), "a stopped process is killed too"
+
+
+def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:
+    disk = tmp_path / "small-disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(disk)], capture_output=True, text=True)
+    if mounted.returncode != 0 and ("permission denied" in mounted.stderr.lower() or "not permitted" in mounted.stderr.lower()):
+        pytest.skip(f"this machine does not allow mounting a small tmpfs: {mounted.stderr.strip()}")
+    assert mounted.returncode == 0, mounted.stderr
+    try:
+        spawn = start_spawn(disk, "run", "--N", "5", *LONG_RUN)
+        out, err = finished(spawn, timeout=240)
+        assert spawn.returncode == 7, out + err
+        assert "left on the disk" in out
+        run = read_run(disk / "run")
+        assert run.status == "disk_full" and run.truncated is None, "finished while there was room"
+        assert_kept_up_to_the_fault(run, minimum_steps=100)
+        assert_readable_by_rosbags_and_mcap(disk / "run")
+    finally:
+        subprocess.run(["umount", str(disk)], check=False)
