@@ -152,6 +152,8 @@ def read_run(directory: str | Path) -> RecordedRun:
     types = contents.types
     config_topics = [t for t, ty in types.items() if ty == CONFIG_TYPE]
     if not config_topics:
+        if contents.truncated and not raw:
+            raise BagError(f"{path}: the MCAP file is damaged, nothing in it is readable ({contents.truncated})")
         raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
     config_message: Any = typestore().deserialize_cdr(raw[config_topics[0]][0], CONFIG_TYPE)
     config = RunConfig.from_message_fields({k: getattr(config_message, k) for k in config_message.__dataclass_fields__}, name=path.name)
