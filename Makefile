@@ -2,7 +2,7 @@
 PY := .venv/bin/python
 SETUP := .venv/.platoon-setup
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup demo test lint bench soak clean
 
 setup:
 	@bash scripts/setup.sh
@@ -19,6 +19,9 @@ lint: setup
 
 bench: setup
 	$(PY) bench/run_all.py
+
+soak: setup
+	$(PY) bench/soak.py
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,95 @@
+#!/usr/bin/env python3
+"""Soak: long runs under load, checked for loss, leaks and drift (make soak).
+
+    .venv/bin/python bench/soak.py [--minutes 10]
+
+1. N = 100 lockstep for --minutes of sim time (dt = 0.05 s).
+2. N = 30 realtime at 50 Hz for --minutes of sim time (as long in wall time).
+
+Memory (PSS of every process of the run) and progress are sampled every 5 s.
+A run fails the soak if it does not complete, if any step of any vehicle is
+missing or doubled in the bag, if memory grows by more than 20 % from 10 % of
+the run to its end, or (lockstep) if the step rate in the last tenth is below
+half that of the second tenth. Prints a Markdown table; exit 1 on failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from platoon_core.bagread import read_run
+from platoon_core.metrics import diagnostic_totals
+from run_all import ROOT, descendants, pss_kib
+
+
+def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[str, bool]:
+    with tempfile.TemporaryDirectory() as out:
+        command = [sys.executable, str(ROOT / "scripts/spawn_platoon.py"), "--N", str(N), "--hp", "0.5", "--mode", mode]
+        command += ["--dt", str(dt), "--duration", str(minutes * 60), "--processes", str(processes), "--out", out, "--name", "soak"]
+        env = {**os.environ, "ROS_DOMAIN_ID": str(200 + N % 30), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        started = time.monotonic()
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        samples: list[tuple[float, float, int]] = []  # (wall s, PSS MiB, step)
+        progress = Path(out) / "progress.log"
+        with open(progress, "w") as log:
+            reader = subprocess.Popen(["cat"], stdin=proc.stderr, stdout=log)
+            while proc.poll() is None:
+                time.sleep(5)
+                memory = sum(pss_kib(pid)[1] for pid in descendants(proc.pid)) / 1024
+                reported = [int(m) for m in re.findall(r"step (\d+)/", progress.read_text())]
+                samples.append((time.monotonic() - started, memory, reported[-1] if reported else 0))
+            reader.wait()
+        stdout = proc.stdout.read() if proc.stdout else ""
+        run = read_run(Path(out) / "soak")
+    wall = time.monotonic() - started
+    ok = proc.returncode == 0 and run.status == "completed"
+    lossless = bool((run.counts == 1).all())
+    live = [sample for sample in samples if sample[1] > 0]  # the last sample may fall after the processes ended
+    columns = [np.array(column, dtype=float) for column in zip(*live)] if live else [np.zeros(1)] * 3
+    t, memory, steps = columns
+    tenth = max(len(t) // 10, 1)
+    early_memory, late_memory = float(np.median(memory[tenth : 2 * tenth])), float(np.median(memory[-tenth:]))
+    rates = np.diff(steps) / np.maximum(np.diff(t), 1e-9)
+    early_rate = float(np.median(rates[tenth : 2 * tenth])) if rates.size > 2 * tenth else float("nan")
+    late_rate = float(np.median(rates[-tenth:])) if rates.size else float("nan")
+    leak = late_memory > 1.2 * early_memory
+    drift = mode == "lockstep" and late_rate < 0.5 * early_rate
+    d = diagnostic_totals(run.diagnostics())
+    realtime = f"{d.get('missed_periods', 0):.0f} of {d.get('periods', 0):.0f} periods missed" if mode == "realtime" else "—"
+    passed = ok and lossless and not leak and not drift
+    row = (
+        f"| N = {N}, {mode}, dt = {dt:g} s | {minutes:g} min | {run.status} | {int(run.counts.sum())} states, "
+        f"{'none lost or doubled' if lossless else 'LOSS'} | {early_memory:.0f} → {late_memory:.0f} MiB | "
+        f"{early_rate:.1f} → {late_rate:.1f} steps/s | {realtime} | {wall:.0f} s | {'pass' if passed else 'FAIL'} |"
+    )
+    if not ok:
+        row += f"\n\n{stdout}"
+    return row, passed
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=10.0, help="sim time of each run [min] (default 10)")
+    args = parser.parse_args()
+    print("| run | sim time | ended | bag | memory (10 % → end) | step rate (10 % → end) | realtime | wall | verdict |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    verdicts = []
+    for N, mode, dt, processes in ((100, "lockstep", 0.05, 2), (30, "realtime", 0.02, 2)):
+        row, passed = soak(N, mode, dt, args.minutes, processes)
+        print(row, flush=True)
+        verdicts.append(passed)
+    return 0 if all(verdicts) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
