@@ -6,6 +6,7 @@ import json
 import pickle
 import subprocess
 import sys
+import time
 from collections import defaultdict
 from pathlib import Path
 
@@ -106,3 +107,55 @@ def test_replay_names_what_is_wrong_with_its_input(tmp_path: Path, realtime_bag:
     for flags, name in ((["--rate", "0"], "--rate"), (["--remap", "a=b"], "--remap"), (["--start-offset", "-1"], "--start-offset")):
         bad = run_script("replay_bag.py", str(realtime_bag), *flags)
         assert bad.returncode == 2 and name in bad.stderr, bad.stderr
+
+
+CALL = """
+import sys, rclpy
+from std_srvs.srv import Trigger
+rclpy.init()
+node = rclpy.create_node("replay_remote")
+for name in sys.argv[1:]:
+    client = node.create_client(Trigger, "/replay_bag/" + name)
+    assert client.wait_for_service(timeout_sec=30), name
+    future = client.call_async(Trigger.Request())
+    rclpy.spin_until_future_complete(node, future, timeout_sec=30)
+    print(name, future.result().success, flush=True)
+"""
+
+
+def test_a_paused_replay_steps_and_resumes_on_service_calls(realtime_bag: Path, tmp_path: Path) -> None:
+    pattern = "^/platoon/leader/state$"
+    messages, topics, _ = load(realtime_bag, include=pattern)
+    spec = {"topics": {n: {"type": i.msgtype, "qos": i.qos} for n, i in topics.items()}, "count": len(messages), "timeout": 90}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    listener = subprocess.Popen(
+        [sys.executable, "-m", "tests.nodes.listener", str(tmp_path / "spec.json"), str(tmp_path / "got.pickle")],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    replay = subprocess.Popen(
+        [sys.executable, str(ROOT / "scripts/replay_bag.py"), str(realtime_bag), "--topics", pattern, "--start-paused", "--quiet"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
+        stepped = subprocess.run(
+            [sys.executable, "-c", CALL, "play_next", "play_next", "play_next"], capture_output=True, text=True, timeout=120
+        )
+        assert stepped.stdout.split() == ["play_next", "True"] * 3, stepped.stdout + stepped.stderr
+        time.sleep(2)
+        assert replay.poll() is None, "still paused after three steps"
+        resumed = subprocess.run([sys.executable, "-c", CALL, "resume"], capture_output=True, text=True, timeout=120)
+        assert resumed.stdout.split() == ["resume", "True"]
+        out, _ = replay.communicate(timeout=60)
+        listener.wait(timeout=60)
+    finally:
+        for process in (replay, listener):
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    assert replay.returncode == 0 and f"replayed {len(messages)} messages" in out
+    received = pickle.loads((tmp_path / "got.pickle").read_bytes())
+    assert [data for _, _, data in received] == [m.data for m in messages], "all of them, in order, after the steps"
