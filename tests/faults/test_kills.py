@@ -61,9 +61,10 @@ def test_kill_9_of_a_vehicle_process_at_a_random_step(tmp_path: Path, seed: int)
     assert not [pid for pid in vehicles if alive(pid)], "no process left behind"
 
 
-def test_kill_9_of_the_supervisor_leaves_a_salvaged_bag(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [1, 2])
+def test_kill_9_of_the_supervisor_leaves_a_salvaged_bag(tmp_path: Path, seed: int) -> None:
     spawn = start_spawn(tmp_path, "run", "--N", "4", *LONG_RUN)
-    wait_for_steps(tmp_path / "run", 2000)
+    wait_for_steps(tmp_path / "run", random.Random(seed).randrange(500, 5000))
     children = children_of(spawn.pid)
     (supervisor,) = [pid for pid in children if "platoon_nodes.supervisor" in cmdline(pid)]
     os.kill(supervisor, signal.SIGKILL)
@@ -79,9 +80,10 @@ def test_kill_9_of_the_supervisor_leaves_a_salvaged_bag(tmp_path: Path) -> None:
     assert not [pid for pid in children if alive(pid)]
 
 
-def test_kill_9_of_spawn_platoon_stops_its_children_and_closes_the_bag(tmp_path: Path) -> None:
+@pytest.mark.parametrize("seed", [1, 2])
+def test_kill_9_of_spawn_platoon_stops_its_children_and_closes_the_bag(tmp_path: Path, seed: int) -> None:
     spawn = start_spawn(tmp_path, "run", "--N", "4", *LONG_RUN)
-    wait_for_steps(tmp_path / "run", 2000)
+    wait_for_steps(tmp_path / "run", random.Random(seed).randrange(500, 5000))
     children = children_of(spawn.pid)
     assert len(children) == 3
     os.kill(spawn.pid, signal.SIGKILL)
