@@ -61,12 +61,18 @@ def run_directories(paths: list[str]) -> list[Path]:
     return found
 
 
-def analyze(directories: list[Path], threshold: float) -> list[dict[str, Any]]:
+def analyze(directories: list[Path], threshold: float, reuse: bool) -> list[dict[str, Any]]:
     rows = []
     for directory in directories:
+        cached = directory / "metrics.json"
+        if reuse and cached.exists() and cached.stat().st_mtime >= max(p.stat().st_mtime for p in directory.iterdir() if p != cached):
+            metrics = json.loads(cached.read_text())
+            if metrics.get("threshold") == threshold:
+                rows.append(metrics)
+                continue
         run = read_run(directory)
         metrics = run_metrics(run.config, run.trajectory(), run.status, threshold)
-        (directory / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        cached.write_text(json.dumps(metrics, indent=2) + "\n")
         rows.append(metrics)
     return rows
 
@@ -100,6 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run directories, or directories of runs")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="convergence threshold [m, m/s] (default 0.01)")
     parser.add_argument("--scaling", action="store_true", help="fit the metrics against N and write report.md / report.html")
+    parser.add_argument("--reuse", action="store_true", help="keep a run's metrics.json if it is newer than its bag")
     parser.add_argument("--out", default=None, help="where the report goes (default: <first RUN_DIR>/analysis)")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
@@ -107,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     console = Console(width=None if sys.stdout.isatty() else 200)
     try:
         directories = run_directories(args.runs)
-        rows = analyze(directories, args.threshold)
+        rows = analyze(directories, args.threshold, args.reuse)
     except BagError as error:
         print(f"analyze.py: error: {error}", file=sys.stderr)
         return 2

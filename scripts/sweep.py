@@ -157,10 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     print(f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items())))
     if args.no_analysis:
         return 0
-    analysis = subprocess.run(
-        [sys.executable, str(SCRIPTS / "analyze.py"), *[str(out / p.name) for p in points], "--scaling", "--out", str(out / "analysis")]
-    )
-    return analysis.returncode
+    analysis = out / "analysis"
+    runs = [str(out / p.name) for p in points]
+    result = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--scaling", "--reuse", "--out", str(analysis)])
+    if result.returncode == 0 and args.preset:
+        # the paper's N_stab map (theory only), next to the report
+        theory = [sys.executable, str(SCRIPTS / "theory.py"), "stability-map", "--n-max", "12", "--grid", "41"]
+        result = subprocess.run([*theory, "--png", str(analysis / "n_stab.png")], stdout=subprocess.DEVNULL)
+    return result.returncode
 
 
 if __name__ == "__main__":
