@@ -154,7 +154,11 @@ def command_hz(node: Node, executor: SingleThreadedExecutor, args: argparse.Name
     msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
     stamps: deque[float] = deque(maxlen=args.window + 1)
     node.create_subscription(
-        message_class(msgtype), args.topic, lambda _m: stamps.append(time.monotonic()), matching_qos(node, args.topic), raw=True
+        message_class(msgtype),
+        args.topic,
+        lambda _m: stamps.append(time.monotonic()),
+        matching_qos(node, args.topic, history=False),
+        raw=True,
     )
     end = time.monotonic() + args.duration if args.duration else float("inf")
     last_print = time.monotonic()
