@@ -80,11 +80,14 @@ def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="sim time of each run [min] (default 10)")
+    parser.add_argument("--only", choices=("lockstep", "realtime"), default=None, help="run only one of the two soaks")
     args = parser.parse_args()
     print("| run | sim time | ended | bag | memory (10 % → end) | step rate (10 % → end) | realtime | wall | verdict |")
     print("|---|---|---|---|---|---|---|---|---|")
     verdicts = []
     for N, mode, dt, processes in ((100, "lockstep", 0.05, 2), (30, "realtime", 0.02, 2)):
+        if args.only and mode != args.only:
+            continue
         row, passed = soak(N, mode, dt, args.minutes, processes)
         print(row, flush=True)
         verdicts.append(passed)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -15,9 +16,15 @@ from platoon_core.simulate import Trajectory
 NAMESPACE = "/platoon"
 
 
-def history_depth(num_vehicles: int, window: int) -> int:
-    """Same keep_last depth as the nodes' lockstep topics."""
-    return num_vehicles + 2 * window + 16
+#: Realtime mode: how long [s] a reader (the recorder) may stall before a writer's keep_last history overwrites
+#: samples it has not yet received. Lockstep needs no such margin: flow control bounds how far writers run ahead.
+REALTIME_BACKLOG = 5.0
+
+
+def history_depth(num_vehicles: int, window: int, dt: float | None = None) -> int:
+    """keep_last depth of the state and disturbance topics; ``dt`` is given in realtime mode."""
+    depth = num_vehicles + 2 * window + 16
+    return depth if dt is None else max(depth, math.ceil(REALTIME_BACKLOG / dt))
 
 
 def disturbance_blocks(config: RunConfig, steps: int) -> list[tuple[int, int]]:
@@ -41,7 +48,8 @@ def _serialize_config(config: RunConfig, stamp_ns: int) -> bytes:
 def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
     """Record ``trajectory`` with the topics, types, QoS and layout of a lockstep run."""
     N, K = config.params.N, trajectory.num_steps
-    stream = Qos(reliability="reliable", durability="transient_local", depth=history_depth(N, config.window))
+    realtime_dt = config.dt if config.mode == "realtime" else None
+    stream = Qos(reliability="reliable", durability="transient_local", depth=history_depth(N, config.window, realtime_dt))
     bag = BagWriter(directory)
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
     bag.add_topic(f"{NAMESPACE}/config", CONFIG_TYPE, Qos(durability="transient_local", depth=1))

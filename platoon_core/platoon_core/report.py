@@ -74,14 +74,23 @@ def study(rows: Sequence[Mapping[str, Any]]) -> list[GroupResult]:
     return results
 
 
+#: The metric that carries the paper's claim in each region: the bound's scaling factor where hd = 0
+#: (regions A and B), the errors where the position coupling is asymmetric (C, D).
+CLAIM_METRIC = {"A": "inverse_sigma_min", "B": "inverse_sigma_min", "C": "max_spacing_error", "D": "max_spacing_error"}
+
+
 def _verdict(group: GroupResult) -> tuple[str, str, str]:
+    """(region, what the paper claims there, what the runs show and whether it agrees)."""
     region, claim = predicted_region(group.hp, group.hd)
     if group.stable_up_to is not None:
         observed = f"unstable beyond N = {group.stable_up_to}"
-    else:
-        observed = group.observed("h_max" if group.hd else "inverse_sigma_min")
-    agrees = claim.split(" ")[0] in observed or (region == "E" and observed.startswith("unstable"))
-    return region, claim, f"{observed} ({'agrees' if agrees else 'differs'})"
+        return region, claim, f"{observed} ({'agrees' if region == 'E' else 'differs'})"
+    if region == "E":
+        return region, claim, "stable for every N run (differs, or N_stab is beyond the runs)"
+    metric = CLAIM_METRIC[region]
+    observed = group.observed(metric)
+    agrees = observed == claim.split(" ")[0]
+    return region, claim, f"{SCALING_METRICS[metric].split(' (')[0]}: {observed} ({'agrees' if agrees else 'differs'})"
 
 
 def write_report(groups: list[GroupResult], out: Path, criterion_note: str, extra_figures: Mapping[str, Path] | None = None) -> Path:
@@ -94,10 +103,13 @@ def write_report(groups: list[GroupResult], out: Path, criterion_note: str, extr
         "Other quantities vs N": figures.other_quantities(by_label, out / "other_quantities.png"),
         **(extra_figures or {}),
     }
-    summary_rows = [["configuration", "scenario", "runs (N)", "paper's region", "paper claims", "observed"]]
+    short = {"inverse_sigma_min": "1/σ_min", "h_max": "H_max", "max_spacing_error": "overshoot", "max_control_effort": "effort"}
+    short |= {"convergence_time": "t_conv", "total_error": "total error"}
+    summary_rows = [["configuration", "scenario", "runs (N)", "region", "paper claims", "verdict", *short.values()]]
     for g in groups:
         region, claim, observed = _verdict(g)
-        summary_rows.append([g.label, g.scenario, ", ".join(str(r["N"]) for r in g.rows), region, claim, observed])
+        growths = [g.observed(metric) for metric in short]
+        summary_rows.append([g.label, g.scenario, ", ".join(str(r["N"]) for r in g.rows), region, claim, observed, *growths])
     fit_rows = [["configuration", "metric", "chosen fit", "other fit", "growth"]]
     for g in groups:
         for metric, label in SCALING_METRICS.items():

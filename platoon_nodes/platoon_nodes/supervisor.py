@@ -86,7 +86,7 @@ class Supervisor:
         c = self.config
         N, K = c.params.N, c.num_steps
         self.realtime = c.mode == "realtime"
-        depth = topics.history_depth(N, c.window)
+        depth = topics.history_depth(N, c.window, c.dt if c.mode == "realtime" else None)
         stream = topics.stream_qos(depth)
         self.bag = BagWriter(p["bag"])
         self.bag.custom.update({"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})

@@ -132,7 +132,7 @@ class VehicleNode:
         self.age_sum, self.age_count = 0.0, 0
         self.last_callback = 0.0  # monotonic time of the last control callback
 
-        depth = topics.history_depth(self.num_vehicles, int(p["window"]))
+        depth = topics.history_depth(self.num_vehicles, int(p["window"]), float(p["dt"]) if p["mode"] == "realtime" else None)
         self.max_ahead = depth  # flow control keeps a neighbour within a window; more is not of this run
         qos = topics.stream_qos(depth)
         self.codec = StateCodec(self.run_id)
