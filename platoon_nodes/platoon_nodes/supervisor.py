@@ -138,6 +138,7 @@ class Supervisor:
         self.parent = os.getppid()  # monotonic time when every vehicle had reported step 1
         self.seen_publishers = np.zeros(N, dtype=bool)
         self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
+        self.realtime_origin: float | None = None  # realtime: monotonic time of the leader's step 0
         self.poses_topic = topics.poses_topic(namespace)
         self.poses_pub = self.node.create_publisher(PoseArray, self.poses_topic, topics.poses_qos())
         advertise(self.poses_topic, POSES_TYPE, topics.poses_qos())
@@ -232,18 +233,24 @@ class Supervisor:
         self._send(self.poses_pub, self.poses_topic, msg)
 
     def realtime_tick(self) -> None:
-        """Realtime: leader and disturbances follow the wall clock."""
+        """Realtime: leader and disturbances follow the wall clock; a late tick catches up every step it missed."""
         c = self.config
-        k = self.next_input
-        if self.status is not None or k > c.num_steps:
+        if self.status is not None:
             return
-        if k < c.num_steps:
-            forces = c.disturbance.forces(k, lambda: self.latest_velocity - self.leader_states[k, 1])
-            if self.last_forces is None or np.any(forces != self.last_forces):
-                self._publish_disturbances(k, forces[None, :])
-                self.last_forces = forces
-        self._publish_leader(k)
-        self.next_input += 1
+        now = time.monotonic()
+        if self.realtime_origin is None:
+            self.realtime_origin = now
+        due = min(int((now - self.realtime_origin) / c.dt + 1e-6), c.num_steps)
+        while self.next_input <= due:
+            k = self.next_input
+            if k < c.num_steps:
+                forces = c.disturbance.forces(k, lambda: self.latest_velocity - self.leader_states[k, 1])  # noqa: B023
+                if self.last_forces is None or np.any(forces != self.last_forces):
+                    self._publish_disturbances(k, forces[None, :])
+                    self.last_forces = forces
+            self._publish_leader(k)
+            self.next_input += 1
+        self._check_completed()
 
     # ------------------------------------------------------------------ input
 
@@ -288,7 +295,11 @@ class Supervisor:
             self.publish_inputs()
         if self.first_step_at is None and self.complete >= 1:
             self.first_step_at = time.monotonic()
-        if self.complete >= self.config.num_steps:
+        self._check_completed()
+
+    def _check_completed(self) -> None:
+        """Completed once every vehicle and the leader have reached the last step."""
+        if self.complete >= self.config.num_steps and self.next_input > self.config.num_steps:
             self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
 
     def _reject(self, reason: str) -> None:

@@ -3,7 +3,9 @@
 Lockstep: state k+1 is computed from the neighbours' step-k states and the
 step-k disturbance, and from nothing else; messages are buffered by step.
 Realtime: a wall-clock timer at 1/dt uses the latest state of each neighbour
-(optionally delayed and dropped, seeded, to emulate a V2V link).
+(optionally delayed and dropped, seeded, to emulate a V2V link). A period the
+timer misses is still integrated, with the last force held as an actuator
+would, so that step k stays the k-th period of the wall clock.
 
 Run several vehicles in one process with ``vehicle --indices 1-15``; their
 parameters come from ``--ros-args --params-file`` (keyed by node name) or -p.
@@ -131,6 +133,7 @@ class VehicleNode:
         self.max_age = 0.0
         self.age_sum, self.age_count = 0.0, 0
         self.last_callback = 0.0  # monotonic time of the last control callback
+        self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
 
         depth = topics.history_depth(self.num_vehicles, int(p["window"]), float(p["dt"]) if p["mode"] == "realtime" else None)
         self.max_ahead = depth  # flow control keeps a neighbour within a window; more is not of this run
@@ -170,7 +173,9 @@ class VehicleNode:
             return
         step, state = decoded
         if self.realtime:
-            if self.loss and self.random.random() < self.loss:
+            # the emulated link loses live states only: the initial formation (step 0) is known before the
+            # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
+            if step > 0 and self.loss and self.random.random() < self.loss:
                 return
             state.received = time.monotonic() + self.delay  # when it "arrives" over the emulated link
             buffer[step] = state
@@ -248,9 +253,14 @@ class VehicleNode:
             None if follower is None else follower.position,
             None if follower is None else follower.velocity,
         )
+        self._hold(force, disturbance, spacing_error)
+
+    def _hold(self, force: float, disturbance: float, spacing_error: float) -> None:
+        """One period with the force and disturbance held (zero-order hold), then publish the state."""
         acceleration = (force + disturbance) / self.gains.m
         self.position, self.velocity = hold_step(self.position, self.velocity, acceleration, self.dt)
         self.step += 1
+        self.held = (force, disturbance, spacing_error)
         self.publish(acceleration, force, disturbance, spacing_error)
 
     def advance(self) -> None:
@@ -305,6 +315,9 @@ class VehicleNode:
             self.periods += periods
             self.missed_periods += periods - 1
             self.max_interval = max(self.max_interval, interval)
+            # the vehicle moves on while its controller misses periods: the actuator holds the last force
+            for _ in range(min(periods - 1, self.num_steps - self.step - 1)):
+                self._hold(*self.held)
         self.last_callback = now
         predecessor = self._latest_arrived(self.predecessor, now)
         follower = None if self.is_last else self._latest_arrived(self.follower, now)
