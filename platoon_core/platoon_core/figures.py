@@ -59,18 +59,28 @@ def metric_vs_n(
 
 
 def h_max_with_bound(groups: Mapping[str, Rows], path: Path) -> Path:
-    """H_max against N with the paper's bound H(0) + ||d||² / (2 sigma_min), dashed."""
+    """H_max against N with the paper's bound H(0) + ||d||² / (2 sigma_min) dashed: a panel per (hp, hd).
+
+    Runs driven by a disturbance are shown where there are any (the paper's figure); the leader-step
+    runs only when nothing else is there.
+    """
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    if not any(_series(rows, "h_max")[0].size for rows in groups.values()):
-        ax.text(0.5, 0.5, "no finite values", ha="center", va="center", transform=ax.transAxes)
-    for label, rows in groups.items():
-        N, h = _series(rows, "h_max")
-        (line,) = ax.loglog(N, h, "o-", label=f"{label}: H_max")
-        Nb, bound = _series(rows, "energy_bound")
-        ax.loglog(Nb, bound, "--", color=line.get_color(), label=f"{label}: bound")
-    ax.set(xlabel="N (vehicles)", ylabel="max_t H(t) [J]")
-    ax.legend(fontsize=7)
+    rows = [r for group in groups.values() for r in group]
+    disturbed = [r for r in rows if not str(r.get("scenario", "")).endswith("/ none")]
+    rows = disturbed or rows
+    configurations = sorted({(r["hp"], r["hd"]) for r in rows})
+    fig, axes = plt.subplots(1, max(len(configurations), 1), figsize=(5 * max(len(configurations), 1), 4), squeeze=False)
+    for ax, (hp, hd) in zip(axes[0], configurations):
+        mine = [r for r in rows if (r["hp"], r["hd"]) == (hp, hd)]
+        for scenario in sorted({r["scenario"] for r in mine}):
+            N, h = _series([r for r in mine if r["scenario"] == scenario], "h_max")
+            ax.loglog(N, h, "o-", label=scenario.split(" / ")[-1])
+        Nb, bound = _series(sorted(mine, key=lambda r: r["N"]), "energy_bound")
+        ax.loglog(Nb, bound, "k--", label="bound")
+        ax.set(xlabel="N (vehicles)", ylabel="max_t H(t) [J]", title=f"hp = {hp:g}, hd = {hd:g}")
+        ax.legend(fontsize=8)
+    if not configurations:
+        axes[0][0].text(0.5, 0.5, "no finite values", ha="center", va="center", transform=axes[0][0].transAxes)
     return _save(fig, path)
 
 
@@ -83,8 +93,13 @@ OTHER_QUANTITIES = (
 
 
 def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
-    """The paper's four panels: a) b) semilogarithmic, c) d) logarithmic."""
+    """The paper's four panels: a) b) semilogarithmic, c) d) logarithmic.
+
+    The paper draws them for the leader's step; those runs are shown where there are any.
+    """
     plt = _pyplot()
+    stepped = {label: rows for label, rows in groups.items() if rows and str(rows[0].get("scenario", "")).endswith("/ none")}
+    groups = stepped or groups
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
     for ax, (key, ylabel, logx) in zip(axes.flat, OTHER_QUANTITIES):
         plotted = 0
