@@ -110,7 +110,7 @@ def command_nodes(node: Node, executor: SingleThreadedExecutor, args: argparse.N
 
 def command_info(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
     msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
-    spin_for(executor, 0.5)
+    spin_for(executor, args.spin_time)  # let discovery find the other endpoints too
     publishers = node.get_publishers_info_by_topic(args.topic)
     subscriptions = [s for s in node.get_subscriptions_info_by_topic(args.topic) if s.node_name != TOOL_NODE]
     print(f"Type: {msgtype}\n\nPublisher count: {len(publishers)}\n")
@@ -181,7 +181,8 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="topics on the graph")
     listing.add_argument("-t", "--show-types", action="store_true")
     nodes = commands.add_parser("nodes", help="nodes on the graph")
-    for sub in (listing, nodes):
+    info = commands.add_parser("info", help="a topic's type and endpoints")
+    for sub in (listing, nodes, info):
         sub.add_argument("--spin-time", type=float, default=1.5, help="seconds to let discovery run (default 1.5)")
     echo = commands.add_parser("echo", help="print the messages of a topic")
     echo.add_argument("topic")
@@ -191,7 +192,6 @@ def build_parser() -> argparse.ArgumentParser:
     hz.add_argument("topic")
     hz.add_argument("--window", type=int, default=100, help="messages the statistics cover (default 100)")
     hz.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
-    info = commands.add_parser("info", help="a topic's type and endpoints")
     info.add_argument("topic")
     info.add_argument("-v", "--verbose", action="store_true", help="every endpoint, with its QoS")
     for sub in (echo, hz, info):

@@ -33,7 +33,7 @@ sys.stdin.read()
 
 
 def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path: Path) -> None:
-    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2", "--out", str(tmp_path)]
+    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "100", "--out", str(tmp_path)]
     injector = subprocess.Popen([sys.executable, "-c", INJECTOR], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         assert injector.stdout is not None and injector.stdout.readline().strip() == "ready"
@@ -54,4 +54,4 @@ def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path:
     assert reports["/platoon/vehicle_2"]["rejected"] == "0"
     assert run.metadata["custom_data"]["rejected_messages"] == "5", "the recorder rejects them too"
     assert "10 messages rejected" in result.stdout
-    assert len(run.raw["/platoon/vehicle_2/state"]) == 41 + 5, "the bag keeps what was on the wire"
+    assert len(run.raw["/platoon/vehicle_2/state"]) == 2001 + 5, "the bag keeps what was on the wire"

@@ -55,7 +55,7 @@ def test_hz_measures_the_control_rate(running_platoon: None) -> None:
 
 
 def test_info_counts_publishers_and_subscriptions(running_platoon: None) -> None:
-    result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v")
+    result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v", "--spin-time", "3")
     assert "Type: platoon_msgs/msg/VehicleState" in result.stdout
     assert "Publisher count: 1" in result.stdout
     assert "Subscription count: 3" in result.stdout, "vehicles 1 and 3 and the supervisor"
