@@ -45,6 +45,9 @@ class Neighbour:
     received: float = 0.0  # realtime: monotonic time [s] it arrives over the emulated link
 
 
+#: How long a process whose vehicles are all finished waits for the supervisor to end the run [s].
+RUN_END_WAIT = 30.0
+
 PARAMETERS = {
     "num_vehicles": 1,
     "hp": 0.0,
@@ -354,6 +357,12 @@ def main(argv: list[str] | None = None) -> int:
         def flush_all() -> None:
             for vehicle in vehicles:
                 vehicle.flush()
+            # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes
+            # away. Stay until the run's supervisor is gone (its config publisher), or RUN_END_WAIT seconds.
+            config = topics.config_topic(args.namespace)
+            deadline = time.monotonic() + RUN_END_WAIT
+            while vehicles[0].node.count_publishers(config) > 0 and time.monotonic() < deadline:
+                time.sleep(0.1)
 
         return spin_until_shutdown([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all)
     finally:
