@@ -118,6 +118,22 @@ def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, A
     return sections
 
 
+class _ParamsDumper(yaml.SafeDumper):
+    """Quotes every string: rcl's params parser would read an unquoted ``6953719e167`` (a run ID) as a double."""
+
+
+def _quoted(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:
+    return dumper.represent_scalar("tag:yaml:org,2002:str", value, style='"')
+
+
+_ParamsDumper.add_representer(str, _quoted)
+
+
+def params_yaml(sections: dict[str, Any]) -> str:
+    """The params file's text, with types that rcl reads back as they were written."""
+    return yaml.dump(sections, Dumper=_ParamsDumper, sort_keys=False)
+
+
 def split(indices: list[int], parts: int) -> list[list[int]]:
     """Contiguous, nearly equal groups (neighbours share a process where possible)."""
     size, extra = divmod(len(indices), parts)
@@ -225,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         sections[f"{args.namespace}/supervisor"]["ros__parameters"]["foxglove_port"] = args.foxglove
         if not args.quiet:
             print(f"foxglove: open ws://127.0.0.1:{args.foxglove} in Foxglove (layout: foxglove/platoon.json)", file=sys.stderr)
-    params_file.write_text(yaml.safe_dump(sections, sort_keys=False))
+    params_file.write_text(params_yaml(sections))
     ros_args = ["--ros-args", "--params-file", str(params_file)]
     python = sys.executable
 

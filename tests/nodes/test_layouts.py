@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from platoon_core.bagread import read_run
 
 from tests.helpers import HETEROGENEOUS, SCRIPTS, relative_error, run_script
@@ -50,3 +51,15 @@ def test_every_vehicle_reports_its_final_diagnostics_into_the_bag(tmp_path: Path
         assert values["final"] == "True" and values["step"] == values["num_steps"] == "40"
         assert values["rejected"] == "0"
     assert "vehicles:     5 reported, 0 messages rejected" in result.stdout
+
+
+@pytest.mark.parametrize("run_id", ["6953719e167", "000123", "true"])
+def test_a_run_id_that_reads_as_a_number_or_a_bool_stays_a_string(tmp_path: Path, run_id: str) -> None:
+    """Default run IDs are random hex: about one in a hundred is all digits or digits around one 'e'."""
+    result = run_script(
+        "spawn_platoon.py", "--N", "2", "--duration", "0.5", "--run-id", run_id, "--out", str(tmp_path), "--name", "id", "--quiet"
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    run = read_run(tmp_path / "id")
+    assert run.config.run_id == run_id
+    assert (run.counts == 1).all()
