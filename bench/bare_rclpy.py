@@ -31,6 +31,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from platoon_msgs.msg import VehicleState
 
@@ -124,8 +125,9 @@ def spin(nodes: list[Node], done: Callable[[], bool]) -> None:
     executor = EventsExecutor()
     for n in nodes:
         executor.add_node(n)
+    rounds: Future = Future()  # never done: each call runs callbacks for 50 ms, then done() is checked
     while not done():
-        executor.spin_once(timeout_sec=0.05)
+        executor.spin_until_future_complete(rounds, timeout_sec=0.05)
     executor.shutdown()
     for n in nodes:
         n.destroy_node()

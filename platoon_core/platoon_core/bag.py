@@ -24,6 +24,16 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+#: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
+#: Python emitter took a tenth of its time with 100 topics.
+_DUMPER: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+def dump_yaml(data: Any) -> str:
+    """YAML text of ``data`` (block style, keys in the given order), as metadata.yaml is written."""
+    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False)
+
+
 STORE = Stores.ROS2_KILTED
 METADATA_VERSION = 9
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
@@ -117,6 +127,7 @@ class BagWriter:
         self.custom: dict[str, str] = {"status": "recording"}
         self._closed = False
         self._last_metadata = 0.0
+        self._metadata_cost = 0.0  # how long the last rewrite of metadata.yaml took [s]
         self.write_metadata()
 
     def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
@@ -204,13 +215,19 @@ class BagWriter:
         """Rewrite metadata.yaml atomically."""
         target = self.directory / "metadata.yaml"
         partial = target.with_suffix(".yaml.part")
-        partial.write_text(yaml.safe_dump(self.metadata(), sort_keys=False))
+        began = time.monotonic()
+        partial.write_text(dump_yaml(self.metadata()))
         os.replace(partial, target)
         self._last_metadata = time.monotonic()
+        self._metadata_cost = self._last_metadata - began
 
     def maybe_write_metadata(self, period: float = 1.0) -> None:
-        """Rewrite metadata.yaml if ``period`` seconds passed since the last time."""
-        if time.monotonic() - self._last_metadata >= period:
+        """Rewrite metadata.yaml if ``period`` seconds passed since the last time.
+
+        With many topics one rewrite takes tens of milliseconds; the period
+        stretches so that rewriting never takes more than 2 % of the recorder's time.
+        """
+        if time.monotonic() - self._last_metadata >= max(period, 50 * self._metadata_cost):
             self._stream.flush()
             self.write_metadata()
 

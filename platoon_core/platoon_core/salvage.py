@@ -15,7 +15,7 @@ from pathlib import Path
 
 import yaml
 
-from platoon_core.bag import BagWriter, Qos
+from platoon_core.bag import BagWriter, Qos, dump_yaml
 from platoon_core.bagread import BagContents, bag_file, read_metadata
 
 
@@ -60,7 +60,7 @@ def salvage(directory: str | Path, status: str, message: str) -> int:
     info["rosbag2_bagfile_information"]["relative_file_paths"] = [original.name]
     info["rosbag2_bagfile_information"]["files"][0]["path"] = original.name
     partial = directory / "metadata.yaml.part"
-    partial.write_text(yaml.safe_dump(info, sort_keys=False))
+    partial.write_text(dump_yaml(info))
     os.replace(partial, directory / "metadata.yaml")
     shutil.rmtree(work, ignore_errors=True)
     return writer.message_count

@@ -9,6 +9,7 @@ import rclpy
 from platoon_core.params import ParameterError
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.task import Future
 
 
 def parse_indices(text: str) -> list[int]:
@@ -42,24 +43,26 @@ class Stop:
 def spin_until_shutdown(
     nodes: Sequence[Node],
     done: Callable[[], bool] = lambda: False,
-    tick: Callable[[], None] | None = None,
     drain: Callable[[], None] | None = None,
+    poll: float = 0.05,
 ) -> int:
     """Spin the nodes on one EventsExecutor until a signal or ``done()``; then ``drain()`` if done.
 
     The EventsExecutor is the fastest rclpy executor here; it only sees
-    entities created before add_node, so nodes are complete when passed in. It
-    is polled with a timeout, because without one it runs no callbacks.
+    entities created before add_node, so nodes are complete when passed in.
+    It runs callbacks in C++ for ``poll`` seconds at a time (a future that is
+    never completed bounds each round); ``done()`` and the signal flag are
+    checked between rounds, not after every callback, which cost a tenth of a
+    100-vehicle process's time with ``spin_once``.
     """
     stop = Stop()
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
+    rounds: Future = Future()  # never done: spin_until_future_complete returns at each timeout
     try:
         while not stop and not done() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-            if tick is not None:
-                tick()
+            executor.spin_until_future_complete(rounds, timeout_sec=poll)
         if drain is not None and done():
             drain()
     finally:

@@ -36,6 +36,10 @@ from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import spin_until_shutdown
 
+#: A disturbance known in advance goes out in segments over up to this many steps (at least a window):
+#: a constant force then costs one message per vehicle per horizon instead of one per window.
+DISTURBANCE_HORIZON = 64
+
 #: Exit codes, also recorded (as text) in the bag's metadata.
 EXIT = {
     "completed": 0,
@@ -211,7 +215,7 @@ class Supervisor:
                     forces = profile.forces(k, lambda: errors)  # noqa: B023 - called right here
                     self._publish_disturbances(k, forces[None, :])
                 else:
-                    last = min(k + c.window, K)
+                    last = min(k + max(c.window, DISTURBANCE_HORIZON), K)
                     self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, last)]))
             self._publish_leader(k)
             self.next_input += 1
