@@ -34,6 +34,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from platoon_msgs.msg import VehicleState
+from platoon_nodes import middleware
 
 
 def qos(N: int, window: int) -> QoSProfile:
@@ -157,6 +158,8 @@ def main() -> int:
         run_relays(first, last, args.N, args.steps, args.window)
         return 0
 
+    # the platoon's Fast DDS profile (reliable-repair timing) here too: the baseline is the same middleware
+    os.environ.update(middleware.environment(os.environ))
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")}
     size, extra = divmod(args.N, args.processes)
     children, start = [], 1

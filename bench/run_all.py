@@ -247,25 +247,46 @@ def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float) 
     return rows
 
 
+SECTIONS = ("core", "middleware", "startup", "realtime")
+LAYOUTS = "10x1,10x2,10x10,30x1,30x2,30x30,100x1,100x2,100x4"
+
+
+def parse_layouts(text: str) -> list[tuple[int, int]]:
+    """'100x1,100x4' -> [(100, 1), (100, 4)]: N vehicles over P vehicle processes."""
+    layouts = []
+    for item in text.split(","):
+        n, _, processes = item.partition("x")
+        layouts.append((int(n), int(processes)))
+    return layouts
+
+
 def main() -> int:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--quick", action="store_true")
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="1 repeat of 20 s of sim time instead of 3 of 60 s")
+    parser.add_argument("--sections", default=",".join(SECTIONS), help=f"comma list of {', '.join(SECTIONS)} (default: all)")
+    parser.add_argument("--layouts", type=parse_layouts, default=parse_layouts(LAYOUTS), help=f"NxP list (default {LAYOUTS})")
     args = parser.parse_args()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}\n")
-    print("\n".join(bench_sigma_min([1000, 3000, 10000, 100000], 3000 if args.quick else 4000)))
-    print()
-    print("| what | time | per step |\n|---|---|---|")
-    print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
-    print()
-    print("\n".join(bench_decoders(100, 100.0)))
-    print()
+    sections = set(args.sections.split(","))
+    if unknown := sections - set(SECTIONS):
+        parser.error(f"argument --sections: unknown {', '.join(sorted(unknown))}; choose from {', '.join(SECTIONS)}")
     duration = 20.0 if args.quick else 60.0
-    layouts = [(10, 1), (10, 2), (10, 10), (30, 1), (30, 2), (30, 30), (100, 1), (100, 2), (100, 4)]
-    print("\n".join(bench_middleware(layouts, duration, 1 if args.quick else 3)))
-    print()
-    print("\n".join(bench_startup_memory(30, [1, 2, 30], duration)))
-    print()
-    print("\n".join(bench_realtime(30, [1, 2], 20.0, duration)))
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}\n")
+    if "core" in sections:
+        print("\n".join(bench_sigma_min([1000, 3000, 10000, 100000], 3000 if args.quick else 4000)))
+        print()
+        print("| what | time | per step |\n|---|---|---|")
+        print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
+        print()
+        print("\n".join(bench_decoders(100, 100.0)))
+        print()
+    if "middleware" in sections:
+        print("\n".join(bench_middleware(args.layouts, duration, 1 if args.quick else 3)))
+        print()
+    if "startup" in sections:
+        print("\n".join(bench_startup_memory(30, [1, 2, 30], duration)))
+        print()
+    if "realtime" in sections:
+        print("\n".join(bench_realtime(30, [1, 2], 20.0, duration)))
     return 0
 
 

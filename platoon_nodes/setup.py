@@ -6,9 +6,11 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=[package_name],
+    package_data={package_name: ["fastdds_profiles.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", [package_name + "/fastdds_profiles.xml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

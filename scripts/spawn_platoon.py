@@ -18,7 +18,10 @@ from _venv import ensure_venv
 
 ensure_venv()
 
-from platoon_nodes.launch import main  # noqa: E402
+try:
+    from platoon_nodes.launch import main
+except KeyboardInterrupt:  # Ctrl-C while importing: nothing was started yet
+    sys.exit(130)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -26,7 +26,7 @@ from platoon_core.params import ParameterError
 from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 
-from platoon_nodes import foxglove_bridge, topics
+from platoon_nodes import foxglove_bridge, middleware, topics
 from platoon_nodes.process import parse_indices
 
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
@@ -171,6 +171,7 @@ class Progress:
 
 
 EXIT_SUPERVISOR_LOST = 5  # supervisor.EXIT["supervisor_lost"]; not imported, to keep rclpy out of the launcher
+EXIT_INTERRUPTED = 130  # supervisor.EXIT["interrupted"]
 
 
 def die_with_parent() -> None:
@@ -189,22 +190,37 @@ def bag_status(bag: Path) -> str | None:
         return None
 
 
-def salvage_bag(bag: Path, code: int) -> dict[str, Any]:
-    """The supervisor died without closing the bag: make the bag whole and say so."""
+def salvage_bag(bag: Path, code: int, interrupted: bool) -> dict[str, Any]:
+    """The supervisor died without closing the bag: make the bag whole and say so.
+
+    A Ctrl-C that reaches the supervisor while it is still starting (before it
+    handles signals) kills it; that run was interrupted, not lost.
+    """
     how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exited with {code} without closing the bag"
-    message = f"the supervisor died ({how}); the bag holds everything recorded up to then"
+    status = "interrupted" if interrupted else "supervisor_lost"
+    if interrupted:
+        message = f"stopped by a signal while the supervisor was starting ({how})"
+    else:
+        message = f"the supervisor died ({how}); the bag holds everything recorded up to then"
+    if not (bag / "metadata.yaml").exists():
+        return {"status": status, "message": f"{message}; nothing was recorded yet"}
     try:
-        kept = salvage(bag, "supervisor_lost", message)
+        kept = salvage(bag, status, message)
     except (BagError, OSError) as error:
-        return {"status": "supervisor_lost", "message": f"{message}; the bag could not be salvaged: {error}"}
-    return {"status": "supervisor_lost", "message": f"{message} ({kept} messages)"}
+        return {"status": status, "message": f"{message}; the bag could not be salvaged: {error}"}
+    return {"status": status, "message": f"{message} ({kept} messages)"}
 
 
 def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -> None:
-    """SIGINT, then SIGKILL what is still there after ``grace`` seconds."""
+    """SIGTERM, then SIGKILL what is still there after ``grace`` seconds.
+
+    SIGTERM rather than SIGINT: a node handles both alike once it runs, and a
+    child still importing (Ctrl-C right after the start) ends quietly on SIGTERM
+    instead of printing a KeyboardInterrupt traceback.
+    """
     for proc in processes:
         if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
+            proc.send_signal(signal.SIGTERM)
     deadline = time.monotonic() + grace
     for proc in processes:
         try:
@@ -228,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     if bag.exists():
         parser.error(f"argument --name: {bag} exists already; choose another --name or --out")
 
-    env = dict(os.environ)
+    env = middleware.environment(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(args.domain_id)
@@ -254,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     def on_signal(number: int, _frame: object) -> None:
         interrupted.append(number)
         if supervisor is not None and supervisor.poll() is None:
-            supervisor.send_signal(signal.SIGINT)
+            supervisor.send_signal(signal.SIGTERM)
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
@@ -303,9 +319,10 @@ def main(argv: list[str] | None = None) -> int:
     if supervisor is None:
         return code
     final = progress.final or {}
-    if code < 0 or bag_status(bag) == "recording":
-        final = salvage_bag(bag, code)
-        code = EXIT_SUPERVISOR_LOST
+    status = bag_status(bag)
+    if code < 0 or status == "recording" or (interrupted and status is None):
+        final = salvage_bag(bag, code, bool(interrupted))
+        code = EXIT_INTERRUPTED if interrupted else EXIT_SUPERVISOR_LOST
     print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
     print_summary(bag, wall)
     if "first_step_monotonic" in final:
@@ -324,10 +341,14 @@ def print_summary(bag: Path, wall: float) -> None:
     trajectory = run.trajectory()
     complete = ~(run.counts == 0).any(axis=0)
     steps = int(complete.sum()) - 1
-    keep = slice(0, max(steps, 0) + 1)
+    if steps < 1:  # stopped before every vehicle had made one step: there is nothing to summarise
+        print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")
+        print(f"steps:        0 of {run.config.num_steps} (no step completed)")
+        return
+    keep = slice(0, steps + 1)
     trajectory.position, trajectory.velocity = trajectory.position[keep], trajectory.velocity[keep]
     trajectory.leader, trajectory.time = trajectory.leader[keep], trajectory.time[keep]
-    trajectory.force, trajectory.disturbance = trajectory.force[: max(steps, 0)], trajectory.disturbance[: max(steps, 0)]
+    trajectory.force, trajectory.disturbance = trajectory.force[:steps], trajectory.disturbance[:steps]
     s = summary(trajectory)
     bound = "n/a" if not math.isfinite(s["energy_bound"]) else f"{s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'})"
     print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")

@@ -45,6 +45,7 @@ def spin_until_shutdown(
     done: Callable[[], bool] = lambda: False,
     drain: Callable[[], None] | None = None,
     poll: float = 0.05,
+    stop: Stop | None = None,
 ) -> int:
     """Spin the nodes on one EventsExecutor until a signal or ``done()``; then ``drain()`` if done.
 
@@ -53,9 +54,10 @@ def spin_until_shutdown(
     It runs callbacks in C++ for ``poll`` seconds at a time (a future that is
     never completed bounds each round); ``done()`` and the signal flag are
     checked between rounds, not after every callback, which cost a tenth of a
-    100-vehicle process's time with ``spin_once``.
+    100-vehicle process's time with ``spin_once``. Pass a ``stop`` made early
+    (before the nodes) so that a signal during start-up is not lost either.
     """
-    stop = Stop()
+    stop = stop if stop is not None else Stop()
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)

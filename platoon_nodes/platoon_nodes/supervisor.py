@@ -34,7 +34,7 @@ from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import spin_until_shutdown
+from platoon_nodes.process import Stop, spin_until_shutdown
 
 #: A disturbance known in advance goes out in segments over up to this many steps (at least a window):
 #: a constant force then costs one message per vehicle per horizon instead of one per window.
@@ -415,6 +415,7 @@ class Supervisor:
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv if argv is None else argv
     rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
+    stop = Stop()  # from here on, Ctrl-C ends the run through close(): the bag always gets its config and status
     supervisor: Supervisor | None = None
     try:
         parser = argparse.ArgumentParser(prog="supervisor", description="Drive, watch and record a platoon run.")
@@ -427,7 +428,7 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         supervisor.start()
         sup = supervisor
-        spin_until_shutdown([sup.node], done=lambda: sup.done)
+        spin_until_shutdown([sup.node], done=lambda: sup.done, stop=stop)
         if sup.status is None and sup.launcher_gone():
             sup.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
         if sup.status is None:

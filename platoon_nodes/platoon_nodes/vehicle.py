@@ -32,7 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 from platoon_msgs.msg import Disturbance, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import parse_indices, spin_until_shutdown
+from platoon_nodes.process import Stop, parse_indices, spin_until_shutdown
 
 
 @dataclass
@@ -338,6 +338,7 @@ class VehicleNode:
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv if argv is None else argv
     rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
+    stop = Stop()
     try:
         parser = argparse.ArgumentParser(prog="vehicle", description="Run one or several platoon vehicle nodes.")
         group = parser.add_mutually_exclusive_group(required=True)
@@ -364,7 +365,7 @@ def main(argv: list[str] | None = None) -> int:
             while vehicles[0].node.count_publishers(config) > 0 and time.monotonic() < deadline:
                 time.sleep(0.1)
 
-        return spin_until_shutdown([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all)
+        return spin_until_shutdown([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, stop=stop)
     finally:
         if rclpy.ok():
             rclpy.shutdown()

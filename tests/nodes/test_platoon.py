@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -113,6 +114,29 @@ def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
     steps = run.counts.sum(axis=0)
     complete = int(np.flatnonzero(steps == 4).max())
     assert complete > 10 and (run.counts[:, : complete + 1] == 1).all()
+
+
+@pytest.mark.parametrize("after", [0.3, 1.0, 2.0])
+def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tmp_path: Path, after: float) -> None:
+    """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left."""
+    spawn = start_spawn(tmp_path, "early", "--N", "3", "--duration", "100000", "--processes", "3")
+    try:
+        time.sleep(after)
+        started = children_of(spawn.pid)
+        spawn.send_signal(signal.SIGINT)
+        out, err = spawn.communicate(timeout=60)
+    finally:
+        if spawn.poll() is None:
+            spawn.kill()
+    assert spawn.returncode == 130, out + err
+    assert "Traceback" not in err, "a stop during start-up is quiet"
+    if started:
+        assert "run: interrupted:" in out
+    assert not [pid for pid in started if alive(pid)], "no process left behind"
+    if (tmp_path / "early" / "metadata.yaml").exists():
+        run = read_run(tmp_path / "early")
+        assert run.status == "interrupted"
+        assert (run.counts <= 1).all()
 
 
 def test_an_unstable_configuration_stops_early_with_a_clear_message(tmp_path: Path) -> None:

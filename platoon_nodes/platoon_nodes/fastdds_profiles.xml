@@ -1,0 +1,31 @@
+<?xml version="1.0" encoding="UTF-8"?>
+<!--
+  Fast DDS settings of the platoon (loaded through FASTDDS_DEFAULT_PROFILES_FILE,
+  which spawn_platoon.py sets unless the environment already names a file).
+
+  Lockstep runs on reliable topics: a vehicle cannot compute step k + 1 until
+  it holds step k of both neighbours. When a sample is lost on the way (seen with
+  several processes: shared-memory or UDP buffers overflow in a burst), the
+  reliable protocol repairs it only after the writer's next periodic heartbeat,
+  3 s by default, and the whole platoon waits that long. With N = 100 over 4
+  processes that was 50 of 59 s of a run, in 17 stalls of up to 8.5 s.
+  A 50 ms heartbeat and prompt NACK handling bound each stall to tens of ms.
+  Fast DDS sends periodic heartbeats only while samples are unacknowledged, so
+  an idle or keeping-up writer costs nothing extra. QoS (reliability, history,
+  durability) stays as the nodes set it: only timing is configured here.
+-->
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <data_writer profile_name="platoon_writer" is_default_profile="true">
+      <times>
+        <heartbeat_period><sec>0</sec><nanosec>50000000</nanosec></heartbeat_period>
+        <nack_response_delay><sec>0</sec><nanosec>1000000</nanosec></nack_response_delay>
+      </times>
+    </data_writer>
+    <data_reader profile_name="platoon_reader" is_default_profile="true">
+      <times>
+        <heartbeat_response_delay><sec>0</sec><nanosec>1000000</nanosec></heartbeat_response_delay>
+      </times>
+    </data_reader>
+  </profiles>
+</dds>

@@ -1,0 +1,56 @@
+"""The platoon's Fast DDS profiles: Fast DDS accepts them, and every node spawn_platoon.py starts runs with them."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from platoon_nodes.middleware import PROFILES_VARIABLE, environment, profiles_file
+
+from tests.helpers import children_of, cmdline, live_platoon
+
+NODE_WITH_READER_AND_WRITER = """
+import rclpy
+from std_msgs.msg import String
+rclpy.init()
+node = rclpy.create_node("profiles_check")
+node.create_publisher(String, "profiles_check", 10)
+node.create_subscription(String, "profiles_check", lambda msg: None, 10)
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def fast_dds_complaints(profiles: Path) -> str:
+    env = {**os.environ, PROFILES_VARIABLE: str(profiles)}
+    result = subprocess.run([sys.executable, "-c", NODE_WITH_READER_AND_WRITER], env=env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    return "\n".join(line for line in (result.stdout + result.stderr).splitlines() if "XMLPARSER" in line)
+
+
+def test_fast_dds_parses_the_profiles_without_a_complaint(tmp_path: Path) -> None:
+    assert fast_dds_complaints(profiles_file()) == ""
+    broken = tmp_path / "broken.xml"
+    broken.write_text(profiles_file().read_text().replace("<sec>0</sec>", "<sec>zero</sec>", 1))
+    assert "XMLPARSER" in fast_dds_complaints(broken), "a profile Fast DDS cannot parse is reported (the check can fail)"
+
+
+def test_a_profiles_file_the_user_set_is_kept() -> None:
+    assert environment({})[PROFILES_VARIABLE] == str(profiles_file())
+    assert environment({PROFILES_VARIABLE: "/etc/mine.xml"})[PROFILES_VARIABLE] == "/etc/mine.xml"
+
+
+def test_every_node_process_of_a_run_has_the_profiles(tmp_path: Path) -> None:
+    with live_platoon(tmp_path, "--N", "4", "--processes", "2", "--duration", "600") as spawn:
+        deadline = time.monotonic() + 60
+        nodes: list[int] = []
+        while time.monotonic() < deadline and len(nodes) < 3:  # the supervisor and two vehicle processes
+            nodes = [pid for pid in children_of(spawn.pid) if "platoon_nodes." in cmdline(pid)]
+            time.sleep(0.2)
+        assert len(nodes) == 3, [cmdline(pid) for pid in nodes]
+        for pid in nodes:
+            variables = dict(item.split(b"=", 1) for item in Path(f"/proc/{pid}/environ").read_bytes().split(b"\0") if b"=" in item)
+            assert variables.get(PROFILES_VARIABLE.encode()) == str(profiles_file()).encode(), cmdline(pid)
