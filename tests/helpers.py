@@ -7,7 +7,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +85,20 @@ def start_spawn(out: Path, name: str, *flags: str) -> subprocess.Popen[str]:
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def interrupt(spawn: subprocess.Popen[str], when_ready: Callable[[], object]) -> tuple[list[int], str, str]:
+    """Ctrl-C (SIGINT) to a spawn_platoon.py once ``when_ready()`` returns; its children then, and its output."""
+    try:
+        when_ready()
+        started = children_of(spawn.pid)
+        spawn.send_signal(signal.SIGINT)
+        out, err = spawn.communicate(timeout=60)
+    finally:
+        if spawn.poll() is None:
+            spawn.kill()
+            spawn.wait()
+    return started, out, err
 
 
 @contextlib.contextmanager

@@ -17,6 +17,7 @@ from tests.helpers import (
     assert_readable_by_rosbags_and_mcap,
     children_of,
     cmdline,
+    interrupt,
     relative_error,
     run_script,
     start_spawn,
@@ -98,15 +99,8 @@ def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> No
 
 def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
     spawn = start_spawn(tmp_path, "run", "--N", "3", "--hp", "0.5", "--duration", "100000", "--processes", "3")
-    try:
-        wait_for_steps(tmp_path / "run", 300)
-        started = children_of(spawn.pid)
-        assert len(started) == 4  # supervisor and three vehicle processes
-        spawn.send_signal(signal.SIGINT)
-        out, err = spawn.communicate(timeout=60)
-    finally:
-        if spawn.poll() is None:
-            spawn.kill()
+    started, out, err = interrupt(spawn, lambda: wait_for_steps(tmp_path / "run", 300))
+    assert len(started) == 4  # supervisor and three vehicle processes
     assert spawn.returncode == 130, out + err
     assert not [pid for pid in started if alive(pid)], "no process left behind"
     run = read_run(tmp_path / "run")
@@ -120,14 +114,7 @@ def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
 def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tmp_path: Path, after: float) -> None:
     """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left."""
     spawn = start_spawn(tmp_path, "early", "--N", "3", "--duration", "100000", "--processes", "3")
-    try:
-        time.sleep(after)
-        started = children_of(spawn.pid)
-        spawn.send_signal(signal.SIGINT)
-        out, err = spawn.communicate(timeout=60)
-    finally:
-        if spawn.poll() is None:
-            spawn.kill()
+    started, out, err = interrupt(spawn, lambda: time.sleep(after))
     assert spawn.returncode == 130, out + err
     assert "Traceback" not in err, "a stop during start-up is quiet"
     if started:
