@@ -46,6 +46,9 @@ fi
 [[ -n $PYTHON ]] || { echo "setup: needs Python 3.11 (the ROS 2 kilted wheels are cp311)" >&2; exit 1; }
 command -v cmake >/dev/null && command -v g++ >/dev/null || {
   echo "setup: installing cmake and g++ (needed to build platoon_msgs)"; apt-get update -qq && apt-get install -y -qq cmake g++ make; }
+# The tests use ip (the two-host test's network namespaces) and pgrep (which processes a run left behind).
+command -v ip >/dev/null && command -v pgrep >/dev/null || {
+  echo "setup: installing iproute2 and procps (used by the tests)"; apt-get update -qq && apt-get install -y -qq iproute2 procps; }
 
 [[ -x $VENV/bin/python ]] || "$PYTHON" -m venv "$VENV"
 echo "setup: installing pinned dependencies"
