@@ -12,10 +12,29 @@
   A 50 ms heartbeat and prompt NACK handling bound each stall to tens of ms.
   Fast DDS sends periodic heartbeats only while samples are unacknowledged, so
   an idle or keeping-up writer costs nothing extra. QoS (reliability, history,
-  durability) stays as the nodes set it: only timing is configured here.
+  durability) and transports stay as the nodes and ROS set them: only timing is configured here.
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
+    <!--
+      A process that dies without saying goodbye (kill -9, a crash) is noticed
+      when its lease runs out: 20 s by default, longer than the supervisor's
+      10 s liveness timeout, which then could only blame the vehicle furthest
+      behind (sometimes a neighbour of the dead one). With a 6 s lease its
+      publishers vanish first, and the supervisor names the vehicle whose
+      publisher is gone. Announcements every second keep live peers well
+      inside the lease on a loaded machine.
+    -->
+    <participant profile_name="platoon_participant" is_default_profile="true">
+      <rtps>
+        <builtin>
+          <discovery_config>
+            <leaseDuration><sec>6</sec><nanosec>0</nanosec></leaseDuration>
+            <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
+          </discovery_config>
+        </builtin>
+      </rtps>
+    </participant>
     <data_writer profile_name="platoon_writer" is_default_profile="true">
       <times>
         <heartbeat_period><sec>0</sec><nanosec>50000000</nanosec></heartbeat_period>

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
+import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -40,12 +43,39 @@ class Stop:
         return self.signal is not None
 
 
+#: How long tearing down the DDS entities may take before the process exits without finishing it [s].
+TEARDOWN_LIMIT = 10.0
+
+
+def exit_if_teardown_hangs(code: int, limit: float = TEARDOWN_LIMIT) -> None:
+    """From now on, end the process with ``code`` if it is still alive ``limit`` seconds later.
+
+    Fast DDS 3.2 can deadlock while it deletes a writer as remote participants
+    leave (its event thread waits for the discovery mutex that the thread
+    removing the participants holds while it waits for the event thread): a
+    supervisor hung for good in ``destroy_node`` after a 30-process run. The
+    run's results are out before teardown starts, so a hung teardown may be
+    abandoned; the shared-memory files it leaves are reused by later runs.
+    """
+
+    def abandon() -> None:
+        sys.stdout.flush()
+        sys.stderr.write(f"teardown of the DDS entities hung for {limit:.0f} s (a Fast DDS deadlock); exiting without it\n")
+        sys.stderr.flush()
+        os._exit(code)
+
+    watchdog = threading.Timer(limit, abandon)
+    watchdog.daemon = True
+    watchdog.start()
+
+
 def spin_until_shutdown(
     nodes: Sequence[Node],
     done: Callable[[], bool] = lambda: False,
     drain: Callable[[], None] | None = None,
     poll: float = 0.05,
     stop: Stop | None = None,
+    finish: Callable[[], int] | None = None,
 ) -> int:
     """Spin the nodes on one EventsExecutor until a signal or ``done()``; then ``drain()`` if done.
 
@@ -56,19 +86,26 @@ def spin_until_shutdown(
     checked between rounds, not after every callback, which cost a tenth of a
     100-vehicle process's time with ``spin_once``. Pass a ``stop`` made early
     (before the nodes) so that a signal during start-up is not lost either.
+
+    ``finish()`` (save results, say how the run ended) runs before teardown
+    and gives the exit code; teardown is then guarded by
+    :func:`exit_if_teardown_hangs`, and so is ``rclpy.shutdown()`` after it.
     """
     stop = stop if stop is not None else Stop()
     executor = EventsExecutor()
     for node in nodes:
         executor.add_node(node)
     rounds: Future = Future()  # never done: spin_until_future_complete returns at each timeout
+    code = 1  # unless the loop and finish() complete
     try:
         while not stop and not done() and rclpy.ok():
             executor.spin_until_future_complete(rounds, timeout_sec=poll)
         if drain is not None and done():
             drain()
+        code = finish() if finish is not None else 0
     finally:
+        exit_if_teardown_hangs(code)
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
-    return 0
+    return code

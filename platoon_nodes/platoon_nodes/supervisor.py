@@ -428,13 +428,17 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         supervisor.start()
         sup = supervisor
-        spin_until_shutdown([sup.node], done=lambda: sup.done, stop=stop)
-        if sup.status is None and sup.launcher_gone():
-            sup.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
-        if sup.status is None:
-            sup.finish("interrupted", "stopped by a signal")
-        sup.close()
-        return EXIT.get(sup.status or "error", 1)
+
+        def finish() -> int:
+            """How the run ended, and the bag closed, before the DDS entities go."""
+            if sup.status is None and sup.launcher_gone():
+                sup.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
+            if sup.status is None:
+                sup.finish("interrupted", "stopped by a signal")
+            sup.close()
+            return EXIT.get(sup.status or "error", 1)
+
+        return spin_until_shutdown([sup.node], done=lambda: sup.done, stop=stop, finish=finish)
     finally:
         if supervisor is not None and supervisor.status is None:
             supervisor.finish("error", "the supervisor failed")

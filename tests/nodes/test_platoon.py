@@ -90,7 +90,7 @@ def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> No
         if spawn.poll() is None:
             spawn.kill()
     assert spawn.returncode == 4, out + err
-    assert "vehicle 3 is not alive" in out
+    assert "vehicle 3 is not alive: its publisher is gone" in out, "named from the graph (its lease ran out), not guessed from a stall"
     run = read_run(tmp_path / "run")
     assert run.status == "vehicle_lost" and "vehicle 3" in run.metadata["custom_data"]["message"]
     last = run.counts[3].nonzero()[0].max()
