@@ -6,7 +6,11 @@ predecessor's and its follower's), and one recorder receives all N; node i
 publishes step k + 1 once it holds step k of both neighbours, and a driver
 publishes the leader's step k only when the recorder holds every step k - window.
 That is the lockstep pattern of the platoon without its control law, checks
-or bag: the same message type, QoS, executor and process layouts.
+or bag: the same message type, QoS, executor, Fast DDS profile and process
+layouts. Messages travel as serialized bytes (raw subscriptions, publishing
+bytes), read and written with platoon_core's StateCodec (~1 µs), as the
+platoon's nodes do: rclpy message objects would add ~20 µs per message, and a
+baseline that pays that is no limit.
 
     .venv/bin/python bench/bare_rclpy.py --N 30 --processes 2 --steps 400
 
@@ -25,16 +29,18 @@ import time
 from collections.abc import Callable
 
 import rclpy
+from platoon_core.cdr import StateCodec
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import middleware
+
+CODEC = StateCodec("")
 
 
 def qos(N: int, window: int) -> QoSProfile:
@@ -68,19 +74,17 @@ class Relay:
         self.index, self.steps, self.last = index, steps, index == N
         self.step = 0
         self.inbox: dict[int, set[int]] = {}
-        self.msg = VehicleState(index=index)
         self.pub = self.node.create_publisher(VehicleState, topic(index), profile)
-        self.node.create_subscription(VehicleState, topic(index - 1), self.on_state, profile)
+        self.node.create_subscription(VehicleState, topic(index - 1), self.on_state, profile, raw=True)
         if not self.last:
-            self.node.create_subscription(VehicleState, topic(index + 1), self.on_state, profile)
+            self.node.create_subscription(VehicleState, topic(index + 1), self.on_state, profile, raw=True)
 
     def publish(self) -> None:
-        self.msg.step = self.step
-        self.msg.position = float(self.step)
-        self.pub.publish(self.msg)
+        self.pub.publish(CODEC.encode(0, self.index, self.step, (float(self.step), 0.0, 0.0, 0.0, 0.0, 0.0)))
 
-    def on_state(self, msg: VehicleState) -> None:
-        self.inbox.setdefault(msg.step, set()).add(msg.index)
+    def on_state(self, data: bytes) -> None:
+        sender, step, _, _ = CODEC.decode(data)
+        self.inbox.setdefault(step, set()).add(sender)
         needed = 1 if self.last else 2
         while self.step < self.steps and len(self.inbox.get(self.step, ())) == needed:
             del self.inbox[self.step]
@@ -104,7 +108,7 @@ class Driver:
             self.node.create_subscription(VehicleState, topic(i), self.on_raw, profile, raw=True)
 
     def on_raw(self, data: bytes) -> None:
-        msg_step = deserialize_message(data, VehicleState).step
+        _, msg_step, _, _ = CODEC.decode(data)
         count = self.received.get(msg_step, 0) + 1
         self.received[msg_step] = count
         while self.received.get(self.complete + 1, 0) == self.N:
@@ -118,7 +122,7 @@ class Driver:
 
     def drive(self) -> None:
         while self.next_leader <= self.steps and self.next_leader <= self.complete + self.window:
-            self.leader.publish(VehicleState(index=0, step=self.next_leader))
+            self.leader.publish(CODEC.encode(0, 0, self.next_leader, (0.0,) * 6))
             self.next_leader += 1
 
 
