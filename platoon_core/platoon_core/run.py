@@ -23,6 +23,19 @@ MODES = ("lockstep", "realtime")
 DEFAULT_WINDOW = 8
 
 
+#: How a run ended (``custom_data.status`` of its bag) and the exit code that says so.
+EXIT = {
+    "completed": 0,
+    "interrupted": 130,
+    "diverged": 3,
+    "vehicle_lost": 4,
+    "supervisor_lost": 5,  # set by the launcher when it finds the supervisor dead (see platoon_core.salvage)
+    "launcher_lost": 6,
+    "disk_full": 7,
+    "error": 1,
+}
+
+
 def _float_list(text: str) -> float | list[float]:
     values = [float(v) for v in text.split(",")]
     return values[0] if len(values) == 1 else values

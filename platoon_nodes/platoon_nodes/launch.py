@@ -23,7 +23,7 @@ from platoon_core.bagread import BagError, read_run
 from platoon_core.control import LocalGains
 from platoon_core.metrics import diagnostic_totals, summary
 from platoon_core.params import ParameterError
-from platoon_core.run import DEFAULT_WINDOW, RunConfig, add_run_arguments, config_from_args
+from platoon_core.run import DEFAULT_WINDOW, EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 
 from platoon_nodes import foxglove_bridge, middleware, topics
@@ -170,10 +170,6 @@ class Progress:
             sys.stderr.write("\n")
 
 
-EXIT_SUPERVISOR_LOST = 5  # supervisor.EXIT["supervisor_lost"]; not imported, to keep rclpy out of the launcher
-EXIT_INTERRUPTED = 130  # supervisor.EXIT["interrupted"]
-
-
 def die_with_parent() -> None:
     """In a child, before exec: get SIGTERM when the launcher dies, even by SIGKILL (Linux prctl)."""
     libc = ctypes.CDLL(None, use_errno=True)
@@ -188,6 +184,20 @@ def bag_status(bag: Path) -> str | None:
         return str(yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]["status"])
     except (OSError, KeyError, TypeError, yaml.YAMLError):
         return None
+
+
+def run_outcome(code: int, status: str | None, interrupted: bool) -> tuple[int, bool]:
+    """The exit code of a run whose supervisor exited with ``code``, and whether its bag needs salvage.
+
+    A closed bag says how the run ended, even if the supervisor died after
+    closing it (its teardown cut short); a bag still recording, or none after a
+    Ctrl-C, means the supervisor died first.
+    """
+    if status in EXIT:
+        return EXIT[status], False
+    if code < 0 or status == "recording" or (interrupted and status is None):
+        return code, True
+    return code, False
 
 
 def salvage_bag(bag: Path, code: int, interrupted: bool) -> dict[str, Any]:
@@ -319,10 +329,10 @@ def main(argv: list[str] | None = None) -> int:
     if supervisor is None:
         return code
     final = progress.final or {}
-    status = bag_status(bag)
-    if code < 0 or status == "recording" or (interrupted and status is None):
+    code, lost = run_outcome(code, bag_status(bag), bool(interrupted))
+    if lost:
         final = salvage_bag(bag, code, bool(interrupted))
-        code = EXIT_INTERRUPTED if interrupted else EXIT_SUPERVISOR_LOST
+        code = EXIT["interrupted"] if interrupted else EXIT["supervisor_lost"]
     print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
     print_summary(bag, wall)
     if "first_step_monotonic" in final:

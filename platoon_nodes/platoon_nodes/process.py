@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import os
 import signal
-import sys
-import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -43,30 +40,25 @@ class Stop:
         return self.signal is not None
 
 
-#: How long tearing down the DDS entities may take before the process exits without finishing it [s].
-TEARDOWN_LIMIT = 10.0
+#: How long tearing down the DDS entities may take before the kernel ends the process [s].
+TEARDOWN_LIMIT = 10
 
 
-def exit_if_teardown_hangs(code: int, limit: float = TEARDOWN_LIMIT) -> None:
-    """From now on, end the process with ``code`` if it is still alive ``limit`` seconds later.
+def exit_if_teardown_hangs(limit: int = TEARDOWN_LIMIT) -> None:
+    """From now on, let the kernel end the process (SIGALRM) if it is still alive ``limit`` seconds later.
 
     Fast DDS 3.2 can deadlock while it deletes a writer as remote participants
     leave (its event thread waits for the discovery mutex that the thread
     removing the participants holds while it waits for the event thread): a
-    supervisor hung for good in ``destroy_node`` after a 30-process run. The
-    run's results are out before teardown starts, so a hung teardown may be
-    abandoned; the shared-memory files it leaves are reused by later runs.
+    supervisor and a vehicle hung for good in ``destroy_node`` after 30-process
+    runs. That call holds the GIL, so no Python thread could step in; an alarm
+    with the default action needs none. The run's results are out before
+    teardown starts (the launcher reads how the run ended from the bag), so a
+    hung teardown may be cut short; the shared-memory files it leaves in
+    /dev/shm are as after a kill -9.
     """
-
-    def abandon() -> None:
-        sys.stdout.flush()
-        sys.stderr.write(f"teardown of the DDS entities hung for {limit:.0f} s (a Fast DDS deadlock); exiting without it\n")
-        sys.stderr.flush()
-        os._exit(code)
-
-    watchdog = threading.Timer(limit, abandon)
-    watchdog.daemon = True
-    watchdog.start()
+    signal.signal(signal.SIGALRM, signal.SIG_DFL)
+    signal.alarm(limit)
 
 
 def spin_until_shutdown(
@@ -104,7 +96,7 @@ def spin_until_shutdown(
             drain()
         code = finish() if finish is not None else 0
     finally:
-        exit_if_teardown_hangs(code)
+        exit_if_teardown_hangs()
         executor.shutdown()
         for node in nodes:
             node.destroy_node()

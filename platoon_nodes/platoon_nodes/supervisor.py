@@ -24,7 +24,7 @@ from geometry_msgs.msg import Pose, PoseArray
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, BagWriter
 from platoon_core.cdr import StateCodec
 from platoon_core.params import ParameterError
-from platoon_core.run import RunConfig, disturbance_segments
+from platoon_core.run import EXIT, RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
@@ -40,17 +40,6 @@ from platoon_nodes.process import Stop, spin_until_shutdown
 #: a constant force then costs one message per vehicle per horizon instead of one per window.
 DISTURBANCE_HORIZON = 64
 
-#: Exit codes, also recorded (as text) in the bag's metadata.
-EXIT = {
-    "completed": 0,
-    "interrupted": 130,
-    "diverged": 3,
-    "vehicle_lost": 4,
-    "supervisor_lost": 5,  # set by the launcher when it finds the supervisor dead (see platoon_core.salvage)
-    "launcher_lost": 6,
-    "disk_full": 7,
-    "error": 1,
-}
 
 PARAMETERS: dict[str, Any] = {
     "num_vehicles": 1,

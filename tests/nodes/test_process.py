@@ -1,30 +1,53 @@
-"""Node processes end: a teardown that hangs (a Fast DDS deadlock seen at the end of a run) is abandoned."""
+"""Node processes end: a teardown that hangs (a Fast DDS deadlock seen at the end of runs) is cut short."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import time
 
+import pytest
+from platoon_core.run import EXIT
+from platoon_nodes.launch import run_outcome
+
+# A C call that never returns and holds the GIL, as the hung destroy_node() did: a Python watchdog thread
+# would never run; exponential backtracking in the re module holds the GIL the same way.
 HANGING_TEARDOWN = """
-import time
+import re
 from platoon_nodes.process import exit_if_teardown_hangs
 print("results saved", flush=True)
-exit_if_teardown_hangs(7, limit=0.5)
-time.sleep(60)  # stands for destroy_node() waiting on a mutex for ever
+exit_if_teardown_hangs(limit=1)
+re.match(r"(a+)+$", "a" * 64 + "b")
 """
 
 
-def test_a_hung_teardown_ends_the_process_with_the_runs_exit_code() -> None:
+def test_a_teardown_that_hangs_holding_the_gil_is_ended_by_the_kernel() -> None:
     started = time.monotonic()
-    result = subprocess.run([sys.executable, "-c", HANGING_TEARDOWN], capture_output=True, text=True, timeout=30)
-    assert result.returncode == 7
-    assert time.monotonic() - started < 20
+    result = subprocess.run([sys.executable, "-c", HANGING_TEARDOWN], capture_output=True, text=True, timeout=60)
+    assert result.returncode == -signal.SIGALRM
+    assert time.monotonic() - started < 30
     assert result.stdout == "results saved\n"
-    assert "teardown of the DDS entities hung" in result.stderr
 
 
 def test_a_teardown_that_finishes_is_left_alone() -> None:
-    script = "from platoon_nodes.process import exit_if_teardown_hangs\nexit_if_teardown_hangs(7, limit=5)\nprint('done')"
+    script = "from platoon_nodes.process import exit_if_teardown_hangs\nexit_if_teardown_hangs(limit=5)\nprint('done')"
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=30)
     assert result.returncode == 0 and result.stdout == "done\n" and result.stderr == ""
+
+
+@pytest.mark.parametrize(
+    ("code", "status", "interrupted", "outcome"),
+    [
+        (-signal.SIGALRM, "completed", False, (0, False)),  # teardown cut short after a completed run
+        (-signal.SIGALRM, "interrupted", True, (130, False)),
+        (-signal.SIGKILL, "recording", False, (-signal.SIGKILL, True)),  # died mid-run: salvage
+        (1, None, True, (1, True)),  # Ctrl-C before the bag existed
+        (2, None, False, (2, False)),  # refused its parameters
+        (EXIT["diverged"], "diverged", False, (EXIT["diverged"], False)),
+    ],
+)
+def test_the_launcher_takes_the_runs_outcome_from_a_closed_bag(
+    code: int, status: str | None, interrupted: bool, outcome: tuple[int, bool]
+) -> None:
+    assert run_outcome(code, status, interrupted) == outcome
