@@ -22,20 +22,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 
 import rclpy
 from platoon_core.cdr import StateCodec
-from rclpy.experimental import EventsExecutor
+from platoon_nodes.process import spin_until_shutdown
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
-from rclpy.task import Future
 
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import middleware
@@ -126,26 +123,12 @@ class Driver:
             self.next_leader += 1
 
 
-def spin(nodes: list[Node], done: Callable[[], bool]) -> None:
-    executor = EventsExecutor()
-    for n in nodes:
-        executor.add_node(n)
-    rounds: Future = Future()  # never done: each call runs callbacks for 50 ms, then done() is checked
-    while not done():
-        executor.spin_until_future_complete(rounds, timeout_sec=0.05)
-    executor.shutdown()
-    for n in nodes:
-        n.destroy_node()
-
-
 def run_relays(first: int, last: int, N: int, steps: int, window: int) -> None:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     relays = [Relay(i, N, steps, qos(N, window)) for i in range(first, last + 1)]
-    stopped: list[int] = []
-    signal.signal(signal.SIGTERM, lambda number, _frame: stopped.append(number))
     for relay in relays:
         relay.publish()
-    spin([r.node for r in relays], lambda: bool(stopped))
+    spin_until_shutdown([r.node for r in relays])  # until the driver's SIGTERM
     rclpy.shutdown()
 
 
@@ -175,7 +158,7 @@ def main() -> int:
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     driver = Driver(args.N, args.steps, args.window, qos(args.N, args.window))
     try:
-        spin([driver.node], lambda: driver.finished is not None)
+        spin_until_shutdown([driver.node], done=lambda: driver.finished is not None)
     finally:
         for child in children:
             child.terminate()

@@ -332,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     code, lost = run_outcome(code, bag_status(bag), bool(interrupted))
     if lost:
         final = salvage_bag(bag, code, bool(interrupted))
-        code = EXIT["interrupted"] if interrupted else EXIT["supervisor_lost"]
+        code = EXIT[final["status"]]
     print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
     print_summary(bag, wall)
     if "first_step_monotonic" in final:
