@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 from platoon_core.bagread import read_run
 
-from tests.helpers import HETEROGENEOUS, relative_error, run_script
+from platoon_nodes import middleware
+from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
 
-#: Publishes, latched (transient_local, so that every late subscriber gets them), four bad states on
-#: vehicle 2's topic: another run's, a non-finite one, one claiming to be vehicle 4, one from far ahead.
+#: Publishes, latched (transient_local, so that every late subscriber gets them), five bad states on
+#: vehicle 2's topic: another run's, a non-finite one, one claiming to be vehicle 4, one from far ahead, garbage.
+#: It says "ready" only once the three readers of that topic (vehicles 1 and 3, the recorder) hold all five:
+#: discovery is asynchronous, and a forgery that arrives after the run has ended proves nothing.
 INJECTOR = r"""
 import sys, time, rclpy
+from rclpy.duration import Duration
 from platoon_core.cdr import StateCodec
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import topics
@@ -27,21 +32,34 @@ pub.publish(ours.encode(0, 2, 1, (float("nan"),) + values[1:]))
 pub.publish(ours.encode(0, 4, 1, values))
 pub.publish(ours.encode(0, 2, 10**6, values))
 pub.publish(b"\x00\x01\x00\x00garbage")
-print("ready", flush=True)
+deadline = time.monotonic() + 60
+while pub.get_subscription_count() < 3 and time.monotonic() < deadline:
+    time.sleep(0.05)
+acked = pub.wait_for_all_acked(Duration(seconds=30))
+print("ready" if acked and pub.get_subscription_count() == 3 else f"not ready: {pub.get_subscription_count()} readers", flush=True)
 sys.stdin.read()
 """
 
 
 def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path: Path) -> None:
-    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "100", "--out", str(tmp_path)]
-    injector = subprocess.Popen([sys.executable, "-c", INJECTOR], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "100"]
+    # The run cannot start before vehicle 5 is up: the recorder and vehicles 1-4 wait for it while the forgeries land.
+    victim = start_spawn(tmp_path, "victim", *common, "--run-id", "victim", "--vehicles", "1-4")
+    injector = subprocess.Popen(
+        [sys.executable, "-c", INJECTOR], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=middleware.environment(os.environ)
+    )
     try:
         assert injector.stdout is not None and injector.stdout.readline().strip() == "ready"
-        result = run_script("spawn_platoon.py", *common, "--run-id", "victim", "--name", "victim", "--quiet")
+        last = run_script("spawn_platoon.py", *common, "--run-id", "victim", "--vehicles", "5-5", "--no-supervisor", "--quiet")
+        out, err = victim.communicate(timeout=120)
     finally:
         injector.communicate("", timeout=30)
-    assert result.returncode == 0, result.stdout + result.stderr
-    reference = run_script("simulate.py", *common, "--name", "ref")
+        if victim.poll() is None:
+            victim.kill()
+            victim.wait()
+    assert last.returncode == 0, last.stdout + last.stderr
+    assert victim.returncode == 0, out + err
+    reference = run_script("simulate.py", *common, "--out", str(tmp_path), "--name", "ref")
     assert reference.returncode == 0, reference.stderr
     run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
     assert (run.counts == 1).all()
@@ -53,5 +71,5 @@ def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path:
     assert reports["/platoon/vehicle_3"]["rejected"] == "5"
     assert reports["/platoon/vehicle_2"]["rejected"] == "0"
     assert run.metadata["custom_data"]["rejected_messages"] == "5", "the recorder rejects them too"
-    assert "10 messages rejected" in result.stdout
+    assert "10 messages rejected" in out
     assert len(run.raw["/platoon/vehicle_2/state"]) == 2001 + 5, "the bag keeps what was on the wire"
