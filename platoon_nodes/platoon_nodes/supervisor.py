@@ -109,6 +109,8 @@ class Supervisor:
         advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
         self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, diagnostics.qos(), raw=True)
         self.final_reports: set[str] = set()  # vehicles whose last diagnostics arrived
+        self.reports: dict[str, tuple[float, dict[str, str]]] = {}  # node name -> (arrival, values) of its latest diagnostics
+        self.namespace = namespace
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
 
         self.codec = StateCodec(c.run_id)
@@ -306,6 +308,7 @@ class Supervisor:
             return
         self._record(diagnostics.TOPIC, data)
         for status in array.status:
+            self.reports[status.name] = (time.monotonic(), {kv.key: kv.value for kv in status.values})
             if any(kv.key == "final" and kv.value == "True" for kv in status.values):
                 self.final_reports.add(status.name)
 
@@ -328,10 +331,7 @@ class Supervisor:
                 return self.finish("vehicle_lost", f"vehicle {i + 1} is not alive: its publisher is gone (last step {self.last_step[i]})")
         limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
         if now - self.last_advance > limit:
-            lagging = int(np.argmin(self.last_step)) + 1
-            return self.finish(
-                "vehicle_lost", f"vehicle {lagging} is not alive: no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
-            )
+            return self.finish("vehicle_lost", self.stall_message(limit, now))
         if self.bag.low_on_space:
             return self.finish(
                 "disk_full",
@@ -342,6 +342,15 @@ class Supervisor:
             return self.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
         self.report_progress()
         self.bag.maybe_write_metadata()
+
+    def stall_message(self, limit: float, now: float) -> str:
+        """Who holds the platoon up, and, from its diagnostics, why: dead (silent) or waiting for an input."""
+        lagging = int(np.argmin(self.last_step)) + 1
+        stalled = f"no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
+        arrival, values = self.reports.get(f"{self.namespace}/vehicle_{lagging}", (-math.inf, {}))
+        if now - arrival <= 2.5 and "waiting_for" in values:  # it reports once a second: alive, and stuck on an input
+            return f"vehicle {lagging} is stalled: {stalled}; it is waiting for {values['waiting_for']}"
+        return f"vehicle {lagging} is not alive: {stalled}" + ("" if math.isinf(arrival) else f", nor a report for {now - arrival:.0f} s")
 
     def launcher_gone(self, wait: float = 1.0) -> bool:
         """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""

@@ -143,10 +143,23 @@ class VehicleNode:
         qos = topics.stream_qos(depth)
         self.codec = StateCodec(self.run_id)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
-        self.node.create_subscription(VehicleState, topics.state_topic(index - 1, namespace), self.on_predecessor, qos, raw=True)
+        # (what each input waits for: its buffer, and the subscription whose matched writers say if anyone sends it)
+        self.inputs = [
+            (
+                self.predecessor,
+                self.node.create_subscription(VehicleState, topics.state_topic(index - 1, namespace), self.on_predecessor, qos, raw=True),
+            )
+        ]
         if not self.is_last:
-            self.node.create_subscription(VehicleState, topics.state_topic(index + 1, namespace), self.on_follower, qos, raw=True)
-        self.node.create_subscription(Disturbance, topics.disturbance_topic(index, namespace), self.on_disturbance, qos)
+            self.inputs.append(
+                (
+                    self.follower,
+                    self.node.create_subscription(VehicleState, topics.state_topic(index + 1, namespace), self.on_follower, qos, raw=True),
+                )
+            )
+        self.disturbance_subscription = self.node.create_subscription(
+            Disturbance, topics.disturbance_topic(index, namespace), self.on_disturbance, qos
+        )
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
@@ -225,6 +238,8 @@ class VehicleNode:
         values: dict[str, object] = {"step": self.step, "num_steps": self.num_steps, "rejected": self.rejected, "final": final}
         problems = self.rejected > 0
         text = f"step {self.step}/{self.num_steps}, {self.rejected} messages rejected"
+        if not self.realtime and not final:
+            values["waiting_for"] = self.waiting_for()
         if self.realtime:
             values.update(
                 periods=self.periods,
@@ -238,6 +253,18 @@ class VehicleNode:
             text += f", {self.missed_periods} of {self.periods} control periods missed"
         stamp = self.node.get_clock().now().to_msg()
         self.diagnostics.publish(diagnostics.status_array(self.node.get_fully_qualified_name(), self.run_id, text, values, problems, stamp))
+
+    def waiting_for(self) -> str:
+        """Lockstep: the inputs of the next step that have not arrived, and whether anyone is matched to send them.
+
+        The supervisor names a stalled vehicle; this says why, from that vehicle's side.
+        """
+        k = self.step
+        missing = [(subscription, f"{subscription.topic_name} step {k}") for buffer, subscription in self.inputs if k not in buffer]
+        if self._disturbance_at(k) is None:
+            missing.append((self.disturbance_subscription, f"{self.disturbance_subscription.topic_name} step {k}"))
+        unmatched = " (no publisher matched)"
+        return ", ".join(what + ("" if sub.get_publisher_count() else unmatched) for sub, what in missing) or "nothing"
 
     def _disturbance_at(self, step: int) -> float | None:
         while self.disturbances and self.disturbances[0][1] < step:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from platoon_core.bagread import RecordedRun, read_run
 
-from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, start_spawn, wait_for_steps
+from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, interrupt, start_spawn, wait_for_steps
 
 LONG_RUN = ["--hp", "0.5", "--duration", "100000"]
 
@@ -106,11 +106,23 @@ def test_a_stalled_vehicle_is_named(tmp_path: Path) -> None:
     os.kill(stalled, signal.SIGSTOP)
     out, err = finished(spawn)
     assert spawn.returncode == 4, out + err
-    assert "vehicle 2 is not alive: no step after" in out
+    assert "vehicle 2 is not alive: no step after" in out and ", nor a report for" in out
     run = read_run(tmp_path / "run")
     assert run.status == "vehicle_lost"
     assert_kept_up_to_the_fault(run)
     assert not alive(stalled), "a stopped process is killed too"
+
+
+def test_a_vehicle_held_up_says_what_it_waits_for(tmp_path: Path) -> None:
+    """Vehicle 3 of 3 never starts (a host that is not up): its neighbours report the input they lack."""
+    spawn = start_spawn(tmp_path, "run", "--N", "3", "--vehicles", "1-2", "--duration", "100")
+    interrupt(spawn, lambda: wait_for_steps(tmp_path / "run", 60))  # poses at 10 Hz: a few seconds of waiting
+    assert spawn.returncode == 130
+    reports = read_run(tmp_path / "run").diagnostics()
+    assert reports["/platoon/vehicle_2"]["step"] == "0"
+    assert reports["/platoon/vehicle_2"]["waiting_for"] == "/platoon/vehicle_3/state step 0 (no publisher matched)"
+    assert reports["/platoon/vehicle_1"]["step"] == "1", "step 1 needs only vehicle 2's step 0"
+    assert reports["/platoon/vehicle_1"]["waiting_for"] == "/platoon/vehicle_2/state step 1"
 
 
 def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:
