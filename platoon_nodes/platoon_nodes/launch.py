@@ -284,8 +284,9 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    code = 130  # what a Ctrl-C before anything started leaves
     try:
-        if not args.no_supervisor:
+        if not args.no_supervisor and not interrupted:
             bag.parent.mkdir(parents=True, exist_ok=True)
             supervisor = subprocess.Popen(
                 [python, "-m", "platoon_nodes.supervisor", "--namespace", args.namespace, *ros_args],
@@ -298,6 +299,8 @@ def main(argv: list[str] | None = None) -> int:
             reader = threading.Thread(target=progress.follow, args=(supervisor.stdout,), daemon=True)
             reader.start()
         for group in split(indices, processes):
+            if interrupted:
+                break
             children.append(
                 subprocess.Popen(
                     [
@@ -315,10 +318,12 @@ def main(argv: list[str] | None = None) -> int:
                     preexec_fn=die_with_parent,
                 )
             )
+        if interrupted and supervisor is not None:
+            supervisor.send_signal(signal.SIGTERM)  # the signal came while it was being started: on_signal missed it
         if supervisor is not None:
             code = supervisor.wait()
             reader.join(timeout=5)
-        else:
+        elif children:
             while not interrupted and all(c.poll() is None for c in children):
                 time.sleep(0.2)
             code = 130 if interrupted else max((c.returncode or 0) for c in children)
@@ -327,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
         workdir.cleanup()
     wall = time.monotonic() - started
     if supervisor is None:
-        return code
+        return code  # vehicles only (the supervisor runs elsewhere), or stopped before anything started
     final = progress.final or {}
     code, lost = run_outcome(code, bag_status(bag), bool(interrupted))
     if lost:

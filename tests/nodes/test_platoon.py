@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -124,6 +126,57 @@ def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tm
         run = read_run(tmp_path / "early")
         assert run.status == "interrupted"
         assert (run.counts <= 1).all()
+
+
+#: spawn_platoon.py with a Ctrl-C that lands while its first child (the supervisor) is being started.
+SIGINT_WHILE_STARTING = """
+import os, signal, subprocess, sys
+from platoon_nodes import launch
+
+class Interrupted(subprocess.Popen):
+    def __init__(self, *args, **kwargs):
+        if not getattr(Interrupted, "sent", False):
+            Interrupted.sent = True
+            os.kill(os.getpid(), signal.SIGINT)
+        super().__init__(*args, **kwargs)
+
+subprocess.Popen = Interrupted
+sys.exit(launch.main(sys.argv[1:]))
+"""
+
+
+def test_sigint_while_the_supervisor_is_being_started_still_stops_it(tmp_path: Path) -> None:
+    """The signal handler cannot forward a signal to a child that does not exist yet: the launcher does it after."""
+    spawn = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            SIGINT_WHILE_STARTING,
+            "--N",
+            "3",
+            "--duration",
+            "100000",
+            "--namespace",
+            "/starting",
+            "--out",
+            str(tmp_path),
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        out, err = spawn.communicate(timeout=60)
+    finally:
+        if spawn.poll() is None:
+            os.killpg(spawn.pid, signal.SIGKILL)
+            spawn.wait()
+    assert spawn.returncode == 130, out + err
+    assert "run: interrupted" in out
+    leftovers = subprocess.run(["pgrep", "-f", "--", "--namespace /starting"], capture_output=True, text=True).stdout
+    assert leftovers == "", "no process left behind"
 
 
 def test_an_unstable_configuration_stops_early_with_a_clear_message(tmp_path: Path) -> None:
