@@ -348,6 +348,9 @@ def main(argv: list[str] | None = None) -> int:
 
 def print_summary(bag: Path, wall: float) -> None:
     """Read the bag back and print the run's key figures."""
+    if not bag.exists():
+        print(f"bag:          none ({bag} was not created)")
+        return
     try:
         run = read_run(bag)
     except BagError as error:

@@ -112,15 +112,25 @@ def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
     assert complete > 10 and (run.counts[:, : complete + 1] == 1).all()
 
 
-@pytest.mark.parametrize("after", [0.3, 1.0, 2.0])
+def children_started(spawn: subprocess.Popen[str], timeout: float = 60) -> None:
+    deadline = time.monotonic() + timeout
+    while not children_of(spawn.pid) and time.monotonic() < deadline:
+        time.sleep(0.01)
+
+
+@pytest.mark.parametrize("after", [0.0, 0.3, 1.0])
 def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tmp_path: Path, after: float) -> None:
-    """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left."""
+    """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left.
+
+    ``after`` counts from the moment the launcher has started its children. (A Ctrl-C in the first tenths of a
+    second, while the interpreter itself starts, is Python's to handle, not the launcher's: see RELIABILITY.md.)
+    """
     spawn = start_spawn(tmp_path, "early", "--N", "3", "--duration", "100000", "--processes", "3")
-    started, out, err = interrupt(spawn, lambda: time.sleep(after))
+    started, out, err = interrupt(spawn, lambda: (children_started(spawn), time.sleep(after)))
+    assert started, "the launcher had started its children"
     assert spawn.returncode == 130, out + err
     assert "Traceback" not in err, "a stop during start-up is quiet"
-    if started:
-        assert "run: interrupted:" in out
+    assert "run: interrupted:" in out
     assert not [pid for pid in started if alive(pid)], "no process left behind"
     if (tmp_path / "early" / "metadata.yaml").exists():
         run = read_run(tmp_path / "early")
