@@ -14,7 +14,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from platoon_core.control import control_forces, hold_step, spacing_errors
 from platoon_core.params import FloatArray, PlatoonParams
@@ -146,6 +145,8 @@ def simulate_continuous(
         x, v = y[:N], y[N:]
         force, d, _ = forces_at(t, x, v)
         return np.concatenate((v, (force + d) / params.m))
+
+    from scipy.integrate import solve_ivp  # here, not at the top: it costs every node process ~0.5 s to import
 
     solution = solve_ivp(
         rhs,
