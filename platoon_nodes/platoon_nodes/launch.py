@@ -58,6 +58,13 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="SECONDS",
         help="a vehicle without a step for this long is lost (default 10)",
     )
+    layout.add_argument(
+        "--startup-timeout",
+        type=float,
+        default=120.0,
+        metavar="SECONDS",
+        help="how long the supervisor waits for every vehicle's first state (another host still starting; default 120)",
+    )
     layout.add_argument("--quiet", action="store_true", help="no progress display")
     return parser
 
@@ -81,8 +88,9 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
         raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
     if args.run_id is not None and not RUN_ID.fullmatch(args.run_id):
         raise ParameterError("run-id", f"must be 1 to 64 letters, digits, '-' or '_', got {args.run_id!r}")
-    if not (math.isfinite(args.liveness_timeout) and args.liveness_timeout > 0):
-        raise ParameterError("liveness-timeout", f"must be > 0 s, got {args.liveness_timeout}")
+    for name in ("liveness_timeout", "startup_timeout"):
+        if not (math.isfinite(value := getattr(args, name)) and value > 0):
+            raise ParameterError(name.replace("_", "-"), f"must be > 0 s, got {value}")
     if (problem := foxglove_bridge.check_port(args.foxglove)) is not None:
         raise ParameterError("foxglove", problem)
     if not NAMESPACE.fullmatch(args.namespace):
@@ -261,7 +269,9 @@ def main(argv: list[str] | None = None) -> int:
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     params_file = Path(workdir.name) / "params.yaml"
     sections = node_parameters(config, bag.resolve(), args.namespace)
-    sections[f"{args.namespace}/supervisor"]["ros__parameters"]["liveness_timeout"] = args.liveness_timeout
+    sections[f"{args.namespace}/supervisor"]["ros__parameters"].update(
+        liveness_timeout=args.liveness_timeout, startup_timeout=args.startup_timeout
+    )
     if args.foxglove:
         sections[f"{args.namespace}/supervisor"]["ros__parameters"]["foxglove_port"] = args.foxglove
         if not args.quiet:

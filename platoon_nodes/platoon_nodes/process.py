@@ -25,6 +25,10 @@ def parse_indices(text: str) -> list[int]:
     return list(range(lo, hi + 1))
 
 
+#: How often a node checks, before it sends its first data, whether discovery has matched its endpoints [s].
+MATCH_POLL = 0.02
+
+
 class Stop:
     """A flag set by SIGINT/SIGTERM so that the spin loop ends and cleanup runs."""
 

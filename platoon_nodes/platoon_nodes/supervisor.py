@@ -34,7 +34,7 @@ from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import Stop, spin_until_shutdown
+from platoon_nodes.process import MATCH_POLL, Stop, spin_until_shutdown
 
 #: A disturbance known in advance goes out in segments over up to this many steps (at least a window):
 #: a constant force then costs one message per vehicle per horizon instead of one per window.
@@ -102,10 +102,13 @@ class Supervisor:
         advertise(topics.CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", topics.clock_qos())
         advertise(self.leader_topic, STATE_TYPE, stream)
         self.state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
+        self.state_subscriptions: list[Any] = []
         for i, topic in enumerate(self.state_topics, start=1):
             advertise(topic, STATE_TYPE, stream)
             advertise(self.disturbance_topics[i - 1], DISTURBANCE_TYPE, stream)
-            self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), stream, raw=True)
+            self.state_subscriptions.append(
+                self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), stream, raw=True)
+            )
         advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
         self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, diagnostics.qos(), raw=True)
         self.final_reports: set[str] = set()  # vehicles whose last diagnostics arrived
@@ -140,6 +143,8 @@ class Supervisor:
         self.latest_position = np.array(c.initial_state()[0], dtype=float)
         self.node.create_timer(1.0 / topics.POSES_RATE_HZ, self.publish_poses)
         self.node.create_timer(0.5, self.watch)
+        self.inputs_started = False
+        self.start_timer = self.node.create_timer(MATCH_POLL, self.start_inputs_when_matched)
         if self.realtime:
             self.node.create_timer(c.dt, self.realtime_tick)
 
@@ -163,12 +168,29 @@ class Supervisor:
             self.bridge.forward(topic, stamp, data)
 
     def start(self) -> None:
+        """Publish the config (latched: for the tools and the record); the inputs wait for discovery."""
         msg = PlatoonConfig(**self.config.to_message_fields())
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.config.run_id
         self._send(self.config_pub, self.config_topic, msg)
-        if not self.realtime:
-            self.publish_inputs()
+
+    def unmatched(self) -> list[str]:
+        """The supervisor's endpoints that discovery has not matched with a vehicle yet.
+
+        Leader and disturbances go out only to matched readers, as live data (see VehicleNode.unmatched).
+        """
+        missing = [
+            f"a reader of {pub.topic_name}" for pub in [self.leader_pub, *self.disturbance_pubs] if pub.get_subscription_count() == 0
+        ]
+        missing += [f"a writer of {sub.topic_name}" for sub in self.state_subscriptions if sub.get_publisher_count() == 0]
+        return missing
+
+    def start_inputs_when_matched(self) -> None:
+        if self.status is None and not self.unmatched():
+            self.start_timer.cancel()
+            self.inputs_started = True
+            if not self.realtime:
+                self.publish_inputs()
 
     def _publish_leader(self, k: int) -> None:
         c = self.config
@@ -193,6 +215,8 @@ class Supervisor:
 
     def publish_inputs(self) -> None:
         """Lockstep flow control: publish every input the window allows."""
+        if not self.inputs_started:
+            return
         c = self.config
         K = c.num_steps
         profile = c.disturbance
@@ -230,7 +254,7 @@ class Supervisor:
     def realtime_tick(self) -> None:
         """Realtime: leader and disturbances follow the wall clock; a late tick catches up every step it missed."""
         c = self.config
-        if self.status is not None:
+        if self.status is not None or not self.inputs_started:
             return
         now = time.monotonic()
         if self.realtime_origin is None:
@@ -345,6 +369,8 @@ class Supervisor:
 
     def stall_message(self, limit: float, now: float) -> str:
         """Who holds the platoon up, and, from its diagnostics, why: dead (silent) or waiting for an input."""
+        if not self.inputs_started:
+            return f"the run could not start: in {limit:.0f} s discovery did not match {', '.join(self.unmatched())}"
         lagging = int(np.argmin(self.last_step)) + 1
         stalled = f"no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
         arrival, values = self.reports.get(f"{self.namespace}/vehicle_{lagging}", (-math.inf, {}))

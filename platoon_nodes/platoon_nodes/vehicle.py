@@ -32,7 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 from platoon_msgs.msg import Disturbance, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import Stop, parse_indices, spin_until_shutdown
+from platoon_nodes.process import MATCH_POLL, Stop, parse_indices, spin_until_shutdown
 
 
 @dataclass
@@ -163,6 +163,8 @@ class VehicleNode:
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
+        self.started = False
+        self.start_timer = self.node.create_timer(MATCH_POLL, self.start_when_matched)
         if self.realtime:
             self.node.create_timer(self.dt, self.on_timer)
 
@@ -219,9 +221,33 @@ class VehicleNode:
 
     # ------------------------------------------------------------------ stepping
 
+    def unmatched(self) -> list[str]:
+        """The endpoints of this vehicle that discovery has not matched yet.
+
+        Its state has readers in the recorder and in each neighbour; each input has a writer. Until all are
+        matched the vehicle publishes nothing, so that its step 0 and its neighbours' reach matched readers
+        as live data rather than as the history a late-joining reader is sent (which Fast DDS occasionally
+        fails to deliver: a run that waited for ever at its first step).
+        """
+        readers = 1 + (self.index > 1) + (not self.is_last)  # the recorder, vehicle i - 1, vehicle i + 1
+        missing = []
+        if self.publisher.get_subscription_count() < readers:
+            missing.append(f"{readers - self.publisher.get_subscription_count()} reader(s) of {self.publisher.topic_name}")
+        subscriptions = [subscription for _, subscription in self.inputs] + [self.disturbance_subscription]
+        missing += [f"a writer of {sub.topic_name}" for sub in subscriptions if sub.get_publisher_count() == 0]
+        return missing
+
+    def start_when_matched(self) -> None:
+        if not self.unmatched():
+            self.start_timer.cancel()
+            self.start()
+
     def start(self) -> None:
         """Publish the initial state (step 0)."""
+        self.started = True
         self.publish(0.0, 0.0, 0.0, 0.0)
+        if not self.realtime:
+            self.advance()  # inputs that came while discovery was still matching
 
     def publish(self, acceleration: float, force: float, disturbance: float, spacing_error: float) -> None:
         values = (self.position, self.velocity, acceleration, force, disturbance, spacing_error)
@@ -259,6 +285,8 @@ class VehicleNode:
 
         The supervisor names a stalled vehicle; this says why, from that vehicle's side.
         """
+        if not self.started:
+            return "discovery to match " + ", ".join(self.unmatched())
         k = self.step
         missing = [(subscription, f"{subscription.topic_name} step {k}") for buffer, subscription in self.inputs if k not in buffer]
         if self._disturbance_at(k) is None:
@@ -295,7 +323,7 @@ class VehicleNode:
 
     def advance(self) -> None:
         """Lockstep: compute every step whose inputs are all here."""
-        while self.step < self.num_steps:
+        while self.started and self.step < self.num_steps:
             k = self.step
             predecessor = self.predecessor.get(k)
             follower = None if self.is_last else self.follower.get(k)
@@ -336,7 +364,7 @@ class VehicleNode:
         The period accounting starts with the first step, so that the time the
         other vehicles take to come up is not counted as missed periods.
         """
-        if self.step >= self.num_steps:
+        if not self.started or self.step >= self.num_steps:
             return
         now = time.monotonic()
         if self.step > 0:
@@ -379,8 +407,6 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as error:
             print(f"vehicle: error: {error}", file=sys.stderr)
             return 2
-        for vehicle in vehicles:
-            vehicle.start()
 
         def flush_all() -> None:
             for vehicle in vehicles:

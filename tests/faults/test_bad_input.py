@@ -38,6 +38,7 @@ def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> N
         (["--delay-ms", "-5"], "--delay-ms"),
         (["--loss", "1"], "--loss"),
         (["--liveness-timeout", "0"], "--liveness-timeout"),
+        (["--startup-timeout", "nan"], "--startup-timeout"),
         (["--foxglove", "80"], "--foxglove"),
         (["--vehicles", "3-1"], "--vehicles"),
         (["--vehicles", "1-99"], "--vehicles"),

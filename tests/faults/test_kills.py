@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from platoon_core.bagread import RecordedRun, read_run
 
-from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, interrupt, start_spawn, wait_for_steps
+from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, start_spawn, wait_for_steps
 
 LONG_RUN = ["--hp", "0.5", "--duration", "100000"]
 
@@ -113,16 +113,25 @@ def test_a_stalled_vehicle_is_named(tmp_path: Path) -> None:
     assert not alive(stalled), "a stopped process is killed too"
 
 
-def test_a_vehicle_held_up_says_what_it_waits_for(tmp_path: Path) -> None:
-    """Vehicle 3 of 3 never starts (a host that is not up): its neighbours report the input they lack."""
-    spawn = start_spawn(tmp_path, "run", "--N", "3", "--vehicles", "1-2", "--duration", "100")
-    interrupt(spawn, lambda: wait_for_steps(tmp_path / "run", 60))  # poses at 10 Hz: a few seconds of waiting
-    assert spawn.returncode == 130
-    reports = read_run(tmp_path / "run").diagnostics()
-    assert reports["/platoon/vehicle_2"]["step"] == "0"
-    assert reports["/platoon/vehicle_2"]["waiting_for"] == "/platoon/vehicle_3/state step 0 (no publisher matched)"
-    assert reports["/platoon/vehicle_1"]["step"] == "1", "step 1 needs only vehicle 2's step 0"
-    assert reports["/platoon/vehicle_1"]["waiting_for"] == "/platoon/vehicle_2/state step 1"
+def test_a_run_whose_vehicle_never_comes_says_what_is_missing(tmp_path: Path) -> None:
+    """Vehicle 3 of 3 never starts (a host that is not up): nothing is sent before every endpoint is matched,
+    the vehicles report what they wait for, and the supervisor names the endpoints that never matched."""
+    spawn = start_spawn(tmp_path, "run", "--N", "3", "--vehicles", "1-2", "--duration", "100", "--startup-timeout", "4")
+    out, err = finished(spawn)
+    assert spawn.returncode == 4, out + err
+    missing = "a reader of /platoon/vehicle_3/disturbance, a writer of /platoon/vehicle_3/state"
+    assert f"run: vehicle_lost: the run could not start: in 4 s discovery did not match {missing}" in out
+    run = read_run(tmp_path / "run")
+    assert run.status == "vehicle_lost"
+    assert len(run.raw["/platoon/leader/state"]) == 0, "no input went out to a platoon not matched"
+    reports = run.diagnostics()
+    assert reports["/platoon/vehicle_2"]["waiting_for"] == (
+        "discovery to match 1 reader(s) of /platoon/vehicle_2/state, a writer of /platoon/vehicle_3/state"
+    )
+    assert reports["/platoon/vehicle_1"]["waiting_for"] == (
+        "/platoon/leader/state step 0, /platoon/vehicle_2/state step 0, /platoon/vehicle_1/disturbance step 0"
+    ), "vehicle 1 is matched and has sent its step 0"
+    assert len(run.raw["/platoon/vehicle_1/state"]) == 1 and len(run.raw["/platoon/vehicle_2/state"]) == 0
 
 
 def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:
