@@ -11,17 +11,17 @@ keeps the bag.
 from __future__ import annotations
 
 import sys
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _venv import ensure_venv
 
-ensure_venv()
-
-try:
-    from platoon_nodes.launch import main
-except KeyboardInterrupt:  # Ctrl-C while importing: nothing was started yet
-    sys.exit(130)
-
 if __name__ == "__main__":
-    sys.exit(main())
+    launched = time.monotonic()  # the start-up time counts the launcher's own imports too
+    ensure_venv()
+    try:
+        from platoon_nodes.launch import main
+    except KeyboardInterrupt:  # Ctrl-C while importing: nothing was started yet
+        sys.exit(130)
+    sys.exit(main(launched=launched))

@@ -247,7 +247,8 @@ def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -
             proc.wait()
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, launched: float | None = None) -> int:
+    """Run a platoon; ``launched`` is when the calling script started (time.monotonic), for the start-up time."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -280,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     ros_args = ["--ros-args", "--params-file", str(params_file)]
     python = sys.executable
 
-    started = time.monotonic()
+    started = time.monotonic() if launched is None else launched
     children: list[subprocess.Popen[Any]] = []
     supervisor: subprocess.Popen[str] | None = None
     progress = Progress(args.quiet)
