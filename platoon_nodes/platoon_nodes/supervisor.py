@@ -110,7 +110,8 @@ class Supervisor:
                 self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), stream, raw=True)
             )
         advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
-        self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, diagnostics.qos(), raw=True)
+        reports_qos = diagnostics.qos(diagnostics.recorder_depth(N))  # depth 10 lost final reports of N = 30 in a burst
+        self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, reports_qos, raw=True)
         self.final_reports: set[str] = set()  # vehicles whose last diagnostics arrived
         self.reports: dict[str, tuple[float, dict[str, str]]] = {}  # node name -> (arrival, values) of its latest diagnostics
         self.namespace = namespace
@@ -133,6 +134,7 @@ class Supervisor:
         self.last_advance = self.started
         self.progress_min = -1
         self.first_step_at: float | None = None
+        self.ended_at = math.inf  # monotonic time the run ended (finish())
         self.parent = os.getppid()  # monotonic time when every vehicle had reported step 1
         self.seen_publishers = np.zeros(N, dtype=bool)
         self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
@@ -401,7 +403,7 @@ class Supervisor:
         if final:
             line.update(status=self.status, message=self.message, messages=self.bag.message_count)
             if self.first_step_at is not None:
-                running = time.monotonic() - self.first_step_at
+                running = self.ended_at - self.first_step_at  # the run, not the wait for its final reports
                 line["first_step_monotonic"] = self.first_step_at
                 line["running_steps_per_s"] = (done - 1) / running if running > 0 else 0.0
         with contextlib.suppress(BrokenPipeError, ValueError):  # the launcher reading this is gone; the bag tells
@@ -412,7 +414,8 @@ class Supervisor:
         if self.status is not None:
             return
         self.status, self.message = status, message
-        self.drain_until = time.monotonic() + drain
+        self.ended_at = time.monotonic()
+        self.drain_until = self.ended_at + drain
         if not drain:
             self.close()
 

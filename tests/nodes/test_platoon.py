@@ -112,6 +112,15 @@ def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
     assert complete > 10 and (run.counts[:, : complete + 1] == 1).all()
 
 
+def test_every_vehicle_final_report_of_a_30_vehicle_run_is_recorded(tmp_path: Path) -> None:
+    """30 final diagnostics arrive at the recorder in one burst: none may fall out of its reader's history."""
+    result = run_script("spawn_platoon.py", "--N", "30", "--duration", "5", "--out", str(tmp_path), "--name", "run", "--quiet")
+    assert result.returncode == 0, result.stdout + result.stderr
+    reports = read_run(tmp_path / "run").diagnostics()
+    assert sorted(reports) == sorted(f"/platoon/vehicle_{i}" for i in range(1, 31))
+    assert all(values["final"] == "True" and values["step"] == "100" for values in reports.values())
+
+
 def children_started(spawn: subprocess.Popen[str], timeout: float = 60) -> None:
     deadline = time.monotonic() + timeout
     while not children_of(spawn.pid) and time.monotonic() < deadline:
