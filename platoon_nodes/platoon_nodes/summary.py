@@ -19,11 +19,11 @@ def print_summary(bag: Path, wall: float) -> None:
     except BagError as error:
         print(f"bag: {error}")
         return
+    print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")
     trajectory = run.trajectory()
     complete = ~(run.counts == 0).any(axis=0)
     steps = int(complete.sum()) - 1
     if steps < 1:  # stopped before every vehicle had made one step: there is nothing to summarise
-        print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")
         print(f"steps:        0 of {run.config.num_steps} (no step completed)")
         return
     keep = slice(0, steps + 1)
@@ -32,7 +32,6 @@ def print_summary(bag: Path, wall: float) -> None:
     trajectory.force, trajectory.disturbance = trajectory.force[:steps], trajectory.disturbance[:steps]
     s = summary(trajectory)
     bound = "n/a" if not math.isfinite(s["energy_bound"]) else f"{s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'})"
-    print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")
     print(f"steps:        {steps} of {run.config.num_steps} (sim time {steps * run.config.dt:.2f} s)")
     print(f"max |Delta|:  {s['max_abs_spacing_error']:.4g} m")
     print(f"max |F|:      {s['max_abs_control_force']:.4g} N")

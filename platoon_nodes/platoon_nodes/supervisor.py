@@ -112,7 +112,6 @@ class Supervisor:
         advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
         reports_qos = diagnostics.qos(diagnostics.recorder_depth(N))  # depth 10 lost final reports of N = 30 in a burst
         self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, reports_qos, raw=True)
-        self.final_reports: set[str] = set()  # vehicles whose last diagnostics arrived
         self.reports: dict[str, tuple[float, dict[str, str]]] = {}  # node name -> (arrival, values) of its latest diagnostics
         self.namespace = namespace
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
@@ -133,9 +132,9 @@ class Supervisor:
         self.last_progress = self.started
         self.last_advance = self.started
         self.progress_min = -1
-        self.first_step_at: float | None = None
+        self.first_step_at: float | None = None  # monotonic time when every vehicle had reported step 1
         self.ended_at = math.inf  # monotonic time the run ended (finish())
-        self.parent = os.getppid()  # monotonic time when every vehicle had reported step 1
+        self.parent = os.getppid()
         self.seen_publishers = np.zeros(N, dtype=bool)
         self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
         self.realtime_origin: float | None = None  # realtime: monotonic time of the leader's step 0
@@ -328,15 +327,13 @@ class Supervisor:
         self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far")
 
     def on_diagnostics(self, data: bytes) -> None:
-        """Record vehicle diagnostics of this run; note the final ones."""
+        """Record vehicle diagnostics of this run; keep each node's latest (the final one ends its drain)."""
         array = deserialize_message(data, diagnostics.DiagnosticArray)
         if array.header.frame_id != self.config.run_id or self.bag.closed:
             return
         self._record(diagnostics.TOPIC, data)
         for status in array.status:
             self.reports[status.name] = (time.monotonic(), {kv.key: kv.value for kv in status.values})
-            if any(kv.key == "final" and kv.value == "True" for kv in status.values):
-                self.final_reports.add(status.name)
 
     # ------------------------------------------------------------------ watching
 
@@ -433,7 +430,8 @@ class Supervisor:
         """The run has ended and the final diagnostics are in (or did not come in time)."""
         if self.status is None:
             return False
-        if len(self.final_reports) < self.config.params.N and time.monotonic() < self.drain_until:
+        final_reports = sum(values.get("final") == "True" for _, values in self.reports.values())
+        if final_reports < self.config.params.N and time.monotonic() < self.drain_until:
             return False
         self.close()
         return True
