@@ -16,10 +16,11 @@ from _venv import ensure_venv
 
 ensure_venv()
 
+from platoon_core.contract import DEFAULT_WINDOW  # noqa: E402
 from platoon_core.metrics import summary  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
-from platoon_core.run import DEFAULT_WINDOW, add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

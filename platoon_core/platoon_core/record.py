@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
@@ -14,23 +13,6 @@ from platoon_core.run import RunConfig, disturbance_segments
 from platoon_core.simulate import Trajectory
 
 NAMESPACE = "/platoon"
-
-
-#: Realtime mode: how long [s] a reader (the recorder) may stall before a writer's keep_last history overwrites
-#: samples it has not yet received. Lockstep needs no such margin: flow control bounds how far writers run ahead.
-REALTIME_BACKLOG = 5.0
-
-
-def history_depth(num_vehicles: int, window: int, dt: float | None = None) -> int:
-    """keep_last depth of the state and disturbance topics; ``dt`` is given in realtime mode."""
-    depth = num_vehicles + 2 * window + 16
-    return depth if dt is None else max(depth, math.ceil(REALTIME_BACKLOG / dt))
-
-
-def disturbance_blocks(config: RunConfig, steps: int) -> list[tuple[int, int]]:
-    """The (first, end) step blocks in which the supervisor publishes disturbances."""
-    size = 1 if config.disturbance.state_dependent else config.window
-    return [(k, min(k + size, steps)) for k in range(0, steps, size)]
 
 
 def _serialize_config(config: RunConfig, stamp_ns: int) -> bytes:
@@ -48,16 +30,17 @@ def _serialize_config(config: RunConfig, stamp_ns: int) -> bytes:
 def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
     """Record ``trajectory`` with the topics, types, QoS and layout of a lockstep run."""
     N, K = config.params.N, trajectory.num_steps
-    realtime_dt = config.dt if config.mode == "realtime" else None
-    stream = Qos(reliability="reliable", durability="transient_local", depth=history_depth(N, config.window, realtime_dt))
+    contract = config.contract
+    states_qos = Qos(reliability="reliable", durability="transient_local", depth=contract.state_depth)
+    disturbances_qos = Qos(reliability="reliable", durability="transient_local", depth=contract.disturbance_depth)
     bag = BagWriter(directory)
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
     bag.add_topic(f"{NAMESPACE}/config", CONFIG_TYPE, Qos(durability="transient_local", depth=1))
     bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", Qos(depth=10))
-    bag.add_topic(f"{NAMESPACE}/leader/state", STATE_TYPE, stream)
+    bag.add_topic(f"{NAMESPACE}/leader/state", STATE_TYPE, states_qos)
     for i in range(1, N + 1):
-        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/state", STATE_TYPE, stream)
-        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/disturbance", DISTURBANCE_TYPE, stream)
+        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/state", STATE_TYPE, states_qos)
+        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/disturbance", DISTURBANCE_TYPE, disturbances_qos)
     start = time.time_ns()
     times = start + np.round(trajectory.time * 1e9).astype(np.int64)
     sim_ns = np.round(trajectory.time * 1e9).astype(np.int64)
@@ -77,11 +60,11 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     clock = empty(CLOCK_DTYPE, K + 1, "")
     set_stamp(clock, sim_ns)
 
-    blocks = dict(disturbance_blocks(config, K))
+    blocks = dict(config.disturbance_blocks())
     dist_dtype = disturbance_dtype(len(config.run_id))
     for k in range(K + 1):
         t = int(times[k])
-        if k in blocks:
+        if k in blocks and k < K:
             segments = disturbance_segments(trajectory.disturbance[k : blocks[k]], k)
             records = empty(dist_dtype, len(segments), config.run_id)
             set_stamp(records, np.full(len(segments), t))

@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 
 from platoon_core import __version__
+from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 
 MODES = ("lockstep", "realtime")
-DEFAULT_WINDOW = 8
 
 
 #: How a run ended (``custom_data.status`` of its bag) and the exit code that says so.
@@ -155,6 +155,20 @@ class RunConfig:
             delay_ms=float(fields["delay_ms"]),
             loss=float(fields["loss"]),
         )
+
+    @property
+    def contract(self) -> StreamContract:
+        """Flow-control window, disturbance horizon and history depths of this run's stream topics."""
+        return StreamContract(self.params.N, self.window, realtime_dt=self.dt if self.mode == "realtime" else None)
+
+    def disturbance_blocks(self) -> list[tuple[int, int]]:
+        """The (first, end) blocks of steps whose disturbances the supervisor publishes together (lockstep)."""
+        blocks, first, K = [], 0, self.num_steps
+        while first < K:
+            end = self.contract.disturbance_block(first, K, self.disturbance.state_dependent)
+            blocks.append((first, end))
+            first = end
+        return blocks
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         from platoon_core.simulate import initial_state

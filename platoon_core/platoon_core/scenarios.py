@@ -52,6 +52,9 @@ class RecordedInputs:
     N: int
     leader: FloatArray  # (K + 1, 3): x0, v0, a0 at each step
     forces: FloatArray  # (K, N): the disturbance each vehicle applied over [t_k, t_k+1)
+    #: The speed the platoon started with, in equilibrium: the vehicles' step-0 speed. It is not the leader's
+    #: step-0 speed when the leader's speed steps at t = 0 (the recorded step 0 is already after the step).
+    initial_velocity: float
 
 
 @functools.lru_cache(maxsize=8)
@@ -65,7 +68,10 @@ def recorded_inputs(source: str) -> RecordedInputs:
     forces = states["disturbance"][1:, 1:].T
     complete = int(np.flatnonzero(np.isfinite(leader).all(axis=1)).size) - 1
     steps = min(complete, int(np.isfinite(forces).all(axis=1).sum()))
-    return RecordedInputs(run.config.dt, steps, run.config.params.N, leader[: steps + 1], forces[:steps])
+    initial = float(states["velocity"][1, 0])
+    if not math.isfinite(initial):  # vehicle 1's step 0 was not recorded: the leader's is the best guess left
+        initial = float(leader[0, 1])
+    return RecordedInputs(run.config.dt, steps, run.config.params.N, leader[: steps + 1], forces[:steps], initial)
 
 
 def parse_spec(argument: str, text: str, kinds: Mapping[str, Mapping[str, float]]) -> Spec:
@@ -157,7 +163,7 @@ class LeaderProfile:
     def initial_velocity(self) -> float:
         """Speed the platoon is in equilibrium with before t = 0 (the step's 'before')."""
         if self.spec.kind == BAG:
-            return float(recorded_inputs(self.spec.source).leader[0, 1])
+            return recorded_inputs(self.spec.source).initial_velocity
         if self.spec.kind in ("step", "ramp"):
             return self.spec.options["initial"]
         return self.spec.options["speed"]

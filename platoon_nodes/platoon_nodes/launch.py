@@ -20,9 +20,10 @@ from typing import IO, Any
 
 import yaml
 from platoon_core.bagread import BagError
+from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.control import LocalGains
 from platoon_core.params import ParameterError
-from platoon_core.run import DEFAULT_WINDOW, EXIT, RunConfig, add_run_arguments, config_from_args
+from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 
 from platoon_nodes import foxglove_bridge, middleware, topics

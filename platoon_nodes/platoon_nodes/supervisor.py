@@ -36,11 +36,6 @@ from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Stop, spin_until_shutdown
 
-#: A disturbance known in advance goes out in segments over up to this many steps (at least a window):
-#: a constant force then costs one message per vehicle per horizon instead of one per window.
-DISTURBANCE_HORIZON = 64
-
-
 PARAMETERS: dict[str, Any] = {
     "num_vehicles": 1,
     "hp": 0.0,
@@ -79,8 +74,9 @@ class Supervisor:
         c = self.config
         N, K = c.params.N, c.num_steps
         self.realtime = c.mode == "realtime"
-        depth = topics.history_depth(N, c.window, c.dt if c.mode == "realtime" else None)
-        stream = topics.stream_qos(depth)
+        self.contract = c.contract
+        states_qos = topics.stream_qos(self.contract.state_depth)
+        disturbances_qos = topics.stream_qos(self.contract.disturbance_depth)
         self.bag = BagWriter(p["bag"])
         self.bag.custom.update({"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})
 
@@ -94,20 +90,20 @@ class Supervisor:
         self.config_topic = topics.config_topic(namespace)
         self.leader_topic = topics.state_topic(0, namespace)
         self.config_pub = self.node.create_publisher(PlatoonConfig, self.config_topic, topics.config_qos())
-        self.leader_pub = self.node.create_publisher(VehicleState, self.leader_topic, stream)
+        self.leader_pub = self.node.create_publisher(VehicleState, self.leader_topic, states_qos)
         self.clock_pub = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos())
         self.disturbance_topics = [topics.disturbance_topic(i, namespace) for i in range(1, N + 1)]
-        self.disturbance_pubs = [self.node.create_publisher(Disturbance, t, stream) for t in self.disturbance_topics]
+        self.disturbance_pubs = [self.node.create_publisher(Disturbance, t, disturbances_qos) for t in self.disturbance_topics]
         advertise(self.config_topic, CONFIG_TYPE, topics.config_qos())
         advertise(topics.CLOCK_TOPIC, "rosgraph_msgs/msg/Clock", topics.clock_qos())
-        advertise(self.leader_topic, STATE_TYPE, stream)
+        advertise(self.leader_topic, STATE_TYPE, states_qos)
         self.state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
         self.state_subscriptions: list[Any] = []
         for i, topic in enumerate(self.state_topics, start=1):
-            advertise(topic, STATE_TYPE, stream)
-            advertise(self.disturbance_topics[i - 1], DISTURBANCE_TYPE, stream)
+            advertise(topic, STATE_TYPE, states_qos)
+            advertise(self.disturbance_topics[i - 1], DISTURBANCE_TYPE, disturbances_qos)
             self.state_subscriptions.append(
-                self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), stream, raw=True)
+                self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), states_qos, raw=True)
             )
         advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
         reports_qos = diagnostics.qos(diagnostics.recorder_depth(N))  # depth 10 lost final reports of N = 30 in a burst
@@ -231,8 +227,8 @@ class Supervisor:
                     forces = profile.forces(k, lambda: errors)  # noqa: B023 - called right here
                     self._publish_disturbances(k, forces[None, :])
                 else:
-                    last = min(k + max(c.window, DISTURBANCE_HORIZON), K)
-                    self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, last)]))
+                    end = self.contract.disturbance_block(k, K, state_dependent=False)
+                    self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, end)]))
             self._publish_leader(k)
             self.next_input += 1
 

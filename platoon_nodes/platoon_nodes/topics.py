@@ -4,9 +4,10 @@ QoS, per topic:
 
 * vehicle and leader states, disturbances: reliable, transient_local,
   keep_last(depth). Lockstep must lose nothing; transient_local lets a node that
-  matches late (start-up races) still receive the first steps, and the depth is
-  larger than anything flow control lets a writer run ahead of its slowest
-  reader (N + 2 window), so keep_last never drops an unread sample.
+  matches late still receive the first steps, and the depths of
+  :class:`platoon_core.contract.StreamContract` are larger than anything flow
+  control lets a writer run ahead of its slowest reader, so keep_last never
+  drops an unread sample.
 * config: reliable, transient_local, depth 1: published once, latched for late
   joiners and for ``ros2 topic echo``.
 * /clock: reliable, volatile, depth 10: compatible with the best-effort
@@ -18,10 +19,7 @@ QoS, per topic:
 from __future__ import annotations
 
 from platoon_core.bag import Qos
-from platoon_core.record import history_depth
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-__all__ = ["history_depth"]
 
 DEFAULT_NAMESPACE = "/platoon"
 

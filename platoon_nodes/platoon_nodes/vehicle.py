@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import rclpy
 from platoon_core.cdr import StateCodec
+from platoon_core.contract import StreamContract
 from platoon_core.control import LocalGains, hold_step, local_control_force
 from platoon_core.params import ParameterError
 from rclpy.duration import Duration
@@ -125,6 +126,7 @@ class VehicleNode:
         self.predecessor: dict[int, Neighbour] = {}
         self.follower: dict[int, Neighbour] = {}
         self.disturbances: deque[tuple[int, int, float]] = deque()  # (first, last, force), in order
+        self.disturbance_next = 0  # lockstep: the segments received cover every step before this one
         self.rejected = 0
         self.latest_force = 0.0
         # realtime accounting: a period is missed when its timer callback did not run in it,
@@ -138,9 +140,8 @@ class VehicleNode:
         self.last_callback = 0.0  # monotonic time of the last control callback
         self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
 
-        depth = topics.history_depth(self.num_vehicles, int(p["window"]), float(p["dt"]) if p["mode"] == "realtime" else None)
-        self.max_ahead = depth  # flow control keeps a neighbour within a window; more is not of this run
-        qos = topics.stream_qos(depth)
+        self.contract = StreamContract(self.num_vehicles, int(p["window"]), realtime_dt=self.dt if self.realtime else None)
+        qos = topics.stream_qos(self.contract.state_depth)
         self.codec = StateCodec(self.run_id)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
         # (what each input waits for: its buffer, and the subscription whose matched writers say if anyone sends it)
@@ -158,7 +159,7 @@ class VehicleNode:
                 )
             )
         self.disturbance_subscription = self.node.create_subscription(
-            Disturbance, topics.disturbance_topic(index, namespace), self.on_disturbance, qos
+            Disturbance, topics.disturbance_topic(index, namespace), self.on_disturbance, topics.stream_qos(self.contract.disturbance_depth)
         )
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
@@ -198,7 +199,7 @@ class VehicleNode:
             state.received = time.monotonic() + self.delay  # when it "arrives" over the emulated link
             buffer[step] = state
             return
-        if step < self.step or step in buffer or step > self.step + self.max_ahead:
+        if step < self.step or step in buffer or step > self.step + self.contract.state_lead:
             self._reject(f"step {step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
             return
         buffer[step] = state
@@ -214,9 +215,16 @@ class VehicleNode:
         if msg.header.frame_id != self.run_id or msg.index != self.index or not math.isfinite(msg.force) or msg.last_step < msg.step:
             self._reject(f"a disturbance for vehicle {msg.index} steps {msg.step}..{msg.last_step} (run {msg.header.frame_id!r})")
             return
+        if not self.realtime:
+            # lockstep segments come in order and cover every step once; any other is not of this run
+            if msg.step != self.disturbance_next or msg.last_step >= self.num_steps:
+                limit = f"starting at step {self.disturbance_next} and ending before step {self.num_steps}"
+                self._reject(f"a disturbance for steps {msg.step}..{msg.last_step}: segments are contiguous, {limit}")
+                return
+            self.disturbance_next = msg.last_step + 1
+            self.disturbances.append((msg.step, msg.last_step, msg.force))
         self.latest_force = msg.force
         if not self.realtime:
-            self.disturbances.append((msg.step, msg.last_step, msg.force))
             self.advance()
 
     # ------------------------------------------------------------------ stepping
