@@ -5,16 +5,23 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 from platoon_core.bagread import read_run
 
 from tests.helpers import HETEROGENEOUS, relative_error, run_script
 
 
-def test_rerunning_with_the_recorded_inputs_reproduces_the_run(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("leader", "disturbance"),
+    [
+        ("step:speed=1", "pulse:vehicle=2,force=1,start=0.5,width=1"),  # the default leader: its speed steps at t = 0
+        ("sine:speed=1,amplitude=0.5,frequency=0.3", "noise:vehicle=0,norm=1"),
+        ("brake:speed=1,decel=1,time=1", "worst:tf=1"),  # a disturbance that depends on the state
+    ],
+)
+def test_rerunning_with_the_recorded_inputs_reproduces_the_run(tmp_path: Path, leader: str, disturbance: str) -> None:
     common = [*HETEROGENEOUS, "--duration", "3", "--out", str(tmp_path), "--quiet"]
-    first = run_script(
-        "spawn_platoon.py", *common, "--leader", "sine:speed=1,amplitude=0.5,frequency=0.3", "--disturbance", "worst:tf=1", "--name", "a"
-    )
+    first = run_script("spawn_platoon.py", *common, "--leader", leader, "--disturbance", disturbance, "--name", "a")
     assert first.returncode == 0, first.stdout + first.stderr
     inputs = ["--leader", f"bag:{tmp_path / 'a'}", "--disturbance", f"bag:{tmp_path / 'a'}"]
     again = run_script("spawn_platoon.py", *common, *inputs, "--name", "b")
@@ -31,6 +38,7 @@ def test_rerunning_with_the_recorded_inputs_reproduces_the_run(tmp_path: Path) -
     c = read_run(tmp_path / "c")
     for field in ("position", "velocity", "acceleration"):
         assert np.array_equal(c.states[field][0], a.states[field][0]), f"the same leader {field}"
+    assert np.array_equal(c.states["velocity"][:, 0], a.states["velocity"][:, 0]), "the same initial speed"
     assert np.array_equal(c.states["disturbance"][1:], a.states["disturbance"][1:]), "the same disturbances"
     assert not np.allclose(c.states["position"][1:], a.states["position"][1:]), "but another response"
 
