@@ -73,29 +73,45 @@ def empty(dtype: np.dtype, count: int, frame_id: str) -> npt.NDArray[np.void]:
     return records
 
 
-class StateCodec:
-    """One VehicleState at a time, for the nodes' hot path (struct at the dtype's offsets).
+class RunCodec:
+    """One fixed-size message of one run at a time, for the nodes' hot path (struct at the dtype's offsets).
 
     Decoding to and from rclpy message objects costs more than the control law
     itself; the nodes read and write the serialized bytes instead. A message is
-    accepted only if its size and frame_id (the run ID) are this run's.
+    accepted only if its size, encapsulation and frame_id (the run ID) are this
+    run's: anything else on the wire, garbage included, is rejected before a
+    field is read.
     """
 
-    def __init__(self, frame_id: str) -> None:
+    def __init__(self, dtype: np.dtype, frame_id: str) -> None:
         encoded = frame_id.encode()
-        dtype = vehicle_state_dtype(len(encoded))
         self.size = dtype.itemsize
-        self._frame_id = encoded
+        self._prefix = ENCAPSULATION
+        self._frame_id = struct.pack("<I", len(encoded) + 1) + encoded + b"\0"
         self._template = empty(dtype, 1, frame_id).tobytes()
         self._index_at = dtype.fields["index"][1]  # type: ignore[index]
         self._step_at = dtype.fields["step"][1]  # type: ignore[index]
         self._index = struct.Struct("<I")
-        self._body = struct.Struct("<Q" + "d" * len(STATE_FIELDS))  # step, then the contiguous float64 fields
         self._stamp = struct.Struct("<iI")
 
     def belongs(self, data: bytes) -> bool:
-        """True if ``data`` has this run's size and frame_id."""
-        return len(data) == self.size and data[16 : 16 + len(self._frame_id)] == self._frame_id
+        """True if ``data`` has this run's size, encapsulation and frame_id."""
+        return len(data) == self.size and data[:4] == self._prefix and data[12 : 12 + len(self._frame_id)] == self._frame_id
+
+    def _encode(self, stamp_ns: int, index: int, body: struct.Struct, values: tuple[int | float, ...]) -> bytes:
+        buffer = bytearray(self._template)
+        self._stamp.pack_into(buffer, 4, *divmod(stamp_ns, 1_000_000_000))
+        self._index.pack_into(buffer, self._index_at, index)
+        body.pack_into(buffer, self._step_at, *values)
+        return bytes(buffer)
+
+
+class StateCodec(RunCodec):
+    """platoon_msgs/VehicleState of one run."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(vehicle_state_dtype(len(frame_id.encode())), frame_id)
+        self._body = struct.Struct("<Q" + "d" * len(STATE_FIELDS))  # step, then the contiguous float64 fields
 
     def decode(self, data: bytes) -> tuple[int, int, float, float]:
         """(index, step, position, velocity) of a message that ``belongs``."""
@@ -105,11 +121,24 @@ class StateCodec:
 
     def encode(self, stamp_ns: int, index: int, step: int, values: tuple[float, ...]) -> bytes:
         """Serialize a state; ``values`` follow STATE_FIELDS."""
-        buffer = bytearray(self._template)
-        self._stamp.pack_into(buffer, 4, *divmod(stamp_ns, 1_000_000_000))
-        self._index.pack_into(buffer, self._index_at, index)
-        self._body.pack_into(buffer, self._step_at, step, *values)
-        return bytes(buffer)
+        return self._encode(stamp_ns, index, self._body, (step, *values))
+
+
+class DisturbanceCodec(RunCodec):
+    """platoon_msgs/Disturbance of one run."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(disturbance_dtype(len(frame_id.encode())), frame_id)
+        self._body = struct.Struct("<QQd")  # step, last_step, force
+
+    def decode(self, data: bytes) -> tuple[int, int, int, float]:
+        """(index, first step, last step, force) of a message that ``belongs``."""
+        (index,) = self._index.unpack_from(data, self._index_at)
+        step, last_step, force = self._body.unpack_from(data, self._step_at)
+        return index, step, last_step, force
+
+    def encode(self, stamp_ns: int, index: int, step: int, last_step: int, force: float) -> bytes:
+        return self._encode(stamp_ns, index, self._body, (step, last_step, force))
 
 
 #: rosgraph_msgs/Clock: encapsulation + builtin_interfaces/Time.

@@ -23,16 +23,12 @@ def qos(depth: int = 10) -> QoSProfile:
     """Reliable, volatile, depth 10: what diagnostic_updater and its aggregators use.
 
     A reader's history is shared by every writer of the topic: the recorder, which hears all N vehicles at
-    once (their final reports come in one burst), reads with a deeper one (:func:`recorder_depth`).
+    once (their final reports come in one burst) and anyone else on the domain, reads with KEEP_ALL
+    (:func:`platoon_nodes.topics.guarded`).
     """
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
     )
-
-
-def recorder_depth(num_vehicles: int) -> int:
-    """History for a reader of every vehicle's reports: a periodic and a final one from each, with room to spare."""
-    return max(10, 4 * num_vehicles)
 
 
 def status_array(name: str, run_id: str, message: str, values: Mapping[str, object], warn: bool, stamp: object) -> DiagnosticArray:

@@ -103,10 +103,11 @@ class Supervisor:
             advertise(topic, STATE_TYPE, states_qos)
             advertise(self.disturbance_topics[i - 1], DISTURBANCE_TYPE, disturbances_qos)
             self.state_subscriptions.append(
-                self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), states_qos, raw=True)
+                self.node.create_subscription(VehicleState, topic, self._state_callback(i, topic), topics.guarded(states_qos), raw=True)
             )
         advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
-        reports_qos = diagnostics.qos(diagnostics.recorder_depth(N))  # depth 10 lost final reports of N = 30 in a burst
+        # KEEP_ALL: at depth 10 the burst of N = 30 final reports lost some, and a flood of garbage evicts them all
+        reports_qos = topics.guarded(diagnostics.qos())
         self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, reports_qos, raw=True)
         self.reports: dict[str, tuple[float, dict[str, str]]] = {}  # node name -> (arrival, values) of its latest diagnostics
         self.namespace = namespace
@@ -320,13 +321,19 @@ class Supervisor:
 
     def _reject(self, reason: str) -> None:
         self.rejected += 1
-        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far")
+        # at most one line a second: a flood of forgeries must not cost a log line each
+        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far", throttle_duration_sec=1.0)
 
     def on_diagnostics(self, data: bytes) -> None:
         """Record vehicle diagnostics of this run; keep each node's latest (the final one ends its drain)."""
-        array = deserialize_message(data, diagnostics.DiagnosticArray)
-        if array.header.frame_id != self.config.run_id or self.bag.closed:
+        if self.bag.closed:
             return
+        try:
+            array = deserialize_message(data, diagnostics.DiagnosticArray)
+        except RuntimeError:  # rclpy's RMWError: bytes that are no DiagnosticArray
+            return self._reject(f"{len(data)} bytes on {diagnostics.TOPIC} that are not a DiagnosticArray")
+        if array.header.frame_id != self.config.run_id:
+            return  # another node's or another run's diagnostics: /diagnostics is shared, and they are not ours to count
         self._record(diagnostics.TOPIC, data)
         for status in array.status:
             self.reports[status.name] = (time.monotonic(), {kv.key: kv.value for kv in status.values})

@@ -52,6 +52,18 @@ def stream_qos(depth: int) -> QoSProfile:
     )
 
 
+def guarded(profile: QoSProfile) -> QoSProfile:
+    """The reader's side of ``profile``: KEEP_ALL instead of keep_last.
+
+    A reader's keep_last history is shared by every writer of its topic, so any process on the domain that
+    floods the topic (with another run's states, say) pushes the genuine samples out of it before they are
+    read: measured, 0 of 60 genuine samples survived a 3000-sample burst. A KEEP_ALL reader drops nothing; when
+    it is full, it stops acknowledging, so a reliable writer sends again later and a flooding writer is slowed
+    to the rate this node reads at. Matching is unchanged (history is not a requested/offered policy).
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=profile.reliability, durability=profile.durability)
+
+
 def config_qos() -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL

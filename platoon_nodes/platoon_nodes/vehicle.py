@@ -22,7 +22,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import rclpy
-from platoon_core.cdr import StateCodec
+from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import StreamContract
 from platoon_core.control import LocalGains, hold_step, local_control_force
 from platoon_core.params import ParameterError
@@ -142,24 +142,34 @@ class VehicleNode:
 
         self.contract = StreamContract(self.num_vehicles, int(p["window"]), realtime_dt=self.dt if self.realtime else None)
         qos = topics.stream_qos(self.contract.state_depth)
+        reader_qos = topics.guarded(qos)
         self.codec = StateCodec(self.run_id)
+        self.disturbance_codec = DisturbanceCodec(self.run_id)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
         # (what each input waits for: its buffer, and the subscription whose matched writers say if anyone sends it)
         self.inputs = [
             (
                 self.predecessor,
-                self.node.create_subscription(VehicleState, topics.state_topic(index - 1, namespace), self.on_predecessor, qos, raw=True),
+                self.node.create_subscription(
+                    VehicleState, topics.state_topic(index - 1, namespace), self.on_predecessor, reader_qos, raw=True
+                ),
             )
         ]
         if not self.is_last:
             self.inputs.append(
                 (
                     self.follower,
-                    self.node.create_subscription(VehicleState, topics.state_topic(index + 1, namespace), self.on_follower, qos, raw=True),
+                    self.node.create_subscription(
+                        VehicleState, topics.state_topic(index + 1, namespace), self.on_follower, reader_qos, raw=True
+                    ),
                 )
             )
         self.disturbance_subscription = self.node.create_subscription(
-            Disturbance, topics.disturbance_topic(index, namespace), self.on_disturbance, topics.stream_qos(self.contract.disturbance_depth)
+            Disturbance,
+            topics.disturbance_topic(index, namespace),
+            self.on_disturbance,
+            topics.guarded(topics.stream_qos(self.contract.disturbance_depth)),
+            raw=True,
         )
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
@@ -173,7 +183,8 @@ class VehicleNode:
 
     def _reject(self, reason: str) -> None:
         self.rejected += 1
-        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far")
+        # at most one line a second: a flood of forgeries must not cost a log line each
+        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far", throttle_duration_sec=1.0)
 
     def _decode(self, data: bytes, expected_index: int) -> tuple[int, Neighbour] | None:
         """Reject what a lockstep run must never use: foreign runs, wrong senders, non-finite states."""
@@ -211,19 +222,23 @@ class VehicleNode:
     def on_follower(self, data: bytes) -> None:
         self._store(self.follower, data, self.index + 1)
 
-    def on_disturbance(self, msg: Disturbance) -> None:
-        if msg.header.frame_id != self.run_id or msg.index != self.index or not math.isfinite(msg.force) or msg.last_step < msg.step:
-            self._reject(f"a disturbance for vehicle {msg.index} steps {msg.step}..{msg.last_step} (run {msg.header.frame_id!r})")
+    def on_disturbance(self, data: bytes) -> None:
+        if not self.disturbance_codec.belongs(data):
+            self._reject(f"a {len(data)}-byte message on the disturbance topic that is not a disturbance of run {self.run_id!r}")
+            return
+        index, first, last, force = self.disturbance_codec.decode(data)
+        if index != self.index or not math.isfinite(force) or last < first:
+            self._reject(f"a disturbance for vehicle {index} steps {first}..{last} (force {force})")
             return
         if not self.realtime:
             # lockstep segments come in order and cover every step once; any other is not of this run
-            if msg.step != self.disturbance_next or msg.last_step >= self.num_steps:
+            if first != self.disturbance_next or last >= self.num_steps:
                 limit = f"starting at step {self.disturbance_next} and ending before step {self.num_steps}"
-                self._reject(f"a disturbance for steps {msg.step}..{msg.last_step}: segments are contiguous, {limit}")
+                self._reject(f"a disturbance for steps {first}..{last}: segments are contiguous, {limit}")
                 return
-            self.disturbance_next = msg.last_step + 1
-            self.disturbances.append((msg.step, msg.last_step, msg.force))
-        self.latest_force = msg.force
+            self.disturbance_next = last + 1
+            self.disturbances.append((first, last, force))
+        self.latest_force = force
         if not self.realtime:
             self.advance()
 
