@@ -1,0 +1,89 @@
+"""Nothing another process publishes on the domain crashes a node, evicts genuine data or stalls a run.
+
+A forger (``tests/faults/forger.py``) reads the run ID from the latched config, as any process on the domain can,
+and publishes forged, random and malformed messages on the platoon's topics: bursts of another run's states,
+this run's states from far ahead, with NaN or another sender, disturbances with step 10^12 or out of sequence,
+random bytes on /diagnostics, /clock, the config and the poses. Every one is rejected and counted, and the run
+equals the reference to 1e-9.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from platoon_core.bagread import read_run
+
+from platoon_nodes import middleware
+from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
+
+NS = "/platoon"
+
+
+def state(i: int) -> str:
+    return f"{NS}/leader/state" if i == 0 else f"{NS}/vehicle_{i}/state"
+
+
+def disturbance(i: int) -> str:
+    return f"{NS}/vehicle_{i}/disturbance"
+
+
+def start_forger(tmp_path: Path, readers: dict[str, int], budget: int, burst: int = 0) -> subprocess.Popen[str]:
+    spec = tmp_path / "forger.json"
+    spec.write_text(json.dumps({"namespace": NS, "readers": readers, "budget": budget, "burst": burst, "seed": 5}))
+    return subprocess.Popen(
+        [sys.executable, "-m", "tests.faults.forger", str(spec)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=middleware.environment(os.environ),
+    )
+
+
+def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(tmp_path: Path) -> None:
+    common = [*HETEROGENEOUS, "--disturbance", "sine:vehicle=0,amplitude=1,frequency=1", "--duration", "5"]
+    # The run cannot start before vehicle 5 is up: the forgeries reach vehicles 1-4 and the recorder first, as
+    # live data to matched readers; vehicle 5's inputs (vehicle 4's state, its disturbance) are not forged.
+    victim = start_spawn(tmp_path, "victim", *common, "--run-id", "victim", "--vehicles", "1-4")
+    readers = {state(3): 3, state(0): 1, state(1): 2, state(2): 3}
+    readers |= {disturbance(i): 1 for i in range(1, 5)}
+    readers |= {"/diagnostics": 1, "/clock": 0, f"{NS}/config": 0, f"{NS}/poses": 0}
+    forger = start_forger(tmp_path, readers, budget=150, burst=3000)
+    try:
+        assert forger.stdout is not None
+        line = forger.stdout.readline()
+        sent = json.loads(line)
+        assert "not acknowledged" not in sent, line
+        last = run_script("spawn_platoon.py", *common, "--run-id", "victim", "--vehicles", "5-5", "--no-supervisor", "--quiet")
+        out, err = victim.communicate(timeout=120)
+    finally:
+        forger.communicate("", timeout=30)
+        if victim.poll() is None:
+            victim.kill()
+            victim.wait()
+    assert last.returncode == 0, last.stdout + last.stderr
+    assert victim.returncode == 0, out + err
+    assert sent[state(3)] >= 3150 and min(sent.values()) >= 150
+
+    reference = run_script("simulate.py", *common, "--out", str(tmp_path), "--name", "ref")
+    assert reference.returncode == 0, reference.stderr
+    run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
+    assert (run.counts == 1).all(), "no genuine state was pushed out"
+    for name in run.states:
+        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
+
+    rejected = {name: int(values["rejected"]) for name, values in run.diagnostics().items()}
+    assert rejected == {
+        f"{NS}/vehicle_1": sent[state(0)] + sent[state(2)] + sent[disturbance(1)],
+        f"{NS}/vehicle_2": sent[state(1)] + sent[state(3)] + sent[disturbance(2)],
+        f"{NS}/vehicle_3": sent[state(2)] + sent[disturbance(3)],
+        f"{NS}/vehicle_4": sent[state(3)] + sent[disturbance(4)],
+        f"{NS}/vehicle_5": 0,
+    }
+    recorder = sum(sent[state(i)] for i in (1, 2, 3)) + sent["/diagnostics"]
+    assert run.metadata["custom_data"]["rejected_messages"] == str(recorder)
+    assert f"{sum(rejected.values())} messages rejected" in out
+    assert len(run.raw[state(3)]) == 101 + sent[state(3)], "the bag keeps what was on the wire"
