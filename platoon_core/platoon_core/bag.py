@@ -110,7 +110,8 @@ class BagWriter:
             raise FileExistsError(f"bag directory {self.directory} exists and is not empty")
         self.directory.mkdir(parents=True, exist_ok=True)
         self.file_name = f"{self.directory.name}_0.mcap"
-        self._stream = open(self.directory / self.file_name, "wb")  # noqa: SIM115 - open for the writer's lifetime
+        # "x": the file is claimed atomically; of two writers started at once on one directory, one fails here
+        self._stream = open(self.directory / self.file_name, "xb")  # noqa: SIM115 - open for the writer's lifetime
         self._writer = Writer(
             self._stream,
             chunk_size=chunk_size,

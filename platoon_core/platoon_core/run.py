@@ -32,6 +32,7 @@ EXIT = {
     "supervisor_lost": 5,  # set by the launcher when it finds the supervisor dead (see platoon_core.salvage)
     "launcher_lost": 6,
     "disk_full": 7,
+    "refused": 2,  # another platoon already runs in this namespace and domain: nothing is kept
     "error": 1,
 }
 

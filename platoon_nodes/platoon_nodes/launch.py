@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import dataclasses
 import json
@@ -248,6 +249,23 @@ def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -
             proc.wait()
 
 
+def claim_run_directory(parser: argparse.ArgumentParser, bag: Path) -> None:
+    """Create the run directory, atomically: of two launchers given the same --out and --name, one gets it."""
+    try:
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        bag.mkdir()
+    except FileExistsError:
+        parser.error(f"argument --name: {bag} exists already; choose another --name or --out")
+    except OSError as error:
+        parser.error(f"argument --out: cannot create the run directory {bag}: {error.strerror or error}")
+
+
+def release_run_directory(bag: Path) -> None:
+    """Remove the run directory if nothing was written into it (the run stopped before its bag existed)."""
+    with contextlib.suppress(OSError):
+        bag.rmdir()  # fails, as it should, on a directory that holds a bag
+
+
 def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     """Run a platoon; ``launched`` is when the calling script started (time.monotonic), for the start-up time."""
     parser = build_parser()
@@ -260,8 +278,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error}")
     bag = Path(args.out) / config.name
-    if bag.exists():
-        parser.error(f"argument --name: {bag} exists already; choose another --name or --out")
+    if not args.no_supervisor:
+        claim_run_directory(parser, bag)
 
     env = middleware.environment(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -298,7 +316,6 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     code = 130  # what a Ctrl-C before anything started leaves
     try:
         if not args.no_supervisor and not interrupted:
-            bag.parent.mkdir(parents=True, exist_ok=True)
             supervisor = subprocess.Popen(
                 [python, "-m", "platoon_nodes.supervisor", "--namespace", args.namespace, *ros_args],
                 env=env,
@@ -341,10 +358,15 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     finally:
         stop_processes(([supervisor] if supervisor is not None else []) + children)
         workdir.cleanup()
+        if not args.no_supervisor:
+            release_run_directory(bag)
     wall = time.monotonic() - started
     if supervisor is None:
         return code  # vehicles only (the supervisor runs elsewhere), or stopped before anything started
     final = progress.final or {}
+    if final.get("status") == "refused":
+        print(f"spawn_platoon.py: error: {final.get('message')}", file=sys.stderr)
+        return EXIT["refused"]
     code, lost = run_outcome(code, bag_status(bag), bool(interrupted))
     if lost:
         final = salvage_bag(bag, code, bool(interrupted))

@@ -14,6 +14,7 @@ import contextlib
 import json
 import math
 import os
+import shutil
 import sys
 import time
 from typing import Any
@@ -35,6 +36,7 @@ from platoon_nodes import diagnostics, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Stop, spin_until_shutdown
+from platoon_nodes.rejections import Rejections
 
 PARAMETERS: dict[str, Any] = {
     "num_vehicles": 1,
@@ -90,6 +92,10 @@ class Supervisor:
         self.config_topic = topics.config_topic(namespace)
         self.leader_topic = topics.state_topic(0, namespace)
         self.config_pub = self.node.create_publisher(PlatoonConfig, self.config_topic, topics.config_qos())
+        # another supervisor's latched config says another platoon shares this namespace and domain
+        self.node.create_subscription(PlatoonConfig, self.config_topic, self.on_config, topics.guarded(topics.config_qos()), raw=True)
+        self.own_config = b""
+        self.own_claim: tuple[int, int, str] = (0, 0, "")
         self.leader_pub = self.node.create_publisher(VehicleState, self.leader_topic, states_qos)
         self.clock_pub = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos())
         self.disturbance_topics = [topics.disturbance_topic(i, namespace) for i in range(1, N + 1)]
@@ -114,7 +120,7 @@ class Supervisor:
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
 
         self.codec = StateCodec(c.run_id)
-        self.rejected = 0
+        self._reject = Rejections(self.node.get_logger())
         self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
         self.velocity_error: dict[int, np.ndarray] = {}  # step -> v - v0, for state-dependent disturbances
         self.step_counts = [0] * (K + 2)  # vehicles that reported each step
@@ -170,7 +176,34 @@ class Supervisor:
         msg = PlatoonConfig(**self.config.to_message_fields())
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.config.run_id
+        self.own_config = serialize_message(msg)
+        self.own_claim = (msg.header.stamp.sec, msg.header.stamp.nanosec, self.config.run_id)
         self._send(self.config_pub, self.config_topic, msg)
+
+    def on_config(self, data: bytes) -> None:
+        """Another supervisor in this namespace and domain: the platoon that started later is refused.
+
+        Two platoons on one graph would take each other's recorder and leader for their own (a stall, in the end);
+        the config's stamp orders them, and the run ID breaks a tie, so exactly one of the two goes on.
+        """
+        if data == self.own_config or not self.own_config or self.status is not None:
+            return
+        try:
+            other = deserialize_message(data, PlatoonConfig)
+        except RuntimeError:  # rclpy's RMWError: bytes that are no PlatoonConfig
+            return self._reject(f"{len(data)} bytes on {self.config_topic} that are not a PlatoonConfig")
+        claim = (other.header.stamp.sec, other.header.stamp.nanosec, other.run_id)
+        if claim == self.own_claim:
+            return
+        domain = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+        if claim < self.own_claim and not self.inputs_started:
+            self.finish(
+                "refused",
+                f"another platoon (run {other.run_id!r}) is running in namespace {self.namespace} on ROS_DOMAIN_ID {domain};"
+                " give this one another --namespace or --domain-id",
+            )
+        else:
+            self.node.get_logger().warning(f"another platoon (run {other.run_id!r}) started in {self.namespace}: it is refused")
 
     def unmatched(self) -> list[str]:
         """The supervisor's endpoints that discovery has not matched with a vehicle yet.
@@ -319,10 +352,10 @@ class Supervisor:
         if self.complete >= self.config.num_steps and self.next_input > self.config.num_steps:
             self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
 
-    def _reject(self, reason: str) -> None:
-        self.rejected += 1
-        # at most one line a second: a flood of forgeries must not cost a log line each
-        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far", throttle_duration_sec=1.0)
+    @property
+    def rejected(self) -> int:
+        """Messages rejected so far."""
+        return self._reject.count
 
     def on_diagnostics(self, data: bytes) -> None:
         """Record vehicle diagnostics of this run; keep each node's latest (the final one ends its drain)."""
@@ -424,6 +457,8 @@ class Supervisor:
             return
         details = {"message": self.message, "last_steps": str(self.complete), "rejected_messages": str(self.rejected)}
         self.bag.close(self.status or "error", details)
+        if self.status == "refused":  # a run that never ran leaves nothing behind
+            shutil.rmtree(self.bag.directory, ignore_errors=True)
         if self.bridge is not None:
             self.bridge.close()
         self.report_progress(final=True)

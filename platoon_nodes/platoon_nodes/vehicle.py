@@ -34,6 +34,7 @@ from platoon_msgs.msg import Disturbance, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Stop, parse_indices, spin_until_shutdown
+from platoon_nodes.rejections import Rejections
 
 
 @dataclass
@@ -127,7 +128,7 @@ class VehicleNode:
         self.follower: dict[int, Neighbour] = {}
         self.disturbances: deque[tuple[int, int, float]] = deque()  # (first, last, force), in order
         self.disturbance_next = 0  # lockstep: the segments received cover every step before this one
-        self.rejected = 0
+        self._reject = Rejections(self.node.get_logger())
         self.latest_force = 0.0
         # realtime accounting: a period is missed when its timer callback did not run in it,
         # held when the callback ran but a neighbour's state had not arrived
@@ -181,10 +182,10 @@ class VehicleNode:
 
     # ------------------------------------------------------------------ input
 
-    def _reject(self, reason: str) -> None:
-        self.rejected += 1
-        # at most one line a second: a flood of forgeries must not cost a log line each
-        self.node.get_logger().warning(f"rejected {reason}; {self.rejected} rejected so far", throttle_duration_sec=1.0)
+    @property
+    def rejected(self) -> int:
+        """Messages rejected so far."""
+        return self._reject.count
 
     def _decode(self, data: bytes, expected_index: int) -> tuple[int, Neighbour] | None:
         """Reject what a lockstep run must never use: foreign runs, wrong senders, non-finite states."""

@@ -2,12 +2,13 @@
 
     python -m tests.faults.forger SPEC.json
 
-SPEC.json: {"namespace": "/platoon", "readers": {topic: n}, "budget": n, "burst": n, "seed": k}.
+SPEC.json: {"namespace": "/platoon", "readers": {topic: n}, "budget": n, "burst": n, "seed": k, "flood": false}.
 It reads the run ID from the latched config, as an attacker could, and waits until every topic has its
 ``readers`` (so that everything it sends is live data to matched readers), then sends per topic ``budget``
 messages drawn at random from the kinds below (and ``burst`` more states of another run on the first topic),
 round robin and as fast as it can, waits until every reader has acknowledged every one, and prints
-{topic: count} as JSON on one line. Its writers are reliable and transient_local (as the platoon's readers
+{topic: count} as JSON on one line. With ``"flood": true`` it goes on until the run's supervisor is gone (a flood
+for the whole run) and prints the counts and the rate. Its writers are reliable and transient_local (as the platoon's readers
 request) with a history that holds all it sends, so nothing it counts is lost on the way. Kinds, by topic type:
 
 * states: another run's, this run's with a step far ahead, with NaN, with another sender, random bytes;
@@ -132,7 +133,13 @@ def main() -> int:
         publishers[first].publish(states[1].encode(0, 3, 0, (0.0,) * 6))
         sent[first] += 1
     target = {topic: spec["budget"] + (spec.get("burst", 0) if topic == first else 0) for topic in publishers}
-    while pending := [topic for topic in publishers if sent[topic] < target[topic]]:
+    flood, started = spec.get("flood", False), time.monotonic()
+    config_topic = topics.config_topic(namespace)
+    rounds = 0
+    while pending := [topic for topic in publishers if flood or sent[topic] < target[topic]]:
+        rounds += 1
+        if flood and rounds % 100 == 0 and node.count_publishers(config_topic) == 0:
+            break  # the run is over
         for topic in pending:
             try:
                 publishers[topic].publish(forgery(topic))
@@ -140,6 +147,10 @@ def main() -> int:
                 time.sleep(0.001)
                 continue
             sent[topic] += 1
+    if flood:
+        seconds = time.monotonic() - started
+        print(json.dumps({"sent": sent, "seconds": seconds, "per_second": sum(sent.values()) / seconds}), flush=True)
+        return 0
     unacknowledged = [topic for topic, pub in publishers.items() if not pub.wait_for_all_acked(Duration(seconds=60))]
     print(json.dumps({"not acknowledged": unacknowledged, **sent} if unacknowledged else sent), flush=True)
     sys.stdin.read()  # stay (and so stay matched) until the test is done

@@ -1,0 +1,57 @@
+"""Two platoons that would share a graph or a run directory: one runs, the other is refused with exit 2."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from platoon_core.bagread import read_run
+
+from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn, wait_for_steps
+
+
+def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_within_seconds(tmp_path: Path) -> None:
+    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "600", "--out", str(tmp_path)]
+    first = start_spawn(tmp_path, "first", *common)
+    try:
+        wait_for_steps(tmp_path / "first", 50)
+        started = time.monotonic()
+        second = run_script("spawn_platoon.py", *common, "--name", "second", "--quiet", timeout=60)
+        refused_after = time.monotonic() - started
+        out, err = first.communicate(timeout=240)
+    finally:
+        if first.poll() is None:
+            first.kill()
+            first.wait()
+    assert second.returncode == 2, second.stdout + second.stderr
+    assert "--namespace" in second.stderr and "--domain-id" in second.stderr, second.stderr
+    assert f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}" in second.stderr
+    assert "Traceback" not in second.stderr
+    assert refused_after < 20, f"refused only after {refused_after:.0f} s"
+    assert not (tmp_path / "second").exists(), "a refused run leaves no directory"
+    # the first platoon is untouched: the second's vehicles, which published until it was refused, were rejected
+    assert first.returncode == 0, out + err
+    reference = run_script("simulate.py", *common, "--name", "ref")
+    assert reference.returncode == 0, reference.stderr
+    run, ref = read_run(tmp_path / "first"), read_run(tmp_path / "ref")
+    assert (run.counts == 1).all()
+    for name in run.states:
+        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
+
+
+def test_the_same_run_directory_started_twice_at_once_runs_once(tmp_path: Path) -> None:
+    flags = [*HETEROGENEOUS, "--duration", "2"]
+    # one namespace each, so that only the directory is shared
+    launchers = [start_spawn(tmp_path, "same", *flags, "--namespace", f"/platoon_{i}") for i in range(2)]
+    results = []
+    for launcher in launchers:
+        out, err = launcher.communicate(timeout=120)
+        results.append((launcher.returncode, out, err))
+    codes = sorted(code for code, _, _ in results)
+    assert codes == [0, 2], results
+    _, out, err = next(r for r in results if r[0] == 2)
+    assert "argument --name" in err and "exists already" in err and "Traceback" not in err, err
+    assert out == "", "the refused launcher prints no summary (it has no run)"
+    run = read_run(tmp_path / "same")
+    assert run.status == "completed" and (run.counts == 1).all()
