@@ -19,6 +19,7 @@ ensure_venv()
 from platoon_core.contract import DEFAULT_WINDOW  # noqa: E402
 from platoon_core.metrics import summary  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
+from platoon_core.paths import claim_run_directory  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
 from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
 
@@ -35,9 +36,10 @@ def main(argv: list[str] | None = None) -> int:
         config = config_from_args(args, window=args.window)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error}")
-    directory = Path(args.out) / config.name
-    if directory.exists():
-        parser.error(f"argument --name: {directory} exists already")
+    try:
+        directory = claim_run_directory(args.out, config.name)
+    except ParameterError as error:
+        parser.error(f"argument --{error.name}: {error}")
     started = time.monotonic()
     trajectory, bag, status, message = reference_run(config, directory, args.integrator)
     s = summary(trajectory)

@@ -12,6 +12,7 @@ diverged) is skipped on the next call; a partial one is removed and run again.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import itertools
 import re
 import shutil
@@ -28,9 +29,11 @@ from _venv import ensure_venv
 ensure_venv()
 
 import yaml  # noqa: E402
+from platoon_core.bagread import BagError, read_config  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
+from platoon_core.paths import check_output_directory  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
-from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.run import RunConfig, add_run_arguments, config_from_args  # noqa: E402
 from rich.progress import track  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
@@ -47,11 +50,13 @@ class Point:
 
 
 def grid(Ns: list[int], hps: list[float], hds: list[float], leaders: list[str], disturbances: list[str], common: list[str]) -> list[Point]:
+    """Every combination; a point's name is readable, and unique to its full set of flags (a digest of them)."""
     points = []
     for N, hp, hd, leader, disturbance in itertools.product(Ns, hps, hds, leaders, disturbances):
-        label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")
+        label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")[:80]
         flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), "--leader", leader, "--disturbance", disturbance, *common)
-        points.append(Point(f"N{N:04d}_hp{hp:g}_hd{hd:g}_{label}", flags))
+        digest = hashlib.sha256("\0".join(flags).encode()).hexdigest()[:10]
+        points.append(Point(f"N{N:04d}_hp{hp:.15g}_hd{hd:.15g}_{label}_{digest}", flags))
     return points
 
 
@@ -82,18 +87,38 @@ def status_of(directory: Path) -> str | None:
         return None
 
 
+def point_config(point: Point, out: Path) -> RunConfig:
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    return config_from_args(parser.parse_args([*point.flags, "--out", str(out), "--name", point.name]))
+
+
+def same_run(recorded: RunConfig, requested: RunConfig) -> bool:
+    """Equal in everything that makes a run, not in what names one instance of it (run ID, software version)."""
+
+    def essence(config: RunConfig) -> dict[str, object]:
+        fields = config.to_message_fields()
+        fields.pop("run_id")
+        return fields
+
+    return essence(recorded) == essence(requested)
+
+
 def run_point(point: Point, out: Path, engine: str, processes: int | None) -> str:
     directory = out / point.name
-    status = status_of(directory)
-    if status in DONE:
-        return "skipped"
+    requested = point_config(point, out)
+    if status_of(directory) in DONE:
+        try:
+            if same_run(read_config(directory), requested):
+                return "skipped"
+        except BagError:
+            pass  # unreadable: run it again
     if directory.exists():
-        shutil.rmtree(directory)  # a partial run: worthless, run it again
+        shutil.rmtree(directory)  # a partial run, or another configuration under this name: run it again
     flags = [*point.flags, "--out", str(out), "--name", point.name]
     if engine == "reference":
-        parser = argparse.ArgumentParser()
-        add_run_arguments(parser)
-        reference_run(config_from_args(parser.parse_args(flags)), directory)
+        directory.mkdir(parents=True)
+        reference_run(requested, directory)
     else:
         layout = ["--processes", str(processes)] if processes else []
         result = subprocess.run(
@@ -146,10 +171,15 @@ def main(argv: list[str] | None = None) -> int:
     add_run_arguments(check)
     for point in points:
         try:
-            config_from_args(check.parse_args(list(point.flags)))
+            config = config_from_args(check.parse_args(list(point.flags)))
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error}")
-    out.mkdir(parents=True, exist_ok=True)
+        if args.engine == "ros" and args.processes is not None and not 1 <= args.processes <= config.params.N:
+            parser.error(f"argument --processes: must be in 1..N for every run of the grid, and one has N = {config.params.N}")
+    try:
+        check_output_directory("out", out)
+    except ParameterError as error:
+        parser.error(f"argument --out: {error}")
     outcomes: dict[str, int] = {}
     for point in track(points, description=f"sweep ({args.engine})"):
         outcome = run_point(point, out, args.engine, args.processes)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -23,8 +24,12 @@ ensure_venv()
 
 import numpy as np  # noqa: E402
 from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
+from platoon_core.paths import check_output_file  # noqa: E402
 
 from platoon_core import theory  # noqa: E402
+
+#: Largest N per command: sigma_min is sparse (N = 10^5 in 0.15 s); the Gramian and the norms are dense, O(N^3).
+MAX_N = {"sigma-min": (1_000_000, "N"), "bound": (1000, "N^3"), "hinf": (1000, "N^3")}
 
 
 def floats(text: str) -> list[float]:
@@ -134,8 +139,18 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if any(n < 1 for n in args.N):
         parser.error("argument --N: every N must be >= 1")
+    limit, cost = MAX_N.get(args.command, (math.inf, ""))
+    if max(args.N) > limit:
+        parser.error(f"argument --N: {args.command} is computed for N <= {limit} here (its cost grows as {cost}), got {max(args.N)}")
     if not 1 <= args.n_max <= 500:
         parser.error("argument --n-max: must be in 1..500")
+    if not 2 <= args.grid <= 201:
+        parser.error("argument --grid: must be in 2..201 points per axis")
+    if args.png is not None:
+        try:
+            check_output_file("png", args.png)
+        except ParameterError as error:
+            parser.error(f"argument --png: {error}")
     try:
         command = {
             "sigma-min": sigma_rows,

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+import zstandard
 from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
@@ -41,7 +42,8 @@ class RecordedRun:
 
     @property
     def status(self) -> str:
-        return str(self.metadata.get("custom_data", {}).get("status", "unknown"))
+        custom = self.metadata.get("custom_data")
+        return str(custom.get("status", "unknown")) if isinstance(custom, dict) else "unknown"
 
     def diagnostics(self) -> dict[str, dict[str, str]]:
         """The last diagnostics each node of this run reported: node name -> key -> value."""
@@ -115,7 +117,8 @@ class BagContents:
                         self.complete = True
         except InvalidMagic as error:
             raise BagError(f"{self.path}: not an MCAP file ({error})") from error
-        except (EndOfFile, McapError, KeyError, ValueError, OSError, struct.error) as error:
+        except (EndOfFile, McapError, KeyError, ValueError, OSError, struct.error, zstandard.ZstdError, RuntimeError) as error:
+            # a damaged chunk (a flipped byte in its zstd frame: ZstdError; lz4: RuntimeError) ends the readable part
             self.truncated = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
         if not self.complete and self.truncated is None:
             self.truncated = "the file ends without an MCAP footer"
@@ -141,6 +144,26 @@ def read_metadata(path: Path) -> dict[str, Any]:
     return metadata
 
 
+def decode_config(path: Path, data: bytes) -> RunConfig:
+    """The run a recorded PlatoonConfig describes; BagError if it is not one or describes no valid run."""
+    try:
+        message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
+        fields = {k: getattr(message, k) for k in message.__dataclass_fields__}
+        return RunConfig.from_message_fields(fields, name=path.name)
+    except (ValueError, TypeError, KeyError, IndexError, AssertionError, struct.error) as error:  # rosbags' CDR errors
+        raise BagError(f"{path}: its {CONFIG_TYPE} message cannot be decoded ({type(error).__name__}: {error})") from error
+
+
+def read_config(directory: str | Path) -> RunConfig:
+    """Only the recorded configuration of a run (the first message of its bag): cheap, for resuming sweeps."""
+    path = Path(directory)
+    read_metadata(path)
+    for _, msgtype, _, data in BagContents(bag_file(path)).messages():
+        if msgtype == CONFIG_TYPE:
+            return decode_config(path, data)
+    raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
+
+
 def read_run(directory: str | Path) -> RecordedRun:
     """Read a platoon bag directory (metadata.yaml + MCAP)."""
     path = Path(directory)
@@ -155,8 +178,7 @@ def read_run(directory: str | Path) -> RecordedRun:
         if contents.truncated and not raw:
             raise BagError(f"{path}: the MCAP file is damaged, nothing in it is readable ({contents.truncated})")
         raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
-    config_message: Any = typestore().deserialize_cdr(raw[config_topics[0]][0], CONFIG_TYPE)
-    config = RunConfig.from_message_fields({k: getattr(config_message, k) for k in config_message.__dataclass_fields__}, name=path.name)
+    config = decode_config(path, raw[config_topics[0]][0])
     N, K = config.params.N, config.num_steps
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)

@@ -125,6 +125,8 @@ class PlatoonParams:
             data = yaml.safe_load(Path(path).read_text())
         except OSError as error:
             raise ParameterError("params", f"cannot read {path}: {error.strerror}") from error
+        except UnicodeDecodeError as error:
+            raise ParameterError("params", f"{path} is not UTF-8 text (byte {error.start}): a YAML file is expected") from error
         except yaml.YAMLError as error:
             raise ParameterError("params", f"{path} is not valid YAML: {error}") from error
         if not isinstance(data, Mapping):
@@ -143,6 +145,8 @@ class PlatoonParams:
         if self.hp > 0 and np.any(np.diff(self.r) > 0):
             i = int(np.flatnonzero(np.diff(self.r) > 0)[0]) + 1
             problems.append(f"r: the SPAV/APAV results assume r_i >= r_(i+1), but r_{i} = {self.r[i - 1]} < r_{i + 1} = {self.r[i]}")
+        if self.hp >= 1:
+            problems.append(f"hp = {self.hp} >= 1 is outside the paper's assumption hd <= hp < 1")
         if self.hd >= 1:
             problems.append(f"hd = {self.hd} >= 1 is outside the stable theory (region D)")
         elif self.hd > self.hp:

@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import uuid
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,7 @@ import numpy as np
 from platoon_core import __version__
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
+from platoon_core.paths import check_name
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 
 MODES = ("lockstep", "realtime")
@@ -35,6 +38,60 @@ EXIT = {
     "refused": 2,  # another platoon already runs in this namespace and domain: nothing is kept
     "error": 1,
 }
+
+
+#: Memory a run needs per vehicle-step: the reference's trajectory and bag records, and what analysis reads back.
+MEMORY_PER_VEHICLE_STEP = 160
+#: Disk a bag needs per vehicle-step (measured: 82 bytes for N = 20 under the worst case, zstd chunks).
+DISK_PER_VEHICLE_STEP = 100
+#: A run's bag has 2N + 5 topics, and an MCAP file at most 65 535 channels; 10 000 vehicles leave a wide margin.
+MAX_RUN_VEHICLES = 10_000
+#: The seed is recorded as a uint64, and numpy's generators take any seed below this.
+SEED_LIMIT = 2**64
+
+
+def _gib(size: float) -> str:
+    return f"{size / 2**30:.3g} GiB"
+
+
+def available_memory() -> int:
+    """MemAvailable of /proc/meminfo [bytes] (what can be allocated without swapping)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 2**62
+
+
+def check_size(N: int, num_steps: int, disturbance: str, dt: float, out: str | Path | None) -> None:
+    """Refuse, before any work, a run that cannot fit in memory or on the disk of ``out``; say the estimate."""
+    if N > MAX_RUN_VEHICLES:
+        raise ParameterError("N", f"a run records 2N + 5 topics (an MCAP file holds 65535 at most): N <= {MAX_RUN_VEHICLES}, got {N}")
+    vehicle_steps = (num_steps + 1) * (N + 1)
+    memory = vehicle_steps * MEMORY_PER_VEHICLE_STEP
+    kind, _, options = disturbance.partition(":")
+    if kind == "gramian-worst":  # the lifted map: 2N x N per step of its horizon
+        tf = next((float(o.split("=")[1]) for o in options.split(",") if o.startswith("tf=")), 0.0)
+        steps = num_steps if tf <= 0 else max(1, round(tf / dt))
+        memory += 2 * steps * 2 * N * N * 8
+    if memory > 0.8 * available_memory():
+        raise ParameterError(
+            "duration",
+            f"a run of N = {N} over {num_steps} steps needs about {_gib(memory)} of memory, and {_gib(available_memory())}"
+            " is available; shorten --duration, raise --dt or lower --N",
+        )
+    if out is not None:
+        target = Path(out)
+        while not target.exists() and target != target.parent:
+            target = target.parent
+        usage = shutil.disk_usage(target)
+        disk, free = vehicle_steps * DISK_PER_VEHICLE_STEP, usage.free
+        if usage.total > 0 and disk > free:  # a pseudo file system (/proc) has no size: creating the directory fails
+            raise ParameterError(
+                "duration", f"the bag of N = {N} over {num_steps} steps needs about {_gib(disk)}, and {target} has {_gib(free)} free"
+            )
 
 
 def _float_list(text: str) -> float | list[float]:
@@ -199,9 +256,10 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
         raise ParameterError("dt", f"must be in (0, 10] s, got {args.dt}")
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise ParameterError("duration", f"must be > 0 s, got {args.duration}")
-    if args.seed < 0:
-        raise ParameterError("seed", f"must be >= 0, got {args.seed}")
+    if not 0 <= args.seed < SEED_LIMIT:
+        raise ParameterError("seed", f"must be in 0..2**64 - 1, got {args.seed}")
     num_steps = max(1, int(round(args.duration / args.dt)))
+    check_size(params.N, num_steps, args.disturbance, args.dt, getattr(args, "out", None))
     leader = parse_leader(args.leader)
     if leader.spec.kind == BAG:
         check_recorded("leader", leader.spec.source, args.dt, num_steps)
@@ -210,8 +268,7 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
         check_recorded("disturbance", disturbance.spec.source, args.dt, num_steps, params.N)
     stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
     name = args.name or f"{stamp}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
-    if "/" in name or name in ("", ".", ".."):
-        raise ParameterError("name", f"must be a plain directory name, got {name!r}")
+    check_name(name)
     return RunConfig(
         params=params,
         leader=leader,

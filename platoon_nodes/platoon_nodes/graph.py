@@ -20,6 +20,7 @@ from collections import deque
 from typing import Any
 
 import rclpy
+from platoon_core.argtypes import positive
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -183,19 +184,19 @@ def build_parser() -> argparse.ArgumentParser:
     nodes = commands.add_parser("nodes", help="nodes on the graph")
     info = commands.add_parser("info", help="a topic's type and endpoints")
     for sub in (listing, nodes, info):
-        sub.add_argument("--spin-time", type=float, default=1.5, help="seconds to let discovery run (default 1.5)")
+        sub.add_argument("--spin-time", type=positive(float), default=1.5, help="seconds to let discovery run (default 1.5)")
     echo = commands.add_parser("echo", help="print the messages of a topic")
     echo.add_argument("topic")
     echo.add_argument("--field", default=None, help="print only this field (dotted path, e.g. header.stamp)")
-    echo.add_argument("--count", type=int, default=None, help="stop after this many messages")
+    echo.add_argument("--count", type=positive(int), default=None, help="stop after this many messages")
     hz = commands.add_parser("hz", help="the rate at which a topic is published")
     hz.add_argument("topic")
-    hz.add_argument("--window", type=int, default=100, help="messages the statistics cover (default 100)")
-    hz.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    hz.add_argument("--window", type=positive(int), default=100, help="messages the statistics cover (default 100)")
+    hz.add_argument("--duration", type=positive(float), default=None, help="stop after this many seconds")
     info.add_argument("topic")
     info.add_argument("-v", "--verbose", action="store_true", help="every endpoint, with its QoS")
     for sub in (echo, hz, info):
-        sub.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for a publisher (default 5)")
+        sub.add_argument("--timeout", type=positive(float), default=5.0, help="seconds to wait for a publisher (default 5)")
     return parser
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import ctypes
 import dataclasses
 import json
@@ -24,6 +23,7 @@ from platoon_core.bagread import BagError
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.control import LocalGains
 from platoon_core.params import ParameterError
+from platoon_core.paths import claim_run_directory, release_run_directory
 from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 
@@ -33,6 +33,8 @@ from platoon_nodes.process import parse_indices
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 NAMESPACE = re.compile(r"(/[A-Za-z][A-Za-z0-9_]*)+")
 
+#: Vehicle nodes one launcher starts: each costs ~0.3 s to create and ~2 MiB; 1000 already take minutes to start.
+MAX_NETWORK_VEHICLES = 1000
 #: Participants a LOCALHOST discovery reaches (measured: 32, with margin for the supervisor).
 LOCALHOST_PARTICIPANTS = 31
 
@@ -72,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
+    if N > MAX_NETWORK_VEHICLES:
+        raise ParameterError("N", f"the distributed platoon starts at most {MAX_NETWORK_VEHICLES} vehicle nodes; simulate.py runs larger N")
     indices = parse_indices(args.vehicles) if args.vehicles else list(range(1, N + 1))
     if indices[-1] > N:
         raise ParameterError("vehicles", f"must lie in 1..N = {N}, got {args.vehicles}")
@@ -249,23 +253,6 @@ def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -
             proc.wait()
 
 
-def claim_run_directory(parser: argparse.ArgumentParser, bag: Path) -> None:
-    """Create the run directory, atomically: of two launchers given the same --out and --name, one gets it."""
-    try:
-        bag.parent.mkdir(parents=True, exist_ok=True)
-        bag.mkdir()
-    except FileExistsError:
-        parser.error(f"argument --name: {bag} exists already; choose another --name or --out")
-    except OSError as error:
-        parser.error(f"argument --out: cannot create the run directory {bag}: {error.strerror or error}")
-
-
-def release_run_directory(bag: Path) -> None:
-    """Remove the run directory if nothing was written into it (the run stopped before its bag existed)."""
-    with contextlib.suppress(OSError):
-        bag.rmdir()  # fails, as it should, on a directory that holds a bag
-
-
 def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     """Run a platoon; ``launched`` is when the calling script started (time.monotonic), for the start-up time."""
     parser = build_parser()
@@ -279,7 +266,10 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         parser.error(f"argument --{error.name}: {error}")
     bag = Path(args.out) / config.name
     if not args.no_supervisor:
-        claim_run_directory(parser, bag)
+        try:
+            claim_run_directory(args.out, config.name)
+        except ParameterError as error:
+            parser.error(f"argument --{error.name}: {error}")
 
     env = middleware.environment(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+from platoon_core.argtypes import regex
 from platoon_core.bagread import BagError
 from platoon_core.playback import Recorded, Schedule, TopicInfo, load, parse_remaps
 from rclpy.executors import SingleThreadedExecutor
@@ -184,8 +185,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--loop", action="store_true", help="play again from the start at the end")
     parser.add_argument("--start-offset", type=float, default=0.0, metavar="SECONDS", help="skip this much of the bag's start")
     parser.add_argument("--start-paused", action="store_true", help="start paused (space: resume, s: one message)")
-    parser.add_argument("--topics", default=None, metavar="REGEX", help="only topics matching this regular expression")
-    parser.add_argument("--exclude", default=None, metavar="REGEX", help="no topics matching this regular expression")
+    parser.add_argument("--topics", type=regex, default=None, metavar="REGEX", help="only topics matching this regular expression")
+    parser.add_argument("--exclude", type=regex, default=None, metavar="REGEX", help="no topics matching this regular expression")
     parser.add_argument("--remap", action="append", default=[], metavar="OLD:=NEW", help="publish topic OLD as NEW (repeatable)")
     parser.add_argument(
         "--clock", action="store_true", help="publish /clock from the bag's time (the recorded /clock is then not replayed)"
