@@ -44,6 +44,10 @@ COLUMNS = (
 )
 
 
+class PartialBagError(BagError):
+    """A bag that holds less than its run recorded."""
+
+
 def run_directories(paths: list[str]) -> list[Path]:
     """The run directories named, or found one level inside the directories named."""
     found: list[Path] = []
@@ -61,7 +65,12 @@ def run_directories(paths: list[str]) -> list[Path]:
     return found
 
 
-def analyze(directories: list[Path], threshold: float, reuse: bool) -> list[dict[str, Any]]:
+#: Exit code for a bag that holds less than its run recorded (damaged or cut), unless --partial is given.
+PARTIAL = 3
+
+
+def analyze(directories: list[Path], threshold: float, reuse: bool, partial_ok: bool) -> list[dict[str, Any]]:
+    """Metrics of each run; a partial bag raises PartialBagError unless ``partial_ok`` (then its metrics say "partial")."""
     rows = []
     for directory in directories:
         cached = directory / "metrics.json"
@@ -71,7 +80,12 @@ def analyze(directories: list[Path], threshold: float, reuse: bool) -> list[dict
                 rows.append(metrics)
                 continue
         run = read_run(directory)
+        if run.partial and not partial_ok:
+            raise PartialBagError(f"{directory}: partial: {run.partial}")
         metrics = run_metrics(run.config, run.trajectory(), run.status, threshold)
+        metrics["partial"] = run.partial
+        if run.partial:
+            metrics["status"] = f"partial ({metrics['status']})"
         cached.write_text(json.dumps(metrics, indent=2) + "\n")
         rows.append(metrics)
     return rows
@@ -108,13 +122,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scaling", action="store_true", help="fit the metrics against N and write report.md / report.html")
     parser.add_argument("--reuse", action="store_true", help="keep a run's metrics.json if it is newer than its bag")
     parser.add_argument("--out", default=None, help="where the report goes (default: <first RUN_DIR>/analysis)")
+    parser.add_argument(
+        "--partial", action="store_true", help=f"analyse what a damaged or cut bag holds (else such a bag exits {PARTIAL})"
+    )
     args = parser.parse_args(argv)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         parser.error(f"argument --threshold: must be > 0, got {args.threshold}")
     console = Console(width=None if sys.stdout.isatty() else 200)
     try:
         directories = run_directories(args.runs)
-        rows = analyze(directories, args.threshold, args.reuse)
+        rows = analyze(directories, args.threshold, args.reuse, args.partial)
+    except PartialBagError as error:
+        print(f"analyze.py: {error}; give --partial to analyse what it holds", file=sys.stderr)
+        return PARTIAL
     except BagError as error:
         print(f"analyze.py: error: {error}", file=sys.stderr)
         return 2

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -37,13 +38,17 @@ def describe(directory: Path) -> dict[str, Any]:
         first = log_time if first is None else min(first, log_time)
         last = log_time if last is None else max(last, log_time)
         if config is None and msgtype == CONFIG_TYPE:
-            message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
+            try:
+                message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
+            except (ValueError, TypeError, KeyError, IndexError, AssertionError, struct.error):  # rosbags' CDR errors
+                config = {"undecodable": True}
+                continue
             config = {k: _plain(getattr(message, k)) for k in message.__dataclass_fields__ if k not in ("header", "__msgtype__")}
     qos = {
         t["topic_metadata"]["name"]: _qos(t["topic_metadata"].get("offered_qos_profiles", ""))
         for t in metadata.get("topics_with_message_count", [])
     }
-    custom = metadata.get("custom_data", {}) or {}
+    custom = metadata["custom_data"]
     return {
         "path": str(directory),
         "files": [p.name for p in sorted(directory.glob("*.mcap"))],
@@ -58,6 +63,7 @@ def describe(directory: Path) -> dict[str, Any]:
         "status": custom.get("status", "unknown"),
         "message": custom.get("message", ""),
         "truncated": contents.truncated,
+        "partial": contents.damage(),
         "config": config,
     }
 
@@ -103,10 +109,12 @@ def render(info: dict[str, Any]) -> str:
     ]
     if info["status"] == "recording":
         lines.append("                   (the recorder stopped without closing the bag: it was killed or crashed)")
-    if info["truncated"]:
-        lines.append(f"MCAP file:         cut short, read up to its last complete record ({info['truncated']})")
+    if info["partial"]:
+        lines.append(f"Partial:           {info['partial']}; what follows is what it holds")
     c = info["config"]
-    if c:
+    if c and c.get("undecodable"):
+        lines.append(f"Platoon:           a {CONFIG_TYPE} channel whose message cannot be decoded")
+    elif c:
         lines += [
             f"Platoon:           N = {c['num_vehicles']}, hp = {c['hp']:g}, hd = {c['hd']:g}, mode {c['mode']}, "
             f"dt = {c['dt']:g} s, {c['num_steps']} steps ({c['duration']:g} s)",
@@ -122,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bag_info.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bag", metavar="RUN_DIR")
     parser.add_argument("--json", action="store_true", help="print the description as JSON")
+    parser.add_argument("--partial", action="store_true", help="exit 0 for a damaged or cut bag too (else 3)")
     args = parser.parse_args(argv)
     try:
         info = describe(Path(args.bag))
@@ -129,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bag_info.py: error: {error}", file=sys.stderr)
         return 2
     print(json.dumps(info, indent=2) if args.json else render(info))
-    return 0
+    return 3 if info["partial"] and not args.partial else 0
 
 
 if __name__ == "__main__":

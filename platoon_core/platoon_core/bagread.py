@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 import yaml
 import zstandard
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import CRCValidationError, EndOfFile, InvalidMagic, McapError
+from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import StreamReader
 
@@ -21,6 +22,10 @@ from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestor
 from platoon_core.cdr import STATE_FIELDS, StateCodec, decode
 from platoon_core.run import RunConfig
 from platoon_core.simulate import Trajectory
+
+#: What reading a damaged or cut MCAP file raises: the record layer's errors, and for a flipped byte in a chunk's
+#: compressed data the decompressor's (zstd: ZstdError; lz4: RuntimeError). Reading stops there.
+READ_ERRORS = (EndOfFile, McapError, KeyError, ValueError, OSError, struct.error, zstandard.ZstdError, RuntimeError)
 
 
 class BagError(ValueError):
@@ -39,11 +44,22 @@ class RecordedRun:
     raw: dict[str, list[bytes]]
     types: dict[str, str]  # topic -> message type
     truncated: str | None = None  # why the MCAP file could not be read to its end
+    damage: str | None = None  # where reading stopped, for such a file
 
     @property
     def status(self) -> str:
         custom = self.metadata.get("custom_data")
         return str(custom.get("status", "unknown")) if isinstance(custom, dict) else "unknown"
+
+    @property
+    def partial(self) -> str | None:
+        """Why the bag holds less than its run recorded (a damaged or cut file), with the steps it does hold; None if whole."""
+        if self.truncated is None:
+            return None
+        whole = self.counts.min(axis=0) > 0  # every vehicle and the leader at that step
+        steps = int(np.argmin(whole)) - 1 if not whole.all() else whole.size - 1
+        held = f"steps 0..{steps} of {self.config.num_steps} are whole" if steps >= 0 else "no step is whole"
+        return f"{self.damage or self.truncated}; {held}"
 
     def diagnostics(self) -> dict[str, dict[str, str]]:
         """The last diagnostics each node of this run reported: node name -> key -> value."""
@@ -97,13 +113,19 @@ class BagContents:
         self.types: dict[str, str] = {}  # topic -> message type
         self.truncated: str | None = None
         self.complete = False  # the footer was reached
+        self.stopped_at = 0  # file offset where reading stopped, for a file not read to its end
+        self.corrupt = False  # it stopped at a record that was there but damaged (CRC, compressed data)
 
     def messages(self) -> Iterator[tuple[str, str, int, bytes]]:
         """(topic, type, log_time [ns], serialized message) of every readable message."""
         schemas: dict[int, str] = {}
         channels: dict[int, str] = {}
         try:
-            with open(self.path, "rb") as stream:
+            stream = open(self.path, "rb")  # noqa: SIM115 - closed below, after its position is taken
+        except OSError as error:
+            raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
+        with stream:
+            try:
                 for record in StreamReader(stream, validate_crcs=True).records:
                     if isinstance(record, Schema):
                         schemas[record.id] = record.name
@@ -115,13 +137,31 @@ class BagContents:
                         yield topic, self.types[topic], record.log_time, record.data
                     elif isinstance(record, Footer):
                         self.complete = True
-        except InvalidMagic as error:
-            raise BagError(f"{self.path}: not an MCAP file ({error})") from error
-        except (EndOfFile, McapError, KeyError, ValueError, OSError, struct.error, zstandard.ZstdError, RuntimeError) as error:
-            # a damaged chunk (a flipped byte in its zstd frame: ZstdError; lz4: RuntimeError) ends the readable part
-            self.truncated = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+            except InvalidMagic as error:
+                raise BagError(f"{self.path}: not an MCAP file ({error})") from error
+            except READ_ERRORS as error:
+                self.truncated = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
+                self.stopped_at = stream.tell()
+                self.corrupt = isinstance(error, (CRCValidationError, zstandard.ZstdError, RuntimeError))
         if not self.complete and self.truncated is None:
             self.truncated = "the file ends without an MCAP footer"
+
+    def damage(self) -> str | None:
+        """Where a file that could not be read to its end stopped: which chunk, of how many (if its index says)."""
+        if self.truncated is None:
+            return None
+        try:
+            with open(self.path, "rb") as stream:
+                summary = make_reader(stream).get_summary()
+            ends = sorted(c.chunk_start_offset + c.chunk_length for c in summary.chunk_indexes) if summary else []
+        except READ_ERRORS:  # the index is as damaged as the rest: say what is known without it
+            ends = []
+        if not ends:
+            return f"the MCAP file could not be read to its end ({self.truncated})"
+        read = sum(end <= self.stopped_at for end in ends)
+        if self.corrupt:
+            return f"chunk {read} of {len(ends)} of the MCAP file is damaged and nothing after it was read ({self.truncated})"
+        return f"the MCAP file ends after chunk {read} of {len(ends)} ({self.truncated})"
 
 
 def bag_file(directory: Path) -> Path:
@@ -141,6 +181,8 @@ def read_metadata(path: Path) -> dict[str, Any]:
         raise BagError(f"{path}: no readable rosbag2 metadata.yaml ({type(error).__name__}: {error})") from error
     if not isinstance(metadata, dict):
         raise BagError(f"{path}: metadata.yaml has no rosbag2_bagfile_information mapping")
+    if not isinstance(metadata.get("custom_data"), dict):  # rosbag2 allows it absent or null; a list or string is not ours
+        metadata["custom_data"] = {}
     return metadata
 
 
@@ -195,7 +237,7 @@ def read_run(directory: str | Path) -> RecordedRun:
         np.add.at(counts, (index[keep], step[keep]), 1)
         for f in STATE_FIELDS:
             states[f][index[keep], step[keep]] = records[f][keep]
-    return RecordedRun(path, metadata, config, states, counts, dict(raw), types, contents.truncated)
+    return RecordedRun(path, metadata, config, states, counts, dict(raw), types, contents.truncated, contents.damage())
 
 
 def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[str, np.ndarray], np.ndarray]:
