@@ -13,10 +13,10 @@ from typing import Any
 import numpy as np
 import yaml
 import zstandard
-from mcap.exceptions import CRCValidationError, EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import CRCValidationError, StreamReader
 
 from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, decode
