@@ -80,6 +80,8 @@ def analyze(directories: list[Path], threshold: float, reuse: bool, partial_ok: 
                 rows.append(metrics)
                 continue
         run = read_run(directory)
+        if not run.counts.any():
+            raise BagError(f"{directory}: no state of run {run.config.run_id!r} in it (it stopped before its first step?)")
         if run.partial and not partial_ok:
             raise PartialBagError(f"{directory}: partial: {run.partial}")
         metrics = run_metrics(run.config, run.trajectory(), run.status, threshold)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import struct
 import sys
 from datetime import UTC, datetime
 from pathlib import Path
@@ -24,7 +23,7 @@ ensure_venv()
 
 import yaml  # noqa: E402
 from platoon_core.bag import CONFIG_TYPE, typestore  # noqa: E402
-from platoon_core.bagread import BagContents, BagError, bag_file, read_metadata  # noqa: E402
+from platoon_core.bagread import CDR_ERRORS, BagContents, BagError, bag_file, read_metadata  # noqa: E402
 
 
 def describe(directory: Path) -> dict[str, Any]:
@@ -40,7 +39,7 @@ def describe(directory: Path) -> dict[str, Any]:
         if config is None and msgtype == CONFIG_TYPE:
             try:
                 message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
-            except (ValueError, TypeError, KeyError, IndexError, AssertionError, struct.error):  # rosbags' CDR errors
+            except CDR_ERRORS:
                 config = {"undecodable": True}
                 continue
             config = {k: _plain(getattr(message, k)) for k in message.__dataclass_fields__ if k not in ("header", "__msgtype__")}

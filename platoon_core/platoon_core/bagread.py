@@ -17,6 +17,7 @@ from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
+from rosbags.serde import SerdeError
 
 from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, decode
@@ -26,6 +27,10 @@ from platoon_core.simulate import Trajectory
 #: What reading a damaged or cut MCAP file raises: the record layer's errors, and for a flipped byte in a chunk's
 #: compressed data the decompressor's (zstd: ZstdError; lz4: RuntimeError). Reading stops there.
 READ_ERRORS = (EndOfFile, McapError, KeyError, ValueError, OSError, struct.error, zstandard.ZstdError, RuntimeError)
+
+
+#: What decoding a malformed CDR message with rosbags raises.
+CDR_ERRORS = (SerdeError, ValueError, TypeError, KeyError, IndexError, AssertionError, struct.error)
 
 
 class BagError(ValueError):
@@ -192,7 +197,7 @@ def decode_config(path: Path, data: bytes) -> RunConfig:
         message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
         fields = {k: getattr(message, k) for k in message.__dataclass_fields__}
         return RunConfig.from_message_fields(fields, name=path.name)
-    except (ValueError, TypeError, KeyError, IndexError, AssertionError, struct.error) as error:  # rosbags' CDR errors
+    except CDR_ERRORS as error:
         raise BagError(f"{path}: its {CONFIG_TYPE} message cannot be decoded ({type(error).__name__}: {error})") from error
 
 
@@ -226,6 +231,8 @@ def read_run(directory: str | Path) -> RecordedRun:
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
     codec = StateCodec(config.run_id)
     for topic, ty in types.items():
+        if ty != STATE_TYPE and topic_index(topic, N) >= 0:
+            raise BagError(f"{path}: {topic} holds {ty or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
         # what the nodes would have accepted: this run's states, from the topic's own vehicle, finite
         ours = [data for data in raw[topic] if codec.belongs(data)] if ty == STATE_TYPE else []
         if not ours:

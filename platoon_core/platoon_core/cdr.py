@@ -151,7 +151,8 @@ def decode(messages: list[bytes], kind: str = "state") -> npt.NDArray[np.void]:
     """Decode equally sized serialized messages in one go."""
     if not messages:
         return np.zeros(0, dtype=vehicle_state_dtype(0))
-    length = frame_id_length(messages[0])
+    if len(messages[0]) < 16 or not 0 <= (length := frame_id_length(messages[0])) <= len(messages[0]) - 16:
+        raise ValueError(f"a {len(messages[0])}-byte message is no {kind} message (its frame_id does not fit in it)")
     dtype = vehicle_state_dtype(length) if kind == "state" else disturbance_dtype(length)
     blob = b"".join(messages)
     if len(blob) != dtype.itemsize * len(messages):

@@ -25,6 +25,10 @@ PER_VEHICLE = {
 SCALARS = {"N": "number of vehicles, integer >= 1", "hp": "velocity asymmetry h_p, finite", "hd": "position asymmetry h_Delta, finite"}
 
 
+#: Largest string the parameters describe (the theory's sparse sigma_min goes this far; runs stop far sooner).
+MAX_VEHICLES = 10_000_000
+
+
 class ParameterError(ValueError):
     """An invalid parameter; the message names it and its allowed range."""
 
@@ -79,8 +83,8 @@ class PlatoonParams:
         warn: bool = True,
     ) -> PlatoonParams:
         """Validate and broadcast; raise :class:`ParameterError` on bad input."""
-        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-            raise ParameterError("N", f"must be an integer >= 1, got {N!r}")
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= MAX_VEHICLES:
+            raise ParameterError("N", f"must be an integer in 1..{MAX_VEHICLES}, got {N!r}")
         N = int(N)
         values: dict[str, float] = {}
         for name, value in (("hp", hp), ("hd", hd)):

@@ -65,10 +65,14 @@ def available_memory() -> int:
     return 2**62
 
 
-def check_size(N: int, num_steps: int, disturbance: str, dt: float, out: str | Path | None) -> None:
-    """Refuse, before any work, a run that cannot fit in memory or on the disk of ``out``; say the estimate."""
+def check_run_vehicles(N: int) -> None:
     if N > MAX_RUN_VEHICLES:
         raise ParameterError("N", f"a run records 2N + 5 topics (an MCAP file holds 65535 at most): N <= {MAX_RUN_VEHICLES}, got {N}")
+
+
+def check_size(N: int, num_steps: int, disturbance: str, dt: float, out: str | Path | None) -> None:
+    """Refuse, before any work, a run that cannot fit in memory or on the disk of ``out``; say the estimate."""
+    check_run_vehicles(N)
     vehicle_steps = (num_steps + 1) * (N + 1)
     memory = vehicle_steps * MEMORY_PER_VEHICLE_STEP
     kind, _, options = disturbance.partition(":")
@@ -245,6 +249,8 @@ def _per_vehicle(name: str, text: str | None) -> float | list[float] | None:
 
 def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
     """Check every flag; raise :class:`ParameterError` naming the bad one."""
+    if args.N is not None:
+        check_run_vehicles(args.N)  # before any per-vehicle array is made
     overrides = {"N": args.N, "hp": args.hp, "hd": args.hd, **{n: _per_vehicle(n, getattr(args, n)) for n in ("r", "a", "m", "spacing")}}
     if args.params:
         params = PlatoonParams.from_yaml(args.params, **overrides)

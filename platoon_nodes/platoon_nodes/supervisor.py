@@ -409,7 +409,10 @@ class Supervisor:
         lagging = int(np.argmin(self.last_step)) + 1
         stalled = f"no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
         arrival, values = self.reports.get(f"{self.namespace}/vehicle_{lagging}", (-math.inf, {}))
-        if now - arrival <= 2.5 and "waiting_for" in values:  # it reports once a second: alive, and stuck on an input
+        # it reports once a second: a report since the platoon stopped, and a recent one, is a vehicle alive and stuck
+        # on an input; a report from before is no proof (a vehicle stopped just after it still has a fresh-looking one)
+        reported_since = arrival > self.last_advance + 0.5 and now - arrival <= 2.5
+        if reported_since and "waiting_for" in values:
             return f"vehicle {lagging} is stalled: {stalled}; it is waiting for {values['waiting_for']}"
         return f"vehicle {lagging} is not alive: {stalled}" + ("" if math.isinf(arrival) else f", nor a report for {now - arrival:.0f} s")
 

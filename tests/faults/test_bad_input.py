@@ -16,13 +16,15 @@ PARAMS_FILES = {
     "not-a-mapping": "- 1\n- 2\n",
     "not-yaml": "N: [3\n",
 }
+#: Files that are no text at all: the YAML parser would raise UnicodeDecodeError.
+BINARY_PARAMS_FILES = {"binary": b"\x00\xff\xfe\x00 binary", "latin-1": b"N: 5\nhp: \xe9\n"}
 
 
-@pytest.mark.parametrize("case", sorted(PARAMS_FILES))
+@pytest.mark.parametrize("case", sorted(PARAMS_FILES) + sorted(BINARY_PARAMS_FILES))
 @pytest.mark.parametrize("script", ["spawn_platoon.py", "simulate.py"])
 def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> None:
     params = tmp_path / f"{case}.yaml"
-    params.write_text(PARAMS_FILES[case])
+    params.write_bytes(PARAMS_FILES[case].encode() if case in PARAMS_FILES else BINARY_PARAMS_FILES[case])
     out = tmp_path / "runs"
     result = run_script(script, "--params", str(params), "--out", str(out), timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
@@ -79,3 +81,59 @@ def test_the_other_scripts_name_the_bad_argument(tmp_path: Path, script: str, fl
     assert result.returncode == 2, result.stdout + result.stderr
     assert name in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "name"),
+    [
+        (["--seed", str(2**64)], "--seed"),
+        (["--N", "1e10"], "--N"),
+        (["--N", "100000"], "--N"),
+        (["--dt", "1e-9"], "--duration"),
+        (["--duration", "1e9"], "--duration"),
+        (["--name", "x" * 250], "--name"),
+        (["--name", "x" * 300], "--name"),
+        (["--out", "{file}"], "--out"),
+        (["--out", "/proc/platoon-runs"], "--out"),
+    ],
+)
+@pytest.mark.parametrize("script", ["spawn_platoon.py", "simulate.py"])
+def test_runs_too_large_or_unwritable_are_refused_before_any_work(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
+    """The sizes are checked first, with the estimate; nothing is created, not even an empty directory."""
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    flags = [flag.format(file=a_file) for flag in flags]
+    out = [] if "--out" in flags else ["--out", str(tmp_path / "runs")]
+    result = run_script(script, *flags, *out, timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert f"argument {name}" in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"], "nothing written"
+
+
+@pytest.mark.parametrize(
+    ("script", "flags", "name"),
+    [
+        ("theory.py", ["stability-map", "--grid", "0"], "--grid"),
+        ("theory.py", ["stability-map", "--png", "/nonexistent/x.png"], "--png"),
+        ("theory.py", ["sigma-min", "--N", "100000000"], "--N"),
+        ("theory.py", ["bound", "--N", "5000"], "--N"),
+        ("sweep.py", ["--out", "{file}", "--N", "3"], "--out"),
+        ("sweep.py", ["--processes", "3", "--N", "2", "--engine", "ros", "--out", "{tmp}/out"], "--processes"),
+        ("replay_bag.py", ["{tmp}", "--topics", "["], "--topics"),
+        ("topic.py", ["hz", "/platoon/leader/state", "--window", "-5"], "--window"),
+        ("topic.py", ["echo", "/platoon/leader/state", "--count", "0"], "--count"),
+    ],
+)
+def test_bad_sizes_and_paths_of_the_other_scripts_are_named(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    result = run_script(script, *(flag.format(file=a_file, tmp=tmp_path) for flag in flags), timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert f"argument {name}" in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"], "nothing written"
+
+
+def test_hp_at_or_above_one_warns_as_the_readme_says(tmp_path: Path) -> None:
+    result = run_script("simulate.py", "--N", "3", "--hp", "1.5", "--duration", "1", "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert "hp = 1.5 >= 1 is outside the paper's assumption" in result.stderr

@@ -50,7 +50,8 @@ def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(
     victim = start_spawn(tmp_path, "victim", *common, "--run-id", "victim", "--vehicles", "1-4")
     readers = {state(3): 3, state(0): 1, state(1): 2, state(2): 3}
     readers |= {disturbance(i): 1 for i in range(1, 5)}
-    readers |= {"/diagnostics": 1, "/clock": 0, f"{NS}/config": 0, f"{NS}/poses": 0}
+    # the supervisor reads /diagnostics (the recorder) and the config (another platoon's supervisor would publish there)
+    readers |= {"/diagnostics": 1, "/clock": 0, f"{NS}/config": 1, f"{NS}/poses": 0}
     forger = start_forger(tmp_path, readers, budget=150, burst=3000)
     try:
         assert forger.stdout is not None
@@ -83,7 +84,7 @@ def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(
         f"{NS}/vehicle_4": sent[state(3)] + sent[disturbance(4)],
         f"{NS}/vehicle_5": 0,
     }
-    recorder = sum(sent[state(i)] for i in (1, 2, 3)) + sent["/diagnostics"]
+    recorder = sum(sent[state(i)] for i in (1, 2, 3)) + sent["/diagnostics"] + sent[f"{NS}/config"]
     assert run.metadata["custom_data"]["rejected_messages"] == str(recorder)
     assert f"{sum(rejected.values())} messages rejected" in out
     assert len(run.raw[state(3)]) == 101 + sent[state(3)], "the bag keeps what was on the wire"

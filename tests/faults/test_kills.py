@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import random
+import shutil
 import signal
 import subprocess
 import time
@@ -135,14 +136,18 @@ def test_a_run_whose_vehicle_never_comes_says_what_is_missing(tmp_path: Path) ->
 
 
 def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:
+    """The run fits the disk when it starts (else it is refused up front), and another file then fills the disk."""
     disk = tmp_path / "small-disk"
     disk.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(disk)], capture_output=True, text=True)
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(disk)], capture_output=True, text=True)
     if mounted.returncode != 0 and ("permission denied" in mounted.stderr.lower() or "not permitted" in mounted.stderr.lower()):
         pytest.skip(f"this machine does not allow mounting a small tmpfs: {mounted.stderr.strip()}")
     assert mounted.returncode == 0, mounted.stderr
     try:
-        spawn = start_spawn(disk, "run", "--N", "5", *LONG_RUN)
+        spawn = start_spawn(disk, "run", "--N", "5", "--hp", "0.5", "--duration", "600")
+        wait_for_steps(disk / "run", 100)
+        free = shutil.disk_usage(disk).free
+        (disk / "ballast").write_bytes(bytes(max(free - (5 << 19), 0)))  # leaves 2.5 MiB: room for ~0.5 MiB more of the bag
         out, err = finished(spawn, timeout=240)
         assert spawn.returncode == 7, out + err
         assert "left on the disk" in out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 from tests.helpers import run_script
@@ -19,7 +20,8 @@ def test_a_small_reference_sweep_classifies_spsv_as_quadratic_and_spav_as_linear
     assert spav["paper_region"] == "A" and spav["fits"]["inverse_sigma_min"]["growth"] == "linear"
     for name in ("report.md", "report.html", "sigma_min.png", "h_max.png", "other_quantities.png"):
         assert (tmp_path / "analysis" / name).stat().st_size > 0, name
-    metrics = json.loads((tmp_path / "N0010_hp0.5_hd0_step-speed-1-none" / "metrics.json").read_text())
+    (point,) = tmp_path.glob("N0010_hp0.5_hd0_step-speed-1-none_*")
+    metrics = json.loads((point / "metrics.json").read_text())
     assert metrics["N"] == 10 and metrics["status"] == "completed" and metrics["bound_held"] is True
 
     again = run_script("sweep.py", *grid, "--no-analysis")
@@ -52,3 +54,29 @@ def test_analyze_rejects_what_is_not_a_run(tmp_path: Path) -> None:
     assert foreign.returncode == 2 and "metadata.yaml" in foreign.stderr
     bad = run_script("sweep.py", "--out", str(tmp_path / "s"), "--N", "0")
     assert bad.returncode == 2 and "argument --N" in bad.stderr and not (tmp_path / "s").exists()
+
+
+def test_points_that_differ_in_any_flag_are_different_runs(tmp_path: Path) -> None:
+    """Names are readable, but a digest of every flag makes them unique: no two points share a directory."""
+    grid = ["--out", str(tmp_path), "--N", "3", "--hp", "0.1,0.1000001", "--duration", "1", "--no-analysis"]
+    grid += ["--disturbance", "pulse:vehicle=1,force=2", "--disturbance", "pulse:vehicle=1,force=-2"]
+    first = run_script("sweep.py", *grid)
+    assert first.returncode == 0 and "4 runs" in first.stdout and "4 completed" in first.stdout, first.stdout + first.stderr
+    assert len(list(tmp_path.glob("N0003_*"))) == 4
+
+
+def test_a_run_is_resumed_only_where_its_recorded_configuration_is_the_requested_one(tmp_path: Path) -> None:
+    grid = ["--out", str(tmp_path), "--N", "3", "--hp", "0.5", "--no-analysis"]
+    assert "1 completed" in run_script("sweep.py", *grid, "--duration", "1").stdout
+    assert "1 skipped" in run_script("sweep.py", *grid, "--duration", "1").stdout
+    for flags in (["--duration", "2"], ["--dt", "0.1", "--duration", "1"]):
+        again = run_script("sweep.py", *grid, *flags)
+        assert again.returncode == 0 and "1 completed" in again.stdout, f"{flags}: {again.stdout}{again.stderr}"
+    # the recorded configuration decides, not the name: a completed bag of another run under this name is run again
+    short, longer = sorted(tmp_path.iterdir(), key=lambda p: p.stat().st_mtime)[:2]
+    for file in short.iterdir():
+        file.unlink()
+    for file in longer.iterdir():
+        shutil.copy(file, short / file.name)
+    again = run_script("sweep.py", *grid, "--duration", "1")
+    assert "1 completed" in again.stdout, again.stdout + again.stderr

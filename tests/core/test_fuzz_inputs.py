@@ -1,0 +1,207 @@
+"""Fuzzing what users and other programs hand the project: command lines, params files, scenarios, CDR bytes.
+
+Each property says what must hold for every input hypothesis draws: either a clear refusal (argparse's exit 2, a
+ParameterError or a BagError naming what is wrong) or a valid result, and never any other exception. Budgets fit
+CI; ``make fuzz`` runs the same properties with PLATOON_FUZZ_SCALE times as many cases.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import math
+import os
+import string
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, typestore
+from platoon_core.bagread import CDR_ERRORS, BagError, decode_config
+from platoon_core.cdr import DisturbanceCodec, StateCodec, decode
+from platoon_core.params import ParameterError, PlatoonParams
+from platoon_core.run import add_run_arguments, config_from_args
+from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
+
+from platoon_nodes import launch
+
+SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))
+
+
+def budget(examples: int) -> Any:
+    return settings(max_examples=examples * SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+numbers = st.one_of(
+    st.integers(-(2**70), 2**70).map(str),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.sampled_from(["0", "1", "-1", "1e10", "1e-9", "nan", "inf", "-inf", "0x10", "", " ", "1,2", "1,,2", "١"]),
+)
+texts = st.text(string.printable + "é\x00ʼ", max_size=30)
+scenario_texts = st.one_of(
+    texts,
+    st.builds(
+        lambda kind, options: kind + (":" + ",".join(f"{k}={v}" for k, v in options) if options else ""),
+        st.sampled_from([*LEADER_KINDS, *DISTURBANCE_KINDS, "bag", "warp"]),
+        st.lists(st.tuples(st.sampled_from(["speed", "time", "vehicle", "force", "tf", "norm", "width", "x"]), numbers), max_size=4),
+    ),
+)
+RUN_FLAGS = {
+    "--N": numbers,
+    "--hp": numbers,
+    "--hd": numbers,
+    "--r": numbers,
+    "--spacing": numbers,
+    "--dt": numbers,
+    "--duration": numbers,
+    "--seed": numbers,
+    "--mode": st.sampled_from(["lockstep", "realtime", "fast", ""]),
+    "--leader": scenario_texts,
+    "--disturbance": scenario_texts,
+    "--name": texts,
+}
+SPAWN_FLAGS = {
+    **RUN_FLAGS,
+    "--processes": numbers,
+    "--window": numbers,
+    "--loss": numbers,
+    "--delay-ms": numbers,
+    "--vehicles": texts,
+    "--namespace": texts,
+    "--run-id": texts,
+    "--domain-id": numbers,
+    "--liveness-timeout": numbers,
+}
+
+
+def argument_vectors(flags: dict[str, st.SearchStrategy[str]]) -> st.SearchStrategy[list[str]]:
+    pair = st.sampled_from(sorted(flags)).flatmap(lambda flag: flags[flag].map(lambda value: [flag, value]))
+    return st.lists(pair, max_size=6).map(lambda pairs: [item for p in pairs for item in p])
+
+
+def refused_or_valid(parse: Any) -> Any:
+    """Run ``parse``; argparse's refusal (SystemExit 2) and a ParameterError are clear errors, anything else is not."""
+    stderr = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(stderr):
+            return parse()
+    except SystemExit as exit:
+        assert exit.code == 2, stderr.getvalue()
+        assert "error: argument" in stderr.getvalue(), stderr.getvalue()
+    except ParameterError as error:
+        assert str(error).startswith(f"{error.name}:")
+    return None
+
+
+@budget(300)
+@given(argv=argument_vectors(RUN_FLAGS))
+def test_any_command_line_of_a_run_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, argv: list[str]) -> None:
+    parser = argparse.ArgumentParser(exit_on_error=True)
+    add_run_arguments(parser)
+    out = ["--out", str(tmp_path_factory.getbasetemp() / "runs")]
+    config = refused_or_valid(lambda: config_from_args(parser.parse_args([*argv, *out])))
+    if config is not None:
+        assert config.params.N >= 1 and config.num_steps >= 1 and 0 < config.dt <= 10 and math.isfinite(config.duration)
+        assert 0 <= config.seed < 2**64
+        assert np.isfinite(config.params.r).all() and (config.params.m > 0).all()
+
+
+@budget(300)
+@given(argv=argument_vectors(SPAWN_FLAGS))
+def test_any_command_line_of_spawn_platoon_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, argv: list[str]) -> None:
+    """The launcher's own checks (layout, link, names), without starting anything."""
+    parser = launch.build_parser()
+    out = ["--out", str(tmp_path_factory.getbasetemp() / "runs")]
+
+    def parse() -> tuple[list[int], int]:
+        args = parser.parse_args([*argv, *out])
+        config = config_from_args(args)
+        return launch.check_layout(args, config.params.N)
+
+    layout = refused_or_valid(parse)
+    if layout is not None:
+        indices, processes = layout
+        assert 1 <= processes <= len(indices) and indices == sorted(indices)
+
+
+yaml_values = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(), texts),
+    lambda children: st.one_of(st.lists(children, max_size=4), st.dictionaries(texts, children, max_size=4)),
+    max_leaves=12,
+)
+params_documents = st.one_of(
+    st.dictionaries(st.sampled_from(["N", "hp", "hd", "r", "a", "m", "spacing", "speed"]), yaml_values, max_size=6).map(yaml.safe_dump),
+    yaml_values.map(yaml.safe_dump),
+    texts,
+)
+
+
+@budget(300)
+@given(document=st.one_of(params_documents.map(str.encode), st.binary(max_size=200)))
+def test_any_params_file_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, document: bytes) -> None:
+    path = tmp_path_factory.getbasetemp() / "params.yaml"
+    path.write_bytes(document)
+    try:
+        params = PlatoonParams.from_yaml(path)
+    except ParameterError as error:
+        assert error.name == "params" and str(path) in str(error)
+        return
+    assert params.N >= 1 and np.isfinite(params.r).all() and (params.m > 0).all()
+
+
+@budget(400)
+@given(text=scenario_texts, N=st.integers(1, 8), steps=st.integers(1, 50))
+def test_any_scenario_is_refused_clearly_or_gives_finite_inputs(text: str, N: int, steps: int) -> None:
+    params, dt = PlatoonParams.create(N), 0.1
+    try:
+        leader = parse_leader(text)
+    except ParameterError as error:
+        assert error.name == "leader"
+    else:
+        if leader.spec.kind != "bag":
+            assert all(math.isfinite(v) for k in range(steps + 1) for v in leader.state(k * dt))
+    try:
+        disturbance = parse_disturbance(text, params, dt, steps)
+    except ParameterError as error:
+        assert error.name == "disturbance"
+    else:
+        if disturbance.spec.kind != "bag":
+            forces = [disturbance.forces(k, lambda: np.zeros(N)) for k in range(steps)]
+            assert np.isfinite(forces).all()
+
+
+@budget(500)
+@given(data=st.binary(max_size=160), run_id=st.text(string.ascii_letters + string.digits, min_size=1, max_size=20))
+def test_random_bytes_are_never_taken_for_a_message_of_the_run(data: bytes, run_id: str) -> None:
+    """The nodes' codecs accept only this run's size, encapsulation and run ID; the bulk and generic decoders fail cleanly."""
+    for codec in (StateCodec(run_id), DisturbanceCodec(run_id)):
+        if codec.belongs(data):
+            assert len(data) == codec.size and data[:4] == b"\x00\x01\x00\x00" and run_id.encode() in data
+            codec.decode(data)
+    for kind in ("state", "disturbance"):
+        with contextlib.suppress(ValueError):
+            decode([data, data], kind)
+    for msgtype in (STATE_TYPE, DISTURBANCE_TYPE, CONFIG_TYPE):
+        with contextlib.suppress(*CDR_ERRORS):
+            typestore().deserialize_cdr(data, msgtype)
+    with contextlib.suppress(BagError):
+        decode_config(Path("fuzzed"), data)
+
+
+@budget(300)
+@given(flip=st.data())
+def test_a_state_of_the_run_with_any_byte_flipped_is_still_decoded_or_rejected(flip: st.DataObject) -> None:
+    codec = StateCodec("run42")
+    message = bytearray(codec.encode(5_000_000_000, 3, 100, (1.0, 2.0, 0.5, 0.1, 0.0, -0.2)))
+    at = flip.draw(st.integers(0, len(message) - 1))
+    message[at] ^= flip.draw(st.integers(1, 255))
+    if codec.belongs(bytes(message)):
+        assert len(codec.decode(bytes(message))) == 4
+        assert at >= 16 + len("run42") + 1 or at in range(4, 12), "only the stamp and the body can change unseen"
+    else:
+        assert at < 4 or 12 <= at < 16 + len("run42") + 1, "a flip outside the header never makes it foreign"
