@@ -2,7 +2,7 @@
 PY := .venv/bin/python
 SETUP := .venv/.platoon-setup
 
-.PHONY: setup demo test lint bench soak clean
+.PHONY: setup demo test lint bench soak fuzz clean
 
 setup:
 	@bash scripts/setup.sh
@@ -22,6 +22,13 @@ bench: setup
 
 soak: setup
 	$(PY) bench/soak.py
+
+# The fuzzers of the suite with FUZZ_SCALE times their CI budget, and the DDS forger with several seeds.
+FUZZ_SCALE ?= 20
+fuzz: setup
+	PLATOON_FUZZ_SCALE=$(FUZZ_SCALE) $(PY) -m pytest -q -p no:cacheprovider --hypothesis-show-statistics \
+		tests/core/test_fuzz_inputs.py tests/faults/test_fuzz_bags.py tests/core/test_contract.py
+	for seed in 1 2 3 4 5; do PLATOON_FORGER_SEED=$$seed $(PY) -m pytest -q -p no:cacheprovider tests/faults/test_hostile_graph.py || exit 1; done
 
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log .pytest_cache .mypy_cache .ruff_cache

@@ -46,6 +46,8 @@ MEMORY_PER_VEHICLE_STEP = 160
 DISK_PER_VEHICLE_STEP = 100
 #: A run's bag has 2N + 5 topics, and an MCAP file at most 65 535 channels; 10 000 vehicles leave a wide margin.
 MAX_RUN_VEHICLES = 10_000
+#: Steps of one run: far beyond any memory, and still an exact integer in a float64.
+MAX_STEPS = 1e12
 #: The seed is recorded as a uint64, and numpy's generators take any seed below this.
 SEED_LIMIT = 2**64
 
@@ -264,6 +266,8 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
         raise ParameterError("duration", f"must be > 0 s, got {args.duration}")
     if not 0 <= args.seed < SEED_LIMIT:
         raise ParameterError("seed", f"must be in 0..2**64 - 1, got {args.seed}")
+    if not args.duration / args.dt <= MAX_STEPS:  # also inf, for a dt that underflows the division
+        raise ParameterError("duration", f"--duration / --dt must be at most {MAX_STEPS:.0e} steps, got {args.duration / args.dt:.3g}")
     num_steps = max(1, int(round(args.duration / args.dt)))
     check_size(params.N, num_steps, args.disturbance, args.dt, getattr(args, "out", None))
     leader = parse_leader(args.leader)

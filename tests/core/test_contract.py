@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -10,6 +12,7 @@ from hypothesis.extra.numpy import arrays
 from platoon_core.contract import DISTURBANCE_HORIZON, StreamContract
 from platoon_core.run import disturbance_segments
 
+SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))
 contracts = st.builds(
     StreamContract,
     num_vehicles=st.integers(1, 120),
@@ -18,7 +21,7 @@ contracts = st.builds(
 )
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200 * SCALE, deadline=None)
 @given(contract=contracts, steps=st.integers(1, 400), state_dependent=st.booleans(), data=st.data())
 def test_disturbance_blocks_and_their_segments_fit_the_history(
     contract: StreamContract, steps: int, state_dependent: bool, data: st.DataObject
@@ -77,7 +80,7 @@ class LockstepModel:
         assert (np.abs(np.diff(self.steps[1:])) <= 1).all(), "neighbours are never more than one step apart"
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300 * SCALE, deadline=None)
 @given(contract=contracts, schedule=st.lists(st.integers(0, 10_000), min_size=1, max_size=600))
 def test_no_schedule_of_the_lockstep_protocol_outgrows_the_state_history(contract: StreamContract, schedule: list[int]) -> None:
     model = LockstepModel(StreamContract(min(contract.num_vehicles, 12), contract.window, contract.horizon))

@@ -33,7 +33,8 @@ def disturbance(i: int) -> str:
 
 def start_forger(tmp_path: Path, readers: dict[str, int], budget: int, burst: int = 0) -> subprocess.Popen[str]:
     spec = tmp_path / "forger.json"
-    spec.write_text(json.dumps({"namespace": NS, "readers": readers, "budget": budget, "burst": burst, "seed": 5}))
+    seed = int(os.environ.get("PLATOON_FORGER_SEED", "5"))  # make fuzz runs several
+    spec.write_text(json.dumps({"namespace": NS, "readers": readers, "budget": budget, "burst": burst, "seed": seed}))
     return subprocess.Popen(
         [sys.executable, "-m", "tests.faults.forger", str(spec)],
         stdin=subprocess.PIPE,
