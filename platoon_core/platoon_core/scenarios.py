@@ -227,6 +227,11 @@ class DisturbanceProfile:
             raise ParameterError("disturbance", f"pulse: width must be > 0, got {o['width']}")
         if self.spec.kind == "worst" and o["tf"] <= 0:
             raise ParameterError("disturbance", f"worst: tf must be > 0, got {o['tf']}")
+        if self.spec.kind == "gramian-worst" and not o["tf"] <= self.num_steps * self.dt + 1e-9:
+            # its signal is computed for the whole horizon: one longer than the run is work (and memory) for nothing
+            raise ParameterError(
+                "disturbance", f"gramian-worst: tf must be at most the run's {self.num_steps * self.dt:g} s (0: all of it), got {o['tf']}"
+            )
         if self.spec.kind == "noise":
             rng = np.random.default_rng(self.seed)
             table = np.zeros((self.num_steps, N))

@@ -38,6 +38,14 @@ from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Stop, spin_until_shutdown
 from platoon_nodes.rejections import Rejections
 
+#: How long another supervisor's config may take to arrive before this one yields [s].
+CONFIG_WAIT = 3.0
+#: No input goes out before this long after the config [s]: time for discovery to show another supervisor in this
+#: namespace. Without it, a second platoon's supervisor found its endpoints matched by the first platoon's
+#: vehicles at once, and started (2 of 4 tries). The vehicles take about as long to come up, so it costs little.
+OTHERS_DISCOVERY = 2.0
+
+
 PARAMETERS: dict[str, Any] = {
     "num_vehicles": 1,
     "hp": 0.0,
@@ -96,6 +104,9 @@ class Supervisor:
         self.node.create_subscription(PlatoonConfig, self.config_topic, self.on_config, topics.guarded(topics.config_qos()), raw=True)
         self.own_config = b""
         self.own_claim: tuple[int, int, str] = (0, 0, "")
+        self.config_sent_at = math.inf  # monotonic time the config went out (start())
+        self.newer_platoons: set[str] = set()  # run IDs of supervisors here that started after this one (they yield)
+        self.other_supervisor_since: float | None = None  # when another config writer was first seen, unexplained
         self.leader_pub = self.node.create_publisher(VehicleState, self.leader_topic, states_qos)
         self.clock_pub = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos())
         self.disturbance_topics = [topics.disturbance_topic(i, namespace) for i in range(1, N + 1)]
@@ -177,6 +188,7 @@ class Supervisor:
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.config.run_id
         self.own_config = serialize_message(msg)
+        self.config_sent_at = time.monotonic()
         self.own_claim = (msg.header.stamp.sec, msg.header.stamp.nanosec, self.config.run_id)
         self._send(self.config_pub, self.config_topic, msg)
 
@@ -195,14 +207,10 @@ class Supervisor:
         claim = (other.header.stamp.sec, other.header.stamp.nanosec, other.run_id)
         if claim == self.own_claim:
             return
-        domain = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
         if claim < self.own_claim and not self.inputs_started:
-            self.finish(
-                "refused",
-                f"another platoon (run {other.run_id!r}) is running in namespace {self.namespace} on ROS_DOMAIN_ID {domain};"
-                " give this one another --namespace or --domain-id",
-            )
-        else:
+            self.finish("refused", self.refusal(f"another platoon (run {other.run_id!r})"))
+        elif claim > self.own_claim:
+            self.newer_platoons.add(other.run_id)
             self.node.get_logger().warning(f"another platoon (run {other.run_id!r}) started in {self.namespace}: it is refused")
 
     def unmatched(self) -> list[str]:
@@ -216,7 +224,37 @@ class Supervisor:
         missing += [f"a writer of {sub.topic_name}" for sub in self.state_subscriptions if sub.get_publisher_count() == 0]
         return missing
 
+    def another_platoon_unexplained(self) -> bool:
+        """Another supervisor node in this namespace whose config has not (yet) shown that it started later.
+
+        Its latched config normally arrives within a discovery round; a late joiner's history is not always
+        delivered (Fast DDS), so the graph is what counts, and the config only says who yields. Without it for
+        CONFIG_WAIT seconds, this one yields: the other platoon was there first, or both are refused.
+        """
+        writers = self.node.get_publishers_info_by_topic(self.config_topic)
+        name, namespace = self.node.get_name(), self.node.get_namespace()
+        others = sum(w.node_name == name and w.node_namespace == namespace for w in writers) - 1  # supervisors, not anyone
+        if others <= len(self.newer_platoons):
+            self.other_supervisor_since = None
+            return False
+        now = time.monotonic()
+        self.other_supervisor_since = self.other_supervisor_since or now
+        if now - self.other_supervisor_since > CONFIG_WAIT:
+            self.finish("refused", f"{self.refusal('another platoon')} (its config never reached this one)")
+        return True
+
+    def refusal(self, other: str) -> str:
+        domain = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
+        return (
+            f"{other} is running in namespace {self.namespace} on ROS_DOMAIN_ID {domain};"
+            " give this one another --namespace or --domain-id"
+        )
+
     def start_inputs_when_matched(self) -> None:
+        if time.monotonic() < self.config_sent_at + OTHERS_DISCOVERY:
+            return
+        if self.status is None and self.another_platoon_unexplained():
+            return
         if self.status is None and not self.unmatched():
             self.start_timer.cancel()
             self.inputs_started = True

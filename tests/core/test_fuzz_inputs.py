@@ -12,6 +12,7 @@ import contextlib
 import io
 import math
 import os
+import re
 import string
 from pathlib import Path
 from typing import Any
@@ -205,3 +206,71 @@ def test_a_state_of_the_run_with_any_byte_flipped_is_still_decoded_or_rejected(f
         assert at >= 16 + len("run42") + 1 or at in range(4, 12), "only the stamp and the body can change unseen"
     else:
         assert at < 4 or 12 <= at < 16 + len("run42") + 1, "a flip outside the header never makes it foreign"
+
+
+small_or_bad = st.sampled_from(["-1", "0", "1", "2", "3", "5", "nan", "inf", "1e9", "100000000", "x", "", "2,3", "3,-1", "0.5"])
+TOOL_FLAGS = {
+    "theory.py": (
+        [st.sampled_from(["sigma-min", "bound", "stability-map", "critical-length", "hinf", "warp"])],
+        {"--N": small_or_bad, "--hp": small_or_bad, "--hd": small_or_bad, "--n-max": small_or_bad, "--grid": small_or_bad,
+         "--png": st.sampled_from(["/nonexistent/x.png", "/proc/x.png", "{tmp}/x.png", "{tmp}"])},
+    ),
+    "analyze.py": (
+        [st.sampled_from(["{tmp}/missing", "{tmp}", "/proc/self"])],
+        {"--threshold": small_or_bad, "--out": st.sampled_from(["{tmp}/a", "/proc/x"])},
+    ),
+    "bag_info.py": ([st.sampled_from(["{tmp}/missing", "{tmp}", "/proc/self", ""])], {"--json": st.just("")}),
+}
+
+
+def tool_vectors(script: str) -> st.SearchStrategy[list[str]]:
+    positional, flags = TOOL_FLAGS[script]
+    return st.tuples(st.tuples(*positional), argument_vectors(flags)).map(lambda parts: [*parts[0], *parts[1]])
+
+
+@pytest.mark.parametrize("script", sorted(TOOL_FLAGS))
+@budget(60)
+@given(data=st.data())
+def test_any_command_line_of_the_tools_is_refused_clearly_or_run(tmp_path_factory: pytest.TempPathFactory, script: str, data: Any) -> None:
+    """theory.py, analyze.py and bag_info.py run in this process: exit 0 or 2, and never a traceback."""
+    import importlib
+    import sys
+
+    from tests.helpers import SCRIPTS
+
+    sys.path.insert(0, str(SCRIPTS))
+    module = importlib.import_module(script.removesuffix(".py"))
+    tmp = tmp_path_factory.mktemp("tool")
+    argv = [arg.format(tmp=tmp) for arg in data.draw(tool_vectors(script)) if arg != ""]
+    stdout, stderr = io.StringIO(), io.StringIO()
+    try:
+        with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+            code = module.main(argv)
+    except SystemExit as exit:
+        code = exit.code
+    assert code in (0, 2), f"{script} {argv}: exit {code}\n{stderr.getvalue()}"
+    if code == 2:
+        assert "error" in stderr.getvalue(), stderr.getvalue()
+
+
+@pytest.mark.parametrize("tool", ["replay", "graph"])
+@budget(200)
+@given(data=st.data())
+def test_any_command_line_of_replay_bag_and_topic_parses_or_is_refused(tool: str, data: Any) -> None:
+    """Their parsers (the nodes start only after): every number and pattern is checked where it is parsed."""
+    from platoon_nodes import graph, replay
+
+    module = {"replay": replay, "graph": graph}[tool]
+    command = "RUN_DIR" if tool == "replay" else data.draw(st.sampled_from(["hz", "echo"]))
+    flags = {
+        "RUN_DIR": {"--rate": numbers, "--topics": texts, "--exclude": texts, "--start-offset": numbers, "--clock-rate": numbers},
+        "hz": {"--window": numbers, "--duration": numbers, "--timeout": numbers},
+        "echo": {"--count": numbers, "--timeout": numbers, "--field": texts},
+    }[command]
+    head = [command] if tool == "replay" else [command, "/platoon/leader/state"]
+    argv = [*head, *data.draw(argument_vectors(flags))]
+    args = refused_or_valid(lambda: module.build_parser().parse_args(argv))
+    if args is not None and tool == "replay":
+        for pattern in (args.topics, args.exclude):
+            if pattern is not None:
+                re.compile(pattern)
