@@ -25,6 +25,7 @@ ensure_venv()
 import numpy as np  # noqa: E402
 from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
 from platoon_core.paths import check_output_file  # noqa: E402
+from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
 from platoon_core import theory  # noqa: E402
 
@@ -162,6 +163,9 @@ def main(argv: list[str] | None = None) -> int:
         rows = command[args.command](args)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error}")
+    except (ArpackNoConvergence, np.linalg.LinAlgError, ValueError, RuntimeError) as error:
+        # extreme asymmetries: the eigensolver does not converge, a factor is singular, |hd| = 1 has no scaling matrix
+        parser.error(f"argument --hp/--hd: the theory cannot be computed for these --hp, --hd and --N ({error})")
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
@@ -172,7 +176,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "bound" and not all(r["bound_holds"] for r in rows):
             print("NOTE: the paper's bound does NOT hold where bound_holds is False (exact worst case from the Gramian).")
     if args.png:
-        figure(args.command, rows, args.png, args.n_max)
+        try:
+            figure(args.command, rows, args.png, args.n_max)
+        except OSError as error:
+            parser.error(f"argument --png: cannot write {args.png}: {error.strerror or error}")
     return 0
 
 

@@ -195,6 +195,9 @@ DISTURBANCE_KINDS: dict[str, dict[str, float]] = {
     "gramian-worst": {"tf": 0.0},
 }
 
+#: Memory the gramian worst case may take for its lifted map (2N x N per step of its horizon) [bytes].
+GRAMIAN_MEMORY = 8 * 2**30
+
 #: State a disturbance may depend on: the vehicles' velocity errors v_i - v0 at step k.
 StateFn = Callable[[], FloatArray]
 
@@ -227,11 +230,10 @@ class DisturbanceProfile:
             raise ParameterError("disturbance", f"pulse: width must be > 0, got {o['width']}")
         if self.spec.kind == "worst" and o["tf"] <= 0:
             raise ParameterError("disturbance", f"worst: tf must be > 0, got {o['tf']}")
-        if self.spec.kind == "gramian-worst" and not o["tf"] <= self.num_steps * self.dt + 1e-9:
-            # its signal is computed for the whole horizon: one longer than the run is work (and memory) for nothing
-            raise ParameterError(
-                "disturbance", f"gramian-worst: tf must be at most the run's {self.num_steps * self.dt:g} s (0: all of it), got {o['tf']}"
-            )
+        if self.spec.kind == "gramian-worst":
+            steps = max(1, round((o["tf"] if o["tf"] > 0 else self.num_steps * self.dt) / self.dt))
+            if not (o["tf"] >= 0 and 2 * steps * 2 * N * N * 8 <= GRAMIAN_MEMORY):  # its lifted map, before it is made
+                raise ParameterError("disturbance", f"gramian-worst: tf = {o['tf']} s needs its lifted map over {steps} steps; too large")
         if self.spec.kind == "noise":
             rng = np.random.default_rng(self.seed)
             table = np.zeros((self.num_steps, N))

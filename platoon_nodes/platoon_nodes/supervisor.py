@@ -38,12 +38,10 @@ from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Stop, spin_until_shutdown
 from platoon_nodes.rejections import Rejections
 
+#: What rmw reports for an endpoint whose node's name has not been discovered yet.
+UNKNOWN_NODE = ("_NODE_NAME_UNKNOWN_", "_NODE_NAMESPACE_UNKNOWN_")
 #: How long another supervisor's config may take to arrive before this one yields [s].
 CONFIG_WAIT = 3.0
-#: No input goes out before this long after the config [s]: time for discovery to show another supervisor in this
-#: namespace. Without it, a second platoon's supervisor found its endpoints matched by the first platoon's
-#: vehicles at once, and started (2 of 4 tries). The vehicles take about as long to come up, so it costs little.
-OTHERS_DISCOVERY = 2.0
 
 
 PARAMETERS: dict[str, Any] = {
@@ -104,7 +102,6 @@ class Supervisor:
         self.node.create_subscription(PlatoonConfig, self.config_topic, self.on_config, topics.guarded(topics.config_qos()), raw=True)
         self.own_config = b""
         self.own_claim: tuple[int, int, str] = (0, 0, "")
-        self.config_sent_at = math.inf  # monotonic time the config went out (start())
         self.newer_platoons: set[str] = set()  # run IDs of supervisors here that started after this one (they yield)
         self.other_supervisor_since: float | None = None  # when another config writer was first seen, unexplained
         self.leader_pub = self.node.create_publisher(VehicleState, self.leader_topic, states_qos)
@@ -188,7 +185,6 @@ class Supervisor:
         msg.header.stamp = self.node.get_clock().now().to_msg()
         msg.header.frame_id = self.config.run_id
         self.own_config = serialize_message(msg)
-        self.config_sent_at = time.monotonic()
         self.own_claim = (msg.header.stamp.sec, msg.header.stamp.nanosec, self.config.run_id)
         self._send(self.config_pub, self.config_topic, msg)
 
@@ -233,7 +229,9 @@ class Supervisor:
         """
         writers = self.node.get_publishers_info_by_topic(self.config_topic)
         name, namespace = self.node.get_name(), self.node.get_namespace()
-        others = sum(w.node_name == name and w.node_namespace == namespace for w in writers) - 1  # supervisors, not anyone
+        # supervisors, not anyone; a writer whose node is not known yet (ROS names travel on their own topic, later
+        # than DDS discovery: 1 in 3 second platoons was missed without this) counts until it is known
+        others = sum((w.node_name, w.node_namespace) in ((name, namespace), UNKNOWN_NODE) for w in writers) - 1
         if others <= len(self.newer_platoons):
             self.other_supervisor_since = None
             return False
@@ -251,7 +249,13 @@ class Supervisor:
         )
 
     def start_inputs_when_matched(self) -> None:
-        if time.monotonic() < self.config_sent_at + OTHERS_DISCOVERY:
+        """The inputs go out once every vehicle of this run has sent its step 0 and every endpoint is matched.
+
+        Matched alone is not enough: another platoon's vehicles in this namespace match every endpoint at once, so a
+        second platoon's supervisor started before discovery showed it the other supervisor (2 of 4 tries). Its own
+        vehicles' step 0 (this run's ID) comes only once they are up, by when discovery has shown the other one.
+        """
+        if self.step_counts[0] < self.config.params.N:
             return
         if self.status is None and self.another_platoon_unexplained():
             return
