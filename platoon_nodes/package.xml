@@ -7,16 +7,25 @@
   <maintainer email="platoon@example.org">platoon developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Every module the nodes, the launcher and the launch file import (tests/nodes/test_package.py checks it). -->
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>platoon_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <!-- The ROS-free core, a plain Python package: pip install ./platoon_core (its own dependencies are in its pyproject.toml). -->
+  <exec_depend>platoon_core</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- Only for the live view (the foxglove option of spawn_platoon.py and replay_bag.py): pip install foxglove-sdk. -->
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

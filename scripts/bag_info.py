@@ -21,9 +21,16 @@ from _venv import ensure_venv
 
 ensure_venv()
 
-import yaml  # noqa: E402
 from platoon_core.bag import CONFIG_TYPE, typestore  # noqa: E402
-from platoon_core.bagread import CDR_ERRORS, BagContents, BagError, bag_file, read_metadata  # noqa: E402
+from platoon_core.bagread import (  # noqa: E402
+    CDR_ERRORS,
+    BagContents,
+    BagError,
+    bag_file,
+    offered_profiles,
+    read_metadata,
+    recorded_topics,
+)
 
 
 def describe(directory: Path) -> dict[str, Any]:
@@ -43,10 +50,7 @@ def describe(directory: Path) -> dict[str, Any]:
                 config = {"undecodable": True}
                 continue
             config = {k: _plain(getattr(message, k)) for k in message.__dataclass_fields__ if k not in ("header", "__msgtype__")}
-    qos = {
-        t["topic_metadata"]["name"]: _qos(t["topic_metadata"].get("offered_qos_profiles", ""))
-        for t in metadata.get("topics_with_message_count", [])
-    }
+    qos = {topic.get("name"): _qos(offered_profiles(topic)) for topic in recorded_topics(metadata)}
     custom = metadata["custom_data"]
     return {
         "path": str(directory),
@@ -68,14 +72,16 @@ def describe(directory: Path) -> dict[str, Any]:
 
 
 def _plain(value: Any) -> Any:
+    """A config field as JSON has it: arrays as lists, builtin_interfaces/Time as nanoseconds."""
+    if hasattr(value, "nanosec"):
+        return int(value.sec) * 1_000_000_000 + int(value.nanosec)
     return value.tolist() if hasattr(value, "tolist") else value
 
 
-def _qos(text: str) -> str:
-    try:
-        profile = (yaml.safe_load(text) or [{}])[0]
-    except yaml.YAMLError:
+def _qos(profiles: list[dict[str, Any]]) -> str:
+    if not profiles:
         return ""
+    profile = profiles[0]
     return (
         f"{profile.get('reliability', '?')}, {profile.get('durability', '?')}, {profile.get('history', '?')}({profile.get('depth', '?')})"
     )

@@ -117,6 +117,13 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
         fig.colorbar(sc, label="N_stab (11 = more than 10)")
         ax.plot([0, 1, 2], [0, 1, 1], "r-", label="hd = hp, hd < 1")
         ax.set(xlabel="hp", ylabel="hd")
+    elif command == "critical-length":
+        for hp in sorted({r["hp"] for r in rows}):
+            sel = [r for r in rows if r["hp"] == hp]
+            lengths = [n_max + 1 if r["n_stab"] is None else r["n_stab"] for r in sel]
+            ax.plot([r["hd"] for r in sel], lengths, "o-", label=f"hp = {hp:g}")
+        ax.axhline(n_max + 1, color="k", linestyle=":", label=f"stable up to n_max = {n_max}")
+        ax.set(xlabel="hd", ylabel="N_stab")
     else:
         for key in ("hinf", "h2"):
             ax.loglog([r["N"] for r in rows], [r[key] for r in rows], "o-", label=key)

@@ -9,6 +9,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import yaml
@@ -16,6 +17,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from platoon_core.bag import typestore
 from rosbags.highlevel import AnyReader
+
+from tests.rosbag2_rules import rosbag2_violations
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
@@ -64,6 +67,8 @@ def alive(pid: int) -> bool:
 
 
 def assert_readable_by_rosbags_and_mcap(directory: Path) -> int:
+    """Every message decodes with rosbags and with the mcap library, and the bag keeps every rule of rosbag2 kilted."""
+    assert rosbag2_violations(directory) == []
     with AnyReader([directory], default_typestore=typestore()) as reader:
         count = sum(1 for connection, _, raw in reader.messages() if reader.deserialize(raw, connection.msgtype) is not None)
     with open(next(directory.glob("*.mcap")), "rb") as stream:
@@ -130,3 +135,47 @@ def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) 
             pass
         time.sleep(0.2)
     raise AssertionError("the run made no progress")
+
+
+def assert_one_time_base(directory: Path) -> None:
+    """Every message of the bag on the run's one clock, and in the lane frame.
+
+    Lockstep (and reference): log time = header stamp = the simulated time the message stands for (a state or
+    /clock at step * dt, a disturbance at its first step, the config at 0), the log times spanning the simulated
+    duration, the poses at POSES_RATE_HZ of simulated time with the states' positions. Realtime: stamps and log
+    times on the wall clock, a message logged after it was stamped.
+    """
+    from platoon_core.bagread import BagContents, bag_file, read_run
+    from platoon_core.contract import pose_steps
+
+    run = read_run(directory)
+    config = run.config
+    lockstep = config.mode == "lockstep"
+    stamps: dict[str, list[tuple[int, int]]] = {}
+    poses: list[tuple[int, Any]] = []
+    for topic, msgtype, log_time, data in BagContents(bag_file(directory)).messages():
+        message: Any = typestore().deserialize_cdr(data, msgtype)
+        header = message.clock if msgtype == "rosgraph_msgs/msg/Clock" else message.header.stamp
+        stamp = header.sec * 10**9 + header.nanosec
+        stamps.setdefault(msgtype.rsplit("/", 1)[1], []).append((stamp, log_time))
+        if msgtype != "rosgraph_msgs/msg/Clock":
+            assert message.header.frame_id == "platoon", f"{topic}: frame_id {message.header.frame_id!r}"
+        if hasattr(message, "step"):
+            assert message.run_id == config.run_id, topic
+            if lockstep:
+                assert stamp == round(message.step * config.dt * 1e9), f"{topic} step {message.step}: stamped {stamp}"
+        if msgtype.endswith("PoseArray"):
+            poses.append((stamp, [p.position.x for p in message.poses]))
+    pairs = [pair for values in stamps.values() for pair in values]
+    if lockstep:
+        assert all(stamp == log for stamp, log in pairs), [(kind, v[:3]) for kind, v in stamps.items()]
+        logs = [log for _, log in pairs]
+        assert min(logs) == 0 and max(logs) == round(config.num_steps * config.dt * 1e9), "the log spans the simulated run"
+        assert stamps["PlatoonConfig"] == [(0, 0)]
+        expected = pose_steps(config.dt, 0, config.num_steps)
+        assert [stamp for stamp, _ in poses] == [round(k * config.dt * 1e9) for k in expected], "poses at 10 Hz of sim time"
+        for (_, xs), k in zip(poses, expected):
+            assert np.array_equal(xs, run.states["position"][:, k]), f"poses of step {k}"
+    else:
+        assert all(log >= stamp > 1e18 for kind, values in stamps.items() if kind != "PlatoonConfig" for stamp, log in values)
+        assert max(log - stamp for stamp, log in pairs) < 5e9, "logged within seconds of being stamped"

@@ -36,12 +36,17 @@ def dump_yaml(data: Any) -> str:
 
 STORE = Stores.ROS2_KILTED
 METADATA_VERSION = 9
+#: Name of the MCAP metadata record with the bag's metadata, and its one key (rosbag2_storage_mcap).
+ROSBAG2_METADATA = "rosbag2"
 INFINITE = {"sec": 9223372036, "nsec": 854775807}
 STATE_TYPE = "platoon_msgs/msg/VehicleState"
 DISTURBANCE_TYPE = "platoon_msgs/msg/Disturbance"
 CONFIG_TYPE = "platoon_msgs/msg/PlatoonConfig"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 POSES_TYPE = "geometry_msgs/msg/PoseArray"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+#: keep_last depth of /diagnostics: what diagnostic_updater and its aggregators use.
+DIAGNOSTICS_DEPTH = 10
 
 
 def msg_directories() -> list[Path]:
@@ -71,6 +76,14 @@ def typestore() -> Typestore:
     return _TYPESTORE
 
 
+def type_description_hash(msgtype: str) -> str:
+    """rosidl's RIHS01 hash of a type, as rosbag2 records it (``RIHS01_`` and 64 hex digits)."""
+    return _TYPE_HASHES.get(msgtype) or _TYPE_HASHES.setdefault(msgtype, typestore().hash_rihs01(msgtype))
+
+
+_TYPE_HASHES: dict[str, str] = {}
+
+
 @dataclass(frozen=True)
 class Qos:
     """The QoS a topic is offered with, as rosbag2 records it."""
@@ -80,8 +93,9 @@ class Qos:
     depth: int = 10
     history: str = "keep_last"
 
-    def to_yaml(self) -> str:
-        profile = {
+    def profile(self) -> dict[str, Any]:
+        """The profile as rosbag2 (metadata version 9) writes it: policies by name, durations as sec/nsec."""
+        return {
             "history": self.history,
             "depth": self.depth,
             "reliability": self.reliability,
@@ -92,7 +106,10 @@ class Qos:
             "liveliness_lease_duration": INFINITE,
             "avoid_ros_namespace_conventions": False,
         }
-        return yaml.safe_dump([profile], sort_keys=False)
+
+    def to_yaml(self) -> str:
+        """The list of profiles as text, the form of an MCAP channel's ``offered_qos_profiles``."""
+        return yaml.safe_dump([self.profile()], sort_keys=False)
 
 
 #: Chunks are closed at this many bytes: a writer killed without warning loses at most the open chunk.
@@ -104,12 +121,14 @@ LOW_SPACE = 4 * CHUNK_SIZE + (1 << 20)
 class BagWriter:
     """A rosbag2-layout MCAP bag written from serialized messages."""
 
-    def __init__(self, directory: str | Path, chunk_size: int = CHUNK_SIZE, compression: bool = True) -> None:
+    def __init__(
+        self, directory: str | Path, chunk_size: int = CHUNK_SIZE, compression: bool = True, file_name: str | None = None
+    ) -> None:
         self.directory = Path(directory)
         if self.directory.exists() and any(self.directory.iterdir()):
             raise FileExistsError(f"bag directory {self.directory} exists and is not empty")
         self.directory.mkdir(parents=True, exist_ok=True)
-        self.file_name = f"{self.directory.name}_0.mcap"
+        self.file_name = file_name or f"{self.directory.name}_0.mcap"  # rosbag2's name for the first file of a bag
         # "x": the file is claimed atomically; of two writers started at once on one directory, one fails here
         self._stream = open(self.directory / self.file_name, "xb")  # noqa: SIM115 - open for the writer's lifetime
         self._writer = Writer(
@@ -138,18 +157,20 @@ class BagWriter:
         if msgtype not in self._schemas:
             definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
             self._schemas[msgtype] = self._writer.register_schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+        type_hash = type_description_hash(msgtype)
+        # the channel metadata rosbag2's MCAP plugin writes (MCAPStorage::create_topic)
         self._channels[topic] = self._writer.register_channel(
             topic=topic,
             message_encoding="cdr",
             schema_id=self._schemas[msgtype],
-            metadata={"offered_qos_profiles": qos.to_yaml()},
+            metadata={"offered_qos_profiles": qos.to_yaml(), "topic_type_hash": type_hash},
         )
         self._topics[topic] = {
             "name": topic,
             "type": msgtype,
             "serialization_format": "cdr",
-            "offered_qos_profiles": qos.to_yaml(),
-            "type_description_hash": "",
+            "offered_qos_profiles": [qos.profile()],
+            "type_description_hash": type_hash,
         }
         self._counts[topic] = 0
 
@@ -237,8 +258,11 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        self._writer.finish()
-        self._stream.close()
         self.custom["status"] = status
         self.custom.update({k: str(v) for k, v in (details or {}).items()})
+        # rosbag2 keeps its metadata in the MCAP too (MCAPStorage::update_metadata), so that a bare .mcap is self-describing
+        serialized = dump_yaml(self.metadata()["rosbag2_bagfile_information"])
+        self._writer.add_metadata(ROSBAG2_METADATA, {"serialized_metadata": serialized})
+        self._writer.finish()
+        self._stream.close()
         self.write_metadata()

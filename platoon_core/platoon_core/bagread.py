@@ -17,6 +17,8 @@ from mcap.exceptions import EndOfFile, InvalidMagic, McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Footer, Message, Schema
 from mcap.stream_reader import CRCValidationError, StreamReader
+from rosbags.rosbag2.errors import ReaderError
+from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 from rosbags.serde import SerdeError
 
 from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestore
@@ -78,7 +80,7 @@ class RecordedRun:
 
     def raw_of_type(self, msgtype: str) -> list[bytes]:
         """Every recorded message of one type, topic by topic."""
-        return [data for topic, ty in self.types.items() if ty == msgtype for data in self.raw[topic]]
+        return [data for topic, ty in self.types.items() if ty == msgtype for data in self.raw.get(topic, [])]
 
     def trajectory(self) -> Trajectory:
         """The recorded run as a :class:`Trajectory` (inputs shifted back to their interval)."""
@@ -191,6 +193,27 @@ def read_metadata(path: Path) -> dict[str, Any]:
     return metadata
 
 
+def offered_profiles(topic_metadata: dict[str, Any]) -> list[dict[str, Any]]:
+    """A topic's recorded QoS profiles in the version-9 form, from either form rosbag2 writes.
+
+    Version 9 writes a YAML list of profiles with policies by name; version 8 and
+    earlier (and MCAP channel metadata) a YAML string, with policies as numbers
+    up to version 8. rosbags parses both; a profile that is not valid is left out.
+    """
+    try:
+        return dump_qos_v9(parse_qos(topic_metadata.get("offered_qos_profiles") or []))  # type: ignore[return-value]
+    except (ReaderError, KeyError, TypeError, ValueError, AttributeError):
+        return []
+
+
+def recorded_topics(metadata: dict[str, Any]) -> list[dict[str, Any]]:
+    """The topic_metadata entries of a bag's metadata (any that are not mappings left out)."""
+    entries = metadata.get("topics_with_message_count") or []
+    if not isinstance(entries, list):
+        return []
+    return [e["topic_metadata"] for e in entries if isinstance(e, dict) and isinstance(e.get("topic_metadata"), dict)]
+
+
 def decode_config(path: Path, data: bytes) -> RunConfig:
     """The run a recorded PlatoonConfig describes; BagError if it is not one or describes no valid run."""
     try:
@@ -265,7 +288,7 @@ def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[
         for connection, _, data in reader.messages(connections=connections):
             msg: Any = reader.deserialize(data, connection.msgtype)
             i, k = int(msg.index), int(msg.step)
-            usable = msg.header.frame_id == config.run_id and i == topic_index(connection.topic, N) and k <= K
+            usable = msg.run_id == config.run_id and i == topic_index(connection.topic, N) and k <= K
             if not (usable and np.isfinite(msg.position) and np.isfinite(msg.velocity)):
                 continue
             counts[i, k] += 1

@@ -1,8 +1,9 @@
 """Bulk CDR encoding and decoding of the fixed-size platoon messages with numpy.
 
-Within one run every VehicleState (and every Disturbance) has the same size,
-because header.frame_id always holds the run ID; a structured dtype then maps a
-whole array of messages at once, instead of one Python object per message.
+Within one run every VehicleState (and every Disturbance) has the same size:
+header.frame_id is always FRAME_ID and run_id always the run's ID; a structured
+dtype then maps a whole array of messages at once, instead of one Python object
+per message.
 Byte layout: XCDR1 little-endian, 4-byte encapsulation header, natural
 alignment of each primitive relative to the end of that header.
 """
@@ -16,6 +17,13 @@ import numpy.typing as npt
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 
+#: header.frame_id of every platoon message: the lane frame, x along the direction of travel (REP 103).
+FRAME_ID = "platoon"
+_FRAME = struct.pack("<I", len(FRAME_ID) + 1) + FRAME_ID.encode() + b"\0"
+#: Where run_id's length is: after the encapsulation, the stamp and the frame_id (4-aligned as it is, no padding).
+_RUN_ID_AT = 12 + len(_FRAME)
+assert (_RUN_ID_AT - 4) % 4 == 0, "a frame_id that needs padding before run_id"
+
 STATE_FIELDS = ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error")
 
 
@@ -23,21 +31,23 @@ def _align(offset: int, size: int) -> int:
     return (offset + size - 1) // size * size
 
 
-def _header_layout(frame_id_length: int) -> tuple[list[tuple[str, str, int]], int]:
-    """Fields of encapsulation + std_msgs/Header, and the offset after them."""
-    string_bytes = frame_id_length + 1  # terminating NUL
+def _header_layout(run_id_length: int) -> tuple[list[tuple[str, str, int]], int]:
+    """Fields of encapsulation + std_msgs/Header + run_id, and the offset after them."""
+    run_id_at = _RUN_ID_AT
     fields = [
         ("encapsulation", "V4", 0),
         ("sec", "<i4", 4),
         ("nanosec", "<u4", 8),
         ("frame_id_size", "<u4", 12),
-        ("frame_id", f"S{string_bytes}", 16),
+        ("frame_id", f"S{len(FRAME_ID) + 1}", 16),
+        ("run_id_size", "<u4", run_id_at),
+        ("run_id", f"S{run_id_length + 1}", run_id_at + 4),  # with its terminating NUL
     ]
-    return fields, 12 + string_bytes  # body offset (excluding the 4 encapsulation bytes)
+    return fields, run_id_at + 4 + run_id_length + 1 - 4  # body offset (excluding the 4 encapsulation bytes)
 
 
-def _dtype(frame_id_length: int, body: list[tuple[str, str, int]]) -> np.dtype:
-    fields, offset = _header_layout(frame_id_length)
+def _dtype(run_id_length: int, body: list[tuple[str, str, int]]) -> np.dtype:
+    fields, offset = _header_layout(run_id_length)
     names, formats, offsets = [f[0] for f in fields], [f[1] for f in fields], [f[2] for f in fields]
     for name, fmt, size in body:
         offset = _align(offset, size)
@@ -48,28 +58,32 @@ def _dtype(frame_id_length: int, body: list[tuple[str, str, int]]) -> np.dtype:
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + offset})
 
 
-def vehicle_state_dtype(frame_id_length: int) -> np.dtype:
+def vehicle_state_dtype(run_id_length: int) -> np.dtype:
     """dtype of one serialized platoon_msgs/VehicleState."""
-    return _dtype(frame_id_length, [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS])
+    return _dtype(run_id_length, [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS])
 
 
-def disturbance_dtype(frame_id_length: int) -> np.dtype:
+def disturbance_dtype(run_id_length: int) -> np.dtype:
     """dtype of one serialized platoon_msgs/Disturbance."""
-    return _dtype(frame_id_length, [("index", "<u4", 4), ("step", "<u8", 8), ("last_step", "<u8", 8), ("force", "<f8", 8)])
+    return _dtype(run_id_length, [("index", "<u4", 4), ("step", "<u8", 8), ("last_step", "<u8", 8), ("force", "<f8", 8)])
 
 
-def frame_id_length(message: bytes) -> int:
-    """Length of header.frame_id (without NUL) of a serialized message with a Header first."""
-    return int(np.frombuffer(message, dtype="<u4", count=1, offset=12)[0]) - 1
+def run_id_length(message: bytes) -> int:
+    """Length of run_id (without NUL) of a serialized platoon message; -1 if its header is not the platoon frame's."""
+    if len(message) < _RUN_ID_AT + 4 or message[12:_RUN_ID_AT] != _FRAME:
+        return -1
+    return int(np.frombuffer(message, dtype="<u4", count=1, offset=_RUN_ID_AT)[0]) - 1
 
 
-def empty(dtype: np.dtype, count: int, frame_id: str) -> npt.NDArray[np.void]:
-    """Zeroed records with the encapsulation and frame_id already filled in."""
+def empty(dtype: np.dtype, count: int, run_id: str) -> npt.NDArray[np.void]:
+    """Zeroed records with the encapsulation, frame_id and run_id already filled in."""
     records = np.zeros(count, dtype=dtype)
     records["encapsulation"] = np.frombuffer(ENCAPSULATION, dtype="V4")[0]
-    if "frame_id" in (dtype.names or ()):
-        records["frame_id_size"] = len(frame_id) + 1
-        records["frame_id"] = frame_id.encode()
+    if "run_id" in (dtype.names or ()):
+        records["frame_id_size"] = len(FRAME_ID) + 1
+        records["frame_id"] = FRAME_ID.encode()
+        records["run_id_size"] = len(run_id.encode()) + 1
+        records["run_id"] = run_id.encode()
     return records
 
 
@@ -78,25 +92,26 @@ class RunCodec:
 
     Decoding to and from rclpy message objects costs more than the control law
     itself; the nodes read and write the serialized bytes instead. A message is
-    accepted only if its size, encapsulation and frame_id (the run ID) are this
+    accepted only if its size, encapsulation, frame_id and run ID are this
     run's: anything else on the wire, garbage included, is rejected before a
     field is read.
     """
 
-    def __init__(self, dtype: np.dtype, frame_id: str) -> None:
-        encoded = frame_id.encode()
+    def __init__(self, dtype: np.dtype, run_id: str) -> None:
         self.size = dtype.itemsize
         self._prefix = ENCAPSULATION
-        self._frame_id = struct.pack("<I", len(encoded) + 1) + encoded + b"\0"
-        self._template = empty(dtype, 1, frame_id).tobytes()
+        self._template = empty(dtype, 1, run_id).tobytes()
+        # frame_id and run_id (with their lengths and NULs): the same bytes in every message of the run
+        self._ids_at = 12
+        self._ids = self._template[self._ids_at : _RUN_ID_AT + 4 + len(run_id.encode()) + 1]
         self._index_at = dtype.fields["index"][1]  # type: ignore[index]
         self._step_at = dtype.fields["step"][1]  # type: ignore[index]
         self._index = struct.Struct("<I")
         self._stamp = struct.Struct("<iI")
 
     def belongs(self, data: bytes) -> bool:
-        """True if ``data`` has this run's size, encapsulation and frame_id."""
-        return len(data) == self.size and data[:4] == self._prefix and data[12 : 12 + len(self._frame_id)] == self._frame_id
+        """True if ``data`` has this run's size, encapsulation, frame_id and run ID."""
+        return len(data) == self.size and data[:4] == self._prefix and data[self._ids_at : self._ids_at + len(self._ids)] == self._ids
 
     def _encode(self, stamp_ns: int, index: int, body: struct.Struct, values: tuple[int | float, ...]) -> bytes:
         buffer = bytearray(self._template)
@@ -109,8 +124,8 @@ class RunCodec:
 class StateCodec(RunCodec):
     """platoon_msgs/VehicleState of one run."""
 
-    def __init__(self, frame_id: str) -> None:
-        super().__init__(vehicle_state_dtype(len(frame_id.encode())), frame_id)
+    def __init__(self, run_id: str) -> None:
+        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id)
         self._body = struct.Struct("<Q" + "d" * len(STATE_FIELDS))  # step, then the contiguous float64 fields
 
     def decode(self, data: bytes) -> tuple[int, int, float, float]:
@@ -127,8 +142,8 @@ class StateCodec(RunCodec):
 class DisturbanceCodec(RunCodec):
     """platoon_msgs/Disturbance of one run."""
 
-    def __init__(self, frame_id: str) -> None:
-        super().__init__(disturbance_dtype(len(frame_id.encode())), frame_id)
+    def __init__(self, run_id: str) -> None:
+        super().__init__(disturbance_dtype(len(run_id.encode())), run_id)
         self._body = struct.Struct("<QQd")  # step, last_step, force
 
     def decode(self, data: bytes) -> tuple[int, int, int, float]:
@@ -147,16 +162,43 @@ CLOCK_DTYPE = np.dtype(
 )
 
 
+def poses_dtype(count: int) -> np.dtype:
+    """dtype of one serialized geometry_msgs/PoseArray of ``count`` poses in the platoon frame."""
+    poses_at = 4 + _align(_RUN_ID_AT + 4 - 4, 8)  # after the sequence length, float64-aligned
+    return np.dtype(
+        {
+            "names": ["encapsulation", "sec", "nanosec", "frame_id_size", "frame_id", "poses_size", "poses"],
+            "formats": ["V4", "<i4", "<u4", "<u4", f"S{len(FRAME_ID) + 1}", "<u4", ("<f8", (count, 7))],  # position, orientation
+            "offsets": [0, 4, 8, 12, 16, _RUN_ID_AT, poses_at],
+            "itemsize": poses_at + 56 * count,
+        }
+    )
+
+
+def encode_poses(stamp_ns: npt.NDArray[np.int64], positions: npt.NDArray[np.float64]) -> npt.NDArray[np.void]:
+    """PoseArrays, one per row of ``positions`` (x along the lane, identity orientations), stamped ``stamp_ns``."""
+    rows, count = positions.shape
+    records = np.zeros(rows, dtype=poses_dtype(count))
+    records["encapsulation"] = np.frombuffer(ENCAPSULATION, dtype="V4")[0]
+    records["frame_id_size"] = len(FRAME_ID) + 1
+    records["frame_id"] = FRAME_ID.encode()
+    records["poses_size"] = count
+    records["poses"][:, :, 0] = positions
+    records["poses"][:, :, 6] = 1.0
+    set_stamp(records, stamp_ns)
+    return records
+
+
 def decode(messages: list[bytes], kind: str = "state") -> npt.NDArray[np.void]:
     """Decode equally sized serialized messages in one go."""
     if not messages:
         return np.zeros(0, dtype=vehicle_state_dtype(0))
-    if len(messages[0]) < 16 or not 0 <= (length := frame_id_length(messages[0])) <= len(messages[0]) - 16:
-        raise ValueError(f"a {len(messages[0])}-byte message is no {kind} message (its frame_id does not fit in it)")
+    if not 0 <= (length := run_id_length(messages[0])) <= len(messages[0]):
+        raise ValueError(f"a {len(messages[0])}-byte message is no {kind} message (no platoon frame_id, or a run_id that does not fit)")
     dtype = vehicle_state_dtype(length) if kind == "state" else disturbance_dtype(length)
     blob = b"".join(messages)
     if len(blob) != dtype.itemsize * len(messages):
-        raise ValueError(f"messages are not all {dtype.itemsize}-byte {kind} messages with one frame_id length")
+        raise ValueError(f"messages are not all {dtype.itemsize}-byte {kind} messages with one run_id length")
     return np.frombuffer(blob, dtype=dtype)
 
 

@@ -24,6 +24,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
 
 #: Lockstep flow control: the leader leads the slowest vehicle by at most this many steps (``--window``).
 DEFAULT_WINDOW = 8
@@ -32,6 +36,8 @@ DEFAULT_WINDOW = 8
 DISTURBANCE_HORIZON = 64
 #: Realtime mode: seconds of samples a reader may fall behind before its history overwrites them.
 REALTIME_BACKLOG = 5.0
+#: /platoon/poses, for viewers, goes out at this rate of the run's clock (the simulation clock in lockstep).
+POSES_RATE_HZ = 10.0
 #: Extra history beyond each bound: the bounds are exact, and a margin costs a few hundred bytes a topic.
 MARGIN = 16
 
@@ -77,3 +83,19 @@ class StreamContract:
         if self.realtime_dt is None:
             return depth
         return max(depth, math.ceil(REALTIME_BACKLOG / self.realtime_dt))
+
+
+def pose_steps(dt: float, first: int, last: int) -> npt.NDArray[np.int64]:
+    """The steps in [first, last] at which poses go out: step 0, and each first step of a new 1/POSES_RATE_HZ period."""
+    steps = np.arange(max(first, 0), last + 1, dtype=np.int64)
+    return steps[(steps == 0) | (_period(steps, dt) > _period(steps - 1, dt))]
+
+
+def is_pose_step(step: int, dt: float) -> bool:
+    """``step in pose_steps(dt, step, step)``, for one step at a time."""
+    return step == 0 or bool(_period(np.int64(step), dt) > _period(np.int64(step - 1), dt))
+
+
+def _period(steps: Any, dt: float) -> Any:
+    """The 1/POSES_RATE_HZ period a step's time falls in (a step that ends on a boundary counts as the next one)."""
+    return np.floor(steps * (dt * POSES_RATE_HZ) + 1e-9)

@@ -11,9 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from platoon_core.bagread import BagContents, BagError, bag_file, read_metadata
+from platoon_core.bagread import BagContents, BagError, bag_file, offered_profiles, read_metadata, recorded_topics
 
 
 @dataclass(frozen=True)
@@ -55,12 +53,8 @@ def load(
     """The messages to replay (sorted by log time), the topics they go to, and why the file was cut short (if it was)."""
     metadata = read_metadata(directory)
     qos: dict[str, dict[str, Any]] = {}
-    for entry in metadata.get("topics_with_message_count", []):
-        topic = entry["topic_metadata"]
-        try:
-            qos[topic["name"]] = (yaml.safe_load(topic.get("offered_qos_profiles", "")) or [{}])[0]
-        except yaml.YAMLError:
-            qos[topic["name"]] = {}
+    for topic in recorded_topics(metadata):
+        qos[str(topic.get("name"))] = (offered_profiles(topic) or [{}])[0]
     keep_pattern = re.compile(include) if include else None
     drop_pattern = re.compile(exclude) if exclude else None
     remaps = remaps or {}

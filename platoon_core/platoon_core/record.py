@@ -7,15 +7,29 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, BagWriter, Qos, typestore
-from platoon_core.cdr import CLOCK_DTYPE, disturbance_dtype, empty, set_stamp, vehicle_state_dtype
+from platoon_core.bag import (
+    CONFIG_TYPE,
+    DIAGNOSTICS_DEPTH,
+    DIAGNOSTICS_TOPIC,
+    DIAGNOSTICS_TYPE,
+    DISTURBANCE_TYPE,
+    POSES_TYPE,
+    STATE_TYPE,
+    BagWriter,
+    Qos,
+    typestore,
+)
+from platoon_core.cdr import CLOCK_DTYPE, FRAME_ID, disturbance_dtype, empty, encode_poses, set_stamp, vehicle_state_dtype
+from platoon_core.contract import pose_steps
+from platoon_core.foxglove_layout import write_layout
 from platoon_core.run import RunConfig, disturbance_segments
 from platoon_core.simulate import Trajectory
 
 NAMESPACE = "/platoon"
 
 
-def _serialize_config(config: RunConfig, stamp_ns: int) -> bytes:
+def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes:
+    """The run's PlatoonConfig, stamped ``stamp_ns`` on the run's clock, started at ``started_ns`` (wall clock)."""
     store = typestore()
     Header = store.types["std_msgs/msg/Header"]
     Time = store.types["builtin_interfaces/msg/Time"]
@@ -23,33 +37,40 @@ def _serialize_config(config: RunConfig, stamp_ns: int) -> bytes:
     fields = config.to_message_fields()
     for key in ("r", "a", "m", "spacing"):
         fields[key] = np.asarray(fields[key], dtype=np.float64)
-    header = Header(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000), frame_id=config.run_id)
-    return bytes(store.serialize_cdr(Config(header=header, **fields), CONFIG_TYPE))
+    header = Header(stamp=Time(*divmod(stamp_ns, 1_000_000_000)), frame_id=FRAME_ID)
+    started = Time(*divmod(started_ns, 1_000_000_000))
+    return bytes(store.serialize_cdr(Config(header=header, started=started, **fields), CONFIG_TYPE))
 
 
 def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
-    """Record ``trajectory`` with the topics, types, QoS and layout of a lockstep run."""
+    """Record ``trajectory`` with the topics, types, QoS, layout and clock of a lockstep run.
+
+    Every message is logged at the time it stands for on the simulation clock, as the network's recorder logs
+    them: the config at 0, the states and /clock of step k at k * dt, a disturbance segment at its first step,
+    the poses at POSES_RATE_HZ of simulated time.
+    """
     N, K = config.params.N, trajectory.num_steps
     contract = config.contract
     states_qos = Qos(reliability="reliable", durability="transient_local", depth=contract.state_depth)
     disturbances_qos = Qos(reliability="reliable", durability="transient_local", depth=contract.disturbance_depth)
     bag = BagWriter(directory)
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
+    write_layout(bag.directory, N, NAMESPACE)
     bag.add_topic(f"{NAMESPACE}/config", CONFIG_TYPE, Qos(durability="transient_local", depth=1))
     bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", Qos(depth=10))
     bag.add_topic(f"{NAMESPACE}/leader/state", STATE_TYPE, states_qos)
     for i in range(1, N + 1):
         bag.add_topic(f"{NAMESPACE}/vehicle_{i}/state", STATE_TYPE, states_qos)
         bag.add_topic(f"{NAMESPACE}/vehicle_{i}/disturbance", DISTURBANCE_TYPE, disturbances_qos)
-    start = time.time_ns()
-    times = start + np.round(trajectory.time * 1e9).astype(np.int64)
-    sim_ns = np.round(trajectory.time * 1e9).astype(np.int64)
-    bag.write(f"{NAMESPACE}/config", start, _serialize_config(config, start))
+    bag.add_topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, Qos(depth=DIAGNOSTICS_DEPTH))  # no node runs, none reports
+    bag.add_topic(f"{NAMESPACE}/poses", POSES_TYPE, Qos(depth=1))
+    times = np.round(trajectory.time * 1e9).astype(np.int64)
+    bag.write(f"{NAMESPACE}/config", 0, serialize_config(config, 0, time.time_ns()))
 
-    states = empty(vehicle_state_dtype(len(config.run_id)), (K + 1) * (N + 1), config.run_id).reshape(K + 1, N + 1)
+    states = empty(vehicle_state_dtype(len(config.run_id.encode())), (K + 1) * (N + 1), config.run_id).reshape(K + 1, N + 1)
     states["index"] = np.arange(N + 1)[None, :]
     states["step"] = np.arange(K + 1)[:, None]
-    set_stamp(states, np.broadcast_to(sim_ns[:, None], (K + 1, N + 1)))
+    set_stamp(states, np.broadcast_to(times[:, None], (K + 1, N + 1)))
     states["position"][:, 0], states["velocity"][:, 0], states["acceleration"][:, 0] = trajectory.leader.T
     states["position"][:, 1:] = trajectory.position
     states["velocity"][:, 1:] = trajectory.velocity
@@ -58,23 +79,30 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / config.params.m
     states["spacing_error"][1:, 1:] = trajectory.spacing_error
     clock = empty(CLOCK_DTYPE, K + 1, "")
-    set_stamp(clock, sim_ns)
+    set_stamp(clock, times)
+    pose_at = pose_steps(config.dt, 0, K)
+    poses = encode_poses(times[pose_at], states["position"][pose_at])
+    next_pose = 0
 
     blocks = dict(config.disturbance_blocks())
-    dist_dtype = disturbance_dtype(len(config.run_id))
+    dist_dtype = disturbance_dtype(len(config.run_id.encode()))
     for k in range(K + 1):
         t = int(times[k])
         if k in blocks and k < K:
             segments = disturbance_segments(trajectory.disturbance[k : blocks[k]], k)
             records = empty(dist_dtype, len(segments), config.run_id)
-            set_stamp(records, np.full(len(segments), t))
             for record, (index, first, last, force) in zip(records, segments):
                 record["index"], record["step"], record["last_step"], record["force"] = index, first, last, force
-                bag.write(f"{NAMESPACE}/vehicle_{index}/disturbance", t, record.tobytes())
+            set_stamp(records, times[records["step"]])
+            for record in records:
+                bag.write(f"{NAMESPACE}/vehicle_{record['index']}/disturbance", int(times[record["step"]]), record.tobytes())
         bag.write("/clock", t, clock[k].tobytes())
         bag.write(f"{NAMESPACE}/leader/state", t, states[k, 0].tobytes())
         for i in range(1, N + 1):
             bag.write(f"{NAMESPACE}/vehicle_{i}/state", t, states[k, i].tobytes())
+        if next_pose < pose_at.size and pose_at[next_pose] == k:
+            bag.write(f"{NAMESPACE}/poses", t, poses[next_pose].tobytes())
+            next_pose += 1
     return bag
 
 

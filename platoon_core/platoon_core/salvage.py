@@ -12,23 +12,18 @@ from __future__ import annotations
 import os
 import shutil
 from pathlib import Path
+from typing import Any
 
-import yaml
-
-from platoon_core.bag import BagWriter, Qos, dump_yaml
-from platoon_core.bagread import BagContents, bag_file, read_metadata
+from platoon_core.bag import BagWriter, Qos
+from platoon_core.bagread import BagContents, bag_file, offered_profiles, read_metadata, recorded_topics
 
 
-def recorded_qos(metadata: dict[str, object]) -> dict[str, Qos]:
+def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:
     """Per topic, the QoS recorded in metadata.yaml."""
     result = {}
-    for entry in metadata.get("topics_with_message_count", []) or []:  # type: ignore[attr-defined]
-        topic = entry["topic_metadata"]
-        try:
-            profile = (yaml.safe_load(topic.get("offered_qos_profiles", "")) or [{}])[0]
-        except yaml.YAMLError:
-            profile = {}
-        result[topic["name"]] = Qos(
+    for topic in recorded_topics(metadata):
+        profile = (offered_profiles(topic) or [{}])[0]
+        result[str(topic.get("name"))] = Qos(
             reliability=profile.get("reliability", "reliable"),
             durability=profile.get("durability", "volatile"),
             depth=int(profile.get("depth", 10) or 10),
@@ -45,7 +40,7 @@ def salvage(directory: str | Path, status: str, message: str) -> int:
     qos = recorded_qos(metadata)
     work = directory / ".salvage"
     shutil.rmtree(work, ignore_errors=True)
-    writer = BagWriter(work)
+    writer = BagWriter(work, file_name=original.name)  # named as the original: its metadata says so
     contents = BagContents(original)
     for topic, msgtype, log_time, data in contents.messages():
         writer.add_topic(topic, msgtype, qos.get(topic, Qos()))
@@ -55,12 +50,6 @@ def salvage(directory: str | Path, status: str, message: str) -> int:
     writer.custom.update(custom)
     writer.close(status, {})
     os.replace(work / writer.file_name, original)
-    # the new metadata names the file as the original did
-    info = writer.metadata()
-    info["rosbag2_bagfile_information"]["relative_file_paths"] = [original.name]
-    info["rosbag2_bagfile_information"]["files"][0]["path"] = original.name
-    partial = directory / "metadata.yaml.part"
-    partial.write_text(dump_yaml(info))
-    os.replace(partial, directory / "metadata.yaml")
+    os.replace(work / "metadata.yaml", directory / "metadata.yaml")
     shutil.rmtree(work, ignore_errors=True)
     return writer.message_count

@@ -141,9 +141,13 @@ def _transfer_gain(params: PlatoonParams, omega: float) -> float:
     s = 1j * omega
     B = incidence(N)
     K = (s * s * sp.diags(params.m) + s * velocity_coupling(params) + position_coupling(params) @ B.T).tocsc()
-    if N <= 64:
+
+    def dense() -> float:
         G = -(B.T @ np.linalg.inv(K.toarray()))
         return float(np.linalg.svd(G, compute_uv=False)[0])
+
+    if N <= 256:  # measured: faster than the iterative solve, which also fails to converge for hp = 0 at N = 160
+        return dense()
     lu = spla.splu(K)
     BT = B.T.tocsr()
 
@@ -152,7 +156,10 @@ def _transfer_gain(params: PlatoonParams, omega: float) -> float:
         return np.asarray(lu.solve(np.asarray(BT.T @ y), trans="H"))
 
     operator = spla.LinearOperator((N, N), matvec=gram, dtype=complex)
-    value = spla.eigsh(operator, k=1, which="LM", tol=1e-10, return_eigenvectors=False)
+    try:
+        value = spla.eigsh(operator, k=1, which="LM", tol=1e-10, ncv=min(N, 32), return_eigenvectors=False)
+    except spla.ArpackNoConvergence:  # clustered top singular values (hp = 0, low frequencies): exact instead
+        return dense()
     return float(math.sqrt(abs(value[0])))
 
 

@@ -4,7 +4,13 @@
 # `last_step` inclusive, so that a constant (or zero) disturbance costs one
 # message per window instead of one per step. In lockstep mode a vehicle does
 # not compute step k+1 before it holds a disturbance covering step k.
+#
+# header.stamp is the time of `step` on the run's clock (see VehicleState);
+# header.frame_id is the lane frame, "platoon".
 std_msgs/Header header
+
+# ID of the run (as in PlatoonConfig).
+string run_id
 
 # Vehicle the force acts on (1..N).
 uint32 index

@@ -1,9 +1,14 @@
 # Everything needed to reinterpret a run offline. Published once by the
 # supervisor on /platoon/config (reliable, transient_local) and recorded.
+# header.stamp is the start of the run on its clock (0 in lockstep mode);
+# header.frame_id is the lane frame, "platoon".
 std_msgs/Header header
 
-# Unique ID of the run; every state message carries it in header.frame_id.
+# Unique ID of the run; every state and disturbance message carries it.
 string run_id
+# Wall-clock time the supervisor started the run. Of two platoons started
+# on one graph, the later one yields.
+builtin_interfaces/Time started
 # Version of the platoon software that produced the run.
 string software_version
 

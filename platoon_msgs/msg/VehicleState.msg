@@ -2,9 +2,13 @@
 # one control step. SI units; x runs along the lane in the direction of travel
 # (REP 103).
 #
-# header.stamp is the (sim) time of the step, t = step * dt in lockstep mode.
-# header.frame_id carries the run ID, so that a node never mixes two runs.
+# header.stamp is the time of the step on the run's clock: the simulation
+# clock t = step * dt in lockstep mode (as on /clock), the wall clock in
+# realtime mode. header.frame_id is the lane frame, "platoon".
 std_msgs/Header header
+
+# ID of the run (as in PlatoonConfig), so that a node never mixes two runs.
+string run_id
 
 # 0 = virtual leader, 1..N = vehicles from the front.
 uint32 index

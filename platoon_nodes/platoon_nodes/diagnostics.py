@@ -12,14 +12,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from platoon_core.bag import DIAGNOSTICS_TYPE
+from platoon_core.bag import DIAGNOSTICS_DEPTH, DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE
+from platoon_core.cdr import FRAME_ID
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-TOPIC = "/diagnostics"
+TOPIC = DIAGNOSTICS_TOPIC
 TYPE = DIAGNOSTICS_TYPE
 
 
-def qos(depth: int = 10) -> QoSProfile:
+def qos(depth: int = DIAGNOSTICS_DEPTH) -> QoSProfile:
     """Reliable, volatile, depth 10: what diagnostic_updater and its aggregators use.
 
     A reader's history is shared by every writer of the topic: the recorder, which hears all N vehicles at
@@ -32,7 +33,7 @@ def qos(depth: int = 10) -> QoSProfile:
 
 
 def status_array(name: str, run_id: str, message: str, values: Mapping[str, object], warn: bool, stamp: object) -> DiagnosticArray:
-    """One DiagnosticStatus named after the node; hardware_id is the run ID."""
+    """One DiagnosticStatus named after the node; hardware_id is the run ID, the stamp on the run's clock."""
     status = DiagnosticStatus(
         level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
         name=name,
@@ -42,5 +43,5 @@ def status_array(name: str, run_id: str, message: str, values: Mapping[str, obje
     )
     array = DiagnosticArray(status=[status])
     array.header.stamp = stamp
-    array.header.frame_id = run_id
+    array.header.frame_id = FRAME_ID
     return array

@@ -12,6 +12,8 @@ from typing import Any
 
 from platoon_core.bag import typestore
 
+from platoon_nodes.topics import CLOCK_TOPIC
+
 DEFAULT_PORT = 8765
 
 
@@ -36,13 +38,22 @@ def check_port(port: int | None) -> str | None:
 
 
 class FoxgloveBridge:
-    """A Foxglove WebSocket server with one channel per forwarded topic."""
+    """A Foxglove WebSocket server with one channel per forwarded topic.
 
-    def __init__(self, port: int = DEFAULT_PORT, name: str = "platoon") -> None:
+    With ``sim_time``, the server has Foxglove's Time capability and broadcasts
+    every /clock message as its time, so a lockstep run plays on its simulation
+    clock (Foxglove otherwise uses the wall clock as "now").
+    """
+
+    def __init__(self, port: int = DEFAULT_PORT, name: str = "platoon", sim_time: bool = False) -> None:
+        from foxglove.websocket import Capability
+
         import foxglove  # only when a live view is asked for: it costs start-up time otherwise
 
         self._foxglove = foxglove
-        self.server = foxglove.start_server(name=name, host="127.0.0.1", port=port)
+        self.sim_time = sim_time
+        capabilities = [Capability.Time] if sim_time else []
+        self.server = foxglove.start_server(name=name, host="127.0.0.1", port=port, capabilities=capabilities)
         self.channels: dict[str, Any] = {}
 
     @property
@@ -57,6 +68,8 @@ class FoxgloveBridge:
         self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr")
 
     def forward(self, topic: str, time_ns: int, data: bytes) -> None:
+        if self.sim_time and topic == CLOCK_TOPIC:
+            self.server.broadcast_time(time_ns)
         channel = self.channels.get(topic)
         if channel is not None:
             channel.log(bytes(data), log_time=time_ns)

@@ -23,10 +23,11 @@ from platoon_core.bagread import BagError
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.control import LocalGains
 from platoon_core.params import ParameterError
-from platoon_core.paths import claim_run_directory, release_run_directory
+from platoon_core.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 
+from platoon_core import foxglove_layout
 from platoon_nodes import foxglove_bridge, middleware, topics
 from platoon_nodes.process import parse_indices
 
@@ -70,6 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="how long the supervisor waits for every vehicle's first state (another host still starting; default 120)",
     )
     layout.add_argument("--quiet", action="store_true", help="no progress display")
+    layout.add_argument(
+        "--write-params",
+        metavar="FILE",
+        default=None,
+        help="write every node's parameters for this run to FILE and exit (for ros2 launch / ros2 run on a ROS 2 install)",
+    )
     return parser
 
 
@@ -131,12 +138,50 @@ def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, A
     return sections
 
 
+def run_parameters(args: argparse.Namespace, config: RunConfig, bag: Path) -> dict[str, Any]:
+    """Every node's parameters for a run started with ``args``: the config's, and the supervisor's watch settings."""
+    sections = node_parameters(config, bag, args.namespace)
+    supervisor = sections[f"{args.namespace}/supervisor"]["ros__parameters"]
+    supervisor.update(liveness_timeout=args.liveness_timeout, startup_timeout=args.startup_timeout)
+    if args.foxglove:
+        supervisor["foxglove_port"] = args.foxglove
+    return sections
+
+
+PARAMS_HEADER = """\
+# Parameters of every node of one platoon run, written by `spawn_platoon.py {flags}`.
+# On a ROS 2 install (platoon_msgs and platoon_nodes built in a colcon workspace):
+#   ros2 launch platoon_nodes platoon.launch.py params_file:={file}
+# or, node by node (several vehicles share a process; any split of 1..{N} works):
+#   ros2 run platoon_nodes supervisor --ros-args --params-file {file}
+#   ros2 run platoon_nodes vehicle --indices 1-{N} --ros-args --params-file {file}
+# The bag goes to the supervisor's `bag` parameter, relative to where the supervisor starts.
+"""
+
+
+def write_params(parser: argparse.ArgumentParser, args: argparse.Namespace, config: RunConfig, bag: Path) -> int:
+    """``--write-params FILE``: the run's params file, and nothing started."""
+    try:
+        target = check_output_file("write-params", args.write_params)
+    except ParameterError as error:
+        parser.error(f"argument --{error.name}: {error}")
+    flags = " ".join(sys.argv[1:]) if sys.argv[1:] else "..."
+    header = PARAMS_HEADER.format(flags=flags, file=target.name, N=config.params.N)
+    try:
+        target.write_text(header + params_yaml(run_parameters(args, config, bag)))
+    except OSError as error:
+        parser.error(f"argument --write-params: cannot write {target}: {error.strerror}")
+    if not args.quiet:
+        print(f"wrote the parameters of run {config.run_id} ({config.params.N} vehicles) to {target}")
+    return 0
+
+
 class _ParamsDumper(yaml.SafeDumper):
     """Quotes every string: rcl's params parser would read an unquoted ``6953719e167`` (a run ID) as a double."""
 
 
 def _quoted(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:
-    return dumper.represent_scalar("tag:yaml:org,2002:str", value, style='"')
+    return dumper.represent_scalar("tag:yaml.org,2002:str", value, style='"')
 
 
 _ParamsDumper.add_representer(str, _quoted)
@@ -145,6 +190,17 @@ _ParamsDumper.add_representer(str, _quoted)
 def params_yaml(sections: dict[str, Any]) -> str:
     """The params file's text, with types that rcl reads back as they were written."""
     return yaml.dump(sections, Dumper=_ParamsDumper, sort_keys=False)
+
+
+def launch_plan(namespace: str, indices: list[int], processes: int, supervisor: bool = True) -> list[tuple[str, list[str]]]:
+    """The processes of a platoon: (executable of platoon_nodes, its arguments before ``--ros-args``).
+
+    One plan for both ways to start a run: this launcher (``python -m platoon_nodes.<executable>``) and, on a
+    ROS 2 install, ``launch/platoon.launch.py`` (launch_ros Nodes of the same executables).
+    """
+    plan = [("supervisor", ["--namespace", namespace])] if supervisor else []
+    plan += [("vehicle", ["--indices", f"{group[0]}-{group[-1]}", "--namespace", namespace]) for group in split(indices, processes)]
+    return plan
 
 
 def split(indices: list[int], parts: int) -> list[list[int]]:
@@ -265,6 +321,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error}")
     bag = Path(args.out) / config.name
+    if args.write_params is not None:
+        return write_params(parser, args, config, bag)
     if not args.no_supervisor:
         try:
             claim_run_directory(args.out, config.name)
@@ -278,14 +336,11 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     env["PYTHONUNBUFFERED"] = "1"
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     params_file = Path(workdir.name) / "params.yaml"
-    sections = node_parameters(config, bag.resolve(), args.namespace)
-    sections[f"{args.namespace}/supervisor"]["ros__parameters"].update(
-        liveness_timeout=args.liveness_timeout, startup_timeout=args.startup_timeout
-    )
+    sections = run_parameters(args, config, bag.resolve())
     if args.foxglove:
-        sections[f"{args.namespace}/supervisor"]["ros__parameters"]["foxglove_port"] = args.foxglove
         if not args.quiet:
-            print(f"foxglove: open ws://127.0.0.1:{args.foxglove} in Foxglove (layout: foxglove/platoon.json)", file=sys.stderr)
+            layout = bag / foxglove_layout.FILE_NAME
+            print(f"foxglove: open ws://127.0.0.1:{args.foxglove} in Foxglove (layout: {layout})", file=sys.stderr)
     params_file.write_text(params_yaml(sections))
     ros_args = ["--ros-args", "--params-file", str(params_file)]
     python = sys.executable
@@ -305,9 +360,11 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     code = 130  # what a Ctrl-C before anything started leaves
     try:
+        plan = launch_plan(args.namespace, indices, processes, supervisor=not args.no_supervisor)
+        supervisor_arguments = plan.pop(0)[1] if not args.no_supervisor else []
         if not args.no_supervisor and not interrupted:
             supervisor = subprocess.Popen(
-                [python, "-m", "platoon_nodes.supervisor", "--namespace", args.namespace, *ros_args],
+                [python, "-m", "platoon_nodes.supervisor", *supervisor_arguments, *ros_args],
                 env=env,
                 stdout=subprocess.PIPE,
                 text=True,
@@ -316,21 +373,12 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
             )
             reader = threading.Thread(target=progress.follow, args=(supervisor.stdout,), daemon=True)
             reader.start()
-        for group in split(indices, processes):
+        for executable, arguments in plan:
             if interrupted:
                 break
             children.append(
                 subprocess.Popen(
-                    [
-                        python,
-                        "-m",
-                        "platoon_nodes.vehicle",
-                        "--indices",
-                        f"{group[0]}-{group[-1]}",
-                        "--namespace",
-                        args.namespace,
-                        *ros_args,
-                    ],
+                    [python, "-m", f"platoon_nodes.{executable}", *arguments, *ros_args],
                     env=env,
                     start_new_session=True,
                     preexec_fn=die_with_parent,

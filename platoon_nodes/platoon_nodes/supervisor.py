@@ -21,9 +21,11 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Pose, PoseArray
+from geometry_msgs.msg import PoseArray
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, BagWriter
-from platoon_core.cdr import StateCodec
+from platoon_core.cdr import FRAME_ID, StateCodec, encode_poses
+from platoon_core.contract import POSES_RATE_HZ, is_pose_step, pose_steps
+from platoon_core.foxglove_layout import write_layout
 from platoon_core.params import ParameterError
 from platoon_core.run import EXIT, RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
@@ -87,8 +89,10 @@ class Supervisor:
         disturbances_qos = topics.stream_qos(self.contract.disturbance_depth)
         self.bag = BagWriter(p["bag"])
         self.bag.custom.update({"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)})
+        write_layout(self.bag.directory, N, namespace)
 
-        self.bridge = FoxgloveBridge(int(p["foxglove_port"])) if p["foxglove_port"] else None
+        # in lockstep the live view runs on the simulation clock, as the bag does
+        self.bridge = FoxgloveBridge(int(p["foxglove_port"]), sim_time=not self.realtime) if p["foxglove_port"] else None
 
         def advertise(topic: str, msgtype: str, qos: Any) -> None:
             self.bag.add_topic(topic, msgtype, topics.recorded_qos(qos))
@@ -153,7 +157,10 @@ class Supervisor:
         self.poses_pub = self.node.create_publisher(PoseArray, self.poses_topic, topics.poses_qos())
         advertise(self.poses_topic, POSES_TYPE, topics.poses_qos())
         self.latest_position = np.array(c.initial_state()[0], dtype=float)
-        self.node.create_timer(1.0 / topics.POSES_RATE_HZ, self.publish_poses)
+        self.pose_positions: dict[int, np.ndarray] = {}  # lockstep: step -> the vehicles' positions at a pose step
+        self.clock_ns = 0  # lockstep: the simulation clock, as last published on /clock
+        if self.realtime:  # lockstep poses go out as steps complete, at POSES_RATE_HZ of simulated time
+            self.node.create_timer(1.0 / POSES_RATE_HZ, self.publish_latest_poses)
         self.node.create_timer(0.5, self.watch)
         self.inputs_started = False
         self.start_timer = self.node.create_timer(MATCH_POLL, self.start_inputs_when_matched)
@@ -162,15 +169,23 @@ class Supervisor:
 
     # ------------------------------------------------------------------ output
 
-    def _send(self, publisher: Any, topic: str, msg: Any) -> None:
-        """Serialize once, record, publish the same bytes."""
-        data = serialize_message(msg)
-        self._record(topic, data)
+    def now_ns(self) -> int:
+        """The run's clock: simulated time in lockstep (as on /clock), the wall clock in realtime mode."""
+        return time.time_ns() if self.realtime else self.clock_ns
+
+    def _send(self, publisher: Any, topic: str, msg: Any, stamp_ns: int) -> None:
+        """Serialize once, record at ``stamp_ns``, publish the same bytes."""
+        data = msg if isinstance(msg, bytes) else serialize_message(msg)
+        self._record(topic, data, stamp_ns)
         publisher.publish(data)
 
-    def _record(self, topic: str, data: bytes) -> None:
-        """Into the bag (and to a live Foxglove view, if one is open)."""
-        stamp = time.time_ns()
+    def _record(self, topic: str, data: bytes, stamp_ns: int | None = None) -> None:
+        """Into the bag (and to a live Foxglove view, if one is open), logged at ``stamp_ns`` or now on the run's clock.
+
+        In lockstep, as ``ros2 bag record --use-sim-time`` would, on the simulation clock: a message is logged at
+        the time it stands for (its header stamp), so the bag's log times span the simulated duration.
+        """
+        stamp = self.now_ns() if stamp_ns is None or self.realtime else stamp_ns
         try:
             self.bag.write(topic, stamp, data)
         except OSError as error:  # the space check in watch() should have stopped the run before this
@@ -182,17 +197,19 @@ class Supervisor:
     def start(self) -> None:
         """Publish the config (latched: for the tools and the record); the inputs wait for discovery."""
         msg = PlatoonConfig(**self.config.to_message_fields())
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        msg.header.frame_id = self.config.run_id
+        started = time.time_ns()
+        msg.started.sec, msg.started.nanosec = divmod(started, 1_000_000_000)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.now_ns(), 1_000_000_000)  # the run's start
+        msg.header.frame_id = FRAME_ID
         self.own_config = serialize_message(msg)
-        self.own_claim = (msg.header.stamp.sec, msg.header.stamp.nanosec, self.config.run_id)
-        self._send(self.config_pub, self.config_topic, msg)
+        self.own_claim = (msg.started.sec, msg.started.nanosec, self.config.run_id)
+        self._send(self.config_pub, self.config_topic, self.own_config, self.now_ns())
 
     def on_config(self, data: bytes) -> None:
         """Another supervisor in this namespace and domain: the platoon that started later is refused.
 
         Two platoons on one graph would take each other's recorder and leader for their own (a stall, in the end);
-        the config's stamp orders them, and the run ID breaks a tie, so exactly one of the two goes on.
+        the config's start time orders them, and the run ID breaks a tie, so exactly one of the two goes on.
         """
         if data == self.own_config or not self.own_config or self.status is not None:
             return
@@ -200,7 +217,7 @@ class Supervisor:
             other = deserialize_message(data, PlatoonConfig)
         except RuntimeError:  # rclpy's RMWError: bytes that are no PlatoonConfig
             return self._reject(f"{len(data)} bytes on {self.config_topic} that are not a PlatoonConfig")
-        claim = (other.header.stamp.sec, other.header.stamp.nanosec, other.run_id)
+        claim = (other.started.sec, other.started.nanosec, other.run_id)
         if claim == self.own_claim:
             return
         if claim < self.own_claim and not self.inputs_started:
@@ -268,22 +285,24 @@ class Supervisor:
     def _publish_leader(self, k: int) -> None:
         c = self.config
         x0, v0, a0 = self.leader_states[k]
-        msg = VehicleState(index=0, step=k, position=float(x0), velocity=float(v0), acceleration=float(a0))
-        nanoseconds = round(k * c.dt * 1e9)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
-        msg.header.frame_id = c.run_id
-        self._send(self.leader_pub, self.leader_topic, msg)
+        msg = VehicleState(run_id=c.run_id, index=0, step=k, position=float(x0), velocity=float(v0), acceleration=float(a0))
+        if not self.realtime:
+            self.clock_ns = round(k * c.dt * 1e9)
+        stamp = self.now_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        msg.header.frame_id = FRAME_ID
         clock = Clock()
         clock.clock = msg.header.stamp
-        self._send(self.clock_pub, topics.CLOCK_TOPIC, clock)
+        self._send(self.clock_pub, topics.CLOCK_TOPIC, clock, stamp)
+        self._send(self.leader_pub, self.leader_topic, msg, stamp)
 
     def _publish_disturbances(self, first: int, forces: np.ndarray) -> None:
-        stamp = self.node.get_clock().now().to_msg()
         for index, step, last, force in disturbance_segments(forces, first):
-            msg = Disturbance(index=index, step=step, last_step=last, force=force)
-            msg.header.stamp = stamp
-            msg.header.frame_id = self.config.run_id
-            self._send(self.disturbance_pubs[index - 1], self.disturbance_topics[index - 1], msg)
+            msg = Disturbance(run_id=self.config.run_id, index=index, step=step, last_step=last, force=force)
+            stamp = self.now_ns() if self.realtime else round(step * self.config.dt * 1e9)  # the time of its first step
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+            msg.header.frame_id = FRAME_ID
+            self._send(self.disturbance_pubs[index - 1], self.disturbance_topics[index - 1], msg, stamp)
         self.disturbance_until = first + forces.shape[0] - 1
 
     def publish_inputs(self) -> None:
@@ -308,21 +327,22 @@ class Supervisor:
             self._publish_leader(k)
             self.next_input += 1
 
-    def publish_poses(self) -> None:
+    def publish_poses(self, stamp_ns: int, leader_position: float, positions: np.ndarray) -> None:
         """The platoon for viewers (RViz, Foxglove): leader first, x along the lane (REP 103), frame "platoon"."""
-        if self.status is not None:
-            return
-        k = max(self.next_input - 1, 0)
-        msg = PoseArray()
-        nanoseconds = round(k * self.config.dt * 1e9)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(nanoseconds, 1_000_000_000)
-        msg.header.frame_id = topics.POSES_FRAME
-        for x in (float(self.leader_states[k, 0]), *map(float, self.latest_position)):
-            pose = Pose()
-            pose.position.x = x
-            pose.orientation.w = 1.0
-            msg.poses.append(pose)
-        self._send(self.poses_pub, self.poses_topic, msg)
+        stamps = np.array([stamp_ns], dtype=np.int64)
+        data = encode_poses(stamps, np.concatenate(([leader_position], positions))[None, :])[0].tobytes()
+        self._send(self.poses_pub, self.poses_topic, data, stamp_ns)
+
+    def publish_latest_poses(self) -> None:
+        """Realtime: the newest positions, at POSES_RATE_HZ of the wall clock."""
+        if self.status is None:
+            self.publish_poses(self.now_ns(), float(self.leader_states[max(self.next_input - 1, 0), 0]), self.latest_position)
+
+    def publish_completed_poses(self, first: int, last: int) -> None:
+        """Lockstep: the poses of the steps in [first, last] every vehicle has now reached, on the simulation clock."""
+        for k in pose_steps(self.config.dt, first, last):
+            positions = self.pose_positions.pop(int(k))
+            self.publish_poses(round(int(k) * self.config.dt * 1e9), float(self.leader_states[k, 0]), positions)
 
     def realtime_tick(self) -> None:
         """Realtime: leader and disturbances follow the wall clock; a late tick catches up every step it missed."""
@@ -356,16 +376,19 @@ class Supervisor:
         """Record every message on a state topic; act only on this run's well-formed, in-sequence ones."""
         if self.bag.closed:
             return
-        self._record(topic, data)
+        i = index - 1
+        state = self.codec.decode(data) if self.codec.belongs(data) else None
+        in_sequence = state is not None and state[1] == self.last_step[i] + 1 and state[1] <= self.config.num_steps
+        # an in-sequence state at the time of its step; anything else when it came, on the run's clock
+        self._record(topic, data, round(state[1] * self.config.dt * 1e9) if state is not None and in_sequence else None)
         if self.status is not None:
             return
-        if not self.codec.belongs(data):
+        if state is None:
             return self._reject(f"a {len(data)}-byte message on {topic} that is not a state of run {self.config.run_id!r}")
-        sender, step, position, velocity = self.codec.decode(data)
-        i = index - 1
+        sender, step, position, velocity = state
         if sender != index or not (math.isfinite(position) and math.isfinite(velocity)):
             return self._reject(f"a state on {topic} claiming vehicle {sender} step {step} (position {position}, velocity {velocity})")
-        if not self.realtime and step != self.last_step[i] + 1:
+        if not self.realtime and not in_sequence:
             return self._reject(f"step {step} of vehicle {index} after step {self.last_step[i]} (duplicate or out of sequence)")
         self.last_step[i] = step
         k = min(step, self.config.num_steps)
@@ -375,15 +398,20 @@ class Supervisor:
             )
         self.latest_velocity[i] = velocity
         self.latest_position[i] = position
-        if self.config.disturbance.state_dependent and not self.realtime:
-            errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
-            errors[i] = velocity - self.leader_states[k, 1]
+        if not self.realtime:
+            if self.config.disturbance.state_dependent:
+                errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
+                errors[i] = velocity - self.leader_states[k, 1]
+            if is_pose_step(k, self.config.dt):
+                self.pose_positions.setdefault(k, np.zeros(self.config.params.N))[i] = position
         self.step_counts[k] += 1
         if k != self.complete + 1 or self.step_counts[k] < self.config.params.N:
             return
+        before = self.complete
         while self.step_counts[self.complete + 1] >= self.config.params.N:
             self.complete += 1
         if not self.realtime:
+            self.publish_completed_poses(before + 1, self.complete)
             self.publish_inputs()
         if self.first_step_at is None and self.complete >= 1:
             self.first_step_at = time.monotonic()
@@ -407,9 +435,9 @@ class Supervisor:
             array = deserialize_message(data, diagnostics.DiagnosticArray)
         except RuntimeError:  # rclpy's RMWError: bytes that are no DiagnosticArray
             return self._reject(f"{len(data)} bytes on {diagnostics.TOPIC} that are not a DiagnosticArray")
-        if array.header.frame_id != self.config.run_id:
+        if not any(status.hardware_id == self.config.run_id for status in array.status):
             return  # another node's or another run's diagnostics: /diagnostics is shared, and they are not ours to count
-        self._record(diagnostics.TOPIC, data)
+        self._record(diagnostics.TOPIC, data, array.header.stamp.sec * 1_000_000_000 + array.header.stamp.nanosec)
         for status in array.status:
             self.reports[status.name] = (time.monotonic(), {kv.key: kv.value for kv in status.values})
 

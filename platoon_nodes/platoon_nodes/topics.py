@@ -42,8 +42,6 @@ def poses_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
 
 
 CLOCK_TOPIC = "/clock"
-POSES_FRAME = "platoon"
-POSES_RATE_HZ = 10.0
 
 
 def stream_qos(depth: int) -> QoSProfile:

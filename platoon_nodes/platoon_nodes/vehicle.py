@@ -22,6 +22,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import rclpy
+from builtin_interfaces.msg import Time
 from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import StreamContract
 from platoon_core.control import LocalGains, hold_step, local_control_force
@@ -277,7 +278,11 @@ class VehicleNode:
         values = (self.position, self.velocity, acceleration, force, disturbance, spacing_error)
         if self.step == self.num_steps:
             self.report()  # the final report goes out before the final state, which ends the run
-        self.publisher.publish(self.codec.encode(round(self.step * self.dt * 1e9), self.index, self.step, values))
+        self.publisher.publish(self.codec.encode(self.stamp_ns(), self.index, self.step, values))
+
+    def stamp_ns(self) -> int:
+        """The time of this vehicle's step on the run's clock: simulated (step * dt) in lockstep, the wall clock in realtime."""
+        return time.time_ns() if self.realtime else round(self.step * self.dt * 1e9)
 
     def report(self) -> None:
         """Publish this vehicle's diagnostics (once a second, and once more at the last step)."""
@@ -301,7 +306,8 @@ class VehicleNode:
             )
             problems = problems or self.missed_periods > 0
             text += f", {self.missed_periods} of {self.periods} control periods missed"
-        stamp = self.node.get_clock().now().to_msg()
+        sec, nanosec = divmod(self.stamp_ns(), 1_000_000_000)
+        stamp = Time(sec=sec, nanosec=nanosec)
         self.diagnostics.publish(diagnostics.status_array(self.node.get_fully_qualified_name(), self.run_id, text, values, problems, stamp))
 
     def waiting_for(self) -> str:

@@ -201,11 +201,12 @@ def test_a_state_of_the_run_with_any_byte_flipped_is_still_decoded_or_rejected(f
     message = bytearray(codec.encode(5_000_000_000, 3, 100, (1.0, 2.0, 0.5, 0.1, 0.0, -0.2)))
     at = flip.draw(st.integers(0, len(message) - 1))
     message[at] ^= flip.draw(st.integers(1, 255))
+    ids_end = 12 + 4 + len("platoon") + 1 + 4 + len("run42") + 1  # frame_id and run_id, each with its length and NUL
     if codec.belongs(bytes(message)):
         assert len(codec.decode(bytes(message))) == 4
-        assert at >= 16 + len("run42") + 1 or at in range(4, 12), "only the stamp and the body can change unseen"
+        assert at >= ids_end or at in range(4, 12), "only the stamp and the body can change unseen"
     else:
-        assert at < 4 or 12 <= at < 16 + len("run42") + 1, "a flip outside the header never makes it foreign"
+        assert at < 4 or 12 <= at < ids_end, "a flip outside the header never makes it foreign"
 
 
 small_or_bad = st.sampled_from(["-1", "0", "1", "2", "3", "5", "nan", "inf", "1e9", "100000000", "x", "", "2,3", "3,-1", "0.5"])
@@ -223,9 +224,15 @@ TOOL_FLAGS = {
 }
 
 
+#: Flags every theory.py vector ends with: the default stability map (21 x 21 points, N up to 30) takes minutes,
+#: a cost that is the computation's, not the parser's; the last occurrence of a flag is the one argparse keeps.
+THEORY_SIZE = st.tuples(st.just("--grid"), small_or_bad, st.just("--n-max"), small_or_bad)
+
+
 def tool_vectors(script: str) -> st.SearchStrategy[list[str]]:
     positional, flags = TOOL_FLAGS[script]
-    return st.tuples(st.tuples(*positional), argument_vectors(flags)).map(lambda parts: [*parts[0], *parts[1]])
+    size = THEORY_SIZE if script == "theory.py" else st.just(())
+    return st.tuples(st.tuples(*positional), argument_vectors(flags), size).map(lambda parts: [*parts[0], *parts[1], *parts[2]])
 
 
 @pytest.mark.parametrize("script", sorted(TOOL_FLAGS))

@@ -44,6 +44,7 @@ class Header_(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
 @dataclass
 class VehicleState_(IdlStruct, typename="platoon_msgs::msg::dds_::VehicleState_"):
     header: Header_
+    run_id: str
     index: uint32
     step: uint64
     position: float64

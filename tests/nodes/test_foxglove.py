@@ -11,9 +11,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 import websockets
 from platoon_core.bag import typestore
 from platoon_core.bagread import read_run
+from platoon_core.foxglove_layout import FILE_NAME, layout
 
 from tests.helpers import ROOT, live_platoon, run_script
 
@@ -24,8 +26,11 @@ def free_port() -> int:
         return int(probe.getsockname()[1])
 
 
-async def first_poses(port: int) -> tuple[dict[str, Any], bytes]:
-    """Connect as Foxglove does, read the advertised channels, subscribe to the poses, return one message."""
+async def first_poses(port: int) -> tuple[dict[str, Any], list[str], bytes, list[int]]:
+    """Connect as Foxglove does, read the server's capabilities and channels, subscribe to the poses.
+
+    Returns the channels, the capabilities, one poses message, and the times the server broadcast meanwhile.
+    """
     deadline = time.monotonic() + 60
     while True:
         try:
@@ -37,24 +42,36 @@ async def first_poses(port: int) -> tuple[dict[str, Any], bytes]:
             await asyncio.sleep(0.5)
     async with connection as ws:
         channels: dict[str, Any] = {}
+        capabilities: list[str] = []
+        times: list[int] = []
         while "/platoon/poses" not in channels:
-            message = json.loads(await asyncio.wait_for(ws.recv(), 30))
+            frame = await asyncio.wait_for(ws.recv(), 30)
+            if isinstance(frame, bytes):
+                continue
+            message = json.loads(frame)
+            if message["op"] == "serverInfo":
+                capabilities = message["capabilities"]
             if message["op"] == "advertise":
                 channels.update({c["topic"]: c for c in message["channels"]})
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channels["/platoon/poses"]["id"]}]}))
         while True:
             frame = await asyncio.wait_for(ws.recv(), 30)
+            if isinstance(frame, bytes) and frame[0] == 2:  # time: opcode, timestamp [ns]
+                times.append(struct.unpack_from("<Q", frame, 1)[0])
             if isinstance(frame, bytes) and frame[0] == 1:  # message data: opcode, subscription id, log time, payload
                 (subscription,) = struct.unpack_from("<I", frame, 1)
                 assert subscription == 7
-                return channels, frame[13:]
+                if "time" not in capabilities or times:
+                    return channels, capabilities, frame[13:], times
 
 
-def test_a_foxglove_client_sees_the_live_platoon(tmp_path: Path) -> None:
+@pytest.mark.parametrize("mode", ["realtime", "lockstep"])
+def test_a_foxglove_client_sees_the_live_platoon_on_its_clock(tmp_path: Path, mode: str) -> None:
+    """Lockstep runs on the simulation clock: the server has the Time capability and broadcasts /clock."""
     port = free_port()
-    flags = ["--N", "3", "--hp", "0.5", "--spacing", "5", "--mode", "realtime", "--duration", "100000", "--foxglove", str(port)]
+    flags = ["--N", "3", "--hp", "0.5", "--spacing", "5", "--mode", mode, "--duration", "100000", "--foxglove", str(port)]
     with live_platoon(tmp_path, *flags):
-        channels, payload = asyncio.run(first_poses(port))
+        channels, capabilities, payload, times = asyncio.run(first_poses(port))
     for topic in ("/platoon/leader/state", *(f"/platoon/vehicle_{i}/state" for i in (1, 2, 3))):
         assert channels[topic]["encoding"] == "cdr" and channels[topic]["schemaEncoding"] == "ros2msg"
         assert channels[topic]["schemaName"] == "platoon_msgs/msg/VehicleState"
@@ -62,13 +79,21 @@ def test_a_foxglove_client_sees_the_live_platoon(tmp_path: Path) -> None:
     assert poses.header.frame_id == "platoon" and len(poses.poses) == 4, "the leader and three vehicles"
     xs = [p.position.x for p in poses.poses]
     assert xs == sorted(xs, reverse=True), "x along the lane (REP 103): the leader is ahead"
+    stamp = poses.header.stamp.sec * 10**9 + poses.header.stamp.nanosec
+    if mode == "lockstep":
+        assert "time" in capabilities and times and max(times) < 10**15, "simulated time, from 0"
+        assert stamp < 10**15
+    else:
+        assert "time" not in capabilities and stamp > 10**18, "the wall clock"
 
 
-def test_the_layout_shows_topics_that_a_recorded_run_has(tmp_path: Path) -> None:
-    layout = json.loads((ROOT / "foxglove" / "platoon.json").read_text())
-    panels = layout["configById"]
-    assert {kind.split("!")[0] for kind in panels} >= {"3D", "Plot", "DiagnosticSummary"}
-    referenced = set(re.findall(r'"(/[a-z_0-9/]+?)(?:\.[a-z_]+)?"', json.dumps(panels)))
-    assert run_script("simulate.py", "--N", "30", "--duration", "1", "--out", str(tmp_path), "--name", "r").returncode == 0
-    recorded = set(read_run(tmp_path / "r").types) | {"/platoon/poses", "/diagnostics"}  # those two come from the nodes only
-    assert referenced and referenced <= recorded, referenced - recorded
+def test_every_run_directory_has_the_layout_of_its_platoon(tmp_path: Path) -> None:
+    """The layout plots every vehicle of the run and only topics its bag has; foxglove/platoon.json is N = 30's."""
+    assert json.loads((ROOT / "foxglove" / "platoon.json").read_text()) == layout(30)
+    for N in (1, 7):
+        assert run_script("simulate.py", "--N", str(N), "--duration", "1", "--out", str(tmp_path), "--name", f"r{N}").returncode == 0
+        panels = json.loads((tmp_path / f"r{N}" / FILE_NAME).read_text())["configById"]
+        assert {kind.split("!")[0] for kind in panels} >= {"3D", "Plot", "DiagnosticSummary"}
+        referenced = set(re.findall(r'"(/[a-z_0-9/]+?)(?:\.[a-z_]+)?"', json.dumps(panels)))
+        assert {f"/platoon/vehicle_{i}/state" for i in range(1, N + 1)} <= referenced
+        assert referenced <= set(read_run(tmp_path / f"r{N}").types), referenced - set(read_run(tmp_path / f"r{N}").types)

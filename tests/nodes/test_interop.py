@@ -34,10 +34,10 @@ def test_a_cyclone_dds_participant_decodes_vehicle_states(tmp_path: Path) -> Non
     # noted in RELIABILITY.md).
     assert steps == sorted(set(steps)), "in order, each once"
     assert len(steps) >= 0.8 * (steps[-1] - steps[0] + 1)
+    stamps = [s["header"]["stamp"]["sec"] * 10**9 + s["header"]["stamp"]["nanosec"] for s in samples]
+    assert stamps == sorted(stamps) and stamps[0] > 10**18, "realtime: stamped on the wall clock as the steps were computed"
     for s in samples:
-        assert s["index"] == 1 and s["header"]["frame_id"] == run.config.run_id
+        assert s["index"] == 1 and s["run_id"] == run.config.run_id and s["header"]["frame_id"] == "platoon"
         k = s["step"]
-        stamp = s["header"]["stamp"]["sec"] * 10**9 + s["header"]["stamp"]["nanosec"]
-        assert stamp == round(k * 0.05 * 1e9), "the stamp is the step's sim time"
         for field in ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error"):
             assert s[field] == run.states[field][1, k], f"{field} at step {k}: what Cyclone decoded is what was recorded"

@@ -35,6 +35,7 @@ PUBLISHER = textwrap.dedent(
 def samples() -> list[object]:
     """One message of each type with every field set to a distinctive value."""
     state = VehicleState(
+        run_id="run-abc",
         index=7,
         step=123456789012,
         position=-1.25e3,
@@ -45,9 +46,9 @@ def samples() -> list[object]:
         spacing_error=-7.75,
     )
     state.header.stamp.sec, state.header.stamp.nanosec = 12, 345
-    state.header.frame_id = "run-abc"
-    disturbance = Disturbance(index=3, step=10, last_step=17, force=-2.5)
-    disturbance.header.frame_id = "run-abc"
+    state.header.frame_id = "platoon"
+    disturbance = Disturbance(run_id="run-abc", index=3, step=10, last_step=17, force=-2.5)
+    disturbance.header.frame_id = "platoon"
     config = PlatoonConfig(
         run_id="run-abc",
         software_version="platoon test",
@@ -69,6 +70,7 @@ def samples() -> list[object]:
         delay_ms=2.5,
         loss=0.1,
     )
+    config.started.sec, config.started.nanosec = 1_765_000_000, 987_654_321
     return [state, disturbance, config]
 
 
@@ -101,3 +103,22 @@ def test_every_message_type_round_trips_between_processes(tmp_path) -> None:
         rclpy.shutdown()
         publisher.kill()
         publisher.wait()
+
+
+def test_the_type_hashes_bags_record_are_those_rmw_announces(tmp_path) -> None:
+    """A bag's type_description_hash (rosbags' computation) equals the RIHS01 hash the middleware gives each type."""
+    import importlib
+
+    from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, type_description_hash
+
+    rclpy.init()
+    try:
+        node = rclpy.create_node("type_hashes")
+        for n, msgtype in enumerate((CONFIG_TYPE, STATE_TYPE, DISTURBANCE_TYPE, DIAGNOSTICS_TYPE, POSES_TYPE, "rosgraph_msgs/msg/Clock")):
+            package, _, name = msgtype.split("/")
+            node.create_publisher(getattr(importlib.import_module(f"{package}.msg"), name), f"/type_hash_{n}", 1)
+            (endpoint,) = node.get_publishers_info_by_topic(f"/type_hash_{n}")
+            assert str(endpoint.topic_type_hash) == type_description_hash(msgtype), msgtype
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()

@@ -11,11 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from platoon_core.bagread import read_run
+from platoon_core.bagread import read_metadata, read_run, recorded_topics
 
 from tests.helpers import (
     HETEROGENEOUS,
     alive,
+    assert_one_time_base,
     assert_readable_by_rosbags_and_mcap,
     children_of,
     cmdline,
@@ -53,6 +54,11 @@ def test_lockstep_run_equals_the_reference_simulator(tmp_path: Path, processes: 
     for name in ros.states:
         assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
     assert assert_readable_by_rosbags_and_mcap(tmp_path / "ros") == sum(len(v) for v in ros.raw.values())
+    for bag in (tmp_path / "ros", tmp_path / "ref"):
+        assert_one_time_base(bag)
+    assert read_metadata(tmp_path / "ros")["topics_with_message_count"] and {
+        t["name"]: t["type"] for t in recorded_topics(read_metadata(tmp_path / "ros"))
+    } == {t["name"]: t["type"] for t in recorded_topics(read_metadata(tmp_path / "ref"))}, "the reference records the network's topics"
 
 
 def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> None:
@@ -78,6 +84,7 @@ def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> No
     run = read_run(tmp_path / "rt")
     assert (run.counts[1:] == 1).all()
     assert_readable_by_rosbags_and_mcap(tmp_path / "rt")
+    assert_one_time_base(tmp_path / "rt")
 
 
 def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> None:

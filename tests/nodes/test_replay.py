@@ -16,29 +16,22 @@ from platoon_core.playback import load
 from tests.helpers import ROOT, run_script
 
 
-@pytest.fixture(scope="module")
-def realtime_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("bags")
-    flags = [
-        "--N",
-        "3",
-        "--hp",
-        "0.5",
-        "--mode",
-        "realtime",
-        "--dt",
-        "0.02",
-        "--duration",
-        "2",
-        "--out",
-        str(out),
-        "--name",
-        "rt",
-        "--quiet",
-    ]
+def recorded_run(out: Path, mode: str) -> Path:
+    flags = ["--N", "3", "--hp", "0.5", "--mode", mode, "--dt", "0.02", "--duration", "2", "--out", str(out), "--name", mode, "--quiet"]
     result = run_script("spawn_platoon.py", *flags)
     assert result.returncode == 0, result.stdout + result.stderr
-    return out / "rt"
+    return out / mode
+
+
+@pytest.fixture(scope="module")
+def realtime_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return recorded_run(tmp_path_factory.mktemp("bags"), "realtime")
+
+
+@pytest.fixture(scope="module")
+def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A lockstep run: it ran much faster than real time, and its bag is on the simulation clock."""
+    return recorded_run(tmp_path_factory.mktemp("bags"), "lockstep")
 
 
 def replay_and_listen(bag: Path, tmp_path: Path, *flags: str) -> tuple[list[tuple[str, float, bytes]], str]:
@@ -86,12 +79,15 @@ def test_every_message_arrives_in_order_byte_for_byte(realtime_bag: Path, tmp_pa
     assert f"replayed {len(messages)} messages" in out
 
 
-def test_rate_two_takes_half_the_time(realtime_bag: Path, tmp_path: Path) -> None:
-    messages, _, _ = load(realtime_bag)
+@pytest.mark.parametrize("recorded", ["realtime_bag", "lockstep_bag"])
+def test_rate_one_takes_the_run_time_and_rate_two_half(recorded: str, tmp_path: Path, request: pytest.FixtureRequest) -> None:
+    """At rate 1 a replay takes the run's time: the wall time of a realtime run, the simulated time of a lockstep one."""
+    bag = request.getfixturevalue(recorded)
+    messages, _, _ = load(bag)
     logged = {m.data: m.log_time / 1e9 for m in messages}
     for rate in (1.0, 2.0):
         (tmp_path / str(rate)).mkdir()
-        received, _ = replay_and_listen(realtime_bag, tmp_path / str(rate), "--rate", str(rate))
+        received, _ = replay_and_listen(bag, tmp_path / str(rate), "--rate", str(rate))
         # wall time between the 20th and the last arrival, against the bag time between them
         (_, first_wall, first), (_, last_wall, last) = received[20], received[-1]
         bag_span = logged[last] - logged[first]

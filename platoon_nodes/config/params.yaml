@@ -1,0 +1,161 @@
+# Parameters of every node of one platoon run, written by `spawn_platoon.py --N 5 --hp 0.5 --run-id example --out runs --name example --write-params platoon_nodes/config/params.yaml --quiet`.
+# On a ROS 2 install (platoon_msgs and platoon_nodes built in a colcon workspace):
+#   ros2 launch platoon_nodes platoon.launch.py params_file:=params.yaml
+# or, node by node (several vehicles share a process; any split of 1..5 works):
+#   ros2 run platoon_nodes supervisor --ros-args --params-file params.yaml
+#   ros2 run platoon_nodes vehicle --indices 1-5 --ros-args --params-file params.yaml
+# The bag goes to the supervisor's `bag` parameter, relative to where the supervisor starts.
+"/platoon/supervisor":
+  "ros__parameters":
+    "run_id": "example"
+    "software_version": "platoon 0.1.0"
+    "num_vehicles": 5
+    "hp": 0.5
+    "hd": 0.0
+    "r":
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    "a":
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    "m":
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    - 1.0
+    "spacing":
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    - 0.0
+    "mode": "lockstep"
+    "dt": 0.05
+    "duration": 30.0
+    "num_steps": 600
+    "leader": "step:speed=1,initial=0,time=0"
+    "disturbance": "none"
+    "seed": 0
+    "window": 8
+    "delay_ms": 0.0
+    "loss": 0.0
+    "bag": "runs/example"
+    "liveness_timeout": 10.0
+    "startup_timeout": 120.0
+"/platoon/vehicle_1":
+  "ros__parameters":
+    "hp": 0.5
+    "hd": 0.0
+    "dt": 0.05
+    "num_steps": 600
+    "mode": "lockstep"
+    "run_id": "example"
+    "window": 8
+    "delay_ms": 0.0
+    "loss": 0.0
+    "seed": 0
+    "num_vehicles": 5
+    "r": 1.0
+    "a": 1.0
+    "m": 1.0
+    "spacing": 0.0
+    "r_follower": 1.0
+    "a_follower": 1.0
+    "spacing_follower": 0.0
+    "initial_position": 0.0
+    "initial_velocity": 0.0
+"/platoon/vehicle_2":
+  "ros__parameters":
+    "hp": 0.5
+    "hd": 0.0
+    "dt": 0.05
+    "num_steps": 600
+    "mode": "lockstep"
+    "run_id": "example"
+    "window": 8
+    "delay_ms": 0.0
+    "loss": 0.0
+    "seed": 0
+    "num_vehicles": 5
+    "r": 1.0
+    "a": 1.0
+    "m": 1.0
+    "spacing": 0.0
+    "r_follower": 1.0
+    "a_follower": 1.0
+    "spacing_follower": 0.0
+    "initial_position": 0.0
+    "initial_velocity": 0.0
+"/platoon/vehicle_3":
+  "ros__parameters":
+    "hp": 0.5
+    "hd": 0.0
+    "dt": 0.05
+    "num_steps": 600
+    "mode": "lockstep"
+    "run_id": "example"
+    "window": 8
+    "delay_ms": 0.0
+    "loss": 0.0
+    "seed": 0
+    "num_vehicles": 5
+    "r": 1.0
+    "a": 1.0
+    "m": 1.0
+    "spacing": 0.0
+    "r_follower": 1.0
+    "a_follower": 1.0
+    "spacing_follower": 0.0
+    "initial_position": 0.0
+    "initial_velocity": 0.0
+"/platoon/vehicle_4":
+  "ros__parameters":
+    "hp": 0.5
+    "hd": 0.0
+    "dt": 0.05
+    "num_steps": 600
+    "mode": "lockstep"
+    "run_id": "example"
+    "window": 8
+    "delay_ms": 0.0
+    "loss": 0.0
+    "seed": 0
+    "num_vehicles": 5
+    "r": 1.0
+    "a": 1.0
+    "m": 1.0
+    "spacing": 0.0
+    "r_follower": 1.0
+    "a_follower": 1.0
+    "spacing_follower": 0.0
+    "initial_position": 0.0
+    "initial_velocity": 0.0
+"/platoon/vehicle_5":
+  "ros__parameters":
+    "hp": 0.5
+    "hd": 0.0
+    "dt": 0.05
+    "num_steps": 600
+    "mode": "lockstep"
+    "run_id": "example"
+    "window": 8
+    "delay_ms": 0.0
+    "loss": 0.0
+    "seed": 0
+    "num_vehicles": 5
+    "r": 1.0
+    "a": 1.0
+    "m": 1.0
+    "spacing": 0.0
+    "r_follower": 0.0
+    "a_follower": 0.0
+    "spacing_follower": 0.0
+    "initial_position": 0.0
+    "initial_velocity": 0.0

@@ -1,0 +1,44 @@
+"""Launch one platoon run on a ROS 2 install: ``ros2 launch platoon_nodes platoon.launch.py params_file:=FILE``.
+
+FILE holds every node's parameters, as ``spawn_platoon.py ... --write-params FILE`` writes them (the installed
+``config/params.yaml`` is an example for 5 vehicles). The processes are those spawn_platoon.py starts
+(platoon_nodes.launch.launch_plan): the supervisor, and the vehicles spread over ``processes`` processes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchContext, LaunchDescription
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+from platoon_nodes.launch import launch_plan
+
+
+def nodes(context: LaunchContext) -> list[Node]:
+    params_file = Path(LaunchConfiguration("params_file").perform(context)).expanduser()
+    namespace = LaunchConfiguration("namespace").perform(context)
+    processes = int(LaunchConfiguration("processes").perform(context))
+    sections = yaml.safe_load(params_file.read_text())
+    num_vehicles = int(sections[f"{namespace}/supervisor"]["ros__parameters"]["num_vehicles"])
+    plan = launch_plan(namespace, list(range(1, num_vehicles + 1)), min(processes, num_vehicles))
+    return [
+        Node(package="platoon_nodes", executable=executable, arguments=arguments, parameters=[str(params_file)], output="screen")
+        for executable, arguments in plan
+    ]
+
+
+def generate_launch_description() -> LaunchDescription:
+    example = Path(get_package_share_directory("platoon_nodes")) / "config" / "params.yaml"
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument("params_file", default_value=str(example), description="every node's parameters"),
+            DeclareLaunchArgument("namespace", default_value="/platoon", description="the namespace of the params file"),
+            DeclareLaunchArgument("processes", default_value="2", description="processes the vehicles are spread over"),
+            OpaqueFunction(function=nodes),
+        ]
+    )
