@@ -27,15 +27,15 @@ import sys
 import time
 
 import rclpy
-from platoon_core.cdr import StateCodec
-from platoon_nodes.process import spin_until_shutdown
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from platoon_core.cdr import StateCodec
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import middleware
+from platoon_nodes.process import spin_until_shutdown
 
 CODEC = StateCodec("")
 

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from platoon_core.bagread import read_run
 
 ROOT = Path(__file__).resolve().parents[1]

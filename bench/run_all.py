@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from platoon_core.bag import STATE_TYPE, typestore
 from platoon_core.bagread import read_run
 from platoon_core.cdr import decode

@@ -27,9 +27,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run_all import ROOT, descendants, pss_kib
+
 from platoon_core.bagread import read_run
 from platoon_core.metrics import diagnostic_totals
-from run_all import ROOT, descendants, pss_kib
 
 
 def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[str, bool]:

@@ -21,13 +21,13 @@ from _venv import ensure_venv
 
 ensure_venv()
 
-from platoon_core.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
-from platoon_core.bagread import BagError, read_run  # noqa: E402
-from platoon_core.report import GroupResult, study, write_report  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
 from platoon_core import figures, scaling  # noqa: E402
+from platoon_core.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
+from platoon_core.bagread import BagError, read_run  # noqa: E402
+from platoon_core.report import GroupResult, study, write_report  # noqa: E402
 
 COLUMNS = (
     ("N", "N"),

@@ -29,12 +29,13 @@ from _venv import ensure_venv
 ensure_venv()
 
 import yaml  # noqa: E402
+from rich.progress import track  # noqa: E402
+
 from platoon_core.bagread import BagError, read_config  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
 from platoon_core.run import RunConfig, add_run_arguments, config_from_args  # noqa: E402
-from rich.progress import track  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
 DONE = ("completed", "diverged")

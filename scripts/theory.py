@@ -23,11 +23,11 @@ from _venv import ensure_venv
 ensure_venv()
 
 import numpy as np  # noqa: E402
-from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
-from platoon_core.paths import check_output_file  # noqa: E402
 from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
 from platoon_core import theory  # noqa: E402
+from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
+from platoon_core.paths import check_output_file  # noqa: E402
 
 #: Largest N per command: sigma_min is sparse (N = 10^5 in 0.15 s); the Gramian and the norms are dense, O(N^3).
 MAX_N = {"sigma-min": (1_000_000, "N"), "bound": (1000, "N^3"), "hinf": (1000, "N^3")}

@@ -9,9 +9,17 @@ import os
 import sys
 from pathlib import Path
 
+from hypothesis import settings
+
 ROOT = Path(__file__).resolve().parents[1]
 # Domain IDs 1..100, from the pid, so that concurrent test runs do not meet.
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 PYTHON = sys.executable
+
+# CI (.ci/run sets CI) checks the same fuzz cases on every run, so that a run fails only when the code changed;
+# `make fuzz` (PLATOON_FUZZ_SCALE) and a developer's runs draw new cases each time.
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI") and not os.environ.get("PLATOON_FUZZ_SCALE"):
+    settings.load_profile("ci")

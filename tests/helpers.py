@@ -15,9 +15,9 @@ import numpy as np
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from platoon_core.bag import typestore
 from rosbags.highlevel import AnyReader
 
+from platoon_core.bag import typestore
 from tests.rosbag2_rules import rosbag2_violations
 
 ROOT = Path(__file__).resolve().parents[1]

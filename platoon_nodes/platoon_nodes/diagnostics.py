@@ -12,9 +12,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
 from platoon_core.bag import DIAGNOSTICS_DEPTH, DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE
 from platoon_core.cdr import FRAME_ID
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 TOPIC = DIAGNOSTICS_TOPIC
 TYPE = DIAGNOSTICS_TYPE

@@ -11,7 +11,6 @@ import argparse
 from typing import Any
 
 from platoon_core.bag import typestore
-
 from platoon_nodes.topics import CLOCK_TOPIC
 
 DEFAULT_PORT = 8765

@@ -20,12 +20,12 @@ from collections import deque
 from typing import Any
 
 import rclpy
-from platoon_core.argtypes import positive
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from platoon_core.argtypes import positive
 from platoon_nodes.process import Stop
 from platoon_nodes.replay import message_class
 

@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import IO, Any
 
 import yaml
+
+from platoon_core import foxglove_layout
 from platoon_core.bagread import BagError
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.control import LocalGains
@@ -26,8 +28,6 @@ from platoon_core.params import ParameterError
 from platoon_core.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
-
-from platoon_core import foxglove_layout
 from platoon_nodes import foxglove_bridge, middleware, topics
 from platoon_nodes.process import parse_indices
 

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from platoon_core.params import ParameterError
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+
+from platoon_core.params import ParameterError
 
 
 def lean_node(name: str, namespace: str, **kwargs: Any) -> Node:

@@ -6,10 +6,11 @@ import signal
 from collections.abc import Callable, Sequence
 
 import rclpy
-from platoon_core.params import ParameterError
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
+
+from platoon_core.params import ParameterError
 
 
 def parse_indices(text: str) -> list[int]:

@@ -21,15 +21,15 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-from platoon_core.argtypes import regex
-from platoon_core.bagread import BagError
-from platoon_core.playback import Recorded, Schedule, TopicInfo, load, parse_remaps
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
+from platoon_core.argtypes import regex
+from platoon_core.bagread import BagError
+from platoon_core.playback import Recorded, Schedule, TopicInfo, load, parse_remaps
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node

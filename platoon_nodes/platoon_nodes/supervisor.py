@@ -22,6 +22,10 @@ from typing import Any
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseArray
+from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, BagWriter
 from platoon_core.cdr import FRAME_ID, StateCodec, encode_poses
 from platoon_core.contract import POSES_RATE_HZ, is_pose_step, pose_steps
@@ -29,10 +33,6 @@ from platoon_core.foxglove_layout import write_layout
 from platoon_core.params import ParameterError
 from platoon_core.run import EXIT, RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
-from rclpy.serialization import deserialize_message, serialize_message
-from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock
-
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge

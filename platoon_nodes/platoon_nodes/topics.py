@@ -18,8 +18,9 @@ QoS, per topic:
 
 from __future__ import annotations
 
-from platoon_core.bag import Qos
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from platoon_core.bag import Qos
 
 DEFAULT_NAMESPACE = "/platoon"
 

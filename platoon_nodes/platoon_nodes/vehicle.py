@@ -23,14 +23,14 @@ from dataclasses import dataclass
 
 import rclpy
 from builtin_interfaces.msg import Time
-from platoon_core.cdr import DisturbanceCodec, StateCodec
-from platoon_core.contract import StreamContract
-from platoon_core.control import LocalGains, hold_step, local_control_force
-from platoon_core.params import ParameterError
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
+from platoon_core.cdr import DisturbanceCodec, StateCodec
+from platoon_core.contract import StreamContract
+from platoon_core.control import LocalGains, hold_step, local_control_force
+from platoon_core.params import ParameterError
 from platoon_msgs.msg import Disturbance, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node

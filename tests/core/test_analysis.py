@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from platoon_core.analysis import complete_prefix, convergence_time, total_error
 from platoon_core.params import PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader

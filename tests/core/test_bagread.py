@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from platoon_core.bagread import BagError, read_run, read_states_generic
 from platoon_core.record import reference_run
 from platoon_core.run import add_run_arguments, config_from_args

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+
 from platoon_core.contract import DISTURBANCE_HORIZON, StreamContract
 from platoon_core.run import disturbance_segments
 

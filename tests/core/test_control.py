@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from platoon_core.control import LocalGains, control_forces, hold_step, local_control_force
 from platoon_core.params import PlatoonParams
 

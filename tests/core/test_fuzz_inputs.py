@@ -22,13 +22,13 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, typestore
 from platoon_core.bagread import CDR_ERRORS, BagError, decode_config
 from platoon_core.cdr import DisturbanceCodec, StateCodec, decode
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
-
 from platoon_nodes import launch
 
 SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))
@@ -224,9 +224,10 @@ TOOL_FLAGS = {
 }
 
 
-#: Flags every theory.py vector ends with: the default stability map (21 x 21 points, N up to 30) takes minutes,
-#: a cost that is the computation's, not the parser's; the last occurrence of a flag is the one argparse keeps.
-THEORY_SIZE = st.tuples(st.just("--grid"), small_or_bad, st.just("--n-max"), small_or_bad)
+#: Flags every theory.py vector ends with: the defaults (a 21 x 21 stability map scanning N up to 30, hinf up to
+#: N = 160) take minutes, a cost that is the computation's, not the parser's (tests/scripts/test_theory_cli.py runs
+#: them); the last occurrence of a flag is the one argparse keeps.
+THEORY_SIZE = st.tuples(st.just("--grid"), small_or_bad, st.just("--n-max"), small_or_bad, st.just("--N"), small_or_bad)
 
 
 def tool_vectors(script: str) -> st.SearchStrategy[list[str]]:

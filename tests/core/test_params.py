@@ -7,6 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
+
 from platoon_core.params import ParameterError, PlatoonParams, TheoryWarning
 
 

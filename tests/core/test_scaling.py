@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from platoon_core.scaling import best_fit, growth, predicted_region
 
 N = np.array([5, 10, 20, 40, 80, 150], dtype=float)

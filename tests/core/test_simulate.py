@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_continuous, simulate_sampled

@@ -6,12 +6,12 @@ import math
 
 import numpy as np
 import pytest
+
+from platoon_core import theory
 from platoon_core.matrices import hamiltonian, incidence
 from platoon_core.params import PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
-
-from platoon_core import theory
 
 
 def test_eigenvalues_of_b_bt_are_the_closed_form() -> None:

@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
 from platoon_core.bagread import BagError, RecordedRun, read_run
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.record import reference_run
 from platoon_core.run import add_run_arguments, config_from_args
-
 from tests.helpers import SCRIPTS
 
 SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))

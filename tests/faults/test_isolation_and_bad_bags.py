@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 import yaml
 from mcap.reader import make_reader
+
 from platoon_core.bag import CONFIG_TYPE, BagWriter, Qos
 from platoon_core.bagread import read_run
-
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
 
 

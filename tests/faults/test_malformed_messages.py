@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 from platoon_core.bagread import read_run
-
 from platoon_nodes import middleware
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
 

@@ -7,7 +7,6 @@ import time
 from pathlib import Path
 
 from platoon_core.bagread import read_run
-
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn, wait_for_steps
 
 
@@ -32,7 +31,9 @@ def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_or_both_ru
     if second.returncode == 2:
         assert "--namespace" in second.stderr and "--domain-id" in second.stderr, second.stderr
         assert f"ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}" in second.stderr
-        assert refused_after < 20, f"refused only after {refused_after:.0f} s"
+        # the whole second launch, its start-up included: seconds on an idle machine, 20.5 s once with three test
+        # sessions sharing the two cores
+        assert refused_after < 40, f"refused only after {refused_after:.0f} s"
         assert not (tmp_path / "second").exists(), "a refused run leaves no directory"
     else:
         runs.append("second")

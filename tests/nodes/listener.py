@@ -15,8 +15,9 @@ import time
 from pathlib import Path
 
 import rclpy
-from platoon_nodes.replay import message_class, recorded_profile
 from rclpy.executors import SingleThreadedExecutor
+
+from platoon_nodes.replay import message_class, recorded_profile
 
 
 def main() -> int:

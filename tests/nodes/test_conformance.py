@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from platoon_core.bagread import RecordedRun, read_run
 from platoon_core.contract import DISTURBANCE_HORIZON
-
 from tests.helpers import HETEROGENEOUS, relative_error, run_script
 
 TIMING = ["--dt", "0.02", "--duration", "3"]

@@ -13,10 +13,10 @@ from typing import Any
 
 import pytest
 import websockets
+
 from platoon_core.bag import typestore
 from platoon_core.bagread import read_run
 from platoon_core.foxglove_layout import FILE_NAME, layout
-
 from tests.helpers import ROOT, live_platoon, run_script
 
 

@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 from platoon_core.bagread import read_run
-
 from tests.helpers import ROOT, live_platoon
 
 

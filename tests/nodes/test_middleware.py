@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 from platoon_nodes.middleware import PROFILES_VARIABLE, environment, profiles_file
-
 from tests.helpers import children_of, cmdline, live_platoon
 
 NODE_WITH_READER_AND_WRITER = """

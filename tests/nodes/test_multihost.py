@@ -16,8 +16,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from platoon_core.bagread import read_run
 
+from platoon_core.bagread import read_run
 from tests.helpers import HETEROGENEOUS, SCRIPTS, relative_error, run_script
 
 

@@ -16,8 +16,8 @@ import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
 import yaml
-from platoon_core.bagread import read_run
 
+from platoon_core.bagread import read_run
 from tests.helpers import ROOT, relative_error, run_script
 
 NODES = ROOT / "platoon_nodes"

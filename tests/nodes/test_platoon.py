@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from platoon_core.bagread import read_metadata, read_run, recorded_topics
 
+from platoon_core.bagread import read_metadata, read_run, recorded_topics
 from tests.helpers import (
     HETEROGENEOUS,
     alive,

@@ -8,6 +8,7 @@ import sys
 import time
 
 import pytest
+
 from platoon_core.run import EXIT
 from platoon_nodes.launch import run_outcome
 

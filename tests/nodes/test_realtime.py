@@ -6,7 +6,6 @@ from pathlib import Path
 
 from platoon_core.bagread import read_run
 from platoon_core.metrics import diagnostic_totals
-
 from tests.helpers import assert_readable_by_rosbags_and_mcap, run_script
 
 

@@ -11,8 +11,8 @@ from collections import defaultdict
 from pathlib import Path
 
 import pytest
-from platoon_core.playback import load
 
+from platoon_core.playback import load
 from tests.helpers import ROOT, run_script
 
 

@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 from platoon_core.bagread import read_run
-
 from tests.helpers import run_script
 
 

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
-from platoon_core.params import PlatoonParams
-
 from platoon_core import theory
+from platoon_core.params import PlatoonParams
 from tests.helpers import run_script
 
 
@@ -32,3 +32,22 @@ def test_bound_reports_where_the_paper_bound_fails() -> None:
 def test_bad_n_exits_2_naming_it() -> None:
     result = run_script("theory.py", "sigma-min", "--N", "0", timeout=60)
     assert result.returncode == 2 and "argument --N" in result.stderr
+
+
+def test_every_command_writes_its_figure(tmp_path: Path) -> None:
+    """Each command has a figure (critical-length once had none: a KeyError after the work)."""
+    sizes = {"stability-map": ["--grid", "3", "--n-max", "4"], "critical-length": ["--hd", "0,2", "--n-max", "5"]}
+    for command in ("sigma-min", "bound", "stability-map", "critical-length", "hinf"):
+        png = tmp_path / f"{command}.png"
+        flags = sizes.get(command, ["--N", "5,10"])
+        result = run_script("theory.py", command, *flags, "--png", str(png), timeout=120)
+        assert result.returncode == 0, f"{command}: {result.stderr}"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", command
+
+
+def test_hinf_at_the_default_lengths_converges() -> None:
+    """At N = 160 and hp = 0 the iterative eigensolver did not converge (the default --N ends at 160)."""
+    result = run_script("theory.py", "hinf", "--hp", "0", "--N", "160", "--json", timeout=300)
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(result.stdout)
+    assert row["N"] == 160 and row["hinf"] > 0 and math.isfinite(row["hinf"])
