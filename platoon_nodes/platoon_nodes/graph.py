@@ -1,8 +1,8 @@
 """topic: inspect the live ROS 2 graph with the rclpy graph API, with output modelled on ros2cli.
 
     topic list [-t]              topics (and their types)
-    topic echo TOPIC [--field position] [--count N]
-    topic hz TOPIC [--window N] [--duration S]
+    topic echo TOPIC [--field F] [--csv] [--once] [--filter EXPR] [--no-arr] [-l N | -f]
+    topic hz TOPIC [TOPIC ...] [-w N] [--filter EXPR]
     topic info TOPIC [-v]        type, publishers and subscriptions (with QoS when -v)
     topic nodes                  node names
 
@@ -26,43 +26,12 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from platoon_core.argtypes import positive
+from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
 from platoon_nodes.process import Stop
 from platoon_nodes.replay import message_class
 
 #: A leading underscore hides the tool's own node from `ros2 node list`, as ros2cli's are.
 TOOL_NODE = "_platoon_topic"
-
-
-def to_plain(message: Any) -> Any:
-    """A generated message as nested dicts and lists (what ros2 topic echo prints as YAML)."""
-    if hasattr(message, "get_fields_and_field_types"):
-        return {name: to_plain(getattr(message, name)) for name in message.get_fields_and_field_types()}
-    if isinstance(message, (list, tuple)) or (hasattr(message, "tolist") and not isinstance(message, (str, bytes))):
-        return [to_plain(item) for item in (message.tolist() if hasattr(message, "tolist") else message)]
-    return message
-
-
-def as_yaml(value: Any, indent: int = 0) -> str:
-    pad = "  " * indent
-    if isinstance(value, dict):
-        lines = []
-        for key, item in value.items():
-            if isinstance(item, dict) or (isinstance(item, list) and item and isinstance(item[0], dict)):
-                lines.append(f"{pad}{key}:\n{as_yaml(item, indent + 1)}")
-            else:
-                lines.append(f"{pad}{key}: {_scalar(item)}")
-        return "\n".join(lines)
-    if isinstance(value, list):
-        return "\n".join(f"{pad}-\n{as_yaml(item, indent + 1)}" if isinstance(item, dict) else f"{pad}- {_scalar(item)}" for item in value)
-    return pad + _scalar(value)
-
-
-def _scalar(value: Any) -> str:
-    if isinstance(value, str):
-        return f"'{value}'"
-    if isinstance(value, list):
-        return "[" + ", ".join(_scalar(v) for v in value) + "]"
-    return str(value)
 
 
 def wait_for_topic(node: Node, executor: SingleThreadedExecutor, topic: str, timeout: float) -> str:
@@ -110,70 +79,132 @@ def command_nodes(node: Node, executor: SingleThreadedExecutor, args: argparse.N
 
 
 def command_info(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
+    """ros2 topic info [-v]: each endpoint as rclpy describes it (type hash, GID, every QoS policy)."""
     msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
     spin_for(executor, args.spin_time)  # let discovery find the other endpoints too
-    publishers = node.get_publishers_info_by_topic(args.topic)
-    subscriptions = [s for s in node.get_subscriptions_info_by_topic(args.topic) if s.node_name != TOOL_NODE]
-    print(f"Type: {msgtype}\n\nPublisher count: {len(publishers)}\n")
+    line_end = "\n\n" if args.verbose else "\n"
+    print(f"Type: {msgtype}", end=line_end)
+    print(f"Publisher count: {node.count_publishers(args.topic)}", end=line_end)
     if args.verbose:
-        _endpoints(publishers)
-    print(f"Subscription count: {len(subscriptions)}")
+        for info in node.get_publishers_info_by_topic(args.topic):
+            print(info, end=line_end)
+    print(f"Subscription count: {node.count_subscribers(args.topic)}", end=line_end)
     if args.verbose:
-        print()
-        _endpoints(subscriptions)
-
-
-def _endpoints(infos: list[Any]) -> None:
-    for info in infos:
-        qos = info.qos_profile
-        print(f"Node name: {info.node_name}\nNode namespace: {info.node_namespace}\nTopic type: {info.topic_type}")
-        print(f"Endpoint type: {info.endpoint_type.name}\nQoS profile:")
-        print(f"  Reliability: {qos.reliability.name}\n  History (Depth): {qos.history.name} ({qos.depth})")
-        print(f"  Durability: {qos.durability.name}\n")
+        for info in node.get_subscriptions_info_by_topic(args.topic):
+            print(info, end=line_end)
 
 
 def command_echo(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> None:
+    """ros2 topic echo: each message (or ``--field`` of it) as YAML or CSV, then ``---``; ``--filter`` on ``m``."""
     msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
+    truncate_length = None if args.full_length else args.truncate_length
+    path = args.field.split(".") if args.field else []
+    accept = expression(args.filter_expr, "filter") if args.filter_expr else None
     received = [0]
 
     def show(message: Any) -> None:
-        value = to_plain(message)
-        for part in args.field.split(".") if args.field else []:
-            if not isinstance(value, dict) or part not in value:
-                raise SystemExit(f"topic: error: {msgtype} has no field {args.field!r}")
-            value = value[part]
-        print(as_yaml(value) if isinstance(value, (dict, list)) else _scalar(value))
-        print("---", flush=True)
+        value = message
+        for part in path:
+            if not hasattr(value, part):
+                raise SystemExit(f"topic: error: argument --field: {msgtype} has no field {args.field!r}")
+            value = getattr(value, part)
+        if accept is not None and not accept(value):
+            return
+        if not is_message(value):
+            print(value, end="\n---\n", flush=True)  # a plain field, printed as ros2cli prints it
+        elif args.csv:
+            print(message_to_csv(value, truncate_length=truncate_length, no_arr=args.no_arr, no_str=args.no_str), flush=True)
+        else:
+            options = {"truncate_length": truncate_length, "no_arr": args.no_arr, "no_str": args.no_str}
+            print(message_to_yaml(value, flow_style=args.flow_style, **options), end="---\n", flush=True)
         received[0] += 1
 
     node.create_subscription(message_class(msgtype), args.topic, show, matching_qos(node, args.topic))
-    while not stop and (args.count is None or received[0] < args.count):
+    limit = 1 if args.once else args.count
+    while not stop and (limit is None or received[0] < limit):
         executor.spin_once(timeout_sec=0.1)
 
 
+def expression(text: str, argument: str) -> Any:
+    """``--filter EXPR``: a Python expression of ``m``, the message, as ros2cli evaluates it."""
+    try:
+        code = compile(text, f"--{argument}", "eval")
+    except SyntaxError as error:
+        raise SystemExit(f"topic: error: argument --{argument}: not a Python expression: {error.msg}") from error
+
+    def accept(m: Any) -> bool:
+        try:
+            return bool(eval(code, {}, {"m": m}))
+        except Exception as error:  # the user's expression: any error it raises is theirs, named
+            raise SystemExit(f"topic: error: argument --{argument}: {text!r} failed on a message: {error!r}") from error
+
+    return accept
+
+
+class Rates:
+    """ros2 topic hz's statistics of one topic: the last ``window`` intervals between arrivals [s]."""
+
+    def __init__(self, window: int) -> None:
+        self.intervals: deque[float] = deque(maxlen=window)
+        self.last: float | None = None
+        self.printed: float | None = None
+
+    def arrived(self, now: float) -> None:
+        if self.last is not None:
+            self.intervals.append(now - self.last)
+        self.last = now
+
+    def statistics(self) -> tuple[float, float, float, float, int] | None:
+        """(rate, min, max, std dev, window), or None while waiting for a second message or when none is new."""
+        if not self.intervals or self.last == self.printed:
+            return None
+        self.printed = self.last
+        mean = statistics.fmean(self.intervals)
+        deviation = statistics.pstdev(self.intervals)
+        return (1 / mean if mean > 0 else 0.0, min(self.intervals), max(self.intervals), deviation, len(self.intervals))
+
+
+def hz_table(rows: dict[str, tuple[float, float, float, float, int]]) -> str:
+    """ros2 topic hz's table for several topics."""
+    header = ["topic", "rate", "min_delta", "max_delta", "std_dev", "window"]
+    cells = [[topic, f"{r:.3f}", f"{lo:.3f}", f"{hi:.3f}", f"{sd:.5f}", str(n)] for topic, (r, lo, hi, sd, n) in rows.items()]
+    widths = [max(len(h), *(len(row[i]) for row in cells)) for i, h in enumerate(header)]
+    lines = ["   ".join(h.center(w) for h, w in zip(header, widths)), "=" * (sum(widths) + 3 * (len(header) - 1))]
+    lines += ["   ".join(cell.ljust(w) for cell, w in zip(row, widths)) for row in cells]
+    return "\n".join(lines) + "\n"
+
+
 def command_hz(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> None:
-    msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
-    stamps: deque[float] = deque(maxlen=args.window + 1)
-    node.create_subscription(
-        message_class(msgtype),
-        args.topic,
-        lambda _m: stamps.append(time.monotonic()),
-        matching_qos(node, args.topic, history=False),
-        raw=True,
-    )
+    """ros2 topic hz: the rate of one or more topics once a second; "no new messages" when one falls silent."""
+    accept = expression(args.filter_expr, "filter") if args.filter_expr else None
+    rates = {topic: Rates(args.window) for topic in args.topic}
+    for topic in args.topic:
+        msgtype = wait_for_topic(node, executor, topic, args.timeout)
+
+        def arrived(message: Any, rate: Rates = rates[topic]) -> None:
+            if accept is None or accept(message):
+                rate.arrived(time.monotonic())
+
+        # raw bytes unless a filter needs the message
+        node.create_subscription(message_class(msgtype), topic, arrived, matching_qos(node, topic, history=False), raw=accept is None)
+        if len(args.topic) > 1:
+            print(f"Subscribed to [{topic}]")
     end = time.monotonic() + args.duration if args.duration else float("inf")
     last_print = time.monotonic()
     while not stop and time.monotonic() < end:
         executor.spin_once(timeout_sec=0.05)
-        if time.monotonic() - last_print >= 1.0 and len(stamps) > 2:
-            last_print = time.monotonic()
-            periods = [b - a for a, b in zip(stamps, list(stamps)[1:])]
-            mean = statistics.fmean(periods)
-            print(f"average rate: {1 / mean:.3f}")
-            print(
-                f"\tmin: {min(periods):.3f}s max: {max(periods):.3f}s std dev: {statistics.pstdev(periods):.5f}s window: {len(periods)}",
-                flush=True,
-            )
+        if time.monotonic() - last_print < 1.0:
+            continue
+        last_print = time.monotonic()
+        current = {topic: stats for topic, rate in rates.items() if (stats := rate.statistics()) is not None}
+        if len(args.topic) > 1:
+            if current:
+                print(hz_table(current), flush=True)
+        elif current:
+            rate, low, high, deviation, window = current[args.topic[0]]
+            print(f"average rate: {rate:.3f}\n\tmin: {low:.3f}s max: {high:.3f}s std dev: {deviation:.5f}s window: {window}", flush=True)
+        elif rates[args.topic[0]].last is not None:
+            print("no new messages", flush=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -187,12 +218,29 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--spin-time", type=positive(float), default=1.5, help="seconds to let discovery run (default 1.5)")
     echo = commands.add_parser("echo", help="print the messages of a topic")
     echo.add_argument("topic")
-    echo.add_argument("--field", default=None, help="print only this field (dotted path, e.g. header.stamp)")
-    echo.add_argument("--count", type=positive(int), default=None, help="stop after this many messages")
-    hz = commands.add_parser("hz", help="the rate at which a topic is published")
-    hz.add_argument("topic")
-    hz.add_argument("--window", type=positive(int), default=100, help="messages the statistics cover (default 100)")
-    hz.add_argument("--duration", type=positive(float), default=None, help="stop after this many seconds")
+    echo.add_argument("--csv", action="store_true", help="every field of a message, comma-separated, on one line")
+    echo.add_argument("--field", default=None, help="echo a selected field of a message; '.' selects sub-fields (header.stamp)")
+    echo.add_argument("--full-length", "-f", action="store_true", help="do not truncate arrays, bytes and strings")
+    echo.add_argument(
+        "--truncate-length",
+        "-l",
+        type=positive(int),
+        default=DEFAULT_TRUNCATE_LENGTH,
+        help=f"the length to truncate arrays, bytes and strings to (default: {DEFAULT_TRUNCATE_LENGTH})",
+    )
+    echo.add_argument("--no-arr", action="store_true", help="don't print array fields of messages")
+    echo.add_argument("--no-str", action="store_true", help="don't print string fields of messages")
+    echo.add_argument("--flow-style", action="store_true", help="print collections in the flow style")
+    echo.add_argument("--filter", dest="filter_expr", default=None, help="Python expression of m (the message): print only where true")
+    echo.add_argument("--once", action="store_true", help="print the first message received and then exit")
+    echo.add_argument("--count", type=positive(int), default=None, help="stop after this many messages (not in ros2cli)")
+    hz = commands.add_parser("hz", help="the rate at which topics are published")
+    hz.add_argument("topic", nargs="+", help="names of the topics to listen to")
+    hz.add_argument(
+        "--window", "-w", type=positive(int), default=10000, metavar="WINDOW", help="messages the statistics cover (default: 10000)"
+    )
+    hz.add_argument("--filter", dest="filter_expr", default=None, metavar="EXPR", help="only measure messages where EXPR (of m) is true")
+    hz.add_argument("--duration", type=positive(float), default=None, help="stop after this many seconds (not in ros2cli)")
     info.add_argument("topic")
     info.add_argument("-v", "--verbose", action="store_true", help="every endpoint, with its QoS")
     for sub in (echo, hz, info):

@@ -29,6 +29,7 @@ from platoon_core.paths import check_output_file, claim_run_directory, release_r
 from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 from platoon_nodes import foxglove_bridge, middleware, topics
+from platoon_nodes.lean import FULL_NODES
 from platoon_nodes.process import parse_indices
 
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
@@ -69,6 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=120.0,
         metavar="SECONDS",
         help="how long the supervisor waits for every vehicle's first state (another host still starting; default 120)",
+    )
+    layout.add_argument(
+        "--full-nodes",
+        action="store_true",
+        help="nodes with rosout and parameter services (for ros2 param, rqt_console; slower discovery)",
     )
     layout.add_argument("--quiet", action="store_true", help="no progress display")
     layout.add_argument(
@@ -334,6 +340,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     if args.domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(args.domain_id)
     env["PYTHONUNBUFFERED"] = "1"
+    if args.full_nodes:
+        env[FULL_NODES] = "1"
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     params_file = Path(workdir.name) / "params.yaml"
     sections = run_parameters(args, config, bag.resolve())

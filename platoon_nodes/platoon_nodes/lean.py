@@ -4,10 +4,14 @@ The nodes are "lean": no parameter services, no rosout publisher, no type
 description service. Each of those adds endpoints to discover; measured here,
 they make the discovery of 60 processes ten times slower. Parameters still come
 from ``--ros-args -p`` and params files.
+
+``PLATOON_FULL_NODES=1`` in the environment (``spawn_platoon.py --full-nodes``)
+makes them full nodes, for ``ros2 param``, ``ros2 interface`` and rqt_console.
 """
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -16,14 +20,18 @@ from rclpy.parameter import Parameter
 
 from platoon_core.params import ParameterError
 
+#: The environment variable that asks for full nodes.
+FULL_NODES = "PLATOON_FULL_NODES"
+
 
 def lean_node(name: str, namespace: str, **kwargs: Any) -> Node:
-    overrides = [Parameter("start_type_description_service", value=False)]
+    full = os.environ.get(FULL_NODES) == "1"
+    overrides = [Parameter("start_type_description_service", value=full)]
     return Node(
         name,
         namespace=namespace,
-        enable_rosout=False,
-        start_parameter_services=False,
+        enable_rosout=full,
+        start_parameter_services=full,
         parameter_overrides=overrides,
         automatically_declare_parameters_from_overrides=False,
         **kwargs,

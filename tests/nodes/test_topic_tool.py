@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
+import yaml
 
+from platoon_core.bag import STATE_TYPE, type_description_hash
 from tests.helpers import live_platoon, run_script
 
 
@@ -48,20 +51,106 @@ def test_echo_prints_a_field_of_each_message(running_platoon: None) -> None:
     assert "num_vehicles: 3" in whole.stdout and "hp: 0.5" in whole.stdout
 
 
+def test_echo_prints_valid_yaml_documents_in_block_style_as_ros2cli(running_platoon: None) -> None:
+    """ros2 topic echo's form: YAML documents ended by ---, fields in order, lists in block style."""
+    result = run_script("topic.py", "echo", "/platoon/config", "--once")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.endswith("---\n") and result.stdout.count("---") == 1
+    document = yaml.safe_load(result.stdout.removesuffix("---\n"))
+    assert list(document)[:3] == ["header", "run_id", "started"] and document["num_vehicles"] == 3
+    assert document["header"]["frame_id"] == "platoon" and document["r"] == [1.0, 1.0, 1.0]
+    assert "r:\n- 1.0\n- 1.0\n- 1.0\n" in result.stdout, "block-style lists"
+    flow = run_script("topic.py", "echo", "/platoon/config", "--once", "--flow-style", "--no-str")
+    assert "r: [1.0, 1.0, 1.0]" in flow.stdout and "run_id: '<string length: <" in flow.stdout
+    no_arr = run_script("topic.py", "echo", "/platoon/config", "--once", "--no-arr")
+    assert "r: '<sequence type: double, length: 3>'" in no_arr.stdout
+
+
+def test_echo_filters_and_prints_csv(running_platoon: None) -> None:
+    result = run_script("topic.py", "echo", "/platoon/vehicle_2/state", "--csv", "--filter", "m.step % 2 == 0", "--count", "4")
+    assert result.returncode == 0, result.stderr
+    rows = [line.split(",") for line in result.stdout.splitlines()]
+    # header: sec, nanosec, frame_id; then run_id, index, step, and the six float fields
+    assert len(rows) == 4 and all(len(row) == 12 and row[2] == "platoon" and row[4] == "2" for row in rows)
+    assert all(int(row[5]) % 2 == 0 for row in rows)
+    bad = run_script("topic.py", "echo", "/platoon/vehicle_2/state", "--filter", "m.(", "--count", "1")
+    assert bad.returncode == 2 and "--filter" in bad.stderr and "Traceback" not in bad.stderr
+
+
 def test_hz_measures_the_control_rate(running_platoon: None) -> None:
-    result = run_script("topic.py", "hz", "/platoon/vehicle_2/state", "--duration", "6", "--window", "40")
+    result = run_script("topic.py", "hz", "/platoon/vehicle_2/state", "--duration", "6", "-w", "40")
     rates = [float(line.split(":")[1]) for line in result.stdout.splitlines() if line.startswith("average rate")]
     assert rates and rates[-1] == pytest.approx(20.0, rel=0.15)
+    assert "\tmin: " in result.stdout and "window: 40" in result.stdout
+
+
+def test_hz_of_several_topics_is_a_table_and_a_filter_halves_the_rate(running_platoon: None) -> None:
+    topics = ["/platoon/vehicle_1/state", "/platoon/vehicle_3/state"]
+    result = run_script("topic.py", "hz", *topics, "--duration", "5", "--filter", "m.step % 2 == 0")
+    assert result.returncode == 0, result.stderr
+    assert all(f"Subscribed to [{topic}]" in result.stdout for topic in topics)
+    rows = [line.split() for line in result.stdout.splitlines() if line.startswith("/platoon/vehicle_")]
+    assert {row[0] for row in rows} == set(topics)
+    assert float(rows[-1][1]) == pytest.approx(10.0, rel=0.2), "every second step of 20 Hz"
+    assert any(line.split() == ["topic", "rate", "min_delta", "max_delta", "std_dev", "window"] for line in result.stdout.splitlines())
 
 
 def test_info_counts_publishers_and_subscriptions(running_platoon: None) -> None:
+    """-v prints each endpoint as rclpy's TopicEndpointInfo (what ros2cli prints): type hash, GID, every QoS policy."""
     result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v", "--spin-time", "3")
-    assert "Type: platoon_msgs/msg/VehicleState" in result.stdout
-    assert "Publisher count: 1" in result.stdout
+    assert "Type: platoon_msgs/msg/VehicleState\n\nPublisher count: 1\n\n" in result.stdout
     assert "Subscription count: 3" in result.stdout, "vehicles 1 and 3 and the supervisor"
     assert "Reliability: RELIABLE" in result.stdout and "Durability: TRANSIENT_LOCAL" in result.stdout
+    assert f"Topic type hash: {type_description_hash(STATE_TYPE)}" in result.stdout
+    for line in ("GID: ", "Lifespan: ", "Deadline: ", "Liveliness: AUTOMATIC", "Liveliness lease duration: "):
+        assert line in result.stdout, line
+    short = run_script("topic.py", "info", "/platoon/vehicle_2/state", "--spin-time", "3")
+    assert short.stdout == "Type: platoon_msgs/msg/VehicleState\nPublisher count: 1\nSubscription count: 3\n"
 
 
 def test_an_unknown_topic_is_named(running_platoon: None) -> None:
     result = run_script("topic.py", "echo", "/platoon/vehicle_9/state", "--timeout", "1")
     assert result.returncode == 2 and "/platoon/vehicle_9/state" in result.stderr
+
+
+def test_hz_statistics_are_ros2cli_s_over_its_window_and_none_once_a_topic_is_silent() -> None:
+    from platoon_nodes.graph import Rates, hz_table
+
+    rates = Rates(window=3)
+    assert rates.statistics() is None, "waiting for a second message"
+    for t in (0.0, 0.1, 0.3, 0.6, 1.0):
+        rates.arrived(t)
+    rate, low, high, deviation, window = rates.statistics() or (0.0, 0.0, 0.0, 0.0, 0)
+    assert window == 3 and (low, high) == pytest.approx((0.2, 0.4)) and rate == pytest.approx(1 / 0.3)
+    assert deviation == pytest.approx((2 / 3) ** 0.5 * 0.1)
+    assert rates.statistics() is None, "no new message since: the tool prints 'no new messages'"
+    table = hz_table({"/a": (10.0, 0.1, 0.1, 0.0, 5)}).splitlines()
+    assert table[0].split() == ["topic", "rate", "min_delta", "max_delta", "std_dev", "window"] and set(table[1]) == {"="}
+    assert table[2].split() == ["/a", "10.000", "0.100", "0.100", "0.00000", "5"]
+
+
+def test_full_nodes_offer_parameter_services_and_lean_ones_do_not(tmp_path: Path) -> None:
+    """--full-nodes is for ros2 param and rqt_console; the default lean nodes have no services to discover."""
+    import rclpy
+
+    flags = ["--N", "2", "--hp", "0.5", "--mode", "realtime", "--duration", "100000"]
+    for full in (True, False):
+        with live_platoon(tmp_path / str(full), *flags, *(["--full-nodes"] if full else [])):
+            rclpy.init()
+            try:
+                node = rclpy.create_node("_services_probe")
+                deadline = time.monotonic() + 30
+                names: set[str] = set()
+                wanted = {"/platoon/vehicle_1/get_parameters", "/platoon/supervisor/list_parameters"}
+                while time.monotonic() < deadline and not (full and wanted <= names):
+                    rclpy.spin_once(node, timeout_sec=0.2)
+                    names = {name for name, _ in node.get_service_names_and_types()}
+                    if not full and time.monotonic() > deadline - 25:  # 5 s of discovery
+                        break
+                seen = {f"{namespace}/{name}".replace("//", "/") for name, namespace in node.get_node_names_and_namespaces()}
+                node.destroy_node()
+            finally:
+                rclpy.shutdown()
+        assert "/platoon/vehicle_1" in seen, "discovery saw the platoon"
+        assert ("/platoon/vehicle_1/get_parameters" in names) == full, sorted(names)
+        assert ("/platoon/supervisor/list_parameters" in names) == full
