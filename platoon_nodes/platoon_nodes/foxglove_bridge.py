@@ -8,12 +8,17 @@ nothing is converted. The server listens on localhost only.
 from __future__ import annotations
 
 import argparse
+import math
+import time
 from typing import Any
 
 from platoon_core.bag import typestore
 from platoon_nodes.topics import CLOCK_TOPIC
 
 DEFAULT_PORT = 8765
+#: Wall time between two broadcasts of the simulation time [s]: a lockstep run steps thousands of times a second,
+#: and one time message per step filled a slow client's backlog until it dropped the data (the poses) it wanted.
+TIME_PERIOD = 0.02
 
 
 def add_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup, what: str) -> None:
@@ -54,6 +59,7 @@ class FoxgloveBridge:
         capabilities = [Capability.Time] if sim_time else []
         self.server = foxglove.start_server(name=name, host="127.0.0.1", port=port, capabilities=capabilities)
         self.channels: dict[str, Any] = {}
+        self._time_sent = -math.inf
 
     @property
     def port(self) -> int:
@@ -67,8 +73,9 @@ class FoxgloveBridge:
         self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr")
 
     def forward(self, topic: str, time_ns: int, data: bytes) -> None:
-        if self.sim_time and topic == CLOCK_TOPIC:
+        if self.sim_time and topic == CLOCK_TOPIC and (now := time.monotonic()) - self._time_sent >= TIME_PERIOD:
             self.server.broadcast_time(time_ns)
+            self._time_sent = now
         channel = self.channels.get(topic)
         if channel is not None:
             channel.log(bytes(data), log_time=time_ns)
