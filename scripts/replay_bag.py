@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Replay a recorded run onto the ROS 2 graph, like `ros2 bag play`.
 
-python scripts/replay_bag.py runs/RUN [--rate 2] [--loop] [--clock] [--topics REGEX] [--remap /a:=/b]
+python scripts/replay_bag.py runs/RUN [-r 2] [-l] [--clock [HZ]] [-e REGEX] [--topics T ...] [-m /a:=/b ...]
 """
 
 from __future__ import annotations

@@ -114,13 +114,14 @@ def live_platoon(out: Path, *flags: str, name: str = "live") -> Iterator[subproc
         yield spawn
     finally:
         spawn.send_signal(signal.SIGINT)
+        out, err = "", ""
         try:
-            spawn.communicate(timeout=60)
+            out, err = spawn.communicate(timeout=60)
         finally:
             if spawn.poll() is None:
                 spawn.kill()
                 spawn.wait()
-    assert spawn.returncode == 130, f"Ctrl-C ends a run with 130, got {spawn.returncode}"
+    assert spawn.returncode == 130, f"Ctrl-C ends a run with 130, got {spawn.returncode}\n{out[-2000:]}\n{err[-2000:]}"
 
 
 def wait_for_steps(directory: Path, minimum_messages: int, timeout: float = 60) -> None:

@@ -118,6 +118,7 @@ class BagContents:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.types: dict[str, str] = {}  # topic -> message type
+        self.channel_qos: dict[str, str] = {}  # topic -> its channel's offered_qos_profiles (YAML text), as rosbag2 writes it
         self.truncated: str | None = None
         self.complete = False  # the footer was reached
         self.stopped_at = 0  # file offset where reading stopped, for a file not read to its end
@@ -139,6 +140,7 @@ class BagContents:
                     elif isinstance(record, Channel):
                         channels[record.id] = record.topic
                         self.types[record.topic] = schemas.get(record.schema_id, "")
+                        self.channel_qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
                     elif isinstance(record, Message):
                         topic = channels[record.channel_id]
                         yield topic, self.types[topic], record.log_time, record.data

@@ -6,6 +6,7 @@ publishes it.
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,34 +44,68 @@ def parse_remaps(pairs: list[str]) -> dict[str, str]:
     return remaps
 
 
+@dataclass(frozen=True)
+class Selection:
+    """Which topics a replay plays, as ros2 bag play chooses them.
+
+    ``--topics`` names and ``-e/--regex`` select (a topic either names or matches is played; with neither, every
+    topic is); ``--exclude-topics`` and ``-x/--exclude-regex`` then take topics out.
+    """
+
+    topics: tuple[str, ...] = ()
+    regex: str | None = None
+    exclude_topics: tuple[str, ...] = ()
+    exclude_regex: str | None = None
+
+    def keeps(self, topic: str) -> bool:
+        chosen = (not self.topics and not self.regex) or topic in self.topics or bool(self.regex and re.search(self.regex, topic))
+        excluded = topic in self.exclude_topics or bool(self.exclude_regex and re.search(self.exclude_regex, topic))
+        return chosen and not excluded
+
+
 def load(
-    directory: Path,
-    include: str | None = None,
-    exclude: str | None = None,
+    path: Path,
+    selection: Selection | None = None,
     remaps: dict[str, str] | None = None,
     start_offset: float = 0.0,
+    duration: float | None = None,
+    until_ns: int | None = None,
 ) -> tuple[list[Recorded], dict[str, TopicInfo], str | None]:
-    """The messages to replay (sorted by log time), the topics they go to, and why the file was cut short (if it was)."""
-    metadata = read_metadata(directory)
-    qos: dict[str, dict[str, Any]] = {}
-    for topic in recorded_topics(metadata):
-        qos[str(topic.get("name"))] = (offered_profiles(topic) or [{}])[0]
-    keep_pattern = re.compile(include) if include else None
-    drop_pattern = re.compile(exclude) if exclude else None
+    """The messages to replay (sorted by log time), the topics they go to, and why the file was cut short (if it was).
+
+    ``path`` is a bag directory or a bare MCAP file (then each topic's QoS comes from its channel, as rosbag2's
+    MCAP plugin records it). Playback starts ``start_offset`` s into the bag and ends after ``duration`` s of bag
+    time or at bag time ``until_ns``, whichever comes first.
+    """
+    selection = selection or Selection()
     remaps = remaps or {}
-    contents = BagContents(bag_file(directory))
+    recorded: list[dict[str, Any]] = []
+    if not path.exists():
+        raise BagError(f"{path}: no such bag directory or .mcap file")
+    if path.is_file():
+        mcap = path
+    else:
+        mcap, recorded = bag_file(path), recorded_topics(read_metadata(path))
+    contents = BagContents(mcap)
     messages = [
         Recorded(remaps.get(topic, topic), msgtype, log_time, data)
         for topic, msgtype, log_time, data in contents.messages()
-        if (keep_pattern is None or keep_pattern.search(topic)) and not (drop_pattern and drop_pattern.search(topic))
+        if selection.keeps(topic)
     ]
     if not messages:
-        raise BagError(f"{directory}: no message to replay (check --topics / --exclude)")
+        raise BagError(f"{path}: no message to replay (check --topics, --regex and the excludes)")
     messages.sort(key=lambda m: m.log_time)  # stable: the recorded order among equal stamps is kept
     first = messages[0].log_time + round(start_offset * 1e9)
-    messages = [m for m in messages if m.log_time >= first]
+    last = min(
+        first + round(duration * 1e9) if duration is not None else math.inf,
+        until_ns if until_ns is not None else math.inf,
+    )
+    messages = [m for m in messages if first <= m.log_time <= last]
     if not messages:
-        raise BagError(f"{directory}: --start-offset {start_offset} s is past the end of the bag")
+        raise BagError(f"{path}: nothing to replay between --start-offset and --playback-duration / --playback-until")
+    qos = {str(topic.get("name")): (offered_profiles(topic) or [{}])[0] for topic in recorded}
+    for topic, text in contents.channel_qos.items():
+        qos.setdefault(topic, (offered_profiles({"offered_qos_profiles": text}) or [{}])[0])
     inverse = {new: old for old, new in remaps.items()}
     topics = {
         m.topic: TopicInfo(m.topic, inverse.get(m.topic, m.topic), m.msgtype, qos.get(inverse.get(m.topic, m.topic), {})) for m in messages

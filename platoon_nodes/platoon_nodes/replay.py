@@ -9,6 +9,7 @@ services ~/pause, ~/resume, ~/toggle_paused and ~/play_next (std_srvs/Trigger).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import math
 import select
@@ -21,15 +22,16 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
+import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-from platoon_core.argtypes import regex
+from platoon_core.argtypes import positive, regex
 from platoon_core.bagread import BagError
-from platoon_core.playback import Recorded, Schedule, TopicInfo, load, parse_remaps
+from platoon_core.playback import Recorded, Schedule, Selection, TopicInfo, load, parse_remaps
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node
@@ -144,7 +146,7 @@ class Player:
                     continue
                 now = time.monotonic()
                 due = schedule.deadline(message.log_time)
-                if self.clock is not None and now - last_clock >= 1.0 / self.args.clock_rate:
+                if self.clock is not None and now - last_clock >= 1.0 / self.args.clock:
                     self._publish_clock(schedule.bag_time(now))
                     last_clock = now
                 if now >= due:
@@ -179,51 +181,87 @@ class Player:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """ros2 bag play's flags (kilted), for what a platoon replay needs, and a few of its own."""
     parser = argparse.ArgumentParser(prog="replay_bag.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("bag", metavar="RUN_DIR")
-    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
-    parser.add_argument("--loop", action="store_true", help="play again from the start at the end")
-    parser.add_argument("--start-offset", type=float, default=0.0, metavar="SECONDS", help="skip this much of the bag's start")
-    parser.add_argument("--start-paused", action="store_true", help="start paused (space: resume, s: one message)")
-    parser.add_argument("--topics", type=regex, default=None, metavar="REGEX", help="only topics matching this regular expression")
-    parser.add_argument("--exclude", type=regex, default=None, metavar="REGEX", help="no topics matching this regular expression")
-    parser.add_argument("--remap", action="append", default=[], metavar="OLD:=NEW", help="publish topic OLD as NEW (repeatable)")
+    parser.add_argument("bag_path", metavar="BAG", help="a bag directory (metadata.yaml and MCAP) or a bare .mcap file")
+    parser.add_argument("-r", "--rate", type=float, default=1.0, help="rate at which to play back messages; > 0 (default 1)")
+    parser.add_argument("--topics", nargs="+", default=[], metavar="topic", help="space-delimited list of topics to play")
+    parser.add_argument("-e", "--regex", type=regex, default=None, help="play only topics that match this regular expression")
+    parser.add_argument("-x", "--exclude-regex", type=regex, default=None, help="do not play topics that match this regular expression")
+    parser.add_argument("--exclude-topics", nargs="+", default=[], metavar="topic", help="space-delimited list of topics not to play")
     parser.add_argument(
-        "--clock", action="store_true", help="publish /clock from the bag's time (the recorded /clock is then not replayed)"
+        "--qos-profile-overrides-path", default=None, metavar="FILE", help="YAML file of QoS profiles by topic, as ros2 bag play reads it"
     )
-    parser.add_argument("--clock-rate", type=float, default=40.0, metavar="HZ", help="with --clock: how often (default 40 Hz)")
+    parser.add_argument("-l", "--loop", action="store_true", help="play again from the start at the end")
+    parser.add_argument("-m", "--remap", nargs="+", default=[], metavar="OLD:=NEW", help="topics to remap, as old:=new")
     parser.add_argument(
-        "--delay", type=float, default=0.5, metavar="SECONDS", help="wait before playing, for subscribers to match (default 0.5)"
+        "--clock",
+        type=positive(float),
+        nargs="?",
+        const=40.0,
+        default=0.0,
+        metavar="HZ",
+        help="publish /clock at this rate (40 Hz if no value is given) from the bag's time; the recorded /clock is then not played",
     )
+    parser.add_argument("-d", "--delay", type=float, default=0.0, help="seconds to sleep before playing (each loop; default 0)")
+    parser.add_argument("--playback-duration", type=float, default=-1.0, help="seconds of the bag to play; negative: all (default -1)")
+    until = parser.add_mutually_exclusive_group()
+    until.add_argument("--playback-until-sec", type=float, default=-1.0, help="play until this bag time [s]; negative: to the end")
+    until.add_argument("--playback-until-nsec", type=int, default=-1, help="play until this bag time [ns]; negative: to the end")
+    parser.add_argument("--disable-keyboard-controls", action="store_true", help="no keyboard controls (space, s)")
+    parser.add_argument("-p", "--start-paused", action="store_true", help="start paused (space: resume, s: one message)")
+    parser.add_argument("--start-offset", type=float, default=0.0, help="start this many seconds into the bag")
     parser.add_argument(
         "--wait-for-subscribers",
         type=float,
         default=0.0,
         metavar="SECONDS",
-        help="before playing, wait up to this long until every replayed topic has a matched subscriber",
+        help="before playing, wait up to this long until every replayed topic has a matched subscriber (not in ros2 bag play)",
     )
     foxglove_bridge.add_argument(parser, "the replay")
     parser.add_argument("--quiet", action="store_true", help="no progress line")
     return parser
 
 
+def qos_overrides(path: str | None) -> dict[str, dict[str, Any]]:
+    """--qos-profile-overrides-path: {topic: profile}, the file ros2 bag play reads (policies by name, depth)."""
+    if path is None:
+        return {}
+    try:
+        overrides = yaml.safe_load(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise ValueError(f"--qos-profile-overrides-path: cannot read {path}: {error}") from error
+    if not isinstance(overrides, dict) or not all(isinstance(t, str) and isinstance(p, dict) for t, p in overrides.items()):
+        raise ValueError(f"--qos-profile-overrides-path: {path} must map topic names to QoS profiles")
+    return overrides
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    for name in ("rate", "clock_rate"):
-        value = getattr(args, name)
-        if not (math.isfinite(value) and value > 0):
-            parser.error(f"argument --{name.replace('_', '-')}: must be > 0, got {value}")
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        parser.error(f"argument -r/--rate: must be > 0, got {args.rate}")
     if (problem := foxglove_bridge.check_port(args.foxglove)) is not None:
         parser.error(f"argument --foxglove: {problem}")
     for name in ("start_offset", "delay", "wait_for_subscribers"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):
             parser.error(f"argument --{name.replace('_', '-')}: must be >= 0, got {value}")
+    for name in ("playback_duration", "playback_until_sec"):
+        if not math.isfinite(getattr(args, name)):
+            parser.error(f"argument --{name.replace('_', '-')}: must be a number of seconds, got {getattr(args, name)}")
+    until_ns = args.playback_until_nsec if args.playback_until_nsec >= 0 else None
+    if args.playback_until_sec >= 0:
+        until_ns = round(args.playback_until_sec * 1e9)
     try:
         remaps = parse_remaps(args.remap)
-        exclude = f"({args.exclude})|^/clock$" if args.clock and args.exclude else ("^/clock$" if args.clock else args.exclude)
-        messages, topic_info, truncated = load(Path(args.bag), args.topics, exclude, remaps, args.start_offset)
+        overrides = qos_overrides(args.qos_profile_overrides_path)
+        # with --clock the recorded /clock is not played: the player's own is the time source
+        excluded = (*args.exclude_topics, *(["/clock"] if args.clock else []))
+        selection = Selection(tuple(args.topics), args.regex, excluded, args.exclude_regex)
+        duration = args.playback_duration if args.playback_duration >= 0 else None
+        messages, topic_info, truncated = load(Path(args.bag_path), selection, remaps, args.start_offset, duration, until_ns)
+        topic_info = {name: dataclasses.replace(info, qos={**info.qos, **overrides.get(name, {})}) for name, info in topic_info.items()}
     except (BagError, ValueError) as error:
         print(f"replay_bag.py: error: {error}", file=sys.stderr)
         return 2
@@ -237,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     finished = threading.Event()
     spinner = threading.Thread(target=lambda: _spin(executor, finished), daemon=True)
     spinner.start()
-    terminal = _Keyboard(player) if sys.stdin.isatty() else None
+    terminal = _Keyboard(player) if sys.stdin.isatty() and not args.disable_keyboard_controls else None
     try:
         player.wait_for_subscribers(args.wait_for_subscribers, stop)
         time.sleep(args.delay)
@@ -254,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.shutdown()
         if not args.quiet:
             sys.stderr.write("\n")
-    print(f"replayed {player.published} messages from {args.bag}")
+    print(f"replayed {player.published} messages from {args.bag_path}")
     return 130 if stop else 0
 
 

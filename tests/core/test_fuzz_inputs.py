@@ -271,7 +271,15 @@ def test_any_command_line_of_replay_bag_and_topic_parses_or_is_refused(tool: str
     module = {"replay": replay, "graph": graph}[tool]
     command = "RUN_DIR" if tool == "replay" else data.draw(st.sampled_from(["hz", "echo"]))
     flags = {
-        "RUN_DIR": {"--rate": numbers, "--topics": texts, "--exclude": texts, "--start-offset": numbers, "--clock-rate": numbers},
+        "RUN_DIR": {
+            "--rate": numbers,
+            "--regex": texts,
+            "--exclude-regex": texts,
+            "--start-offset": numbers,
+            "--clock": numbers,
+            "--playback-duration": numbers,
+            "--playback-until-sec": numbers,
+        },
         "hz": {"--window": numbers, "--duration": numbers, "--timeout": numbers},
         "echo": {"--count": numbers, "--timeout": numbers, "--field": texts},
     }[command]
@@ -279,6 +287,6 @@ def test_any_command_line_of_replay_bag_and_topic_parses_or_is_refused(tool: str
     argv = [*head, *data.draw(argument_vectors(flags))]
     args = refused_or_valid(lambda: module.build_parser().parse_args(argv))
     if args is not None and tool == "replay":
-        for pattern in (args.topics, args.exclude):
+        for pattern in (args.regex, args.exclude_regex):
             if pattern is not None:
                 re.compile(pattern)

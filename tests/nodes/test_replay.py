@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.playback import load
+from platoon_core.playback import Selection, load
 from tests.helpers import ROOT, run_script
 
 
@@ -36,7 +36,7 @@ def lockstep_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def replay_and_listen(bag: Path, tmp_path: Path, *flags: str) -> tuple[list[tuple[str, float, bytes]], str]:
     pattern = "^/platoon/(vehicle_[0-9]+|leader)/state$"
-    messages, topics, _ = load(bag, include=pattern)
+    messages, topics, _ = load(bag, Selection(regex=pattern))
     spec = {
         "topics": {name: {"type": info.msgtype, "qos": info.qos} for name, info in topics.items()},
         "count": len(messages),
@@ -52,7 +52,7 @@ def replay_and_listen(bag: Path, tmp_path: Path, *flags: str) -> tuple[list[tupl
     try:
         assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
         replay = run_script(
-            "replay_bag.py", str(bag), "--topics", pattern, "--wait-for-subscribers", "30", "--delay", "1", "--quiet", *flags
+            "replay_bag.py", str(bag), "-e", pattern, "--wait-for-subscribers", "30", "--delay", "1", "--quiet", *flags
         )
         assert replay.returncode == 0, replay.stdout + replay.stderr
         listener.wait(timeout=60)
@@ -65,7 +65,7 @@ def replay_and_listen(bag: Path, tmp_path: Path, *flags: str) -> tuple[list[tupl
 
 
 def test_every_message_arrives_in_order_byte_for_byte(realtime_bag: Path, tmp_path: Path) -> None:
-    messages, _, _ = load(realtime_bag, include="^/platoon/(vehicle_[0-9]+|leader)/state$")
+    messages, _, _ = load(realtime_bag, Selection(regex="^/platoon/(vehicle_[0-9]+|leader)/state$"))
     received, out = replay_and_listen(realtime_bag, tmp_path)
     expected: dict[str, list[bytes]] = defaultdict(list)
     for m in messages:
@@ -97,8 +97,8 @@ def test_rate_one_takes_the_run_time_and_rate_two_half(recorded: str, tmp_path: 
 
 def test_replay_names_what_is_wrong_with_its_input(tmp_path: Path, realtime_bag: Path) -> None:
     missing = run_script("replay_bag.py", str(tmp_path / "none"))
-    assert missing.returncode == 2 and "not a directory" in missing.stderr
-    nothing = run_script("replay_bag.py", str(realtime_bag), "--topics", "^/nothing$")
+    assert missing.returncode == 2 and "no such bag directory or .mcap file" in missing.stderr
+    nothing = run_script("replay_bag.py", str(realtime_bag), "-e", "^/nothing$")
     assert nothing.returncode == 2 and "no message to replay" in nothing.stderr
     for flags, name in ((["--rate", "0"], "--rate"), (["--remap", "a=b"], "--remap"), (["--start-offset", "-1"], "--start-offset")):
         bad = run_script("replay_bag.py", str(realtime_bag), *flags)
@@ -121,7 +121,7 @@ for name in sys.argv[1:]:
 
 def test_a_paused_replay_steps_and_resumes_on_service_calls(realtime_bag: Path, tmp_path: Path) -> None:
     pattern = "^/platoon/leader/state$"
-    messages, topics, _ = load(realtime_bag, include=pattern)
+    messages, topics, _ = load(realtime_bag, Selection(regex=pattern))
     spec = {"topics": {n: {"type": i.msgtype, "qos": i.qos} for n, i in topics.items()}, "count": len(messages), "timeout": 90}
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     listener = subprocess.Popen(
@@ -131,7 +131,7 @@ def test_a_paused_replay_steps_and_resumes_on_service_calls(realtime_bag: Path, 
         text=True,
     )
     replay = subprocess.Popen(
-        [sys.executable, str(ROOT / "scripts/replay_bag.py"), str(realtime_bag), "--topics", pattern, "--start-paused", "--quiet"],
+        [sys.executable, str(ROOT / "scripts/replay_bag.py"), str(realtime_bag), "-e", pattern, "--start-paused", "--quiet"],
         stdout=subprocess.PIPE,
         text=True,
     )
