@@ -447,6 +447,10 @@ class Supervisor:
         """Liveness, progress and periodic metadata."""
         if self.status is not None:
             return
+        # first: a launcher killed outright takes its children with it, and their going is not the cause (seen once
+        # under load: a vehicle's publisher was gone before this check, and the run ended "vehicle_lost")
+        if self.launcher_gone(wait=0.0):
+            return self.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
         now = time.monotonic()
         slowest = self.complete
         if slowest > self.progress_min:
@@ -467,8 +471,6 @@ class Supervisor:
                 f"only {self.bag.free_bytes() // 1024} KiB left on the disk of {self.bag.directory}: stopped at step {self.complete}"
                 " while the bag can still be finished",
             )
-        if self.launcher_gone(wait=0.0):
-            return self.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
         self.report_progress()
         self.bag.maybe_write_metadata()
 

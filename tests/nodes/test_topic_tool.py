@@ -27,7 +27,7 @@ def running_platoon(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
 
 
 def test_list_shows_the_platoon_topics_with_their_types(running_platoon: None) -> None:
-    result = run_script("topic.py", "list", "-t", "--spin-time", "3")
+    result = run_script("topic.py", "list", "-t", "--spin-time", "8")
     assert result.returncode == 0, result.stderr
     lines = set(result.stdout.splitlines())
     for i in (1, 2, 3):
@@ -38,7 +38,7 @@ def test_list_shows_the_platoon_topics_with_their_types(running_platoon: None) -
 
 
 def test_nodes_are_named_after_what_they_are(running_platoon: None) -> None:
-    result = run_script("topic.py", "nodes", "--spin-time", "3")
+    result = run_script("topic.py", "nodes", "--spin-time", "8")
     assert result.stdout.split() == ["/platoon/supervisor", "/platoon/vehicle_1", "/platoon/vehicle_2", "/platoon/vehicle_3"]
 
 
@@ -97,14 +97,14 @@ def test_hz_of_several_topics_is_a_table_and_a_filter_halves_the_rate(running_pl
 
 def test_info_counts_publishers_and_subscriptions(running_platoon: None) -> None:
     """-v prints each endpoint as rclpy's TopicEndpointInfo (what ros2cli prints): type hash, GID, every QoS policy."""
-    result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v", "--spin-time", "3")
+    result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v", "--spin-time", "8")
     assert "Type: platoon_msgs/msg/VehicleState\n\nPublisher count: 1\n\n" in result.stdout
     assert "Subscription count: 3" in result.stdout, "vehicles 1 and 3 and the supervisor"
     assert "Reliability: RELIABLE" in result.stdout and "Durability: TRANSIENT_LOCAL" in result.stdout
     assert f"Topic type hash: {type_description_hash(STATE_TYPE)}" in result.stdout
     for line in ("GID: ", "Lifespan: ", "Deadline: ", "Liveliness: AUTOMATIC", "Liveliness lease duration: "):
         assert line in result.stdout, line
-    short = run_script("topic.py", "info", "/platoon/vehicle_2/state", "--spin-time", "3")
+    short = run_script("topic.py", "info", "/platoon/vehicle_2/state", "--spin-time", "8")
     assert short.stdout == "Type: platoon_msgs/msg/VehicleState\nPublisher count: 1\nSubscription count: 3\n"
 
 
