@@ -72,10 +72,15 @@ class FoxgloveBridge:
         schema = self._foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
         self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr")
 
-    def forward(self, topic: str, time_ns: int, data: bytes) -> None:
-        if self.sim_time and topic == CLOCK_TOPIC and (now := time.monotonic()) - self._time_sent >= TIME_PERIOD:
+    def time(self, time_ns: int) -> None:
+        """With ``sim_time``: tell the clients the time is ``time_ns`` (at most every TIME_PERIOD s of wall time)."""
+        if self.sim_time and (now := time.monotonic()) - self._time_sent >= TIME_PERIOD:
             self.server.broadcast_time(time_ns)
             self._time_sent = now
+
+    def forward(self, topic: str, time_ns: int, data: bytes) -> None:
+        if topic == CLOCK_TOPIC:
+            self.time(time_ns)
         channel = self.channels.get(topic)
         if channel is not None:
             channel.log(bytes(data), log_time=time_ns)

@@ -66,7 +66,8 @@ class Player:
             for name, info in topic_info.items()
         }
         self.clock = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos()) if args.clock else None
-        self.bridge = FoxgloveBridge(args.foxglove) if args.foxglove else None
+        # the live view plays on the bag's clock, whatever --clock says: its plots use the header stamps, which are the log times
+        self.bridge = FoxgloveBridge(args.foxglove, sim_time=True) if args.foxglove else None
         for name, info in topic_info.items():
             if self.bridge is not None:
                 self.bridge.add_topic(name, info.msgtype)
@@ -154,7 +155,8 @@ class Player:
                 time.sleep(min(due - now, 0.01))
             self.publishers[message.topic].publish(message.data)
             if self.bridge is not None:
-                self.bridge.forward(message.topic, time.time_ns(), message.data)
+                self.bridge.time(message.log_time)
+                self.bridge.forward(message.topic, message.log_time, message.data)
             self.published += 1
             if time.monotonic() - last_progress > 0.2 or index == len(self.messages) - 1:
                 self._progress(message, index)

@@ -7,6 +7,8 @@ import json
 import re
 import socket
 import struct
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -97,3 +99,25 @@ def test_every_run_directory_has_the_layout_of_its_platoon(tmp_path: Path) -> No
         referenced = set(re.findall(r'"(/[a-z_0-9/]+?)(?:\.[a-z_]+)?"', json.dumps(panels)))
         assert {f"/platoon/vehicle_{i}/state" for i in range(1, N + 1)} <= referenced
         assert referenced <= set(read_run(tmp_path / f"r{N}").types), referenced - set(read_run(tmp_path / f"r{N}").types)
+
+
+def test_a_replay_serves_the_bag_on_its_own_clock(tmp_path: Path) -> None:
+    """replay_bag.py --foxglove: the Time capability, the bag's times (simulated, from 0) as the server's time."""
+    assert run_script("simulate.py", "--N", "3", "--duration", "5", "--out", str(tmp_path), "--name", "r").returncode == 0
+    port = free_port()
+    replay = subprocess.Popen(
+        [sys.executable, str(ROOT / "scripts" / "replay_bag.py"), str(tmp_path / "r"), "-l", "--foxglove", str(port), "--quiet"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _, capabilities, payload, times = asyncio.run(first_poses(port))
+    finally:
+        replay.terminate()
+        _, err = replay.communicate(timeout=30)
+    assert "Traceback" not in err, err
+    poses: Any = typestore().deserialize_cdr(payload, "geometry_msgs/msg/PoseArray")
+    stamp = poses.header.stamp.sec * 10**9 + poses.header.stamp.nanosec
+    assert "time" in capabilities and times and all(0 <= t <= 5 * 10**9 for t in times)
+    assert 0 <= stamp <= 5 * 10**9
