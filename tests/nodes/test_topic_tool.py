@@ -154,3 +154,30 @@ def test_full_nodes_offer_parameter_services_and_lean_ones_do_not(tmp_path: Path
         assert "/platoon/vehicle_1" in seen, "discovery saw the platoon"
         assert ("/platoon/vehicle_1/get_parameters" in names) == full, sorted(names)
         assert ("/platoon/supervisor/list_parameters" in names) == full
+
+
+def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path) -> None:
+    """A 6 s realtime run: rates while it runs, then "no new messages" (its vehicles have ended)."""
+    import subprocess
+    import sys
+
+    from tests.helpers import SCRIPTS, start_spawn
+
+    spawn = start_spawn(tmp_path, "short", "--N", "2", "--hp", "0.5", "--mode", "realtime", "--duration", "6")
+    try:
+        hz = subprocess.run(
+            [sys.executable, str(SCRIPTS / "topic.py"), "hz", "/platoon/vehicle_1/state", "--duration", "16", "--timeout", "30"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        spawn.communicate(timeout=60)
+    finally:
+        if spawn.poll() is None:
+            spawn.kill()
+            spawn.wait()
+    lines = hz.stdout.splitlines()
+    assert spawn.returncode == 0 and hz.returncode == 0, hz.stderr
+    rates = [i for i, line in enumerate(lines) if line.startswith("average rate")]
+    silent = [i for i, line in enumerate(lines) if line == "no new messages"]
+    assert rates and silent and min(silent) > max(rates), lines
