@@ -93,7 +93,8 @@ def refused_or_valid(parse: Any) -> Any:
             return parse()
     except SystemExit as exit:
         assert exit.code == 2, stderr.getvalue()
-        assert "error: argument" in stderr.getvalue(), stderr.getvalue()
+        # a flag's value, or a stray token argparse names ("--clock -5": an optional value that looks like a flag)
+        assert re.search(r"error: (argument |unrecognized arguments: )", stderr.getvalue()), stderr.getvalue()
     except ParameterError as error:
         assert str(error).startswith(f"{error.name}:")
     return None

@@ -94,7 +94,7 @@ def test_kill_9_of_spawn_platoon_stops_its_children_and_closes_the_bag(tmp_path:
         time.sleep(0.2)
     assert not [pid for pid in children if alive(pid)], "the children die with their launcher"
     run = read_run(tmp_path / "run")
-    assert run.status == "launcher_lost" and "spawn_platoon.py" in run.metadata["custom_data"]["message"]
+    assert run.status == "launcher_lost" and "spawn_platoon.py" in run.metadata["custom_data"]["message"], run.metadata["custom_data"]
     assert run.truncated is None
     assert_kept_up_to_the_fault(run)
     assert_readable_by_rosbags_and_mcap(tmp_path / "run")
