@@ -9,12 +9,15 @@ import time
 from pathlib import Path
 
 from platoon_core.bagread import read_run
-from tests.helpers import ROOT, live_platoon
+from tests.helpers import ROOT, live_platoon, wait_for_steps
 
 
 def test_a_cyclone_dds_participant_decodes_vehicle_states(tmp_path: Path) -> None:
     flags = ["--N", "2", "--hp", "0.5", "--mode", "realtime", "--dt", "0.05", "--duration", "100000"]
     with live_platoon(tmp_path, *flags):
+        # Cyclone joins once the platoon runs: its type information for VehicleState, which Fast DDS's type lookup
+        # rejects ("Inconsistent TypeObject"), held up the platoon's own matching at start-up (2 fresh-clone runs)
+        wait_for_steps(tmp_path / "live", 50)
         reader = subprocess.run(
             [sys.executable, "-m", "tests.nodes.cyclone_reader", "/platoon/vehicle_1/state", "20", "60"],
             cwd=ROOT,

@@ -133,7 +133,8 @@ def test_full_nodes_offer_parameter_services_and_lean_ones_do_not(tmp_path: Path
     """--full-nodes is for ros2 param and rqt_console; the default lean nodes have no services to discover."""
     import rclpy
 
-    flags = ["--N", "2", "--hp", "0.5", "--mode", "realtime", "--duration", "100000"]
+    # a namespace of its own: the module's running platoon is in /platoon
+    flags = ["--N", "2", "--hp", "0.5", "--mode", "realtime", "--duration", "100000", "--namespace", "/full"]
     for full in (True, False):
         with live_platoon(tmp_path / str(full), *flags, *(["--full-nodes"] if full else [])):
             rclpy.init()
@@ -141,7 +142,7 @@ def test_full_nodes_offer_parameter_services_and_lean_ones_do_not(tmp_path: Path
                 node = rclpy.create_node("_services_probe")
                 deadline = time.monotonic() + 30
                 names: set[str] = set()
-                wanted = {"/platoon/vehicle_1/get_parameters", "/platoon/supervisor/list_parameters"}
+                wanted = {"/full/vehicle_1/get_parameters", "/full/supervisor/list_parameters"}
                 while time.monotonic() < deadline and not (full and wanted <= names):
                     rclpy.spin_once(node, timeout_sec=0.2)
                     names = {name for name, _ in node.get_service_names_and_types()}
@@ -151,9 +152,9 @@ def test_full_nodes_offer_parameter_services_and_lean_ones_do_not(tmp_path: Path
                 node.destroy_node()
             finally:
                 rclpy.shutdown()
-        assert "/platoon/vehicle_1" in seen, "discovery saw the platoon"
-        assert ("/platoon/vehicle_1/get_parameters" in names) == full, sorted(names)
-        assert ("/platoon/supervisor/list_parameters" in names) == full
+        assert "/full/vehicle_1" in seen, "discovery saw the platoon"
+        assert ("/full/vehicle_1/get_parameters" in names) == full, sorted(names)
+        assert ("/full/supervisor/list_parameters" in names) == full
 
 
 def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path) -> None:
@@ -163,10 +164,11 @@ def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path)
 
     from tests.helpers import SCRIPTS, start_spawn
 
-    spawn = start_spawn(tmp_path, "short", "--N", "2", "--hp", "0.5", "--mode", "realtime", "--duration", "6")
+    # a namespace of its own: the module's running platoon is in /platoon
+    spawn = start_spawn(tmp_path, "short", "--N", "2", "--hp", "0.5", "--mode", "realtime", "--duration", "6", "--namespace", "/silent")
     try:
         hz = subprocess.run(
-            [sys.executable, str(SCRIPTS / "topic.py"), "hz", "/platoon/vehicle_1/state", "--duration", "16", "--timeout", "30"],
+            [sys.executable, str(SCRIPTS / "topic.py"), "hz", "/silent/vehicle_1/state", "--duration", "16", "--timeout", "30"],
             capture_output=True,
             text=True,
             timeout=120,
