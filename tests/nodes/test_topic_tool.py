@@ -5,12 +5,16 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 import yaml
 
 from platoon_core.bag import STATE_TYPE, type_description_hash
 from tests.helpers import live_platoon, run_script
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 
 @pytest.fixture(scope="module")
@@ -140,21 +144,39 @@ def test_full_nodes_offer_parameter_services_and_lean_ones_do_not(tmp_path: Path
             rclpy.init()
             try:
                 node = rclpy.create_node("_services_probe")
-                deadline = time.monotonic() + 30
-                names: set[str] = set()
-                wanted = {"/full/vehicle_1/get_parameters", "/full/supervisor/list_parameters"}
-                while time.monotonic() < deadline and not (full and wanted <= names):
-                    rclpy.spin_once(node, timeout_sec=0.2)
-                    names = {name for name, _ in node.get_service_names_and_types()}
-                    if not full and time.monotonic() > deadline - 25:  # 5 s of discovery
-                        break
-                seen = {f"{namespace}/{name}".replace("//", "/") for name, namespace in node.get_node_names_and_namespaces()}
+                names, seen = discover(node, full)
                 node.destroy_node()
             finally:
                 rclpy.shutdown()
         assert "/full/vehicle_1" in seen, "discovery saw the platoon"
         assert ("/full/vehicle_1/get_parameters" in names) == full, sorted(names)
         assert ("/full/supervisor/list_parameters" in names) == full
+
+
+def discover(node: Node, full: bool) -> tuple[set[str], set[str]]:
+    """The service and node names the graph shows once the platoon is seen (up to 60 s: start-up under load).
+
+    Full nodes: until their parameter services appear too. Lean nodes: 5 s more of discovery after the nodes,
+    time for services to appear if there were any.
+    """
+    import rclpy
+
+    wanted = {"/full/vehicle_1/get_parameters", "/full/supervisor/list_parameters"}
+    deadline = time.monotonic() + 60
+    names: set[str] = set()
+    seen: set[str] = set()
+    seen_at: float | None = None
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.2)
+        names = {name for name, _ in node.get_service_names_and_types()}
+        seen = {f"{ns}/{name}".replace("//", "/") for name, ns in node.get_node_names_and_namespaces()}
+        if "/full/vehicle_1" in seen and seen_at is None:
+            seen_at = time.monotonic()
+        if full and wanted <= names:
+            break
+        if not full and seen_at is not None and time.monotonic() > seen_at + 5:
+            break
+    return names, seen
 
 
 def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path) -> None:
