@@ -31,6 +31,7 @@ ensure_venv()
 import yaml  # noqa: E402
 from rich.progress import track  # noqa: E402
 
+from platoon_core.bag import load_yaml  # noqa: E402
 from platoon_core.bagread import BagError, read_config  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
@@ -82,7 +83,7 @@ def paper_points(engine: str) -> list[Point]:
 
 def status_of(directory: Path) -> str | None:
     try:
-        info = yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        info = load_yaml((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         return str(info["custom_data"]["status"])
     except (OSError, KeyError, TypeError, yaml.YAMLError):
         return None

@@ -27,11 +27,18 @@ from rosbags.typesys.store import Typestore
 #: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
 #: Python emitter took a tenth of its time with 100 topics.
 _DUMPER: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+#: and its parser: the metadata of a 100-vehicle bag took 2 s to read with the pure Python one.
+_LOADER: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def dump_yaml(data: Any) -> str:
     """YAML text of ``data`` (block style, keys in the given order), as metadata.yaml is written."""
     return yaml.dump(data, Dumper=_DUMPER, sort_keys=False)
+
+
+def load_yaml(text: str) -> Any:
+    """The data of YAML text (safe types only), as metadata.yaml is read."""
+    return yaml.load(text, Loader=_LOADER)
 
 
 STORE = Stores.ROS2_KILTED
@@ -121,9 +128,7 @@ LOW_SPACE = 4 * CHUNK_SIZE + (1 << 20)
 class BagWriter:
     """A rosbag2-layout MCAP bag written from serialized messages."""
 
-    def __init__(
-        self, directory: str | Path, chunk_size: int = CHUNK_SIZE, compression: bool = True, file_name: str | None = None
-    ) -> None:
+    def __init__(self, directory: str | Path, chunk_size: int = CHUNK_SIZE, compression: bool = True, file_name: str | None = None) -> None:
         self.directory = Path(directory)
         if self.directory.exists() and any(self.directory.iterdir()):
             raise FileExistsError(f"bag directory {self.directory} exists and is not empty")

@@ -11,18 +11,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import yaml
 import zstandard
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import make_reader
-from mcap.records import Channel, Footer, Message, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 from rosbags.serde import SerdeError
 
-from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, STATE_TYPE, typestore
-from platoon_core.cdr import STATE_FIELDS, StateCodec, decode
+from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, STATE_TYPE, load_yaml, typestore
+from platoon_core.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
+from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError
 from platoon_core.run import RunConfig
 from platoon_core.simulate import Trajectory
 
@@ -48,8 +48,9 @@ class RecordedRun:
     config: RunConfig
     states: dict[str, np.ndarray]  # field -> (N + 1, K + 1) array, row 0 = leader; NaN where missing
     counts: np.ndarray  # (N + 1, K + 1) number of messages per vehicle and step
-    raw: dict[str, list[bytes]]
+    raw: dict[str, list[bytes]]  # topic -> its messages, for the types read_run keeps (KEPT_TYPES)
     types: dict[str, str]  # topic -> message type
+    message_counts: dict[str, int]  # topic -> how many messages the file holds (all of them, this run's or not)
     truncated: str | None = None  # why the MCAP file could not be read to its end
     damage: str | None = None  # where reading stopped, for such a file
 
@@ -117,43 +118,53 @@ class BagContents:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self.scan = McapScan(path)
         self.types: dict[str, str] = {}  # topic -> message type
         self.channel_qos: dict[str, str] = {}  # topic -> its channel's offered_qos_profiles (YAML text), as rosbag2 writes it
-        self.truncated: str | None = None
-        self.complete = False  # the footer was reached
-        self.stopped_at = 0  # file offset where reading stopped, for a file not read to its end
-        self.corrupt = False  # it stopped at a record that was there but damaged (CRC, compressed data)
+
+    @property
+    def truncated(self) -> str | None:
+        return self.scan.truncated
+
+    @property
+    def complete(self) -> bool:
+        """The footer was reached."""
+        return self.scan.complete
+
+    @property
+    def stopped_at(self) -> int:
+        """The file offset where reading stopped, for a file not read to its end."""
+        return self.scan.stopped_at
+
+    @property
+    def corrupt(self) -> bool:
+        """It stopped at a record that was there but damaged (CRC, compressed data)."""
+        return self.scan.corrupt
+
+    def batches(self) -> Iterator[tuple[dict[int, Channel], Messages]]:
+        """The messages chunk by chunk, with the channels known so far (see :mod:`platoon_core.mcapscan`)."""
+        try:
+            for batch in self.scan.batches():
+                if len(self.scan.channels) != len(self.types):
+                    self._learn_channels()
+                yield self.scan.channels, batch
+        except NotMcapError as error:
+            raise BagError(f"{self.path}: not an MCAP file ({error})") from error
+        except OSError as error:
+            raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
+        self._learn_channels()  # channels of no message (the summary repeats them)
+
+    def _learn_channels(self) -> None:
+        for channel in self.scan.channels.values():
+            self.types.setdefault(channel.topic, channel.schema)
+            self.channel_qos.setdefault(channel.topic, channel.metadata.get("offered_qos_profiles", ""))
 
     def messages(self) -> Iterator[tuple[str, str, int, bytes]]:
         """(topic, type, log_time [ns], serialized message) of every readable message."""
-        schemas: dict[int, str] = {}
-        channels: dict[int, str] = {}
-        try:
-            stream = open(self.path, "rb")  # noqa: SIM115 - closed below, after its position is taken
-        except OSError as error:
-            raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
-        with stream:
-            try:
-                for record in StreamReader(stream, validate_crcs=True).records:
-                    if isinstance(record, Schema):
-                        schemas[record.id] = record.name
-                    elif isinstance(record, Channel):
-                        channels[record.id] = record.topic
-                        self.types[record.topic] = schemas.get(record.schema_id, "")
-                        self.channel_qos[record.topic] = record.metadata.get("offered_qos_profiles", "")
-                    elif isinstance(record, Message):
-                        topic = channels[record.channel_id]
-                        yield topic, self.types[topic], record.log_time, record.data
-                    elif isinstance(record, Footer):
-                        self.complete = True
-            except InvalidMagic as error:
-                raise BagError(f"{self.path}: not an MCAP file ({error})") from error
-            except READ_ERRORS as error:
-                self.truncated = f"{type(error).__name__}: {error}" if str(error) else type(error).__name__
-                self.stopped_at = stream.tell()
-                self.corrupt = isinstance(error, (CRCValidationError, zstandard.ZstdError, RuntimeError))
-        if not self.complete and self.truncated is None:
-            self.truncated = "the file ends without an MCAP footer"
+        for channels, batch in self.batches():
+            topics = [channels[c].topic for c in batch.channels.tolist()]
+            for topic, log_time, data in zip(topics, batch.log_times.tolist(), batch.data(), strict=True):
+                yield topic, self.types[topic], log_time, data
 
     def damage(self) -> str | None:
         """Where a file that could not be read to its end stopped: which chunk, of how many (if its index says)."""
@@ -185,7 +196,7 @@ def read_metadata(path: Path) -> dict[str, Any]:
     if not path.is_dir():
         raise BagError(f"{path}: not a directory")
     try:
-        metadata = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        metadata = load_yaml((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     except (OSError, KeyError, TypeError, yaml.YAMLError) as error:
         raise BagError(f"{path}: no readable rosbag2 metadata.yaml ({type(error).__name__}: {error})") from error
     if not isinstance(metadata, dict):
@@ -226,50 +237,115 @@ def decode_config(path: Path, data: bytes) -> RunConfig:
         raise BagError(f"{path}: its {CONFIG_TYPE} message cannot be decoded ({type(error).__name__}: {error})") from error
 
 
+def _first_config(path: Path, contents: BagContents) -> bytes:
+    """The first PlatoonConfig message of a bag; BagError if there is none."""
+    read = 0
+    for channels, batch in contents.batches():
+        configs = np.isin(batch.channels, [c.id for c in channels.values() if c.schema == CONFIG_TYPE])
+        if configs.any():
+            return batch.data(configs)[0]
+        read += len(batch)
+    if contents.truncated and not read:
+        raise BagError(f"{path}: the MCAP file is damaged, nothing in it is readable ({contents.truncated})")
+    raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
+
+
 def read_config(directory: str | Path) -> RunConfig:
     """Only the recorded configuration of a run (the first message of its bag): cheap, for resuming sweeps."""
     path = Path(directory)
     read_metadata(path)
-    for _, msgtype, _, data in BagContents(bag_file(path)).messages():
-        if msgtype == CONFIG_TYPE:
-            return decode_config(path, data)
-    raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
+    return decode_config(path, _first_config(path, BagContents(bag_file(path))))
+
+
+#: The message types :func:`read_run` keeps as bytes: few, and read by what follows (disturbances, reports).
+KEPT_TYPES = (CONFIG_TYPE, DISTURBANCE_TYPE, DIAGNOSTICS_TYPE)
 
 
 def read_run(directory: str | Path) -> RecordedRun:
-    """Read a platoon bag directory (metadata.yaml + MCAP)."""
+    """Read a platoon bag directory (metadata.yaml + MCAP) into arrays, a chunk at a time.
+
+    States are decoded in bulk (numpy) as each chunk is read and scattered into the (N + 1, K + 1) arrays, so
+    memory grows with N * K, not with the number of messages; only the messages of ``KEPT_TYPES`` are kept as
+    bytes.
+    """
     path = Path(directory)
     metadata = read_metadata(path)
-    raw: dict[str, list[bytes]] = defaultdict(list)
-    contents = BagContents(bag_file(path))
-    for topic, _, _, data in contents.messages():
-        raw[topic].append(data)
-    types = contents.types
-    config_topics = [t for t, ty in types.items() if ty == CONFIG_TYPE]
-    if not config_topics:
-        if contents.truncated and not raw:
-            raise BagError(f"{path}: the MCAP file is damaged, nothing in it is readable ({contents.truncated})")
-        raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
-    config = decode_config(path, raw[config_topics[0]][0])
+    mcap = bag_file(path)
+    config = decode_config(path, _first_config(path, BagContents(mcap)))
     N, K = config.params.N, config.num_steps
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
     codec = StateCodec(config.run_id)
-    for topic, ty in types.items():
+    template = np.frombuffer(codec.template, dtype=np.uint8)
+    same = np.flatnonzero(codec.fixed_bytes())  # encapsulation, frame_id and run_id: this run's bytes
+    dtype = vehicle_state_dtype(len(config.run_id.encode()))
+    raw: dict[str, list[bytes]] = defaultdict(list)
+    per_channel = np.zeros(1 << 16, dtype=np.int64)  # messages per channel ID
+    # per channel ID: the vehicle whose state it carries (-1: none), and whether its messages are kept as bytes
+    vehicle_of = np.full(1 << 16, -1, dtype=np.int64)
+    kept = np.zeros(1 << 16, dtype=bool)
+    known = 0
+    pending: list[StateRows] = []
+    held = 0
+    contents = BagContents(mcap)
+    for channels, batch in contents.batches():
+        if len(channels) != known:  # new channels: what each carries
+            for channel in channels.values():
+                vehicle_of[channel.id] = topic_index(channel.topic, N)
+                if vehicle_of[channel.id] >= 0 and channel.schema != STATE_TYPE:
+                    raise _foreign_vehicle_topic(path, channel.topic, channel.schema)
+                kept[channel.id] = channel.schema in KEPT_TYPES
+            known = len(channels)
+        counted = np.bincount(batch.channels)
+        per_channel[: counted.size] += counted
+        vehicles = vehicle_of[batch.channels]
+        rows, carried = batch.fixed(vehicles >= 0, codec.size)
+        ours = (rows[:, same] == template[same]).all(axis=1)
+        pending.append((rows[ours], vehicles[carried][ours]))
+        held += len(pending[-1][1])
+        if held >= SCATTERED_AT_ONCE:  # in file order, a block of chunks at a time: numpy's per-call cost amortised
+            _scatter(pending, dtype, K, states, counts)
+            pending, held = [], 0
+        for i in np.flatnonzero(kept[batch.channels]).tolist():
+            start, length = int(batch.starts[i]), int(batch.lengths[i])
+            raw[channels[int(batch.channels[i])].topic].append(batch.buffer[start : start + length].tobytes())
+    _scatter(pending, dtype, K, states, counts)
+    for topic, ty in contents.types.items():
         if ty != STATE_TYPE and topic_index(topic, N) >= 0:
-            raise BagError(f"{path}: {topic} holds {ty or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
-        # what the nodes would have accepted: this run's states, from the topic's own vehicle, finite
-        ours = [data for data in raw[topic] if codec.belongs(data)] if ty == STATE_TYPE else []
-        if not ours:
-            continue
-        records = decode(ours)[::-1]  # reversed, so that the first of duplicates is written last and kept
-        index = records["index"].astype(np.int64)
-        step = records["step"].astype(np.int64)
-        keep = (index == topic_index(topic, N)) & (step <= K) & np.isfinite(records["position"]) & np.isfinite(records["velocity"])
-        np.add.at(counts, (index[keep], step[keep]), 1)
-        for f in STATE_FIELDS:
-            states[f][index[keep], step[keep]] = records[f][keep]
-    return RecordedRun(path, metadata, config, states, counts, dict(raw), types, contents.truncated, contents.damage())
+            raise _foreign_vehicle_topic(path, topic, ty)
+    message_counts: dict[str, int] = defaultdict(int)
+    for channel_id in np.flatnonzero(per_channel).tolist():
+        message_counts[contents.scan.channels[channel_id].topic] += int(per_channel[channel_id])
+    return RecordedRun(
+        path, metadata, config, states, counts, dict(raw), contents.types, dict(message_counts), contents.truncated, contents.damage()
+    )
+
+
+def _foreign_vehicle_topic(path: Path, topic: str, msgtype: str) -> BagError:
+    return BagError(f"{path}: {topic} holds {msgtype or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
+
+
+#: Serialized states of this run, one a row, and the vehicle whose topic each came on.
+StateRows = tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]
+#: How many state messages read_run decodes and scatters in one go (about 10 MB of rows).
+SCATTERED_AT_ONCE = 1 << 16
+
+
+def _scatter(blocks: list[StateRows], dtype: np.dtype, K: int, states: dict[str, np.ndarray], counts: np.ndarray) -> None:
+    """Put states (``blocks``, in file order) into the arrays: what the nodes would accept, the first of duplicates."""
+    if not blocks:
+        return
+    records = np.concatenate([rows for rows, _ in blocks]).view(dtype).ravel()
+    vehicles = np.concatenate([vehicles for _, vehicles in blocks])
+    step = records["step"]
+    keep = (records["index"] == vehicles) & (step <= K) & np.isfinite(records["position"]) & np.isfinite(records["velocity"])
+    vehicle, step = vehicles[keep], step[keep].astype(np.int64)
+    # reversed, so that of duplicates within the block the first is written last; those of earlier blocks stay
+    first = (counts[vehicle, step] == 0)[::-1]
+    where = (vehicle[::-1][first], step[::-1][first])
+    for f in STATE_FIELDS:
+        states[f][where] = records[f][keep][::-1][first]
+    np.add.at(counts, (vehicle, step), 1)
 
 
 def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[str, np.ndarray], np.ndarray]:

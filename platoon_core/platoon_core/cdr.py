@@ -109,6 +109,18 @@ class RunCodec:
         self._index = struct.Struct("<I")
         self._stamp = struct.Struct("<iI")
 
+    @property
+    def template(self) -> bytes:
+        """A message of this run with every field zero."""
+        return self._template
+
+    def fixed_bytes(self) -> npt.NDArray[np.bool_]:
+        """Which bytes are the same in every message of this run: the encapsulation, frame_id and run_id."""
+        fixed = np.zeros(self.size, dtype=bool)
+        fixed[: len(self._prefix)] = True
+        fixed[self._ids_at : self._ids_at + len(self._ids)] = True
+        return fixed
+
     def belongs(self, data: bytes) -> bool:
         """True if ``data`` has this run's size, encapsulation, frame_id and run ID."""
         return len(data) == self.size and data[:4] == self._prefix and data[self._ids_at : self._ids_at + len(self._ids)] == self._ids

@@ -21,6 +21,7 @@ from typing import IO, Any
 import yaml
 
 from platoon_core import foxglove_layout
+from platoon_core.bag import load_yaml
 from platoon_core.bagread import BagError
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.control import LocalGains
@@ -256,7 +257,7 @@ PR_SET_PDEATHSIG = 1
 
 def bag_status(bag: Path) -> str | None:
     try:
-        return str(yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]["status"])
+        return str(load_yaml((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]["status"])
     except (OSError, KeyError, TypeError, yaml.YAMLError):
         return None
 

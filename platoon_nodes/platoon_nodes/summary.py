@@ -19,7 +19,7 @@ def print_summary(bag: Path, wall: float) -> None:
     except BagError as error:
         print(f"bag: {error}")
         return
-    print(f"bag:          {bag}  ({run.status}, {sum(len(v) for v in run.raw.values())} messages)")
+    print(f"bag:          {bag}  ({run.status}, {sum(run.message_counts.values())} messages)")
     trajectory = run.trajectory()
     complete = ~(run.counts == 0).any(axis=0)
     steps = int(complete.sum()) - 1

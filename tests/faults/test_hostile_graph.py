@@ -87,4 +87,4 @@ def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(
     recorder = sum(sent[state(i)] for i in (1, 2, 3)) + sent["/diagnostics"] + sent[f"{NS}/config"]
     assert run.metadata["custom_data"]["rejected_messages"] == str(recorder)
     assert f"{sum(rejected.values())} messages rejected" in out
-    assert len(run.raw[state(3)]) == 101 + sent[state(3)], "the bag keeps what was on the wire"
+    assert run.message_counts[state(3)] == 101 + sent[state(3)], "the bag keeps what was on the wire"

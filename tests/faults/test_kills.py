@@ -76,7 +76,7 @@ def test_kill_9_of_the_supervisor_leaves_a_salvaged_bag(tmp_path: Path, seed: in
     assert run.status == "supervisor_lost" and run.truncated is None, "the bag is whole again"
     assert "SIGKILL" in run.metadata["custom_data"]["message"]
     assert_kept_up_to_the_fault(run)
-    assert run.metadata["message_count"] == sum(len(v) for v in run.raw.values())
+    assert run.metadata["message_count"] == sum(run.message_counts.values())
     assert_readable_by_rosbags_and_mcap(tmp_path / "run")
     assert not [pid for pid in children if alive(pid)]
 
@@ -124,7 +124,7 @@ def test_a_run_whose_vehicle_never_comes_says_what_is_missing(tmp_path: Path) ->
     assert f"run: vehicle_lost: the run could not start: in 4 s discovery did not match {missing}" in out
     run = read_run(tmp_path / "run")
     assert run.status == "vehicle_lost"
-    assert len(run.raw["/platoon/leader/state"]) == 0, "no input went out to a platoon not matched"
+    assert run.message_counts.get("/platoon/leader/state", 0) == 0, "no input went out to a platoon not matched"
     reports = run.diagnostics()
     assert reports["/platoon/vehicle_2"]["waiting_for"] == (
         "discovery to match 1 reader(s) of /platoon/vehicle_2/state, a writer of /platoon/vehicle_3/state"
@@ -132,7 +132,7 @@ def test_a_run_whose_vehicle_never_comes_says_what_is_missing(tmp_path: Path) ->
     assert reports["/platoon/vehicle_1"]["waiting_for"] == (
         "/platoon/leader/state step 0, /platoon/vehicle_2/state step 0, /platoon/vehicle_1/disturbance step 0"
     ), "vehicle 1 is matched and has sent its step 0"
-    assert len(run.raw["/platoon/vehicle_1/state"]) == 1 and len(run.raw["/platoon/vehicle_2/state"]) == 0
+    assert run.message_counts.get("/platoon/vehicle_1/state", 0) == 1 and run.message_counts.get("/platoon/vehicle_2/state", 0) == 0
 
 
 def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:

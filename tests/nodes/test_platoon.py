@@ -53,7 +53,7 @@ def test_lockstep_run_equals_the_reference_simulator(tmp_path: Path, processes: 
     assert (ref.counts == 1).all()
     for name in ros.states:
         assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
-    assert assert_readable_by_rosbags_and_mcap(tmp_path / "ros") == sum(len(v) for v in ros.raw.values())
+    assert assert_readable_by_rosbags_and_mcap(tmp_path / "ros") == sum(ros.message_counts.values())
     for bag in (tmp_path / "ros", tmp_path / "ref"):
         assert_one_time_base(bag)
     assert read_metadata(tmp_path / "ros")["topics_with_message_count"] and {

@@ -172,9 +172,8 @@ def discover(node: Node, full: bool) -> tuple[set[str], set[str]]:
         seen = {f"{ns}/{name}".replace("//", "/") for name, ns in node.get_node_names_and_namespaces()}
         if "/full/vehicle_1" in seen and seen_at is None:
             seen_at = time.monotonic()
-        if full and wanted <= names:
-            break
-        if not full and seen_at is not None and time.monotonic() > seen_at + 5:
+        # node names come from ros_discovery_info, services from endpoint discovery: either may be first
+        if seen_at is not None and (wanted <= names if full else time.monotonic() > seen_at + 5):
             break
     return names, seen
 

@@ -16,7 +16,7 @@ def test_bag_info_counts_every_topic_and_shows_the_run(tmp_path: Path) -> None:
     assert text.returncode == 0, text.stderr
     info = json.loads(run_script("bag_info.py", str(tmp_path / "r"), "--json").stdout)
     run = read_run(tmp_path / "r")
-    assert {t["name"]: t["count"] for t in info["topics"]} == {topic: len(messages) for topic, messages in run.raw.items()}
+    assert {t["name"]: t["count"] for t in info["topics"]} == run.message_counts
     assert info["message_count"] == run.metadata["message_count"]
     assert info["status"] == "completed" and info["truncated"] is None
     assert info["config"]["num_vehicles"] == 3 and info["config"]["hp"] == 0.5

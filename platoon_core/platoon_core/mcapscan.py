@@ -1,0 +1,364 @@
+"""MCAP files read chunk by chunk into numpy arrays: one pass, no Python object per message.
+
+The mcap library's readers build one Python object per record (several µs each); most of a platoon bag is
+fixed-size VehicleState messages, so a chunk's messages are located from the message indexes written after it
+and gathered with numpy. The index is only a shortcut: every record it points at is checked (opcode, channel,
+bounds), the gaps between them are walked record by record (schemas, channels, messages it left out), and a
+chunk whose index does not fit its records is walked whole. Chunks are CRC-checked; reading stops at the first
+record that is cut short or damaged, as a stream reader does, and says where and why.
+
+Format: https://mcap.dev/spec (records: opcode u8, length u64, body; little-endian throughout).
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+import numpy.typing as npt
+import zstandard
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX = 1, 2, 3, 4, 5, 6, 7
+OP_DATA_END = 15
+#: A Message record's fixed fields: channel_id u16, sequence u32, log_time u64, publish_time u64.
+MESSAGE_FIELDS = 22
+_RECORD = struct.Struct("<BQ")
+_CHUNK = struct.Struct("<QQQI")  # message_start_time, message_end_time, uncompressed_size, uncompressed_crc
+_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_MESSAGE = struct.Struct("<HIQQ")
+Offsets = npt.NDArray[np.int64]
+_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
+
+
+class McapDamageError(Exception):
+    """A record that is cut short (``corrupt`` False) or damaged (CRC, compressed data, structure: True)."""
+
+    def __init__(self, message: str, corrupt: bool) -> None:
+        super().__init__(message)
+        self.corrupt = corrupt
+
+
+class NotMcapError(ValueError):
+    """The file does not start with the MCAP magic."""
+
+
+@dataclass(frozen=True)
+class Channel:
+    id: int
+    topic: str
+    schema: str  # the schema's name: the message type
+    encoding: str
+    metadata: dict[str, str]
+
+
+@dataclass
+class Messages:
+    """Messages of one chunk (or one record outside chunks) in file order, each located in ``buffer``."""
+
+    buffer: npt.NDArray[np.uint8]  # the chunk's decompressed records
+    channels: npt.NDArray[np.uint16]
+    log_times: npt.NDArray[np.uint64]
+    starts: npt.NDArray[np.int64]  # where each message's data begins in ``buffer``
+    lengths: npt.NDArray[np.int64]  # each message's data length [bytes]
+
+    def __len__(self) -> int:
+        return int(self.starts.size)
+
+    def data(self, selection: npt.NDArray[np.bool_] | None = None) -> list[bytes]:
+        """The serialized messages (selected ones only), as bytes."""
+        raw = self.buffer.data
+        starts, lengths = (self.starts, self.lengths) if selection is None else (self.starts[selection], self.lengths[selection])
+        return [bytes(raw[s : s + n]) for s, n in zip(starts.tolist(), lengths.tolist(), strict=True)]
+
+    def fixed(self, selection: npt.NDArray[np.bool_], size: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_]]:
+        """The selected messages that are ``size`` bytes long as rows of a (count, size) array, and which they are (a mask)."""
+        chosen = selection & (self.lengths == size)
+        return _windows(self.buffer, size)[self.starts[chosen]], chosen
+
+
+def _windows(buffer: npt.NDArray[np.uint8], size: int) -> npt.NDArray[np.uint8]:
+    """Every ``size`` consecutive bytes of ``buffer`` (a view): rows taken from it are one copy each, not a gather per byte."""
+    if buffer.size < size:
+        return np.zeros((0, size), dtype=np.uint8)
+    # as_strided, not sliding_window_view: the same view at a tenth of the cost, which counted once per chunk
+    return np.lib.stride_tricks.as_strided(buffer, shape=(buffer.size - size + 1, size), strides=(1, 1), writeable=False)
+
+
+def _gather_u64(buffer: npt.NDArray[np.uint8], at: npt.NDArray[np.int64]) -> npt.NDArray[np.uint64]:
+    return _windows(buffer, 8)[at].view("<u8").ravel()
+
+
+class _Window:
+    """A forward window on a file, read in large blocks: a record header costs an unpack, not a read() call."""
+
+    BLOCK = 1 << 22
+
+    def __init__(self, stream: BinaryIO) -> None:
+        self.stream = stream
+        self.size = stream.seek(0, 2)
+        stream.seek(0)
+        self.buffer = b""
+        self.start = 0  # the file offset of buffer[0]
+
+    def view(self, at: int, length: int) -> tuple[bytes, int]:
+        """A buffer holding the ``length`` bytes at file offset ``at`` (fewer at the end of the file), and where they begin."""
+        if at + length > self.start + len(self.buffer):
+            keep = self.buffer[at - self.start :] if at < self.start + len(self.buffer) else b""
+            self.stream.seek(at + len(keep))
+            self.buffer = keep + self.stream.read(max(self.BLOCK, length - len(keep)))
+            self.start = at
+        return self.buffer, at - self.start
+
+    def read(self, at: int, length: int) -> bytes:
+        buffer, here = self.view(at, length)
+        return buffer[here : here + length]
+
+
+@dataclass
+class McapScan:
+    """One forward pass over an MCAP file: its channels, and its messages chunk by chunk.
+
+    After :meth:`batches` is exhausted, ``complete`` says whether the footer was reached; ``truncated`` why
+    reading stopped early (None if it did not), ``stopped_at`` the file offset it reached and ``corrupt``
+    whether it stopped at a damaged record rather than at the end of a cut file.
+    """
+
+    path: Path
+    channels: dict[int, Channel] = field(default_factory=dict)
+    schemas: dict[int, str] = field(default_factory=dict)
+    complete: bool = False
+    truncated: str | None = None
+    stopped_at: int = 0
+    corrupt: bool = False
+
+    def batches(self) -> Iterator[Messages]:
+        """The messages of the file, a chunk at a time, up to the first record that cannot be read."""
+        with open(self.path, "rb") as stream:
+            window = _Window(stream)
+            try:
+                magic = window.read(0, len(MAGIC))
+                if len(magic) < len(MAGIC):
+                    raise McapDamageError(f"the file ends after {len(magic)} bytes, within the MCAP magic", corrupt=False)
+                if magic != MAGIC:
+                    raise NotMcapError(f"it starts with {magic!r}, not the MCAP magic")
+                yield from self._records(window)
+            except McapDamageError as damage:
+                self.truncated, self.corrupt = str(damage), damage.corrupt
+        if not self.complete and self.truncated is None:
+            self.truncated = "the file ends without an MCAP footer"
+
+    def _records(self, window: _Window) -> Iterator[Messages]:
+        pending: tuple[bytes, list[tuple[int, bytes]]] | None = None  # a chunk's records, and the indexes after it
+        at = len(MAGIC)  # the offset of the next record
+        try:
+            while True:
+                self.stopped_at = at
+                buffer, here = window.view(at, _RECORD.size)
+                if here == len(buffer):
+                    break
+                if here + _RECORD.size > len(buffer):
+                    raise McapDamageError(f"the file ends within the record header at offset {at}", corrupt=False)
+                opcode, length = _RECORD.unpack_from(buffer, here)
+                if length > window.size - at - _RECORD.size:
+                    raise McapDamageError(f"the record at offset {at} ({length} bytes) runs past the end of the file", corrupt=False)
+                record_at, at = at, at + _RECORD.size + length
+                self.stopped_at = at
+                if opcode == OP_MESSAGE_INDEX and pending is not None:
+                    at = _message_indexes(*window.view(record_at, _RECORD.size + length), record_at, pending[1])
+                    self.stopped_at = at
+                    continue
+                if pending is not None:
+                    chunk, pending = pending, None
+                    yield from self._chunk(*chunk)
+                if opcode == OP_CHUNK:
+                    pending = (self._decompress(window.read(record_at + _RECORD.size, length), record_at), [])
+                elif opcode in (OP_SCHEMA, OP_CHANNEL):
+                    self._register(opcode, window.read(record_at + _RECORD.size, length), 0, length)
+                elif opcode == OP_MESSAGE:
+                    yield from self._chunk(window.read(record_at, _RECORD.size + length), [])  # outside chunks: a chunk of one
+                elif opcode == OP_FOOTER:
+                    self.complete = True
+                    break
+        except McapDamageError:
+            if pending is not None:  # a whole chunk before a record that cannot be read is read all the same
+                yield from self._chunk(*pending)
+            raise
+        if pending is not None:
+            yield from self._chunk(*pending)
+
+    def _decompress(self, body: bytes, at: int) -> bytes:
+        """A chunk's records, checked against its CRC."""
+        try:
+            _, _, uncompressed_size, crc = _CHUNK.unpack_from(body)
+            compression_length = _U32.unpack_from(body, _CHUNK.size)[0]
+            compression = body[_CHUNK.size + 4 : _CHUNK.size + 4 + compression_length].decode()
+            records_at = _CHUNK.size + 4 + compression_length + 8
+            records_length = _U64.unpack_from(body, records_at - 8)[0]
+        except (struct.error, UnicodeDecodeError) as error:
+            raise McapDamageError(f"the chunk at offset {at} has a damaged header ({error})", corrupt=True) from error
+        compressed = body[records_at : records_at + records_length]
+        try:
+            if compression == "zstd":
+                records = zstandard.ZstdDecompressor().decompress(compressed, max_output_size=uncompressed_size)
+            elif compression == "lz4":
+                import lz4.frame
+
+                records = lz4.frame.decompress(compressed)
+            elif compression == "":
+                records = compressed
+            else:
+                raise McapDamageError(f"the chunk at offset {at} is compressed with {compression!r}, not zstd or lz4", corrupt=True)
+        except (zstandard.ZstdError, RuntimeError) as error:
+            message = f"the chunk at offset {at} does not decompress ({type(error).__name__}: {error})"
+            raise McapDamageError(message, corrupt=True) from error
+        if len(records) != uncompressed_size:
+            raise McapDamageError(f"the chunk at offset {at} holds {len(records)} bytes, not {uncompressed_size}", corrupt=True)
+        if crc and zlib.crc32(records) != crc:
+            raise McapDamageError(f"the chunk at offset {at} fails its CRC check", corrupt=True)
+        return records
+
+    def _register(self, opcode: int, body: bytes, start: int, end: int) -> None:
+        """A Schema or Channel record."""
+        try:
+            if opcode == OP_SCHEMA:
+                schema_id = _U16.unpack_from(body, start)[0]
+                name, _ = _string(body, start + 2, end)
+                self.schemas[schema_id] = name
+            else:
+                channel_id, schema_id = struct.unpack_from("<HH", body, start)
+                topic, at = _string(body, start + 4, end)
+                encoding, at = _string(body, at, end)
+                metadata = _string_map(body, at, end)
+                self.channels[channel_id] = Channel(channel_id, topic, self.schemas.get(schema_id, ""), encoding, metadata)
+        except (struct.error, UnicodeDecodeError, ValueError) as error:
+            raise McapDamageError(f"a damaged schema or channel record ({error})", corrupt=True) from error
+
+    def _chunk(self, records: bytes, indexes: list[tuple[int, bytes]]) -> Iterator[Messages]:
+        buffer = np.frombuffer(records, dtype=np.uint8)
+        located = self._located(buffer, indexes)
+        if located is None:
+            messages = self._walked(records, buffer, [(0, len(records))])
+        else:
+            indexed, ends = located
+            # the gaps between the indexed messages: schemas and channels, or messages the index left out
+            record_starts = indexed.starts - _RECORD.size - MESSAGE_FIELDS
+            gap_starts, gap_ends = np.concatenate(([0], ends)), np.concatenate((record_starts, [len(records)]))
+            gaps = gap_ends > gap_starts
+            walked = self._walked(records, buffer, list(zip(gap_starts[gaps].tolist(), gap_ends[gaps].tolist(), strict=True)))
+            messages = _merge(walked, indexed)
+        if len(messages):
+            unknown = ~np.isin(messages.channels, np.fromiter(self.channels, dtype=np.uint16, count=len(self.channels)))
+            if unknown.any():
+                raise McapDamageError(f"a message on channel {int(messages.channels[unknown][0])}, which no record defines", corrupt=True)
+            yield messages
+
+    def _located(self, buffer: npt.NDArray[np.uint8], indexes: list[tuple[int, bytes]]) -> tuple[Messages, Offsets] | None:
+        """The Message records the indexes point at, in file order, and where each ends; None if they do not fit."""
+        if not indexes or any(len(entries) % _INDEX_ENTRY.itemsize for _, entries in indexes):
+            return None
+        sizes = [len(entries) // _INDEX_ENTRY.itemsize for _, entries in indexes]
+        offsets = np.frombuffer(b"".join(entries for _, entries in indexes), dtype=_INDEX_ENTRY)["offset"]
+        order = np.argsort(offsets, kind="stable")
+        indexed_channel = np.repeat(np.array([c for c, _ in indexes], dtype=np.uint16), sizes)[order]
+        if offsets.size and int(offsets.max()) > buffer.size - _RECORD.size - MESSAGE_FIELDS:
+            return None
+        starts = offsets[order].astype(np.int64)
+        lengths = _gather_u64(buffer, starts + 1)
+        ends = starts + _RECORD.size + np.minimum(lengths, buffer.size).astype(np.int64)
+        channels = (buffer[starts + 9] | (buffer[starts + 10].astype(np.uint16) << 8)).astype(np.uint16)
+        ok = (buffer[starts] == OP_MESSAGE) & (lengths >= MESSAGE_FIELDS) & (ends <= buffer.size) & (channels == indexed_channel)
+        if not ok.all() or (starts[1:] < ends[:-1]).any():
+            return None
+        data_starts = starts + _RECORD.size + MESSAGE_FIELDS
+        return Messages(buffer, channels, _gather_u64(buffer, starts + 15), data_starts, ends - data_starts), ends
+
+    def _walked(self, raw: bytes, buffer: npt.NDArray[np.uint8], spans: list[tuple[int, int]]) -> Messages:
+        """The messages in byte ranges of ``raw`` walked record by record (schemas and channels registered on the way)."""
+        channels: list[int] = []
+        log_times: list[int] = []
+        starts: list[int] = []
+        lengths: list[int] = []
+        for start, end in spans:
+            at = start
+            while at < end:
+                if at + _RECORD.size > end:
+                    raise McapDamageError(f"a record header cut short in a chunk, at byte {at} of {end}", corrupt=True)
+                opcode, length = _RECORD.unpack_from(raw, at)
+                body, at = at + _RECORD.size, at + _RECORD.size + length
+                if at > end:
+                    raise McapDamageError(f"a {length}-byte record runs past its chunk, at byte {body - _RECORD.size}", corrupt=True)
+                if opcode == OP_MESSAGE:
+                    if length < MESSAGE_FIELDS:
+                        raise McapDamageError(f"a {length}-byte message record", corrupt=True)
+                    channel, _, log_time, _ = _MESSAGE.unpack_from(raw, body)
+                    channels.append(channel)
+                    log_times.append(log_time)
+                    starts.append(body + MESSAGE_FIELDS)
+                    lengths.append(length - MESSAGE_FIELDS)
+                elif opcode in (OP_SCHEMA, OP_CHANNEL):
+                    self._register(opcode, raw, body, at)
+        return Messages(
+            buffer,
+            np.array(channels, dtype=np.uint16),
+            np.array(log_times, dtype=np.uint64),
+            np.array(starts, dtype=np.int64),
+            np.array(lengths, dtype=np.int64),
+        )
+
+
+def _message_indexes(buffer: bytes, here: int, at: int, indexes: list[tuple[int, bytes]]) -> int:
+    """Parse the message indexes that follow a chunk, as many as ``buffer`` holds whole from ``here`` (file offset ``at``).
+
+    One tight loop over the buffer, not a trip through the record loop each: a chunk of a 100-vehicle bag has a
+    hundred of them. Returns the file offset after the last one parsed; the caller reads on from there.
+    """
+    start = here
+    while here + _RECORD.size <= len(buffer) and buffer[here] == OP_MESSAGE_INDEX:
+        (length,) = _U64.unpack_from(buffer, here + 1)
+        body, end = here + _RECORD.size, here + _RECORD.size + length
+        if end > len(buffer):
+            break
+        if length >= 6:  # else a damaged index: the chunk is walked instead
+            channel, entries = struct.unpack_from("<HI", buffer, body)
+            indexes.append((channel, buffer[body + 6 : body + 6 + min(entries, length - 6)]))
+        here = end
+    return at + here - start
+
+
+def _merge(a: Messages, b: Messages) -> Messages:
+    """Two sets of messages of one chunk, in file order."""
+    if not len(a):
+        return b
+    order = np.argsort(np.concatenate((a.starts, b.starts)), kind="stable")
+    return Messages(
+        a.buffer,
+        np.concatenate((a.channels, b.channels))[order],
+        np.concatenate((a.log_times, b.log_times))[order],
+        np.concatenate((a.starts, b.starts))[order],
+        np.concatenate((a.lengths, b.lengths))[order],
+    )
+
+
+def _string(data: bytes, at: int, end: int) -> tuple[str, int]:
+    length = _U32.unpack_from(data, at)[0]
+    if at + 4 + length > end:
+        raise ValueError(f"a {length}-byte string runs past its record")
+    return data[at + 4 : at + 4 + length].decode(), at + 4 + length
+
+
+def _string_map(data: bytes, at: int, end: int) -> dict[str, str]:
+    length = _U32.unpack_from(data, at)[0]
+    at, stop = at + 4, at + 4 + length
+    if stop > end:
+        raise ValueError(f"a {length}-byte map runs past its record")
+    entries: dict[str, str] = {}
+    while at < stop:
+        key, at = _string(data, at, stop)
+        entries[key], at = _string(data, at, stop)
+    return entries
