@@ -21,9 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_core.bag import STATE_TYPE, typestore
-from platoon_core.bagread import read_run
-from platoon_core.cdr import decode
 from platoon_core.control import control_forces, hold_step
 from platoon_core.matrices import position_coupling, velocity_coupling
 from platoon_core.params import FloatArray, PlatoonParams
@@ -88,26 +85,60 @@ def bench_reference(N: int, steps: int, dense_steps: int) -> list[str]:
     ]
 
 
-def bench_decoders(N: int, duration: float) -> list[str]:
-    """Decoding the recorded states: bulk numpy against rosbags' per-message deserializer, same messages."""
+#: Reading one bag back, each in a fresh process (so that its peak memory is its own): what analyze.py does,
+#: and the mcap library's two ways of iterating the same file's messages.
+READERS = {
+    "read_run (platoon_core.mcapscan, numpy)": "from platoon_core.bagread import read_run; n = int(read_run(bag).counts.sum())",
+    "mcap StreamReader, records in file order": (
+        "from mcap.stream_reader import StreamReader; from mcap.records import Message\n"
+        "with open(mcap_file, 'rb') as f: n = sum(isinstance(r, Message) for r in StreamReader(f).records)"
+    ),
+    "mcap make_reader().iter_messages(), log-time order": (
+        "from mcap.reader import make_reader\nwith open(mcap_file, 'rb') as f: n = sum(1 for _ in make_reader(f).iter_messages())"
+    ),
+}
+
+
+def timed_reader(code: str, bag: Path) -> tuple[float, int, float]:
+    """(seconds, messages or states, peak RSS [MB]) of ``code`` run on ``bag`` in a fresh interpreter."""
+    script = (
+        "import json, resource, sys, time\nfrom pathlib import Path\n"
+        f"bag = Path({str(bag)!r}); mcap_file = next(bag.glob('*.mcap'))\nstart = time.perf_counter()\n{code}\n"
+        "print(json.dumps([time.perf_counter() - start, n, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]))"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
+    seconds, count, peak = json.loads(result.stdout)
+    return seconds, count, peak
+
+
+def bench_data_path(N: int, duration: float, repeats: int) -> list[str]:
+    """Reading a large reference bag, against the mcap library on the same file, interleaved repeats (medians)."""
     with tempfile.TemporaryDirectory() as out:
         parser = argparse.ArgumentParser()
         add_run_arguments(parser)
         config = config_from_args(parser.parse_args(["--N", str(N), "--hp", "0.5", "--duration", str(duration), "--name", "d"]))
-        reference_run(config, Path(out) / "d")
-        run = read_run(Path(out) / "d")
-    messages = [data for topic, ty in run.types.items() if ty == STATE_TYPE for data in run.raw[topic]]
-    store = typestore()
-    bulk_time, records = timed(decode, messages)
-    generic_time, objects = timed(lambda: [store.deserialize_cdr(m, STATE_TYPE) for m in messages])
-    assert np.array_equal(records["position"], [o.position for o in objects])
-    count = len(messages)
-    return [
-        "| decoder | messages | time [s] | messages/s |",
-        "|---|---|---|---|",
-        f"| bulk numpy (platoon_core.cdr.decode) | {count} | {bulk_time:.3f} | {count / bulk_time:,.0f} |",
-        f"| rosbags deserialize_cdr, one object each | {count} | {generic_time:.2f} | {count / generic_time:,.0f} |",
+        write_time, _ = timed(reference_run, config, Path(out) / "d")
+        bag = Path(out) / "d"
+        size = next(bag.glob("*.mcap")).stat().st_size
+        times: dict[str, list[float]] = {name: [] for name in READERS}
+        figures: dict[str, tuple[int, float]] = {}
+        for _ in range(repeats):
+            for name, code in READERS.items():
+                seconds, count, peak = timed_reader(code, bag)
+                times[name].append(seconds)
+                figures[name] = (count, max(peak, figures.get(name, (0, 0.0))[1]))
+    ours = float(np.median(times[next(iter(READERS))]))
+    rows = [
+        f"Bag: N = {N}, {config.num_steps} steps ({size / 1e6:.0f} MB of MCAP, written by the reference engine in {write_time:.1f} s).",
+        "",
+        "| reader | median time [s] | items | peak RSS [MB] | vs read_run |",
+        "|---|---|---|---|---|",
     ]
+    for name in READERS:
+        median = float(np.median(times[name]))
+        count, peak = figures[name]
+        rows.append(f"| {name} | {median:.2f} | {count:,} | {peak:.0f} | {median / ours:.1f}x |")
+    return rows
 
 
 def ros_env(N: int) -> dict[str, str]:
@@ -248,7 +279,7 @@ def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float) 
     return rows
 
 
-SECTIONS = ("core", "middleware", "startup", "realtime")
+SECTIONS = ("core", "data", "middleware", "startup", "realtime")
 LAYOUTS = "10x1,10x2,10x10,30x1,30x2,30x30,100x1,100x2,100x4"
 
 
@@ -278,7 +309,8 @@ def main() -> int:
         print("| what | time | per step |\n|---|---|---|")
         print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
         print()
-        print("\n".join(bench_decoders(100, 100.0)))
+    if "data" in sections:
+        print("\n".join(bench_data_path(100, 300.0 if args.quick else 750.0, 1 if args.quick else 3)))
         print()
     if "middleware" in sections:
         print("\n".join(bench_middleware(args.layouts, duration, 1 if args.quick else 3)))

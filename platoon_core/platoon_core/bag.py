@@ -19,10 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
 import yaml
-from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
+
+from platoon_core.mcapwrite import McapWriter
 
 #: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
 #: Python emitter took a tenth of its time with 100 topics.
@@ -136,16 +139,12 @@ class BagWriter:
         self.file_name = file_name or f"{self.directory.name}_0.mcap"  # rosbag2's name for the first file of a bag
         # "x": the file is claimed atomically; of two writers started at once on one directory, one fails here
         self._stream = open(self.directory / self.file_name, "xb")  # noqa: SIM115 - open for the writer's lifetime
-        self._writer = Writer(
-            self._stream,
-            chunk_size=chunk_size,
-            compression=CompressionType.ZSTD if compression else CompressionType.NONE,
-        )
-        self._writer.start(profile="ros2", library="platoon")
+        self._writer = McapWriter(self._stream, chunk_size=chunk_size, compression=compression, profile="ros2", library="platoon")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, dict[str, Any]] = {}
         self._counts: dict[str, int] = {}
+        self._topic_of_channel: dict[int, str] = {}
         self._sequence = 0
         self.start_ns: int | None = None
         self.end_ns: int | None = None
@@ -178,6 +177,11 @@ class BagWriter:
             "type_description_hash": type_hash,
         }
         self._counts[topic] = 0
+        self._topic_of_channel[self._channels[topic]] = topic
+
+    def channel(self, topic: str) -> int:
+        """The MCAP channel ID of a declared topic, for :meth:`write_rows`."""
+        return self._channels[topic]
 
     def write(self, topic: str, time_ns: int, data: bytes) -> None:
         """Append one serialized message received (or stamped) at ``time_ns``."""
@@ -192,6 +196,20 @@ class BagWriter:
             self.start_ns = time_ns
         if self.end_ns is None or time_ns > self.end_ns:
             self.end_ns = time_ns
+
+    def write_rows(self, channel_ids: npt.NDArray[np.integer], times_ns: npt.NDArray[np.int64], rows: npt.NDArray[np.uint8]) -> None:
+        """Append many serialized messages of one size at once (numpy rows), in the order given."""
+        if self._closed:
+            raise ValueError(f"bag {self.directory} is closed")
+        if not len(rows):
+            return
+        self._writer.add_rows(channel_ids, times_ns, rows)
+        channels, counts = np.unique(channel_ids, return_counts=True)
+        for channel_id, count in zip(channels.tolist(), counts.tolist(), strict=True):
+            self._counts[self._topic_of_channel[channel_id]] += count
+        low, high = int(times_ns.min()), int(times_ns.max())
+        self.start_ns = low if self.start_ns is None else min(self.start_ns, low)
+        self.end_ns = high if self.end_ns is None else max(self.end_ns, high)
 
     @property
     def closed(self) -> bool:
@@ -255,8 +273,7 @@ class BagWriter:
         stretches so that rewriting never takes more than 2 % of the recorder's time.
         """
         if time.monotonic() - self._last_metadata >= max(period, 50 * self._metadata_cost):
-            self._stream.flush()
-            self.write_metadata()
+            self.write_metadata()  # the chunks themselves are flushed as they are written
 
     def close(self, status: str = "completed", details: Mapping[str, str] | None = None) -> None:
         """Finish the MCAP file (summary, footer) and write the final metadata."""

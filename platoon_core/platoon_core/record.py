@@ -42,6 +42,11 @@ def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes
     return bytes(store.serialize_cdr(Config(header=header, started=started, **fields), CONFIG_TYPE))
 
 
+def rows(records: np.ndarray) -> np.ndarray:
+    """Contiguous fixed-size messages as rows of bytes, as BagWriter.write_rows takes them."""
+    return np.ascontiguousarray(records).view(np.uint8).reshape(len(records), -1)
+
+
 def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
     """Record ``trajectory`` with the topics, types, QoS, layout and clock of a lockstep run.
 
@@ -82,13 +87,16 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     set_stamp(clock, times)
     pose_at = pose_steps(config.dt, 0, K)
     poses = encode_poses(times[pose_at], states["position"][pose_at])
-    next_pose = 0
+    state_topics = [f"{NAMESPACE}/leader/state"] + [f"{NAMESPACE}/vehicle_{i}/state" for i in range(1, N + 1)]
+    state_channels = np.array([bag.channel(topic) for topic in state_topics])
+    clock_channel, poses_channel = bag.channel("/clock"), bag.channel(f"{NAMESPACE}/poses")
 
     blocks = dict(config.disturbance_blocks())
     dist_dtype = disturbance_dtype(len(config.run_id.encode()))
-    for k in range(K + 1):
-        t = int(times[k])
-        if k in blocks and k < K:
+    steps_at_once = max(1, 2048 // (N + 1))  # about a chunk of states a time: the file stays in step order
+    for k0 in range(0, K + 1, steps_at_once):
+        k1 = min(K + 1, k0 + steps_at_once)
+        for k in sorted(b for b in blocks if k0 <= b < min(k1, K)):
             segments = disturbance_segments(trajectory.disturbance[k : blocks[k]], k)
             records = empty(dist_dtype, len(segments), config.run_id)
             for record, (index, first, last, force) in zip(records, segments):
@@ -96,13 +104,11 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
             set_stamp(records, times[records["step"]])
             for record in records:
                 bag.write(f"{NAMESPACE}/vehicle_{record['index']}/disturbance", int(times[record["step"]]), record.tobytes())
-        bag.write("/clock", t, clock[k].tobytes())
-        bag.write(f"{NAMESPACE}/leader/state", t, states[k, 0].tobytes())
-        for i in range(1, N + 1):
-            bag.write(f"{NAMESPACE}/vehicle_{i}/state", t, states[k, i].tobytes())
-        if next_pose < pose_at.size and pose_at[next_pose] == k:
-            bag.write(f"{NAMESPACE}/poses", t, poses[next_pose].tobytes())
-            next_pose += 1
+        steps = k1 - k0
+        bag.write_rows(np.full(steps, clock_channel), times[k0:k1], rows(clock[k0:k1]))
+        bag.write_rows(np.tile(state_channels, steps), np.repeat(times[k0:k1], N + 1), rows(states[k0:k1].ravel()))
+        posed = (pose_at >= k0) & (pose_at < k1)
+        bag.write_rows(np.full(int(posed.sum()), poses_channel), times[pose_at[posed]], rows(poses[posed]))
     return bag
 
 
