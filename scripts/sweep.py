@@ -1,134 +1,128 @@
 #!/usr/bin/env python3
-"""Run a grid of platoon runs (resumable), then analyse how they scale with N.
+"""Run a grid of platoon runs (resumable, in parallel), then analyse how they scale with N.
 
     python scripts/sweep.py --out runs/sweep --N 5,10,20,40 --hp 0,0.5 --hd 0,0.2 --leader step
     python scripts/sweep.py --preset paper                  the paper's Section "Examples and simulations"
+    python scripts/sweep.py --preset paper --scheduler tcp://HOST:8786    on a Dask cluster
 
---engine reference runs the centralized simulator in this process; --engine ros
-runs spawn_platoon.py for each point. A run whose bag says it completed (or
-diverged) is skipped on the next call; a partial one is removed and run again.
+--engine reference runs the centralized simulator; --engine ros runs spawn_platoon.py for each point, each on a
+ROS_DOMAIN_ID of its own. --jobs points run at once (default: the number of cores); with --scheduler they are
+submitted to a Dask distributed scheduler instead, whose workers write to the same --out (a shared filesystem).
+A run whose bag says it completed (or diverged) with the requested configuration is skipped on the next call; a
+partial one is removed and run again.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import itertools
-import re
-import shutil
+import os
 import subprocess
 import sys
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from contextlib import contextmanager
+from multiprocessing import get_context
 from pathlib import Path
-from typing import TypeVar
+from queue import Queue
+from typing import Any, TypeVar
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _venv import ensure_venv
 
 ensure_venv()
 
-import yaml  # noqa: E402
-from rich.progress import track  # noqa: E402
+from rich.progress import Progress  # noqa: E402
 
-from platoon_core.bag import load_yaml  # noqa: E402
-from platoon_core.bagread import BagError, read_config  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
-from platoon_core.record import reference_run  # noqa: E402
-from platoon_core.run import RunConfig, add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.sweeps import Point, grid, paper_points, run_point_on_a_free_domain, sweep_domains  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
-DONE = ("completed", "diverged")
 T = TypeVar("T")
 
 
-@dataclass(frozen=True)
-class Point:
-    """One run of the grid: its name and the spawn_platoon.py / simulate.py flags."""
-
-    name: str
-    flags: tuple[str, ...]
-
-
-def grid(Ns: list[int], hps: list[float], hds: list[float], leaders: list[str], disturbances: list[str], common: list[str]) -> list[Point]:
-    """Every combination; a point's name is readable, and unique to its full set of flags (a digest of them)."""
-    points = []
-    for N, hp, hd, leader, disturbance in itertools.product(Ns, hps, hds, leaders, disturbances):
-        label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")[:80]
-        flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), "--leader", leader, "--disturbance", disturbance, *common)
-        digest = hashlib.sha256("\0".join(flags).encode()).hexdigest()[:10]
-        points.append(Point(f"N{N:04d}_hp{hp:.15g}_hd{hd:.15g}_{label}_{digest}", flags))
-    return points
-
-
-#: The paper's set-ups (r = a = m = 1, zero spacing and initial states): SPSV, SPAV (hp = 0.5), APAV (hp = 0.5, hd = 0.2).
-PAPER_CONFIGS = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.2))
-
-
-def paper_points(engine: str) -> list[Point]:
-    """Leader step (N up to 150) and the momentum-parallel worst-case input (T_f in {200, 1000, 10000}, N up to 200)."""
-    points: list[Point] = []
-    step_Ns = [10, 20, 40, 80, 150] if engine == "reference" else [5, 10, 20]
-    duration = "1500" if engine == "reference" else "400"
-    for hp, hd in PAPER_CONFIGS:
-        points += grid(step_Ns, [hp], [hd], ["step:speed=1"], ["none"], ["--dt", "0.1", "--duration", duration])
-    worst_Ns = [25, 50, 100, 200] if engine == "reference" else [5, 10, 20]
-    for tf in (200, 1000, 10000) if engine == "reference" else (200,):
-        for hp in (0.0, 0.5):
-            common = ["--leader", "constant:speed=0", "--dt", "0.25", "--duration", str(1.2 * tf)]
-            points += grid(worst_Ns, [hp], [0.0], ["constant:speed=0"], [f"worst:tf={tf}"], common[2:])
-    return points
-
-
-def status_of(directory: Path) -> str | None:
+def in_this_process(function: Callable[..., str], *args: Any) -> Future[str]:
+    """submit() that runs at once, here (--jobs 1: no worker to start)."""
+    future: Future[str] = Future()
     try:
-        info = load_yaml((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        return str(info["custom_data"]["status"])
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
-        return None
+        future.set_result(function(*args))
+    except Exception as error:  # the point's failure, reported as a pool's future would
+        future.set_exception(error)
+    return future
 
 
-def point_config(point: Point, out: Path) -> RunConfig:
-    parser = argparse.ArgumentParser()
-    add_run_arguments(parser)
-    return config_from_args(parser.parse_args([*point.flags, "--out", str(out), "--name", point.name]))
+@contextmanager
+def local_pool(engine: str, jobs: int) -> Iterator[tuple[Callable[..., Future[str]], Any]]:
+    """submit() of a local pool, and the domain IDs its ROS runs take turns on.
 
-
-def same_run(recorded: RunConfig, requested: RunConfig) -> bool:
-    """Equal in everything that makes a run, not in what names one instance of it (run ID, software version)."""
-
-    def essence(config: RunConfig) -> dict[str, object]:
-        fields = config.to_message_fields()
-        fields.pop("run_id")
-        return fields
-
-    return essence(recorded) == essence(requested)
-
-
-def run_point(point: Point, out: Path, engine: str, processes: int | None) -> str:
-    directory = out / point.name
-    requested = point_config(point, out)
-    if status_of(directory) in DONE:
-        try:
-            if same_run(read_config(directory), requested):
-                return "skipped"
-        except BagError:
-            pass  # unreadable: run it again
-    if directory.exists():
-        shutil.rmtree(directory)  # a partial run, or another configuration under this name: run it again
-    flags = [*point.flags, "--out", str(out), "--name", point.name]
-    if engine == "reference":
-        directory.mkdir(parents=True)
-        reference_run(requested, directory)
+    Reference runs are CPU-bound Python: processes (spawned, not forked: the parent holds threads). ROS runs are
+    processes of their own already: threads that wait for them.
+    """
+    domains: Queue[int] = Queue()
+    for domain_id in sweep_domains(jobs):
+        domains.put(domain_id)
+    if jobs == 1:
+        yield in_this_process, domains
+    elif engine == "reference":
+        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+            yield pool.submit, None
     else:
-        layout = ["--processes", str(processes)] if processes else []
-        result = subprocess.run(
-            [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, *layout, "--quiet"], capture_output=True, text=True
-        )
-        if result.returncode not in (0, 3):
-            raise RuntimeError(f"{point.name}: spawn_platoon.py exited {result.returncode}: {result.stdout}{result.stderr}")
-    return status_of(directory) or "unknown"
+        with ThreadPoolExecutor(jobs) as threads:
+            yield threads.submit, domains
+
+
+@contextmanager
+def dask_pool(address: str, engine: str) -> Iterator[tuple[Callable[..., Any], Any]]:
+    """submit() of a Dask distributed client, and a cluster-wide queue of domain IDs for its ROS runs."""
+    from distributed import Client
+    from distributed import Queue as DaskQueue
+
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as error:
+        raise ParameterError("scheduler", f"no Dask scheduler answers at {address!r} ({type(error).__name__}: {error})") from error
+    with client:
+        domains = None
+        if engine == "ros":
+            domains = DaskQueue("platoon-sweep-domains", client=client)
+            for domain_id in sweep_domains(max(1, sum(client.nthreads().values()))):
+                domains.put(domain_id)
+
+        def submit(function: Callable[..., str], *args: Any) -> Any:
+            return client.submit(function, *args, pure=False, key=f"platoon-{args[0].name}")
+
+        yield submit, domains
+
+
+def run_grid(points: list[Point], out: Path, engine: str, processes: int | None, jobs: int, scheduler: str | None) -> dict[str, int]:
+    """Run every point, ``jobs`` at a time (or on the cluster), with progress over the whole grid; outcome counts."""
+    outcomes: dict[str, int] = {}
+    pool = dask_pool(scheduler, engine) if scheduler else local_pool(engine, jobs)
+    where = f"on {scheduler}" if scheduler else f"{jobs} at a time"
+    with pool as (submit, domains), Progress() as progress:
+        task = progress.add_task(f"sweep ({engine}, {where})", total=len(points))
+        futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, domains): point for point in points}
+        for future in completed(futures, scheduler):
+            point = futures[future]
+            try:
+                outcome = future.result()
+            except Exception as error:  # one failed point is reported; the grid goes on
+                outcome = "failed"
+                progress.console.print(f"sweep.py: {point.name} failed: {error}", style="red")
+            outcomes[outcome] = outcomes.get(outcome, 0) + 1
+            progress.advance(task)
+    return outcomes
+
+
+def completed(futures: dict[Any, Point], scheduler: str | None) -> Iterator[Any]:
+    """The futures as they complete: concurrent.futures' or Dask's."""
+    if scheduler:
+        from distributed import as_completed as dask_completed
+
+        yield from dask_completed(list(futures))
+    else:
+        yield from as_completed(futures)
 
 
 def numbers(kind: Callable[[str], T]) -> Callable[[str], list[T]]:
@@ -146,6 +140,17 @@ def numbers(kind: Callable[[str], T]) -> Callable[[str], list[T]]:
     return parse
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"an integer >= 1, got {text!r}") from error
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"an integer >= 1, got {value}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sweep.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--preset", choices=("paper",), default=None, help="a predefined grid (the paper's simulations)")
@@ -159,6 +164,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--processes", type=int, default=None, help="--engine ros: vehicle processes per run")
     parser.add_argument("--out", default=None, help="directory of the runs (default runs/sweep, or runs/paper-<engine>)")
+    parser.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="points run at once (default: the number of cores)")
+    parser.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler (tcp://HOST:PORT) to run the points on")
     parser.add_argument("--no-analysis", action="store_true", help="only run the grid")
     args = parser.parse_args(argv)
     if args.preset:
@@ -182,11 +189,13 @@ def main(argv: list[str] | None = None) -> int:
         check_output_directory("out", out)
     except ParameterError as error:
         parser.error(f"argument --out: {error}")
-    outcomes: dict[str, int] = {}
-    for point in track(points, description=f"sweep ({args.engine})"):
-        outcome = run_point(point, out, args.engine, args.processes)
-        outcomes[outcome] = outcomes.get(outcome, 0) + 1
+    try:
+        outcomes = run_grid(points, out.resolve(), args.engine, args.processes, args.jobs, args.scheduler)
+    except ParameterError as error:
+        parser.error(f"argument --{error.name}: {error}")
     print(f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items())))
+    if outcomes.get("failed"):
+        return 1
     if args.no_analysis:
         return 0
     analysis = out / "analysis"

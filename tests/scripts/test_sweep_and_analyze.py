@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
+
+import numpy as np
 
 from tests.helpers import run_script
 
@@ -80,3 +89,81 @@ def test_a_run_is_resumed_only_where_its_recorded_configuration_is_the_requested
         shutil.copy(file, short / file.name)
     again = run_script("sweep.py", *grid, "--duration", "1")
     assert "1 completed" in again.stdout, again.stdout + again.stderr
+
+
+SMALL_GRID = ["--N", "3,4,5", "--hp", "0,0.5", "--disturbance", "noise:norm=0.5", "--duration", "4", "--no-analysis"]
+
+
+def same_results(a: Path, b: Path) -> None:
+    """Every point of two sweeps: the same names, and bags holding the same states."""
+    from platoon_core.bagread import read_run
+
+    names = sorted(p.name for p in a.iterdir() if p.is_dir())
+    assert names and names == sorted(p.name for p in b.iterdir() if p.is_dir())
+    for name in names:
+        first, second = read_run(a / name), read_run(b / name)
+        assert first.status == second.status == "completed"
+        for field, values in first.states.items():
+            assert np.array_equal(values, second.states[field], equal_nan=True), f"{name}: {field}"
+
+
+def test_points_in_parallel_give_what_they_give_one_after_another(tmp_path: Path) -> None:
+    one = run_script("sweep.py", "--out", str(tmp_path / "one"), *SMALL_GRID, "--jobs", "1")
+    two = run_script("sweep.py", "--out", str(tmp_path / "two"), *SMALL_GRID, "--jobs", "3")
+    assert one.returncode == two.returncode == 0, one.stderr + two.stderr
+    assert "6 completed" in two.stdout and "3 at a time" in two.stdout
+    same_results(tmp_path / "one", tmp_path / "two")
+    again = run_script("sweep.py", "--out", str(tmp_path / "two"), *SMALL_GRID, "--jobs", "3")
+    assert "6 skipped" in again.stdout, "resumable in parallel too"
+
+
+@contextlib.contextmanager
+def dask_cluster(tmp_path: Path, workers: int) -> Iterator[str]:
+    """A Dask scheduler and ``workers`` one-thread workers, from the project's environment; its address."""
+    scheduler_file = tmp_path / "scheduler.json"
+    dask = str(Path(sys.executable).parent / "dask")
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "start_new_session": True}
+    common = ["--scheduler-file", str(scheduler_file), "--no-dashboard"]
+    processes = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", *common], **quiet)]  # type: ignore[call-overload]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(scheduler_file.read_text())["address"]
+        for _ in range(workers):
+            worker = [dask, "worker", "--nthreads", "1", "--nworkers", "1", "--host", "127.0.0.1", *common]
+            processes.append(subprocess.Popen(worker, cwd=tmp_path, **quiet))  # type: ignore[call-overload]
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(workers, timeout=60)
+        yield address
+    finally:
+        for process in processes:  # each in a session of its own: the worker's nanny and its worker process go too
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGTERM)
+        for process in processes:
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+def test_a_dask_cluster_of_two_workers_runs_the_grid_as_a_local_sweep_does(tmp_path: Path) -> None:
+    local = run_script("sweep.py", "--out", str(tmp_path / "local"), *SMALL_GRID, "--jobs", "1")
+    assert local.returncode == 0, local.stderr
+    with dask_cluster(tmp_path, workers=2) as address:
+        remote = run_script("sweep.py", "--out", str(tmp_path / "cluster"), *SMALL_GRID, "--scheduler", address)
+        assert remote.returncode == 0, remote.stdout + remote.stderr
+        assert "6 completed" in remote.stdout and f"on {address}" in remote.stdout
+        same_results(tmp_path / "local", tmp_path / "cluster")
+        again = run_script("sweep.py", "--out", str(tmp_path / "cluster"), *SMALL_GRID, "--scheduler", address)
+        assert "6 skipped" in again.stdout
+
+
+def test_a_scheduler_that_does_not_answer_is_named(tmp_path: Path) -> None:
+    result = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--duration", "1", "--scheduler", "tcp://127.0.0.1:9")
+    assert result.returncode == 2 and "argument --scheduler" in result.stderr and "Traceback" not in result.stderr
+    bad = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--jobs", "0")
+    assert bad.returncode == 2 and "argument --jobs" in bad.stderr

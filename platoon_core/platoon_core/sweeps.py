@@ -1,0 +1,154 @@
+"""A grid of runs: its points, their names, and running one point (resumably), wherever it runs.
+
+sweep.py is the command line; the points run here, in this process, in a local pool of processes, or on the
+workers of a Dask cluster (which import this module, so it must not live in a script).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import os
+import re
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+import yaml
+
+from platoon_core.bag import load_yaml
+from platoon_core.bagread import BagError, read_config
+from platoon_core.record import reference_run
+from platoon_core.run import RunConfig, add_run_arguments, config_from_args
+
+#: spawn_platoon.py's directory: the same path on every machine of a cluster (one set-up, a shared filesystem).
+SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
+DONE = ("completed", "diverged")
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of the grid: its name and the spawn_platoon.py / simulate.py flags."""
+
+    name: str
+    flags: tuple[str, ...]
+
+
+def grid(Ns: list[int], hps: list[float], hds: list[float], leaders: list[str], disturbances: list[str], common: list[str]) -> list[Point]:
+    """Every combination; a point's name is readable, and unique to its full set of flags (a digest of them)."""
+    points = []
+    for N, hp, hd, leader, disturbance in itertools.product(Ns, hps, hds, leaders, disturbances):
+        label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")[:80]
+        flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), "--leader", leader, "--disturbance", disturbance, *common)
+        digest = hashlib.sha256("\0".join(flags).encode()).hexdigest()[:10]
+        points.append(Point(f"N{N:04d}_hp{hp:.15g}_hd{hd:.15g}_{label}_{digest}", flags))
+    return points
+
+
+#: The paper's set-ups (r = a = m = 1, zero spacing and initial states): SPSV, SPAV (hp = 0.5), APAV (hp = 0.5, hd = 0.2).
+PAPER_CONFIGS = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.2))
+
+
+def paper_points(engine: str) -> list[Point]:
+    """Leader step (N up to 150) and the momentum-parallel worst-case input (T_f in {200, 1000, 10000}, N up to 200)."""
+    points: list[Point] = []
+    step_Ns = [10, 20, 40, 80, 150] if engine == "reference" else [5, 10, 20]
+    duration = "1500" if engine == "reference" else "400"
+    for hp, hd in PAPER_CONFIGS:
+        points += grid(step_Ns, [hp], [hd], ["step:speed=1"], ["none"], ["--dt", "0.1", "--duration", duration])
+    worst_Ns = [25, 50, 100, 200] if engine == "reference" else [5, 10, 20]
+    for tf in (200, 1000, 10000) if engine == "reference" else (200,):
+        for hp in (0.0, 0.5):
+            common = ["--leader", "constant:speed=0", "--dt", "0.25", "--duration", str(1.2 * tf)]
+            points += grid(worst_Ns, [hp], [0.0], ["constant:speed=0"], [f"worst:tf={tf}"], common[2:])
+    return points
+
+
+def status_of(directory: Path) -> str | None:
+    try:
+        info = load_yaml((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        return str(info["custom_data"]["status"])
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        return None
+
+
+def point_config(point: Point, out: Path) -> RunConfig:
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    return config_from_args(parser.parse_args([*point.flags, "--out", str(out), "--name", point.name]))
+
+
+def same_run(recorded: RunConfig, requested: RunConfig) -> bool:
+    """Equal in everything that makes a run, not in what names one instance of it (run ID, software version)."""
+
+    def essence(config: RunConfig) -> dict[str, object]:
+        fields = config.to_message_fields()
+        fields.pop("run_id")
+        return fields
+
+    return essence(recorded) == essence(requested)
+
+
+def run_point(point: Point, out: Path, engine: str, processes: int | None = None, domain_id: int | None = None) -> str:
+    """Run one point unless its bag is already there (completed or diverged, same configuration); its outcome.
+
+    ``domain_id`` (--engine ros): the ROS_DOMAIN_ID of this run, so that runs in parallel never meet.
+    """
+    directory = out / point.name
+    requested = point_config(point, out)
+    if status_of(directory) in DONE:
+        try:
+            if same_run(read_config(directory), requested):
+                return "skipped"
+        except BagError:
+            pass  # unreadable: run it again
+    if directory.exists():
+        shutil.rmtree(directory)  # a partial run, or another configuration under this name: run it again
+    flags = [*point.flags, "--out", str(out), "--name", point.name]
+    if engine == "reference":
+        directory.mkdir(parents=True)
+        reference_run(requested, directory)
+    else:
+        layout = ["--processes", str(processes)] if processes else []
+        layout += ["--domain-id", str(domain_id)] if domain_id is not None else []
+        result = subprocess.run(
+            [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, *layout, "--quiet"], capture_output=True, text=True
+        )
+        if result.returncode not in (0, 3):
+            raise RuntimeError(f"{point.name}: spawn_platoon.py exited {result.returncode}: {result.stdout}{result.stderr}")
+    return status_of(directory) or "unknown"
+
+
+class DomainIds(Protocol):
+    """A pool of free ROS_DOMAIN_IDs shared by the runs of a sweep (queue.Queue locally, distributed.Queue on Dask)."""
+
+    def get(self) -> int: ...
+
+    def put(self, domain_id: int) -> None: ...
+
+
+def sweep_domains(count: int) -> list[int]:
+    """``count`` domain IDs for runs in parallel: after the environment's own (which a test or a user may be on)."""
+    base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    if count > MAX_DOMAIN_ID:
+        raise ValueError(f"at most {MAX_DOMAIN_ID} ROS runs at once (ROS_DOMAIN_ID is 0..{MAX_DOMAIN_ID})")
+    return [(base + 1 + n) % (MAX_DOMAIN_ID + 1) for n in range(count)]
+
+
+#: The largest ROS_DOMAIN_ID Fast DDS accepts (its port arithmetic: 7400 + 250 * domain < 65536).
+MAX_DOMAIN_ID = 232
+
+
+def run_point_on_a_free_domain(point: Point, out: Path, engine: str, processes: int | None, domains: DomainIds | None) -> str:
+    """:func:`run_point` on a domain ID of its own while it runs (ROS runs in parallel must never meet)."""
+    if engine != "ros" or domains is None:
+        return run_point(point, out, engine, processes)
+    domain_id = domains.get()
+    try:
+        return run_point(point, out, engine, processes, domain_id)
+    finally:
+        domains.put(domain_id)
