@@ -127,6 +127,7 @@ def bench_data_path(N: int, duration: float, repeats: int) -> list[str]:
                 seconds, count, peak = timed_reader(code, bag)
                 times[name].append(seconds)
                 figures[name] = (count, max(peak, figures.get(name, (0, 0.0))[1]))
+        writing = bench_writers(bag, repeats)
     ours = float(np.median(times[next(iter(READERS))]))
     rows = [
         f"Bag: N = {N}, {config.num_steps} steps ({size / 1e6:.0f} MB of MCAP, written by the reference engine in {write_time:.1f} s).",
@@ -138,7 +139,86 @@ def bench_data_path(N: int, duration: float, repeats: int) -> list[str]:
         median = float(np.median(times[name]))
         count, peak = figures[name]
         rows.append(f"| {name} | {median:.2f} | {count:,} | {peak:.0f} | {median / ours:.1f}x |")
+    return [*rows, "", *writing]
+
+
+def bench_sweep_jobs(grid: list[str]) -> list[str]:
+    """The same reference grid by sweep.py, one point at a time and on every core (wall time of the command)."""
+    cores = os.cpu_count() or 1
+    rows = ["| sweep.py, reference engine | wall time [s] | speed-up |", "|---|---|---|"]
+    base = 0.0
+    for jobs in (1, cores):
+        with tempfile.TemporaryDirectory() as out:
+            command = [sys.executable, str(ROOT / "scripts" / "sweep.py"), "--out", out, *grid, "--jobs", str(jobs), "--no-analysis"]
+            seconds, _ = timed(lambda argv=command: subprocess.run(argv, check=True, capture_output=True))
+        base = base or seconds
+        rows.append(f"| `--jobs {jobs}` ({' '.join(grid)}) | {seconds:.1f} | {base / seconds:.2f}x |")
     return rows
+
+
+def bench_writers(bag: Path, repeats: int) -> list[str]:
+    """Writing the bag's messages again: the mcap library's Writer, and ours one at a time and in bulk (medians)."""
+    from mcap.writer import CompressionType, Writer
+
+    from platoon_core.bag import CHUNK_SIZE
+    from platoon_core.bagread import BagContents, bag_file
+    from platoon_core.mcapwrite import McapWriter
+
+    messages = [(topic, log_time, data) for topic, _, log_time, data in BagContents(bag_file(bag)).messages()]
+    topics = sorted({topic for topic, _, _ in messages})
+    size = max(len(data) for _, _, data in messages)
+    fixed = [(topic, log_time, data) for topic, log_time, data in messages if len(data) == size]
+
+    def library(path: Path) -> None:
+        with open(path, "wb") as stream:
+            writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+            writer.start(profile="ros2", library="bench")
+            schema = writer.register_schema("x", "ros2msg", b"")
+            channels = {topic: writer.register_channel(topic, "cdr", schema, {}) for topic in topics}
+            for sequence, (topic, log_time, data) in enumerate(messages):
+                writer.add_message(channels[topic], log_time, data, log_time, sequence)
+            writer.finish()
+
+    def one_at_a_time(path: Path) -> None:
+        with open(path, "wb") as stream:
+            writer = McapWriter(stream, chunk_size=CHUNK_SIZE)
+            schema = writer.register_schema("x", "ros2msg", b"")
+            channels = {topic: writer.register_channel(topic, "cdr", schema, {}) for topic in topics}
+            for sequence, (topic, log_time, data) in enumerate(messages):
+                writer.add_message(channels[topic], log_time, data, log_time, sequence)
+            writer.finish()
+
+    ids = {topic: n for n, topic in enumerate(topics)}
+    channel_ids = np.array([ids[topic] for topic, _, _ in fixed])
+    log_times = np.array([log_time for _, log_time, _ in fixed], dtype=np.uint64)
+    rows = np.frombuffer(b"".join(data for _, _, data in fixed), dtype=np.uint8).reshape(len(fixed), size)
+
+    def in_bulk(path: Path) -> None:
+        with open(path, "wb") as stream:
+            writer = McapWriter(stream, chunk_size=CHUNK_SIZE)
+            schema = writer.register_schema("x", "ros2msg", b"")
+            for topic in topics:
+                writer.register_channel(topic, "cdr", schema, {})
+            writer.add_rows(channel_ids, log_times, rows)
+            writer.finish()
+
+    writers = {
+        "mcap library Writer.add_message": (library, len(messages)),
+        "McapWriter.add_message (the recorder's path)": (one_at_a_time, len(messages)),
+        f"McapWriter.add_rows (the reference engine's path; the {len(fixed):,} {size}-byte states)": (in_bulk, len(fixed)),
+    }
+    times: dict[str, list[float]] = {name: [] for name in writers}
+    with tempfile.TemporaryDirectory() as out:
+        for _ in range(repeats):
+            for name, (write, _) in writers.items():
+                seconds, _ = timed(write, Path(out) / "w.mcap")
+                times[name].append(seconds)
+    base = float(np.median(times["mcap library Writer.add_message"])) / len(messages)
+    table = ["| writer | messages | median time [s] | µs/message | vs the mcap library |", "|---|---|---|---|---|"]
+    for name, (_, count) in writers.items():
+        per = float(np.median(times[name])) / count
+        table.append(f"| {name} | {count:,} | {float(np.median(times[name])):.2f} | {per * 1e6:.2f} | {base / per:.1f}x faster |")
+    return table
 
 
 def ros_env(N: int) -> dict[str, str]:
@@ -311,6 +391,8 @@ def main() -> int:
         print()
     if "data" in sections:
         print("\n".join(bench_data_path(100, 300.0 if args.quick else 750.0, 1 if args.quick else 3)))
+        print()
+        print("\n".join(bench_sweep_jobs(["--N", "20,40,80,160", "--hp", "0,0.5", "--duration", "200" if args.quick else "600"])))
         print()
     if "middleware" in sections:
         print("\n".join(bench_middleware(args.layouts, duration, 1 if args.quick else 3)))

@@ -132,11 +132,17 @@ class DomainIds(Protocol):
 
 
 def sweep_domains(count: int) -> list[int]:
-    """``count`` domain IDs for runs in parallel: after the environment's own (which a test or a user may be on)."""
+    """``count`` domain IDs for runs in parallel, from the environment's ROS_DOMAIN_ID + DOMAIN_OFFSET on.
+
+    Away from the environment's own and its neighbours: the test suite gives each of its runs a domain in 1..100.
+    """
     base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     if count > MAX_DOMAIN_ID:
         raise ValueError(f"at most {MAX_DOMAIN_ID} ROS runs at once (ROS_DOMAIN_ID is 0..{MAX_DOMAIN_ID})")
-    return [(base + 1 + n) % (MAX_DOMAIN_ID + 1) for n in range(count)]
+    return [(base + DOMAIN_OFFSET + n) % (MAX_DOMAIN_ID + 1) for n in range(count)]
+
+
+DOMAIN_OFFSET = 101
 
 
 #: The largest ROS_DOMAIN_ID Fast DDS accepts (its port arithmetic: 7400 + 250 * domain < 65536).
