@@ -102,9 +102,11 @@ READERS = {
 def timed_reader(code: str, bag: Path) -> tuple[float, int, float]:
     """(seconds, messages or states, peak RSS [MB]) of ``code`` run on ``bag`` in a fresh interpreter."""
     script = (
-        "import json, resource, sys, time\nfrom pathlib import Path\n"
+        "import json, time\nfrom pathlib import Path\n"
         f"bag = Path({str(bag)!r}); mcap_file = next(bag.glob('*.mcap'))\nstart = time.perf_counter()\n{code}\n"
-        "print(json.dumps([time.perf_counter() - start, n, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024]))"
+        # VmHWM, not ru_maxrss: Linux carries ru_maxrss over exec, from the (large) benchmark process that forked this one
+        "peak = next(int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM'))\n"
+        "print(json.dumps([time.perf_counter() - start, n, peak / 1024]))"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     seconds, count, peak = json.loads(result.stdout)

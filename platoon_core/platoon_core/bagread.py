@@ -277,7 +277,10 @@ def read_run(directory: str | Path) -> RecordedRun:
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
     codec = StateCodec(config.run_id)
     template = np.frombuffer(codec.template, dtype=np.uint8)
-    same = np.flatnonzero(codec.fixed_bytes())  # encapsulation, frame_id and run_id: this run's bytes
+    # the byte ranges every message of this run has in common (encapsulation, frame_id and run_id), as slices
+    fixed = codec.fixed_bytes()
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], fixed, [False])).astype(np.int8)))
+    same = [slice(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
     dtype = vehicle_state_dtype(len(config.run_id.encode()))
     raw: dict[str, list[bytes]] = defaultdict(list)
     per_channel = np.zeros(1 << 16, dtype=np.int64)  # messages per channel ID
@@ -300,7 +303,7 @@ def read_run(directory: str | Path) -> RecordedRun:
         per_channel[: counted.size] += counted
         vehicles = vehicle_of[batch.channels]
         rows, carried = batch.fixed(vehicles >= 0, codec.size)
-        ours = (rows[:, same] == template[same]).all(axis=1)
+        ours = np.logical_and.reduce([(rows[:, part] == template[part]).all(axis=1) for part in same])
         pending.append((rows[ours], vehicles[carried][ours]))
         held += len(pending[-1][1])
         if held >= SCATTERED_AT_ONCE:  # in file order, a block of chunks at a time: numpy's per-call cost amortised
@@ -339,12 +342,14 @@ def _scatter(blocks: list[StateRows], dtype: np.dtype, K: int, states: dict[str,
     vehicles = np.concatenate([vehicles for _, vehicles in blocks])
     step = records["step"]
     keep = (records["index"] == vehicles) & (step <= K) & np.isfinite(records["position"]) & np.isfinite(records["velocity"])
-    vehicle, step = vehicles[keep], step[keep].astype(np.int64)
+    kept = np.flatnonzero(keep)
+    vehicle, step = vehicles[kept], step[kept].astype(np.int64)
     # reversed, so that of duplicates within the block the first is written last; those of earlier blocks stay
-    first = (counts[vehicle, step] == 0)[::-1]
-    where = (vehicle[::-1][first], step[::-1][first])
+    fresh = (counts[vehicle, step] == 0)[::-1]
+    written = kept[::-1][fresh]
+    where = (vehicle[::-1][fresh], step[::-1][fresh])
     for f in STATE_FIELDS:
-        states[f][where] = records[f][keep][::-1][first]
+        states[f][where] = records[f][written]
     np.add.at(counts, (vehicle, step), 1)
 
 

@@ -17,7 +17,7 @@ import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 import numpy.typing as npt
@@ -32,7 +32,10 @@ _RECORD = struct.Struct("<BQ")
 _CHUNK = struct.Struct("<QQQI")  # message_start_time, message_end_time, uncompressed_size, uncompressed_crc
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MESSAGE = struct.Struct("<HIQQ")
+_INDEX_HEAD = struct.Struct("<HI")  # a message index's channel_id, and its entries' byte length
 Offsets = npt.NDArray[np.int64]
+#: One decompressor for every chunk: making one per chunk cost as much as the decompression.
+_ZSTD = zstandard.ZstdDecompressor()
 _INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
 
 
@@ -79,19 +82,23 @@ class Messages:
     def fixed(self, selection: npt.NDArray[np.bool_], size: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_]]:
         """The selected messages that are ``size`` bytes long as rows of a (count, size) array, and which they are (a mask)."""
         chosen = selection & (self.lengths == size)
-        return _windows(self.buffer, size)[self.starts[chosen]], chosen
+        rows = _at_every_byte(self.buffer, np.dtype((np.void, size)))[self.starts[chosen]]
+        return rows.view(np.uint8).reshape(-1, size), chosen
 
 
-def _windows(buffer: npt.NDArray[np.uint8], size: int) -> npt.NDArray[np.uint8]:
-    """Every ``size`` consecutive bytes of ``buffer`` (a view): rows taken from it are one copy each, not a gather per byte."""
-    if buffer.size < size:
-        return np.zeros((0, size), dtype=np.uint8)
-    # as_strided, not sliding_window_view: the same view at a tenth of the cost, which counted once per chunk
-    return np.lib.stride_tricks.as_strided(buffer, shape=(buffer.size - size + 1, size), strides=(1, 1), writeable=False)
+def _at_every_byte(buffer: npt.NDArray[np.uint8], dtype: np.dtype) -> npt.NDArray[Any]:
+    """``buffer`` as items of ``dtype`` starting at every byte (a view with a stride of one byte).
+
+    Indexing it with offsets gathers the (unaligned) items there in one 1-D take: 3x faster than a gather of
+    byte rows, and the bulk of reading a chunk (measured on a chunk of a 100-vehicle bag).
+    """
+    count = max(0, buffer.size - dtype.itemsize + 1)
+    return np.ndarray(shape=(count,), dtype=dtype, buffer=buffer, offset=0, strides=(1,))
 
 
 def _gather_u64(buffer: npt.NDArray[np.uint8], at: npt.NDArray[np.int64]) -> npt.NDArray[np.uint64]:
-    return _windows(buffer, 8)[at].view("<u8").ravel()
+    """The little-endian uint64 at each offset ``at`` of ``buffer``."""
+    return _at_every_byte(buffer, np.dtype("<u8"))[at]
 
 
 class _Window:
@@ -154,7 +161,7 @@ class McapScan:
             self.truncated = "the file ends without an MCAP footer"
 
     def _records(self, window: _Window) -> Iterator[Messages]:
-        pending: tuple[bytes, list[tuple[int, bytes]]] | None = None  # a chunk's records, and the indexes after it
+        pending: tuple[bytes, _Indexes] | None = None  # a chunk's records, and the indexes after it
         at = len(MAGIC)  # the offset of the next record
         try:
             while True:
@@ -177,11 +184,11 @@ class McapScan:
                     chunk, pending = pending, None
                     yield from self._chunk(*chunk)
                 if opcode == OP_CHUNK:
-                    pending = (self._decompress(window.read(record_at + _RECORD.size, length), record_at), [])
+                    pending = (self._decompress(window.read(record_at + _RECORD.size, length), record_at), _Indexes())
                 elif opcode in (OP_SCHEMA, OP_CHANNEL):
                     self._register(opcode, window.read(record_at + _RECORD.size, length), 0, length)
                 elif opcode == OP_MESSAGE:
-                    yield from self._chunk(window.read(record_at, _RECORD.size + length), [])  # outside chunks: a chunk of one
+                    yield from self._chunk(window.read(record_at, _RECORD.size + length), _Indexes())  # outside chunks: a chunk of one
                 elif opcode == OP_FOOTER:
                     self.complete = True
                     break
@@ -205,7 +212,7 @@ class McapScan:
         compressed = body[records_at : records_at + records_length]
         try:
             if compression == "zstd":
-                records = zstandard.ZstdDecompressor().decompress(compressed, max_output_size=uncompressed_size)
+                records = _ZSTD.decompress(compressed, max_output_size=uncompressed_size)
             elif compression == "lz4":
                 import lz4.frame
 
@@ -239,7 +246,7 @@ class McapScan:
         except (struct.error, UnicodeDecodeError, ValueError) as error:
             raise McapDamageError(f"a damaged schema or channel record ({error})", corrupt=True) from error
 
-    def _chunk(self, records: bytes, indexes: list[tuple[int, bytes]]) -> Iterator[Messages]:
+    def _chunk(self, records: bytes, indexes: _Indexes) -> Iterator[Messages]:
         buffer = np.frombuffer(records, dtype=np.uint8)
         located = self._located(buffer, indexes)
         if located is None:
@@ -258,14 +265,13 @@ class McapScan:
                 raise McapDamageError(f"a message on channel {int(messages.channels[unknown][0])}, which no record defines", corrupt=True)
             yield messages
 
-    def _located(self, buffer: npt.NDArray[np.uint8], indexes: list[tuple[int, bytes]]) -> tuple[Messages, Offsets] | None:
+    def _located(self, buffer: npt.NDArray[np.uint8], indexes: _Indexes) -> tuple[Messages, Offsets] | None:
         """The Message records the indexes point at, in file order, and where each ends; None if they do not fit."""
-        if not indexes or any(len(entries) % _INDEX_ENTRY.itemsize for _, entries in indexes):
+        if not indexes.channels or indexes.damaged:
             return None
-        sizes = [len(entries) // _INDEX_ENTRY.itemsize for _, entries in indexes]
-        offsets = np.frombuffer(b"".join(entries for _, entries in indexes), dtype=_INDEX_ENTRY)["offset"]
-        order = np.argsort(offsets, kind="stable")
-        indexed_channel = np.repeat(np.array([c for c, _ in indexes], dtype=np.uint16), sizes)[order]
+        offsets = np.frombuffer(b"".join(indexes.entries), dtype=_INDEX_ENTRY)["offset"]
+        order = np.argsort(offsets)  # unique if the index is right (a repeated offset fails the overlap check)
+        indexed_channel = np.repeat(np.array(indexes.channels, dtype=np.uint16), indexes.counts)[order]
         if offsets.size and int(offsets.max()) > buffer.size - _RECORD.size - MESSAGE_FIELDS:
             return None
         starts = offsets[order].astype(np.int64)
@@ -312,21 +318,38 @@ class McapScan:
         )
 
 
-def _message_indexes(buffer: bytes, here: int, at: int, indexes: list[tuple[int, bytes]]) -> int:
+@dataclass
+class _Indexes:
+    """The message indexes after a chunk: per index its channel, its number of entries, and the entries."""
+
+    channels: list[int] = field(default_factory=list)
+    counts: list[int] = field(default_factory=list)
+    entries: list[bytes] = field(default_factory=list)
+    damaged: bool = False  # one of them has a size that is no whole number of entries: the chunk is walked
+
+
+def _message_indexes(buffer: bytes, here: int, at: int, indexes: _Indexes) -> int:
     """Parse the message indexes that follow a chunk, as many as ``buffer`` holds whole from ``here`` (file offset ``at``).
 
     One tight loop over the buffer, not a trip through the record loop each: a chunk of a 100-vehicle bag has a
     hundred of them. Returns the file offset after the last one parsed; the caller reads on from there.
     """
     start = here
+    header, entry = _RECORD.size + 6, _INDEX_ENTRY.itemsize
     while here + _RECORD.size <= len(buffer) and buffer[here] == OP_MESSAGE_INDEX:
         (length,) = _U64.unpack_from(buffer, here + 1)
-        body, end = here + _RECORD.size, here + _RECORD.size + length
+        end = here + _RECORD.size + length
         if end > len(buffer):
             break
-        if length >= 6:  # else a damaged index: the chunk is walked instead
-            channel, entries = struct.unpack_from("<HI", buffer, body)
-            indexes.append((channel, buffer[body + 6 : body + 6 + min(entries, length - 6)]))
+        if length >= 6:
+            channel, size = _INDEX_HEAD.unpack_from(buffer, here + _RECORD.size)
+            if size % entry or size > length - 6:
+                indexes.damaged = True
+            indexes.channels.append(channel)
+            indexes.counts.append(size // entry)
+            indexes.entries.append(buffer[here + header : here + header + size // entry * entry])
+        else:
+            indexes.damaged = True
         here = end
     return at + here - start
 

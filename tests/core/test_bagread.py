@@ -3,14 +3,17 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from platoon_core.bagread import BagError, read_run, read_states_generic
 from platoon_core.record import reference_run
-from platoon_core.run import add_run_arguments, config_from_args
+from platoon_core.run import RunConfig, add_run_arguments, config_from_args
 
 
 def recorded(tmp_path: Path, *flags: str) -> Path:
@@ -74,3 +77,48 @@ def test_a_bag_without_a_platoon_config_is_foreign(tmp_path: Path) -> None:
     writer.close()
     with pytest.raises(BagError, match="not a platoon run"):
         read_run(tmp_path / "foreign")
+
+
+def state_bag(directory: Path, config: RunConfig, messages: list[tuple[int, int, int, str, float]]) -> None:
+    """A bag of ``config`` whose state topics hold ``messages``: (topic's vehicle, index field, step, run ID, position)."""
+    from platoon_core.bag import CONFIG_TYPE, STATE_TYPE, BagWriter, Qos
+    from platoon_core.cdr import StateCodec
+    from platoon_core.record import serialize_config
+
+    bag = BagWriter(directory)
+    bag.add_topic("/platoon/config", CONFIG_TYPE, Qos(durability="transient_local", depth=1))
+    topics = ["/platoon/leader/state"] + [f"/platoon/vehicle_{i}/state" for i in range(1, config.params.N + 1)]
+    for topic in topics:
+        bag.add_topic(topic, STATE_TYPE, Qos())
+    bag.write("/platoon/config", 0, serialize_config(config, 0, 0))
+    for n, (vehicle, index, step, run_id, position) in enumerate(messages):
+        data = StateCodec(run_id).encode(n, index, step, (position, 1.0, 0.0, 0.0, 0.0, 0.0))
+        bag.write(topics[vehicle], n, data)
+    bag.close()
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    messages=st.lists(
+        st.tuples(
+            st.integers(0, 3),  # the topic: leader, vehicles 1..3
+            st.integers(0, 5),  # its index field: its own, or another's
+            st.one_of(st.integers(0, 12), st.sampled_from([2**63, 2**64 - 1])),  # steps past K, and past int64
+            st.sampled_from(["ours", "theirs", "ours-but-longer"]),
+            st.one_of(st.floats(-10, 10), st.sampled_from([math.nan, math.inf])),
+        ),
+        max_size=80,
+    )
+)
+def test_any_states_are_read_as_the_generic_decoder_reads_them(tmp_path_factory: pytest.TempPathFactory, messages: list) -> None:
+    """Duplicates (the first counts), other runs' states, other vehicles', steps past the run, non-finite values."""
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    config = config_from_args(parser.parse_args(["--N", "3", "--duration", "0.5", "--dt", "0.05", "--name", "ours"]))
+    directory = tmp_path_factory.mktemp("states") / "bag"
+    state_bag(directory, config, [(v, i, k, config.run_id if r == "ours" else r, x) for v, i, k, r, x in messages])
+    run = read_run(directory)
+    states, counts = read_states_generic(directory, config)
+    assert np.array_equal(run.counts, counts)
+    for field, values in states.items():
+        assert np.array_equal(values, run.states[field], equal_nan=True), field
