@@ -168,7 +168,8 @@ def bench_writers(bag: Path, repeats: int) -> list[str]:
 
     messages = [(topic, log_time, data) for topic, _, log_time, data in BagContents(bag_file(bag)).messages()]
     topics = sorted({topic for topic, _, _ in messages})
-    size = max(len(data) for _, _, data in messages)
+    sizes, counts = np.unique([len(data) for _, _, data in messages], return_counts=True)
+    size = int(sizes[np.argmax(counts)])  # the states' size: most of the messages
     fixed = [(topic, log_time, data) for topic, log_time, data in messages if len(data) == size]
 
     def library(path: Path) -> None:

@@ -276,11 +276,13 @@ def read_run(directory: str | Path) -> RecordedRun:
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
     codec = StateCodec(config.run_id)
-    template = np.frombuffer(codec.template, dtype=np.uint8)
-    # the byte ranges every message of this run has in common (encapsulation, frame_id and run_id), as slices
-    fixed = codec.fixed_bytes()
-    edges = np.flatnonzero(np.diff(np.concatenate(([False], fixed, [False])).astype(np.int8)))
-    same = [slice(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    # the byte ranges every message of this run has in common (encapsulation; frame_id and run_id), as fields
+    parts = _common_parts(codec.fixed_bytes())
+    common = np.dtype({"names": [f"p{n}" for n in range(len(parts))], "formats": [f"V{b - a}" for a, b in parts],
+                       "offsets": [a for a, _ in parts], "itemsize": codec.size})  # fmt: skip
+    expected = np.frombuffer(codec.template, dtype=common)[0]
+    names = [f"p{n}" for n in range(len(parts))]
+    whole = np.dtype((np.void, codec.size))  # rows kept as plain bytes: concatenating structured records would repack them
     dtype = vehicle_state_dtype(len(config.run_id.encode()))
     raw: dict[str, list[bytes]] = defaultdict(list)
     per_channel = np.zeros(1 << 16, dtype=np.int64)  # messages per channel ID
@@ -302,8 +304,9 @@ def read_run(directory: str | Path) -> RecordedRun:
         counted = np.bincount(batch.channels)
         per_channel[: counted.size] += counted
         vehicles = vehicle_of[batch.channels]
-        rows, carried = batch.fixed(vehicles >= 0, codec.size)
-        ours = np.logical_and.reduce([(rows[:, part] == template[part]).all(axis=1) for part in same])
+        rows, carried = batch.fixed(vehicles >= 0, whole)
+        parts_of = rows.view(common)
+        ours = np.logical_and.reduce([parts_of[name] == expected[name] for name in names])
         pending.append((rows[ours], vehicles[carried][ours]))
         held += len(pending[-1][1])
         if held >= SCATTERED_AT_ONCE:  # in file order, a block of chunks at a time: numpy's per-call cost amortised
@@ -328,8 +331,16 @@ def _foreign_vehicle_topic(path: Path, topic: str, msgtype: str) -> BagError:
     return BagError(f"{path}: {topic} holds {msgtype or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
 
 
-#: Serialized states of this run, one a row, and the vehicle whose topic each came on.
-StateRows = tuple[npt.NDArray[np.uint8], npt.NDArray[np.int64]]
+#: Serialized states of this run (records of their common parts), and the vehicle whose topic each came on.
+StateRows = tuple[npt.NDArray[np.void], npt.NDArray[np.int64]]
+
+
+def _common_parts(fixed: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """The [start, end) byte ranges where ``fixed`` is True."""
+    edges = np.flatnonzero(np.diff(np.concatenate(([False], fixed, [False])).astype(np.int8)))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
 #: How many state messages read_run decodes and scatters in one go (about 10 MB of rows).
 SCATTERED_AT_ONCE = 1 << 16
 
@@ -338,7 +349,7 @@ def _scatter(blocks: list[StateRows], dtype: np.dtype, K: int, states: dict[str,
     """Put states (``blocks``, in file order) into the arrays: what the nodes would accept, the first of duplicates."""
     if not blocks:
         return
-    records = np.concatenate([rows for rows, _ in blocks]).view(dtype).ravel()
+    records = np.concatenate([rows for rows, _ in blocks]).view(dtype)
     vehicles = np.concatenate([vehicles for _, vehicles in blocks])
     step = records["step"]
     keep = (records["index"] == vehicles) & (step <= K) & np.isfinite(records["position"]) & np.isfinite(records["velocity"])

@@ -79,11 +79,10 @@ class Messages:
         starts, lengths = (self.starts, self.lengths) if selection is None else (self.starts[selection], self.lengths[selection])
         return [bytes(raw[s : s + n]) for s, n in zip(starts.tolist(), lengths.tolist(), strict=True)]
 
-    def fixed(self, selection: npt.NDArray[np.bool_], size: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_]]:
-        """The selected messages that are ``size`` bytes long as rows of a (count, size) array, and which they are (a mask)."""
-        chosen = selection & (self.lengths == size)
-        rows = _at_every_byte(self.buffer, np.dtype((np.void, size)))[self.starts[chosen]]
-        return rows.view(np.uint8).reshape(-1, size), chosen
+    def fixed(self, selection: npt.NDArray[np.bool_], dtype: np.dtype) -> tuple[npt.NDArray[Any], npt.NDArray[np.bool_]]:
+        """The selected messages that are ``dtype.itemsize`` bytes long, as records of ``dtype``, and which they are (a mask)."""
+        chosen = selection & (self.lengths == dtype.itemsize)
+        return _at_every_byte(self.buffer, dtype)[self.starts[chosen]], chosen
 
 
 def _at_every_byte(buffer: npt.NDArray[np.uint8], dtype: np.dtype) -> npt.NDArray[Any]:
@@ -143,6 +142,7 @@ class McapScan:
     truncated: str | None = None
     stopped_at: int = 0
     corrupt: bool = False
+    _defined: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(1 << 16, dtype=bool))  # by channel ID
 
     def batches(self) -> Iterator[Messages]:
         """The messages of the file, a chunk at a time, up to the first record that cannot be read."""
@@ -243,6 +243,7 @@ class McapScan:
                 encoding, at = _string(body, at, end)
                 metadata = _string_map(body, at, end)
                 self.channels[channel_id] = Channel(channel_id, topic, self.schemas.get(schema_id, ""), encoding, metadata)
+                self._defined[channel_id] = True
         except (struct.error, UnicodeDecodeError, ValueError) as error:
             raise McapDamageError(f"a damaged schema or channel record ({error})", corrupt=True) from error
 
@@ -260,7 +261,7 @@ class McapScan:
             walked = self._walked(records, buffer, list(zip(gap_starts[gaps].tolist(), gap_ends[gaps].tolist(), strict=True)))
             messages = _merge(walked, indexed)
         if len(messages):
-            unknown = ~np.isin(messages.channels, np.fromiter(self.channels, dtype=np.uint16, count=len(self.channels)))
+            unknown = ~self._defined[messages.channels]
             if unknown.any():
                 raise McapDamageError(f"a message on channel {int(messages.channels[unknown][0])}, which no record defines", corrupt=True)
             yield messages

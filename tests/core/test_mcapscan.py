@@ -84,7 +84,7 @@ def test_it_reads_what_the_mcap_library_reads_however_the_file_was_written(tmp_p
     assert {c.topic for c in scan.channels.values()} == {topic for topic, _, _ in messages}
 
 
-def test_fixed_size_rows_are_the_messages_of_that_size(tmp_path: Path) -> None:
+def test_fixed_size_records_are_the_messages_of_that_size(tmp_path: Path) -> None:
     messages = [("/s", k, struct.pack("<Qd", k, k / 2)) for k in range(500)] + [("/t", 7, b"short")]
     path = tmp_path / "rows.mcap"
     write(path, messages, chunk_size=2048)
@@ -92,10 +92,10 @@ def test_fixed_size_rows_are_the_messages_of_that_size(tmp_path: Path) -> None:
     scan = McapScan(path)
     for batch in scan.batches():
         on_s = batch.channels == next(c.id for c in scan.channels.values() if c.topic == "/s")
-        block, chosen = batch.fixed(on_s, 16)
+        block, chosen = batch.fixed(on_s, np.dtype([("k", "<u8"), ("half", "<f8")]))
         assert chosen.sum() == len(block) == on_s.sum()
         rows.append(block)
-    values = np.concatenate(rows).view(np.dtype([("k", "<u8"), ("half", "<f8")])).ravel()
+    values = np.concatenate(rows)
     assert values["k"].tolist() == list(range(500)) and np.array_equal(values["half"], np.arange(500) / 2)
 
 
