@@ -8,9 +8,9 @@ written as the spec says and as the mcap library writes it (chunks with their me
 schemas, channels, statistics, metadata and chunk indexes, summary offsets, the footer with the summary CRC);
 the mcap library, rosbags and the strict rosbag2 checks read every file.
 
-Crash safety: each chunk is flushed to the file as soon as it is compressed; a writer killed without warning
-loses the open chunk and at most two closed ones still in the writer thread's hands (one compressing, one
-queued); :meth:`McapWriter.flush` writes them all.
+Crash safety: each chunk is flushed to the file as soon as it is compressed, and a chunk is handed over only
+once the one before is on disk; a writer killed without warning loses the open chunk and at most the one being
+compressed (a few milliseconds of messages); :meth:`McapWriter.flush` writes both.
 
 Format: https://mcap.dev/spec.
 """
@@ -114,7 +114,7 @@ class McapWriter:
         self._chunk = _Chunk()
         self._offset = 0  # bytes written to the stream (by the writer thread once it runs)
         self._write(MAGIC + _record(OP_HEADER, _string(profile) + _string(library)))
-        self._queue: Queue[tuple[bytes, _Chunk] | None] = Queue(maxsize=1)
+        self._queue: Queue[tuple[bytes, _Chunk] | None] = Queue()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._compress_and_write, name="mcap-writer", daemon=True)
         self._thread.start()
@@ -199,6 +199,7 @@ class McapWriter:
         if chunk.start != NO_TIME:
             low, high = self._times or (chunk.start, chunk.end)
             self._times = (min(low, chunk.start), max(high, chunk.end))
+        self._queue.join()  # the previous chunk is on disk: at most one closed chunk is ever in flight
         self._raise_if_failed()
         self._queue.put((bytes(chunk.records), chunk))
 
