@@ -36,7 +36,7 @@ from rich.progress import Progress  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
 from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
-from platoon_core.sweeps import Point, grid, paper_points, run_point_on_a_free_domain, sweep_domains  # noqa: E402
+from platoon_core.sweeps import Point, grid, paper_points, point_cost, run_point_on_a_free_domain, sweep_domains  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
 T = TypeVar("T")
@@ -102,7 +102,9 @@ def run_grid(points: list[Point], out: Path, engine: str, processes: int | None,
     where = f"on {scheduler}" if scheduler else f"{jobs} at a time"
     with pool as (submit, domains), Progress() as progress:
         task = progress.add_task(f"sweep ({engine}, {where})", total=len(points))
-        futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, domains): point for point in points}
+        # the longest first (N x steps): the last point to start is a short one, so the cores finish together
+        ordered = sorted(points, key=lambda point: point_cost(point, out), reverse=True)
+        futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, domains): point for point in ordered}
         for future in completed(futures, scheduler):
             point = futures[future]
             try:

@@ -154,7 +154,7 @@ class McapScan:
                     raise McapDamageError(f"the file ends after {len(magic)} bytes, within the MCAP magic", corrupt=False)
                 if magic != MAGIC:
                     raise NotMcapError(f"it starts with {magic!r}, not the MCAP magic")
-                yield from self._records(window)
+                yield from _coalesced(self._records(window), BATCH_BYTES)
             except McapDamageError as damage:
                 self.truncated, self.corrupt = str(damage), damage.corrupt
         if not self.complete and self.truncated is None:
@@ -353,6 +353,44 @@ def _message_indexes(buffer: bytes, here: int, at: int, indexes: _Indexes) -> in
             indexes.damaged = True
         here = end
     return at + here - start
+
+
+#: Chunks are handed on together up to this many bytes of records: what a caller does per batch (a dozen numpy
+#: calls, each with a fixed cost) is paid once for several 256 KiB chunks.
+BATCH_BYTES = 1 << 21
+
+
+def _coalesced(batches: Iterator[Messages], limit: int) -> Iterator[Messages]:
+    """The messages of consecutive chunks joined into batches of about ``limit`` bytes (those read before a damaged record too)."""
+    held: list[Messages] = []
+    size = 0
+    try:
+        for batch in batches:
+            held.append(batch)
+            size += batch.buffer.size
+            if size >= limit:
+                yield _joined(held)
+                held, size = [], 0
+    except McapDamageError:
+        if held:
+            yield _joined(held)
+        raise
+    if held:
+        yield _joined(held)
+
+
+def _joined(batches: list[Messages]) -> Messages:
+    """Messages of several buffers as messages of one (the buffers concatenated, the offsets moved)."""
+    if len(batches) == 1:
+        return batches[0]
+    shifts = np.cumsum([0] + [b.buffer.size for b in batches[:-1]])
+    return Messages(
+        np.concatenate([b.buffer for b in batches]),
+        np.concatenate([b.channels for b in batches]),
+        np.concatenate([b.log_times for b in batches]),
+        np.concatenate([b.starts + shift for b, shift in zip(batches, shifts, strict=True)]),
+        np.concatenate([b.lengths for b in batches]),
+    )
 
 
 def _merge(a: Messages, b: Messages) -> Messages:

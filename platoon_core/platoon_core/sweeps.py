@@ -158,3 +158,9 @@ def run_point_on_a_free_domain(point: Point, out: Path, engine: str, processes: 
         return run_point(point, out, engine, processes, domain_id)
     finally:
         domains.put(domain_id)
+
+
+def point_cost(point: Point, out: Path) -> int:
+    """What a point costs to run, relatively: vehicles times steps (the reference engine's work, and the network's)."""
+    config = point_config(point, out)
+    return config.params.N * config.num_steps
