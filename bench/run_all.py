@@ -89,6 +89,10 @@ def bench_reference(N: int, steps: int, dense_steps: int) -> list[str]:
 #: and the mcap library's two ways of iterating the same file's messages.
 READERS = {
     "read_run (platoon_core.mcapscan, numpy)": "from platoon_core.bagread import read_run; n = int(read_run(bag).counts.sum())",
+    "analyze.py on the bag, end to end (metrics.json, table)": (
+        f"import sys; sys.path.insert(0, {str(ROOT / 'scripts')!r}); import analyze\n"
+        "n = analyze.main([str(bag)]); assert n == 0, n; n = int((bag / 'metrics.json').exists())"
+    ),
     "mcap StreamReader, records in file order": (
         "from mcap.stream_reader import StreamReader; from mcap.records import Message\n"
         "with open(mcap_file, 'rb') as f: n = sum(isinstance(r, Message) for r in StreamReader(f).records)"
@@ -140,7 +144,8 @@ def bench_data_path(N: int, duration: float, repeats: int) -> list[str]:
     for name in READERS:
         median = float(np.median(times[name]))
         count, peak = figures[name]
-        rows.append(f"| {name} | {median:.2f} | {count:,} | {peak:.0f} | {median / ours:.1f}x |")
+        items = f"{count:,}" if count > 1 else "(states of the report)"
+        rows.append(f"| {name} | {median:.2f} | {items} | {peak:.0f} | {median / ours:.1f}x |")
     return [*rows, "", *writing]
 
 
