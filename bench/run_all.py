@@ -113,7 +113,7 @@ def timed_reader(code: str, bag: Path) -> tuple[float, int, float]:
         "print(json.dumps([time.perf_counter() - start, n, peak / 1024]))"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    seconds, count, peak = json.loads(result.stdout)
+    seconds, count, peak = json.loads(result.stdout.splitlines()[-1])  # after what the code printed itself
     return seconds, count, peak
 
 

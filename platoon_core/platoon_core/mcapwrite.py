@@ -58,30 +58,66 @@ def _record(opcode: int, body: bytes) -> bytes:
     return _RECORD.pack(opcode, len(body)) + body
 
 
+#: The fixed part of a Message record: opcode, length, then channel_id, sequence, log_time, publish_time (packed).
+_HEADER_FIELDS = [("opcode", "u1"), ("length", "<u8"), ("channel_id", "<u2"), ("sequence", "<u4"), ("log_time", "<u8")]
+_HEADER_FIELDS.append(("publish_time", "<u8"))
+_HEADER = np.dtype(_HEADER_FIELDS)
+
+
 def message_records_dtype(size: int) -> np.dtype:
     """One Message record of ``size`` data bytes, as a numpy record (packed, little-endian)."""
-    return np.dtype(
-        [
-            ("opcode", "u1"),
-            ("length", "<u8"),
-            ("channel_id", "<u2"),
-            ("sequence", "<u4"),
-            ("log_time", "<u8"),
-            ("publish_time", "<u8"),
-            ("data", "u1", (size,)),
-        ]
-    )
+    return np.dtype([*_HEADER_FIELDS, ("data", "u1", (size,))])
 
 
 @dataclass
 class _Chunk:
-    """The open chunk: its records, and the (channel, log_time, offset) of each of its messages, for the indexes."""
+    """The open chunk: its records, and the (channel, log_time, offset) of each of its messages, for the indexes.
+
+    Single messages wait in plain lists (five appends: the recorder's whole cost per message) and become records
+    in bulk, with numpy, when anything else is appended or the chunk closes (:meth:`materialise`).
+    """
 
     records: bytearray = field(default_factory=bytearray)
-    singles: list[int] = field(default_factory=list)  # flat channel, log_time, offset triples (one message at a time)
-    blocks: list[npt.NDArray[np.uint64]] = field(default_factory=list)  # (n, 3) arrays of the same (bulk)
+    blocks: list[npt.NDArray[np.uint64]] = field(default_factory=list)  # (n, 3) arrays of channel, log_time, offset
     start: int = NO_TIME  # the earliest log time of its messages (NO_TIME: none yet)
     end: int = 0
+    size: int = 0  # bytes of records, the waiting messages' included
+    channels: list[int] = field(default_factory=list)  # the waiting messages'
+    log_times: list[int] = field(default_factory=list)
+    publish_times: list[int] = field(default_factory=list)
+    sequences: list[int] = field(default_factory=list)
+    data: list[bytes] = field(default_factory=list)
+
+    def append(self, record: bytes) -> None:
+        """A record after every message so far."""
+        self.materialise()
+        self.records += record
+        self.size += len(record)
+
+    def materialise(self) -> None:
+        """The waiting single messages as Message records at the end of ``records`` (headers and data placed by numpy)."""
+        count = len(self.channels)
+        if not count:
+            return
+        lengths = np.fromiter(map(len, self.data), dtype=np.int64, count=count)
+        headers = np.empty(count, dtype=_HEADER)
+        headers["opcode"], headers["length"] = OP_MESSAGE, lengths + 22
+        headers["channel_id"], headers["sequence"] = self.channels, self.sequences
+        headers["log_time"], headers["publish_time"] = self.log_times, self.publish_times
+        record_sizes = lengths + _HEADER.itemsize
+        starts = np.concatenate(([0], np.cumsum(record_sizes)[:-1]))
+        out = np.empty(int(record_sizes.sum()), dtype=np.uint8)
+        is_header = np.zeros(out.size, dtype=bool)
+        is_header[(starts[:, None] + np.arange(_HEADER.itemsize)).ravel()] = True
+        out[is_header] = headers.view(np.uint8)
+        out[~is_header] = np.frombuffer(b"".join(self.data), dtype=np.uint8)
+        times = np.array(self.log_times, dtype=np.uint64)
+        offsets = (starts + len(self.records)).astype(np.uint64)
+        self.blocks.append(np.stack((np.array(self.channels, dtype=np.uint64), times, offsets), axis=1))
+        self.records += out.tobytes()
+        self.times(int(times.min()), int(times.max()))
+        for waiting in (self.channels, self.log_times, self.publish_times, self.sequences, self.data):
+            waiting.clear()
 
     def times(self, low: int, high: int) -> None:
         self.start = min(self.start, low)
@@ -89,9 +125,9 @@ class _Chunk:
 
     def indexes(self) -> Iterator[tuple[int, npt.NDArray[np.uint64]]]:
         """Per channel (in ID order), its message index entries (log_time, offset) in file order."""
-        located = np.concatenate([np.array(self.singles, dtype=np.uint64).reshape(-1, 3), *self.blocks])
-        if not located.size:
+        if not self.blocks:
             return
+        located = np.concatenate(self.blocks)
         located = located[np.lexsort((located[:, 2], located[:, 0]))]
         channels, starts = np.unique(located[:, 0], return_index=True)
         yield from zip(channels.tolist(), np.split(located[:, 1:], starts[1:]), strict=True)
@@ -124,30 +160,28 @@ class McapWriter:
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema_id = len(self._schemas) + 1
         self._schemas[schema_id] = _record(OP_SCHEMA, struct.pack("<H", schema_id) + _string(name) + _string(encoding) + _bytes(data))
-        self._chunk.records += self._schemas[schema_id]
+        self._chunk.append(self._schemas[schema_id])
         return schema_id
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int, metadata: dict[str, str]) -> int:
         channel_id = len(self._channels)
         body = struct.pack("<HH", channel_id, schema_id) + _string(topic) + _string(message_encoding) + _string_map(metadata)
         self._channels[channel_id] = _record(OP_CHANNEL, body)
-        self._chunk.records += self._channels[channel_id]
+        self._chunk.append(self._channels[channel_id])
         return channel_id
 
     # ------------------------------------------------------------------ writing
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0) -> None:
-        """One message: a pack and an append (the recorder's hot path: every line here was measured)."""
+        """One message: five appends (the recorder's hot path; the record is made in bulk with its chunk)."""
         chunk = self._chunk
-        records = chunk.records
-        chunk.singles += (channel_id, log_time, len(records))
-        records += _MESSAGE.pack(OP_MESSAGE, 22 + len(data), channel_id, sequence, log_time, publish_time)
-        records += data
-        if log_time < chunk.start:
-            chunk.start = log_time
-        if log_time > chunk.end:
-            chunk.end = log_time
-        if len(records) >= self._chunk_size:
+        chunk.channels.append(channel_id)
+        chunk.log_times.append(log_time)
+        chunk.publish_times.append(publish_time)
+        chunk.sequences.append(sequence)
+        chunk.data.append(data)
+        chunk.size += 31 + len(data)
+        if chunk.size >= self._chunk_size:
             self._close_chunk()
 
     def add_rows(self, channel_ids: npt.NDArray[np.integer], log_times: npt.NDArray[np.integer], rows: npt.NDArray[np.uint8]) -> None:
@@ -159,11 +193,11 @@ class McapWriter:
         per_chunk = max(1, self._chunk_size // record_size)
         done = 0
         while done < count:
-            room = max(1, (self._chunk_size - len(self._chunk.records)) // record_size)
+            room = max(1, (self._chunk_size - self._chunk.size) // record_size)
             take = min(count - done, room, per_chunk)
             self._add_block(channel_ids[done : done + take], log_times[done : done + take], rows[done : done + take])
             done += take
-            if len(self._chunk.records) >= self._chunk_size:
+            if self._chunk.size >= self._chunk_size:
                 self._close_chunk()
 
     def _add_block(self, channel_ids: npt.NDArray[np.integer], log_times: npt.NDArray[np.integer], rows: npt.NDArray[np.uint8]) -> None:
@@ -177,8 +211,10 @@ class McapWriter:
         records["publish_time"] = log_times
         records["data"] = rows
         chunk = self._chunk
+        chunk.materialise()  # the single messages before these rows go before them
         offsets = len(chunk.records) + np.arange(count, dtype=np.uint64) * np.uint64(records.itemsize)
         chunk.records += records.tobytes()
+        chunk.size += records.nbytes
         times = np.asarray(log_times, dtype=np.uint64)
         chunk.blocks.append(np.stack((np.asarray(channel_ids, dtype=np.uint64), times, offsets), axis=1))
         chunk.times(int(times.min()), int(times.max()))
@@ -194,6 +230,7 @@ class McapWriter:
 
     def _close_chunk(self) -> None:
         chunk, self._chunk = self._chunk, _Chunk()
+        chunk.materialise()
         if not chunk.records:
             return
         if chunk.start != NO_TIME:
