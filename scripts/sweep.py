@@ -15,9 +15,11 @@ partial one is removed and run again.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import subprocess
 import sys
+import uuid
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from contextlib import contextmanager
@@ -42,19 +44,9 @@ SCRIPTS = Path(__file__).resolve().parent
 T = TypeVar("T")
 
 
-def in_this_process(function: Callable[..., str], *args: Any) -> Future[str]:
-    """submit() that runs at once, here (--jobs 1: no worker to start)."""
-    future: Future[str] = Future()
-    try:
-        future.set_result(function(*args))
-    except Exception as error:  # the point's failure, reported as a pool's future would
-        future.set_exception(error)
-    return future
-
-
 @contextmanager
-def local_pool(engine: str, jobs: int) -> Iterator[tuple[Callable[..., Future[str]], Any]]:
-    """submit() of a local pool, and the domain IDs its ROS runs take turns on.
+def local_pool(engine: str, jobs: int) -> Iterator[tuple[Callable[..., Future[str]] | None, Any]]:
+    """submit() of a local pool (None for --jobs 1), and the domain IDs its ROS runs take turns on.
 
     Reference runs are CPU-bound Python: processes (spawned, not forked: the parent holds threads). ROS runs are
     processes of their own already: threads that wait for them.
@@ -62,8 +54,8 @@ def local_pool(engine: str, jobs: int) -> Iterator[tuple[Callable[..., Future[st
     domains: Queue[int] = Queue()
     for domain_id in sweep_domains(jobs):
         domains.put(domain_id)
-    if jobs == 1:
-        yield in_this_process, domains
+    if jobs == 1:  # no pool: the points run in this process (no worker to start)
+        yield None, domains
     elif engine == "reference":
         with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
             yield pool.submit, None
@@ -84,13 +76,14 @@ def dask_pool(address: str, engine: str) -> Iterator[tuple[Callable[..., Any], A
         raise ParameterError("scheduler", f"no Dask scheduler answers at {address!r} ({type(error).__name__}: {error})") from error
     with client:
         domains = None
+        sweep = uuid.uuid4().hex[:12]  # names on the scheduler of this sweep only: others may share the cluster
         if engine == "ros":
-            domains = DaskQueue("platoon-sweep-domains", client=client)
+            domains = DaskQueue(f"platoon-sweep-domains-{sweep}", client=client)
             for domain_id in sweep_domains(max(1, sum(client.nthreads().values()))):
                 domains.put(domain_id)
 
         def submit(function: Callable[..., str], *args: Any) -> Any:
-            return client.submit(function, *args, pure=False, key=f"platoon-{args[0].name}")
+            return client.submit(function, *args, pure=False, key=f"platoon-{sweep}-{args[0].name}")
 
         yield submit, domains
 
@@ -104,16 +97,23 @@ def run_grid(points: list[Point], out: Path, engine: str, processes: int | None,
         task = progress.add_task(f"sweep ({engine}, {where})", total=len(points))
         # the longest first (N x steps): the last point to start is a short one, so the cores finish together
         ordered = sorted(points, key=lambda point: point_cost(point, out), reverse=True)
-        futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, domains): point for point in ordered}
-        for future in completed(futures, scheduler):
-            point = futures[future]
+
+        def done(point: Point, result: Callable[[], str]) -> None:
             try:
-                outcome = future.result()
+                outcome = result()
             except Exception as error:  # one failed point is reported; the grid goes on
                 outcome = "failed"
                 progress.console.print(f"sweep.py: {point.name} failed: {error}", style="red")
             outcomes[outcome] = outcomes.get(outcome, 0) + 1
             progress.advance(task)
+
+        if submit is None:  # --jobs 1: here, one after another
+            for point in ordered:
+                done(point, functools.partial(run_point_on_a_free_domain, point, out, engine, processes, domains))
+            return outcomes
+        futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, domains): point for point in ordered}
+        for future in completed(futures, scheduler):
+            done(futures[future], future.result)
     return outcomes
 
 
