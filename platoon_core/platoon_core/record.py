@@ -22,7 +22,7 @@ from platoon_core.bag import (
 from platoon_core.cdr import CLOCK_DTYPE, FRAME_ID, disturbance_dtype, empty, encode_poses, set_stamp, vehicle_state_dtype
 from platoon_core.contract import pose_steps
 from platoon_core.foxglove_layout import write_layout
-from platoon_core.run import RunConfig, disturbance_segments
+from platoon_core.run import RunConfig, segment_array
 from platoon_core.simulate import Trajectory
 
 NAMESPACE = "/platoon"
@@ -90,6 +90,7 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     state_topics = [f"{NAMESPACE}/leader/state"] + [f"{NAMESPACE}/vehicle_{i}/state" for i in range(1, N + 1)]
     state_channels = np.array([bag.channel(topic) for topic in state_topics])
     clock_channel, poses_channel = bag.channel("/clock"), bag.channel(f"{NAMESPACE}/poses")
+    disturbance_channels = np.array([bag.channel(f"{NAMESPACE}/vehicle_{i}/disturbance") for i in range(1, N + 1)])
 
     blocks = dict(config.disturbance_blocks())
     dist_dtype = disturbance_dtype(len(config.run_id.encode()))
@@ -97,13 +98,12 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     for k0 in range(0, K + 1, steps_at_once):
         k1 = min(K + 1, k0 + steps_at_once)
         for k in sorted(b for b in blocks if k0 <= b < min(k1, K)):
-            segments = disturbance_segments(trajectory.disturbance[k : blocks[k]], k)
+            segments = segment_array(trajectory.disturbance[k : blocks[k]], k)
             records = empty(dist_dtype, len(segments), config.run_id)
-            for record, (index, first, last, force) in zip(records, segments):
-                record["index"], record["step"], record["last_step"], record["force"] = index, first, last, force
+            for field in ("index", "step", "last_step", "force"):
+                records[field] = segments[field]
             set_stamp(records, times[records["step"]])
-            for record in records:
-                bag.write(f"{NAMESPACE}/vehicle_{record['index']}/disturbance", int(times[record["step"]]), record.tobytes())
+            bag.write_rows(disturbance_channels[records["index"] - 1], times[records["step"]], rows(records))
         steps = k1 - k0
         bag.write_rows(np.full(steps, clock_channel), times[k0:k1], rows(clock[k0:k1]))
         bag.write_rows(np.tile(state_channels, steps), np.repeat(times[k0:k1], N + 1), rows(states[k0:k1].ravel()))

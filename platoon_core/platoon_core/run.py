@@ -294,14 +294,29 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
     )
 
 
+#: A run of equal forces on one vehicle: vehicle (1-based), first and last step, force.
+SEGMENT_DTYPE = np.dtype([("index", "<u4"), ("step", "<u8"), ("last_step", "<u8"), ("force", "<f8")])
+
+
+def segment_array(forces: FloatArray, first_step: int) -> np.ndarray:
+    """Run-length encode a (steps, N) block of forces into SEGMENT_DTYPE records, vehicle by vehicle, in one pass."""
+    steps, N = forces.shape
+    if steps == 0 or N == 0:
+        return np.zeros(0, dtype=SEGMENT_DTYPE)
+    begins = np.ones((N, steps), dtype=bool)
+    with np.errstate(invalid="ignore"):  # inf - inf: a change, as NaN is
+        begins[:, 1:] = (np.diff(forces, axis=0) != 0).T  # a new segment where the force changes
+    vehicle, start = np.nonzero(begins)  # row-major: by vehicle, then in time
+    end = np.full(start.size, steps - 1)
+    same_vehicle = vehicle[1:] == vehicle[:-1]
+    end[:-1][same_vehicle] = start[1:][same_vehicle] - 1
+    segments = np.empty(start.size, dtype=SEGMENT_DTYPE)
+    segments["index"], segments["force"] = vehicle + 1, forces[start, vehicle]
+    segments["step"], segments["last_step"] = start + first_step, end + first_step
+    return segments
+
+
 def disturbance_segments(forces: FloatArray, first_step: int) -> list[tuple[int, int, int, float]]:
     """Run-length encode a (steps, N) block of forces into (vehicle, first, last, force) segments."""
-    segments: list[tuple[int, int, int, float]] = []
-    steps, N = forces.shape
-    for i in range(N):
-        column = forces[:, i]
-        change = np.flatnonzero(np.diff(column) != 0) + 1
-        starts = np.concatenate(([0], change))
-        ends = np.concatenate((change - 1, [steps - 1]))
-        segments.extend((i + 1, first_step + int(s), first_step + int(e), float(column[s])) for s, e in zip(starts, ends))
-    return segments
+    segments = segment_array(forces, first_step)
+    return list(zip(segments["index"].tolist(), segments["step"].tolist(), segments["last_step"].tolist(), segments["force"].tolist()))
