@@ -281,7 +281,6 @@ def read_run(directory: str | Path) -> RecordedRun:
     common = np.dtype({"names": [f"p{n}" for n in range(len(parts))], "formats": [f"V{b - a}" for a, b in parts],
                        "offsets": [a for a, _ in parts], "itemsize": codec.size})  # fmt: skip
     expected = np.frombuffer(codec.template, dtype=common)[0]
-    names = [f"p{n}" for n in range(len(parts))]
     whole = np.dtype((np.void, codec.size))  # rows kept as plain bytes: concatenating structured records would repack them
     dtype = vehicle_state_dtype(len(config.run_id.encode()))
     raw: dict[str, list[bytes]] = defaultdict(list)
@@ -295,10 +294,8 @@ def read_run(directory: str | Path) -> RecordedRun:
     contents = BagContents(mcap)
     for channels, batch in contents.batches():
         if len(channels) != known:  # new channels: what each carries
-            for channel in channels.values():
-                vehicle_of[channel.id] = topic_index(channel.topic, N)
-                if vehicle_of[channel.id] >= 0 and channel.schema != STATE_TYPE:
-                    raise _foreign_vehicle_topic(path, channel.topic, channel.schema)
+            for channel in channels.values():  # a vehicle topic of another type is refused below, once read
+                vehicle_of[channel.id] = topic_index(channel.topic, N) if channel.schema == STATE_TYPE else -1
                 kept[channel.id] = channel.schema in KEPT_TYPES
             known = len(channels)
         counted = np.bincount(batch.channels)
@@ -306,7 +303,7 @@ def read_run(directory: str | Path) -> RecordedRun:
         vehicles = vehicle_of[batch.channels]
         rows, carried = batch.fixed(vehicles >= 0, whole)
         parts_of = rows.view(common)
-        ours = np.logical_and.reduce([parts_of[name] == expected[name] for name in names])
+        ours = np.logical_and.reduce([parts_of[name] == expected[name] for name in common.names or ()])
         pending.append((rows[ours], vehicles[carried][ours]))
         held += len(pending[-1][1])
         if held >= SCATTERED_AT_ONCE:  # in file order, a block of chunks at a time: numpy's per-call cost amortised
@@ -318,17 +315,13 @@ def read_run(directory: str | Path) -> RecordedRun:
     _scatter(pending, dtype, K, states, counts)
     for topic, ty in contents.types.items():
         if ty != STATE_TYPE and topic_index(topic, N) >= 0:
-            raise _foreign_vehicle_topic(path, topic, ty)
+            raise BagError(f"{path}: {topic} holds {ty or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
     message_counts: dict[str, int] = defaultdict(int)
     for channel_id in np.flatnonzero(per_channel).tolist():
         message_counts[contents.scan.channels[channel_id].topic] += int(per_channel[channel_id])
     return RecordedRun(
         path, metadata, config, states, counts, dict(raw), contents.types, dict(message_counts), contents.truncated, contents.damage()
     )
-
-
-def _foreign_vehicle_topic(path: Path, topic: str, msgtype: str) -> BagError:
-    return BagError(f"{path}: {topic} holds {msgtype or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
 
 
 #: Serialized states of this run (records of their common parts), and the vehicle whose topic each came on.

@@ -190,11 +190,10 @@ class McapWriter:
         if count == 0:
             return
         record_size = _RECORD.size + 22 + size
-        per_chunk = max(1, self._chunk_size // record_size)
         done = 0
         while done < count:
-            room = max(1, (self._chunk_size - self._chunk.size) // record_size)
-            take = min(count - done, room, per_chunk)
+            room = max(1, (self._chunk_size - self._chunk.size) // record_size)  # at least one: a record may exceed a chunk
+            take = min(count - done, room)
             self._add_block(channel_ids[done : done + take], log_times[done : done + take], rows[done : done + take])
             done += take
             if self._chunk.size >= self._chunk_size:
