@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.bagread import BagError, read_run, read_states_generic
 from platoon_core.record import reference_run
 from platoon_core.run import RunConfig, add_run_arguments, config_from_args
+from tests.fuzzing import budget
 
 
 def recorded(tmp_path: Path, *flags: str) -> Path:
@@ -97,7 +98,7 @@ def state_bag(directory: Path, config: RunConfig, messages: list[tuple[int, int,
     bag.close()
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(60)
 @given(
     messages=st.lists(
         st.tuples(

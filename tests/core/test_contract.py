@@ -2,18 +2,16 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from platoon_core.contract import DISTURBANCE_HORIZON, StreamContract
 from platoon_core.run import disturbance_segments
+from tests.fuzzing import budget
 
-SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))
 contracts = st.builds(
     StreamContract,
     num_vehicles=st.integers(1, 120),
@@ -22,7 +20,7 @@ contracts = st.builds(
 )
 
 
-@settings(max_examples=200 * SCALE, deadline=None)
+@budget(200)
 @given(contract=contracts, steps=st.integers(1, 400), state_dependent=st.booleans(), data=st.data())
 def test_disturbance_blocks_and_their_segments_fit_the_history(
     contract: StreamContract, steps: int, state_dependent: bool, data: st.DataObject
@@ -81,7 +79,7 @@ class LockstepModel:
         assert (np.abs(np.diff(self.steps[1:])) <= 1).all(), "neighbours are never more than one step apart"
 
 
-@settings(max_examples=300 * SCALE, deadline=None)
+@budget(300)
 @given(contract=contracts, schedule=st.lists(st.integers(0, 10_000), min_size=1, max_size=600))
 def test_no_schedule_of_the_lockstep_protocol_outgrows_the_state_history(contract: StreamContract, schedule: list[int]) -> None:
     model = LockstepModel(StreamContract(min(contract.num_vehicles, 12), contract.window, contract.horizon))

@@ -11,7 +11,6 @@ import argparse
 import contextlib
 import io
 import math
-import os
 import re
 import string
 from pathlib import Path
@@ -20,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, typestore
@@ -30,13 +29,7 @@ from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
 from platoon_nodes import launch
-
-SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))
-
-
-def budget(examples: int) -> Any:
-    return settings(max_examples=examples * SCALE, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-
+from tests.fuzzing import budget
 
 numbers = st.one_of(
     st.integers(-(2**70), 2**70).map(str),
@@ -214,8 +207,14 @@ small_or_bad = st.sampled_from(["-1", "0", "1", "2", "3", "5", "nan", "inf", "1e
 TOOL_FLAGS = {
     "theory.py": (
         [st.sampled_from(["sigma-min", "bound", "stability-map", "critical-length", "hinf", "warp"])],
-        {"--N": small_or_bad, "--hp": small_or_bad, "--hd": small_or_bad, "--n-max": small_or_bad, "--grid": small_or_bad,
-         "--png": st.sampled_from(["/nonexistent/x.png", "/proc/x.png", "{tmp}/x.png", "{tmp}"])},
+        {
+            "--N": small_or_bad,
+            "--hp": small_or_bad,
+            "--hd": small_or_bad,
+            "--n-max": small_or_bad,
+            "--grid": small_or_bad,
+            "--png": st.sampled_from(["/nonexistent/x.png", "/proc/x.png", "{tmp}/x.png", "{tmp}"]),
+        },
     ),
     "analyze.py": (
         [st.sampled_from(["{tmp}/missing", "{tmp}", "/proc/self"])],

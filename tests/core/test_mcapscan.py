@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from mcap.records import Channel, Message
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, IndexType, Writer
 
 from platoon_core.mcapscan import OP_MESSAGE_INDEX, McapScan, NotMcapError
+from tests.fuzzing import budget
 
 Written = list[tuple[str, int, bytes]]  # (topic, log_time, data) in file order
 
@@ -73,7 +74,7 @@ writer_options = st.fixed_dictionaries(
 )
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(150)
 @given(messages=message_lists, options=writer_options)
 def test_it_reads_what_the_mcap_library_reads_however_the_file_was_written(tmp_path: Path, messages: Written, options: dict) -> None:
     path = tmp_path / "any.mcap"
@@ -113,7 +114,7 @@ def message_index_spans(data: bytes) -> list[tuple[int, int]]:
     return spans
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(60)
 @given(messages=message_lists.filter(lambda m: len(m) > 5), flips=st.lists(st.tuples(st.integers(0), st.integers(1, 255)), min_size=1))
 def test_a_message_index_that_lies_changes_nothing(tmp_path: Path, messages: Written, flips: list[tuple[int, int]]) -> None:
     """The index is only a shortcut: whatever it says, the messages read are the chunk's (the chunk is CRC-checked)."""

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import zstandard
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap.records import Chunk, MessageIndex
@@ -16,6 +16,7 @@ from mcap.stream_reader import StreamReader
 
 from platoon_core.mcapwrite import McapWriter
 from tests.core.test_mcapscan import Written, by_mcap, by_scan
+from tests.fuzzing import budget
 
 TOPICS = ("/a", "/b", "/platoon/vehicle_1/state")
 
@@ -59,7 +60,7 @@ def write(path: Path, plan: list, chunk_size: int, compression: bool, finish: bo
     return written, writer
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(120)
 @given(plan=batches, chunk_size=st.sampled_from([1, 500, 4096, 1 << 18]), compression=st.booleans())
 def test_the_mcap_library_reads_back_exactly_what_was_written(tmp_path: Path, plan: list, chunk_size: int, compression: bool) -> None:
     path = tmp_path / "written.mcap"
@@ -118,7 +119,7 @@ def assert_summary_crc(path: Path) -> None:
         assert zlib.crc32(data[summary_start : footer + 9 + 16]) == crc
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(40)
 @given(plan=batches)
 def test_a_killed_writer_leaves_every_flushed_chunk_readable(tmp_path: Path, plan: list) -> None:
     """What is on disk after a flush, without the summary (the process killed then), reads as all it flushed."""

@@ -9,14 +9,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
-import os
 import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.bagread import BagError, RecordedRun, read_run
@@ -25,10 +24,11 @@ from platoon_core.record import reference_run
 from platoon_core.run import add_run_arguments, config_from_args
 from tests.helpers import SCRIPTS
 
-SCALE = int(os.environ.get("PLATOON_FUZZ_SCALE", "1"))
 sys.path.insert(0, str(SCRIPTS))
-import analyze  # noqa: E402
-import bag_info  # noqa: E402
+import analyze
+import bag_info
+
+from tests.fuzzing import budget
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def assert_said_or_whole(bag: Path, whole: RecordedRun) -> None:
         assert (code == 3) == (run.partial is not None) or code == 2
 
 
-@settings(max_examples=40 * SCALE, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(40)
 @given(cut=st.floats(0.0, 1.0))
 def test_a_bag_cut_anywhere(original: tuple[Path, RecordedRun], cut: float) -> None:
     path, whole = original
@@ -77,7 +77,7 @@ def test_a_bag_cut_anywhere(original: tuple[Path, RecordedRun], cut: float) -> N
     assert_said_or_whole(mutated(path, data[: int(cut * len(data))], "cut"), whole)
 
 
-@settings(max_examples=60 * SCALE, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@budget(60)
 @given(flips=st.lists(st.tuples(st.floats(0.0, 1.0, exclude_max=True), st.integers(1, 255)), min_size=1, max_size=3))
 def test_a_bag_with_bytes_flipped_anywhere(original: tuple[Path, RecordedRun], flips: list[tuple[float, int]]) -> None:
     path, whole = original
