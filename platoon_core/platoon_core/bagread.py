@@ -22,7 +22,7 @@ from rosbags.serde import SerdeError
 
 from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, STATE_TYPE, load_yaml, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
-from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError
+from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
 from platoon_core.run import RunConfig
 from platoon_core.simulate import Trajectory
 
@@ -153,6 +153,17 @@ class BagContents:
         except OSError as error:
             raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
         self._learn_channels()  # channels of no message (the summary repeats them)
+
+    def outline(self) -> Outline:
+        """Each chunk's log-time span, from the record headers (see :meth:`McapScan.outline`); learns the channels it meets."""
+        try:
+            outline = self.scan.outline()
+        except NotMcapError as error:
+            raise BagError(f"{self.path}: not an MCAP file ({error})") from error
+        except OSError as error:
+            raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
+        self._learn_channels()
+        return outline
 
     def _learn_channels(self) -> None:
         for channel in self.scan.channels.values():

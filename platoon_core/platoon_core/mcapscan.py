@@ -12,6 +12,7 @@ Format: https://mcap.dev/spec (records: opcode u8, length u64, body; little-endi
 
 from __future__ import annotations
 
+import functools
 import struct
 import zlib
 from collections.abc import Iterator
@@ -100,6 +101,35 @@ def _gather_u64(buffer: npt.NDArray[np.uint8], at: npt.NDArray[np.int64]) -> npt
     return _at_every_byte(buffer, np.dtype("<u8"))[at]
 
 
+@dataclass(frozen=True)
+class Outline:
+    """Each chunk's first and last log time [ns], in file order (see :meth:`McapScan.outline`)."""
+
+    starts: npt.NDArray[np.uint64]
+    ends: npt.NDArray[np.uint64]
+
+    def still_to_come(self, chunks_read: int) -> int | None:
+        """The earliest log time of any chunk after the first ``chunks_read``; None if none is left."""
+        return int(self._later_minima[chunks_read]) if chunks_read < self.starts.size else None
+
+    @functools.cached_property
+    def _later_minima(self) -> npt.NDArray[np.uint64]:
+        return np.minimum.accumulate(self.starts[::-1])[::-1]
+
+
+def _header(window: _Window, at: int) -> tuple[int, int] | None:
+    """The opcode and body length of the record at ``at``; None at the end of the file; damage if it is cut short."""
+    buffer, here = window.view(at, _RECORD.size)
+    if here == len(buffer):
+        return None
+    if here + _RECORD.size > len(buffer):
+        raise McapDamageError(f"the file ends within the record header at offset {at}", corrupt=False)
+    opcode, length = _RECORD.unpack_from(buffer, here)
+    if length > window.size - at - _RECORD.size:
+        raise McapDamageError(f"the record at offset {at} ({length} bytes) runs past the end of the file", corrupt=False)
+    return opcode, length
+
+
 class _Window:
     """A forward window on a file, read in large blocks: a record header costs an unpack, not a read() call."""
 
@@ -142,6 +172,7 @@ class McapScan:
     truncated: str | None = None
     stopped_at: int = 0
     corrupt: bool = False
+    chunks_read: int = 0  # chunks (and messages outside chunks) whose messages have all been handed on
     _defined: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(1 << 16, dtype=bool))  # by channel ID
 
     def batches(self) -> Iterator[Messages]:
@@ -166,14 +197,9 @@ class McapScan:
         try:
             while True:
                 self.stopped_at = at
-                buffer, here = window.view(at, _RECORD.size)
-                if here == len(buffer):
+                if (header := _header(window, at)) is None:
                     break
-                if here + _RECORD.size > len(buffer):
-                    raise McapDamageError(f"the file ends within the record header at offset {at}", corrupt=False)
-                opcode, length = _RECORD.unpack_from(buffer, here)
-                if length > window.size - at - _RECORD.size:
-                    raise McapDamageError(f"the record at offset {at} ({length} bytes) runs past the end of the file", corrupt=False)
+                opcode, length = header
                 record_at, at = at, at + _RECORD.size + length
                 self.stopped_at = at
                 if opcode == OP_MESSAGE_INDEX and pending is not None:
@@ -182,22 +208,61 @@ class McapScan:
                     continue
                 if pending is not None:
                     chunk, pending = pending, None
+                    self.chunks_read += 1
                     yield from self._chunk(*chunk)
                 if opcode == OP_CHUNK:
                     pending = (self._decompress(window.read(record_at + _RECORD.size, length), record_at), _Indexes())
                 elif opcode in (OP_SCHEMA, OP_CHANNEL):
                     self._register(opcode, window.read(record_at + _RECORD.size, length), 0, length)
                 elif opcode == OP_MESSAGE:
+                    self.chunks_read += 1
                     yield from self._chunk(window.read(record_at, _RECORD.size + length), _Indexes())  # outside chunks: a chunk of one
                 elif opcode == OP_FOOTER:
                     self.complete = True
                     break
         except McapDamageError:
             if pending is not None:  # a whole chunk before a record that cannot be read is read all the same
+                self.chunks_read += 1
                 yield from self._chunk(*pending)
             raise
         if pending is not None:
+            self.chunks_read += 1
             yield from self._chunk(*pending)
+
+    def outline(self) -> Outline:
+        """The log-time span of every chunk (and of every message outside chunks), in file order, from record headers.
+
+        Nothing is decompressed: this reads the file at disk speed. It registers the schemas and channels found
+        outside chunks (the summary repeats every one; a file cut before its summary has them only inside its
+        chunks) and stops where :meth:`batches` would stop on a cut, saying so in ``truncated``. Entry k is the
+        k-th unit :meth:`batches` counts in ``chunks_read``, so a reader can tell which spans are still to come.
+        """
+        starts: list[int] = []
+        ends: list[int] = []
+        with open(self.path, "rb") as stream:
+            window = _Window(stream)
+            if window.read(0, len(MAGIC)) != MAGIC:
+                raise NotMcapError("it does not start with the MCAP magic")
+            at = len(MAGIC)
+            try:
+                while (header := _header(window, at)) is not None:
+                    opcode, length = header
+                    body_at, at = at + _RECORD.size, at + _RECORD.size + length
+                    if opcode == OP_CHUNK and length >= 16:
+                        start, end = struct.unpack("<QQ", window.read(body_at, 16))
+                        starts.append(start)
+                        ends.append(end)
+                    elif opcode == OP_MESSAGE and length >= MESSAGE_FIELDS:
+                        (log_time,) = _U64.unpack_from(window.read(body_at + 6, 8))
+                        starts.append(log_time)
+                        ends.append(log_time)
+                    elif opcode in (OP_SCHEMA, OP_CHANNEL):
+                        self._register(opcode, window.read(body_at, length), 0, length)
+                    elif opcode == OP_FOOTER:
+                        break
+            except McapDamageError as damage:
+                self.truncated = str(damage)
+        return Outline(np.array(starts, dtype=np.uint64), np.array(ends, dtype=np.uint64))
 
     def _decompress(self, body: bytes, at: int) -> bytes:
         """A chunk's records, checked against its CRC."""

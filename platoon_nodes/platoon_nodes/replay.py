@@ -1,9 +1,12 @@
 """replay_bag: republish a recorded run onto the ROS 2 graph, like `ros2 bag play`.
 
-The serialized messages go out as they were recorded (never decoded), on
-publishers with the QoS each topic was recorded with, at the recorded pace
-scaled by --rate. Pause, resume and step from the keyboard (space, s) or the
-services ~/pause, ~/resume, ~/toggle_paused and ~/play_next (std_srvs/Trigger).
+The serialized messages go out as they were recorded (never decoded), in
+log-time order, on publishers with the QoS each topic was recorded with, at the
+recorded pace scaled by --rate; the bag is read as it plays, a bounded queue
+ahead (--read-ahead-queue-size). The node is rosbag2_player with rosbag2's
+control services (rosbag2_interfaces: pause, resume, toggle_paused, is_paused,
+get_rate, set_rate, play, play_next, burst, seek, stop) and key bindings
+(space: pause/resume, right arrow: next message, up/down: rate +/- 0.1).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import termios
 import threading
 import time
 import tty
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,16 +30,22 @@ import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
+from rosbag2_interfaces import srv
 from rosgraph_msgs.msg import Clock
-from std_srvs.srv import Trigger
 
 from platoon_core.argtypes import positive, regex
 from platoon_core.bagread import BagError
-from platoon_core.playback import Recorded, Schedule, Selection, TopicInfo, load, parse_remaps
+from platoon_core.playback import Playlist, ReadAhead, Recorded, Schedule, Selection, parse_remaps, playlist
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node
 from platoon_nodes.process import Stop
+
+#: The node's name: ros2 bag play's, so its services are where a user of rosbag2 looks for them.
+NODE_NAME = "rosbag2_player"
+#: How long play_next waits for the read-ahead to deliver the next message [s].
+READ_AHEAD_WAIT = 5.0
+KEY_UP, KEY_DOWN, KEY_RIGHT = "\x1b[A", "\x1b[B", "\x1b[C"
 
 
 def message_class(msgtype: str) -> Any:
@@ -55,69 +65,123 @@ def recorded_profile(qos: dict[str, Any]) -> QoSProfile:
 
 
 class Player:
-    """Publishes a list of recorded messages on schedule; pausable from services or the keyboard."""
+    """Publishes a playlist on schedule, controlled as rosbag2's player is: services, keyboard, rate, seek, burst."""
 
-    def __init__(self, messages: list[Recorded], topic_info: dict[str, TopicInfo], args: argparse.Namespace) -> None:
-        self.messages = messages
+    def __init__(self, plan: Playlist, args: argparse.Namespace) -> None:
+        self.plan = plan
         self.args = args
-        self.node = lean_node("replay_bag", "/")
+        self.node = lean_node(NODE_NAME, "/")
         self.publishers = {
             name: self.node.create_publisher(message_class(info.msgtype), name, recorded_profile(info.qos))
-            for name, info in topic_info.items()
+            for name, info in plan.topics.items()
         }
         self.clock = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos()) if args.clock else None
         # the live view plays on the bag's clock, whatever --clock says: its plots use the header stamps, which are the log times
         self.bridge = FoxgloveBridge(args.foxglove, sim_time=True) if args.foxglove else None
-        for name, info in topic_info.items():
+        for name, info in plan.topics.items():
             if self.bridge is not None:
                 self.bridge.add_topic(name, info.msgtype)
         self.paused = threading.Event()
-        self.step_requests = 0
-        self.lock = threading.Lock()
         if args.start_paused:
             self.paused.set()
-        for name, handler in (
-            ("pause", self.pause),
-            ("resume", self.resume),
-            ("toggle_paused", self.toggle),
-            ("play_next", self.play_next),
-        ):
-            self.node.create_service(Trigger, f"~/{name}", self._service(handler))
+        self.stopped = threading.Event()
+        # held while a message is taken from the read-ahead and published: by the play loop, or by a service
+        # (play_next, burst, seek) that takes over the head of the queue, as rosbag2's player does
+        self.lock = threading.RLock()
+        self.schedule = Schedule(plan.first, args.rate, time.monotonic())
+        self.reader = ReadAhead(plan, args.read_ahead_queue_size)
         self.published = 0
+        self.last_played = plan.first
+        self._services()
 
     # ---------------------------------------------------------------- control
 
-    @staticmethod
-    def _service(handler: Any) -> Any:
-        def call(_request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-            response.success, response.message = handler()
-            return response
+    def _services(self) -> None:
+        """rosbag2's player services (rosbag2_interfaces), under this node's name: /rosbag2_player/pause, ..."""
 
-        return call
+        def empty(action: Callable[[], object]) -> Callable[[Any, Any], Any]:
+            def call(_request: Any, response: Any) -> Any:
+                action()
+                return response
 
-    def pause(self) -> tuple[bool, str]:
-        self.paused.set()
-        return True, "paused"
+            return call
 
-    def resume(self) -> tuple[bool, str]:
+        def answer(field: str, value: Callable[[Any], object]) -> Callable[[Any, Any], Any]:
+            def call(request: Any, response: Any) -> Any:
+                setattr(response, field, value(request))
+                return response
+
+            return call
+
+        node = self.node
+        node.create_service(srv.Pause, "~/pause", empty(self.paused.set))
+        node.create_service(srv.Resume, "~/resume", empty(self.resume))
+        node.create_service(srv.TogglePaused, "~/toggle_paused", empty(self.toggle))
+        node.create_service(srv.IsPaused, "~/is_paused", answer("paused", lambda _: self.paused.is_set()))
+        node.create_service(srv.GetRate, "~/get_rate", answer("rate", lambda _: self.schedule.rate))
+        node.create_service(srv.SetRate, "~/set_rate", answer("success", lambda request: self.set_rate(request.rate)))
+        # a playback is always running while this process is up (it exits at the end, as ros2 bag play does)
+        node.create_service(srv.Play, "~/play", answer("success", lambda _: False))
+        node.create_service(srv.PlayNext, "~/play_next", answer("success", lambda _: self.play_next()))
+        node.create_service(srv.Burst, "~/burst", answer("actually_burst", lambda request: self.burst(request.num_messages)))
+        node.create_service(
+            srv.Seek, "~/seek", answer("success", lambda request: self.seek(request.time.sec * 10**9 + request.time.nanosec))
+        )
+        node.create_service(srv.Stop, "~/stop", empty(self.stop))
+
+    def resume(self) -> None:
         self.paused.clear()
-        return True, "playing"
 
-    def toggle(self) -> tuple[bool, str]:
-        return self.resume() if self.paused.is_set() else self.pause()
+    def toggle(self) -> None:
+        self.resume() if self.paused.is_set() else self.paused.set()
 
-    def play_next(self) -> tuple[bool, str]:
-        if not self.paused.is_set():
-            return False, "play_next works while paused"
+    def stop(self) -> None:
+        self.stopped.set()
+        self.paused.clear()
+
+    def set_rate(self, rate: float) -> bool:
+        """False (and nothing changes) unless ``rate`` > 0, as rosbag2's set_rate."""
+        if not (math.isfinite(rate) and rate > 0):
+            return False
         with self.lock:
-            self.step_requests += 1
-        return True, "stepping one message"
+            self.schedule.set_rate(rate, time.monotonic())
+        return True
+
+    def play_next(self) -> bool:
+        """While paused, publish the next message now; False if not paused or nothing is left."""
+        if not self.paused.is_set():
+            return False
+        with self.lock:
+            message = self.reader.peek(timeout=READ_AHEAD_WAIT)
+            if not isinstance(message, Recorded):
+                return False
+            self._publish(message)
+            self.schedule.jump(message.log_time, time.monotonic())  # on resume, time goes on from this message
+        return True
+
+    def burst(self, count: int) -> int:
+        """While paused, publish the next ``count`` messages (0: all that are left) at once; how many were."""
+        played = 0
+        while (count == 0 or played < count) and self.play_next():
+            played += 1
+        return played
+
+    def seek(self, log_time: int) -> bool:
+        """Go on from bag time ``log_time`` (clamped to the window played); paused stays paused."""
+        with self.lock:
+            log_time = min(max(log_time, self.plan.first), self.plan.last)
+            self.reader = self.reader.restart(log_time)
+            self.schedule.jump(log_time, time.monotonic())
+        return True
 
     def keyboard(self, key: str) -> None:
+        """rosbag2's key bindings: space pauses and resumes, right arrow plays the next message, up/down change the rate by 0.1."""
         if key == " ":
             self.toggle()
-        elif key == "s":
+        elif key == KEY_RIGHT:
             self.play_next()
+        elif key in (KEY_UP, KEY_DOWN):
+            self.set_rate(self.schedule.rate + (0.1 if key == KEY_UP else -0.1))
 
     # ---------------------------------------------------------------- playing
 
@@ -127,41 +191,55 @@ class Player:
         while not stop and time.monotonic() < deadline and any(p.get_subscription_count() == 0 for p in self.publishers.values()):
             time.sleep(0.05)
 
+    def play(self, stop: Stop) -> None:
+        """Every pass (one, or until stopped with --loop), each after --delay."""
+        while not (stop or self.stopped.is_set()):
+            time.sleep(self.args.delay)
+            with self.lock:
+                self.schedule.jump(self.plan.first, time.monotonic())
+            if not self.play_once(stop) or not self.args.loop:
+                return
+            with self.lock:
+                self.reader = self.reader.restart(self.plan.first)
+
     def play_once(self, stop: Stop) -> bool:
-        """One pass over the messages; False if stopped."""
-        schedule = Schedule(self.messages[0].log_time, self.args.rate, time.monotonic())
+        """One pass over the playlist; False if stopped."""
         last_progress = 0.0
         last_clock = -math.inf
-        for index, message in enumerate(self.messages):
-            while True:
-                if stop:
-                    return False
-                if self.paused.is_set():
-                    with self.lock:
-                        if self.step_requests:
-                            self.step_requests -= 1
-                            break
-                    paused_at = time.monotonic()
-                    time.sleep(0.01)
-                    schedule.shift(time.monotonic() - paused_at)
-                    continue
-                now = time.monotonic()
-                due = schedule.deadline(message.log_time)
+        while not (stop or self.stopped.is_set()):
+            now = time.monotonic()
+            if self.paused.is_set():
+                time.sleep(0.01)
+                self.schedule.shift(time.monotonic() - now)
+                continue
+            with self.lock:
+                message = self.reader.peek(timeout=0.01)
+                if message is None:
+                    self._progress()
+                    return True
                 if self.clock is not None and now - last_clock >= 1.0 / self.args.clock:
-                    self._publish_clock(schedule.bag_time(now))
+                    self._publish_clock(self.schedule.bag_time(now))
                     last_clock = now
+                if not isinstance(message, Recorded):
+                    continue  # the read-ahead has not caught up
+                due = self.schedule.deadline(message.log_time)
                 if now >= due:
-                    break
+                    self._publish(message)
+            if now < due:
                 time.sleep(min(due - now, 0.01))
-            self.publishers[message.topic].publish(message.data)
-            if self.bridge is not None:
-                self.bridge.time(message.log_time)
-                self.bridge.forward(message.topic, message.log_time, message.data)
-            self.published += 1
-            if time.monotonic() - last_progress > 0.2 or index == len(self.messages) - 1:
-                self._progress(message, index)
-                last_progress = time.monotonic()
-        return True
+            elif now - last_progress > 0.2:
+                self._progress()
+                last_progress = now
+        return False
+
+    def _publish(self, message: Recorded) -> None:
+        self.publishers[message.topic].publish(message.data)
+        if self.bridge is not None:
+            self.bridge.time(message.log_time)
+            self.bridge.forward(message.topic, message.log_time, message.data)
+        self.reader.pop()
+        self.published += 1
+        self.last_played = message.log_time
 
     def _publish_clock(self, bag_time: int) -> None:
         msg = Clock()
@@ -169,15 +247,15 @@ class Player:
         assert self.clock is not None
         self.clock.publish(msg)
 
-    def _progress(self, message: Recorded, index: int) -> None:
+    def _progress(self) -> None:
         if self.args.quiet:
             return
-        start, end = self.messages[0].log_time, self.messages[-1].log_time
+        start, end = self.plan.first, self.plan.last
         state = "PAUSED" if self.paused.is_set() else "RUNNING"
-        done = (message.log_time - start) / max(end - start, 1)
-        elapsed, total = (message.log_time - start) / 1e9, (end - start) / 1e9
-        text = f"[{state}]  Bag Time {message.log_time / 1e9:.6f}  Duration {elapsed:.3f}/{total:.3f}  Progress {done:.0%}"
-        text += f"  ({index + 1}/{len(self.messages)} messages)"
+        done = (self.last_played - start) / max(end - start, 1)
+        elapsed, total = (self.last_played - start) / 1e9, (end - start) / 1e9
+        text = f"[{state}]  Bag Time {self.last_played / 1e9:.6f}  Duration {elapsed:.3f}/{total:.3f}  Progress {done:.0%}"
+        text += f"  ({self.published} messages)"
         sys.stderr.write(("\r" + text) if sys.stderr.isatty() else text + "\n")
         sys.stderr.flush()
 
@@ -210,8 +288,14 @@ def build_parser() -> argparse.ArgumentParser:
     until = parser.add_mutually_exclusive_group()
     until.add_argument("--playback-until-sec", type=float, default=-1.0, help="play until this bag time [s]; negative: to the end")
     until.add_argument("--playback-until-nsec", type=int, default=-1, help="play until this bag time [ns]; negative: to the end")
-    parser.add_argument("--disable-keyboard-controls", action="store_true", help="no keyboard controls (space, s)")
-    parser.add_argument("-p", "--start-paused", action="store_true", help="start paused (space: resume, s: one message)")
+    parser.add_argument(
+        "--read-ahead-queue-size",
+        type=positive(int),
+        default=1000,
+        help="size of the message queue read ahead of playback; larger holds more in memory (default 1000)",
+    )
+    parser.add_argument("--disable-keyboard-controls", action="store_true", help="no keyboard controls (space, arrows)")
+    parser.add_argument("-p", "--start-paused", action="store_true", help="start paused (space: resume, right arrow: one message)")
     parser.add_argument("--start-offset", type=float, default=0.0, help="start this many seconds into the bag")
     parser.add_argument(
         "--wait-for-subscribers",
@@ -262,16 +346,17 @@ def main(argv: list[str] | None = None) -> int:
         excluded = (*args.exclude_topics, *(["/clock"] if args.clock else []))
         selection = Selection(tuple(args.topics), args.regex, excluded, args.exclude_regex)
         duration = args.playback_duration if args.playback_duration >= 0 else None
-        messages, topic_info, truncated = load(Path(args.bag_path), selection, remaps, args.start_offset, duration, until_ns)
-        topic_info = {name: dataclasses.replace(info, qos={**info.qos, **overrides.get(name, {})}) for name, info in topic_info.items()}
+        plan = playlist(Path(args.bag_path), selection, remaps, args.start_offset, duration, until_ns)
+        plan.topics = {name: dataclasses.replace(info, qos={**info.qos, **overrides.get(name, {})}) for name, info in plan.topics.items()}
     except (BagError, ValueError) as error:
         print(f"replay_bag.py: error: {error}", file=sys.stderr)
         return 2
-    if truncated:
-        print(f"replay_bag.py: warning: the bag is cut short ({truncated}); replaying what it holds", file=sys.stderr)
+    warned = plan.truncated  # the outline found the cut; damage inside a chunk is found only as it is read
+    if warned:
+        print(f"replay_bag.py: warning: the bag is cut short ({warned}); replaying what it holds", file=sys.stderr)
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = Stop()
-    player = Player(messages, topic_info, args)
+    player = Player(plan, args)
     executor = SingleThreadedExecutor()
     executor.add_node(player.node)
     finished = threading.Event()
@@ -280,10 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     terminal = _Keyboard(player) if sys.stdin.isatty() and not args.disable_keyboard_controls else None
     try:
         player.wait_for_subscribers(args.wait_for_subscribers, stop)
-        time.sleep(args.delay)
-        while player.play_once(stop) and args.loop:
-            pass
+        player.play(stop)
     finally:
+        player.reader.close()
         if terminal is not None:
             terminal.close()
         finished.set()
@@ -294,6 +378,8 @@ def main(argv: list[str] | None = None) -> int:
         rclpy.shutdown()
         if not args.quiet:
             sys.stderr.write("\n")
+    if plan.truncated and not warned:
+        print(f"replay_bag.py: warning: the bag is cut short ({plan.truncated}); replayed what it holds", file=sys.stderr)
     print(f"replayed {player.published} messages from {args.bag_path}")
     return 130 if stop else 0
 
@@ -304,7 +390,7 @@ def _spin(executor: SingleThreadedExecutor, finished: threading.Event) -> None:
 
 
 class _Keyboard:
-    """Single keys from a terminal, read in a thread: space pauses/resumes, s steps."""
+    """Keys from a terminal, read in a thread and handed to :meth:`Player.keyboard`."""
 
     def __init__(self, player: Player) -> None:
         self.saved = termios.tcgetattr(sys.stdin)
@@ -317,7 +403,10 @@ class _Keyboard:
         while self.running:
             ready, _, _ = select.select([sys.stdin], [], [], 0.1)
             if ready:
-                player.keyboard(sys.stdin.read(1))
+                key = sys.stdin.read(1)
+                if key == "\x1b":  # an arrow: ESC [ A..D
+                    key += sys.stdin.read(2)
+                player.keyboard(key)
 
     def close(self) -> None:
         self.running = False

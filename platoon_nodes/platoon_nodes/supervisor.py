@@ -261,8 +261,7 @@ class Supervisor:
     def refusal(self, other: str) -> str:
         domain = os.environ.get("ROS_DOMAIN_ID", "0") or "0"
         return (
-            f"{other} is running in namespace {self.namespace} on ROS_DOMAIN_ID {domain};"
-            " give this one another --namespace or --domain-id"
+            f"{other} is running in namespace {self.namespace} on ROS_DOMAIN_ID {domain}; give this one another --namespace or --domain-id"
         )
 
     def start_inputs_when_matched(self) -> None:

@@ -279,6 +279,7 @@ def test_any_command_line_of_replay_bag_and_topic_parses_or_is_refused(tool: str
             "--clock": numbers,
             "--playback-duration": numbers,
             "--playback-until-sec": numbers,
+            "--read-ahead-queue-size": numbers,
         },
         "hz": {"--window": numbers, "--duration": numbers, "--timeout": numbers},
         "echo": {"--count": numbers, "--timeout": numbers, "--field": texts},
@@ -290,3 +291,4 @@ def test_any_command_line_of_replay_bag_and_topic_parses_or_is_refused(tool: str
         for pattern in (args.regex, args.exclude_regex):
             if pattern is not None:
                 re.compile(pattern)
+        assert args.read_ahead_queue_size >= 1

@@ -6,11 +6,15 @@ import argparse
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from platoon_core.bagread import BagError, bag_file
-from platoon_core.playback import Selection, load
+from platoon_core.bagread import BagContents, BagError, bag_file
+from platoon_core.playback import Selection, load, playlist
 from platoon_core.record import reference_run
 from platoon_core.run import add_run_arguments, config_from_args
+from tests.core.test_mcapscan import Written, message_lists, write, writer_options
+from tests.fuzzing import budget
 
 STATE = "^/platoon/(leader|vehicle_[0-9]+)/state$"
 
@@ -72,5 +76,48 @@ def test_the_command_line_is_ros2_bag_play_s() -> None:
     assert (args.regex, args.exclude_regex) == ("x", "y")
     assert (args.exclude_topics, args.remap, args.clock, args.delay, args.start_paused) == (["/c"], ["/a:=/z", "/b:=/y"], 40.0, 1.0, True)
     assert (args.playback_duration, args.playback_until_nsec, args.disable_keyboard_controls) == (3.0, 5, True)
+    assert build_parser().parse_args(["runs/x", "--read-ahead-queue-size", "5"]).read_ahead_queue_size == 5
     defaults = build_parser().parse_args(["runs/x"])
     assert (defaults.clock, defaults.delay, defaults.playback_duration, defaults.playback_until_sec) == (0.0, 0.0, -1.0, -1.0)
+    assert defaults.read_ahead_queue_size == 1000, "rosbag2's default"
+
+
+@budget(120)
+@given(messages=message_lists, options=writer_options, window=st.tuples(st.floats(0, 1), st.floats(0, 1)))
+def test_any_file_plays_in_log_time_order_with_ties_in_file_order(
+    tmp_path_factory: pytest.TempPathFactory, messages: Written, options: dict, window: tuple[float, float]
+) -> None:
+    """Chunks may overlap in time and come in any order; the stream is the file's messages sorted as a whole."""
+    path = tmp_path_factory.mktemp("any") / "any.mcap"
+    write(path, messages, **options)
+    if not messages:
+        with pytest.raises(BagError, match="no message to replay"):
+            playlist(path)
+        return
+    start, end = min(t for _, t, _ in messages), max(t for _, t, _ in messages)
+    offset_ns, length_ns = round(window[0] * (end - start)), round(window[1] * (end - start))
+    first = start + round(offset_ns / 1e9 * 1e9)  # --start-offset is in seconds
+    if first > end:
+        with pytest.raises(BagError, match="nothing to replay"):
+            playlist(path, start_offset=offset_ns / 1e9)
+        return
+    plan = playlist(path, start_offset=offset_ns / 1e9, until_ns=first + length_ns)
+    expected = [m for m in sorted(messages, key=lambda m: m[1]) if first <= m[1] <= first + length_ns]
+    assert [(m.topic, m.log_time, m.data) for m in plan.messages()] == expected
+    assert (plan.bag_start, plan.bag_end) == (start, end)
+
+
+def test_a_pass_holds_back_only_what_a_later_chunk_may_precede(tmp_path: Path) -> None:
+    """Memory is bounded by how far chunks overlap in time, not by the bag's size; a seek starts a new pass."""
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    reference_run(
+        config_from_args(parser.parse_args(["--N", "4", "--duration", "600", "--out", str(tmp_path), "--name", "r"])), tmp_path / "r"
+    )
+    plan = playlist(tmp_path / "r")
+    outline = BagContents(plan.mcap).outline()
+    assert outline.starts.size > 5, "several chunks, or this says nothing"
+    times = [m.log_time for m in plan.messages()]
+    assert times == sorted(times) and len(times) > 50_000
+    assert plan.held_most < len(times) / 10, "a pass held back a good part of the bag"
+    assert next(plan.messages(start=plan.bag_end)).log_time == plan.bag_end

@@ -51,9 +51,7 @@ def replay_and_listen(bag: Path, tmp_path: Path, *flags: str) -> tuple[list[tupl
     )
     try:
         assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
-        replay = run_script(
-            "replay_bag.py", str(bag), "-e", pattern, "--wait-for-subscribers", "30", "--delay", "1", "--quiet", *flags
-        )
+        replay = run_script("replay_bag.py", str(bag), "-e", pattern, "--wait-for-subscribers", "30", "--delay", "1", "--quiet", *flags)
         assert replay.returncode == 0, replay.stdout + replay.stderr
         listener.wait(timeout=60)
     finally:
@@ -106,23 +104,39 @@ def test_replay_names_what_is_wrong_with_its_input(tmp_path: Path, realtime_bag:
 
 
 CALL = """
-import sys, rclpy
-from std_srvs.srv import Trigger
+import json, sys, rclpy
+from rosbag2_interfaces import srv
+from builtin_interfaces.msg import Time
 rclpy.init()
-node = rclpy.create_node("replay_remote")
-for name in sys.argv[1:]:
-    client = node.create_client(Trigger, "/replay_bag/" + name)
+node = rclpy.create_node("player_remote")
+for name, fields in json.loads(sys.argv[1]):
+    kind = getattr(srv, "".join(part.title() for part in name.split("_")))
+    client = node.create_client(kind, "/rosbag2_player/" + name)
     assert client.wait_for_service(timeout_sec=30), name
-    future = client.call_async(Trigger.Request())
+    request = kind.Request()
+    for key, value in fields.items():
+        setattr(request, key, Time(sec=value // 10**9, nanosec=value % 10**9) if key == "time" else value)
+    future = client.call_async(request)
     rclpy.spin_until_future_complete(node, future, timeout_sec=30)
-    print(name, future.result().success, flush=True)
+    response = future.result()
+    print(json.dumps([name, {key: getattr(response, key) for key in response.get_fields_and_field_types()}]), flush=True)
 """
 
 
-def test_a_paused_replay_steps_and_resumes_on_service_calls(realtime_bag: Path, tmp_path: Path) -> None:
+def call_player(*calls: tuple[str, dict[str, object]]) -> list[tuple[str, dict[str, object]]]:
+    """Call the replay's rosbag2_player services, with rosbag2_interfaces types, from another process."""
+    done = subprocess.run([sys.executable, "-c", CALL, json.dumps(calls)], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return [tuple(json.loads(line)) for line in done.stdout.splitlines()]  # type: ignore[misc]
+
+
+def test_a_paused_replay_is_driven_by_rosbag2_s_player_services(realtime_bag: Path, tmp_path: Path) -> None:
+    """Step, burst, rate, seek and resume, as `ros2 service call /rosbag2_player/...` would drive ros2 bag play."""
     pattern = "^/platoon/leader/state$"
     messages, topics, _ = load(realtime_bag, Selection(regex=pattern))
-    spec = {"topics": {n: {"type": i.msgtype, "qos": i.qos} for n, i in topics.items()}, "count": len(messages), "timeout": 90}
+    seek_to = messages[2]
+    expected = messages[:8] + messages[2:]  # three steps, a burst of five, then back to the third and on to the end
+    spec = {"topics": {n: {"type": i.msgtype, "qos": i.qos} for n, i in topics.items()}, "count": len(expected), "timeout": 90}
     (tmp_path / "spec.json").write_text(json.dumps(spec))
     listener = subprocess.Popen(
         [sys.executable, "-m", "tests.nodes.listener", str(tmp_path / "spec.json"), str(tmp_path / "got.pickle")],
@@ -137,14 +151,31 @@ def test_a_paused_replay_steps_and_resumes_on_service_calls(realtime_bag: Path, 
     )
     try:
         assert listener.stdout is not None and listener.stdout.readline().strip() == "ready"
-        stepped = subprocess.run(
-            [sys.executable, "-c", CALL, "play_next", "play_next", "play_next"], capture_output=True, text=True, timeout=120
+        answers = call_player(
+            ("is_paused", {}),
+            *[("play_next", {})] * 3,
+            ("burst", {"num_messages": 5}),
+            ("get_rate", {}),
+            ("set_rate", {"rate": 0.0}),
+            ("set_rate", {"rate": 4.0}),
+            ("get_rate", {}),
+            ("seek", {"time": seek_to.log_time}),
+            ("play", {}),
         )
-        assert stepped.stdout.split() == ["play_next", "True"] * 3, stepped.stdout + stepped.stderr
-        time.sleep(2)
-        assert replay.poll() is None, "still paused after three steps"
-        resumed = subprocess.run([sys.executable, "-c", CALL, "resume"], capture_output=True, text=True, timeout=120)
-        assert resumed.stdout.split() == ["resume", "True"]
+        assert answers == [
+            ("is_paused", {"paused": True}),
+            *[("play_next", {"success": True})] * 3,
+            ("burst", {"actually_burst": 5}),
+            ("get_rate", {"rate": 1.0}),
+            ("set_rate", {"success": False}),
+            ("set_rate", {"success": True}),
+            ("get_rate", {"rate": 4.0}),
+            ("seek", {"success": True}),
+            ("play", {"success": False}),
+        ]
+        time.sleep(1)
+        assert replay.poll() is None, "still paused"
+        assert call_player(("resume", {}), ("is_paused", {})) == [("resume", {}), ("is_paused", {"paused": False})]
         out, _ = replay.communicate(timeout=60)
         listener.wait(timeout=60)
     finally:
@@ -152,6 +183,22 @@ def test_a_paused_replay_steps_and_resumes_on_service_calls(realtime_bag: Path, 
             if process.poll() is None:
                 process.kill()
                 process.wait()
-    assert replay.returncode == 0 and f"replayed {len(messages)} messages" in out
+    assert replay.returncode == 0 and f"replayed {len(expected)} messages" in out
     received = pickle.loads((tmp_path / "got.pickle").read_bytes())
-    assert [data for _, _, data in received] == [m.data for m in messages], "all of them, in order, after the steps"
+    assert [data for _, _, data in received] == [m.data for m in expected], "in order, after the steps, the burst and the seek"
+
+
+def test_the_stop_service_ends_the_replay(realtime_bag: Path) -> None:
+    replay = subprocess.Popen(
+        [sys.executable, str(ROOT / "scripts/replay_bag.py"), str(realtime_bag), "--start-paused", "--quiet"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert call_player(("play_next", {}), ("stop", {})) == [("play_next", {"success": True}), ("stop", {})]
+        out, _ = replay.communicate(timeout=30)
+    finally:
+        if replay.poll() is None:
+            replay.kill()
+            replay.wait()
+    assert replay.returncode == 0 and "replayed 1 messages" in out

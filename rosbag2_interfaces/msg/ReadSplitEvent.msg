@@ -1,0 +1,8 @@
+# The full path of the file that was finished and closed
+string closed_file
+
+# The full path of the new file that was opened to continue playback
+string opened_file
+
+# The fully qualified node name of the event sender
+string node_name
