@@ -71,8 +71,13 @@ def main() -> int:
                 spec = out / "forger.json"
                 spec.write_text(json.dumps({"namespace": "/platoon", "readers": topics, "budget": 1000, "flood": True, "seed": 1}))
                 forger = subprocess.run(
-                    [sys.executable, "-m", "tests.faults.forger", str(spec)], cwd=ROOT, capture_output=True, text=True,
-                    env=middleware.environment(os.environ), stdin=subprocess.DEVNULL, timeout=600,
+                    [sys.executable, "-m", "tests.faults.forger", str(spec)],
+                    cwd=ROOT,
+                    capture_output=True,
+                    text=True,
+                    env=middleware.environment(os.environ),
+                    stdin=subprocess.DEVNULL,
+                    timeout=600,
                 )
                 forged = json.loads(forger.stdout.strip().splitlines()[-1])
             stdout, stderr = platoon.communicate(timeout=600)

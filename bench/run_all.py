@@ -3,7 +3,9 @@
 
     make bench        (or: .venv/bin/python bench/run_all.py [--quick])
 
-Each figure is measured against its baseline in the same run on the same machine.
+Each figure is measured against its baseline in the same run on the same machine. A run that fails, hangs or is
+ended (the teardown alarm, a signal) is reported in its row and, with its stderr, under "Failures"; the rest of
+the benchmark goes on, and the exit status is 1 only after every row is printed.
 """
 
 from __future__ import annotations
@@ -13,11 +15,13 @@ import json
 import os
 import platform
 import re
+import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +35,60 @@ from platoon_core.simulate import simulate_sampled
 from platoon_core.theory import sigma_min, sigma_min_dense
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+class BenchError(Exception):
+    """A measured command that did not complete: what it was, how it ended, the end of its stderr."""
+
+
+#: Every failure of this invocation, in order, printed at the end (and the reason for exit status 1).
+FAILURES: list[str] = []
+
+
+def run_command(command: list[str], timeout: float, env: dict[str, str] | None = None, sample: Any = None) -> tuple[str, str]:
+    """Run ``command`` in its own process group to completion: (stdout, stderr), or BenchError.
+
+    A run past ``timeout`` seconds is ended with its whole group (by PID), so no vehicle outlives it; ``sample``
+    is called about twice a second with the PID while it runs (memory sampling).
+    """
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    deadline = time.monotonic() + timeout
+    try:
+        while sample is not None and proc.poll() is None and time.monotonic() < deadline:
+            sample(proc.pid)
+            time.sleep(0.5)
+        stdout, stderr = proc.communicate(timeout=max(deadline - time.monotonic(), 0.1))
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        stdout, stderr = proc.communicate()
+        raise BenchError(f"{Path(command[1]).name} ran past {timeout:.0f} s and was killed; stderr: {tail(stderr)}") from None
+    if proc.returncode != 0:
+        how = f"was ended by signal {-proc.returncode}" if proc.returncode < 0 else f"exited {proc.returncode}"
+        raise BenchError(f"{Path(command[1]).name} {how}; stderr: {tail(stderr)}")
+    return stdout, stderr
+
+
+def tail(text: str, lines: int = 5) -> str:
+    return " | ".join(text.strip().splitlines()[-lines:]) or "(empty)"
+
+
+def attempt(what: str, function: Any, *args: Any) -> Any:
+    """``function(*args)``, or None after recording its BenchError under ``what`` (the row then says failed)."""
+    try:
+        return function(*args)
+    except BenchError as failure:
+        FAILURES.append(f"{what}: {failure}")
+        print(f"FAILED {FAILURES[-1]}", file=sys.stderr, flush=True)
+        return None
+
+
+def median_or_failed(values: list[float | None], digits: int = 0) -> tuple[float, str]:
+    """The median of the runs that completed, and its cell (``failed`` if none did, ``(k failed)`` after it if some did)."""
+    done = [v for v in values if v is not None]
+    if not done:
+        return float("nan"), "failed"
+    median = float(np.median(done))
+    return median, f"{median:.{digits}f}" + (f" ({len(values) - len(done)} failed)" if len(done) < len(values) else "")
 
 
 def timed(function, *args):  # type: ignore[no-untyped-def]
@@ -112,8 +170,8 @@ def timed_reader(code: str, bag: Path) -> tuple[float, int, float]:
         "peak = next(int(l.split()[1]) for l in open('/proc/self/status') if l.startswith('VmHWM'))\n"
         "print(json.dumps([time.perf_counter() - start, n, peak / 1024]))"
     )
-    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    seconds, count, peak = json.loads(result.stdout.splitlines()[-1])  # after what the code printed itself
+    stdout, _ = run_command([sys.executable, "-c", script], timeout=1800)
+    seconds, count, peak = json.loads(stdout.splitlines()[-1])  # after what the code printed itself
     return seconds, count, peak
 
 
@@ -157,7 +215,7 @@ def bench_sweep_jobs(grid: list[str]) -> list[str]:
     for jobs in (1, cores):
         with tempfile.TemporaryDirectory() as out:
             command = [sys.executable, str(ROOT / "scripts" / "sweep.py"), "--out", out, *grid, "--jobs", str(jobs), "--no-analysis"]
-            seconds, _ = timed(lambda argv=command: subprocess.run(argv, check=True, capture_output=True))
+            seconds, _ = timed(run_command, command, 3600)
         base = base or seconds
         rows.append(f"| `--jobs {jobs}` ({' '.join(grid)}) | {seconds:.1f} | {base / seconds:.2f}x |")
     return rows
@@ -266,16 +324,16 @@ def run_platoon(N: int, processes: int, duration: float, *extra: str) -> dict[st
     with tempfile.TemporaryDirectory() as out:
         command = [sys.executable, str(ROOT / "scripts/spawn_platoon.py"), "--N", str(N), "--hp", "0.5", "--duration", str(duration)]
         command += ["--processes", str(processes), "--out", out, "--name", "b", "--quiet", *extra]
-        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ros_env(N))
-        vehicle_kib = supervisor_kib = 0
-        while proc.poll() is None:
-            time.sleep(0.5)
-            sampled = [pss_kib(pid) for pid in descendants(proc.pid)]
-            vehicle_kib = max(vehicle_kib, sum(k for c, k in sampled if "platoon_nodes.vehicle" in c))
-            supervisor_kib = max(supervisor_kib, sum(k for c, k in sampled if "platoon_nodes.supervisor" in c))
-        stdout, stderr = proc.communicate()
-    if proc.returncode != 0:
-        raise RuntimeError(f"spawn_platoon.py failed ({proc.returncode}): {stdout}{stderr}")
+        peaks = {"vehicle": 0, "supervisor": 0}
+
+        def sample(pid: int) -> None:
+            sampled = [pss_kib(child) for child in descendants(pid)]
+            for role in peaks:
+                peaks[role] = max(peaks[role], sum(k for c, k in sampled if f"platoon_nodes.{role}" in c))
+
+        # the run's own limits stop it long before this; it is here for a run that hangs in a way they miss
+        stdout, _ = run_command(command, timeout=600 + 20 * duration, env=ros_env(N), sample=sample)
+        vehicle_kib, supervisor_kib = peaks["vehicle"], peaks["supervisor"]
 
     def figure(pattern: str) -> float:
         match = re.search(pattern, stdout)
@@ -295,15 +353,9 @@ def run_platoon(N: int, processes: int, duration: float, *extra: str) -> dict[st
 
 
 def run_bare(N: int, processes: int, steps: int) -> float:
-    result = subprocess.run(
-        [sys.executable, str(ROOT / "bench/bare_rclpy.py"), "--N", str(N), "--processes", str(processes), "--steps", str(steps)],
-        capture_output=True,
-        text=True,
-        env=ros_env(N),
-        timeout=900,
-        check=True,
-    )
-    return float(json.loads(result.stdout.strip().splitlines()[-1])["steps_per_s"])
+    command = [sys.executable, str(ROOT / "bench/bare_rclpy.py"), "--N", str(N), "--processes", str(processes), "--steps", str(steps)]
+    stdout, _ = run_command(command, timeout=900, env=ros_env(N))
+    return float(json.loads(stdout.strip().splitlines()[-1])["steps_per_s"])
 
 
 def bench_middleware(layouts: list[tuple[int, int]], duration: float, repeats: int) -> list[str]:
@@ -313,12 +365,14 @@ def bench_middleware(layouts: list[tuple[int, int]], duration: float, repeats: i
         "|---|---|---|---|---|---|---|",
     ]
     for N, processes in layouts:
-        bare, ours = [], []
-        for _ in range(repeats):
-            bare.append(run_bare(N, processes, int(duration / 0.05)))
-            ours.append(run_platoon(N, processes, duration)["running"])
-        b, o = float(np.median(bare)), float(np.median(ours))
-        rows.append(f"| {N} | {processes} | {b:.0f} | {o:.0f} | {o / b:.0%} | {o * N:.0f} | {o * 0.05:.1f}x |")
+        bare: list[float | None] = []
+        ours: list[float | None] = []
+        for repeat in range(repeats):
+            bare.append(attempt(f"bare N={N} over {processes}, repeat {repeat + 1}", run_bare, N, processes, int(duration / 0.05)))
+            platoon = attempt(f"platoon N={N} over {processes}, repeat {repeat + 1}", run_platoon, N, processes, duration)
+            ours.append(None if platoon is None else platoon["running"])
+        (b, bare_cell), (o, our_cell) = median_or_failed(bare), median_or_failed(ours)
+        rows.append(f"| {N} | {processes} | {bare_cell} | {our_cell} | {o / b:.0%} | {o * N:.0f} | {o * 0.05:.1f}x |")
         print(rows[-1], file=sys.stderr, flush=True)
     return rows
 
@@ -329,7 +383,10 @@ def bench_startup_memory(N: int, layouts: list[int], duration: float) -> list[st
         "|---|---|---|---|---|---|",
     ]
     for processes in layouts:
-        r = run_platoon(N, processes, duration)
+        r = attempt(f"start-up N={N} over {processes}", run_platoon, N, processes, duration)
+        if r is None:
+            rows.append(f"| {N} | {processes} | failed | | | |")
+            continue
         rows.append(
             f"| {N} | {processes} | {r['startup']:.1f} | {r['vehicle_mib']:.0f} | {r['vehicle_mib'] / N:.1f} | {r['supervisor_mib']:.0f} |"
         )
@@ -358,7 +415,10 @@ def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float) 
         f"| (baseline: Python sleep loop) | {rate_hz:.0f} Hz | 1 | {periods} | {missed} ({missed / periods:.2%}) | | {longest:.1f} | |",
     ]
     for processes in layouts:
-        r = run_platoon(N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
+        r = attempt(f"realtime N={N} over {processes}", run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
+        if r is None:
+            rows.append(f"| {N} | {rate_hz:.0f} Hz | {processes} | failed | | | | |")
+            continue
         rows.append(
             f"| {N} | {rate_hz:.0f} Hz | {processes} | {r['periods']:.0f} | {r['missed']:.0f} ({r['missed'] / r['periods']:.2%}) |"
             f" {r['held']:.0f} | {r['interval']:.1f} | {r['age']:.1f} |"
@@ -398,9 +458,10 @@ def main() -> int:
         print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
         print()
     if "data" in sections:
-        print("\n".join(bench_data_path(100, 300.0 if args.quick else 750.0, 1 if args.quick else 3)))
+        print("\n".join(attempt("data path", bench_data_path, 100, 300.0 if args.quick else 750.0, 1 if args.quick else 3) or ["data path: failed"]))
         print()
-        print("\n".join(bench_sweep_jobs(["--N", "20,40,80,160", "--hp", "0,0.5", "--duration", "200" if args.quick else "600"])))
+        grid = ["--N", "20,40,80,160", "--hp", "0,0.5", "--duration", "200" if args.quick else "600"]
+        print("\n".join(attempt("sweep --jobs", bench_sweep_jobs, grid) or ["sweep --jobs: failed"]))
         print()
     if "middleware" in sections:
         print("\n".join(bench_middleware(args.layouts, duration, 1 if args.quick else 3)))
@@ -410,6 +471,10 @@ def main() -> int:
         print()
     if "realtime" in sections:
         print("\n".join(bench_realtime(30, [1, 2], 20.0, duration)))
+    if FAILURES:
+        print("\n## Failures\n")
+        print("\n".join(f"- {failure}" for failure in FAILURES))
+        return 1
     return 0
 
 

@@ -1,0 +1,62 @@
+"""bench/run_all.py reports a run that fails, hangs or is killed in its row and goes on; it never takes the benchmark down."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import ROOT, alive
+
+sys.path.insert(0, str(ROOT / "bench"))
+import run_all
+
+
+def python(code: str) -> list[str]:
+    return [sys.executable, "-c", code]
+
+
+def test_a_completed_run_gives_its_output() -> None:
+    assert run_all.run_command(python("print('steps: 3')"), timeout=60) == ("steps: 3\n", "")
+
+
+@pytest.mark.parametrize(
+    ("code", "said"),
+    [
+        ("import sys; print('boom', file=sys.stderr); sys.exit(3)", "exited 3; stderr: boom"),
+        ("import os, signal; os.kill(os.getpid(), signal.SIGALRM)", "was ended by signal 14"),  # the teardown alarm
+    ],
+)
+def test_a_failed_or_ended_run_is_a_bench_error_naming_how(code: str, said: str) -> None:
+    with pytest.raises(run_all.BenchError, match=said):
+        run_all.run_command(python(code), timeout=60)
+
+
+def test_a_run_that_hangs_is_killed_with_every_process_it_started(tmp_path: Path) -> None:
+    pids = tmp_path / "pids"
+    hang = (
+        "import os, subprocess, sys, time\n"
+        "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])\n"
+        f"open({str(pids)!r}, 'w').write(f'{{os.getpid()}} {{child.pid}}')\n"
+        "time.sleep(600)"
+    )
+    start = time.monotonic()
+    with pytest.raises(run_all.BenchError, match="ran past 3 s and was killed"):
+        run_all.run_command(python(hang), timeout=3)
+    assert time.monotonic() - start < 30
+    deadline = time.monotonic() + 10
+    while any(alive(int(pid)) for pid in pids.read_text().split()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(int(pid)) for pid in pids.read_text().split()), "the run and its child are gone"
+
+
+def test_a_failure_is_recorded_and_its_row_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(run_all, "FAILURES", [])
+    fail = python("import sys; print('no discovery', file=sys.stderr); sys.exit(1)")
+    assert run_all.attempt("bare N=30 over 30", run_all.run_command, fail, 60) is None
+    assert run_all.attempt("platoon N=30 over 30", lambda: 42.0) == 42.0
+    assert run_all.FAILURES == ["bare N=30 over 30: -c exited 1; stderr: no discovery"]
+    assert run_all.median_or_failed([None, 3.0, 5.0]) == (4.0, "4 (1 failed)")
+    assert run_all.median_or_failed([None, None])[1] == "failed"
