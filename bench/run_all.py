@@ -458,7 +458,11 @@ def main() -> int:
         print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
         print()
     if "data" in sections:
-        print("\n".join(attempt("data path", bench_data_path, 100, 300.0 if args.quick else 750.0, 1 if args.quick else 3) or ["data path: failed"]))
+        print(
+            "\n".join(
+                attempt("data path", bench_data_path, 100, 300.0 if args.quick else 750.0, 1 if args.quick else 3) or ["data path: failed"]
+            )
+        )
         print()
         grid = ["--N", "20,40,80,160", "--hp", "0,0.5", "--duration", "200" if args.quick else "600"]
         print("\n".join(attempt("sweep --jobs", bench_sweep_jobs, grid) or ["sweep --jobs: failed"]))

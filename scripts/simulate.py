@@ -35,11 +35,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = config_from_args(args, window=args.window)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error}")
+        parser.error(f"argument --{error.name}: {error.reason}")
     try:
         directory = claim_run_directory(args.out, config.name)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error}")
+        parser.error(f"argument --{error.name}: {error.reason}")
     started = time.monotonic()
     trajectory, bag, status, message = reference_run(config, directory, args.integrator)
     s = summary(trajectory)

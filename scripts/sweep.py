@@ -184,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             config = config_from_args(check.parse_args(list(point.flags)))
         except ParameterError as error:
-            parser.error(f"argument --{error.name}: {error}")
+            parser.error(f"argument --{error.name}: {error.reason}")
         if args.engine == "ros" and args.processes is not None and not 1 <= args.processes <= config.params.N:
             parser.error(f"argument --processes: must be in 1..N for every run of the grid, and one has N = {config.params.N}")
     try:
@@ -194,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         outcomes = run_grid(points, out.resolve(), args.engine, args.processes, args.jobs, args.scheduler)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error}")
+        parser.error(f"argument --{error.name}: {error.reason}")
     print(f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items())))
     if outcomes.get("failed"):
         return 1

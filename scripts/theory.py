@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         }
         rows = command[args.command](args)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error}")
+        parser.error(f"argument --{error.name}: {error.reason}")
     except (ArpackNoConvergence, np.linalg.LinAlgError, ValueError, RuntimeError) as error:
         # extreme asymmetries: the eigensolver does not converge, a factor is singular, |hd| = 1 has no scaling matrix
         parser.error(f"argument --hp/--hd: the theory cannot be computed for these --hp, --hd and --N ({error})")

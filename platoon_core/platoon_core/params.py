@@ -35,6 +35,7 @@ class ParameterError(ValueError):
     def __init__(self, name: str, message: str) -> None:
         super().__init__(f"{name}: {message}")
         self.name = name
+        self.reason = message  # without the name, for a CLI that names the argument itself
 
 
 class TheoryWarning(UserWarning):

@@ -246,8 +246,15 @@ class DisturbanceProfile:
 
             tf = o["tf"] if o["tf"] > 0 else self.num_steps * self.dt
             steps = max(1, int(round(tf / self.dt)))
-            worst = sampled_worst_case(self.params, self.dt, steps)
+            try:
+                worst = sampled_worst_case(self.params, self.dt, steps)
+            except (OverflowError, np.linalg.LinAlgError) as error:
+                raise ParameterError(
+                    "disturbance", f"gramian-worst: no worst case for these gains and dt = {self.dt} s ({error})"
+                ) from error
             assert worst.signal is not None
+            if not np.isfinite(worst.signal).all():
+                raise ParameterError("disturbance", f"gramian-worst: the worst case over tf = {tf} s is not finite for these gains and dt")
             self._table = worst.signal
 
     @property

@@ -263,6 +263,8 @@ def sampled_worst_case(params: PlatoonParams, dt: float, steps: int, scaled: boo
         columns[j] = ad @ columns[j - 1]
     gram = np.einsum("kij,klj->il", columns, columns)
     gram = 0.5 * (gram + gram.T)
+    if not np.isfinite(gram).all():
+        raise OverflowError(f"the reachable set overflows within {steps} periods of {dt} s: the sampled-data loop is unstable at this dt")
     worst = _gain_from_gram(params, gram, steps * dt, scaled)
     costate = la.solve(gram, worst.final_state, assume_a="sym")
     # u_k = (Ad^{K-1-k} Bd / sqrt(dt))^T costate, d_k = u_k / sqrt(dt).

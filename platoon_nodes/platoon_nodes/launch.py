@@ -171,7 +171,7 @@ def write_params(parser: argparse.ArgumentParser, args: argparse.Namespace, conf
     try:
         target = check_output_file("write-params", args.write_params)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error}")
+        parser.error(f"argument --{error.name}: {error.reason}")
     flags = " ".join(sys.argv[1:]) if sys.argv[1:] else "..."
     header = PARAMS_HEADER.format(flags=flags, file=target.name, N=config.params.N)
     try:
@@ -326,7 +326,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         if args.run_id is not None:
             config = dataclasses.replace(config, run_id=args.run_id)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error}")
+        parser.error(f"argument --{error.name}: {error.reason}")
     bag = Path(args.out) / config.name
     if args.write_params is not None:
         return write_params(parser, args, config, bag)
@@ -334,7 +334,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         try:
             claim_run_directory(args.out, config.name)
         except ParameterError as error:
-            parser.error(f"argument --{error.name}: {error}")
+            parser.error(f"argument --{error.name}: {error.reason}")
 
     env = middleware.environment(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")

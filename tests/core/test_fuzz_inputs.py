@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, typestore
@@ -95,6 +95,7 @@ def refused_or_valid(parse: Any) -> Any:
 
 @budget(300)
 @given(argv=argument_vectors(RUN_FLAGS))
+@example(argv=["--disturbance", "gramian-worst", "--r", "15"])  # make fuzz, session 8: the Gramian overflowed (ValueError)
 def test_any_command_line_of_a_run_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, argv: list[str]) -> None:
     parser = argparse.ArgumentParser(exit_on_error=True)
     add_run_arguments(parser)
