@@ -151,6 +151,9 @@ READERS = {
         f"import sys; sys.path.insert(0, {str(ROOT / 'scripts')!r}); import analyze\n"
         "n = analyze.main([str(bag)]); assert n == 0, n; n = int((bag / 'metrics.json').exists())"
     ),
+    "replay's stream (playback.playlist().messages(), log-time order, bounded memory)": (
+        "from platoon_core.playback import playlist; n = sum(1 for _ in playlist(bag).messages())"
+    ),
     "mcap StreamReader, records in file order": (
         "from mcap.stream_reader import StreamReader; from mcap.records import Message\n"
         "with open(mcap_file, 'rb') as f: n = sum(isinstance(r, Message) for r in StreamReader(f).records)"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import subprocess
 import sys
@@ -18,6 +19,8 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from platoon_core.bag import typestore
+from platoon_core.bagread import RecordedRun, read_run
+from platoon_nodes import middleware
 from tests.rosbag2_rules import rosbag2_violations
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -180,3 +183,38 @@ def assert_one_time_base(directory: Path) -> None:
     else:
         assert all(log >= stamp > 1e18 for kind, values in stamps.items() if kind != "PlatoonConfig" for stamp, log in values)
         assert max(log - stamp for stamp, log in pairs) < 5e9, "logged within seconds of being stamped"
+
+
+def held_run(tmp_path: Path, flags: list[str], attacker: list[str], ready: Callable[[str], object]) -> tuple[RecordedRun, str]:
+    """A run (run ID "victim", 5 vehicles) held at its start while ``attacker`` attacks it, then compared with the reference.
+
+    Vehicles 1-4 and the recorder start first and wait for vehicle 5, so whatever the attacker (a command, in its
+    own process on the domain) sends before its first line of output reaches them as live data to matched
+    readers. ``ready`` checks that line; vehicle 5 starts after it. Asserts that both runs complete and that the
+    run equals the reference to 1e-9 with every state recorded once; returns the recorded run and the
+    launcher's output. The attacker is ended (its stdin closed) in every case.
+    """
+    victim = start_spawn(tmp_path, "victim", *flags, "--run-id", "victim", "--vehicles", "1-4")
+    attack = subprocess.Popen(
+        attacker, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT, env=middleware.environment(os.environ)
+    )
+    try:
+        assert attack.stdout is not None
+        ready(attack.stdout.readline())
+        last = run_script("spawn_platoon.py", *flags, "--run-id", "victim", "--vehicles", "5-5", "--no-supervisor", "--quiet")
+        out, err = victim.communicate(timeout=120)
+    finally:
+        attack.communicate("", timeout=30)
+        for process in (victim, attack):
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    assert last.returncode == 0, last.stdout + last.stderr
+    assert victim.returncode == 0, out + err
+    reference = run_script("simulate.py", *flags, "--out", str(tmp_path), "--name", "ref")
+    assert reference.returncode == 0, reference.stderr
+    run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
+    assert (run.counts == 1).all(), "no genuine state was lost or pushed out"
+    for name in run.states:
+        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
+    return run, out

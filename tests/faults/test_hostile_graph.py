@@ -11,13 +11,10 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 
-from platoon_core.bagread import read_run
-from platoon_nodes import middleware
-from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
+from tests.helpers import HETEROGENEOUS, held_run
 
 NS = "/platoon"
 
@@ -30,52 +27,29 @@ def disturbance(i: int) -> str:
     return f"{NS}/vehicle_{i}/disturbance"
 
 
-def start_forger(tmp_path: Path, readers: dict[str, int], budget: int, burst: int = 0) -> subprocess.Popen[str]:
+def forger(tmp_path: Path, readers: dict[str, int], budget: int, burst: int = 0) -> list[str]:
+    """The forger's command: ``budget`` forgeries of each kind on each topic once ``readers`` readers match it."""
     spec = tmp_path / "forger.json"
     seed = int(os.environ.get("PLATOON_FORGER_SEED", "5"))  # make fuzz runs several
     spec.write_text(json.dumps({"namespace": NS, "readers": readers, "budget": budget, "burst": burst, "seed": seed}))
-    return subprocess.Popen(
-        [sys.executable, "-m", "tests.faults.forger", str(spec)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-        env=middleware.environment(os.environ),
-    )
+    return [sys.executable, "-m", "tests.faults.forger", str(spec)]
 
 
 def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(tmp_path: Path) -> None:
     common = [*HETEROGENEOUS, "--disturbance", "sine:vehicle=0,amplitude=1,frequency=1", "--duration", "5"]
-    # The run cannot start before vehicle 5 is up: the forgeries reach vehicles 1-4 and the recorder first, as
-    # live data to matched readers; vehicle 5's inputs (vehicle 4's state, its disturbance) are not forged.
-    victim = start_spawn(tmp_path, "victim", *common, "--run-id", "victim", "--vehicles", "1-4")
+    # vehicle 5's inputs (vehicle 4's state, its disturbance) are not forged: it starts after the forger is done
     readers = {state(3): 3, state(0): 1, state(1): 2, state(2): 3}
     readers |= {disturbance(i): 1 for i in range(1, 5)}
     # the supervisor reads /diagnostics (the recorder) and the config (another platoon's supervisor would publish there)
     readers |= {"/diagnostics": 1, "/clock": 0, f"{NS}/config": 1, f"{NS}/poses": 0}
-    forger = start_forger(tmp_path, readers, budget=150, burst=3000)
-    try:
-        assert forger.stdout is not None
-        line = forger.stdout.readline()
-        sent = json.loads(line)
-        assert "not acknowledged" not in sent, line
-        last = run_script("spawn_platoon.py", *common, "--run-id", "victim", "--vehicles", "5-5", "--no-supervisor", "--quiet")
-        out, err = victim.communicate(timeout=120)
-    finally:
-        forger.communicate("", timeout=30)
-        if victim.poll() is None:
-            victim.kill()
-            victim.wait()
-    assert last.returncode == 0, last.stdout + last.stderr
-    assert victim.returncode == 0, out + err
+    sent: dict[str, int] = {}
+
+    def forged(line: str) -> None:
+        assert "not acknowledged" not in line, line
+        sent.update(json.loads(line))
+
+    run, out = held_run(tmp_path, common, forger(tmp_path, readers, budget=150, burst=3000), forged)
     assert sent[state(3)] >= 3150 and min(sent.values()) >= 150
-
-    reference = run_script("simulate.py", *common, "--out", str(tmp_path), "--name", "ref")
-    assert reference.returncode == 0, reference.stderr
-    run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
-    assert (run.counts == 1).all(), "no genuine state was pushed out"
-    for name in run.states:
-        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
-
     rejected = {name: int(values["rejected"]) for name, values in run.diagnostics().items()}
     assert rejected == {
         f"{NS}/vehicle_1": sent[state(0)] + sent[state(2)] + sent[disturbance(1)],

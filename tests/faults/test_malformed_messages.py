@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
 import sys
 from pathlib import Path
 
-from platoon_core.bagread import read_run
-from platoon_nodes import middleware
-from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
+from tests.helpers import HETEROGENEOUS, held_run
 
 #: Publishes, latched (transient_local, so that every late subscriber gets them), five bad states on
 #: vehicle 2's topic: another run's, a non-finite one, one claiming to be vehicle 4, one from far ahead, garbage.
@@ -42,28 +38,11 @@ sys.stdin.read()
 
 def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path: Path) -> None:
     common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "100"]
-    # The run cannot start before vehicle 5 is up: the recorder and vehicles 1-4 wait for it while the forgeries land.
-    victim = start_spawn(tmp_path, "victim", *common, "--run-id", "victim", "--vehicles", "1-4")
-    injector = subprocess.Popen(
-        [sys.executable, "-c", INJECTOR], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, env=middleware.environment(os.environ)
-    )
-    try:
-        assert injector.stdout is not None and injector.stdout.readline().strip() == "ready"
-        last = run_script("spawn_platoon.py", *common, "--run-id", "victim", "--vehicles", "5-5", "--no-supervisor", "--quiet")
-        out, err = victim.communicate(timeout=120)
-    finally:
-        injector.communicate("", timeout=30)
-        if victim.poll() is None:
-            victim.kill()
-            victim.wait()
-    assert last.returncode == 0, last.stdout + last.stderr
-    assert victim.returncode == 0, out + err
-    reference = run_script("simulate.py", *common, "--out", str(tmp_path), "--name", "ref")
-    assert reference.returncode == 0, reference.stderr
-    run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
-    assert (run.counts == 1).all()
-    for name in run.states:
-        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
+
+    def ready(line: str) -> None:
+        assert line.strip() == "ready", line
+
+    run, out = held_run(tmp_path, common, [sys.executable, "-c", INJECTOR], ready)
     reports = run.diagnostics()
     # vehicles 1 and 3 subscribe to vehicle 2's state: each rejects all five forgeries
     assert reports["/platoon/vehicle_1"]["rejected"] == "5"
