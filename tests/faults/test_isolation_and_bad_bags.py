@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -129,6 +130,17 @@ def test_broken_and_foreign_bags_are_named(bags: dict[str, Path], bag: str, scri
     assert result.returncode == code, result.stdout + result.stderr
     assert text in result.stdout + result.stderr
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("bag", ["truncated", "flipped"])
+def test_a_damaged_bag_replays_what_it_holds_and_says_so(bags: dict[str, Path], bag: str) -> None:
+    """A cut file is known to be cut before playing; a damaged chunk only once the stream reaches it."""
+    result = run_script("replay_bag.py", str(bags[bag]), "--quiet", "--rate", "1000")
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stdout + result.stderr
+    assert "warning: the bag is cut short" in result.stderr
+    replayed = int(re.search(r"replayed (\d+) messages", result.stdout).group(1))  # type: ignore[union-attr]
+    whole = int(yaml.safe_load((bags["good"] / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["message_count"])
+    assert 0 < replayed < whole
 
 
 @pytest.mark.parametrize("bag", ["truncated", "flipped"])
