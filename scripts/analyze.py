@@ -124,9 +124,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scaling", action="store_true", help="fit the metrics against N and write report.md / report.html")
     parser.add_argument("--reuse", action="store_true", help="keep a run's metrics.json if it is newer than its bag")
     parser.add_argument("--out", default=None, help="where the report goes (default: <first RUN_DIR>/analysis)")
-    parser.add_argument(
-        "--partial", action="store_true", help=f"analyse what a damaged or cut bag holds (else such a bag exits {PARTIAL})"
-    )
+    parser.add_argument("--partial", action="store_true", help=f"analyse what a damaged or cut bag holds (else such a bag exits {PARTIAL})")
     args = parser.parse_args(argv)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         parser.error(f"argument --threshold: must be > 0, got {args.threshold}")

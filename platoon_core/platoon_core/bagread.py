@@ -190,6 +190,8 @@ class BagContents:
         if not ends:
             return f"the MCAP file could not be read to its end ({self.truncated})"
         read = sum(end <= self.stopped_at for end in ends)
+        if read == len(ends):
+            return f"the MCAP file is damaged after its last chunk, where its summary is; every chunk was read ({self.truncated})"
         if self.corrupt:
             return f"chunk {read} of {len(ends)} of the MCAP file is damaged and nothing after it was read ({self.truncated})"
         return f"the MCAP file ends after chunk {read} of {len(ends)} ({self.truncated})"

@@ -301,15 +301,20 @@ class McapScan:
             if opcode == OP_SCHEMA:
                 schema_id = _U16.unpack_from(body, start)[0]
                 name, _ = _string(body, start + 2, end)
-                self.schemas[schema_id] = name
+                if self.schemas.setdefault(schema_id, name) != name:
+                    raise ValueError(f"schema {schema_id} is {self.schemas[schema_id]!r} and {name!r}")
             else:
                 channel_id, schema_id = struct.unpack_from("<HH", body, start)
                 topic, at = _string(body, start + 4, end)
                 encoding, at = _string(body, at, end)
                 metadata = _string_map(body, at, end)
-                self.channels[channel_id] = Channel(channel_id, topic, self.schemas.get(schema_id, ""), encoding, metadata)
+                channel = Channel(channel_id, topic, self.schemas.get(schema_id, ""), encoding, metadata)
+                if self.channels.setdefault(channel_id, channel) != channel:
+                    raise ValueError(f"channel {channel_id} is {self.channels[channel_id].topic!r} and {topic!r}")
                 self._defined[channel_id] = True
         except (struct.error, UnicodeDecodeError, ValueError) as error:
+            # the spec: records that share an ID are identical (the summary repeats them); a file that says
+            # otherwise has a damaged one, and which one is not known
             raise McapDamageError(f"a damaged schema or channel record ({error})", corrupt=True) from error
 
     def _chunk(self, records: bytes, indexes: _Indexes) -> Iterator[Messages]:

@@ -21,7 +21,17 @@ from platoon_core import __version__
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
 from platoon_core.paths import check_name
-from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
+from platoon_core.scenarios import (
+    BAG,
+    DISTURBANCE_KINDS,
+    DisturbanceProfile,
+    LeaderProfile,
+    Spec,
+    check_recorded,
+    parse_disturbance,
+    parse_leader,
+    parse_spec,
+)
 
 MODES = ("lockstep", "realtime")
 
@@ -72,14 +82,13 @@ def check_run_vehicles(N: int) -> None:
         raise ParameterError("N", f"a run records 2N + 5 topics (an MCAP file holds 65535 at most): N <= {MAX_RUN_VEHICLES}, got {N}")
 
 
-def check_size(N: int, num_steps: int, disturbance: str, dt: float, out: str | Path | None) -> None:
+def check_size(N: int, num_steps: int, disturbance: Spec, dt: float, out: str | Path | None) -> None:
     """Refuse, before any work, a run that cannot fit in memory or on the disk of ``out``; say the estimate."""
     check_run_vehicles(N)
     vehicle_steps = (num_steps + 1) * (N + 1)
     memory = vehicle_steps * MEMORY_PER_VEHICLE_STEP
-    kind, _, options = disturbance.partition(":")
-    if kind == "gramian-worst":  # the lifted map: 2N x N per step of its horizon
-        tf = next((float(o.split("=")[1]) for o in options.split(",") if o.startswith("tf=")), 0.0)
+    if disturbance.kind == "gramian-worst":  # the lifted map: 2N x N per step of its horizon
+        tf = disturbance.options["tf"]
         steps = num_steps if tf <= 0 else max(1, round(tf / dt))
         memory += 2 * steps * 2 * N * N * 8
     if memory > 0.8 * available_memory():
@@ -269,7 +278,8 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
     if not args.duration / args.dt <= MAX_STEPS:  # also inf, for a dt that underflows the division
         raise ParameterError("duration", f"--duration / --dt must be at most {MAX_STEPS:.0e} steps, got {args.duration / args.dt:.3g}")
     num_steps = max(1, int(round(args.duration / args.dt)))
-    check_size(params.N, num_steps, args.disturbance, args.dt, getattr(args, "out", None))
+    # the spec alone (checked, nothing built): a worst case's own tables are what check_size estimates
+    check_size(params.N, num_steps, parse_spec("disturbance", args.disturbance, DISTURBANCE_KINDS), args.dt, getattr(args, "out", None))
     leader = parse_leader(args.leader)
     if leader.spec.kind == BAG:
         check_recorded("leader", leader.spec.source, args.dt, num_steps)

@@ -96,6 +96,8 @@ def refused_or_valid(parse: Any) -> Any:
 @budget(300)
 @given(argv=argument_vectors(RUN_FLAGS))
 @example(argv=["--disturbance", "gramian-worst", "--r", "15"])  # make fuzz, session 8: the Gramian overflowed (ValueError)
+@example(argv=["--disturbance", "gramian-worst:tf=NAN"])  # session 8: the size check parsed the spec itself (ValueError)
+@example(argv=["--disturbance", "gramian-worst:tf="])
 def test_any_command_line_of_a_run_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, argv: list[str]) -> None:
     parser = argparse.ArgumentParser(exit_on_error=True)
     add_run_arguments(parser)

@@ -165,6 +165,20 @@ def test_a_damaged_chunk_stops_the_reading_there_and_is_called_corrupt(tmp_path:
     assert scan.stopped_at > len(data) // 2, "past the damaged chunk"
 
 
+def test_a_channel_the_summary_redefines_differently_is_damage(tmp_path: Path) -> None:
+    """The spec: records sharing an ID are identical. A flipped byte in the summary's copy (make fuzz, session 8:
+    '/platoon/veiicle_7/state') made a second topic of one channel, and the tools a KeyError."""
+    messages = [("/platoon/vehicle_7/state", k, b"x") for k in range(100)]
+    path = tmp_path / "redefined.mcap"
+    write(path, messages, chunk_size=256, compression=CompressionType.NONE)
+    data = path.read_bytes()
+    last = data.rindex(b"/platoon/vehicle_7/state")  # the summary's Channel record
+    path.write_bytes(data[:last] + b"/platoon/veiicle_7/state" + data[last + 24 :])
+    read, scan = by_scan(path)
+    assert read == messages, "every chunk before the summary is read"
+    assert scan.corrupt and "channel 1 is '/platoon/vehicle_7/state' and '/platoon/veiicle_7/state'" in (scan.truncated or "")
+
+
 def test_records_across_the_read_ahead_blocks_read_the_same(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A file many times the read-ahead block, so that records straddle the blocks' ends."""
     from platoon_core import mcapscan
