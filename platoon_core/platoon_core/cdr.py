@@ -174,6 +174,14 @@ CLOCK_DTYPE = np.dtype(
 )
 
 
+_CLOCK = struct.Struct("<iI")
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """One serialized rosgraph_msgs/Clock (CLOCK_DTYPE's layout), for a publisher that sends one at a time."""
+    return ENCAPSULATION + _CLOCK.pack(*divmod(stamp_ns, 1_000_000_000))
+
+
 def poses_dtype(count: int) -> np.dtype:
     """dtype of one serialized geometry_msgs/PoseArray of ``count`` poses in the platoon frame."""
     poses_at = 4 + _align(_RUN_ID_AT + 4 - 4, 8)  # after the sequence length, float64-aligned

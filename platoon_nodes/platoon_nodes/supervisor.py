@@ -27,8 +27,8 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, BagWriter
-from platoon_core.cdr import FRAME_ID, StateCodec, encode_poses
-from platoon_core.contract import POSES_RATE_HZ, is_pose_step, pose_steps
+from platoon_core.cdr import FRAME_ID, DisturbanceCodec, StateCodec, encode_clock, encode_poses
+from platoon_core.contract import POSES_RATE_HZ, is_pose_step
 from platoon_core.foxglove_layout import write_layout
 from platoon_core.params import ParameterError
 from platoon_core.run import EXIT, RunConfig, disturbance_segments
@@ -132,6 +132,7 @@ class Supervisor:
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
 
         self.codec = StateCodec(c.run_id)
+        self.disturbance_codec = DisturbanceCodec(c.run_id)
         self._reject = Rejections(self.node.get_logger())
         self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
         self.velocity_error: dict[int, np.ndarray] = {}  # step -> v - v0, for state-dependent disturbances
@@ -282,26 +283,23 @@ class Supervisor:
                 self.publish_inputs()
 
     def _publish_leader(self, k: int) -> None:
-        c = self.config
-        x0, v0, a0 = self.leader_states[k]
-        msg = VehicleState(run_id=c.run_id, index=0, step=k, position=float(x0), velocity=float(v0), acceleration=float(a0))
+        """/clock and the leader's state of step k, serialized by the run's codecs (as the vehicles send theirs).
+
+        No rclpy message objects: building and serializing two of them took a tenth of the recorder's time.
+        """
         if not self.realtime:
-            self.clock_ns = round(k * c.dt * 1e9)
+            self.clock_ns = round(k * self.config.dt * 1e9)
         stamp = self.now_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-        msg.header.frame_id = FRAME_ID
-        clock = Clock()
-        clock.clock = msg.header.stamp
-        self._send(self.clock_pub, topics.CLOCK_TOPIC, clock, stamp)
-        self._send(self.leader_pub, self.leader_topic, msg, stamp)
+        position, velocity, acceleration = self.leader_states[k].tolist()
+        self._send(self.clock_pub, topics.CLOCK_TOPIC, encode_clock(stamp), stamp)
+        state = self.codec.encode(stamp, 0, k, (position, velocity, acceleration, 0.0, 0.0, 0.0))
+        self._send(self.leader_pub, self.leader_topic, state, stamp)
 
     def _publish_disturbances(self, first: int, forces: np.ndarray) -> None:
         for index, step, last, force in disturbance_segments(forces, first):
-            msg = Disturbance(run_id=self.config.run_id, index=index, step=step, last_step=last, force=force)
             stamp = self.now_ns() if self.realtime else round(step * self.config.dt * 1e9)  # the time of its first step
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-            msg.header.frame_id = FRAME_ID
-            self._send(self.disturbance_pubs[index - 1], self.disturbance_topics[index - 1], msg, stamp)
+            data = self.disturbance_codec.encode(stamp, index, step, last, force)
+            self._send(self.disturbance_pubs[index - 1], self.disturbance_topics[index - 1], data, stamp)
         self.disturbance_until = first + forces.shape[0] - 1
 
     def publish_inputs(self) -> None:
@@ -339,9 +337,10 @@ class Supervisor:
 
     def publish_completed_poses(self, first: int, last: int) -> None:
         """Lockstep: the poses of the steps in [first, last] every vehicle has now reached, on the simulation clock."""
-        for k in pose_steps(self.config.dt, first, last):
-            positions = self.pose_positions.pop(int(k))
-            self.publish_poses(round(int(k) * self.config.dt * 1e9), float(self.leader_states[k, 0]), positions)
+        dt = self.config.dt
+        for k in range(max(first, 0), last + 1):  # mostly one step: plain Python beats building arrays
+            if is_pose_step(k, dt):
+                self.publish_poses(round(k * dt * 1e9), float(self.leader_states[k, 0]), self.pose_positions.pop(k))
 
     def realtime_tick(self) -> None:
         """Realtime: leader and disturbances follow the wall clock; a late tick catches up every step it missed."""
