@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from platoon_core.contract import DISTURBANCE_HORIZON, StreamContract
+from platoon_core.contract import DISTURBANCE_HORIZON, StreamContract, is_pose_step, pose_steps
 from platoon_core.run import disturbance_segments
 from tests.fuzzing import budget
 
@@ -119,3 +119,11 @@ def test_realtime_history_holds_the_backlog(dt: float) -> None:
 def test_a_contract_needs_positive_sizes(fields: dict[str, int]) -> None:
     with pytest.raises(ValueError, match="needs N, window and horizon"):
         StreamContract(**{"num_vehicles": 3, **fields})
+
+
+@budget(300)
+@given(dt=st.floats(1e-4, 10.0), first=st.integers(0, 10**9), length=st.integers(0, 300))
+def test_the_recorder_s_pose_steps_are_the_reference_engine_s(dt: float, first: int, length: int) -> None:
+    """The supervisor asks one step at a time (Python floats), the reference engine for all at once (numpy)."""
+    last = first + length
+    assert [k for k in range(first, last + 1) if is_pose_step(k, dt)] == pose_steps(dt, first, last).tolist()
