@@ -74,6 +74,12 @@ def recorded_inputs(source: str) -> RecordedInputs:
     return RecordedInputs(run.config.dt, steps, run.config.params.N, leader[: steps + 1], forces[:steps], initial)
 
 
+#: The largest magnitude of a scenario option: far beyond any physical speed, force or time, yet small enough that
+#: no profile overflows over the longest run (make fuzz, session 8: constant:speed=1.6e308 gave an infinite
+#: position after one second).
+OPTION_LIMIT = 1e12
+
+
 def parse_spec(argument: str, text: str, kinds: Mapping[str, Mapping[str, float]]) -> Spec:
     """Parse ``kind:key=value,...`` (or ``bag:RUN_DIR``) against the allowed kinds and their defaults."""
     kind, _, rest = text.strip().partition(":")
@@ -95,6 +101,8 @@ def parse_spec(argument: str, text: str, kinds: Mapping[str, Mapping[str, float]
             raise ParameterError(argument, f"{kind}: option {key} must be a number, got {value!r}") from error
         if not math.isfinite(number):
             raise ParameterError(argument, f"{kind}: option {key} must be finite, got {value!r}")
+        if abs(number) > OPTION_LIMIT:
+            raise ParameterError(argument, f"{kind}: option {key} must be at most {OPTION_LIMIT:g} in magnitude, got {value!r}")
         options[key] = number
     return Spec(kind, options)
 

@@ -154,6 +154,7 @@ def test_any_params_file_is_refused_clearly_or_valid(tmp_path_factory: pytest.Te
 
 @budget(400)
 @given(text=scenario_texts, N=st.integers(1, 8), steps=st.integers(1, 50))
+@example(text="constant:speed=1.634266486238469e+308", N=1, steps=11)  # make fuzz, session 8: an infinite position
 def test_any_scenario_is_refused_clearly_or_gives_finite_inputs(text: str, N: int, steps: int) -> None:
     params, dt = PlatoonParams.create(N), 0.1
     try:
