@@ -6,6 +6,8 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 from platoon_core import theory
 from platoon_core.params import PlatoonParams
 from tests.helpers import run_script
@@ -45,9 +47,14 @@ def test_every_command_writes_its_figure(tmp_path: Path) -> None:
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", command
 
 
+@pytest.mark.timeout(1200)
 def test_hinf_at_the_default_lengths_converges() -> None:
-    """At N = 160 and hp = 0 the iterative eigensolver did not converge (the default --N ends at 160)."""
-    result = run_script("theory.py", "hinf", "--hp", "0", "--N", "160", "--json", timeout=300)
+    """At N = 160 and hp = 0 the iterative eigensolver did not converge (the default --N ends at 160).
+
+    The dense computation takes about 250 s on the CI machine (session 8: 4 min 10 s idle), so this test has a
+    limit of its own; at 300 s it failed a CI run.
+    """
+    result = run_script("theory.py", "hinf", "--hp", "0", "--N", "160", "--json", timeout=1100)
     assert result.returncode == 0, result.stderr
     (row,) = json.loads(result.stdout)
     assert row["N"] == 160 and row["hinf"] > 0 and math.isfinite(row["hinf"])
