@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoon_core.bagread import BagContents, BagError, bag_file, offered_profiles, read_metadata, recorded_topics
+from platoon_core.mcapscan import Outline
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,7 @@ class Playlist:
     last: int
     selection: Selection
     remaps: dict[str, str]
+    outline: Outline  # each chunk's log-time span, walked once: every pass (and seek) uses it
     truncated: str | None = None  # why the file ends early, once a pass (or the outline) has found out
     held_most: int = 0  # the most messages the last pass held back at once (what bounds its memory)
 
@@ -94,7 +96,7 @@ class Playlist:
         """One pass over the window from ``start`` (default: its beginning), in log-time order."""
         start = self.first if start is None else max(start, self.first)
         contents = BagContents(self.mcap)
-        outline = contents.outline()
+        outline = self.outline
         played = np.zeros(1 << 16, dtype=bool)  # by channel ID: a chosen topic
         names: dict[int, str] = {}
         held = _Held.empty()
@@ -201,7 +203,7 @@ def playlist(
     )
     if last < first:
         raise BagError(f"{path}: nothing to replay between --start-offset and --playback-duration / --playback-until")
-    return Playlist(path, mcap, topics, bag_start, bag_end, first, last, selection, remaps, contents.truncated)
+    return Playlist(path, mcap, topics, bag_start, bag_end, first, last, selection, remaps, outline, contents.truncated)
 
 
 def load(path: Path, *args: Any, **options: Any) -> tuple[list[Recorded], dict[str, TopicInfo], str | None]:
