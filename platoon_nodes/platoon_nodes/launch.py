@@ -24,11 +24,11 @@ from platoon_core import foxglove_layout
 from platoon_core.bag import load_yaml
 from platoon_core.bagread import BagError
 from platoon_core.contract import DEFAULT_WINDOW
-from platoon_core.control import LocalGains
 from platoon_core.params import ParameterError
 from platoon_core.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
+from platoon_core.vehicle_stepper import vehicle_parameters
 from platoon_nodes import foxglove_bridge, middleware, topics
 from platoon_nodes.lean import FULL_NODES
 from platoon_nodes.process import parse_indices
@@ -120,28 +120,12 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
 
 def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, Any]:
     """The params file: one section per node, keyed by its fully qualified name."""
-    p = config.params
     fields = config.to_message_fields()
-    common = {k: fields[k] for k in ("hp", "hd", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")}
-    common["num_vehicles"] = p.N
-    positions, velocities = config.initial_state()
-    sections: dict[str, Any] = {f"{namespace}/supervisor": {"ros__parameters": {**fields, "num_vehicles": p.N, "bag": str(bag)}}}
-    for index in range(1, p.N + 1):
-        g = LocalGains.of_vehicle(p, index)
-        sections[f"{namespace}/vehicle_{index}"] = {
-            "ros__parameters": {
-                **common,
-                "r": g.r,
-                "a": g.a,
-                "m": g.m,
-                "spacing": g.spacing,
-                "r_follower": g.r_follower,
-                "a_follower": g.a_follower,
-                "spacing_follower": g.spacing_follower,
-                "initial_position": float(positions[index - 1]),
-                "initial_velocity": float(velocities[index - 1]),
-            }
-        }
+    sections: dict[str, Any] = {
+        f"{namespace}/supervisor": {"ros__parameters": {**fields, "num_vehicles": config.params.N, "bag": str(bag)}}
+    }
+    for index, parameters in enumerate(vehicle_parameters(config), start=1):
+        sections[f"{namespace}/vehicle_{index}"] = {"ros__parameters": parameters}
     return sections
 
 

@@ -27,12 +27,12 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, BagWriter
-from platoon_core.cdr import FRAME_ID, DisturbanceCodec, StateCodec, encode_clock, encode_poses
-from platoon_core.contract import POSES_RATE_HZ, is_pose_step
+from platoon_core.cdr import FRAME_ID
+from platoon_core.contract import POSES_RATE_HZ
 from platoon_core.foxglove_layout import write_layout
+from platoon_core.input_scheduler import Channel, InputScheduler, Send, stall_diagnosis
 from platoon_core.params import ParameterError
-from platoon_core.run import EXIT, RunConfig, disturbance_segments
-from platoon_core.simulate import DIVERGENCE_LIMIT
+from platoon_core.run import EXIT, RunConfig
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
@@ -131,17 +131,8 @@ class Supervisor:
         self.namespace = namespace
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
 
-        self.codec = StateCodec(c.run_id)
-        self.disturbance_codec = DisturbanceCodec(c.run_id)
         self._reject = Rejections(self.node.get_logger())
-        self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
-        self.velocity_error: dict[int, np.ndarray] = {}  # step -> v - v0, for state-dependent disturbances
-        self.step_counts = [0] * (K + 2)  # vehicles that reported each step
-        self.complete = -1  # every vehicle has reported every step up to this one
-        self.latest_velocity = np.zeros(N)
-        self.next_input = 0  # next step whose leader state is not yet published
-        self.disturbance_until = -1  # last step covered by published disturbances
-        self.leader_states = np.array([c.leader.state(k * c.dt) for k in range(K + 1)])
+        self.scheduler = InputScheduler(c)
         self.status: str | None = None
         self.message = ""
         self.started = time.monotonic()
@@ -152,27 +143,43 @@ class Supervisor:
         self.ended_at = math.inf  # monotonic time the run ended (finish())
         self.parent = os.getppid()
         self.seen_publishers = np.zeros(N, dtype=bool)
-        self.last_forces: np.ndarray | None = None  # realtime: last disturbance published
-        self.realtime_origin: float | None = None  # realtime: monotonic time of the leader's step 0
         self.poses_topic = topics.poses_topic(namespace)
         self.poses_pub = self.node.create_publisher(PoseArray, self.poses_topic, topics.poses_qos())
         advertise(self.poses_topic, POSES_TYPE, topics.poses_qos())
-        self.latest_position = np.array(c.initial_state()[0], dtype=float)
-        self.pose_positions: dict[int, np.ndarray] = {}  # lockstep: step -> the vehicles' positions at a pose step
-        self.clock_ns = 0  # lockstep: the simulation clock, as last published on /clock
+        # where each of the scheduler's messages goes: (publisher, topic) by channel, a disturbance's by vehicle
+        self.outputs: dict[Channel, list[tuple[Any, str]]] = {
+            Channel.CLOCK: [(self.clock_pub, topics.CLOCK_TOPIC)],
+            Channel.LEADER: [(self.leader_pub, self.leader_topic)],
+            Channel.POSES: [(self.poses_pub, self.poses_topic)],
+            Channel.DISTURBANCE: [(None, ""), *zip(self.disturbance_pubs, self.disturbance_topics, strict=True)],
+        }
         if self.realtime:  # lockstep poses go out as steps complete, at POSES_RATE_HZ of simulated time
             self.node.create_timer(1.0 / POSES_RATE_HZ, self.publish_latest_poses)
         self.node.create_timer(0.5, self.watch)
-        self.inputs_started = False
         self.start_timer = self.node.create_timer(MATCH_POLL, self.start_inputs_when_matched)
         if self.realtime:
             self.node.create_timer(c.dt, self.realtime_tick)
 
     # ------------------------------------------------------------------ output
 
+    @property
+    def inputs_started(self) -> bool:
+        return self.scheduler.inputs_started
+
+    @property
+    def complete(self) -> int:
+        """Every vehicle has reported every step up to this one."""
+        return self.scheduler.complete
+
     def now_ns(self) -> int:
         """The run's clock: simulated time in lockstep (as on /clock), the wall clock in realtime mode."""
-        return time.time_ns() if self.realtime else self.clock_ns
+        return self.scheduler.now_ns()
+
+    def send(self, messages: list[Send]) -> None:
+        """Record and publish the scheduler's messages."""
+        for channel, index, stamp_ns, data in messages:
+            publisher, topic = self.outputs[channel][index]
+            self._send(publisher, topic, data, stamp_ns)
 
     def _send(self, publisher: Any, topic: str, msg: Any, stamp_ns: int) -> None:
         """Serialize once, record at ``stamp_ns``, publish the same bytes."""
@@ -272,95 +279,24 @@ class Supervisor:
         second platoon's supervisor started before discovery showed it the other supervisor (2 of 4 tries). Its own
         vehicles' step 0 (this run's ID) comes only once they are up, by when discovery has shown the other one.
         """
-        if self.step_counts[0] < self.config.params.N:
+        if not self.scheduler.all_reported_start:
             return
         if self.status is None and self.another_platoon_unexplained():
             return
         if self.status is None and not self.unmatched():
             self.start_timer.cancel()
-            self.inputs_started = True
-            if not self.realtime:
-                self.publish_inputs()
-
-    def _publish_leader(self, k: int) -> None:
-        """/clock and the leader's state of step k, serialized by the run's codecs (as the vehicles send theirs).
-
-        No rclpy message objects: building and serializing two of them took a tenth of the recorder's time.
-        """
-        if not self.realtime:
-            self.clock_ns = round(k * self.config.dt * 1e9)
-        stamp = self.now_ns()
-        position, velocity, acceleration = self.leader_states[k].tolist()
-        self._send(self.clock_pub, topics.CLOCK_TOPIC, encode_clock(stamp), stamp)
-        state = self.codec.encode(stamp, 0, k, (position, velocity, acceleration, 0.0, 0.0, 0.0))
-        self._send(self.leader_pub, self.leader_topic, state, stamp)
-
-    def _publish_disturbances(self, first: int, forces: np.ndarray) -> None:
-        for index, step, last, force in disturbance_segments(forces, first):
-            stamp = self.now_ns() if self.realtime else round(step * self.config.dt * 1e9)  # the time of its first step
-            data = self.disturbance_codec.encode(stamp, index, step, last, force)
-            self._send(self.disturbance_pubs[index - 1], self.disturbance_topics[index - 1], data, stamp)
-        self.disturbance_until = first + forces.shape[0] - 1
-
-    def publish_inputs(self) -> None:
-        """Lockstep flow control: publish every input the window allows."""
-        if not self.inputs_started:
-            return
-        c = self.config
-        K = c.num_steps
-        profile = c.disturbance
-        while self.next_input <= K and self.next_input <= self.complete + c.window:
-            k = self.next_input
-            if k < K and k > self.disturbance_until:
-                if profile.state_dependent:
-                    if k > self.complete:
-                        return  # needs every vehicle's state at step k
-                    errors = self.velocity_error.pop(k)
-                    forces = profile.forces(k, lambda: errors)  # noqa: B023 - called right here
-                    self._publish_disturbances(k, forces[None, :])
-                else:
-                    end = self.contract.disturbance_block(k, K, state_dependent=False)
-                    self._publish_disturbances(k, np.array([profile.forces(j) for j in range(k, end)]))
-            self._publish_leader(k)
-            self.next_input += 1
-
-    def publish_poses(self, stamp_ns: int, leader_position: float, positions: np.ndarray) -> None:
-        """The platoon for viewers (RViz, Foxglove): leader first, x along the lane (REP 103), frame "platoon"."""
-        stamps = np.array([stamp_ns], dtype=np.int64)
-        data = encode_poses(stamps, np.concatenate(([leader_position], positions))[None, :])[0].tobytes()
-        self._send(self.poses_pub, self.poses_topic, data, stamp_ns)
+            self.send(self.scheduler.start())
 
     def publish_latest_poses(self) -> None:
         """Realtime: the newest positions, at POSES_RATE_HZ of the wall clock."""
         if self.status is None:
-            self.publish_poses(self.now_ns(), float(self.leader_states[max(self.next_input - 1, 0), 0]), self.latest_position)
-
-    def publish_completed_poses(self, first: int, last: int) -> None:
-        """Lockstep: the poses of the steps in [first, last] every vehicle has now reached, on the simulation clock."""
-        dt = self.config.dt
-        for k in range(max(first, 0), last + 1):  # mostly one step: plain Python beats building arrays
-            if is_pose_step(k, dt):
-                self.publish_poses(round(k * dt * 1e9), float(self.leader_states[k, 0]), self.pose_positions.pop(k))
+            self.send([self.scheduler.latest_poses()])
 
     def realtime_tick(self) -> None:
-        """Realtime: leader and disturbances follow the wall clock; a late tick catches up every step it missed."""
-        c = self.config
-        if self.status is not None or not self.inputs_started:
-            return
-        now = time.monotonic()
-        if self.realtime_origin is None:
-            self.realtime_origin = now
-        due = min(int((now - self.realtime_origin) / c.dt + 1e-6), c.num_steps)
-        while self.next_input <= due:
-            k = self.next_input
-            if k < c.num_steps:
-                forces = c.disturbance.forces(k, lambda: self.latest_velocity - self.leader_states[k, 1])  # noqa: B023
-                if self.last_forces is None or np.any(forces != self.last_forces):
-                    self._publish_disturbances(k, forces[None, :])
-                    self.last_forces = forces
-            self._publish_leader(k)
-            self.next_input += 1
-        self._check_completed()
+        """Realtime: leader and disturbances follow the wall clock."""
+        if self.status is None:
+            self.send(self.scheduler.realtime_due(time.monotonic()))
+            self._check_completed()
 
     # ------------------------------------------------------------------ input
 
@@ -374,50 +310,22 @@ class Supervisor:
         """Record every message on a state topic; act only on this run's well-formed, in-sequence ones."""
         if self.bag.closed:
             return
-        i = index - 1
-        state = self.codec.decode(data) if self.codec.belongs(data) else None
-        in_sequence = state is not None and state[1] == self.last_step[i] + 1 and state[1] <= self.config.num_steps
+        receipt = self.scheduler.receive(index, data)
         # an in-sequence state at the time of its step; anything else when it came, on the run's clock
-        self._record(topic, data, round(state[1] * self.config.dt * 1e9) if state is not None and in_sequence else None)
+        self._record(topic, data, receipt.stamp_ns)
         if self.status is not None:
             return
-        if state is None:
-            return self._reject(f"a {len(data)}-byte message on {topic} that is not a state of run {self.config.run_id!r}")
-        sender, step, position, velocity = state
-        if sender != index or not (math.isfinite(position) and math.isfinite(velocity)):
-            return self._reject(f"a state on {topic} claiming vehicle {sender} step {step} (position {position}, velocity {velocity})")
-        if not self.realtime and not in_sequence:
-            return self._reject(f"step {step} of vehicle {index} after step {self.last_step[i]} (duplicate or out of sequence)")
-        self.last_step[i] = step
-        k = min(step, self.config.num_steps)
-        if not abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT:
-            return self.finish(
-                "diverged", f"states diverged: vehicle {index} at step {step} has position {position:.3g} m (unstable settings?)"
-            )
-        self.latest_velocity[i] = velocity
-        self.latest_position[i] = position
-        if not self.realtime:
-            if self.config.disturbance.state_dependent:
-                errors = self.velocity_error.setdefault(step, np.zeros(self.config.params.N))
-                errors[i] = velocity - self.leader_states[k, 1]
-            if is_pose_step(k, self.config.dt):
-                self.pose_positions.setdefault(k, np.zeros(self.config.params.N))[i] = position
-        self.step_counts[k] += 1
-        if k != self.complete + 1 or self.step_counts[k] < self.config.params.N:
-            return
-        before = self.complete
-        while self.step_counts[self.complete + 1] >= self.config.params.N:
-            self.complete += 1
-        if not self.realtime:
-            self.publish_completed_poses(before + 1, self.complete)
-            self.publish_inputs()
+        if receipt.rejection is not None:
+            return self._reject(f"{receipt.rejection} on {topic}")
+        self.send(self.scheduler.accept(receipt))
+        if self.scheduler.diverged is not None:
+            return self.finish("diverged", self.scheduler.diverged)
         if self.first_step_at is None and self.complete >= 1:
             self.first_step_at = time.monotonic()
         self._check_completed()
 
     def _check_completed(self) -> None:
-        """Completed once every vehicle and the leader have reached the last step."""
-        if self.complete >= self.config.num_steps and self.next_input > self.config.num_steps:
+        if self.scheduler.completed:
             self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
 
     @property
@@ -458,8 +366,10 @@ class Supervisor:
             alive = self.node.count_publishers(topic) > 0
             if alive:
                 self.seen_publishers[i] = True
-            elif self.seen_publishers[i] and self.last_step[i] < self.config.num_steps:
-                return self.finish("vehicle_lost", f"vehicle {i + 1} is not alive: its publisher is gone (last step {self.last_step[i]})")
+            elif self.seen_publishers[i] and self.scheduler.last_step[i] < self.config.num_steps:
+                return self.finish(
+                    "vehicle_lost", f"vehicle {i + 1} is not alive: its publisher is gone (last step {self.scheduler.last_step[i]})"
+                )
         limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
         if now - self.last_advance > limit:
             return self.finish("vehicle_lost", self.stall_message(limit, now))
@@ -473,18 +383,12 @@ class Supervisor:
         self.bag.maybe_write_metadata()
 
     def stall_message(self, limit: float, now: float) -> str:
-        """Who holds the platoon up, and, from its diagnostics, why: dead (silent) or waiting for an input."""
+        """Why the run stopped moving: discovery, or the lagging vehicle (see :func:`stall_diagnosis`)."""
         if not self.inputs_started:
             return f"the run could not start: in {limit:.0f} s discovery did not match {', '.join(self.unmatched())}"
-        lagging = int(np.argmin(self.last_step)) + 1
-        stalled = f"no step after {self.last_step[lagging - 1]} for {limit:.0f} s"
-        arrival, values = self.reports.get(f"{self.namespace}/vehicle_{lagging}", (-math.inf, {}))
-        # it reports once a second: a report since the platoon stopped, and a recent one, is a vehicle alive and stuck
-        # on an input; a report from before is no proof (a vehicle stopped just after it still has a fresh-looking one)
-        reported_since = arrival > self.last_advance + 0.5 and now - arrival <= 2.5
-        if reported_since and "waiting_for" in values:
-            return f"vehicle {lagging} is stalled: {stalled}; it is waiting for {values['waiting_for']}"
-        return f"vehicle {lagging} is not alive: {stalled}" + ("" if math.isinf(arrival) else f", nor a report for {now - arrival:.0f} s")
+        last_steps = self.scheduler.last_step
+        report = self.reports.get(f"{self.namespace}/vehicle_{int(np.argmin(last_steps)) + 1}")
+        return stall_diagnosis(last_steps, limit, report, self.last_advance, now)
 
     def launcher_gone(self, wait: float = 1.0) -> bool:
         """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""
