@@ -22,6 +22,9 @@ from platoon_core.bag import typestore
 from platoon_core.bagread import RecordedRun, read_run
 from platoon_nodes import middleware
 from tests.rosbag2_rules import rosbag2_violations
+from tests.scenarios import HETEROGENEOUS
+
+__all__ = ["HETEROGENEOUS"]  # most end-to-end tests take it from here
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
@@ -30,24 +33,6 @@ SCRIPTS = ROOT / "scripts"
 def run_script(name: str, *args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
     """Run scripts/<name> with the venv's interpreter; capture its output."""
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], capture_output=True, text=True, timeout=timeout)
-
-
-HETEROGENEOUS = [
-    "--N",
-    "5",
-    "--hp",
-    "0.4",
-    "--hd",
-    "0.1",
-    "--r",
-    "2,1.8,1.5,1.5,1",
-    "--a",
-    "1,2,1.5,1,0.5",
-    "--m",
-    "1,2,1.5,1,0.8",
-    "--spacing",
-    "5,6,5,7,6",
-]
 
 
 def children_of(pid: int) -> list[int]:

@@ -16,53 +16,17 @@ import pytest
 
 from platoon_core.bagread import RecordedRun, read_run
 from platoon_core.contract import DISTURBANCE_HORIZON
-from tests.helpers import HETEROGENEOUS, relative_error, run_script
+from tests.helpers import relative_error, run_script
+from tests.scenarios import HETEROGENEOUS, MOVING, SCENARIOS, SOURCE_FLAGS, STEPS, TIME_VARYING, TIMING, heterogeneous, scenario_flags
 
-TIMING = ["--dt", "0.02", "--duration", "3"]
-STEPS = 150
 assert STEPS > 2 * DISTURBANCE_HORIZON
-
-#: The recorded run that "bag:" cases are driven by (a reference run: a moving leader, noise on every vehicle).
-SOURCE = "bag:{source}"
-MOVING = "sine:speed=1,amplitude=0.5,frequency=0.3"
-
-#: (leader, disturbance): every leader kind with a non-trivial disturbance, every disturbance kind under a moving leader.
-SCENARIOS = {
-    "constant+pulse": ("constant:speed=2", "pulse:vehicle=2,force=1,start=0.2,width=0.5"),
-    "step+impulse": ("step:speed=1,initial=0.5,time=0.5", "impulse:vehicle=4,impulse=0.5,time=0.3"),
-    "ramp+step": ("ramp:accel=0.5,initial=1,start=0.5,end=1.5", "step:vehicle=3,force=-1,start=1"),
-    "sine+sine-one": (MOVING, "sine:vehicle=2,amplitude=1,frequency=1"),
-    "brake+sine-all": ("brake:speed=2,decel=2,time=0.5", "sine:vehicle=0,amplitude=0.5,frequency=2"),
-    "bag+noise": (SOURCE, "noise:vehicle=0,norm=2"),
-    "ramp+none": ("ramp:accel=1,initial=0,start=0,end=2", "none"),
-    "sine+worst": (MOVING, "worst:tf=1.5"),
-    "brake+gramian-worst": ("brake:speed=1,decel=1,time=1", "gramian-worst:tf=2"),
-    "sine+bag": (MOVING, SOURCE),
-}
-#: Disturbances that change from step to step: these also run with one process per vehicle.
-TIME_VARYING = ["sine+sine-one", "brake+sine-all", "bag+noise", "sine+worst", "brake+gramian-worst", "sine+bag"]
-
-
-def heterogeneous(N: int) -> list[str]:
-    """Parameters that differ from vehicle to vehicle (r decreasing along the string, as the paper assumes)."""
-    i = np.arange(N)
-
-    def listed(values: np.ndarray) -> str:
-        return ",".join(f"{v:.4g}" for v in values)
-
-    return [
-        *("--N", str(N), "--hp", "0.4", "--hd", "0.1"),
-        *("--r", listed(2.0 - i / N), "--a", listed(1.0 + 0.5 * np.sin(i))),
-        *("--m", listed(1.0 + 0.5 * np.cos(i)), "--spacing", listed(5.0 + (i % 3))),
-    ]
 
 
 @pytest.fixture(scope="module")
 def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A recorded run to drive "bag:" cases: a reference run of the same N, dt and length."""
     out = tmp_path_factory.mktemp("source")
-    flags = [*HETEROGENEOUS, *TIMING, "--leader", MOVING, "--disturbance", "noise:vehicle=0,norm=1", "--seed", "3"]
-    result = run_script("simulate.py", *flags, "--out", str(out), "--name", "src")
+    result = run_script("simulate.py", *SOURCE_FLAGS, "--out", str(out), "--name", "src")
     assert result.returncode == 0, result.stderr
     return out / "src"
 
@@ -84,11 +48,6 @@ def assert_conforms(ros: RecordedRun, ref: RecordedRun) -> None:
     assert ros.metadata["custom_data"]["rejected_messages"] == "0"
     for name in ref.states:
         assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
-
-
-def scenario_flags(case: str, source: Path) -> list[str]:
-    leader, disturbance = (text.format(source=source) for text in SCENARIOS[case])
-    return ["--leader", leader, "--disturbance", disturbance]
 
 
 @pytest.mark.parametrize("case", SCENARIOS)

@@ -1,0 +1,130 @@
+"""A whole lockstep run of the protocol in one Python process: the core's state machines, queues for DDS.
+
+Each (writer, reader) pair is a FIFO queue, as a reliable DDS topic is; which queue delivers next is a seeded
+random choice, so that one run is one of the interleavings the network may produce. The queues also measure
+the history each topic needs: the most samples a writer had published that its reader had not taken.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+from collections import defaultdict, deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from platoon_core.cdr import StateCodec
+from platoon_core.input_scheduler import Channel, InputScheduler, Send
+from platoon_core.run import RunConfig, add_run_arguments, config_from_args
+from platoon_core.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
+
+#: A reader: the scheduler (0) or vehicle i's predecessor, follower or disturbance input.
+Reader = tuple[int, str]
+
+
+def config_of(*flags: str, **extra: object) -> RunConfig:
+    """The run that ``spawn_platoon.py FLAGS`` would start."""
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    return config_from_args(parser.parse_args(list(flags)), **extra)
+
+
+@dataclass
+class ProtocolPlatoon:
+    """The supervisor's scheduler and every vehicle's stepper, wired as the graph wires their nodes."""
+
+    config: RunConfig
+    seed: int = 0
+    #: readers served only when no other reader has anything waiting: the slowest a reader can be
+    starved: frozenset[Reader] = frozenset()
+    rejections: list[str] = field(default_factory=list)
+    #: (writer topic, reader) -> the samples the writer published that the reader has not taken yet
+    queues: dict[tuple[str, Reader], deque[bytes]] = field(default_factory=lambda: defaultdict(deque))
+    #: the most samples ever waiting in one queue, by kind of topic ("state" or "disturbance")
+    most_waiting: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+    sent: list[Send] = field(default_factory=list)  # what the scheduler sent, in order
+
+    def __post_init__(self) -> None:
+        self.random = random.Random(self.seed)
+        self.scheduler = InputScheduler(self.config, wall_ns=lambda: 0)
+        self.vehicles = [
+            VehicleStepper(VehicleSettings.from_parameters(i, p), self.rejections.append)
+            for i, p in enumerate(vehicle_parameters(self.config), start=1)
+        ]
+        N, K = self.config.params.N, self.config.num_steps
+        self.codec = StateCodec(self.config.run_id)
+        self.recorded = np.full((K + 1, N + 1, 2), np.nan)  # what the recorder took: (step, vehicle) -> x, v
+
+    # ------------------------------------------------------------------ the graph
+
+    def _write(self, topic: str, readers: list[Reader], data: bytes) -> None:
+        for reader in readers:
+            queue = self.queues[topic, reader]
+            queue.append(data)
+            kind = "disturbance" if topic.startswith("d") else "state"
+            self.most_waiting[kind] = max(self.most_waiting[kind], len(queue))
+
+    def publish_state(self, index: int, data: bytes) -> None:
+        """Vehicle ``index``'s state goes to the recorder and to both neighbours."""
+        readers: list[Reader] = [(0, "state")]
+        if index < len(self.vehicles):
+            readers.append((index + 1, "predecessor"))
+        if index > 1:
+            readers.append((index - 1, "follower"))
+        self._write(f"s{index}", readers, data)
+
+    def send(self, messages: list[Send]) -> None:
+        """The scheduler's messages: the leader's state to vehicle 1, each disturbance to its vehicle."""
+        self.sent += messages
+        for message in messages:
+            if message.channel is Channel.LEADER:
+                step = self.codec.decode(message.data)[1]
+                assert step <= self.scheduler.complete + self.config.window, "the leader leads the slowest vehicle by at most window"
+                self._write("s0", [(1, "predecessor")], message.data)
+            elif message.channel is Channel.DISTURBANCE:
+                self._write(f"d{message.vehicle}", [(message.vehicle, "disturbance")], message.data)
+
+    def _deliver(self, topic: str, reader: Reader, data: bytes) -> None:
+        index, role = reader
+        if index == 0:
+            receipt = self.scheduler.receive(int(topic[1:]), data)
+            if receipt.rejection is not None:
+                self.rejections.append(receipt.rejection)
+                return
+            assert receipt.state is not None
+            _, step, position, velocity = receipt.state
+            self.recorded[step, receipt.index] = position, velocity
+            self.send(self.scheduler.accept(receipt))
+            return
+        vehicle = self.vehicles[index - 1]
+        feed: Callable[[bytes], list[tuple[int, bytes]]] = {
+            "predecessor": vehicle.on_predecessor,
+            "follower": vehicle.on_follower,
+            "disturbance": vehicle.on_disturbance,
+        }[role]
+        for _, state in feed(data):
+            self.publish_state(index, state)
+
+    # ------------------------------------------------------------------ the run
+
+    def run(self, max_deliveries: int = 10_000_000) -> None:
+        """Start every vehicle (in a random order), then deliver until nothing is left to deliver."""
+        for vehicle in self.random.sample(self.vehicles, len(self.vehicles)):
+            for _, state in vehicle.start():
+                self.publish_state(vehicle.settings.index, state)
+        for _ in range(max_deliveries):
+            if self.scheduler.all_reported_start and not self.scheduler.inputs_started:
+                self.send(self.scheduler.start())
+            waiting = [key for key, queue in self.queues.items() if queue]
+            if not waiting:
+                return
+            waiting = [key for key in waiting if key[1] not in self.starved] or waiting
+            topic, reader = self.random.choice(waiting)
+            self._deliver(topic, reader, self.queues[topic, reader].popleft())
+        raise AssertionError(f"still delivering after {max_deliveries} messages")
+
+    def states(self) -> tuple[np.ndarray, np.ndarray]:
+        """The followers' positions and velocities the recorder took, (K + 1, N) each."""
+        return self.recorded[:, 1:, 0], self.recorded[:, 1:, 1]
