@@ -1,0 +1,52 @@
+"""The supervisor's recorder: the run's bag, and its live Foxglove view when one is open."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from rclpy.qos import QoSProfile
+
+from platoon_core.bag import BagWriter
+from platoon_core.foxglove_layout import write_layout
+from platoon_nodes import topics
+from platoon_nodes.foxglove_bridge import FoxgloveBridge
+
+
+class Recorder:
+    """Every topic the run has, advertised once; every message written to the bag and forwarded to the view."""
+
+    def __init__(
+        self, directory: str | Path, custom: Mapping[str, str], num_vehicles: int, namespace: str, foxglove_port: int, sim_time: bool
+    ) -> None:
+        self.bag = BagWriter(directory)
+        self.bag.custom.update(custom)
+        write_layout(self.bag.directory, num_vehicles, namespace)
+        # in lockstep the live view runs on the simulation clock, as the bag does
+        self.bridge = FoxgloveBridge(foxglove_port, sim_time=sim_time) if foxglove_port else None
+
+    def advertise(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
+        self.bag.add_topic(topic, msgtype, topics.recorded_qos(qos))
+        if self.bridge is not None:
+            self.bridge.add_topic(topic, msgtype)
+
+    def write(self, topic: str, stamp_ns: int, data: bytes) -> str | None:
+        """Record ``data`` logged at ``stamp_ns``; what went wrong if the disk refused it."""
+        try:
+            self.bag.write(topic, stamp_ns, data)
+        except OSError as error:
+            return f"the recorder cannot write {self.bag.directory}: {error.strerror}"
+        if self.bridge is not None:
+            self.bridge.forward(topic, stamp_ns, data)
+        return None
+
+    @property
+    def closed(self) -> bool:
+        return self.bag.closed
+
+    def close(self, status: str, details: dict[str, Any]) -> None:
+        """Finish the bag with how the run ended, and close the view."""
+        self.bag.close(status, details)
+        if self.bridge is not None:
+            self.bridge.close()

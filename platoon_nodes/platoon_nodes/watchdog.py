@@ -1,0 +1,80 @@
+"""The supervisor's watch over a run: its launcher, its vehicles' publishers, its progress."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+
+import numpy as np
+from rclpy.node import Node
+
+from platoon_core.input_scheduler import InputScheduler, stall_diagnosis
+
+#: A node's latest diagnostics: when they arrived (monotonic) and their values.
+Report = tuple[float, dict[str, str]]
+
+
+class Watchdog:
+    """Why a run must end now, if it must: checked twice a second by the supervisor."""
+
+    def __init__(
+        self,
+        node: Node,
+        scheduler: InputScheduler,
+        state_topics: list[str],
+        reports: dict[str, Report],
+        unmatched: Callable[[], list[str]],
+        startup_timeout: float,
+        liveness_timeout: float,
+    ) -> None:
+        self.node = node
+        self.scheduler = scheduler
+        self.state_topics = state_topics
+        self.reports = reports
+        self.unmatched = unmatched
+        self.startup_timeout = startup_timeout
+        self.liveness_timeout = liveness_timeout
+        self.parent = os.getppid()
+        self.seen_publishers = np.zeros(len(state_topics), dtype=bool)
+        self.progress_min = -1
+        self.last_advance = time.monotonic()  # when the slowest vehicle last moved on
+
+    def launcher_gone(self, wait: float = 1.0) -> bool:
+        """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""
+        deadline = time.monotonic() + wait
+        while os.getppid() == self.parent:
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def check(self) -> tuple[str, str] | None:
+        """(status, message) of a run that must end now, or None."""
+        # first: a launcher killed outright takes its children with it, and their going is not the cause (seen once
+        # under load: a vehicle's publisher was gone before this check, and the run ended "vehicle_lost")
+        if self.launcher_gone(wait=0.0):
+            return "launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone"
+        now = time.monotonic()
+        slowest = self.scheduler.complete
+        if slowest > self.progress_min:
+            self.progress_min = slowest
+            self.last_advance = now
+        last_steps = self.scheduler.last_step
+        for i, topic in enumerate(self.state_topics):
+            if self.node.count_publishers(topic) > 0:
+                self.seen_publishers[i] = True
+            elif self.seen_publishers[i] and last_steps[i] < self.scheduler.config.num_steps:
+                return "vehicle_lost", f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
+        limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
+        if now - self.last_advance > limit:
+            return "vehicle_lost", self.stall_message(limit, now)
+        return None
+
+    def stall_message(self, limit: float, now: float) -> str:
+        """Why the run stopped moving: discovery, or the lagging vehicle (see :func:`stall_diagnosis`)."""
+        if not self.scheduler.inputs_started:
+            return f"the run could not start: in {limit:.0f} s discovery did not match {', '.join(self.unmatched())}"
+        last_steps = self.scheduler.last_step
+        report = self.reports.get(f"{self.node.get_namespace()}/vehicle_{int(np.argmin(last_steps)) + 1}")
+        return stall_diagnosis(last_steps, limit, report, self.last_advance, now)
