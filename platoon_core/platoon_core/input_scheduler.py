@@ -26,7 +26,7 @@ import numpy.typing as npt
 from platoon_core.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
 from platoon_core.contract import is_pose_step
 from platoon_core.params import FloatArray
-from platoon_core.run import RunConfig, disturbance_segments
+from platoon_core.run import Mode, RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
 
 
@@ -73,7 +73,7 @@ class InputScheduler:
     def __post_init__(self) -> None:
         c = self.config
         N, K = c.params.N, c.num_steps
-        self.realtime = c.mode == "realtime"
+        self.realtime = c.mode == Mode.REALTIME
         self.codec = StateCodec(c.run_id)
         self.disturbance_codec = DisturbanceCodec(c.run_id)
         self.leader_states = np.array([c.leader.state(k * c.dt) for k in range(K + 1)])

@@ -167,7 +167,3 @@ class PlatoonParams:
     def initial_positions(self, leader_position: float = 0.0) -> FloatArray:
         """Positions at equilibrium behind a leader at ``leader_position`` (Delta = 0)."""
         return leader_position - np.cumsum(self.spacing)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain types, for YAML, JSON and the config message."""
-        return {"N": self.N, "hp": self.hp, "hd": self.hd, **{k: getattr(self, k).tolist() for k in PER_VEHICLE}}

@@ -7,10 +7,11 @@ Both scripts parse the same flags into a :class:`RunConfig`, record the same
 from __future__ import annotations
 
 import argparse
+import enum
 import math
 import shutil
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -33,7 +34,15 @@ from platoon_core.scenarios import (
     parse_spec,
 )
 
-MODES = ("lockstep", "realtime")
+
+class Mode(enum.StrEnum):
+    """How a run keeps time: lockstep (deterministic, flow-controlled) or realtime (the wall clock)."""
+
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
+
+
+MODES = tuple(Mode)
 
 
 #: How a run ended (``custom_data.status`` of its bag) and the exit code that says so.
@@ -147,7 +156,7 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     )
     scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
     timing = parser.add_argument_group("timing")
-    timing.add_argument("--mode", default="lockstep", help="lockstep (deterministic, default) or realtime")
+    timing.add_argument("--mode", default=Mode.LOCKSTEP.value, help="lockstep (deterministic, default) or realtime")
     timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
     timing.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
     output = parser.add_argument_group("output")
@@ -172,7 +181,6 @@ class RunConfig:
     window: int = DEFAULT_WINDOW
     delay_ms: float = 0.0
     loss: float = 0.0
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def to_message_fields(self) -> dict[str, Any]:
         """Field values of platoon_msgs/PlatoonConfig (header excluded)."""
@@ -232,7 +240,7 @@ class RunConfig:
     @property
     def contract(self) -> StreamContract:
         """Flow-control window, disturbance horizon and history depths of this run's stream topics."""
-        return StreamContract(self.params.N, self.window, realtime_dt=self.dt if self.mode == "realtime" else None)
+        return StreamContract(self.params.N, self.window, realtime_dt=self.dt if self.mode == Mode.REALTIME else None)
 
     def disturbance_blocks(self) -> list[tuple[int, int]]:
         """The (first, end) blocks of steps whose disturbances the supervisor publishes together (lockstep)."""
@@ -258,8 +266,8 @@ def _per_vehicle(name: str, text: str | None) -> float | list[float] | None:
         raise ParameterError(name, f"must be a number or a comma list of numbers, got {text!r}") from error
 
 
-def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
-    """Check every flag; raise :class:`ParameterError` naming the bad one."""
+def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
+    """Check every flag; raise :class:`ParameterError` naming the bad one. ``fields`` sets other fields (the window)."""
     if args.N is not None:
         check_run_vehicles(args.N)  # before any per-vehicle array is made
     overrides = {"N": args.N, "hp": args.hp, "hd": args.hd, **{n: _per_vehicle(n, getattr(args, n)) for n in ("r", "a", "m", "spacing")}}
@@ -300,7 +308,7 @@ def config_from_args(args: argparse.Namespace, **extra: Any) -> RunConfig:
         seed=args.seed,
         run_id=uuid.uuid4().hex[:12],
         name=name,
-        **extra,
+        **fields,
     )
 
 

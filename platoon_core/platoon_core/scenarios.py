@@ -12,7 +12,6 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -330,8 +329,3 @@ def check_recorded(argument: str, source: str, dt: float, num_steps: int, N: int
         )
     if N is not None and N != inputs.N:
         raise ParameterError(argument, f"bag: the recorded run has N = {inputs.N}; its disturbances need --N {inputs.N}")
-
-
-def describe(profile: LeaderProfile | DisturbanceProfile) -> dict[str, Any]:
-    """JSON-friendly description."""
-    return {"kind": profile.spec.kind, **profile.spec.options}

@@ -26,7 +26,7 @@ from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.control import LocalGains, hold_step, local_control_force
 from platoon_core.params import ParameterError
-from platoon_core.run import RunConfig
+from platoon_core.run import MODES, Mode, RunConfig
 
 #: The vehicle node's parameters and their defaults (a params file or ``-p`` sets them; types as here).
 VEHICLE_PARAMETERS: dict[str, Any] = {
@@ -44,7 +44,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "initial_velocity": 0.0,
     "dt": 0.05,
     "num_steps": 600,
-    "mode": "lockstep",
+    "mode": Mode.LOCKSTEP.value,
     "run_id": "",
     "window": DEFAULT_WINDOW,
     "delay_ms": 0.0,
@@ -117,8 +117,8 @@ class VehicleSettings:
         for name in ("hp", "hd", "spacing", "spacing_follower", "initial_position", "initial_velocity"):
             if not math.isfinite(values[name]):
                 raise ParameterError(name, f"must be finite, got {values[name]}")
-        if values["mode"] not in ("lockstep", "realtime"):
-            raise ParameterError("mode", f"must be lockstep or realtime, got {values['mode']!r}")
+        if values["mode"] not in MODES:
+            raise ParameterError("mode", f"must be one of {', '.join(MODES)}, got {values['mode']!r}")
         if not 0 <= values["loss"] < 1:
             raise ParameterError("loss", f"must be in [0, 1), got {values['loss']}")
         num_vehicles = int(values["num_vehicles"])
@@ -142,7 +142,7 @@ class VehicleSettings:
             gains=gains,
             dt=float(values["dt"]),
             num_steps=int(values["num_steps"]),
-            realtime=values["mode"] == "realtime",
+            realtime=values["mode"] == Mode.REALTIME,
             run_id=str(values["run_id"]),
             window=int(values["window"]),
             initial_position=float(values["initial_position"]),

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from platoon_core.analysis import complete_prefix
 from platoon_core.bagread import BagError, read_run
 from platoon_core.metrics import diagnostic_totals, summary
 
@@ -20,16 +21,11 @@ def print_summary(bag: Path, wall: float) -> None:
         print(f"bag: {error}")
         return
     print(f"bag:          {bag}  ({run.status}, {sum(run.message_counts.values())} messages)")
-    trajectory = run.trajectory()
-    complete = ~(run.counts == 0).any(axis=0)
-    steps = int(complete.sum()) - 1
+    trajectory = complete_prefix(run.trajectory())  # a run stopped early: up to its last step every vehicle reached
+    steps = trajectory.num_steps
     if steps < 1:  # stopped before every vehicle had made one step: there is nothing to summarise
         print(f"steps:        0 of {run.config.num_steps} (no step completed)")
         return
-    keep = slice(0, steps + 1)
-    trajectory.position, trajectory.velocity = trajectory.position[keep], trajectory.velocity[keep]
-    trajectory.leader, trajectory.time = trajectory.leader[keep], trajectory.time[keep]
-    trajectory.force, trajectory.disturbance = trajectory.force[:steps], trajectory.disturbance[:steps]
     s = summary(trajectory)
     bound = "n/a" if not math.isfinite(s["energy_bound"]) else f"{s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'})"
     print(f"steps:        {steps} of {run.config.num_steps} (sim time {steps * run.config.dt:.2f} s)")

@@ -26,10 +26,10 @@ from rosgraph_msgs.msg import Clock
 
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE
 from platoon_core.cdr import FRAME_ID
-from platoon_core.contract import POSES_RATE_HZ
+from platoon_core.contract import DEFAULT_WINDOW, POSES_RATE_HZ
 from platoon_core.input_scheduler import Channel, InputScheduler, Send
 from platoon_core.params import ParameterError
-from platoon_core.run import EXIT, RunConfig
+from platoon_core.run import EXIT, Mode, RunConfig
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
@@ -47,7 +47,7 @@ PARAMETERS: dict[str, Any] = {
     "a": [1.0],
     "m": [1.0],
     "spacing": [0.0],
-    "mode": "lockstep",
+    "mode": Mode.LOCKSTEP.value,
     "dt": 0.05,
     "duration": 30.0,
     "num_steps": 600,
@@ -55,7 +55,7 @@ PARAMETERS: dict[str, Any] = {
     "disturbance": "none",
     "seed": 0,
     "run_id": "",
-    "window": 8,
+    "window": DEFAULT_WINDOW,
     "delay_ms": 0.0,
     "loss": 0.0,
     "bag": "",
@@ -73,7 +73,7 @@ class Supervisor:
         p = declare(self.node, PARAMETERS)
         self.config = c = RunConfig.from_message_fields(p)
         N, K = c.params.N, c.num_steps
-        self.realtime = c.mode == "realtime"
+        self.realtime = c.mode == Mode.REALTIME
         self.scheduler = InputScheduler(c)
         custom = {"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)}
         self.recorder = Recorder(p["bag"], custom, N, namespace, int(p["foxglove_port"]), sim_time=not self.realtime)

@@ -8,6 +8,7 @@ leave more unread samples on a topic than the stream contract's history bound.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -85,7 +86,7 @@ def test_every_scenario_equals_the_reference_in_any_delivery_order(source: Path,
 def test_any_window_keeps_the_backlog_within_the_history(source: Path, case: str, window: str) -> None:
     """A window longer than the run (200 > 150 steps), or a horizon longer than the window, loses nothing."""
     config = scenario(case, source)
-    config = RunConfig(**{**config.__dict__, "window": int(window)})
+    config = dataclasses.replace(config, window=int(window))
     platoon = ProtocolPlatoon(config, seed=7, starved=frozenset({(0, "state"), (5, "disturbance")}))
     platoon.run()
     assert_equals_reference(platoon)
