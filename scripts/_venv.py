@@ -1,10 +1,12 @@
-"""Re-execute a user script inside the project's .venv (imported first by each script)."""
+"""What every user script starts and ends with: the project's .venv, and a quiet end on a closed pipe."""
 
 from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import NoReturn
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = ROOT / ".venv"
@@ -19,3 +21,19 @@ def ensure_venv() -> None:
         sys.stderr.write(f"platoon is not set up yet: run `make setup` in {ROOT} (or `make demo`).\n")
         sys.exit(1)
     os.execv(str(python), [str(python), *sys.argv])
+
+
+#: The exit status of a tool whose output pipe was closed: 128 + SIGPIPE, as a shell tool's.
+BROKEN_PIPE = 141
+
+
+def exit_with(main: Callable[[], int]) -> NoReturn:
+    """``sys.exit(main())``, without a traceback when the reader of stdout has gone (``... | head``)."""
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # as Python's signal documentation advises: stdout to devnull, so that the flush at exit does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = BROKEN_PIPE
+    sys.exit(code)

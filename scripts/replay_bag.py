@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _venv import ensure_venv
+from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
 from platoon_nodes.replay import main  # noqa: E402
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_with(main)

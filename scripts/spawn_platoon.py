@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _venv import ensure_venv
+from _venv import ensure_venv, exit_with
 
 if __name__ == "__main__":
     launched = time.monotonic()  # the start-up time counts the launcher's own imports too
@@ -24,4 +24,4 @@ if __name__ == "__main__":
         from platoon_nodes.launch import main
     except KeyboardInterrupt:  # Ctrl-C while importing: nothing was started yet
         sys.exit(130)
-    sys.exit(main(launched=launched))
+    exit_with(lambda: main(launched=launched))

@@ -29,7 +29,7 @@ from queue import Queue
 from typing import Any, TypeVar
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _venv import ensure_venv
+from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
@@ -211,4 +211,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    exit_with(main)
