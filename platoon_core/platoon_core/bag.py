@@ -117,6 +117,16 @@ class Qos:
             "avoid_ros_namespace_conventions": False,
         }
 
+    @classmethod
+    def from_profile(cls, profile: Mapping[str, Any]) -> Qos:
+        """The inverse of :meth:`profile`, for a profile as rosbag2 recorded it (missing policies: their defaults)."""
+        return cls(
+            reliability=str(profile.get("reliability", "reliable")),
+            durability=str(profile.get("durability", "volatile")),
+            depth=int(profile.get("depth", 10) or 10),
+            history=str(profile.get("history", "keep_last")),
+        )
+
     def to_yaml(self) -> str:
         """The list of profiles as text, the form of an MCAP channel's ``offered_qos_profiles``."""
         return yaml.safe_dump([self.profile()], sort_keys=False)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import struct
 from collections import defaultdict
 from collections.abc import Iterator
@@ -22,6 +21,7 @@ from rosbags.serde import SerdeError
 
 from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, STATE_TYPE, load_yaml, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
+from platoon_core.graph_contract import vehicle_of_topic
 from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
 from platoon_core.run import RunConfig
 from platoon_core.simulate import Trajectory
@@ -98,14 +98,6 @@ class RecordedRun:
             disturbance=s["disturbance"][1:, 1:].T,
             spacing_error=s["spacing_error"][1:, 1:].T,
         )
-
-
-def topic_index(topic: str, N: int) -> int:
-    """The vehicle a state topic belongs to (0 = leader), or -1."""
-    if topic.endswith("/leader/state"):
-        return 0
-    match = re.search(r"/vehicle_(\d+)/state$", topic)
-    return int(match.group(1)) if match and 1 <= int(match.group(1)) <= N else -1
 
 
 class BagContents:
@@ -308,7 +300,7 @@ def read_run(directory: str | Path) -> RecordedRun:
     for channels, batch in contents.batches():
         if len(channels) != known:  # new channels: what each carries
             for channel in channels.values():  # a vehicle topic of another type is refused below, once read
-                vehicle_of[channel.id] = topic_index(channel.topic, N) if channel.schema == STATE_TYPE else -1
+                vehicle_of[channel.id] = vehicle_of_topic(channel.topic, N) if channel.schema == STATE_TYPE else -1
                 kept[channel.id] = channel.schema in KEPT_TYPES
             known = len(channels)
         counted = np.bincount(batch.channels)
@@ -327,7 +319,7 @@ def read_run(directory: str | Path) -> RecordedRun:
             raw[channels[int(batch.channels[i])].topic].append(batch.buffer[start : start + length].tobytes())
     _scatter(pending, dtype, K, states, counts)
     for topic, ty in contents.types.items():
-        if ty != STATE_TYPE and topic_index(topic, N) >= 0:
+        if ty != STATE_TYPE and vehicle_of_topic(topic, N) >= 0:
             raise BagError(f"{path}: {topic} holds {ty or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
     message_counts: dict[str, int] = defaultdict(int)
     for channel_id in np.flatnonzero(per_channel).tolist():
@@ -388,7 +380,7 @@ def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[
         for connection, _, data in reader.messages(connections=connections):
             msg: Any = reader.deserialize(data, connection.msgtype)
             i, k = int(msg.index), int(msg.step)
-            usable = msg.run_id == config.run_id and i == topic_index(connection.topic, N) and k <= K
+            usable = msg.run_id == config.run_id and i == vehicle_of_topic(connection.topic, N) and k <= K
             if not (usable and np.isfinite(msg.position) and np.isfinite(msg.velocity)):
                 continue
             counts[i, k] += 1

@@ -7,25 +7,23 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_core.bag import (
-    CONFIG_TYPE,
-    DIAGNOSTICS_DEPTH,
-    DIAGNOSTICS_TOPIC,
-    DIAGNOSTICS_TYPE,
-    DISTURBANCE_TYPE,
-    POSES_TYPE,
-    STATE_TYPE,
-    BagWriter,
-    Qos,
-    typestore,
-)
+from platoon_core.bag import CONFIG_TYPE, BagWriter, typestore
 from platoon_core.cdr import CLOCK_DTYPE, FRAME_ID, disturbance_dtype, empty, encode_poses, set_stamp, vehicle_state_dtype
 from platoon_core.contract import pose_steps
 from platoon_core.foxglove_layout import write_layout
+from platoon_core.graph_contract import (
+    CLOCK_TOPIC,
+    DEFAULT_NAMESPACE,
+    config_topic,
+    disturbance_topic,
+    poses_topic,
+    run_topics,
+    state_topic,
+)
 from platoon_core.run import RunConfig, segment_array
 from platoon_core.simulate import Trajectory
 
-NAMESPACE = "/platoon"
+NAMESPACE = DEFAULT_NAMESPACE
 
 
 def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes:
@@ -55,22 +53,13 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     the poses at POSES_RATE_HZ of simulated time.
     """
     N, K = config.params.N, trajectory.num_steps
-    contract = config.contract
-    states_qos = Qos(reliability="reliable", durability="transient_local", depth=contract.state_depth)
-    disturbances_qos = Qos(reliability="reliable", durability="transient_local", depth=contract.disturbance_depth)
     bag = BagWriter(directory)
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
     write_layout(bag.directory, N, NAMESPACE)
-    bag.add_topic(f"{NAMESPACE}/config", CONFIG_TYPE, Qos(durability="transient_local", depth=1))
-    bag.add_topic("/clock", "rosgraph_msgs/msg/Clock", Qos(depth=10))
-    bag.add_topic(f"{NAMESPACE}/leader/state", STATE_TYPE, states_qos)
-    for i in range(1, N + 1):
-        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/state", STATE_TYPE, states_qos)
-        bag.add_topic(f"{NAMESPACE}/vehicle_{i}/disturbance", DISTURBANCE_TYPE, disturbances_qos)
-    bag.add_topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, Qos(depth=DIAGNOSTICS_DEPTH))  # no node runs, none reports
-    bag.add_topic(f"{NAMESPACE}/poses", POSES_TYPE, Qos(depth=1))
+    for topic in run_topics(config.contract, NAMESPACE):  # /diagnostics too, though no node runs to report
+        bag.add_topic(*topic)
     times = np.round(trajectory.time * 1e9).astype(np.int64)
-    bag.write(f"{NAMESPACE}/config", 0, serialize_config(config, 0, time.time_ns()))
+    bag.write(config_topic(NAMESPACE), 0, serialize_config(config, 0, time.time_ns()))
 
     states = empty(vehicle_state_dtype(len(config.run_id.encode())), (K + 1) * (N + 1), config.run_id).reshape(K + 1, N + 1)
     states["index"] = np.arange(N + 1)[None, :]
@@ -87,10 +76,10 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     set_stamp(clock, times)
     pose_at = pose_steps(config.dt, 0, K)
     poses = encode_poses(times[pose_at], states["position"][pose_at])
-    state_topics = [f"{NAMESPACE}/leader/state"] + [f"{NAMESPACE}/vehicle_{i}/state" for i in range(1, N + 1)]
+    state_topics = [state_topic(i, NAMESPACE) for i in range(N + 1)]
     state_channels = np.array([bag.channel(topic) for topic in state_topics])
-    clock_channel, poses_channel = bag.channel("/clock"), bag.channel(f"{NAMESPACE}/poses")
-    disturbance_channels = np.array([bag.channel(f"{NAMESPACE}/vehicle_{i}/disturbance") for i in range(1, N + 1)])
+    clock_channel, poses_channel = bag.channel(CLOCK_TOPIC), bag.channel(poses_topic(NAMESPACE))
+    disturbance_channels = np.array([bag.channel(disturbance_topic(i, NAMESPACE)) for i in range(1, N + 1)])
 
     blocks = dict(config.disturbance_blocks())
     dist_dtype = disturbance_dtype(len(config.run_id.encode()))

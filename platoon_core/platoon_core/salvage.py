@@ -20,16 +20,7 @@ from platoon_core.bagread import BagContents, bag_file, offered_profiles, read_m
 
 def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:
     """Per topic, the QoS recorded in metadata.yaml."""
-    result = {}
-    for topic in recorded_topics(metadata):
-        profile = (offered_profiles(topic) or [{}])[0]
-        result[str(topic.get("name"))] = Qos(
-            reliability=profile.get("reliability", "reliable"),
-            durability=profile.get("durability", "volatile"),
-            depth=int(profile.get("depth", 10) or 10),
-            history=profile.get("history", "keep_last"),
-        )
-    return result
+    return {str(topic.get("name")): Qos.from_profile((offered_profiles(topic) or [{}])[0]) for topic in recorded_topics(metadata)}
 
 
 def salvage(directory: str | Path, status: str, message: str) -> int:

@@ -12,25 +12,25 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 
-from platoon_core.bag import DIAGNOSTICS_DEPTH, DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE
+from platoon_core.bag import DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE
 from platoon_core.cdr import FRAME_ID
+from platoon_core.graph_contract import DIAGNOSTICS_QOS
+from platoon_nodes.topics import profile
 
 TOPIC = DIAGNOSTICS_TOPIC
 TYPE = DIAGNOSTICS_TYPE
 
 
-def qos(depth: int = DIAGNOSTICS_DEPTH) -> QoSProfile:
-    """Reliable, volatile, depth 10: what diagnostic_updater and its aggregators use.
+def qos() -> QoSProfile:
+    """The contract's /diagnostics QoS (reliable, volatile, depth 10, as diagnostic_updater's).
 
     A reader's history is shared by every writer of the topic: the recorder, which hears all N vehicles at
     once (their final reports come in one burst) and anyone else on the domain, reads with KEEP_ALL
     (:func:`platoon_nodes.topics.guarded`).
     """
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
-    )
+    return profile(DIAGNOSTICS_QOS)
 
 
 def status_array(name: str, run_id: str, message: str, values: Mapping[str, object], warn: bool, stamp: object) -> DiagnosticArray:

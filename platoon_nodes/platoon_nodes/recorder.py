@@ -6,11 +6,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from rclpy.qos import QoSProfile
-
 from platoon_core.bag import BagWriter
 from platoon_core.foxglove_layout import write_layout
-from platoon_nodes import topics
+from platoon_core.graph_contract import Topic
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 
 
@@ -26,10 +24,10 @@ class Recorder:
         # in lockstep the live view runs on the simulation clock, as the bag does
         self.bridge = FoxgloveBridge(foxglove_port, sim_time=sim_time) if foxglove_port else None
 
-    def advertise(self, topic: str, msgtype: str, qos: QoSProfile) -> None:
-        self.bag.add_topic(topic, msgtype, topics.recorded_qos(qos))
+    def advertise(self, topic: Topic) -> None:
+        self.bag.add_topic(topic.name, topic.msgtype, topic.qos)
         if self.bridge is not None:
-            self.bridge.add_topic(topic, msgtype)
+            self.bridge.add_topic(topic.name, topic.msgtype)
 
     def write(self, topic: str, stamp_ns: int, data: bytes) -> str | None:
         """Record ``data`` logged at ``stamp_ns``; what went wrong if the disk refused it."""

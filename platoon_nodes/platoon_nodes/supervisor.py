@@ -24,9 +24,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE
 from platoon_core.cdr import FRAME_ID
 from platoon_core.contract import DEFAULT_WINDOW, POSES_RATE_HZ
+from platoon_core.graph_contract import run_topics
 from platoon_core.input_scheduler import Channel, InputScheduler, Send
 from platoon_core.params import ParameterError
 from platoon_core.run import EXIT, Mode, RunConfig
@@ -87,31 +87,25 @@ class Supervisor:
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
         self.reports: dict[str, Report] = {}  # node name -> its latest diagnostics
 
-        states_qos = topics.stream_qos(c.contract.state_depth)
-        disturbances_qos = topics.stream_qos(c.contract.disturbance_depth)
+        # every topic of the run is recorded: the contract's list, the same the reference bag writer uses
+        self.graph = {topic.name: topic for topic in run_topics(c.contract, namespace)}
+        for topic in self.graph.values():
+            self.recorder.advertise(topic)
         self.config_topic = topics.config_topic(namespace)
-        self.config_pub = self.publish_to(PlatoonConfig, CONFIG_TYPE, self.config_topic, topics.config_qos())
+        self.config_pub = self.publisher(PlatoonConfig, self.config_topic)
         # another supervisor's latched config says another platoon shares this namespace and domain
         self.rivals = Rivals(self.node, self.config_topic)
-        self.node.create_subscription(PlatoonConfig, self.config_topic, self.on_config, topics.guarded(topics.config_qos()), raw=True)
-        clock_pub = self.publish_to(Clock, "rosgraph_msgs/msg/Clock", topics.CLOCK_TOPIC, topics.clock_qos())
-        self.leader_pub = self.publish_to(VehicleState, STATE_TYPE, topics.state_topic(0, namespace), states_qos)
-        self.disturbance_pubs, self.state_subscriptions = [], []
-        for i in range(1, N + 1):
-            topic = topics.state_topic(i, namespace)
-            self.recorder.advertise(topic, STATE_TYPE, states_qos)
-            self.disturbance_pubs.append(
-                self.publish_to(Disturbance, DISTURBANCE_TYPE, topics.disturbance_topic(i, namespace), disturbances_qos)
-            )
-            callback = self._state_callback(i, topic)
-            self.state_subscriptions.append(
-                self.node.create_subscription(VehicleState, topic, callback, topics.guarded(states_qos), raw=True)
-            )
-        self.recorder.advertise(diagnostics.TOPIC, diagnostics.TYPE, diagnostics.qos())
-        # KEEP_ALL: at depth 10 the burst of N = 30 final reports lost some, and a flood of garbage evicts them all
-        reports_qos = topics.guarded(diagnostics.qos())
-        self.node.create_subscription(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics, reports_qos, raw=True)
-        poses_pub = self.publish_to(PoseArray, POSES_TYPE, topics.poses_topic(namespace), topics.poses_qos())
+        self.subscribe(PlatoonConfig, self.config_topic, self.on_config)
+        clock_pub = self.publisher(Clock, topics.CLOCK_TOPIC)
+        self.leader_pub = self.publisher(VehicleState, topics.state_topic(0, namespace))
+        self.disturbance_pubs = [self.publisher(Disturbance, topics.disturbance_topic(i, namespace)) for i in range(1, N + 1)]
+        state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
+        self.state_subscriptions = [
+            self.subscribe(VehicleState, topic, self._state_callback(i, topic)) for i, topic in enumerate(state_topics, start=1)
+        ]
+        # KEEP_ALL (guarded): at depth 10 the burst of N = 30 final reports lost some, and a flood of garbage evicts them all
+        self.subscribe(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics)
+        poses_pub = self.publisher(PoseArray, topics.poses_topic(namespace))
         # where each of the scheduler's messages goes, by channel (a disturbance's by vehicle, from 1)
         # (the topic's name kept beside its publisher: Publisher.topic_name is a call into rcl)
         self.outputs: dict[Channel, list[tuple[Any, str]]] = {
@@ -123,7 +117,6 @@ class Supervisor:
                 (Channel.DISTURBANCE, [self.leader_pub, *self.disturbance_pubs]),  # by vehicle, from 1 (0 is unused)
             )
         }
-        state_topics = [sub.topic_name for sub in self.state_subscriptions]
         self.watchdog = Watchdog(
             self.node, self.scheduler, state_topics, self.reports, self.unmatched, float(p["startup_timeout"]), float(p["liveness_timeout"])
         )
@@ -133,10 +126,13 @@ class Supervisor:
             self.node.create_timer(1.0 / POSES_RATE_HZ, self.publish_latest_poses)
             self.node.create_timer(c.dt, self.realtime_tick)
 
-    def publish_to(self, msg_class: Any, msgtype: str, topic: str, qos: Any) -> Any:
-        """A publisher of ``topic``, whose messages are recorded too."""
-        self.recorder.advertise(topic, msgtype, qos)
-        return self.node.create_publisher(msg_class, topic, qos)
+    def publisher(self, msg_class: Any, topic: str) -> Any:
+        """A publisher of one of the run's topics, with the contract's QoS."""
+        return self.node.create_publisher(msg_class, topic, topics.profile(self.graph[topic].qos))
+
+    def subscribe(self, msg_class: Any, topic: str, callback: Any) -> Any:
+        """A raw subscription to one of the run's topics: the contract's QoS, read with KEEP_ALL (topics.guarded)."""
+        return self.node.create_subscription(msg_class, topic, callback, topics.guarded(topics.profile(self.graph[topic].qos)), raw=True)
 
     # ------------------------------------------------------------------ output
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from platoon_core.bagread import read_metadata, read_run, recorded_topics
+from platoon_core.bagread import offered_profiles, read_metadata, read_run, recorded_topics
 from tests.helpers import (
     HETEROGENEOUS,
     alive,
@@ -56,9 +56,10 @@ def test_lockstep_run_equals_the_reference_simulator(tmp_path: Path, processes: 
     assert assert_readable_by_rosbags_and_mcap(tmp_path / "ros") == sum(ros.message_counts.values())
     for bag in (tmp_path / "ros", tmp_path / "ref"):
         assert_one_time_base(bag)
-    assert read_metadata(tmp_path / "ros")["topics_with_message_count"] and {
-        t["name"]: t["type"] for t in recorded_topics(read_metadata(tmp_path / "ros"))
-    } == {t["name"]: t["type"] for t in recorded_topics(read_metadata(tmp_path / "ref"))}, "the reference records the network's topics"
+    network, reference_topics = (
+        [(t["name"], t["type"], offered_profiles(t)) for t in recorded_topics(read_metadata(tmp_path / name))] for name in ("ros", "ref")
+    )
+    assert network and network == reference_topics, "the reference records the network's topics, in its order, with its QoS"
 
 
 def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> None:
