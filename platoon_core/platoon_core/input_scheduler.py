@@ -18,16 +18,42 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from platoon_core.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
-from platoon_core.contract import is_pose_step
+from platoon_core.contract import DEFAULT_WINDOW, is_pose_step
 from platoon_core.params import FloatArray
 from platoon_core.run import Mode, RunConfig, disturbance_segments
 from platoon_core.simulate import DIVERGENCE_LIMIT
+
+#: The supervisor node's parameters and their defaults: the run's recorded config, where to record, how long to wait.
+SUPERVISOR_PARAMETERS: dict[str, Any] = {
+    "num_vehicles": 1,
+    "hp": 0.0,
+    "hd": 0.0,
+    "r": [1.0],
+    "a": [1.0],
+    "m": [1.0],
+    "spacing": [0.0],
+    "mode": Mode.LOCKSTEP.value,
+    "dt": 0.05,
+    "duration": 30.0,
+    "num_steps": 600,
+    "leader": "step:speed=1",
+    "disturbance": "none",
+    "seed": 0,
+    "run_id": "",
+    "window": DEFAULT_WINDOW,
+    "delay_ms": 0.0,
+    "loss": 0.0,
+    "bag": "",
+    "liveness_timeout": 10.0,
+    "startup_timeout": 120.0,
+    "foxglove_port": 0,  # > 0: serve the run live to Foxglove on localhost at this port
+}
 
 
 class Channel(enum.Enum):

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import math
 import shutil
 import sys
@@ -25,10 +24,11 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from platoon_core.cdr import FRAME_ID
-from platoon_core.contract import DEFAULT_WINDOW, POSES_RATE_HZ
+from platoon_core.contract import POSES_RATE_HZ
 from platoon_core.graph_contract import run_topics
-from platoon_core.input_scheduler import Channel, InputScheduler, Send
+from platoon_core.input_scheduler import SUPERVISOR_PARAMETERS, Channel, InputScheduler, Send
 from platoon_core.params import ParameterError
+from platoon_core.progress import ProgressMeter
 from platoon_core.run import EXIT, Mode, RunConfig
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
@@ -39,38 +39,13 @@ from platoon_nodes.rejections import Rejections
 from platoon_nodes.rivals import Rivals
 from platoon_nodes.watchdog import Report, Watchdog
 
-PARAMETERS: dict[str, Any] = {
-    "num_vehicles": 1,
-    "hp": 0.0,
-    "hd": 0.0,
-    "r": [1.0],
-    "a": [1.0],
-    "m": [1.0],
-    "spacing": [0.0],
-    "mode": Mode.LOCKSTEP.value,
-    "dt": 0.05,
-    "duration": 30.0,
-    "num_steps": 600,
-    "leader": "step:speed=1",
-    "disturbance": "none",
-    "seed": 0,
-    "run_id": "",
-    "window": DEFAULT_WINDOW,
-    "delay_ms": 0.0,
-    "loss": 0.0,
-    "bag": "",
-    "liveness_timeout": 10.0,
-    "startup_timeout": 120.0,
-    "foxglove_port": 0,  # > 0: serve the run live to Foxglove on localhost at this port
-}
-
 
 class Supervisor:
     """Leader, disturbances, /clock, liveness, divergence and the recorder of one run."""
 
     def __init__(self, namespace: str = topics.DEFAULT_NAMESPACE) -> None:
         self.node = lean_node("supervisor", namespace)
-        p = declare(self.node, PARAMETERS)
+        p = declare(self.node, SUPERVISOR_PARAMETERS)
         self.config = c = RunConfig.from_message_fields(p)
         N, K = c.params.N, c.num_steps
         self.realtime = c.mode == Mode.REALTIME
@@ -81,9 +56,7 @@ class Supervisor:
         self._reject = Rejections(self.node.get_logger())
         self.status: str | None = None
         self.message = ""
-        self.started = time.monotonic()
-        self.first_step_at: float | None = None  # monotonic time when every vehicle had reported step 1
-        self.ended_at = math.inf  # monotonic time the run ended (finish())
+        self.progress = ProgressMeter(K, c.dt)
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
         self.reports: dict[str, Report] = {}  # node name -> its latest diagnostics
 
@@ -245,8 +218,7 @@ class Supervisor:
         self.send(self.scheduler.accept(receipt))
         if self.scheduler.diverged is not None:
             return self.finish("diverged", self.scheduler.diverged)
-        if self.first_step_at is None and self.complete >= 1:
-            self.first_step_at = time.monotonic()
+        self.progress.reached(self.complete)
         self._check_completed()
 
     def _check_completed(self) -> None:
@@ -291,32 +263,17 @@ class Supervisor:
         self.bag.maybe_write_metadata()
 
     def report_progress(self, final: bool = False) -> None:
-        c = self.config
-        elapsed = time.monotonic() - self.started
-        done = max(self.complete, 0)
-        line: dict[str, Any] = {
-            "step": done,
-            "num_steps": c.num_steps,
-            "sim_time": done * c.dt,
-            "wall_time": elapsed,
-            "steps_per_s": done / elapsed if elapsed > 0 else 0.0,
-        }
-        if final:
-            line.update(status=self.status, message=self.message, messages=self.bag.message_count)
-            if self.first_step_at is not None:
-                running = self.ended_at - self.first_step_at  # the run, not the wait for its final reports
-                line["first_step_monotonic"] = self.first_step_at
-                line["running_steps_per_s"] = (done - 1) / running if running > 0 else 0.0
+        """A progress line for the launcher (see platoon_core.progress)."""
+        ending = {"status": self.status, "message": self.message, "messages": self.bag.message_count} if final else None
         with contextlib.suppress(BrokenPipeError, ValueError):  # the launcher reading this is gone; the bag tells
-            print(json.dumps(line), flush=True)
+            print(self.progress.line(self.complete, ending), flush=True)
 
     def finish(self, status: str, message: str, drain: float = 0.0) -> None:
         """End the run; keep recording diagnostics for up to ``drain`` seconds, then close."""
         if self.status is not None:
             return
         self.status, self.message = status, message
-        self.ended_at = time.monotonic()
-        self.drain_until = self.ended_at + drain
+        self.drain_until = self.progress.end() + drain
         if not drain:
             self.close()
 
