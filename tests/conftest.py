@@ -9,6 +9,7 @@ import os
 import sys
 from pathlib import Path
 
+import pytest
 from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,3 +24,12 @@ PYTHON = sys.executable
 settings.register_profile("ci", derandomize=True, database=None)
 if os.environ.get("CI") and not os.environ.get("PLATOON_FUZZ_SCALE"):
     settings.load_profile("ci")
+
+#: Suites that start real processes and talk over DDS: marked slow, so that `pytest -m "not slow"` runs the rest.
+END_TO_END = ("nodes", "faults", "scripts")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if Path(item.path).relative_to(ROOT / "tests").parts[0] in END_TO_END:
+            item.add_marker(pytest.mark.slow)
