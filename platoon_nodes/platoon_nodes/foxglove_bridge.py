@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Iterable
 from typing import Any
 
 from platoon_core.bag import typestore
@@ -42,35 +43,36 @@ def check_port(port: int | None) -> str | None:
 
 
 class FoxgloveBridge:
-    """A Foxglove WebSocket server with one channel per forwarded topic.
+    """A Foxglove WebSocket server with one channel per forwarded topic, every channel made before it listens.
+
+    A channel made while a client connects was sometimes never advertised to it (foxglove-sdk; under CPU load,
+    about one test run in eight waited for ever for /platoon/poses), so the server starts only once every
+    channel exists, and a client is sent them all in its first advertisement.
 
     With ``sim_time``, the server has Foxglove's Time capability and broadcasts
     every /clock message as its time, so a lockstep run plays on its simulation
     clock (Foxglove otherwise uses the wall clock as "now").
     """
 
-    def __init__(self, port: int = DEFAULT_PORT, name: str = "platoon", sim_time: bool = False) -> None:
+    def __init__(self, port: int, topics: Iterable[tuple[str, str]], name: str = "platoon", sim_time: bool = False) -> None:
+        """Serve ``topics`` ((name, message type) pairs) on localhost at ``port``."""
         from foxglove.websocket import Capability
 
         import foxglove  # only when a live view is asked for: it costs start-up time otherwise
 
-        self._foxglove = foxglove
         self.sim_time = sim_time
+        self.channels: dict[str, Any] = {}
+        for topic, msgtype in topics:
+            definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+            schema = foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+            self.channels.setdefault(topic, foxglove.Channel(topic, schema=schema, message_encoding="cdr"))
         capabilities = [Capability.Time] if sim_time else []
         self.server = foxglove.start_server(name=name, host="127.0.0.1", port=port, capabilities=capabilities)
-        self.channels: dict[str, Any] = {}
         self._time_sent = -math.inf
 
     @property
     def port(self) -> int:
         return int(self.server.port)
-
-    def add_topic(self, topic: str, msgtype: str) -> None:
-        if topic in self.channels:
-            return
-        definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
-        schema = self._foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
-        self.channels[topic] = self._foxglove.Channel(topic, schema=schema, message_encoding="cdr")
 
     def time(self, time_ns: int) -> None:
         """With ``sim_time``: tell the clients the time is ``time_ns`` (at most every TIME_PERIOD s of wall time)."""

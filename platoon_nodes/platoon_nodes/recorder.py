@@ -13,21 +13,26 @@ from platoon_nodes.foxglove_bridge import FoxgloveBridge
 
 
 class Recorder:
-    """Every topic the run has, advertised once; every message written to the bag and forwarded to the view."""
+    """Every topic the run has, advertised at once; every message written to the bag and forwarded to the view."""
 
     def __init__(
-        self, directory: str | Path, custom: Mapping[str, str], num_vehicles: int, namespace: str, foxglove_port: int, sim_time: bool
+        self,
+        directory: str | Path,
+        custom: Mapping[str, str],
+        topics: list[Topic],
+        layout: tuple[int, str],
+        foxglove_port: int,
+        sim_time: bool,
     ) -> None:
+        """A bag of ``topics`` in ``directory``; ``layout`` is the (N, namespace) the Foxglove layout file shows."""
         self.bag = BagWriter(directory)
         self.bag.custom.update(custom)
-        write_layout(self.bag.directory, num_vehicles, namespace)
+        for topic in topics:
+            self.bag.add_topic(topic.name, topic.msgtype, topic.qos)
+        write_layout(self.bag.directory, *layout)
         # in lockstep the live view runs on the simulation clock, as the bag does
-        self.bridge = FoxgloveBridge(foxglove_port, sim_time=sim_time) if foxglove_port else None
-
-    def advertise(self, topic: Topic) -> None:
-        self.bag.add_topic(topic.name, topic.msgtype, topic.qos)
-        if self.bridge is not None:
-            self.bridge.add_topic(topic.name, topic.msgtype)
+        served = [(topic.name, topic.msgtype) for topic in topics]
+        self.bridge = FoxgloveBridge(foxglove_port, served, sim_time=sim_time) if foxglove_port else None
 
     def write(self, topic: str, stamp_ns: int, data: bytes) -> str | None:
         """Record ``data`` logged at ``stamp_ns``; what went wrong if the disk refused it."""

@@ -77,10 +77,8 @@ class Player:
         }
         self.clock = self.node.create_publisher(Clock, topics.CLOCK_TOPIC, topics.clock_qos()) if args.clock else None
         # the live view plays on the bag's clock, whatever --clock says: its plots use the header stamps, which are the log times
-        self.bridge = FoxgloveBridge(args.foxglove, sim_time=True) if args.foxglove else None
-        for name, info in plan.topics.items():
-            if self.bridge is not None:
-                self.bridge.add_topic(name, info.msgtype)
+        served = [(name, info.msgtype) for name, info in plan.topics.items()]
+        self.bridge = FoxgloveBridge(args.foxglove, served, sim_time=True) if args.foxglove else None
         self.paused = threading.Event()
         if args.start_paused:
             self.paused.set()

@@ -51,7 +51,9 @@ class Supervisor:
         self.realtime = c.mode == Mode.REALTIME
         self.scheduler = InputScheduler(c)
         custom = {"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)}
-        self.recorder = Recorder(p["bag"], custom, N, namespace, int(p["foxglove_port"]), sim_time=not self.realtime)
+        # every topic of the run is recorded: the contract's list, the same the reference bag writer uses
+        self.graph = {topic.name: topic for topic in run_topics(c.contract, namespace)}
+        self.recorder = Recorder(p["bag"], custom, list(self.graph.values()), (N, namespace), int(p["foxglove_port"]), not self.realtime)
         self.bag = self.recorder.bag
         self._reject = Rejections(self.node.get_logger())
         self.status: str | None = None
@@ -60,10 +62,6 @@ class Supervisor:
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
         self.reports: dict[str, Report] = {}  # node name -> its latest diagnostics
 
-        # every topic of the run is recorded: the contract's list, the same the reference bag writer uses
-        self.graph = {topic.name: topic for topic in run_topics(c.contract, namespace)}
-        for topic in self.graph.values():
-            self.recorder.advertise(topic)
         self.config_topic = topics.config_topic(namespace)
         self.config_pub = self.publisher(PlatoonConfig, self.config_topic)
         # another supervisor's latched config says another platoon shares this namespace and domain

@@ -46,7 +46,9 @@ async def first_poses(port: int) -> tuple[dict[str, Any], list[str], bytes, list
         channels: dict[str, Any] = {}
         capabilities: list[str] = []
         times: list[int] = []
+        deadline = time.monotonic() + 60  # time frames keep coming: without a deadline, a lost advertisement hangs here
         while "/platoon/poses" not in channels:
+            assert time.monotonic() < deadline, f"no advertisement of /platoon/poses in 60 s, only of {sorted(channels)}"
             frame = await asyncio.wait_for(ws.recv(), 30)
             if isinstance(frame, bytes):
                 continue
@@ -56,7 +58,9 @@ async def first_poses(port: int) -> tuple[dict[str, Any], list[str], bytes, list
             if message["op"] == "advertise":
                 channels.update({c["topic"]: c for c in message["channels"]})
         await ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channels["/platoon/poses"]["id"]}]}))
+        deadline = time.monotonic() + 60
         while True:
+            assert time.monotonic() < deadline, f"no poses in 60 s after subscribing ({len(times)} time frames)"
             frame = await asyncio.wait_for(ws.recv(), 30)
             if isinstance(frame, bytes) and frame[0] == 2:  # time: opcode, timestamp [ns]
                 times.append(struct.unpack_from("<Q", frame, 1)[0])
