@@ -95,7 +95,7 @@ class ProtocolPlatoon:
                 return
             assert receipt.state is not None
             _, step, position, velocity = receipt.state
-            self.recorded[step, receipt.index] = position, velocity
+            self.recorded[step, receipt.vehicle] = position, velocity
             self.send(self.scheduler.accept(receipt))
             return
         vehicle = self.vehicles[index - 1]

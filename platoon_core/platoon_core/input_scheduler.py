@@ -74,15 +74,15 @@ class Send(NamedTuple):
     data: bytes
 
 
-@dataclass(frozen=True)
-class Receipt:
-    """What a message on vehicle ``index``'s state topic is to the run.
+class Receipt(NamedTuple):
+    """What a message on a vehicle's state topic (vehicle ``vehicle``'s) is to the run.
 
     ``stamp_ns`` is the time to log it at: its step's time if it is this run's next state of that vehicle,
-    None (when it came) for anything else. ``rejection`` says why it is not used, if it is not.
+    None (when it came) for anything else. ``rejection`` says why it is not used, if it is not. (A named
+    tuple, as :class:`Send`: one is made for every state the recorder receives.)
     """
 
-    index: int
+    vehicle: int
     state: tuple[int, int, float, float] | None
     stamp_ns: int | None
     rejection: str | None
@@ -144,12 +144,12 @@ class InputScheduler:
     def accept(self, receipt: Receipt) -> list[Send]:
         """Take a state :meth:`receive` found good; what the steps it completes let out."""
         assert receipt.state is not None and receipt.rejection is None, "accept() takes good states only"
-        c, i = self.config, receipt.index - 1
+        c, i = self.config, receipt.vehicle - 1
         _, step, position, velocity = receipt.state
         self.last_step[i] = step
         k = min(step, c.num_steps)
         if not abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT:
-            self.diverged = f"states diverged: vehicle {receipt.index} at step {step} has position {position:.3g} m (unstable settings?)"
+            self.diverged = f"states diverged: vehicle {receipt.vehicle} at step {step} has position {position:.3g} m (unstable settings?)"
             return []
         self.latest_velocity[i] = velocity
         self.latest_position[i] = position

@@ -23,8 +23,6 @@ from platoon_core.graph_contract import (
 from platoon_core.run import RunConfig, segment_array
 from platoon_core.simulate import Trajectory
 
-NAMESPACE = DEFAULT_NAMESPACE
-
 
 def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes:
     """The run's PlatoonConfig, stamped ``stamp_ns`` on the run's clock, started at ``started_ns`` (wall clock)."""
@@ -55,11 +53,11 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     N, K = config.params.N, trajectory.num_steps
     bag = BagWriter(directory)
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
-    write_layout(bag.directory, N, NAMESPACE)
-    for topic in run_topics(config.contract, NAMESPACE):  # /diagnostics too, though no node runs to report
+    write_layout(bag.directory, N, DEFAULT_NAMESPACE)
+    for topic in run_topics(config.contract, DEFAULT_NAMESPACE):  # /diagnostics too, though no node runs to report
         bag.add_topic(*topic)
     times = np.round(trajectory.time * 1e9).astype(np.int64)
-    bag.write(config_topic(NAMESPACE), 0, serialize_config(config, 0, time.time_ns()))
+    bag.write(config_topic(DEFAULT_NAMESPACE), 0, serialize_config(config, 0, time.time_ns()))
 
     states = empty(vehicle_state_dtype(len(config.run_id.encode())), (K + 1) * (N + 1), config.run_id).reshape(K + 1, N + 1)
     states["index"] = np.arange(N + 1)[None, :]
@@ -76,10 +74,10 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     set_stamp(clock, times)
     pose_at = pose_steps(config.dt, 0, K)
     poses = encode_poses(times[pose_at], states["position"][pose_at])
-    state_topics = [state_topic(i, NAMESPACE) for i in range(N + 1)]
+    state_topics = [state_topic(i, DEFAULT_NAMESPACE) for i in range(N + 1)]
     state_channels = np.array([bag.channel(topic) for topic in state_topics])
-    clock_channel, poses_channel = bag.channel(CLOCK_TOPIC), bag.channel(poses_topic(NAMESPACE))
-    disturbance_channels = np.array([bag.channel(disturbance_topic(i, NAMESPACE)) for i in range(1, N + 1)])
+    clock_channel, poses_channel = bag.channel(CLOCK_TOPIC), bag.channel(poses_topic(DEFAULT_NAMESPACE))
+    disturbance_channels = np.array([bag.channel(disturbance_topic(i, DEFAULT_NAMESPACE)) for i in range(1, N + 1)])
 
     blocks = dict(config.disturbance_blocks())
     dist_dtype = disturbance_dtype(len(config.run_id.encode()))

@@ -13,6 +13,7 @@ last force held as an actuator would, so that step k stays the k-th period of th
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 import random
@@ -60,22 +61,9 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     positions, velocities = config.initial_state()
     parameters = []
     for index in range(1, p.N + 1):
-        g = LocalGains.of_vehicle(p, index)
-        parameters.append(
-            {
-                **common,
-                "num_vehicles": p.N,
-                "r": g.r,
-                "a": g.a,
-                "m": g.m,
-                "spacing": g.spacing,
-                "r_follower": g.r_follower,
-                "a_follower": g.a_follower,
-                "spacing_follower": g.spacing_follower,
-                "initial_position": float(positions[index - 1]),
-                "initial_velocity": float(velocities[index - 1]),
-            }
-        )
+        gains = dataclasses.asdict(LocalGains.of_vehicle(p, index))  # hp and hd as in common, the rest its own
+        initial = {"initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1])}
+        parameters.append({**common, "num_vehicles": p.N, **gains, **initial})
     return parameters
 
 

@@ -61,11 +61,13 @@ class FoxgloveBridge:
         import foxglove  # only when a live view is asked for: it costs start-up time otherwise
 
         self.sim_time = sim_time
+        schemas: dict[str, Any] = {}  # by message type: N vehicles' states share one
         self.channels: dict[str, Any] = {}
-        for topic, msgtype in topics:
-            definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
-            schema = foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
-            self.channels.setdefault(topic, foxglove.Channel(topic, schema=schema, message_encoding="cdr"))
+        for topic, msgtype in dict(topics).items():
+            if msgtype not in schemas:
+                definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+                schemas[msgtype] = foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+            self.channels[topic] = foxglove.Channel(topic, schema=schemas[msgtype], message_encoding="cdr")
         capabilities = [Capability.Time] if sim_time else []
         self.server = foxglove.start_server(name=name, host="127.0.0.1", port=port, capabilities=capabilities)
         self._time_sent = -math.inf

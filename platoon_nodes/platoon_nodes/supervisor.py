@@ -77,17 +77,11 @@ class Supervisor:
         # KEEP_ALL (guarded): at depth 10 the burst of N = 30 final reports lost some, and a flood of garbage evicts them all
         self.subscribe(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics)
         poses_pub = self.publisher(PoseArray, topics.poses_topic(namespace))
-        # where each of the scheduler's messages goes, by channel (a disturbance's by vehicle, from 1)
+        # where each of the scheduler's messages goes, by (channel, vehicle): the vehicle is 0 but for disturbances
         # (the topic's name kept beside its publisher: Publisher.topic_name is a call into rcl)
-        self.outputs: dict[Channel, list[tuple[Any, str]]] = {
-            channel: [(pub, pub.topic_name) for pub in pubs]
-            for channel, pubs in (
-                (Channel.CLOCK, [clock_pub]),
-                (Channel.LEADER, [self.leader_pub]),
-                (Channel.POSES, [poses_pub]),
-                (Channel.DISTURBANCE, [self.leader_pub, *self.disturbance_pubs]),  # by vehicle, from 1 (0 is unused)
-            )
-        }
+        routes = {(Channel.CLOCK, 0): clock_pub, (Channel.LEADER, 0): self.leader_pub, (Channel.POSES, 0): poses_pub}
+        routes.update({(Channel.DISTURBANCE, i): pub for i, pub in enumerate(self.disturbance_pubs, start=1)})
+        self.outputs: dict[tuple[Channel, int], tuple[Any, str]] = {key: (pub, pub.topic_name) for key, pub in routes.items()}
         self.watchdog = Watchdog(
             self.node, self.scheduler, state_topics, self.reports, self.unmatched, float(p["startup_timeout"]), float(p["liveness_timeout"])
         )
@@ -115,7 +109,7 @@ class Supervisor:
     def send(self, messages: list[Send]) -> None:
         """Record and publish the scheduler's messages."""
         for channel, vehicle, stamp_ns, data in messages:
-            publisher, topic = self.outputs[channel][vehicle]
+            publisher, topic = self.outputs[channel, vehicle]
             self._send(publisher, topic, data, stamp_ns)
 
     def _send(self, publisher: Any, topic: str, data: bytes, stamp_ns: int) -> None:

@@ -47,18 +47,14 @@ class VehicleNode:
         qos = topics.stream_qos(contract.state_depth)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
         # each input and the subscription whose matched writers say if anyone sends it
-        self.subscriptions = {
-            Input.PREDECESSOR: self._subscribe(topics.state_topic(index - 1, namespace), self.stepper.on_predecessor, qos)
-        }
+        inputs = [(Input.PREDECESSOR, VehicleState, topics.state_topic(index - 1, namespace), self.stepper.on_predecessor, qos)]
         if not settings.is_last:
-            self.subscriptions[Input.FOLLOWER] = self._subscribe(topics.state_topic(index + 1, namespace), self.stepper.on_follower, qos)
-        self.subscriptions[Input.DISTURBANCE] = self.node.create_subscription(
-            Disturbance,
-            topics.disturbance_topic(index, namespace),
-            self._feeding(self.stepper.on_disturbance),
-            topics.guarded(topics.stream_qos(contract.disturbance_depth)),
-            raw=True,
+            inputs.append((Input.FOLLOWER, VehicleState, topics.state_topic(index + 1, namespace), self.stepper.on_follower, qos))
+        disturbance_qos = topics.stream_qos(contract.disturbance_depth)
+        inputs.append(
+            (Input.DISTURBANCE, Disturbance, topics.disturbance_topic(index, namespace), self.stepper.on_disturbance, disturbance_qos)
         )
+        self.subscriptions = {what: self._subscribe(*how) for what, *how in inputs}
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
@@ -66,11 +62,9 @@ class VehicleNode:
         if settings.realtime:
             self.node.create_timer(settings.dt, lambda: self.send(self.stepper.on_period()))
 
-    def _subscribe(self, topic: str, feed: Callable[[bytes], list[Outgoing]], qos: Any) -> Any:
-        return self.node.create_subscription(VehicleState, topic, self._feeding(feed), topics.guarded(qos), raw=True)
-
-    def _feeding(self, feed: Callable[[bytes], list[Outgoing]]) -> Callable[[bytes], None]:
-        return lambda data: self.send(feed(data))
+    def _subscribe(self, msg_class: Any, topic: str, feed: Callable[[bytes], list[Outgoing]], qos: Any) -> Any:
+        """A raw, KEEP_ALL (topics.guarded) subscription whose bytes go to ``feed``; what it returns is published."""
+        return self.node.create_subscription(msg_class, topic, lambda data: self.send(feed(data)), topics.guarded(qos), raw=True)
 
     def send(self, states: list[Outgoing]) -> None:
         """Publish the stepper's states; the final report goes out before the final state, which ends the run."""
