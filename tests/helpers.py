@@ -70,6 +70,17 @@ def relative_error(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.nanmax(np.abs(a - b) / scale))
 
 
+def assert_equals_reference(bag: Path, *flags: str) -> RecordedRun:
+    """The network's run in ``bag`` recorded every step once and equals simulate.py's run of the same ``flags``."""
+    reference = run_script("simulate.py", *flags, "--out", str(bag.parent), "--name", f"{bag.name}-reference")
+    assert reference.returncode == 0, reference.stderr
+    run, ref = read_run(bag), read_run(bag.parent / f"{bag.name}-reference")
+    assert (run.counts == 1).all(), "every step of every vehicle (and of the leader) exactly once"
+    for name in run.states:
+        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
+    return run
+
+
 def start_spawn(out: Path, name: str, *flags: str) -> subprocess.Popen[str]:
     """spawn_platoon.py in the background, recording to out/name."""
     return subprocess.Popen(
@@ -196,10 +207,4 @@ def held_run(tmp_path: Path, flags: list[str], attacker: list[str], ready: Calla
                 process.wait()
     assert last.returncode == 0, last.stdout + last.stderr
     assert victim.returncode == 0, out + err
-    reference = run_script("simulate.py", *flags, "--out", str(tmp_path), "--name", "ref")
-    assert reference.returncode == 0, reference.stderr
-    run, ref = read_run(tmp_path / "victim"), read_run(tmp_path / "ref")
-    assert (run.counts == 1).all(), "no genuine state was lost or pushed out"
-    for name in run.states:
-        assert relative_error(run.states[name], ref.states[name]) <= 1e-9, name
-    return run, out
+    return assert_equals_reference(tmp_path / "victim", *flags), out

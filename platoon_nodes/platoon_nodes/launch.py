@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import ctypes
 import dataclasses
+import importlib
 import json
 import math
 import os
@@ -15,8 +16,9 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, NamedTuple, cast
 
 import yaml
 
@@ -29,7 +31,9 @@ from platoon_core.paths import check_output_file, claim_run_directory, release_r
 from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 from platoon_core.vehicle_stepper import vehicle_parameters
-from platoon_nodes import foxglove_bridge, middleware, topics
+from platoon_nodes import discovery, foxglove_bridge, middleware, topics
+from platoon_nodes.discovery import Discovery, DiscoveryServer
+from platoon_nodes.forked import ForkedProcess
 from platoon_nodes.lean import FULL_NODES
 from platoon_nodes.process import parse_indices
 
@@ -38,8 +42,14 @@ NAMESPACE = re.compile(r"(/[A-Za-z][A-Za-z0-9_]*)+")
 
 #: Vehicle nodes one launcher starts: each costs ~0.3 s to create and ~2 MiB; 1000 already take minutes to start.
 MAX_NETWORK_VEHICLES = 1000
-#: Participants a LOCALHOST discovery reaches (measured: 32, with margin for the supervisor).
-LOCALHOST_PARTICIPANTS = 31
+
+
+class Layout(NamedTuple):
+    """Where a run's vehicles go: the indices this launcher starts, over how many processes, found how."""
+
+    indices: list[int]
+    processes: int
+    discovery: Discovery
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,6 +59,7 @@ def build_parser() -> argparse.ArgumentParser:
     layout.add_argument("--processes", type=int, default=None, help="processes the vehicles are spread over (1..N; default min(N, 2))")
     layout.add_argument("--vehicles", default=None, metavar="A-B", help="start only these vehicles (for several hosts)")
     layout.add_argument("--no-supervisor", action="store_true", help="start no supervisor (another host runs it)")
+    layout.add_argument("--discovery", type=Discovery, choices=list(Discovery), default=Discovery.AUTO, help=discovery.HELP)
     layout.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: the environment's, else 0)")
     layout.add_argument(
         "--window", type=int, default=DEFAULT_WINDOW, help=f"lockstep flow-control window in steps (default {DEFAULT_WINDOW})"
@@ -87,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
+def check_layout(args: argparse.Namespace, N: int) -> Layout:
     if N > MAX_NETWORK_VEHICLES:
         raise ParameterError("N", f"the distributed platoon starts at most {MAX_NETWORK_VEHICLES} vehicle nodes; simulate.py runs larger N")
     indices = parse_indices(args.vehicles) if args.vehicles else list(range(1, N + 1))
@@ -96,8 +107,8 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
     processes = args.processes if args.processes is not None else min(len(indices), 2)
     if not 1 <= processes <= len(indices):
         raise ParameterError("processes", f"must be in 1..{len(indices)} (the vehicles started), got {processes}")
-    if os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST" and processes + 1 > LOCALHOST_PARTICIPANTS:
-        raise ParameterError("processes", f"LOCALHOST discovery reaches about 32 processes; use at most {LOCALHOST_PARTICIPANTS - 1}")
+    whole_run = not args.no_supervisor and args.vehicles is None
+    found_by = discovery.choose(args.discovery, processes, os.environ, whole_run)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ParameterError("domain-id", f"must be in 0..232, got {args.domain_id}")
     if not 1 <= args.window <= 10_000:
@@ -115,7 +126,7 @@ def check_layout(args: argparse.Namespace, N: int) -> tuple[list[int], int]:
         raise ParameterError("foxglove", problem)
     if not NAMESPACE.fullmatch(args.namespace):
         raise ParameterError("namespace", f"must be an absolute ROS namespace such as /platoon, got {args.namespace!r}")
-    return indices, processes
+    return Layout(indices, processes, found_by)
 
 
 def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, Any]:
@@ -230,6 +241,24 @@ class Progress:
             sys.stderr.write("\n")
 
 
+def start_node(executable: str, arguments: list[str], env: dict[str, str], fork: bool) -> subprocess.Popen[str] | ForkedProcess:
+    """A process running ``executable`` of platoon_nodes: a new interpreter, or forked from this one.
+
+    Forked where it was measured to matter: over a discovery server, 30 vehicle processes reached their first
+    step in 5.5 s forked and 19.1 s as new interpreters (each spends ~0.9 s of CPU importing before its node
+    exists; BENCHMARKS.md). With LOCALHOST discovery, which bounds that start-up, the two were alike (9.7 and
+    9.8 s), and a new interpreter keeps ``ps`` and ``/proc`` showing the node's own command and environment.
+    """
+    if not fork:
+        command = [sys.executable, "-m", f"platoon_nodes.{executable}", *arguments]
+        return subprocess.Popen(command, env=env, start_new_session=True, preexec_fn=die_with_parent, text=True)
+    # imported here, not at the top: --help and --write-params do not pay for rclpy (0.3 s)
+    module = importlib.import_module(f"platoon_nodes.{executable}")
+    main = cast(Callable[[list[str]], int], module.main)
+    name = " ".join([executable, *arguments[1:2]])  # "vehicle 3-5"
+    return ForkedProcess(main, [executable, *arguments], env, die_with_parent, name)
+
+
 def die_with_parent() -> None:
     """In a child, before exec: get SIGTERM when the launcher dies, even by SIGKILL (Linux prctl)."""
     libc = ctypes.CDLL(None, use_errno=True)
@@ -281,7 +310,7 @@ def salvage_bag(bag: Path, code: int, interrupted: bool) -> dict[str, Any]:
     return {"status": status, "message": f"{message} ({kept} messages)"}
 
 
-def stop_processes(processes: list[subprocess.Popen[Any]], grace: float = 5.0) -> None:
+def stop_processes(processes: Sequence[subprocess.Popen[Any] | ForkedProcess], grace: float = 5.0) -> None:
     """SIGTERM, then SIGKILL what is still there after ``grace`` seconds.
 
     SIGTERM rather than SIGINT: a node handles both alike once it runs, and a
@@ -306,7 +335,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss)
-        indices, processes = check_layout(args, config.params.N)
+        indices, processes, found_by = check_layout(args, config.params.N)
         if args.run_id is not None:
             config = dataclasses.replace(config, run_id=args.run_id)
     except ParameterError as error:
@@ -339,7 +368,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     python = sys.executable
 
     started = time.monotonic() if launched is None else launched
-    children: list[subprocess.Popen[Any]] = []
+    children: list[subprocess.Popen[str] | ForkedProcess] = []
     supervisor: subprocess.Popen[str] | None = None
     progress = Progress(args.quiet)
     interrupted: list[int] = []
@@ -352,9 +381,27 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     code = 130  # what a Ctrl-C before anything started leaves
+    server = DiscoveryServer(preexec_fn=die_with_parent) if found_by == Discovery.SERVER else None
+    server_failure: str | None = None
+    if server is not None:
+        env = server.client_environment(env)
     try:
         plan = launch_plan(args.namespace, indices, processes, supervisor=not args.no_supervisor)
         supervisor_arguments = plan.pop(0)[1] if not args.no_supervisor else []
+        # The vehicle processes first: they may be forked, and a fork must come before this process starts a thread.
+        for executable, arguments in plan:
+            if interrupted:
+                break
+            children.append(start_node(executable, [*arguments, *ros_args], env, fork=server is not None))
+        if server is not None and not interrupted:
+            try:
+                server.start(os.environ)  # the user's Fast DDS settings, not the clients'
+            except RuntimeError as error:
+                server_failure = str(error)
+                return EXIT["error"]
+            if not args.quiet:
+                hint = f"{server.inspect_hint()} scripts/topic.py list"
+                print(f"discovery: a Fast DDS discovery server at {server.address} (to inspect: {hint})", file=sys.stderr)
         if not args.no_supervisor and not interrupted:
             supervisor = subprocess.Popen(
                 [python, "-m", "platoon_nodes.supervisor", *supervisor_arguments, *ros_args],
@@ -366,17 +413,6 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
             )
             reader = threading.Thread(target=progress.follow, args=(supervisor.stdout,), daemon=True)
             reader.start()
-        for executable, arguments in plan:
-            if interrupted:
-                break
-            children.append(
-                subprocess.Popen(
-                    [python, "-m", f"platoon_nodes.{executable}", *arguments, *ros_args],
-                    env=env,
-                    start_new_session=True,
-                    preexec_fn=die_with_parent,
-                )
-            )
         if interrupted and supervisor is not None:
             supervisor.send_signal(signal.SIGTERM)  # the signal came while it was being started: on_signal missed it
         if supervisor is not None:
@@ -387,7 +423,11 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
                 time.sleep(0.2)
             code = 130 if interrupted else max((c.returncode or 0) for c in children)
     finally:
-        stop_processes(([supervisor] if supervisor is not None else []) + children)
+        stop_processes([*([supervisor] if supervisor is not None else []), *children])
+        if server is not None:
+            server.stop()  # after the nodes: a node still running would lose its discovery and stall
+        if server_failure is not None:
+            print(f"spawn_platoon.py: error: {server_failure}", file=sys.stderr)
         workdir.cleanup()
         if not args.no_supervisor:
             release_run_directory(bag)

@@ -9,6 +9,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.task import Future
+from rclpy.timer import Timer
 
 from platoon_core.params import ParameterError
 
@@ -28,6 +29,28 @@ def parse_indices(text: str) -> list[int]:
 
 #: How often a node checks, before it sends its first data, whether discovery has matched its endpoints [s].
 MATCH_POLL = 0.02
+#: The longest interval a vehicle's check backs off to [s] (see :func:`poll_until`).
+MATCH_POLL_MAX = 0.25
+
+
+def poll_until(node: Node, ready: Callable[[], bool]) -> Timer:
+    """Call ``ready`` on ``node``'s executor until it returns True: first every MATCH_POLL, then ever less often.
+
+    Each unmatched check grows the interval by half, up to MATCH_POLL_MAX. A fixed 20 ms poll cost every
+    waiting vehicle process about 2 % of a core (the rmw match counts and the executor's dispatch of the
+    callback); 100 processes on 2 cores then used the whole machine while waiting for discovery, and starved
+    the discovery they waited for (measured with py-spy: no run of 100 processes started in 10 min).
+    """
+    timer: Timer
+
+    def poll() -> None:
+        if ready():
+            timer.cancel()
+        else:
+            timer.timer_period_ns = min(int(timer.timer_period_ns * 1.5), int(MATCH_POLL_MAX * 1e9))
+
+    timer = node.create_timer(MATCH_POLL, poll)
+    return timer
 
 
 class Stop:

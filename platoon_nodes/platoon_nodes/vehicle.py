@@ -24,10 +24,10 @@ from rclpy.signals import SignalHandlerOptions
 
 from platoon_core.params import ParameterError
 from platoon_core.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
-from platoon_msgs.msg import Disturbance, VehicleState
+from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import MATCH_POLL, Stop, parse_indices, spin_until_shutdown
+from platoon_nodes.process import Stop, parse_indices, poll_until, spin_until_shutdown
 from platoon_nodes.rejections import Rejections
 
 #: How long a process whose vehicles are all finished waits for the supervisor to end the run [s].
@@ -58,7 +58,7 @@ class VehicleNode:
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
-        self.start_timer = self.node.create_timer(MATCH_POLL, self.start_when_matched)
+        poll_until(self.node, self.start_when_matched)
         if settings.realtime:
             self.node.create_timer(settings.dt, lambda: self.send(self.stepper.on_period()))
 
@@ -93,10 +93,12 @@ class VehicleNode:
         missing += [f"a writer of {sub.topic_name}" for sub in self.subscriptions.values() if sub.get_publisher_count() == 0]
         return missing
 
-    def start_when_matched(self) -> None:
-        if not self.unmatched():
-            self.start_timer.cancel()
-            self.send(self.stepper.start())
+    def start_when_matched(self) -> bool:
+        """Send step 0 once every endpoint is matched; whether it went."""
+        if self.unmatched():
+            return False
+        self.send(self.stepper.start())
+        return True
 
     def report(self) -> None:
         """Publish this vehicle's diagnostics (once a second, and once more at the last step)."""
@@ -166,14 +168,20 @@ def main(argv: list[str] | None = None) -> int:
             print(f"vehicle: error: {error}", file=sys.stderr)
             return 2
 
+        # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes away.
+        # So a finished process stays until the run's supervisor is gone (its config publisher), or RUN_END_WAIT
+        # seconds. It watches through a subscription of its own: with a discovery server a participant learns
+        # only the endpoints it matches, and the graph never shows it the config publisher (the vehicles then
+        # left at once, and the run ended "vehicle_lost" a few steps before its end).
+        supervisor_watch = vehicles[0].node.create_subscription(
+            PlatoonConfig, topics.config_topic(args.namespace), lambda _data: None, topics.config_qos(), raw=True
+        )
+
         def flush_all() -> None:
             for vehicle in vehicles:
                 vehicle.flush()
-            # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes
-            # away. Stay until the run's supervisor is gone (its config publisher), or RUN_END_WAIT seconds.
-            config = topics.config_topic(args.namespace)
             deadline = time.monotonic() + RUN_END_WAIT
-            while vehicles[0].node.count_publishers(config) > 0 and time.monotonic() < deadline:
+            while supervisor_watch.get_publisher_count() > 0 and time.monotonic() < deadline:
                 time.sleep(0.1)
 
         return spin_until_shutdown([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, stop=stop)

@@ -29,6 +29,7 @@ from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
 from platoon_nodes import launch
+from platoon_nodes.discovery import Discovery
 from tests.fuzzing import budget
 
 numbers = st.one_of(
@@ -70,6 +71,7 @@ SPAWN_FLAGS = {
     "--run-id": texts,
     "--domain-id": numbers,
     "--liveness-timeout": numbers,
+    "--discovery": st.one_of(st.sampled_from(["auto", "ros", "server"]), texts),
 }
 
 
@@ -116,15 +118,16 @@ def test_any_command_line_of_spawn_platoon_is_refused_clearly_or_valid(tmp_path_
     parser = launch.build_parser()
     out = ["--out", str(tmp_path_factory.getbasetemp() / "runs")]
 
-    def parse() -> tuple[list[int], int]:
+    def parse() -> launch.Layout:
         args = parser.parse_args([*argv, *out])
         config = config_from_args(args)
         return launch.check_layout(args, config.params.N)
 
     layout = refused_or_valid(parse)
     if layout is not None:
-        indices, processes = layout
+        indices, processes, discovery = layout
         assert 1 <= processes <= len(indices) and indices == sorted(indices)
+        assert discovery in (Discovery.ROS, Discovery.SERVER)
 
 
 yaml_values = st.recursive(

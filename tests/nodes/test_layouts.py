@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from platoon_core.bagread import read_run
-from tests.helpers import HETEROGENEOUS, SCRIPTS, relative_error, run_script
+from tests.helpers import HETEROGENEOUS, SCRIPTS, assert_equals_reference, run_script
 
 COMMON = [*HETEROGENEOUS, "--leader", "step:speed=1", "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2"]
 
@@ -33,13 +33,7 @@ def test_a_platoon_split_over_two_spawns_equals_the_reference(tmp_path: Path) ->
     assert with_supervisor.returncode == 0, with_supervisor.stdout + with_supervisor.stderr
     assert vehicles_only.returncode == 0, "the vehicles-only host ends by itself with its run: " + out + err
     assert not (tmp_path / "split-vehicles").exists()
-    reference = run_script("simulate.py", *COMMON, "--out", str(tmp_path), "--name", "ref")
-    assert reference.returncode == 0, reference.stderr
-    ros, ref = read_run(tmp_path / "split"), read_run(tmp_path / "ref")
-    assert ros.config.run_id == "split-1"
-    assert (ros.counts == 1).all()
-    for name in ros.states:
-        assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
+    assert assert_equals_reference(tmp_path / "split", *COMMON).config.run_id == "split-1"
 
 
 def test_every_vehicle_reports_its_final_diagnostics_into_the_bag(tmp_path: Path) -> None:
