@@ -312,9 +312,13 @@ def descendants(pid: int) -> list[int]:
 
 
 def pss_kib(pid: int) -> tuple[str, int]:
-    """(command line, proportional set size in KiB): shared pages split among the processes sharing them."""
+    """(command line and name, proportional set size in KiB): shared pages split among the processes sharing them.
+
+    A forked vehicle process (platoon_nodes.forked) keeps the launcher's command line; its name says what it is.
+    """
     try:
         cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        cmdline += " name=" + Path(f"/proc/{pid}/comm").read_text().strip()
         rollup = Path(f"/proc/{pid}/smaps_rollup").read_text()
     except OSError:
         return "", 0
@@ -332,7 +336,7 @@ def run_platoon(N: int, processes: int, duration: float, *extra: str) -> dict[st
         def sample(pid: int) -> None:
             sampled = [pss_kib(child) for child in descendants(pid)]
             for role in peaks:
-                peaks[role] = max(peaks[role], sum(k for c, k in sampled if f"platoon_nodes.{role}" in c))
+                peaks[role] = max(peaks[role], sum(k for c, k in sampled if f"platoon_nodes.{role}" in c or f"name={role} " in c))
 
         # the run's own limits stop it long before this; it is here for a run that hangs in a way they miss
         stdout, _ = run_command(command, timeout=600 + 20 * duration, env=ros_env(N), sample=sample)
@@ -380,19 +384,23 @@ def bench_middleware(layouts: list[tuple[int, int]], duration: float, repeats: i
     return rows
 
 
-def bench_startup_memory(N: int, layouts: list[int], duration: float) -> list[str]:
+#: Start-up layouts: (N, vehicle processes, --discovery).
+STARTUP_LAYOUTS = [(30, 1, "ros"), (30, 2, "ros"), (30, 30, "ros"), (30, 30, "server"), (100, 100, "server")]
+
+
+def bench_startup_memory(layouts: list[tuple[int, int, str]], duration: float) -> list[str]:
     rows = [
-        "| N | vehicle processes | start-up to first step [s] | vehicle processes PSS [MiB] | per vehicle [MiB] | supervisor PSS [MiB] |",
-        "|---|---|---|---|---|---|",
+        "| N | vehicle processes | discovery | start-up to first step [s] | vehicle processes PSS [MiB] | per process [MiB] "
+        "| supervisor PSS [MiB] |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for processes in layouts:
-        r = attempt(f"start-up N={N} over {processes}", run_platoon, N, processes, duration)
+    for N, processes, discovery in layouts:
+        r = attempt(f"start-up N={N} over {processes} ({discovery})", run_platoon, N, processes, duration, "--discovery", discovery)
         if r is None:
-            rows.append(f"| {N} | {processes} | failed | | | |")
+            rows.append(f"| {N} | {processes} | {discovery} | failed | | | |")
             continue
-        rows.append(
-            f"| {N} | {processes} | {r['startup']:.1f} | {r['vehicle_mib']:.0f} | {r['vehicle_mib'] / N:.1f} | {r['supervisor_mib']:.0f} |"
-        )
+        memory = f"{r['vehicle_mib']:.0f} | {r['vehicle_mib'] / processes:.1f} | {r['supervisor_mib']:.0f}"
+        rows.append(f"| {N} | {processes} | {discovery} | {r['startup']:.1f} | {memory} |")
         print(rows[-1], file=sys.stderr, flush=True)
     return rows
 
@@ -474,7 +482,7 @@ def main() -> int:
         print("\n".join(bench_middleware(args.layouts, duration, 1 if args.quick else 3)))
         print()
     if "startup" in sections:
-        print("\n".join(bench_startup_memory(30, [1, 2, 30], duration)))
+        print("\n".join(bench_startup_memory(STARTUP_LAYOUTS, duration)))
         print()
     if "realtime" in sections:
         print("\n".join(bench_realtime(30, [1, 2], 20.0, duration)))

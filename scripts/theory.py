@@ -25,7 +25,7 @@ ensure_venv()
 import numpy as np  # noqa: E402
 from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
-from platoon_core import theory  # noqa: E402
+from platoon_core import figures, theory  # noqa: E402
 from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
 from platoon_core.paths import check_output_file  # noqa: E402
 
@@ -91,10 +91,7 @@ def stability_map(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = figures.pyplot()
 
     fig, ax = plt.subplots(figsize=(5, 4))
     if command == "sigma-min":

@@ -14,7 +14,7 @@ from platoon_core.simulate import Trajectory
 Rows = Sequence[Mapping[str, Any]]
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -34,7 +34,7 @@ def _save(fig: Any, path: Path) -> Path:
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    _pyplot().close(fig)
+    pyplot().close(fig)
     return path
 
 
@@ -42,7 +42,7 @@ def metric_vs_n(
     groups: Mapping[str, Rows], key: str, ylabel: str, path: Path, logx: bool = True, fits: Mapping[str, Fit] | None = None
 ) -> Path:
     """One metric against N, a line per configuration, with the chosen fit dashed."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
     for label, rows in groups.items():
         N, y = _series(rows, key)
@@ -64,7 +64,7 @@ def h_max_with_bound(groups: Mapping[str, Rows], path: Path) -> Path:
     Runs driven by a disturbance are shown where there are any (the paper's figure); the leader-step
     runs only when nothing else is there.
     """
-    plt = _pyplot()
+    plt = pyplot()
     rows = [r for group in groups.values() for r in group]
     disturbed = [r for r in rows if not str(r.get("scenario", "")).endswith("/ none")]
     rows = disturbed or rows
@@ -97,7 +97,7 @@ def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
 
     The paper draws them for the leader's step; those runs are shown where there are any.
     """
-    plt = _pyplot()
+    plt = pyplot()
     stepped = {label: rows for label, rows in groups.items() if rows and str(rows[0].get("scenario", "")).endswith("/ none")}
     groups = stepped or groups
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
@@ -120,7 +120,7 @@ def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
 
 def time_response(trajectories: Mapping[str, Trajectory], path: Path) -> Path:
     """Momentum m_i v_i and spacing error Δ_i of every vehicle over time, a row per configuration."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(trajectories), 2, figsize=(10, 3.2 * len(trajectories)), squeeze=False)
     for (label, t), (ax_p, ax_d) in zip(trajectories.items(), axes):
         colors = plt.cm.viridis(np.linspace(0, 1, t.params.N))

@@ -21,7 +21,7 @@ from platoon_core.graph_contract import (
     state_topic,
 )
 from platoon_core.run import RunConfig, segment_array
-from platoon_core.simulate import Trajectory
+from platoon_core.simulate import Trajectory, simulate_continuous, simulate_sampled
 
 
 def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes:
@@ -101,8 +101,6 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
 
 def reference_run(config: RunConfig, directory: str | Path, integrator: str = "sampled") -> tuple[Trajectory, BagWriter, str, str]:
     """Simulate a run centrally and record it as the platoon would: (trajectory, bag, status, message)."""
-    from platoon_core.simulate import simulate_continuous, simulate_sampled
-
     run = simulate_sampled if integrator == "sampled" else simulate_continuous
     trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
     bag = write_trajectory_bag(config, trajectory, directory)

@@ -33,6 +33,7 @@ from platoon_core.scenarios import (
     parse_leader,
     parse_spec,
 )
+from platoon_core.simulate import initial_state
 
 
 class Mode(enum.StrEnum):
@@ -252,8 +253,6 @@ class RunConfig:
         return blocks
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
-        from platoon_core.simulate import initial_state
-
         return initial_state(self.params, self.leader)
 
 

@@ -15,7 +15,15 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from platoon_core.matrices import closed_loop, hamiltonian_weights, velocity_coupling
+from platoon_core.matrices import (
+    closed_loop,
+    hamiltonian_weights,
+    incidence,
+    position_coupling,
+    sampled_closed_loop,
+    scaling_matrix,
+    velocity_coupling,
+)
 from platoon_core.params import FloatArray, PlatoonParams
 
 
@@ -76,8 +84,6 @@ def energy_bound(params: PlatoonParams, disturbance_energy: float = 1.0, h0: flo
 
 def sigma_min_scaled(params: PlatoonParams) -> float:
     """sigma_min(E (B + hp|B|) R B^T), the APAV bound's denominator (dense: E is graded)."""
-    from platoon_core.matrices import scaling_matrix
-
     matrix = scaling_matrix(params.N, params.hd)[:, None] * velocity_coupling(params).toarray()
     return float(np.linalg.svd(matrix, compute_uv=False)[-1])
 
@@ -135,8 +141,6 @@ def h2_norm(params: PlatoonParams) -> float:
 
 def _transfer_gain(params: PlatoonParams, omega: float) -> float:
     """sigma_max of G(j omega) = -B^T (s^2 M + s Lv + P B^T)^-1, by sparse solves."""
-    from platoon_core.matrices import incidence, position_coupling
-
     N = params.N
     s = 1j * omega
     B = incidence(N)
@@ -253,8 +257,6 @@ def sampled_worst_case(params: PlatoonParams, dt: float, steps: int, scaled: boo
     The signal is d_k = Bd^T Ad^{(K-1-k)T} W^-1 z* / dt with z* the maximiser,
     which has unit L2 norm.
     """
-    from platoon_core.matrices import sampled_closed_loop
-
     ad, bd = sampled_closed_loop(params, dt)
     n, N = ad.shape[0], params.N
     columns = np.empty((steps, n, N))  # Ad^j Bd / sqrt(dt), j = 0..K-1

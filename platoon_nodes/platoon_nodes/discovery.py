@@ -29,6 +29,14 @@ LOCALHOST_PARTICIPANTS = 31
 #: Discovery server executables of the ros_fastdds wheel; ``fastdds discovery`` runs them with the server command.
 SERVER_EXECUTABLE = "fast-discovery-server"
 SERVER_COMMAND = "42"
+#: The participant lease over the server [s]: the packaged 6 s, with 100 processes starting on 2 cores, ran out
+#: for live participants, which the server then dropped (no run of 100 started); with Fast DDS's default, 20 s,
+#: they all started. A killed vehicle is then found by the liveness timeout rather than by its lease.
+SERVER_LEASE = 30
+#: How long a supervisor waits for its vehicles' first states by default [s], and over a server per vehicle
+#: process if that is longer: 100 processes took 325 s to their first step here (BENCHMARKS.md).
+STARTUP_TIMEOUT = 120.0
+SERVER_STARTUP_PER_PROCESS = 5.0
 #: How long the server may take to say it runs [s].
 SERVER_START_TIMEOUT = 20.0
 
@@ -72,6 +80,12 @@ def choose(requested: Discovery, processes: int, env: Mapping[str, str], whole_r
             f"LOCALHOST discovery reaches about 32 processes; use at most {LOCALHOST_PARTICIPANTS - 1}, or --discovery server on one host",
         )
     return requested
+
+
+def startup_timeout(found_by: Discovery, processes: int) -> float:
+    """The default ``--startup-timeout`` of a layout."""
+    per_process = SERVER_STARTUP_PER_PROCESS if found_by == Discovery.SERVER else 0.0
+    return max(STARTUP_TIMEOUT, per_process * processes)
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:

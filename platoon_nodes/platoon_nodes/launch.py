@@ -79,9 +79,10 @@ def build_parser() -> argparse.ArgumentParser:
     layout.add_argument(
         "--startup-timeout",
         type=float,
-        default=120.0,
+        default=None,
         metavar="SECONDS",
-        help="how long the supervisor waits for every vehicle's first state (another host still starting; default 120)",
+        help="how long the supervisor waits for every vehicle's first state (another host still starting; default "
+        f"{discovery.STARTUP_TIMEOUT:.0f}, over a discovery server {discovery.SERVER_STARTUP_PER_PROCESS:.0f} per process if longer)",
     )
     layout.add_argument(
         "--full-nodes",
@@ -119,6 +120,8 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
         raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
     if args.run_id is not None and not RUN_ID.fullmatch(args.run_id):
         raise ParameterError("run-id", f"must be 1 to 64 letters, digits, '-' or '_', got {args.run_id!r}")
+    if args.startup_timeout is None:  # the default depends on the layout: filled in here, for every later use of args
+        args.startup_timeout = discovery.startup_timeout(found_by, processes)
     for name in ("liveness_timeout", "startup_timeout"):
         if not (math.isfinite(value := getattr(args, name)) and value > 0):
             raise ParameterError(name.replace("_", "-"), f"must be > 0 s, got {value}")
@@ -349,14 +352,15 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
 
-    env = middleware.environment(os.environ)
+    workdir = tempfile.TemporaryDirectory(prefix="platoon-")
+    lease = (discovery.SERVER_LEASE, Path(workdir.name) / "fastdds_profiles.xml") if found_by == Discovery.SERVER else None
+    env = middleware.environment(os.environ, lease)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.domain_id is not None:
         env["ROS_DOMAIN_ID"] = str(args.domain_id)
     env["PYTHONUNBUFFERED"] = "1"
     if args.full_nodes:
         env[FULL_NODES] = "1"
-    workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     params_file = Path(workdir.name) / "params.yaml"
     sections = run_parameters(args, config, bag.resolve())
     if args.foxglove:

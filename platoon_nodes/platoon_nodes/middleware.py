@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 from importlib.resources import files
 from pathlib import Path
 
 #: Fast DDS reads its default profiles from the XML file this variable names.
 PROFILES_VARIABLE = "FASTDDS_DEFAULT_PROFILES_FILE"
+#: The XML namespace of Fast DDS profiles.
+NAMESPACE = "http://www.eprosima.com"
 
 
 def profiles_file() -> Path:
@@ -15,8 +18,27 @@ def profiles_file() -> Path:
     return Path(str(files("platoon_nodes") / "fastdds_profiles.xml"))
 
 
-def environment(base: Mapping[str, str]) -> dict[str, str]:
-    """``base`` plus the platoon's profiles file, unless ``base`` already names one (the user's choice wins)."""
+def environment(base: Mapping[str, str], lease: tuple[int, Path] | None = None) -> dict[str, str]:
+    """``base`` plus the platoon's profiles file, unless ``base`` already names one (the user's choice wins).
+
+    ``lease`` = (seconds, file): the same profiles with that participant lease, written to ``file``.
+    """
     env = dict(base)
-    env.setdefault(PROFILES_VARIABLE, str(profiles_file()))
+    if PROFILES_VARIABLE not in env:
+        env[PROFILES_VARIABLE] = str(profiles_file() if lease is None else with_lease(*lease))
     return env
+
+
+def with_lease(seconds: int, target: Path) -> Path:
+    """The platoon's profiles with a participant lease of ``seconds``, written to ``target``.
+
+    The packaged 6 s lease lets the supervisor name a killed vehicle before its liveness timeout. Over a
+    discovery server with 100 processes on 2 cores the server let such leases run out while every process
+    was still starting, and took live participants for dead (see discovery.SERVER_LEASE).
+    """
+    tree = ET.parse(profiles_file())
+    (duration,) = tree.getroot().iterfind(f".//{{{NAMESPACE}}}leaseDuration/{{{NAMESPACE}}}sec")
+    duration.text = str(seconds)
+    ET.register_namespace("", NAMESPACE)
+    tree.write(target, encoding="UTF-8", xml_declaration=True)
+    return target

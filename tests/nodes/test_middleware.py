@@ -6,9 +6,10 @@ import os
 import subprocess
 import sys
 import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from platoon_nodes.middleware import PROFILES_VARIABLE, environment, profiles_file
+from platoon_nodes.middleware import NAMESPACE, PROFILES_VARIABLE, environment, profiles_file, with_lease
 from tests.helpers import children_of, cmdline, live_platoon
 
 NODE_WITH_READER_AND_WRITER = """
@@ -40,6 +41,19 @@ def test_fast_dds_parses_the_profiles_without_a_complaint(tmp_path: Path) -> Non
 def test_a_profiles_file_the_user_set_is_kept() -> None:
     assert environment({})[PROFILES_VARIABLE] == str(profiles_file())
     assert environment({PROFILES_VARIABLE: "/etc/mine.xml"})[PROFILES_VARIABLE] == "/etc/mine.xml"
+
+
+def test_the_profiles_with_another_lease_differ_in_the_lease_only_and_fast_dds_parses_them(tmp_path: Path) -> None:
+    longer = with_lease(30, tmp_path / "profiles.xml")
+    assert fast_dds_complaints(longer) == ""
+    original, changed = ET.parse(profiles_file()).getroot(), ET.parse(longer).getroot()
+    leases = [element.text for element in changed.iterfind(f".//{{{NAMESPACE}}}leaseDuration/{{{NAMESPACE}}}sec")]
+    assert leases == ["30"]
+    for element in original.iterfind(f".//{{{NAMESPACE}}}leaseDuration/{{{NAMESPACE}}}sec"):
+        element.text = "30"
+    assert ET.tostring(original) == ET.tostring(changed)
+    assert environment({}, (30, tmp_path / "other.xml"))[PROFILES_VARIABLE] == str(tmp_path / "other.xml")
+    assert environment({PROFILES_VARIABLE: "/etc/mine.xml"}, (30, tmp_path / "x.xml"))[PROFILES_VARIABLE] == "/etc/mine.xml"
 
 
 def test_every_node_process_of_a_run_has_the_profiles(tmp_path: Path) -> None:
