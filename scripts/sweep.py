@@ -67,7 +67,7 @@ def local_pool(engine: str, jobs: int) -> Iterator[tuple[Callable[..., Future[st
 @contextmanager
 def dask_pool(address: str, engine: str) -> Iterator[tuple[Callable[..., Any], Any]]:
     """submit() of a Dask distributed client, and a cluster-wide queue of domain IDs for its ROS runs."""
-    from distributed import Client
+    from distributed import Client  # here: only --scheduler needs Dask (0.53 s to import)
     from distributed import Queue as DaskQueue
 
     try:
@@ -120,7 +120,7 @@ def run_grid(points: list[Point], out: Path, engine: str, processes: int | None,
 def completed(futures: dict[Any, Point], scheduler: str | None) -> Iterator[Any]:
     """The futures as they complete: concurrent.futures' or Dask's."""
     if scheduler:
-        from distributed import as_completed as dask_completed
+        from distributed import as_completed as dask_completed  # only with --scheduler (see dask_pool)
 
         yield from dask_completed(list(futures))
     else:

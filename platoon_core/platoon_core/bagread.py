@@ -369,7 +369,7 @@ def read_states_generic(directory: str | Path, config: RunConfig) -> tuple[dict[
     schemas; it is the cross-check of the bulk numpy path, and the route for
     messages that are not fixed-size.
     """
-    from rosbags.highlevel import AnyReader
+    from rosbags.highlevel import AnyReader  # here: only this cross-check needs it (0.13 s to import)
 
     N, K = config.params.N, config.num_steps
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}

@@ -15,6 +15,7 @@ Rows = Sequence[Mapping[str, Any]]
 
 
 def pyplot() -> Any:
+    """matplotlib on the Agg backend; imported here, as only the figure commands need it (0.69 s to import)."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import lz4.frame
 import numpy as np
 import numpy.typing as npt
 import zstandard
@@ -279,8 +280,6 @@ class McapScan:
             if compression == "zstd":
                 records = _ZSTD.decompress(compressed, max_output_size=uncompressed_size)
             elif compression == "lz4":
-                import lz4.frame
-
                 records = lz4.frame.decompress(compressed)
             elif compression == "":
                 records = compressed

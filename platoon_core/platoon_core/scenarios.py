@@ -59,6 +59,8 @@ class RecordedInputs:
 @functools.lru_cache(maxsize=8)
 def recorded_inputs(source: str) -> RecordedInputs:
     """Read (once) the leader states and applied disturbances of a recorded run."""
+    # here: at the top this would be the cycle scenarios -> bagread -> run -> scenarios (a bag's config holds
+    # scenarios); breaking it needs a bag reader that stops at config fields (issue #12)
     from platoon_core.bagread import read_run
 
     run = read_run(source)
@@ -249,6 +251,7 @@ class DisturbanceProfile:
             energy = float(np.sum(table**2) * self.dt)
             self._table = table * (o["norm"] / math.sqrt(energy)) if energy > 0 else table
         if self.spec.kind == "gramian-worst":
+            # here: scipy's linear algebra costs every vehicle process 0.31 s to import, and only this kind needs it
             from platoon_core.theory import sampled_worst_case
 
             tf = o["tf"] if o["tf"] > 0 else self.num_steps * self.dt
@@ -315,7 +318,7 @@ def parse_disturbance(text: str, params: PlatoonParams, dt: float, num_steps: in
 
 def check_recorded(argument: str, source: str, dt: float, num_steps: int, N: int | None = None) -> None:
     """Fail fast if a recorded run cannot drive this one (other dt, fewer steps, other N)."""
-    from platoon_core.bagread import BagError
+    from platoon_core.bagread import BagError  # here: see recorded_inputs
 
     try:
         inputs = recorded_inputs(source)

@@ -23,7 +23,8 @@
       behind (sometimes a neighbour of the dead one). With a 6 s lease its
       publishers vanish first, and the supervisor names the vehicle whose
       publisher is gone. Announcements every second keep live peers well
-      inside the lease on a loaded machine.
+      inside the lease on a loaded machine. Over a discovery server of the
+      run the launcher writes a copy with a 30 s lease (discovery.SERVER_LEASE).
     -->
     <participant profile_name="platoon_participant" is_default_profile="true">
       <rtps>
