@@ -437,7 +437,9 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
             release_run_directory(bag)
     wall = time.monotonic() - started
     if supervisor is None:
-        return code  # vehicles only (the supervisor runs elsewhere), or stopped before anything started
+        if interrupted and not args.no_supervisor:
+            print("run: interrupted: stopped before the supervisor started; nothing was recorded")
+        return code  # vehicles only (the supervisor runs elsewhere), or stopped before the supervisor started
     final = progress.final or {}
     if final.get("status") == "refused":
         print(f"spawn_platoon.py: error: {final.get('message')}", file=sys.stderr)

@@ -161,24 +161,32 @@ import os, signal, subprocess, sys
 from platoon_nodes import launch
 
 class Interrupted(subprocess.Popen):
-    def __init__(self, *args, **kwargs):
-        if not getattr(Interrupted, "sent", False):
+    def __init__(self, command, *args, **kwargs):
+        if sys.argv[1] in command and not getattr(Interrupted, "sent", False):
             Interrupted.sent = True
             os.kill(os.getpid(), signal.SIGINT)
-        super().__init__(*args, **kwargs)
+        super().__init__(command, *args, **kwargs)
 
 subprocess.Popen = Interrupted
-sys.exit(launch.main(sys.argv[1:]))
+sys.exit(launch.main(sys.argv[2:]))
 """
 
 
-def test_sigint_while_the_supervisor_is_being_started_still_stops_it(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("starting", "said"),
+    [
+        ("platoon_nodes.supervisor", "run: interrupted: stopped by a signal"),
+        ("platoon_nodes.vehicle", "run: interrupted: stopped before the supervisor started; nothing was recorded"),
+    ],
+)
+def test_sigint_while_a_process_is_being_started_still_stops_every_one(tmp_path: Path, starting: str, said: str) -> None:
     """The signal handler cannot forward a signal to a child that does not exist yet: the launcher does it after."""
     spawn = subprocess.Popen(
         [
             sys.executable,
             "-c",
             SIGINT_WHILE_STARTING,
+            starting,
             "--N",
             "3",
             "--duration",
@@ -201,7 +209,7 @@ def test_sigint_while_the_supervisor_is_being_started_still_stops_it(tmp_path: P
             os.killpg(spawn.pid, signal.SIGKILL)
             spawn.wait()
     assert spawn.returncode == 130, out + err
-    assert "run: interrupted" in out
+    assert said in out
     leftovers = subprocess.run(["pgrep", "-f", "--", "--namespace /starting"], capture_output=True, text=True).stdout
     assert leftovers == "", "no process left behind"
 
