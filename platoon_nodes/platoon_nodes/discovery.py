@@ -13,7 +13,6 @@ prints the variables).
 from __future__ import annotations
 
 import enum
-import signal
 import socket
 import subprocess
 import sys
@@ -96,7 +95,7 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 
 
 class DiscoveryServer:
-    """A Fast DDS discovery server on 127.0.0.1 for one run: started before the nodes, ended by PID after them."""
+    """A Fast DDS discovery server on 127.0.0.1 for one run; the launcher ends its ``process`` by PID after the nodes."""
 
     host = "127.0.0.1"
 
@@ -144,7 +143,8 @@ class DiscoveryServer:
         deadline = time.monotonic() + SERVER_START_TIMEOUT
         while not started.wait(0.05):
             if self.process.poll() is not None or time.monotonic() > deadline:
-                self.stop()
+                self.process.kill()
+                self.process.wait()
                 said = "".join(self.output).strip() or "nothing"
                 raise RuntimeError(f"the discovery server ({executable} on {self.address}) did not start; it said: {said}")
 
@@ -154,14 +154,3 @@ class DiscoveryServer:
             self.output.append(line)
             if "Server started" in line:
                 started.set()
-
-    def stop(self, grace: float = 5.0) -> None:
-        """SIGTERM, then SIGKILL after ``grace`` seconds."""
-        if self.process is None or self.process.poll() is not None:
-            return
-        self.process.send_signal(signal.SIGTERM)
-        try:
-            self.process.wait(timeout=grace)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()

@@ -428,8 +428,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
             code = 130 if interrupted else max((c.returncode or 0) for c in children)
     finally:
         stop_processes([*([supervisor] if supervisor is not None else []), *children])
-        if server is not None:
-            server.stop()  # after the nodes: a node still running would lose its discovery and stall
+        if server is not None and server.process is not None:
+            stop_processes([server.process])  # after the nodes: a node still running would lose its discovery and stall
         if server_failure is not None:
             print(f"spawn_platoon.py: error: {server_failure}", file=sys.stderr)
         workdir.cleanup()

@@ -9,8 +9,9 @@ from pathlib import Path
 
 #: Fast DDS reads its default profiles from the XML file this variable names.
 PROFILES_VARIABLE = "FASTDDS_DEFAULT_PROFILES_FILE"
-#: The XML namespace of Fast DDS profiles.
+#: The XML namespace of Fast DDS profiles (written as the default namespace, as in the packaged file).
 NAMESPACE = "http://www.eprosima.com"
+ET.register_namespace("", NAMESPACE)
 
 
 def profiles_file() -> Path:
@@ -39,6 +40,5 @@ def with_lease(seconds: int, target: Path) -> Path:
     tree = ET.parse(profiles_file())
     (duration,) = tree.getroot().iterfind(f".//{{{NAMESPACE}}}leaseDuration/{{{NAMESPACE}}}sec")
     duration.text = str(seconds)
-    ET.register_namespace("", NAMESPACE)
     tree.write(target, encoding="UTF-8", xml_declaration=True)
     return target

@@ -33,10 +33,10 @@ MATCH_POLL = 0.02
 MATCH_POLL_MAX = 0.25
 
 
-def poll_until(node: Node, ready: Callable[[], bool]) -> Timer:
+def poll_until(node: Node, ready: Callable[[], bool], longest: float = MATCH_POLL_MAX) -> Timer:
     """Call ``ready`` on ``node``'s executor until it returns True: first every MATCH_POLL, then ever less often.
 
-    Each unmatched check grows the interval by half, up to MATCH_POLL_MAX. A fixed 20 ms poll cost every
+    Each unmatched check grows the interval by half, up to ``longest`` (MATCH_POLL: a fixed interval). A fixed 20 ms poll cost every
     waiting vehicle process about 2 % of a core (the rmw match counts and the executor's dispatch of the
     callback); 100 processes on 2 cores then used the whole machine while waiting for discovery, and starved
     the discovery they waited for (measured with py-spy: no run of 100 processes started in 10 min).
@@ -47,7 +47,7 @@ def poll_until(node: Node, ready: Callable[[], bool]) -> Timer:
         if ready():
             timer.cancel()
         else:
-            timer.timer_period_ns = min(int(timer.timer_period_ns * 1.5), int(MATCH_POLL_MAX * 1e9))
+            timer.timer_period_ns = min(int(timer.timer_period_ns * 1.5), int(longest * 1e9))
 
     timer = node.create_timer(MATCH_POLL, poll)
     return timer

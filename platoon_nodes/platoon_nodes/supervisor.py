@@ -33,7 +33,7 @@ from platoon_core.run import EXIT, Mode, RunConfig
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import MATCH_POLL, Stop, spin_until_shutdown
+from platoon_nodes.process import MATCH_POLL, Stop, poll_until, spin_until_shutdown
 from platoon_nodes.recorder import Recorder
 from platoon_nodes.rejections import Rejections
 from platoon_nodes.rivals import Rivals
@@ -86,7 +86,7 @@ class Supervisor:
             self.node, self.scheduler, state_topics, self.reports, self.unmatched, float(p["startup_timeout"]), float(p["liveness_timeout"])
         )
         self.node.create_timer(0.5, self.watch)
-        self.start_timer = self.node.create_timer(MATCH_POLL, self.start_inputs_when_matched)
+        poll_until(self.node, self.start_inputs_when_matched, longest=MATCH_POLL)  # one process: no back-off
         if self.realtime:  # lockstep poses go out as steps complete, at POSES_RATE_HZ of simulated time
             self.node.create_timer(1.0 / POSES_RATE_HZ, self.publish_latest_poses)
             self.node.create_timer(c.dt, self.realtime_tick)
@@ -160,22 +160,22 @@ class Supervisor:
         missing += [f"a writer of {sub.topic_name}" for sub in self.state_subscriptions if sub.get_publisher_count() == 0]
         return missing
 
-    def start_inputs_when_matched(self) -> None:
-        """The inputs go out once every vehicle of this run has sent its step 0 and every endpoint is matched.
+    def start_inputs_when_matched(self) -> bool:
+        """The inputs go out once every vehicle of this run has sent its step 0 and every endpoint is matched; whether they went.
 
         Matched alone is not enough: another platoon's vehicles in this namespace match every endpoint at once, so a
         second platoon's supervisor started before discovery showed it the other supervisor (2 of 4 tries). Its own
         vehicles' step 0 (this run's ID) comes only once they are up, by when discovery has shown the other one.
         """
         if not self.scheduler.all_reported_start or self.status is not None:
-            return
+            return False
         rival, refusal = self.rivals.unexplained()
         if refusal is not None:
             self.finish("refused", refusal)
         if rival or self.unmatched():
-            return
-        self.start_timer.cancel()
+            return False
         self.send(self.scheduler.start())
+        return True
 
     def publish_latest_poses(self) -> None:
         """Realtime: the newest positions, at POSES_RATE_HZ of the wall clock."""
