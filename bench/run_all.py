@@ -25,11 +25,11 @@ from typing import Any
 
 import numpy as np
 
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.control import control_forces, hold_step
 from platoon_core.matrices import position_coupling, velocity_coupling
 from platoon_core.params import FloatArray, PlatoonParams
 from platoon_core.record import reference_run
-from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
 from platoon_core.theory import sigma_min, sigma_min_dense
@@ -229,7 +229,7 @@ def bench_writers(bag: Path, repeats: int) -> list[str]:
     from mcap.writer import CompressionType, Writer
 
     from platoon_core.bag import CHUNK_SIZE
-    from platoon_core.bagread import BagContents, bag_file
+    from platoon_core.bagfile import BagContents, bag_file
     from platoon_core.mcapwrite import McapWriter
 
     messages = [(topic, log_time, data) for topic, _, log_time, data in BagContents(bag_file(bag)).messages()]

@@ -26,7 +26,8 @@ from rich.table import Table  # noqa: E402
 
 from platoon_core import figures, scaling  # noqa: E402
 from platoon_core.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
-from platoon_core.bagread import BagError, read_run  # noqa: E402
+from platoon_core.bagfile import BagError  # noqa: E402
+from platoon_core.bagread import read_run  # noqa: E402
 from platoon_core.report import GroupResult, study, write_report  # noqa: E402
 
 COLUMNS = (

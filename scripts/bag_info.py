@@ -22,7 +22,7 @@ from _venv import ensure_venv, exit_with
 ensure_venv()
 
 from platoon_core.bag import CONFIG_TYPE, typestore  # noqa: E402
-from platoon_core.bagread import (  # noqa: E402
+from platoon_core.bagfile import (  # noqa: E402
     CDR_ERRORS,
     BagContents,
     BagError,

@@ -16,12 +16,12 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.contract import DEFAULT_WINDOW  # noqa: E402
 from platoon_core.metrics import summary  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import claim_run_directory  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
-from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

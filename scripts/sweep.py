@@ -35,9 +35,9 @@ ensure_venv()
 
 from rich.progress import Progress  # noqa: E402
 
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
-from platoon_core.run import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.sweeps import Point, grid, paper_points, point_cost, run_point_on_a_free_domain, sweep_domains  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent

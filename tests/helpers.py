@@ -145,7 +145,8 @@ def assert_one_time_base(directory: Path) -> None:
     duration, the poses at POSES_RATE_HZ of simulated time with the states' positions. Realtime: stamps and log
     times on the wall clock, a message logged after it was stamped.
     """
-    from platoon_core.bagread import BagContents, bag_file, read_run
+    from platoon_core.bagfile import BagContents, bag_file
+    from platoon_core.bagread import read_run
     from platoon_core.contract import pose_steps
 
     run = read_run(directory)

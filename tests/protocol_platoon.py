@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platoon_core.cdr import StateCodec
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.input_scheduler import Channel, InputScheduler, Send
-from platoon_core.run import RunConfig, add_run_arguments, config_from_args
+from platoon_core.run import RunConfig
 from platoon_core.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
 
 #: A reader: the scheduler (0) or vehicle i's predecessor, follower or disturbance input.

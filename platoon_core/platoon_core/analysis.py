@@ -16,7 +16,7 @@ from scipy.integrate import trapezoid
 from platoon_core.metrics import summary
 from platoon_core.params import FloatArray
 from platoon_core.run import RunConfig
-from platoon_core.simulate import Trajectory
+from platoon_core.trajectory import Trajectory
 
 #: |Delta_i| and |v_i - v0| below this [m, m/s] count as converged.
 DEFAULT_THRESHOLD = 0.01
@@ -83,7 +83,7 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "hp": p.hp,
         "hd": p.hd,
         "scenario": scenario(config),
-        "mode": config.mode,
+        "mode": str(config.mode),
         "dt": config.dt,
         "steps": t.num_steps,
         "threshold": threshold,

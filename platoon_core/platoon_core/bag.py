@@ -290,7 +290,7 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        self.custom["status"] = status
+        self.custom["status"] = str(status)  # a Status is a str, but YAML writes only plain ones
         self.custom.update({k: str(v) for k, v in (details or {}).items()})
         # rosbag2 keeps its metadata in the MCAP too (MCAPStorage::update_metadata), so that a bare .mcap is self-describing
         serialized = dump_yaml(self.metadata()["rosbag2_bagfile_information"])

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from platoon_core.scaling import Fit
-from platoon_core.simulate import Trajectory
+from platoon_core.trajectory import Trajectory
 
 Rows = Sequence[Mapping[str, Any]]
 

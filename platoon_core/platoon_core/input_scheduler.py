@@ -26,7 +26,8 @@ import numpy.typing as npt
 from platoon_core.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
 from platoon_core.contract import DEFAULT_WINDOW, is_pose_step
 from platoon_core.params import FloatArray
-from platoon_core.run import Mode, RunConfig, disturbance_segments
+from platoon_core.run import RunConfig, disturbance_segments
+from platoon_core.run_rules import Mode
 from platoon_core.simulate import DIVERGENCE_LIMIT
 
 #: The supervisor node's parameters and their defaults: the run's recorded config, where to record, how long to wait.

@@ -7,8 +7,8 @@ from typing import Any
 import numpy as np
 
 from platoon_core.matrices import hamiltonian
-from platoon_core.simulate import Trajectory
 from platoon_core.theory import energy_bound, sigma_min, sigma_min_scaled
+from platoon_core.trajectory import Trajectory
 
 
 def summary(trajectory: Trajectory) -> dict[str, Any]:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from platoon_core.bagread import BagContents, BagError, bag_file, offered_profiles, read_metadata, recorded_topics
+from platoon_core.bagfile import BagContents, BagError, bag_file, offered_profiles, read_metadata, recorded_topics
 from platoon_core.mcapscan import Outline
 
 

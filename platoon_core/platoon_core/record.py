@@ -21,7 +21,9 @@ from platoon_core.graph_contract import (
     state_topic,
 )
 from platoon_core.run import RunConfig, segment_array
-from platoon_core.simulate import Trajectory, simulate_continuous, simulate_sampled
+from platoon_core.run_rules import Status
+from platoon_core.simulate import simulate_continuous, simulate_sampled
+from platoon_core.trajectory import Trajectory
 
 
 def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes:
@@ -104,7 +106,7 @@ def reference_run(config: RunConfig, directory: str | Path, integrator: str = "s
     run = simulate_sampled if integrator == "sampled" else simulate_continuous
     trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
     bag = write_trajectory_bag(config, trajectory, directory)
-    status = "diverged" if trajectory.diverged_at else "completed"
+    status = Status.DIVERGED if trajectory.diverged_at else Status.COMPLETED
     message = (
         f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
         if trajectory.diverged_at

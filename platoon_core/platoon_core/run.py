@@ -1,15 +1,13 @@
-"""A run's configuration: the command-line flags shared by spawn_platoon.py and simulate.py.
+"""A run's configuration, checked once: :meth:`RunConfig.create` is the one validation of a run.
 
-Both scripts parse the same flags into a :class:`RunConfig`, record the same
-``PlatoonConfig`` and so produce bags that every analysis tool reads alike.
+The command line (:mod:`platoon_core.cli.run_flags`), a recorded config (:meth:`RunConfig.from_message_fields`,
+which the supervisor's node parameters are too) all go through it; :meth:`RunConfig.check_runnable` adds what
+only a run about to start needs (disk space, readable ``bag:`` sources, the worst case's table).
 """
 
 from __future__ import annotations
 
-import argparse
-import enum
-import math
-import shutil
+import re
 import uuid
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -18,161 +16,28 @@ from typing import Any
 
 import numpy as np
 
-from platoon_core import __version__
+from platoon_core import __version__, run_rules
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
 from platoon_core.paths import check_name
-from platoon_core.scenarios import (
-    BAG,
-    DISTURBANCE_KINDS,
-    DisturbanceProfile,
-    LeaderProfile,
-    Spec,
-    check_recorded,
-    parse_disturbance,
-    parse_leader,
-    parse_spec,
-)
+from platoon_core.run_rules import Mode
+from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 from platoon_core.simulate import initial_state
 
-
-class Mode(enum.StrEnum):
-    """How a run keeps time: lockstep (deterministic, flow-controlled) or realtime (the wall clock)."""
-
-    LOCKSTEP = "lockstep"
-    REALTIME = "realtime"
-
-
-MODES = tuple(Mode)
-
-
-#: How a run ended (``custom_data.status`` of its bag) and the exit code that says so.
-EXIT = {
-    "completed": 0,
-    "interrupted": 130,
-    "diverged": 3,
-    "vehicle_lost": 4,
-    "supervisor_lost": 5,  # set by the launcher when it finds the supervisor dead (see platoon_core.salvage)
-    "launcher_lost": 6,
-    "disk_full": 7,
-    "refused": 2,  # another platoon already runs in this namespace and domain: nothing is kept
-    "error": 1,
-}
-
-
-#: Memory a run needs per vehicle-step: the reference's trajectory and bag records, and what analysis reads back.
-MEMORY_PER_VEHICLE_STEP = 160
-#: Disk a bag needs per vehicle-step (measured: 82 bytes for N = 20 under the worst case, zstd chunks).
-DISK_PER_VEHICLE_STEP = 100
-#: A run's bag has 2N + 5 topics, and an MCAP file at most 65 535 channels; 10 000 vehicles leave a wide margin.
-MAX_RUN_VEHICLES = 10_000
-#: Steps of one run: far beyond any memory, and still an exact integer in a float64.
-MAX_STEPS = 1e12
-#: The seed is recorded as a uint64, and numpy's generators take any seed below this.
-SEED_LIMIT = 2**64
-
-
-def _gib(size: float) -> str:
-    return f"{size / 2**30:.3g} GiB"
-
-
-def available_memory() -> int:
-    """MemAvailable of /proc/meminfo [bytes] (what can be allocated without swapping)."""
-    try:
-        for line in Path("/proc/meminfo").read_text().splitlines():
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return 2**62
-
-
-def check_run_vehicles(N: int) -> None:
-    if N > MAX_RUN_VEHICLES:
-        raise ParameterError("N", f"a run records 2N + 5 topics (an MCAP file holds 65535 at most): N <= {MAX_RUN_VEHICLES}, got {N}")
-
-
-def check_size(N: int, num_steps: int, disturbance: Spec, dt: float, out: str | Path | None) -> None:
-    """Refuse, before any work, a run that cannot fit in memory or on the disk of ``out``; say the estimate."""
-    check_run_vehicles(N)
-    vehicle_steps = (num_steps + 1) * (N + 1)
-    memory = vehicle_steps * MEMORY_PER_VEHICLE_STEP
-    if disturbance.kind == "gramian-worst":  # the lifted map: 2N x N per step of its horizon
-        tf = disturbance.options["tf"]
-        steps = num_steps if tf <= 0 else max(1, round(tf / dt))
-        memory += 2 * steps * 2 * N * N * 8
-    if memory > 0.8 * available_memory():
-        raise ParameterError(
-            "duration",
-            f"a run of N = {N} over {num_steps} steps needs about {_gib(memory)} of memory, and {_gib(available_memory())}"
-            " is available; shorten --duration, raise --dt or lower --N",
-        )
-    if out is not None:
-        target = Path(out)
-        while not target.exists() and target != target.parent:
-            target = target.parent
-        usage = shutil.disk_usage(target)
-        disk, free = vehicle_steps * DISK_PER_VEHICLE_STEP, usage.free
-        if usage.total > 0 and disk > free:  # a pseudo file system (/proc) has no size: creating the directory fails
-            raise ParameterError(
-                "duration", f"the bag of N = {N} over {num_steps} steps needs about {_gib(disk)}, and {target} has {_gib(free)} free"
-            )
-
-
-def _float_list(text: str) -> float | list[float]:
-    values = [float(v) for v in text.split(",")]
-    return values[0] if len(values) == 1 else values
-
-
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """The flags that define a run (model, scenario, timing, output)."""
-    model = parser.add_argument_group("model")
-    model.add_argument("--N", type=int, default=None, help="number of vehicles (>= 1; default 30)")
-    model.add_argument("--hp", type=float, default=None, help="velocity asymmetry h_p (default 0)")
-    model.add_argument("--hd", type=float, default=None, help="position asymmetry h_Delta (default 0)")
-    for name, text in (
-        ("r", "velocity coupling r_i [N s/m]"),
-        ("a", "position coupling a_i [N/m]"),
-        ("m", "mass m_i [kg]"),
-        ("spacing", "desired spacing delta_ref_i [m]"),
-    ):
-        model.add_argument(f"--{name}", type=str, default=None, help=f"{text}: a scalar or a comma list of N values")
-    model.add_argument(
-        "--params",
-        type=str,
-        default=None,
-        metavar="FILE.yaml",
-        help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)",
-    )
-    scenario = parser.add_argument_group("scenario")
-    scenario.add_argument(
-        "--leader",
-        default="step:speed=1",
-        help="leader profile: constant, step, ramp, sine, brake, or bag:RUN_DIR (a recorded run's leader; default step:speed=1)",
-    )
-    scenario.add_argument(
-        "--disturbance",
-        default="none",
-        help="none, pulse, impulse, step, sine, noise, worst, gramian-worst, or bag:RUN_DIR (a recorded run's disturbances; default none)",
-    )
-    scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
-    timing = parser.add_argument_group("timing")
-    timing.add_argument("--mode", default=Mode.LOCKSTEP.value, help="lockstep (deterministic, default) or realtime")
-    timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
-    timing.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
-    output = parser.add_argument_group("output")
-    output.add_argument("--out", default="runs", help="directory that receives the run's bag (default runs/)")
-    output.add_argument("--name", default=None, help="run name, the bag directory's name (default: a time stamp)")
+#: A run ID: what every message of the run carries (``--run-id``; by default 12 hex digits of a UUID).
+RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+#: The largest flow-control window [steps].
+MAX_WINDOW = 10_000
 
 
 @dataclass(frozen=True)
 class RunConfig:
-    """Everything a run is made of; ``to_message_fields`` is what gets recorded."""
+    """Everything a run is made of; ``to_message_fields`` is what gets recorded. Build it with :meth:`create`."""
 
     params: PlatoonParams
     leader: LeaderProfile
     disturbance: DisturbanceProfile
-    mode: str
+    mode: Mode
     dt: float
     duration: float
     num_steps: int
@@ -182,6 +47,75 @@ class RunConfig:
     window: int = DEFAULT_WINDOW
     delay_ms: float = 0.0
     loss: float = 0.0
+
+    @classmethod
+    def create(
+        cls,
+        params: PlatoonParams,
+        leader: str = "step:speed=1",
+        disturbance: str = "none",
+        mode: str = Mode.LOCKSTEP,
+        dt: float = 0.05,
+        duration: float = 30.0,
+        seed: int = 0,
+        name: str | None = None,
+        run_id: str | None = None,
+        num_steps: int | None = None,
+        window: int = DEFAULT_WINDOW,
+        delay_ms: float = 0.0,
+        loss: float = 0.0,
+    ) -> RunConfig:
+        """Check every field; raise :class:`ParameterError` naming the first bad one.
+
+        ``num_steps`` is derived from ``duration`` and ``dt`` unless given (a recorded run says it); ``name``
+        defaults to a time stamp and the parameters, ``run_id`` to a fresh one.
+        """
+        run_rules.run_vehicles(params.N)
+        checked_mode = run_rules.mode(mode)
+        period = run_rules.dt(dt)
+        length = run_rules.finite("duration", duration, 0.0, low_open=True)
+        steps = (
+            run_rules.num_steps(length, period) if num_steps is None else run_rules.integer("num_steps", num_steps, 1, run_rules.MAX_STEPS)
+        )
+        checked_seed = run_rules.seed(seed)
+        run_rules.integer("window", window, 1, MAX_WINDOW)
+        run_rules.finite("delay_ms", delay_ms, 0.0)
+        run_rules.loss(loss)
+        if run_id is None:
+            run_id = uuid.uuid4().hex[:12]
+        elif not (isinstance(run_id, str) and RUN_ID.fullmatch(run_id)):
+            raise ParameterError("run_id", f"must be 1 to 64 letters, digits, '-' or '_', got {run_id!r}")
+        if name is None:
+            name = f"{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
+        profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
+        run_rules.memory(params.N, steps, profile.memory())
+        return cls(
+            params=params,
+            leader=parse_leader(leader),
+            disturbance=profile,
+            mode=checked_mode,
+            dt=period,
+            duration=length,
+            num_steps=steps,
+            seed=checked_seed,
+            run_id=run_id,
+            name=name,
+            window=int(window),
+            delay_ms=float(delay_ms),
+            loss=float(loss),
+        )
+
+    def check_runnable(self, out: str | Path | None = None) -> None:
+        """What a run about to start needs beyond valid fields: its bag's directory name and disk space under
+        ``out``, ``bag:`` sources that can drive it, and the worst case's table (built now, kept)."""
+        check_name(self.name)
+        if out is not None:
+            run_rules.disk(self.params.N, self.num_steps, out)
+        if self.leader.spec.kind == BAG:
+            check_recorded("leader", self.leader.spec.source, self.dt, self.num_steps)
+        if self.disturbance.spec.kind == BAG:
+            check_recorded("disturbance", self.disturbance.spec.source, self.dt, self.num_steps, self.params.N)
+        self.disturbance.prepare()
 
     def to_message_fields(self) -> dict[str, Any]:
         """Field values of platoon_msgs/PlatoonConfig (header excluded)."""
@@ -196,7 +130,7 @@ class RunConfig:
             "a": p.a.tolist(),
             "m": p.m.tolist(),
             "spacing": p.spacing.tolist(),
-            "mode": self.mode,
+            "mode": str(self.mode),
             "dt": self.dt,
             "duration": self.duration,
             "num_steps": self.num_steps,
@@ -210,7 +144,8 @@ class RunConfig:
 
     @classmethod
     def from_message_fields(cls, fields: dict[str, Any], name: str = "") -> RunConfig:
-        """Rebuild a run from a recorded config (the bag is self-describing)."""
+        """Rebuild a run from a recorded config (the bag is self-describing), checked as :meth:`create` checks."""
+        run_rules.run_vehicles(fields["num_vehicles"])  # before any per-vehicle array is made
         params = PlatoonParams.create(
             int(fields["num_vehicles"]),
             fields["hp"],
@@ -221,21 +156,20 @@ class RunConfig:
             np.asarray(fields["spacing"]),
             warn=False,
         )
-        steps = int(fields["num_steps"])
-        return cls(
-            params=params,
-            leader=parse_leader(fields["leader"]),
-            disturbance=parse_disturbance(fields["disturbance"], params, float(fields["dt"]), steps, int(fields["seed"])),
+        return cls.create(
+            params,
+            leader=fields["leader"],
+            disturbance=fields["disturbance"],
             mode=fields["mode"],
-            dt=float(fields["dt"]),
-            duration=float(fields["duration"]),
-            num_steps=steps,
-            seed=int(fields["seed"]),
-            run_id=fields["run_id"],
+            dt=fields["dt"],
+            duration=fields["duration"],
+            seed=fields["seed"],
             name=name,
-            window=int(fields["window"]),
-            delay_ms=float(fields["delay_ms"]),
-            loss=float(fields["loss"]),
+            run_id=fields["run_id"],
+            num_steps=fields["num_steps"],
+            window=fields["window"],
+            delay_ms=fields["delay_ms"],
+            loss=fields["loss"],
         )
 
     @property
@@ -254,61 +188,6 @@ class RunConfig:
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
         return initial_state(self.params, self.leader)
-
-
-def _per_vehicle(name: str, text: str | None) -> float | list[float] | None:
-    if text is None:
-        return None
-    try:
-        return _float_list(text)
-    except ValueError as error:
-        raise ParameterError(name, f"must be a number or a comma list of numbers, got {text!r}") from error
-
-
-def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
-    """Check every flag; raise :class:`ParameterError` naming the bad one. ``fields`` sets other fields (the window)."""
-    if args.N is not None:
-        check_run_vehicles(args.N)  # before any per-vehicle array is made
-    overrides = {"N": args.N, "hp": args.hp, "hd": args.hd, **{n: _per_vehicle(n, getattr(args, n)) for n in ("r", "a", "m", "spacing")}}
-    if args.params:
-        params = PlatoonParams.from_yaml(args.params, **overrides)
-    else:
-        params = PlatoonParams.create(**{"N": 30, **{k: v for k, v in overrides.items() if v is not None}})
-    if args.mode not in MODES:
-        raise ParameterError("mode", f"must be one of {', '.join(MODES)}, got {args.mode!r}")
-    if not (math.isfinite(args.dt) and 0 < args.dt <= 10):
-        raise ParameterError("dt", f"must be in (0, 10] s, got {args.dt}")
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise ParameterError("duration", f"must be > 0 s, got {args.duration}")
-    if not 0 <= args.seed < SEED_LIMIT:
-        raise ParameterError("seed", f"must be in 0..2**64 - 1, got {args.seed}")
-    if not args.duration / args.dt <= MAX_STEPS:  # also inf, for a dt that underflows the division
-        raise ParameterError("duration", f"--duration / --dt must be at most {MAX_STEPS:.0e} steps, got {args.duration / args.dt:.3g}")
-    num_steps = max(1, int(round(args.duration / args.dt)))
-    # the spec alone (checked, nothing built): a worst case's own tables are what check_size estimates
-    check_size(params.N, num_steps, parse_spec("disturbance", args.disturbance, DISTURBANCE_KINDS), args.dt, getattr(args, "out", None))
-    leader = parse_leader(args.leader)
-    if leader.spec.kind == BAG:
-        check_recorded("leader", leader.spec.source, args.dt, num_steps)
-    disturbance = parse_disturbance(args.disturbance, params, args.dt, num_steps, args.seed)
-    if disturbance.spec.kind == BAG:
-        check_recorded("disturbance", disturbance.spec.source, args.dt, num_steps, params.N)
-    stamp = datetime.now(UTC).strftime("%Y%m%d-%H%M%S")
-    name = args.name or f"{stamp}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
-    check_name(name)
-    return RunConfig(
-        params=params,
-        leader=leader,
-        disturbance=disturbance,
-        mode=args.mode,
-        dt=args.dt,
-        duration=args.duration,
-        num_steps=num_steps,
-        seed=args.seed,
-        run_id=uuid.uuid4().hex[:12],
-        name=name,
-        **fields,
-    )
 
 
 #: A run of equal forces on one vehicle: vehicle (1-based), first and last step, force.

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from platoon_core.bag import BagWriter, Qos
-from platoon_core.bagread import BagContents, bag_file, offered_profiles, read_metadata, recorded_topics
+from platoon_core.bagfile import BagContents, bag_file, offered_profiles, read_metadata, recorded_topics
 
 
 def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:

@@ -21,13 +21,16 @@ from typing import Protocol
 import yaml
 
 from platoon_core.bag import load_yaml
-from platoon_core.bagread import BagError, read_config
+from platoon_core.bagfile import BagError
+from platoon_core.bagread import read_config
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.record import reference_run
-from platoon_core.run import RunConfig, add_run_arguments, config_from_args
+from platoon_core.run import RunConfig
+from platoon_core.run_rules import Status
 
 #: spawn_platoon.py's directory: the same path on every machine of a cluster (one set-up, a shared filesystem).
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
-DONE = ("completed", "diverged")
+DONE = (Status.COMPLETED, Status.DIVERGED)
 
 
 @dataclass(frozen=True)

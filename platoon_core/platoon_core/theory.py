@@ -175,7 +175,7 @@ def hinf_norm(params: PlatoonParams, points: int = 400) -> tuple[float, float]:
     A lower bound by construction; the tests compare it with a dense
     Hamiltonian-free reference on small N.
     """
-    from scipy.optimize import minimize_scalar
+    from scipy.optimize import minimize_scalar  # here: 0.60 s to import on top of scipy's linear algebra, for this one use
 
     if not is_stable(params):
         return math.inf, math.nan

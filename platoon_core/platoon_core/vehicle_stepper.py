@@ -23,11 +23,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from platoon_core import run_rules
 from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.control import LocalGains, hold_step, local_control_force
 from platoon_core.params import ParameterError
-from platoon_core.run import MODES, Mode, RunConfig
+from platoon_core.run import MAX_WINDOW, RunConfig
+from platoon_core.run_rules import Mode
 
 #: The vehicle node's parameters and their defaults (a params file or ``-p`` sets them; types as here).
 VEHICLE_PARAMETERS: dict[str, Any] = {
@@ -96,20 +98,17 @@ class VehicleSettings:
     @classmethod
     def from_parameters(cls, index: int, values: dict[str, Any]) -> VehicleSettings:
         """Check the node's parameters; a :class:`ParameterError` names the first bad one."""
-        for name in ("r", "a", "m", "dt"):
-            if not (math.isfinite(values[name]) and values[name] > 0):
-                raise ParameterError(name, f"must be finite and > 0, got {values[name]}")
-        for name in ("r_follower", "a_follower"):
-            if not (math.isfinite(values[name]) and values[name] >= 0):
-                raise ParameterError(name, f"must be finite and >= 0, got {values[name]}")
+        for name in ("r", "a", "m"):
+            run_rules.finite(name, values[name], 0.0, low_open=True)
+        for name in ("r_follower", "a_follower", "delay_ms"):
+            run_rules.finite(name, values[name], 0.0)
         for name in ("hp", "hd", "spacing", "spacing_follower", "initial_position", "initial_velocity"):
-            if not math.isfinite(values[name]):
-                raise ParameterError(name, f"must be finite, got {values[name]}")
-        if values["mode"] not in MODES:
-            raise ParameterError("mode", f"must be one of {', '.join(MODES)}, got {values['mode']!r}")
-        if not 0 <= values["loss"] < 1:
-            raise ParameterError("loss", f"must be in [0, 1), got {values['loss']}")
-        num_vehicles = int(values["num_vehicles"])
+            run_rules.finite(name, values[name])
+        mode, period, loss = run_rules.mode(values["mode"]), run_rules.dt(values["dt"]), run_rules.loss(values["loss"])
+        run_rules.integer("window", values["window"], 1, MAX_WINDOW)
+        run_rules.seed(values["seed"])
+        num_vehicles = run_rules.run_vehicles(values["num_vehicles"])
+        run_rules.integer("num_steps", values["num_steps"], 1, run_rules.MAX_STEPS)
         if not 1 <= index <= num_vehicles:
             raise ParameterError("index", f"must be in 1..num_vehicles = {num_vehicles}, got {index}")
         last = index == num_vehicles  # no follower: its terms vanish
@@ -128,15 +127,15 @@ class VehicleSettings:
             index=index,
             num_vehicles=num_vehicles,
             gains=gains,
-            dt=float(values["dt"]),
+            dt=period,
             num_steps=int(values["num_steps"]),
-            realtime=values["mode"] == Mode.REALTIME,
+            realtime=mode == Mode.REALTIME,
             run_id=str(values["run_id"]),
             window=int(values["window"]),
             initial_position=float(values["initial_position"]),
             initial_velocity=float(values["initial_velocity"]),
             delay=float(values["delay_ms"]) / 1000.0,
-            loss=float(values["loss"]),
+            loss=loss,
             seed=int(values["seed"]),
         )
 

@@ -9,6 +9,7 @@ read it as it is; the supervisor records it into the bag.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -21,6 +22,29 @@ from platoon_nodes.topics import profile
 
 TOPIC = DIAGNOSTICS_TOPIC
 TYPE = DIAGNOSTICS_TYPE
+
+#: A node's latest diagnostics: when they came (time.monotonic) and their key-values.
+Report = tuple[float, dict[str, str]]
+
+
+class Reports(dict[str, Report]):
+    """The latest diagnostics of each node of one run, by node name (/diagnostics is shared with other runs)."""
+
+    def __init__(self, run_id: str) -> None:
+        super().__init__()
+        self.run_id = run_id
+
+    def take(self, array: DiagnosticArray) -> bool:
+        """Keep the statuses of this run in ``array``; whether it had any."""
+        ours = [status for status in array.status if status.hardware_id == self.run_id]
+        for status in ours:
+            self[status.name] = (time.monotonic(), {kv.key: kv.value for kv in status.values})
+        return bool(ours)
+
+    @property
+    def finals(self) -> int:
+        """Nodes that have sent their final report (a vehicle, at its last step)."""
+        return sum(values.get("final") == "True" for _, values in self.values())
 
 
 def qos() -> QoSProfile:

@@ -56,9 +56,9 @@ class FoxgloveBridge:
 
     def __init__(self, port: int, topics: Iterable[tuple[str, str]], name: str = "platoon", sim_time: bool = False) -> None:
         """Serve ``topics`` ((name, message type) pairs) on localhost at ``port``."""
-        from foxglove.websocket import Capability
+        from foxglove.websocket import Capability  # here: only a live view needs the SDK (0.10 s to import)
 
-        import foxglove  # only when a live view is asked for: it costs start-up time otherwise
+        import foxglove  # here: as above
 
         self.sim_time = sim_time
         schemas: dict[str, Any] = {}  # by message type: N vehicles' states share one

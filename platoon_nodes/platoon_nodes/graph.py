@@ -25,7 +25,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from platoon_core.argtypes import positive
+from platoon_core.cli.argtypes import positive
 from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
 from platoon_nodes.process import Stop
 from platoon_nodes.replay import message_class

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import dataclasses
 import importlib
 import json
 import math
@@ -24,11 +23,13 @@ import yaml
 
 from platoon_core import foxglove_layout
 from platoon_core.bag import load_yaml
-from platoon_core.bagread import BagError
+from platoon_core.bagfile import BagError
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.params import ParameterError
 from platoon_core.paths import check_output_file, claim_run_directory, release_run_directory
-from platoon_core.run import EXIT, RunConfig, add_run_arguments, config_from_args
+from platoon_core.run import RunConfig
+from platoon_core.run_rules import RECORDING, Status
 from platoon_core.salvage import salvage
 from platoon_core.vehicle_stepper import vehicle_parameters
 from platoon_nodes import discovery, foxglove_bridge, middleware, topics
@@ -37,7 +38,6 @@ from platoon_nodes.forked import ForkedProcess
 from platoon_nodes.lean import FULL_NODES
 from platoon_nodes.process import parse_indices
 
-RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 NAMESPACE = re.compile(r"(/[A-Za-z][A-Za-z0-9_]*)+")
 
 #: Vehicle nodes one launcher starts: each costs ~0.3 s to create and ~2 MiB; 1000 already take minutes to start.
@@ -99,6 +99,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def run_config(args: argparse.Namespace) -> RunConfig:
+    """The run the flags describe, with the fields only the launcher has flags for (the link, the run ID)."""
+    return config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss, run_id=args.run_id)
+
+
 def check_layout(args: argparse.Namespace, N: int) -> Layout:
     if N > MAX_NETWORK_VEHICLES:
         raise ParameterError("N", f"the distributed platoon starts at most {MAX_NETWORK_VEHICLES} vehicle nodes; simulate.py runs larger N")
@@ -112,14 +117,6 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
     found_by = discovery.choose(args.discovery, processes, os.environ, whole_run)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ParameterError("domain-id", f"must be in 0..232, got {args.domain_id}")
-    if not 1 <= args.window <= 10_000:
-        raise ParameterError("window", f"must be in 1..10000, got {args.window}")
-    if not (math.isfinite(args.delay_ms) and args.delay_ms >= 0):
-        raise ParameterError("delay-ms", f"must be >= 0, got {args.delay_ms}")
-    if not 0 <= args.loss < 1:
-        raise ParameterError("loss", f"must be in [0, 1), got {args.loss}")
-    if args.run_id is not None and not RUN_ID.fullmatch(args.run_id):
-        raise ParameterError("run-id", f"must be 1 to 64 letters, digits, '-' or '_', got {args.run_id!r}")
     if args.startup_timeout is None:  # the default depends on the layout: filled in here, for every later use of args
         args.startup_timeout = discovery.startup_timeout(found_by, processes)
     for name in ("liveness_timeout", "startup_timeout"):
@@ -285,9 +282,9 @@ def run_outcome(code: int, status: str | None, interrupted: bool) -> tuple[int, 
     closing it (its teardown cut short); a bag still recording, or none after a
     Ctrl-C, means the supervisor died first.
     """
-    if status in EXIT:
-        return EXIT[status], False
-    if code < 0 or status == "recording" or (interrupted and status is None):
+    if status in tuple(Status):
+        return Status(status).exit_code, False
+    if code < 0 or status == RECORDING or (interrupted and status is None):
         return code, True
     return code, False
 
@@ -299,7 +296,7 @@ def salvage_bag(bag: Path, code: int, interrupted: bool) -> dict[str, Any]:
     handles signals) kills it; that run was interrupted, not lost.
     """
     how = f"killed by {signal.Signals(-code).name}" if code < 0 else f"exited with {code} without closing the bag"
-    status = "interrupted" if interrupted else "supervisor_lost"
+    status = Status.INTERRUPTED if interrupted else Status.SUPERVISOR_LOST
     if interrupted:
         message = f"stopped by a signal while the supervisor was starting ({how})"
     else:
@@ -337,10 +334,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss)
+        config = run_config(args)
         indices, processes, found_by = check_layout(args, config.params.N)
-        if args.run_id is not None:
-            config = dataclasses.replace(config, run_id=args.run_id)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
     bag = Path(args.out) / config.name
@@ -402,7 +397,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
                 server.start(os.environ)  # the user's Fast DDS settings, not the clients'
             except RuntimeError as error:
                 server_failure = str(error)
-                return EXIT["error"]
+                return Status.ERROR.exit_code
             if not args.quiet:
                 hint = f"{server.inspect_hint()} scripts/topic.py list"
                 print(f"discovery: a Fast DDS discovery server at {server.address} (to inspect: {hint})", file=sys.stderr)
@@ -441,13 +436,13 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
             print("run: interrupted: stopped before the supervisor started; nothing was recorded")
         return code  # vehicles only (the supervisor runs elsewhere), or stopped before the supervisor started
     final = progress.final or {}
-    if final.get("status") == "refused":
+    if final.get("status") == Status.REFUSED:
         print(f"spawn_platoon.py: error: {final.get('message')}", file=sys.stderr)
-        return EXIT["refused"]
+        return Status.REFUSED.exit_code
     code, lost = run_outcome(code, bag_status(bag), bool(interrupted))
     if lost:
         final = salvage_bag(bag, code, bool(interrupted))
-        code = EXIT[final["status"]]
+        code = Status(final["status"]).exit_code
     print(f"run: {final.get('status', 'failed')}: {final.get('message', 'the supervisor ended without a report')}")
     from platoon_nodes.summary import print_summary  # only now: its analysis imports (scipy) would delay the start
 

@@ -33,8 +33,8 @@ from rclpy.signals import SignalHandlerOptions
 from rosbag2_interfaces import srv
 from rosgraph_msgs.msg import Clock
 
-from platoon_core.argtypes import positive, regex
-from platoon_core.bagread import BagError
+from platoon_core.bagfile import BagError
+from platoon_core.cli.argtypes import positive, regex
 from platoon_core.playback import Playlist, ReadAhead, Recorded, Schedule, Selection, parse_remaps, playlist
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge

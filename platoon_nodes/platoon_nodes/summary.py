@@ -6,7 +6,8 @@ import math
 from pathlib import Path
 
 from platoon_core.analysis import complete_prefix
-from platoon_core.bagread import BagError, read_run
+from platoon_core.bagfile import BagError
+from platoon_core.bagread import read_run
 from platoon_core.metrics import diagnostic_totals, summary
 
 

@@ -18,26 +18,25 @@ import time
 from typing import Any
 
 import rclpy
-from geometry_msgs.msg import PoseArray
 from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.signals import SignalHandlerOptions
-from rosgraph_msgs.msg import Clock
 
 from platoon_core.cdr import FRAME_ID
 from platoon_core.contract import POSES_RATE_HZ
-from platoon_core.graph_contract import run_topics
-from platoon_core.input_scheduler import SUPERVISOR_PARAMETERS, Channel, InputScheduler, Send
+from platoon_core.input_scheduler import SUPERVISOR_PARAMETERS, InputScheduler, Send
 from platoon_core.params import ParameterError
 from platoon_core.progress import ProgressMeter
-from platoon_core.run import EXIT, Mode, RunConfig
-from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
+from platoon_core.run import RunConfig
+from platoon_core.run_rules import Mode, Status
+from platoon_msgs.msg import PlatoonConfig
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Stop, poll_until, spin_until_shutdown
 from platoon_nodes.recorder import Recorder
 from platoon_nodes.rejections import Rejections
 from platoon_nodes.rivals import Rivals
-from platoon_nodes.watchdog import Report, Watchdog
+from platoon_nodes.supervisor_endpoints import SupervisorEndpoints
+from platoon_nodes.watchdog import Watchdog
 
 
 class Supervisor:
@@ -50,54 +49,33 @@ class Supervisor:
         N, K = c.params.N, c.num_steps
         self.realtime = c.mode == Mode.REALTIME
         self.scheduler = InputScheduler(c)
-        custom = {"engine": "ros", "run_id": c.run_id, "mode": c.mode, "num_vehicles": str(N), "num_steps": str(K)}
-        # every topic of the run is recorded: the contract's list, the same the reference bag writer uses
-        self.graph = {topic.name: topic for topic in run_topics(c.contract, namespace)}
-        self.recorder = Recorder(p["bag"], custom, list(self.graph.values()), (N, namespace), int(p["foxglove_port"]), not self.realtime)
+        custom = {"engine": "ros", "run_id": c.run_id, "mode": str(c.mode), "num_vehicles": str(N), "num_steps": str(K)}
+        # another supervisor's latched config says another platoon shares this namespace and domain
+        self.rivals = Rivals(self.node, topics.config_topic(namespace))
+        self.endpoints = SupervisorEndpoints(self.node, c, namespace, self.on_config, self.on_state, self.on_diagnostics)
+        topics_of_run = list(self.endpoints.graph.values())
+        self.recorder = Recorder(p["bag"], custom, topics_of_run, (N, namespace), int(p["foxglove_port"]), not self.realtime)
         self.bag = self.recorder.bag
         self._reject = Rejections(self.node.get_logger())
-        self.status: str | None = None
+        self.status: Status | None = None
         self.message = ""
         self.progress = ProgressMeter(K, c.dt)
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
-        self.reports: dict[str, Report] = {}  # node name -> its latest diagnostics
-
-        self.config_topic = topics.config_topic(namespace)
-        self.config_pub = self.publisher(PlatoonConfig, self.config_topic)
-        # another supervisor's latched config says another platoon shares this namespace and domain
-        self.rivals = Rivals(self.node, self.config_topic)
-        self.subscribe(PlatoonConfig, self.config_topic, self.on_config)
-        clock_pub = self.publisher(Clock, topics.CLOCK_TOPIC)
-        self.leader_pub = self.publisher(VehicleState, topics.state_topic(0, namespace))
-        self.disturbance_pubs = [self.publisher(Disturbance, topics.disturbance_topic(i, namespace)) for i in range(1, N + 1)]
-        state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
-        self.state_subscriptions = [
-            self.subscribe(VehicleState, topic, self._state_callback(i, topic)) for i, topic in enumerate(state_topics, start=1)
-        ]
-        # KEEP_ALL (guarded): at depth 10 the burst of N = 30 final reports lost some, and a flood of garbage evicts them all
-        self.subscribe(diagnostics.DiagnosticArray, diagnostics.TOPIC, self.on_diagnostics)
-        poses_pub = self.publisher(PoseArray, topics.poses_topic(namespace))
-        # where each of the scheduler's messages goes, by (channel, vehicle): the vehicle is 0 but for disturbances
-        # (the topic's name kept beside its publisher: Publisher.topic_name is a call into rcl)
-        routes = {(Channel.CLOCK, 0): clock_pub, (Channel.LEADER, 0): self.leader_pub, (Channel.POSES, 0): poses_pub}
-        routes.update({(Channel.DISTURBANCE, i): pub for i, pub in enumerate(self.disturbance_pubs, start=1)})
-        self.outputs: dict[tuple[Channel, int], tuple[Any, str]] = {key: (pub, pub.topic_name) for key, pub in routes.items()}
+        self.reports = diagnostics.Reports(c.run_id)
         self.watchdog = Watchdog(
-            self.node, self.scheduler, state_topics, self.reports, self.unmatched, float(p["startup_timeout"]), float(p["liveness_timeout"])
+            self.node,
+            self.scheduler,
+            self.endpoints.state_topics,
+            self.reports,
+            self.endpoints.unmatched,
+            float(p["startup_timeout"]),
+            float(p["liveness_timeout"]),
         )
         self.node.create_timer(0.5, self.watch)
         poll_until(self.node, self.start_inputs_when_matched, longest=MATCH_POLL)  # one process: no back-off
         if self.realtime:  # lockstep poses go out as steps complete, at POSES_RATE_HZ of simulated time
             self.node.create_timer(1.0 / POSES_RATE_HZ, self.publish_latest_poses)
             self.node.create_timer(c.dt, self.realtime_tick)
-
-    def publisher(self, msg_class: Any, topic: str) -> Any:
-        """A publisher of one of the run's topics, with the contract's QoS."""
-        return self.node.create_publisher(msg_class, topic, topics.profile(self.graph[topic].qos))
-
-    def subscribe(self, msg_class: Any, topic: str, callback: Any) -> Any:
-        """A raw subscription to one of the run's topics: the contract's QoS, read with KEEP_ALL (topics.guarded)."""
-        return self.node.create_subscription(msg_class, topic, callback, topics.guarded(topics.profile(self.graph[topic].qos)), raw=True)
 
     # ------------------------------------------------------------------ output
 
@@ -109,7 +87,7 @@ class Supervisor:
     def send(self, messages: list[Send]) -> None:
         """Record and publish the scheduler's messages."""
         for channel, vehicle, stamp_ns, data in messages:
-            publisher, topic = self.outputs[channel, vehicle]
+            publisher, topic = self.endpoints.outputs[channel, vehicle]
             self._send(publisher, topic, data, stamp_ns)
 
     def _send(self, publisher: Any, topic: str, data: bytes, stamp_ns: int) -> None:
@@ -126,7 +104,7 @@ class Supervisor:
         stamp = self.scheduler.now_ns() if stamp_ns is None or self.realtime else stamp_ns
         failure = self.recorder.write(topic, stamp, data)
         if failure is not None:  # the space check in watch() should have stopped the run before this
-            self.finish("disk_full", failure)
+            self.finish(Status.DISK_FULL, failure)
 
     def start(self) -> None:
         """Publish the config (latched: for the tools and the record); the inputs wait for discovery."""
@@ -136,7 +114,7 @@ class Supervisor:
         msg.header.frame_id = FRAME_ID
         data = serialize_message(msg)
         self.rivals.claim(data, (msg.started.sec, msg.started.nanosec, self.config.run_id))
-        self._send(self.config_pub, self.config_topic, data, self.scheduler.now_ns())
+        self._send(self.endpoints.config_pub, self.endpoints.config_topic, data, self.scheduler.now_ns())
 
     def on_config(self, data: bytes) -> None:
         """Another supervisor in this namespace and domain: the platoon that started later is refused."""
@@ -145,20 +123,9 @@ class Supervisor:
         try:
             refusal = self.rivals.on_config(data, self.scheduler.inputs_started)
         except RuntimeError:  # rclpy's RMWError: bytes that are no PlatoonConfig
-            return self._reject(f"{len(data)} bytes on {self.config_topic} that are not a PlatoonConfig")
+            return self._reject(f"{len(data)} bytes on {self.endpoints.config_topic} that are not a PlatoonConfig")
         if refusal is not None:
-            self.finish("refused", refusal)
-
-    def unmatched(self) -> list[str]:
-        """The supervisor's endpoints that discovery has not matched with a vehicle yet.
-
-        Leader and disturbances go out only to matched readers, as live data (see VehicleNode.unmatched).
-        """
-        missing = [
-            f"a reader of {pub.topic_name}" for pub in [self.leader_pub, *self.disturbance_pubs] if pub.get_subscription_count() == 0
-        ]
-        missing += [f"a writer of {sub.topic_name}" for sub in self.state_subscriptions if sub.get_publisher_count() == 0]
-        return missing
+            self.finish(Status.REFUSED, refusal)
 
     def start_inputs_when_matched(self) -> bool:
         """The inputs go out once every vehicle of this run has sent its step 0 and every endpoint is matched; whether they went.
@@ -171,8 +138,8 @@ class Supervisor:
             return False
         rival, refusal = self.rivals.unexplained()
         if refusal is not None:
-            self.finish("refused", refusal)
-        if rival or self.unmatched():
+            self.finish(Status.REFUSED, refusal)
+        if rival or self.endpoints.unmatched():
             return False
         self.send(self.scheduler.start())
         return True
@@ -190,12 +157,6 @@ class Supervisor:
 
     # ------------------------------------------------------------------ input
 
-    def _state_callback(self, index: int, topic: str) -> Any:
-        def callback(data: bytes) -> None:
-            self.on_state(index, topic, data)
-
-        return callback
-
     def on_state(self, index: int, topic: str, data: bytes) -> None:
         """Record every message on a state topic; act only on this run's well-formed, in-sequence ones."""
         if self.recorder.closed:
@@ -209,18 +170,13 @@ class Supervisor:
             return self._reject(f"{receipt.rejection} on {topic}")
         self.send(self.scheduler.accept(receipt))
         if self.scheduler.diverged is not None:
-            return self.finish("diverged", self.scheduler.diverged)
+            return self.finish(Status.DIVERGED, self.scheduler.diverged)
         self.progress.reached(self.complete)
         self._check_completed()
 
     def _check_completed(self) -> None:
         if self.scheduler.completed:
-            self.finish("completed", f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
-
-    @property
-    def rejected(self) -> int:
-        """Messages rejected so far."""
-        return self._reject.count
+            self.finish(Status.COMPLETED, f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
 
     def on_diagnostics(self, data: bytes) -> None:
         """Record vehicle diagnostics of this run; keep each node's latest (the final one ends its drain)."""
@@ -230,11 +186,8 @@ class Supervisor:
             array = deserialize_message(data, diagnostics.DiagnosticArray)
         except RuntimeError:  # rclpy's RMWError: bytes that are no DiagnosticArray
             return self._reject(f"{len(data)} bytes on {diagnostics.TOPIC} that are not a DiagnosticArray")
-        if not any(status.hardware_id == self.config.run_id for status in array.status):
-            return  # another node's or another run's diagnostics: /diagnostics is shared, and they are not ours to count
-        self._record(diagnostics.TOPIC, data, array.header.stamp.sec * 1_000_000_000 + array.header.stamp.nanosec)
-        for status in array.status:
-            self.reports[status.name] = (time.monotonic(), {kv.key: kv.value for kv in status.values})
+        if self.reports.take(array):  # another node's or another run's diagnostics are not ours to record
+            self._record(diagnostics.TOPIC, data, array.header.stamp.sec * 1_000_000_000 + array.header.stamp.nanosec)
 
     # ------------------------------------------------------------------ watching
 
@@ -247,7 +200,7 @@ class Supervisor:
             return self.finish(*ended)
         if self.bag.low_on_space:
             return self.finish(
-                "disk_full",
+                Status.DISK_FULL,
                 f"only {self.bag.free_bytes() // 1024} KiB left on the disk of {self.bag.directory}: stopped at step {self.complete}"
                 " while the bag can still be finished",
             )
@@ -260,7 +213,7 @@ class Supervisor:
         with contextlib.suppress(BrokenPipeError, ValueError):  # the launcher reading this is gone; the bag tells
             print(self.progress.line(self.complete, ending), flush=True)
 
-    def finish(self, status: str, message: str, drain: float = 0.0) -> None:
+    def finish(self, status: Status, message: str, drain: float = 0.0) -> None:
         """End the run; keep recording diagnostics for up to ``drain`` seconds, then close."""
         if self.status is not None:
             return
@@ -272,9 +225,9 @@ class Supervisor:
     def close(self) -> None:
         if self.bag.closed:
             return
-        details = {"message": self.message, "last_steps": str(self.complete), "rejected_messages": str(self.rejected)}
-        self.recorder.close(self.status or "error", details)
-        if self.status == "refused":  # a run that never ran leaves nothing behind
+        details = {"message": self.message, "last_steps": str(self.complete), "rejected_messages": str(self._reject.count)}
+        self.recorder.close(self.status or Status.ERROR, details)
+        if self.status == Status.REFUSED:  # a run that never ran leaves nothing behind
             shutil.rmtree(self.bag.directory, ignore_errors=True)
         self.report_progress(final=True)
 
@@ -283,8 +236,7 @@ class Supervisor:
         """The run has ended and the final diagnostics are in (or did not come in time)."""
         if self.status is None:
             return False
-        final_reports = sum(values.get("final") == "True" for _, values in self.reports.values())
-        if final_reports < self.config.params.N and time.monotonic() < self.drain_until:
+        if self.reports.finals < self.config.params.N and time.monotonic() < self.drain_until:
             return False
         self.close()
         return True
@@ -310,16 +262,16 @@ def main(argv: list[str] | None = None) -> int:
         def finish() -> int:
             """How the run ended, and the bag closed, before the DDS entities go."""
             if sup.status is None and sup.watchdog.launcher_gone():
-                sup.finish("launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone")
+                sup.finish(Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone")
             if sup.status is None:
-                sup.finish("interrupted", "stopped by a signal")
+                sup.finish(Status.INTERRUPTED, "stopped by a signal")
             sup.close()
-            return EXIT.get(sup.status or "error", 1)
+            return (sup.status or Status.ERROR).exit_code
 
         return spin_until_shutdown([sup.node], done=lambda: sup.done, stop=stop, finish=finish)
     finally:
         if supervisor is not None and supervisor.status is None:
-            supervisor.finish("error", "the supervisor failed")
+            supervisor.finish(Status.ERROR, "the supervisor failed")
         if supervisor is not None:
             supervisor.close()
         if rclpy.ok():

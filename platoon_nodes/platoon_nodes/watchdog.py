@@ -10,9 +10,10 @@ import numpy as np
 from rclpy.node import Node
 
 from platoon_core.input_scheduler import InputScheduler, stall_diagnosis
+from platoon_core.run_rules import Status
+from platoon_nodes.diagnostics import Reports
 
 #: A node's latest diagnostics: when they arrived (monotonic) and their values.
-Report = tuple[float, dict[str, str]]
 
 
 class Watchdog:
@@ -23,7 +24,7 @@ class Watchdog:
         node: Node,
         scheduler: InputScheduler,
         state_topics: list[str],
-        reports: dict[str, Report],
+        reports: Reports,
         unmatched: Callable[[], list[str]],
         startup_timeout: float,
         liveness_timeout: float,
@@ -49,12 +50,12 @@ class Watchdog:
             time.sleep(0.05)
         return True
 
-    def check(self) -> tuple[str, str] | None:
+    def check(self) -> tuple[Status, str] | None:
         """(status, message) of a run that must end now, or None."""
         # first: a launcher killed outright takes its children with it, and their going is not the cause (seen once
         # under load: a vehicle's publisher was gone before this check, and the run ended "vehicle_lost")
         if self.launcher_gone(wait=0.0):
-            return "launcher_lost", "the process that started the supervisor (spawn_platoon.py) is gone"
+            return Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone"
         now = time.monotonic()
         slowest = self.scheduler.complete
         if slowest > self.progress_min:
@@ -65,10 +66,10 @@ class Watchdog:
             if self.node.count_publishers(topic) > 0:
                 self.seen_publishers[i] = True
             elif self.seen_publishers[i] and last_steps[i] < self.scheduler.config.num_steps:
-                return "vehicle_lost", f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
+                return Status.VEHICLE_LOST, f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
         limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
         if now - self.last_advance > limit:
-            return "vehicle_lost", self.stall_message(limit, now)
+            return Status.VEHICLE_LOST, self.stall_message(limit, now)
         return None
 
     def stall_message(self, limit: float, now: float) -> str:

@@ -11,9 +11,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from platoon_core.bagread import BagError, read_run, read_states_generic
+from platoon_core.bagfile import BagError, read_states_generic
+from platoon_core.bagread import read_run
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.record import reference_run
-from platoon_core.run import RunConfig, add_run_arguments, config_from_args
+from platoon_core.run import RunConfig
 from tests.fuzzing import budget
 
 
@@ -28,7 +30,7 @@ def recorded(tmp_path: Path, *flags: str) -> Path:
 def test_the_bulk_decoder_equals_the_rosbags_decoder(tmp_path: Path) -> None:
     bag = recorded(tmp_path, "--N", "6", "--hp", "0.3", "--r", "1,2,1,2,1,2", "--disturbance", "noise:norm=2", "--duration", "4")
     run = read_run(bag)
-    states, counts = read_states_generic(bag, run.config)
+    states, counts = read_states_generic(bag, run.config.params.N, run.config.num_steps, run.config.run_id)
     assert np.array_equal(counts, run.counts) and (counts == 1).all()
     for field, values in states.items():
         assert np.array_equal(values, run.states[field], equal_nan=True), field
@@ -119,7 +121,7 @@ def test_any_states_are_read_as_the_generic_decoder_reads_them(tmp_path_factory:
     directory = tmp_path_factory.mktemp("states") / "bag"
     state_bag(directory, config, [(v, i, k, config.run_id if r == "ours" else r, x) for v, i, k, r, x in messages])
     run = read_run(directory)
-    states, counts = read_states_generic(directory, config)
+    states, counts = read_states_generic(directory, config.params.N, config.num_steps, config.run_id)
     assert np.array_equal(run.counts, counts)
     for field, values in states.items():
         assert np.array_equal(values, run.states[field], equal_nan=True), field

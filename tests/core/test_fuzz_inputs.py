@@ -23,10 +23,11 @@ from hypothesis import example, given
 from hypothesis import strategies as st
 
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, typestore
-from platoon_core.bagread import CDR_ERRORS, BagError, decode_config
+from platoon_core.bagfile import CDR_ERRORS, BagError, decode_config_fields
+from platoon_core.bagread import decode_config
 from platoon_core.cdr import DisturbanceCodec, StateCodec, decode
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.params import ParameterError, PlatoonParams
-from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
 from platoon_nodes import launch
 from platoon_nodes.discovery import Discovery
@@ -114,14 +115,13 @@ def test_any_command_line_of_a_run_is_refused_clearly_or_valid(tmp_path_factory:
 @budget(300)
 @given(argv=argument_vectors(SPAWN_FLAGS))
 def test_any_command_line_of_spawn_platoon_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, argv: list[str]) -> None:
-    """The launcher's own checks (layout, link, names), without starting anything."""
+    """The launcher's checks (the run, its layout, link and names), without starting anything."""
     parser = launch.build_parser()
     out = ["--out", str(tmp_path_factory.getbasetemp() / "runs")]
 
     def parse() -> launch.Layout:
         args = parser.parse_args([*argv, *out])
-        config = config_from_args(args)
-        return launch.check_layout(args, config.params.N)
+        return launch.check_layout(args, launch.run_config(args).params.N)
 
     layout = refused_or_valid(parse)
     if layout is not None:
@@ -192,7 +192,7 @@ def test_random_bytes_are_never_taken_for_a_message_of_the_run(data: bytes, run_
         with contextlib.suppress(*CDR_ERRORS):
             typestore().deserialize_cdr(data, msgtype)
     with contextlib.suppress(BagError):
-        decode_config(Path("fuzzed"), data)
+        decode_config(Path("fuzzed"), decode_config_fields(Path("fuzzed"), data))
 
 
 @budget(300)

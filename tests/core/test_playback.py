@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from platoon_core.bagread import BagContents, BagError, bag_file
+from platoon_core.bagfile import BagContents, BagError, bag_file
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.playback import Selection, load, playlist
 from platoon_core.record import reference_run
-from platoon_core.run import add_run_arguments, config_from_args
 from tests.core.test_mcapscan import Written, message_lists, write, writer_options
 from tests.fuzzing import budget
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from platoon_core.bagread import read_run
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.record import reference_run
-from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.scenarios import LEADER_KINDS
 from tests.helpers import HETEROGENEOUS
 

@@ -22,10 +22,11 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from platoon_core.bag import STATE_TYPE, typestore
-from platoon_core.bagread import BagContents, bag_file, offered_profiles, read_run
+from platoon_core.bagfile import BagContents, bag_file, offered_profiles
+from platoon_core.bagread import read_run
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.playback import load
 from platoon_core.record import reference_run
-from platoon_core.run import add_run_arguments, config_from_args
 from platoon_core.salvage import salvage
 from tests.helpers import SCRIPTS, assert_one_time_base
 from tests.rosbag2_rules import rosbag2_violations

@@ -48,7 +48,7 @@ def test_every_import_of_the_nodes_and_the_launch_file_is_an_exec_depend() -> No
 
 def test_every_import_of_the_core_is_a_dependency_of_its_python_package() -> None:
     dependencies = set(tomllib.loads((ROOT / "platoon_core" / "pyproject.toml").read_text())["project"]["dependencies"])
-    used = imports(list((ROOT / "platoon_core" / "platoon_core").glob("*.py"))) - {"platoon_core"}
+    used = imports(list((ROOT / "platoon_core" / "platoon_core").rglob("*.py"))) - {"platoon_core"}
     assert {PYPI.get(name, name) for name in used} <= dependencies
     assert not used & {"rclpy", "platoon_msgs", "platoon_nodes"}, "the core is ROS-free"
 

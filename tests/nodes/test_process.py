@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from platoon_core.run import EXIT
+from platoon_core.run_rules import Status
 from platoon_nodes.launch import run_outcome
 
 # A C call that never returns and holds the GIL, as the hung destroy_node() did: a Python watchdog thread
@@ -45,7 +45,7 @@ def test_a_teardown_that_finishes_is_left_alone() -> None:
         (-signal.SIGKILL, "recording", False, (-signal.SIGKILL, True)),  # died mid-run: salvage
         (1, None, True, (1, True)),  # Ctrl-C before the bag existed
         (2, None, False, (2, False)),  # refused its parameters
-        (EXIT["diverged"], "diverged", False, (EXIT["diverged"], False)),
+        (Status.DIVERGED.exit_code, "diverged", False, (3, False)),
     ],
 )
 def test_the_launcher_takes_the_runs_outcome_from_a_closed_bag(

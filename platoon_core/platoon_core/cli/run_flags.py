@@ -1,0 +1,103 @@
+"""The command-line flags that define a run, shared by spawn_platoon.py, simulate.py and the sweeps.
+
+Every script parses the same flags into a :class:`~platoon_core.run.RunConfig` through
+:func:`config_from_args`, records the same ``PlatoonConfig`` and so produces bags that every analysis tool
+reads alike. The checks are :meth:`RunConfig.create`'s; this module only maps flags onto it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from platoon_core.contract import DEFAULT_WINDOW
+from platoon_core.params import ParameterError, PlatoonParams
+from platoon_core.run import RunConfig
+from platoon_core.run_rules import Mode, run_vehicles
+from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags that define a run (model, scenario, timing, output)."""
+    model = parser.add_argument_group("model")
+    model.add_argument("--N", type=int, default=None, help="number of vehicles (>= 1; default 30)")
+    model.add_argument("--hp", type=float, default=None, help="velocity asymmetry h_p (default 0)")
+    model.add_argument("--hd", type=float, default=None, help="position asymmetry h_Delta (default 0)")
+    for name, text in (
+        ("r", "velocity coupling r_i [N s/m]"),
+        ("a", "position coupling a_i [N/m]"),
+        ("m", "mass m_i [kg]"),
+        ("spacing", "desired spacing delta_ref_i [m]"),
+    ):
+        model.add_argument(f"--{name}", type=str, default=None, help=f"{text}: a scalar or a comma list of N values")
+    model.add_argument(
+        "--params",
+        type=str,
+        default=None,
+        metavar="FILE.yaml",
+        help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)",
+    )
+    scenario = parser.add_argument_group("scenario")
+    scenario.add_argument(
+        "--leader",
+        default="step:speed=1",
+        help=f"leader profile: {', '.join(LEADER_KINDS)}, or bag:RUN_DIR (a recorded run's leader; default step:speed=1)",
+    )
+    scenario.add_argument(
+        "--disturbance",
+        default="none",
+        help=f"{', '.join(DISTURBANCE_KINDS)}, or bag:RUN_DIR (a recorded run's disturbances; default none)",
+    )
+    scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    timing = parser.add_argument_group("timing")
+    timing.add_argument("--mode", default=Mode.LOCKSTEP.value, help="lockstep (deterministic, default) or realtime")
+    timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
+    timing.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    output = parser.add_argument_group("output")
+    output.add_argument("--out", default="runs", help="directory that receives the run's bag (default runs/)")
+    output.add_argument("--name", default=None, help="run name, the bag directory's name (default: a time stamp)")
+
+
+def _per_vehicle(name: str, text: str | None) -> float | list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError as error:
+        raise ParameterError(name, f"must be a number or a comma list of numbers, got {text!r}") from error
+    return values[0] if len(values) == 1 else values
+
+
+def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
+    """The run the flags describe, checked and runnable; a :class:`ParameterError` names the flag (``--delay-ms``).
+
+    ``fields`` sets fields that have flags of their own elsewhere (window, delay_ms, loss, run_id).
+    """
+    try:
+        if args.N is not None:
+            run_vehicles(args.N)  # before any per-vehicle array is made
+        overrides = {
+            "N": args.N,
+            "hp": args.hp,
+            "hd": args.hd,
+            **{n: _per_vehicle(n, getattr(args, n)) for n in ("r", "a", "m", "spacing")},
+        }
+        if args.params:
+            params = PlatoonParams.from_yaml(args.params, **overrides)
+        else:
+            params = PlatoonParams.create(**{"N": 30, **{k: v for k, v in overrides.items() if v is not None}})
+        config = RunConfig.create(
+            params,
+            leader=args.leader,
+            disturbance=args.disturbance,
+            mode=args.mode,
+            dt=args.dt,
+            duration=args.duration,
+            seed=args.seed,
+            name=args.name,
+            **{"window": DEFAULT_WINDOW, **fields},
+        )
+        config.check_runnable(getattr(args, "out", None))
+    except ParameterError as error:
+        raise ParameterError(error.name.replace("_", "-"), error.reason) from error
+    return config

@@ -1,0 +1,168 @@
+"""The rules of a run's fields, once: the mode and status enums, the exit codes, each field's range, the size limits.
+
+:class:`platoon_core.run.RunConfig` checks a whole run with these; a vehicle node checks its own parameters
+with the same functions (``platoon_core.vehicle_stepper``), and the scenarios that replay a recorded run check
+the fields they read (``platoon_core.scenarios.recorded``). Each raises a :class:`ParameterError` naming the field.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import shutil
+from pathlib import Path
+from typing import Any
+
+from platoon_core.params import ParameterError
+
+
+class Mode(enum.StrEnum):
+    """How a run keeps time: lockstep (deterministic, flow-controlled) or realtime (the wall clock)."""
+
+    LOCKSTEP = "lockstep"
+    REALTIME = "realtime"
+
+
+class Status(enum.StrEnum):
+    """How a run ended (``custom_data.status`` of its bag); :attr:`exit_code` is what the launcher exits with."""
+
+    COMPLETED = "completed"
+    INTERRUPTED = "interrupted"
+    DIVERGED = "diverged"
+    VEHICLE_LOST = "vehicle_lost"
+    SUPERVISOR_LOST = "supervisor_lost"  # set by the launcher when it finds the supervisor dead (platoon_core.salvage)
+    LAUNCHER_LOST = "launcher_lost"
+    DISK_FULL = "disk_full"
+    REFUSED = "refused"  # another platoon already runs in this namespace and domain: nothing is kept
+    ERROR = "error"
+
+    @property
+    def exit_code(self) -> int:
+        return _EXIT_CODES[self]
+
+
+_EXIT_CODES = {
+    Status.COMPLETED: 0,
+    Status.INTERRUPTED: 130,  # 128 + SIGINT, as a shell reports a process a signal ended
+    Status.DIVERGED: 3,
+    Status.VEHICLE_LOST: 4,
+    Status.SUPERVISOR_LOST: 5,
+    Status.LAUNCHER_LOST: 6,
+    Status.DISK_FULL: 7,
+    Status.REFUSED: 2,
+    Status.ERROR: 1,
+}
+
+#: The status of a bag whose recorder has not closed it (a run in progress, or one that was killed).
+RECORDING = "recording"
+
+#: Memory a run needs per vehicle-step: the reference's trajectory and bag records, and what analysis reads back.
+MEMORY_PER_VEHICLE_STEP = 160
+#: Disk a bag needs per vehicle-step (measured: 82 bytes for N = 20 under the worst case, zstd chunks).
+DISK_PER_VEHICLE_STEP = 100
+#: A run's bag has 2N + 5 topics, and an MCAP file at most 65 535 channels; 10 000 vehicles leave a wide margin.
+MAX_RUN_VEHICLES = 10_000
+#: Steps of one run: far beyond any memory, and still an exact integer in a float64.
+MAX_STEPS = 1e12
+#: The seed is recorded as a uint64, and numpy's generators take any seed below this.
+SEED_LIMIT = 2**64
+#: The longest control period [s].
+MAX_DT = 10.0
+
+
+def _gib(size: float) -> str:
+    return f"{size / 2**30:.3g} GiB"
+
+
+def available_memory() -> int:
+    """MemAvailable of /proc/meminfo [bytes] (what can be allocated without swapping)."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return 2**62
+
+
+def finite(name: str, value: Any, low: float = -math.inf, low_open: bool = False) -> float:
+    """``value`` as a float, finite and >= ``low`` (> ``low`` with ``low_open``)."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as error:
+        raise ParameterError(name, f"must be a finite number, got {value!r}") from error
+    above = number > low if low_open else number >= low
+    if not (math.isfinite(number) and above):
+        bound = "" if low == -math.inf else f" and {'>' if low_open else '>='} {low:g}"
+        raise ParameterError(name, f"must be finite{bound}, got {value!r}")
+    return number
+
+
+def integer(name: str, value: Any, low: int, high: float) -> int:
+    """``value`` as an int in ``low..high`` (a bool is not one)."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ParameterError(name, f"must be an integer in {low}..{high:.0f}, got {value!r}")
+    return int(value)
+
+
+def mode(value: Any) -> Mode:
+    if value not in tuple(Mode):
+        raise ParameterError("mode", f"must be one of {', '.join(Mode)}, got {value!r}")
+    return Mode(value)
+
+
+def dt(value: Any) -> float:
+    number = finite("dt", value, 0.0, low_open=True)
+    if number > MAX_DT:
+        raise ParameterError("dt", f"must be in (0, {MAX_DT:g}] s, got {value}")
+    return number
+
+
+def loss(value: Any) -> float:
+    number = finite("loss", value, 0.0)
+    if number >= 1:
+        raise ParameterError("loss", f"must be in [0, 1), got {value}")
+    return number
+
+
+def seed(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < SEED_LIMIT:
+        raise ParameterError("seed", f"must be in 0..2**64 - 1, got {value!r}")
+    return int(value)
+
+
+def run_vehicles(N: int) -> int:
+    if N > MAX_RUN_VEHICLES:
+        raise ParameterError("N", f"a run records 2N + 5 topics (an MCAP file holds 65535 at most): N <= {MAX_RUN_VEHICLES}, got {N}")
+    return integer("N", N, 1, MAX_RUN_VEHICLES)
+
+
+def num_steps(duration: float, period: float) -> int:
+    """The steps of a run of ``duration`` at ``period`` (both checked), at least one."""
+    if not duration / period <= MAX_STEPS:  # also inf, for a dt that underflows the division
+        raise ParameterError("duration", f"--duration / --dt must be at most {MAX_STEPS:.0e} steps, got {duration / period:.3g}")
+    return max(1, int(round(duration / period)))
+
+
+def memory(N: int, steps: int, extra: int = 0) -> None:
+    """Refuse a run of N vehicles over ``steps`` (plus ``extra`` bytes of tables) that cannot fit in memory."""
+    needed = (steps + 1) * (N + 1) * MEMORY_PER_VEHICLE_STEP + extra
+    if needed > 0.8 * available_memory():
+        raise ParameterError(
+            "duration",
+            f"a run of N = {N} over {steps} steps needs about {_gib(needed)} of memory, and {_gib(available_memory())}"
+            " is available; shorten --duration, raise --dt or lower --N",
+        )
+
+
+def disk(N: int, steps: int, out: str | Path) -> None:
+    """Refuse a run whose bag cannot fit on the disk of ``out``; say the estimate."""
+    target = Path(out)
+    while not target.exists() and target != target.parent:
+        target = target.parent
+    usage = shutil.disk_usage(target)
+    needed, free = (steps + 1) * (N + 1) * DISK_PER_VEHICLE_STEP, usage.free
+    if usage.total > 0 and needed > free:  # a pseudo file system (/proc) has no size: creating the directory fails
+        raise ParameterError(
+            "duration", f"the bag of N = {N} over {steps} steps needs about {_gib(needed)}, and {target} has {_gib(free)} free"
+        )

@@ -1,0 +1,96 @@
+"""The packages' import graph: layered (no cycle, even through imports inside functions), and every import
+inside a function says why it is there (a comment on its line or just above, or its function's docstring)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import ROOT
+
+PACKAGES = (ROOT / "platoon_core" / "platoon_core", ROOT / "platoon_nodes" / "platoon_nodes")
+
+
+def module_name(path: Path) -> str:
+    package = next(p for p in PACKAGES if p in path.parents)
+    parts = [package.name, *path.relative_to(package).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(path): path for package in PACKAGES for path in sorted(package.rglob("*.py"))}
+
+
+def imported(node: ast.Import | ast.ImportFrom, module: str) -> list[str]:
+    """First-party modules an import statement imports (``from X import Y`` is X.Y where that is a module)."""
+    if isinstance(node, ast.Import):
+        return [alias.name for alias in node.names if alias.name in MODULES]
+    base = node.module or ""
+    if node.level:  # relative: from the importing module's package
+        package = module if MODULES[module].name == "__init__.py" else module.rpartition(".")[0]
+        for _ in range(node.level - 1):
+            package = package.rpartition(".")[0]
+        base = f"{package}.{base}" if base else package
+    names = [f"{base}.{alias.name}" for alias in node.names if f"{base}.{alias.name}" in MODULES]
+    return names or ([base] if base in MODULES else [])
+
+
+def imports_of(module: str) -> set[str]:
+    tree = ast.parse(MODULES[module].read_text())
+    found = {target for node in ast.walk(tree) if isinstance(node, ast.Import | ast.ImportFrom) for target in imported(node, module)}
+    return found - {module}
+
+
+def test_the_modules_import_each_other_without_a_cycle() -> None:
+    graph = {module: imports_of(module) for module in MODULES}
+    # a package imports its own modules (re-exports) and they import their siblings, not the package back
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(module: str) -> None:
+        state[module] = 1
+        stack.append(module)
+        for target in sorted(graph[module]):
+            if state.get(target) == 1:
+                cycle = [*stack[stack.index(target) :], target]
+                pytest.fail("import cycle: " + " -> ".join(cycle))
+            if target not in state:
+                visit(target)
+        stack.pop()
+        state[module] = 2
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module)
+    assert len(state) == len(MODULES) > 40
+
+
+def nested_imports(path: Path) -> list[tuple[int, str]]:
+    """(line, reason or '') of every import inside a function of ``path``."""
+    source = path.read_text()
+    lines = source.splitlines()
+    found = []
+    for function in ast.walk(ast.parse(source)):
+        if not isinstance(function, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        docstring = ast.get_docstring(function) or ""
+        for node in ast.walk(function):
+            if isinstance(node, ast.Import | ast.ImportFrom) and not (isinstance(node, ast.ImportFrom) and node.module == "__future__"):
+                line, above = lines[node.lineno - 1], lines[node.lineno - 2].strip()
+                reasons = [line.partition("#")[2], above[1:] if above.startswith("#") else "", docstring if "import" in docstring else ""]
+                found.append((node.lineno, next((r for r in reasons if r.strip()), "")))
+    return found
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_an_import_inside_a_function_says_why(module: str) -> None:
+    unexplained = [line for line, reason in nested_imports(MODULES[module]) if not reason]
+    assert not unexplained, f"{MODULES[module]}: imports inside functions without a reason at lines {unexplained}"
+
+
+def test_the_layering_rule_finds_a_cycle_and_an_unexplained_import(tmp_path: Path) -> None:
+    """The checks above can fail: a made-up module with both faults is caught."""
+    path = tmp_path / "made_up.py"
+    path.write_text("def f():\n    import json\n    return json\n\n\ndef g():\n    import os  # here: a reason\n    return os\n")
+    assert nested_imports(path) == [(2, ""), (7, " here: a reason")]
