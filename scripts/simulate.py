@@ -22,13 +22,14 @@ from platoon_core.metrics import summary  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import claim_run_directory  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
+from platoon_core.simulate import Model  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="simulate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_arguments(parser)
     parser.add_argument(
-        "--integrator", default="sampled", choices=("sampled", "continuous"), help="sampled-data (as the nodes) or continuous-time"
+        "--integrator", default=Model.SAMPLED.value, choices=tuple(Model), help="sampled-data (as the nodes) or continuous-time"
     )
     parser.add_argument("--window", type=int, default=DEFAULT_WINDOW, help="recorded flow-control window (as spawn_platoon.py)")
     args = parser.parse_args(argv)
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
     started = time.monotonic()
-    trajectory, bag, status, message = reference_run(config, directory, args.integrator)
+    trajectory, bag, status, message = reference_run(config, directory, Model(args.integrator))
     s = summary(trajectory)
     print(f"run: {status}: {message}")
     print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")

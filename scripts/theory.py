@@ -6,11 +6,14 @@ python scripts/theory.py bound --hp 0.5 --N 5,10,20,40,80
 python scripts/theory.py critical-length --hp 0.2 --hd 0.5
 python scripts/theory.py stability-map --n-max 12 --png nstab.png
 python scripts/theory.py hinf --hp 0.5 --hd 0 --N 5,10,20
+python scripts/theory.py step --hp 0 --N 10,150 --model continuous     the leader step's metrics, exactly
+python scripts/theory.py step --hp 0.5 --hd 0.2 --N 10 --model both --dt 0.2,0.1,0.05,0.02,0.01,0.005
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -25,12 +28,13 @@ ensure_venv()
 import numpy as np  # noqa: E402
 from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
-from platoon_core import figures, theory  # noqa: E402
+from platoon_core import exact, figures, theory  # noqa: E402
 from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
 from platoon_core.paths import check_output_file  # noqa: E402
+from platoon_core.simulate import Model  # noqa: E402
 
 #: Largest N per command: sigma_min is sparse (N = 10^5 in 0.15 s); the Gramian and the norms are dense, O(N^3).
-MAX_N = {"sigma-min": (1_000_000, "N"), "bound": (1000, "N^3"), "hinf": (1000, "N^3")}
+MAX_N = {"sigma-min": (1_000_000, "N"), "bound": (1000, "N^3"), "hinf": (1000, "N^3"), "step": (300, "N^4 for hp = 0")}
 
 
 def floats(text: str) -> list[float]:
@@ -69,6 +73,22 @@ def hinf_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     for p in grid(args):
         peak, omega = theory.hinf_norm(p)
         rows.append({"hp": p.hp, "hd": p.hd, "N": p.N, "hinf": peak, "peak_frequency": omega, "h2": theory.h2_norm(p)})
+    return rows
+
+
+def step_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The leader step's metrics, computed exactly (platoon_core.exact) for each model and dt."""
+    models = list(Model) if args.model == "both" else [Model(args.model)]
+    rows = []
+    for p in grid(args):
+        for model in models:
+            for dt in args.dt:
+                row: dict[str, Any] = {"hp": p.hp, "hd": p.hd, "N": p.N, "model": str(model), "dt": dt, "stable": True}
+                try:
+                    row |= dataclasses.asdict(exact.step_metrics(p, model, dt))
+                except exact.UnstableError:
+                    row |= {"stable": False} | {field.name: None for field in dataclasses.fields(exact.StepMetrics)}
+                rows.append(row)
     return rows
 
 
@@ -121,6 +141,12 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
             ax.plot([r["hd"] for r in sel], lengths, "o-", label=f"hp = {hp:g}")
         ax.axhline(n_max + 1, color="k", linestyle=":", label=f"stable up to n_max = {n_max}")
         ax.set(xlabel="hd", ylabel="N_stab")
+    elif command == "step":
+        for hp, hd, model, dt in sorted({(r["hp"], r["hd"], r["model"], r["dt"]) for r in rows}):
+            sel = [r for r in rows if (r["hp"], r["hd"], r["model"], r["dt"]) == (hp, hd, model, dt) and r["stable"]]
+            label = f"hp = {hp:g}, hd = {hd:g}, {model}, dt = {dt:g}"
+            ax.loglog([r["N"] for r in sel], [r["total_error"] for r in sel], "o-", label=label)
+        ax.set(xlabel="N", ylabel="total error Σ∫ Δ² + (v − v₀)² dt")
     else:
         for key in ("hinf", "h2"):
             ax.loglog([r["N"] for r in rows], [r[key] for r in rows], "o-", label=key)
@@ -133,12 +159,14 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf"))
+    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step"))
     parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
     parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
     parser.add_argument("--hd", type=floats, default=[0.0])
     parser.add_argument("--n-max", type=int, default=30, help="longest string scanned for N_stab")
     parser.add_argument("--grid", type=int, default=21, help="stability-map: points per axis")
+    parser.add_argument("--model", choices=(*Model, "both"), default="both", help="step: the continuous-time or the sampled-data loop")
+    parser.add_argument("--dt", type=floats, default=[0.1], help="step: the sampling period(s) [s], in (0, 10]")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
     args = parser.parse_args(argv)
@@ -147,6 +175,8 @@ def main(argv: list[str] | None = None) -> int:
     limit, cost = MAX_N.get(args.command, (math.inf, ""))
     if max(args.N) > limit:
         parser.error(f"argument --N: {args.command} is computed for N <= {limit} here (its cost grows as {cost}), got {max(args.N)}")
+    if not all(math.isfinite(dt) and 0 < dt <= 10 for dt in args.dt):
+        parser.error(f"argument --dt: every dt must be in (0, 10] s, got {args.dt}")
     if not 1 <= args.n_max <= 500:
         parser.error("argument --n-max: must be in 1..500")
     if not 2 <= args.grid <= 201:
@@ -163,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
             "hinf": hinf_rows,
             "critical-length": critical_rows,
             "stability-map": stability_map,
+            "step": step_rows,
         }
         rows = command[args.command](args)
     except ParameterError as error:

@@ -22,7 +22,7 @@ from platoon_core.graph_contract import (
 )
 from platoon_core.run import RunConfig, segment_array
 from platoon_core.run_rules import Status
-from platoon_core.simulate import simulate_continuous, simulate_sampled
+from platoon_core.simulate import Model, simulate_continuous, simulate_sampled
 from platoon_core.trajectory import Trajectory
 
 
@@ -101,9 +101,9 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     return bag
 
 
-def reference_run(config: RunConfig, directory: str | Path, integrator: str = "sampled") -> tuple[Trajectory, BagWriter, str, str]:
+def reference_run(config: RunConfig, directory: str | Path, integrator: Model = Model.SAMPLED) -> tuple[Trajectory, BagWriter, str, str]:
     """Simulate a run centrally and record it as the platoon would: (trajectory, bag, status, message)."""
-    run = simulate_sampled if integrator == "sampled" else simulate_continuous
+    run = simulate_sampled if integrator == Model.SAMPLED else simulate_continuous
     trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
     bag = write_trajectory_bag(config, trajectory, directory)
     status = Status.DIVERGED if trajectory.diverged_at else Status.COMPLETED
@@ -112,5 +112,5 @@ def reference_run(config: RunConfig, directory: str | Path, integrator: str = "s
         if trajectory.diverged_at
         else "reference run completed"
     )
-    bag.close(status, {"message": message, "integrator": integrator, "engine": "reference"})
+    bag.close(status, {"message": message, "integrator": str(integrator), "engine": "reference"})
     return trajectory, bag, status, message

@@ -10,6 +10,7 @@ define per step, are held over each output period).
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Callable
 
 import numpy as np
@@ -20,6 +21,13 @@ from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
 from platoon_core.trajectory import Trajectory
 
 CONTINUOUS_TOLERANCE = 1e-10
+
+
+class Model(enum.StrEnum):
+    """Which platoon a reference run computes: the sampled-data loop the nodes run, or the paper's continuous one."""
+
+    SAMPLED = "sampled"  # each force (and disturbance) held over dt, as a vehicle node applies it
+    CONTINUOUS = "continuous"
 
 
 #: |state| beyond which a run counts as diverged (unstable settings).

@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg as la
 
 from platoon_core import theory
-from platoon_core.matrices import hamiltonian, incidence
+from platoon_core.matrices import closed_loop, hamiltonian, incidence
 from platoon_core.params import PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
@@ -58,10 +59,39 @@ def test_n2_stability_agrees_with_the_hurwitz_conditions_of_the_lemma() -> None:
             assert theory.is_stable(PlatoonParams.create(2, hp, hd, warn=False)) == hurwitz, (hp, hd)
 
 
+@pytest.mark.parametrize("hp", [0.0, 0.5, 1.0, 2.0, 3.0])
+def test_the_n2_lemma_is_routh_hurwitz_with_one_redundant_condition_and_a_marginal_border(hp: float) -> None:
+    """p(s) = s^4 + (3 + hp) s^3 + (4 + hd + 2hp + hp^2) s^2 + 2 (1 + hp)(1 + hd) s + (1 + hd)^2: Delta_3 > 0 is
+    hd < first; Delta_2 > 0 (the second bound) follows from it; at hd = first two roots sit on the axis at
+    +-i sqrt(a1 / a3): marginally stable, neither stable nor unstable as the Lemma's >= / <= have it."""
+    first, second = theory.n2_instability_bounds(hp)
+    if hp > 1:
+        redundant_by = (hp + 3) ** 3 * (hp**2 + 2 * hp + 3) / ((hp - 1) * (3 * hp**2 + 6 * hp + 7))
+        assert second - first == pytest.approx(redundant_by, rel=1e-12) and redundant_by > 0
+    eigenvalues = la.eigvals(closed_loop(PlatoonParams.create(2, hp, first, warn=False))[0].toarray())
+    on_axis = eigenvalues[np.argmax(eigenvalues.real)]
+    assert abs(on_axis.real) < 1e-9 and abs(on_axis.imag) == pytest.approx(math.sqrt(2 * (1 + hp) * (1 + first) / (3 + hp)), rel=1e-9)
+
+
+def test_the_n2_condition_is_necessary_but_not_sufficient_for_longer_strings() -> None:
+    """hd < first(hp) keeps 2 vehicles stable, not 3: at hp = 0, hd = 1.3 < 11/7 the third vehicle destabilises."""
+    assert theory.n2_instability_bounds(0.0)[0] == pytest.approx(11 / 7)
+    assert theory.is_stable(PlatoonParams.create(2, 0.0, 1.3, warn=False))
+    assert not theory.is_stable(PlatoonParams.create(3, 0.0, 1.3, warn=False))
+
+
 @pytest.mark.parametrize(("hp", "hd"), [(0.0, 0.0), (0.5, 0.0), (0.5, 0.2), (0.8, 0.8), (0.3, 0.1)])
 def test_strings_with_hd_at_most_hp_below_one_stay_stable(hp: float, hd: float) -> None:
     scan = theory.critical_length(hp, hd, n_max=40)
     assert scan.n_stab is None and scan.unstable == []
+
+
+@pytest.mark.parametrize("hp", [0.25, 0.5, 1.0, 2.0])
+def test_the_stable_region_up_to_12_vehicles_is_hd_below_2hp_wider_than_the_paper_s(hp: float) -> None:
+    """On the map's lengths (N <= 12) strings are stable up to hd = 2 hp (+ a margin that shrinks with N), beyond
+    the paper's hd <= hp, hd < 1: at c = 1 the modes solve (s^2 + 2s)^2 + 4 (hp s + hd)^2 = 0, stable iff hd < 2 hp."""
+    assert theory.critical_length(hp, 2 * hp - 0.05, n_max=12).n_stab is None
+    assert theory.critical_length(hp, 2 * hp + 0.1, n_max=12).n_stab is not None
 
 
 def test_hd_above_hp_has_a_finite_critical_length() -> None:
@@ -121,6 +151,39 @@ def test_the_paper_energy_bound_holds_for_spsv_and_fails_for_long_spav_strings()
     assert theory.worst_case_gain(long_spav).gain > theory.energy_bound(long_spav)
     # The bound with the true dissipation rate does hold.
     assert theory.worst_case_gain(long_spav).gain <= 1.0 / (2 * theory.dissipation_rate(long_spav))
+
+
+def local_slope(N: float, hp: float) -> float:
+    """d log sigma_min / d log N at N, by central differences over +-5 %."""
+    low, high = (theory.sigma_min(PlatoonParams.create(round(N * f), hp)) for f in (0.95, 1.05))
+    return math.log(high / low) / math.log(round(N * 1.05) / round(N * 0.95))
+
+
+@pytest.mark.parametrize("hp", [0.001, 0.01, 0.1])
+def test_sigma_min_turns_linear_only_from_about_4_over_hp(hp: float) -> None:
+    """The paper's N > 1/(4 hp) is not where sigma_min ~ 1/N starts: there the slope is still below -1.5."""
+    if hp < 0.1:  # at hp = 0.1, 1/(4 hp) = 2.5 is too short a string for a slope
+        assert local_slope(1 / (4 * hp), hp) < -1.5
+    assert abs(local_slope(5 / hp, hp) + 1) < 0.1 and abs(local_slope(50 / hp, hp) + 1) < 0.02
+    N = 200 / hp  # and then N sigma_min tends to pi hp
+    assert N * theory.sigma_min(PlatoonParams.create(round(N), hp)) == pytest.approx(math.pi * hp, rel=0.05)
+
+
+def test_the_spav_bound_first_fails_at_68_vehicles() -> None:
+    """The exact first N (hp = 0.5) where the exact worst case exceeds H(0) + ||d||^2 / (2 sigma_min)."""
+    holds = {N: theory.worst_case_gain(p).gain <= theory.energy_bound(p) for N in range(60, 70) for p in [PlatoonParams.create(N, 0.5)]}
+    assert [N for N, held in holds.items() if not held] == [68, 69]
+
+
+@pytest.mark.parametrize("hp", [0.1, 0.5, 1.0])
+def test_the_corrected_bound_holds_and_is_sharp_for_one_vehicle(hp: float) -> None:
+    """H <= H(0) + ||d||^2 / (4 lambda), lambda = lambda_min(sym Lv): dH/dt = -y' Lv y + y' d <= -lambda |y|^2 + |y| |d|
+    <= |d|^2 / (4 lambda). One vehicle attains it; longer strings stay below."""
+    ratios = []
+    for N in (1, 2, 5, 10, 20, 40, 80):
+        p = PlatoonParams.create(N, hp, warn=False)
+        ratios.append(theory.worst_case_gain(p).gain * 4 * theory.dissipation_rate(p))
+    assert ratios[0] == pytest.approx(1.0, rel=1e-9) and all(r <= 1 + 1e-9 for r in ratios[1:]), ratios
 
 
 def test_h2_and_hinf_norms_agree_with_dense_references() -> None:

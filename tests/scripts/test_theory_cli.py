@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
 
 import pytest
 
-from platoon_core import theory
+from platoon_core import exact, theory
 from platoon_core.params import PlatoonParams
+from platoon_core.simulate import Model
 from tests.helpers import run_script
 
 
@@ -31,6 +33,20 @@ def test_bound_reports_where_the_paper_bound_fails() -> None:
     assert "does NOT hold" in result.stdout
 
 
+def test_step_json_is_the_core_s_exact_metrics_for_each_model_and_dt() -> None:
+    result = run_script("theory.py", "step", "--hp", "0.5", "--hd", "0,3", "--N", "4", "--dt", "0.1,0.05", "--json", timeout=120)
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert len(rows) == 8 and {r["model"] for r in rows} == {"sampled", "continuous"}
+    for row in rows:
+        p = PlatoonParams.create(row["N"], row["hp"], row["hd"], warn=False)
+        if row["hd"] == 3:  # beyond hd < 2 hp + (a little): no step response converges
+            assert row["stable"] is False and row["total_error"] is None
+            continue
+        metrics = dataclasses.asdict(exact.step_metrics(p, Model(row["model"]), row["dt"]))
+        assert row["stable"] and all(row[k] == v for k, v in metrics.items())
+
+
 def test_bad_n_exits_2_naming_it() -> None:
     result = run_script("theory.py", "sigma-min", "--N", "0", timeout=60)
     assert result.returncode == 2 and "argument --N" in result.stderr
@@ -39,7 +55,7 @@ def test_bad_n_exits_2_naming_it() -> None:
 def test_every_command_writes_its_figure(tmp_path: Path) -> None:
     """Each command has a figure (critical-length once had none: a KeyError after the work)."""
     sizes = {"stability-map": ["--grid", "3", "--n-max", "4"], "critical-length": ["--hd", "0,2", "--n-max", "5"]}
-    for command in ("sigma-min", "bound", "stability-map", "critical-length", "hinf"):
+    for command in ("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step"):
         png = tmp_path / f"{command}.png"
         flags = sizes.get(command, ["--N", "5,10"])
         result = run_script("theory.py", command, *flags, "--png", str(png), timeout=120)
