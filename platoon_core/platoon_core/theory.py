@@ -15,6 +15,7 @@ import scipy.linalg as la
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from platoon_core.hurwitz import is_stable_string
 from platoon_core.matrices import (
     closed_loop,
     hamiltonian_weights,
@@ -110,7 +111,12 @@ STABILITY_TOLERANCE = 1e-9
 
 
 def is_stable(params: PlatoonParams, tolerance: float = STABILITY_TOLERANCE) -> bool:
-    """Asymptotically stable: spectral abscissa < -tolerance * (a scale of the gains)."""
+    """Asymptotically stable: spectral abscissa < -tolerance * (a scale of the gains).
+
+    For any gains, in floating point: not to be trusted for long asymmetric strings (the matrix is graded like
+    ((1 - h) / (1 + h))^i; (0.5, 0.5) at N = 150 comes out unstable). Equal gains have an exact test,
+    :func:`platoon_core.hurwitz.is_stable_string`, which :func:`critical_length` uses.
+    """
     scale = float(max(np.max(params.r / params.m), np.sqrt(np.max(params.a / params.m))))
     return spectral_abscissa(params) < -tolerance * scale
 
@@ -125,8 +131,13 @@ class StabilityScan:
 
 
 def critical_length(hp: float, hd: float, n_max: int = 60, r: float = 1.0, a: float = 1.0, m: float = 1.0) -> StabilityScan:
-    """Maximal stable string length N_stab(hp, hd) for homogeneous gains, scanning N = 1..n_max."""
-    unstable = [n for n in range(1, n_max + 1) if not is_stable(PlatoonParams.create(n, hp, hd, r, a, m, warn=False))]
+    """Maximal stable string length N_stab(hp, hd) for homogeneous gains, scanning N = 1..n_max.
+
+    Each length is decided in exact arithmetic (:func:`platoon_core.hurwitz.is_stable_string`), not by
+    :func:`is_stable`: floating-point eigenvalues called (0.5, 0.95) unstable from N = 59 on, and it is stable
+    at every N to 150.
+    """
+    unstable = [n for n in range(1, n_max + 1) if not is_stable_string(n, hp, hd, r, a, m)]
     return StabilityScan(n_stab=(unstable[0] - 1) if unstable else None, unstable=unstable, n_max=n_max)
 
 
