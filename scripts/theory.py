@@ -8,6 +8,7 @@ python scripts/theory.py stability-map --n-max 12 --png nstab.png
 python scripts/theory.py hinf --hp 0.5 --hd 0 --N 5,10,20
 python scripts/theory.py step --hp 0 --N 10,150 --model continuous     the leader step's metrics, exactly
 python scripts/theory.py step --hp 0.5 --hd 0.2 --N 10 --model both --dt 0.2,0.1,0.05,0.02,0.01,0.005
+python scripts/theory.py claims --N 10,20,30,40,60,80,100,120,150     the paper's leader-step claims, judged
 """
 
 from __future__ import annotations
@@ -28,13 +29,20 @@ ensure_venv()
 import numpy as np  # noqa: E402
 from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
-from platoon_core import exact, figures, theory  # noqa: E402
+from platoon_core import claims, exact, figures, theory  # noqa: E402
+from platoon_core.analysis import DEFAULT_THRESHOLD  # noqa: E402
 from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
 from platoon_core.paths import check_output_file  # noqa: E402
 from platoon_core.simulate import Model  # noqa: E402
 
 #: Largest N per command: sigma_min is sparse (N = 10^5 in 0.15 s); the Gramian and the norms are dense, O(N^3).
-MAX_N = {"sigma-min": (1_000_000, "N"), "bound": (1000, "N^3"), "hinf": (1000, "N^3"), "step": (300, "N^4 for hp = 0")}
+MAX_N = {
+    "sigma-min": (1_000_000, "N"),
+    "bound": (1000, "N^3"),
+    "hinf": (1000, "N^3"),
+    "step": (300, "N^4 for hp = 0"),
+    "claims": (300, "N^4"),
+}
 
 
 def floats(text: str) -> list[float]:
@@ -85,11 +93,35 @@ def step_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
             for dt in args.dt:
                 row: dict[str, Any] = {"hp": p.hp, "hd": p.hd, "N": p.N, "model": str(model), "dt": dt, "stable": True}
                 try:
-                    row |= dataclasses.asdict(exact.step_metrics(p, model, dt))
+                    row |= dataclasses.asdict(exact.step_metrics(p, model, dt, threshold=args.threshold))
                 except exact.UnstableError:
                     row |= {"stable": False} | {field.name: None for field in dataclasses.fields(exact.StepMetrics)}
                 rows.append(row)
     return rows
+
+
+def claims_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Each of the paper's leader-step claims, judged on the exact metrics of its configuration (platoon_core.claims)."""
+    model = Model.CONTINUOUS if args.model == "both" else Model(args.model)
+    rows: dict[str, list[dict[str, float]]] = {}
+    for name, (hp, hd) in claims.CONFIGURATIONS.items():
+        for N in args.N:
+            metrics = exact.step_metrics(PlatoonParams.create(N, hp, hd, warn=False), model, args.dt[0], threshold=args.threshold)
+            rows.setdefault(name, []).append({"N": N, **dataclasses.asdict(metrics)})
+    out = []
+    for verdict in claims.judge_all(rows):
+        low, high = verdict.line_ratio or (None, None)
+        out.append(
+            {
+                "claim": verdict.claim.text,
+                "verdict": str(verdict.outcome),
+                "evidence": verdict.evidence,
+                "line": verdict.claim.line or None,
+                "values_over_line": None if low is None else f"{low:.3g} to {high:.3g}",
+                "line_verdict": None if verdict.line_outcome is None else str(verdict.line_outcome),
+            }
+        )
+    return out
 
 
 def critical_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
@@ -159,14 +191,15 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step"))
+    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims"))
     parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
     parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
     parser.add_argument("--hd", type=floats, default=[0.0])
     parser.add_argument("--n-max", type=int, default=30, help="longest string scanned for N_stab")
     parser.add_argument("--grid", type=int, default=21, help="stability-map: points per axis")
     parser.add_argument("--model", choices=(*Model, "both"), default="both", help="step: the continuous-time or the sampled-data loop")
-    parser.add_argument("--dt", type=floats, default=[0.1], help="step: the sampling period(s) [s], in (0, 10]")
+    parser.add_argument("--dt", type=floats, default=[0.1], help="step: the sampling period(s) [s], in (0, 10]; claims: the first")
+    parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="step, claims: convergence threshold [m, m/s]")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
     args = parser.parse_args(argv)
@@ -177,10 +210,14 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"argument --N: {args.command} is computed for N <= {limit} here (its cost grows as {cost}), got {max(args.N)}")
     if not all(math.isfinite(dt) and 0 < dt <= 10 for dt in args.dt):
         parser.error(f"argument --dt: every dt must be in (0, 10] s, got {args.dt}")
+    if not (math.isfinite(args.threshold) and args.threshold > 0):
+        parser.error(f"argument --threshold: must be > 0, got {args.threshold}")
     if not 1 <= args.n_max <= 500:
         parser.error("argument --n-max: must be in 1..500")
     if not 2 <= args.grid <= 201:
         parser.error("argument --grid: must be in 2..201 points per axis")
+    if args.png is not None and args.command == "claims":
+        parser.error("argument --png: claims has no figure (its verdicts are a table; the figures are sweep.py --preset paper's)")
     if args.png is not None:
         try:
             check_output_file("png", args.png)
@@ -194,6 +231,7 @@ def main(argv: list[str] | None = None) -> int:
             "critical-length": critical_rows,
             "stability-map": stability_map,
             "step": step_rows,
+            "claims": claims_rows,
         }
         rows = command[args.command](args)
     except ParameterError as error:
@@ -203,6 +241,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"argument --hp/--hd: the theory cannot be computed for these --hp, --hd and --N ({error})")
     if args.json:
         print(json.dumps(rows, indent=1))
+    elif args.command == "claims":  # sentences, not numbers: a Markdown table
+        print("| " + " | ".join(rows[0]) + " |\n|" + "---|" * len(rows[0]))
+        for row in rows:
+            print("| " + " | ".join("" if v is None else str(v) for v in row.values()) + " |")
     else:
         keys = list(rows[0])
         print("  ".join(f"{k:>16}" for k in keys))

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core import exact, theory
+from platoon_core import claims, exact, theory
 from platoon_core.params import PlatoonParams
 from platoon_core.simulate import Model
 from tests.helpers import run_script
@@ -45,6 +45,17 @@ def test_step_json_is_the_core_s_exact_metrics_for_each_model_and_dt() -> None:
             continue
         metrics = dataclasses.asdict(exact.step_metrics(p, Model(row["model"]), row["dt"]))
         assert row["stable"] and all(row[k] == v for k, v in metrics.items())
+
+
+def test_claims_judges_every_leader_step_claim_and_has_no_figure(tmp_path: Path) -> None:
+    result = run_script("theory.py", "claims", "--N", "10,15,20,30", "--json", timeout=120)
+    assert result.returncode == 0, result.stderr
+    verdicts = {row["claim"]: row for row in json.loads(result.stdout)}
+    assert len(verdicts) == len(claims.LEADER_STEP_CLAIMS)
+    assert verdicts["SPAV max control effort: equal to 1"]["verdict"] == "differs"
+    assert verdicts["SPSV total error: cubic (0.1N³)"]["line_verdict"] == "differs"
+    refused = run_script("theory.py", "claims", "--png", str(tmp_path / "c.png"), timeout=60)
+    assert refused.returncode == 2 and "argument --png" in refused.stderr and not (tmp_path / "c.png").exists()
 
 
 def test_bad_n_exits_2_naming_it() -> None:
