@@ -53,19 +53,18 @@ class StepMetrics:
     steps: int  # samples followed, until the proof that nothing later matters
 
 
-def step_system(params: PlatoonParams, model: Model, dt: float) -> tuple[FloatArray, FloatArray]:
-    """The one-period map on the grid dt and the generator (continuous: A; sampled: Ad - I, unused but for stability)."""
+def step_system(params: PlatoonParams, model: Model, dt: float) -> tuple[FloatArray, FloatArray | None]:
+    """The one-period map on the grid dt, and the generator A of the continuous model (None for the sampled one)."""
     if model == Model.CONTINUOUS:
         generator = closed_loop(params)[0].toarray()
         return la.expm(generator * dt), generator
-    one_period = sampled_closed_loop(params, dt)[0]
-    return one_period, one_period - np.eye(one_period.shape[0])
+    return sampled_closed_loop(params, dt)[0], None
 
 
-def _lyapunov(one_period: FloatArray, generator: FloatArray, model: Model) -> FloatArray:
+def _lyapunov(one_period: FloatArray, generator: FloatArray | None) -> FloatArray:
     """Y with A' Y + Y A = -I (continuous) or Ad' Y Ad - Y = -I (sampled): V = z' Y z falls along every response."""
     identity = np.eye(one_period.shape[0])
-    if model == Model.CONTINUOUS:
+    if generator is not None:
         Y = la.solve_continuous_lyapunov(generator.T, -identity)
     else:
         Y = la.solve_discrete_lyapunov(one_period.T, identity)
@@ -76,7 +75,7 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
     """The metrics of the run ``--leader step:speed=SPEED --disturbance none`` followed to convergence."""
     N = params.N
     one_period, generator = step_system(params, model, dt)
-    if model == Model.CONTINUOUS:
+    if generator is not None:
         stable = float(np.max(np.linalg.eigvals(generator).real)) < 0
     else:
         stable = float(np.max(np.abs(np.linalg.eigvals(one_period)))) < 1
@@ -86,7 +85,7 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
     w_v, w_d = hamiltonian_weights(params)
     weights = 0.5 * np.concatenate((w_v, w_d))
     z0 = np.concatenate((np.full(N, -float(speed)), np.zeros(N)))
-    Y = _lyapunov(one_period, generator, model)
+    Y = _lyapunov(one_period, generator)
     try:  # positive definite, or the eigenvalues above were wrong (they can be, for long asymmetric strings)
         np.linalg.cholesky(Y)
     except np.linalg.LinAlgError as error:
