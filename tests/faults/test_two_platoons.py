@@ -6,19 +6,26 @@ import os
 import time
 from pathlib import Path
 
+import pytest
+
 from platoon_core.bagread import read_run
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn, wait_for_steps
 
 
+@pytest.mark.timeout(600)
 def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_or_both_run_apart(tmp_path: Path) -> None:
     """Refused within seconds when discovery shows it the first supervisor in time (most tries); else both runs go on,
-    each rejecting the other's messages, and both equal the reference. Never a stall."""
+    each rejecting the other's messages, and both equal the reference. Never a stall.
+
+    Both running, the second's 12 000 steps take about a minute on two shared cores (61 s once, session 11: a limit
+    of 60 s failed that try); the refusal has its own bound below.
+    """
     common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "600", "--out", str(tmp_path)]
     first = start_spawn(tmp_path, "first", *common)
     try:
         wait_for_steps(tmp_path / "first", 50)
         started = time.monotonic()
-        second = run_script("spawn_platoon.py", *common, "--name", "second", "--quiet", timeout=60)
+        second = run_script("spawn_platoon.py", *common, "--name", "second", "--quiet", timeout=240)
         refused_after = time.monotonic() - started
         out, err = first.communicate(timeout=240)
     finally:
