@@ -104,6 +104,9 @@ class InputScheduler:
         self.codec = StateCodec(c.run_id)
         self.disturbance_codec = DisturbanceCodec(c.run_id)
         self.leader_states = np.array([c.leader.state(k * c.dt) for k in range(K + 1)])
+        # a table the disturbances need (the gramian worst case: seconds for N = 30) is built now, before the run,
+        # not at the first block, where it would stop the run's callbacks (and the watchdog's clock) mid-run
+        c.disturbance.prepare()
         self.blocks = dict(c.disturbance_blocks())  # lockstep: first step -> end (exclusive) of each block
         self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
         self.step_counts = [0] * (K + 2)  # vehicles that reported each step

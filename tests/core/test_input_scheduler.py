@@ -215,3 +215,12 @@ def test_a_stalled_vehicle_is_named_with_what_it_waits_for() -> None:
 )
 def test_a_silent_vehicle_is_named_as_not_alive(report: tuple[float, dict[str, str]] | None, tail: str) -> None:
     assert stall_diagnosis(np.array([7, 4, 5]), 10.0, report, 90.0, 100.0) == f"vehicle 2 is not alive: no step after 4 for 10 s{tail}"
+
+
+def test_the_scheduler_builds_the_disturbance_s_table_before_the_run() -> None:
+    """The gramian worst case is built when the supervisor starts, not at the first block mid-run (where it would
+    stop the callbacks, and the watchdog's clock, for as long as it takes); reading its config alone builds nothing."""
+    recorded = RunConfig.from_message_fields(config_of("--N", "4", "--disturbance", "gramian-worst", "--duration", "2").to_message_fields())
+    assert "table" not in vars(recorded.disturbance)
+    InputScheduler(recorded)
+    assert vars(recorded.disturbance)["table"].shape == (recorded.num_steps, 4)
