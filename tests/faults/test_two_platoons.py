@@ -17,15 +17,16 @@ def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_or_both_ru
     """Refused within seconds when discovery shows it the first supervisor in time (most tries); else both runs go on,
     each rejecting the other's messages, and both equal the reference. Never a stall.
 
-    Both running, the second's 12 000 steps take about a minute on two shared cores (61 s once, session 11: a limit
-    of 60 s failed that try); the refusal has its own bound below.
+    The first runs 12 000 steps, long enough to be running while the second starts; the second only 1200: run apart
+    beside the first, 12 000 steps took from 61 s to over 240 s on two cores (session 11), past any fair limit.
     """
-    common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "600", "--out", str(tmp_path)]
-    first = start_spawn(tmp_path, "first", *common)
+    model = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--out", str(tmp_path)]
+    durations = {"first": "600", "second": "60"}
+    first = start_spawn(tmp_path, "first", *model, "--duration", durations["first"])
     try:
         wait_for_steps(tmp_path / "first", 50)
         started = time.monotonic()
-        second = run_script("spawn_platoon.py", *common, "--name", "second", "--quiet", timeout=240)
+        second = run_script("spawn_platoon.py", *model, "--duration", durations["second"], "--name", "second", "--quiet", timeout=180)
         refused_after = time.monotonic() - started
         out, err = first.communicate(timeout=240)
     finally:
@@ -46,10 +47,10 @@ def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_or_both_ru
         runs.append("second")
     # the first platoon is untouched: the second's vehicles' messages were rejected (and the first's by the second)
     assert first.returncode == 0, out + err
-    reference = run_script("simulate.py", *common, "--name", "ref")
-    assert reference.returncode == 0, reference.stderr
-    ref = read_run(tmp_path / "ref")
     for name in runs:
+        reference = run_script("simulate.py", *model, "--duration", durations[name], "--name", f"reference-{name}")
+        assert reference.returncode == 0, reference.stderr
+        ref = read_run(tmp_path / f"reference-{name}")
         run = read_run(tmp_path / name)
         assert (run.counts == 1).all(), name
         for field in run.states:
