@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import os
 import subprocess
 import sys
@@ -35,12 +36,18 @@ ensure_venv()
 
 from rich.progress import Progress  # noqa: E402
 
+from platoon_core import paper, paper_report  # noqa: E402
+from platoon_core.bagread import read_run  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.paper import configuration_of  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
+from platoon_core.simulate import Model  # noqa: E402
 from platoon_core.sweeps import Point, grid, paper_points, point_cost, run_point_on_a_free_domain, sweep_domains  # noqa: E402
+from platoon_core.trajectory import Trajectory  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
+ROOT = SCRIPTS.parent
 T = TypeVar("T")
 
 
@@ -157,6 +164,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sweep.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--preset", choices=("paper",), default=None, help="a predefined grid (the paper's simulations)")
     parser.add_argument("--engine", choices=("reference", "ros"), default="reference")
+    parser.add_argument(
+        "--integrator",
+        choices=tuple(Model),
+        default=str(Model.SAMPLED),
+        help="--engine reference: the sampled-data platoon or the paper's continuous one",
+    )
     parser.add_argument("--N", type=numbers(int), default=[5, 10, 20, 40])
     parser.add_argument("--hp", type=numbers(float), default=[0.0, 0.5])
     parser.add_argument("--hd", type=numbers(float), default=[0.0])
@@ -169,13 +182,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="points run at once (default: the number of cores)")
     parser.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler (tcp://HOST:PORT) to run the points on")
     parser.add_argument("--no-analysis", action="store_true", help="only run the grid")
+    parser.add_argument(
+        "--publish", action="store_true", help="--preset paper: copy the report to docs/figures/ and regenerate README.md's section from it"
+    )
     args = parser.parse_args(argv)
+    if args.engine == "ros" and args.integrator != Model.SAMPLED:
+        parser.error("argument --integrator: the network runs the sampled-data platoon only (--engine reference for the continuous one)")
+    if args.publish and not (args.preset and args.engine == "reference"):
+        parser.error("argument --publish: only with --preset paper on the reference engine (docs/figures/ is its report)")
     if args.preset:
         points = paper_points(args.engine)
         out = Path(args.out or f"runs/paper-{args.engine}")
     else:
         common = ["--dt", str(args.dt), "--duration", str(args.duration)]
-        points = grid(args.N, args.hp, args.hd, args.leader or ["step:speed=1"], args.disturbance or ["none"], common)
+        points = grid(
+            args.N, args.hp, args.hd, args.leader or ["step:speed=1"], args.disturbance or ["none"], common, Model(args.integrator)
+        )
         out = Path(args.out or "runs/sweep")
     # check every point before running any: a typo must not surface an hour in
     check = argparse.ArgumentParser(prog="sweep.py")
@@ -202,12 +224,40 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     analysis = out / "analysis"
     runs = [str(out / p.name) for p in points]
+    if args.preset:
+        return paper_study(points, out, args.engine, args.jobs, args.publish)
     result = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--scaling", "--reuse", "--out", str(analysis)])
-    if result.returncode == 0 and args.preset:
-        # the paper's N_stab map (theory only), next to the report
-        theory = [sys.executable, str(SCRIPTS / "theory.py"), "stability-map", "--n-max", "12", "--grid", "41"]
-        result = subprocess.run([*theory, "--png", str(analysis / "n_stab.png")], stdout=subprocess.DEVNULL)
     return result.returncode
+
+
+def paper_study(points: list[Point], out: Path, engine: str, jobs: int, publish: bool) -> int:
+    """The preset's analysis: every run's metrics, then the paper study (platoon_core.paper) and its report."""
+    runs = [str(out / p.name) for p in points]
+    metrics = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--reuse"], stdout=subprocess.DEVNULL)
+    if metrics.returncode:
+        return metrics.returncode
+    rows = [json.loads((out / p.name / "metrics.json").read_text()) for p in points]
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+        results = paper.study(rows, functools.partial(pool.map, chunksize=1))
+    recorded = {p.name: read_run(out / p.name) for p in points if engine == "ros" or _is_response(p)}
+    if engine == "ros":
+        results["network"] = paper.network_check([(run.config, run.trajectory()) for run in recorded.values()])
+    responses: dict[str, Trajectory] = {}
+    for row in sorted(rows, key=lambda r: r["N"]):  # the longest step run of each configuration, last
+        name = configuration_of(row)
+        if name and row["name"] in recorded and row["scenario"].endswith("/ none"):
+            responses[name] = recorded[row["name"]].trajectory()
+    report = paper_report.write(results, responses, out / "analysis")
+    print(f"report: {report} (and report.html, scaling.json, figures)")
+    if publish:
+        paper_report.publish(out / "analysis", ROOT / "docs" / "figures", ROOT / "README.md")
+        print(f"published to {ROOT / 'docs' / 'figures'} and README.md's section")
+    return 0
+
+
+def _is_response(point: Point) -> bool:
+    """A run of the time-response figure (a step of the leader, no disturbance)."""
+    return "step:speed=1" in point.flags and "none" in point.flags
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ SCENARIOS = {
     "brake+sine-all": ("brake:speed=2,decel=2,time=0.5", "sine:vehicle=0,amplitude=0.5,frequency=2"),
     "bag+noise": (SOURCE, "noise:vehicle=0,norm=2"),
     "ramp+none": ("ramp:accel=1,initial=0,start=0,end=2", "none"),
-    "sine+worst": (MOVING, "worst:tf=1.5"),
+    "sine+worst": (MOVING, "worst:tf=1.5,seeded=1"),  # the uniform start: test_platoon, test_bag_inputs
     "brake+gramian-worst": ("brake:speed=1,decel=1,time=1", "gramian-worst:tf=2"),
     "sine+bag": (MOVING, SOURCE),
 }

@@ -59,10 +59,23 @@ class Claim:
     law: Law
     line: str = ""  # the dashed line of the paper's figure, as it writes it
     line_of: Callable[[float], float] | None = None
+    subject: str = ""  # what is measured, where the metric's name does not say it all
 
     @property
     def text(self) -> str:
-        return f"{self.configuration} {self.metric.replace('_', ' ')}: {self.law}" + (f" ({self.line})" if self.line else "")
+        what = self.subject or METRIC_NAMES.get(self.metric, self.metric.replace("_", " "))
+        return f"{self.configuration} {what}: {self.law}" + (f" ({self.line})" if self.line else "")
+
+
+#: The metrics as the paper names them.
+METRIC_NAMES = {
+    "max_spacing_error": "overshoot",
+    "max_control_effort": "control effort",
+    "convergence_time": "convergence time",
+    "total_error": "total error",
+    "h_max": "H_max",
+    "inverse_sigma_min": "1/σ_min",
+}
 
 
 LEADER_STEP_CLAIMS = (

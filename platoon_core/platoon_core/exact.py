@@ -46,6 +46,7 @@ class StepMetrics:
     """The metrics :func:`platoon_core.analysis.run_metrics` reports for a step run, computed exactly."""
 
     max_spacing_error: float  # max over samples and vehicles of Delta_i [m]
+    max_speed_error: float  # max over samples and vehicles of |v_i - v0| [m/s]
     max_control_effort: float  # max over samples and vehicles of |F_i| [N]
     convergence_time: float  # first sample after the last one with any |Delta_i| or |v_i - v0| > threshold [s]
     total_error: float  # to t = inf (see the module's docstring for each model's definition)
@@ -106,12 +107,13 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
     for j in range(1, BLOCK):
         window[:, j] = one_period @ window[:, j - 1]
     leap = np.linalg.matrix_power(one_period, BLOCK)
-    spacing, effort, h_max, last_above = -math.inf, 0.0, 0.0, -1
+    spacing, speed_error, effort, h_max, last_above = -math.inf, 0.0, 0.0, 0.0, -1
     floor = TOLERANCE * abs(speed)
     k = 0  # the step of the window's first column
     while True:
         samples = window.T
         spacing = max(spacing, float(np.max(samples[:, N:])))
+        speed_error = max(speed_error, float(np.max(np.abs(samples[:, :N]))))
         effort = max(effort, float(np.max(np.abs(samples @ force_map.T))))
         h_max = max(h_max, float(np.max(samples**2 @ weights)))
         above = np.flatnonzero(np.max(np.abs(samples), axis=1) > threshold)
@@ -121,12 +123,12 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
         V = float(z @ Y @ z)
         reach = math.sqrt(V) * state_reach
         # no later sample exceeds the threshold, nor (within TOLERANCE of the step) a maximum found so far
-        if reach <= threshold and reach <= max(spacing, floor) and math.sqrt(V) * force_reach <= max(effort, floor):
+        if reach <= threshold and reach <= max(min(spacing, speed_error), floor) and math.sqrt(V) * force_reach <= max(effort, floor):
             if V * energy_reach <= max(h_max, floor**2):
                 break
         if k + BLOCK >= MAX_STEPS:
-            return StepMetrics(spacing, effort, math.inf, total, h_max, k + BLOCK)
+            return StepMetrics(spacing, speed_error, effort, math.inf, total, h_max, k + BLOCK)
         window = leap @ window
         k += BLOCK
     converged_at = 0.0 if last_above < 0 else (last_above + 1) * dt
-    return StepMetrics(spacing, effort, converged_at, total, h_max, k + BLOCK)
+    return StepMetrics(spacing, speed_error, effort, converged_at, total, h_max, k + BLOCK)

@@ -30,7 +30,8 @@ def _series(rows: Rows, key: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array([r["N"] for r in ordered], dtype=float), np.array([r[key] for r in ordered], dtype=float)
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save(fig: Any, path: Path) -> Path:
+    """Grid lines, a tight layout, 110 dpi; the figure is closed."""
     for ax in fig.axes:
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
@@ -56,7 +57,7 @@ def metric_vs_n(
         ax.set_xscale("log")
     ax.set(xlabel="N (vehicles)", ylabel=ylabel)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def h_max_with_bound(groups: Mapping[str, Rows], path: Path) -> Path:
@@ -82,12 +83,12 @@ def h_max_with_bound(groups: Mapping[str, Rows], path: Path) -> Path:
         ax.legend(fontsize=8)
     if not configurations:
         axes[0][0].text(0.5, 0.5, "no finite values", ha="center", va="center", transform=axes[0][0].transAxes)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 OTHER_QUANTITIES = (
     ("max_spacing_error", "max overshoot max Δ_i [m]", False),
-    ("max_control_effort", "max control effort max |F_i| [N]", False),
+    ("max_control_effort", "max control effort max |F_i| [N]", False),  # the paper's max F_i, of a step from rest
     ("convergence_time", "convergence time [s]", True),
     ("total_error", "total error Σ∫Δ² + (v − v0)² dt [m² s]", True),
 )
@@ -116,7 +117,7 @@ def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
             ax.text(0.5, 0.5, "no finite values", ha="center", va="center", transform=ax.transAxes)
         ax.set(xlabel="N (vehicles)", ylabel=ylabel)
     axes.flat[0].legend(fontsize=7)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def time_response(trajectories: Mapping[str, Trajectory], path: Path) -> Path:
@@ -132,4 +133,4 @@ def time_response(trajectories: Mapping[str, Trajectory], path: Path) -> Path:
             ax_d.plot(t.time, spacing[:, i], color=colors[i], lw=0.6)
         ax_p.set(xlabel="t [s]", ylabel="momentum p_i [kg m/s]", title=f"{label}: momentum")
         ax_d.set(xlabel="t [s]", ylabel="spacing error Δ_i [m]", title=f"{label}: spacing error")
-    return _save(fig, path)
+    return save(fig, path)

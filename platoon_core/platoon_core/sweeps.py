@@ -20,13 +20,16 @@ from typing import Protocol
 
 import yaml
 
+from platoon_core import paper
 from platoon_core.bag import load_yaml
 from platoon_core.bagfile import BagError
 from platoon_core.bagread import read_config
+from platoon_core.claims import CONFIGURATIONS
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.record import reference_run
 from platoon_core.run import RunConfig
 from platoon_core.run_rules import Status
+from platoon_core.simulate import Model
 
 #: spawn_platoon.py's directory: the same path on every machine of a cluster (one set-up, a shared filesystem).
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
@@ -35,48 +38,74 @@ DONE = (Status.COMPLETED, Status.DIVERGED)
 
 @dataclass(frozen=True)
 class Point:
-    """One run of the grid: its name and the spawn_platoon.py / simulate.py flags."""
+    """One run of the grid: its name, the spawn_platoon.py / simulate.py flags, and (reference engine) its model."""
 
     name: str
     flags: tuple[str, ...]
+    integrator: Model = Model.SAMPLED  # the reference engine's model; the network always runs the sampled one
 
 
-def grid(Ns: list[int], hps: list[float], hds: list[float], leaders: list[str], disturbances: list[str], common: list[str]) -> list[Point]:
-    """Every combination; a point's name is readable, and unique to its full set of flags (a digest of them)."""
+def grid(
+    Ns: list[int],
+    hps: list[float],
+    hds: list[float],
+    leaders: list[str],
+    disturbances: list[str],
+    common: list[str],
+    integrator: Model = Model.SAMPLED,
+) -> list[Point]:
+    """Every combination; a point's name is readable, and unique to its full set of flags and model (a digest of them)."""
     points = []
     for N, hp, hd, leader, disturbance in itertools.product(Ns, hps, hds, leaders, disturbances):
         label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")[:80]
         flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), "--leader", leader, "--disturbance", disturbance, *common)
-        digest = hashlib.sha256("\0".join(flags).encode()).hexdigest()[:10]
-        points.append(Point(f"N{N:04d}_hp{hp:.15g}_hd{hd:.15g}_{label}_{digest}", flags))
+        # the sampled model's names are those of the runs recorded before the continuous one could be asked for
+        identity = flags if integrator == Model.SAMPLED else (*flags, str(integrator))
+        digest = hashlib.sha256("\0".join(identity).encode()).hexdigest()[:10]
+        points.append(Point(f"N{N:04d}_hp{hp:.15g}_hd{hd:.15g}_{label}_{digest}", flags, integrator))
     return points
-
-
-#: The paper's set-ups (r = a = m = 1, zero spacing and initial states): SPSV, SPAV (hp = 0.5), APAV (hp = 0.5, hd = 0.2).
-PAPER_CONFIGS = ((0.0, 0.0), (0.5, 0.0), (0.5, 0.2))
 
 
 def paper_points(engine: str) -> list[Point]:
-    """Leader step (N up to 150) and the momentum-parallel worst-case input (T_f in {200, 1000, 10000}, N up to 200)."""
-    points: list[Point] = []
-    step_Ns = [10, 20, 40, 80, 150] if engine == "reference" else [5, 10, 20]
-    duration = "1500" if engine == "reference" else "400"
-    for hp, hd in PAPER_CONFIGS:
-        points += grid(step_Ns, [hp], [hd], ["step:speed=1"], ["none"], ["--dt", "0.1", "--duration", duration])
-    worst_Ns = [25, 50, 100, 200] if engine == "reference" else [5, 10, 20]
-    for tf in (200, 1000, 10000) if engine == "reference" else (200,):
-        for hp in (0.0, 0.5):
-            common = ["--leader", "constant:speed=0", "--dt", "0.25", "--duration", str(1.2 * tf)]
-            points += grid(worst_Ns, [hp], [0.0], ["constant:speed=0"], [f"worst:tf={tf}"], common[2:])
+    """The runs of the paper's Section "Examples and simulations" (its leader-step metrics need none: platoon_core.paper).
+
+    Reference engine, on the paper's continuous-time model: the momentum-parallel worst-case input for every T_f and N
+    (and from seeded starts), and the N = 150 step response of each configuration for the time-response figure.
+    Network: the sampled-data platoon at small N, each run compared with the sampled reference.
+    """
+    if engine == "reference":
+        points: list[Point] = []
+        for run in paper.worst_case_runs():
+            hp, hd = CONFIGURATIONS[run.configuration]
+            common = ["--dt", f"{run.dt:g}", "--duration", f"{run.duration:g}", "--seed", str(run.seed)]
+            points += grid([run.N], [hp], [hd], ["constant:speed=0"], [run.disturbance], common, Model.CONTINUOUS)
+        for hp, hd in CONFIGURATIONS.values():
+            common = ["--dt", f"{paper.RESPONSE_DT:g}", "--duration", f"{paper.RESPONSE_DURATION:g}"]
+            points += grid([paper.RESPONSE_LENGTH], [hp], [hd], ["step:speed=1"], ["none"], common, Model.CONTINUOUS)
+        return points
+    points = []
+    for hp, hd in CONFIGURATIONS.values():
+        points += grid(NETWORK_LENGTHS, [hp], [hd], ["step:speed=1"], ["none"], ["--dt", "0.1", "--duration", "400"])
+    for hp, hd in list(CONFIGURATIONS.values())[:2]:
+        points += grid(NETWORK_LENGTHS, [hp], [hd], ["constant:speed=0"], [paper.worst_spec(200)], ["--dt", "0.25", "--duration", "240"])
     return points
 
 
-def status_of(directory: Path) -> str | None:
+#: The network's part of the preset: lengths a host runs quickly.
+NETWORK_LENGTHS = [5, 10, 20]
+
+
+def recorded(directory: Path, key: str) -> str | None:
+    """A value the run wrote into its bag's metadata (custom_data), if the bag is there and has it."""
     try:
         info = load_yaml((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-        return str(info["custom_data"]["status"])
+        return str(info["custom_data"][key])
     except (OSError, KeyError, TypeError, yaml.YAMLError):
         return None
+
+
+def status_of(directory: Path) -> str | None:
+    return recorded(directory, "status")
 
 
 def point_config(point: Point, out: Path) -> RunConfig:
@@ -103,7 +132,9 @@ def run_point(point: Point, out: Path, engine: str, processes: int | None = None
     """
     directory = out / point.name
     requested = point_config(point, out)
-    if status_of(directory) in DONE:
+    # a network run records no integrator: it is the sampled-data platoon
+    same_model = (recorded(directory, "integrator") or str(Model.SAMPLED)) == str(point.integrator)
+    if status_of(directory) in DONE and same_model:
         try:
             if same_run(read_config(directory), requested):
                 return "skipped"
@@ -114,7 +145,7 @@ def run_point(point: Point, out: Path, engine: str, processes: int | None = None
     flags = [*point.flags, "--out", str(out), "--name", point.name]
     if engine == "reference":
         directory.mkdir(parents=True)
-        reference_run(requested, directory)
+        reference_run(requested, directory, point.integrator)
     else:
         layout = ["--processes", str(processes)] if processes else []
         layout += ["--domain-id", str(domain_id)] if domain_id is not None else []

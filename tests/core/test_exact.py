@@ -27,6 +27,7 @@ def run_metrics(params: PlatoonParams, model: Model, dt: float, steps: int, spee
     force = np.vstack((run.force, [np.nan] * params.N))  # the force at the last state is not part of the run
     return StepMetrics(
         max_spacing_error=float(np.max(spacing)),
+        max_speed_error=float(np.max(np.abs(velocity))),
         max_control_effort=float(np.nanmax(np.abs(force))),
         convergence_time=convergence_time(run.time, np.hstack((spacing, velocity))),
         total_error=total_error(run.time, spacing, velocity),
@@ -40,7 +41,7 @@ def test_the_sampled_data_step_equals_the_reference_run_that_the_network_matches
     params = PlatoonParams.create(5, r=[1.0, 1.2, 0.9, 1.1, 1.0], m=[1.0, 2.0, 1.5, 1.0, 0.8], warn=False, **CASES[case])
     exact = step_metrics(params, Model.SAMPLED, 0.1, speed=2.0)
     run = run_metrics(params, Model.SAMPLED, 0.1, exact.steps + 100, speed=2.0)  # past the proof: nothing left to see
-    for field in ("max_spacing_error", "max_control_effort", "convergence_time", "h_max"):
+    for field in ("max_spacing_error", "max_speed_error", "max_control_effort", "convergence_time", "h_max"):
         assert getattr(exact, field) == pytest.approx(getattr(run, field), rel=1e-9), field
     assert exact.total_error == pytest.approx(run.total_error, rel=1e-6)  # the run's trapezoid stops; the sum does not
 
@@ -50,7 +51,7 @@ def test_the_continuous_step_equals_the_integrated_run_to_a_thousandth(case: str
     params = PlatoonParams.create(6, warn=False, **CASES[case])
     exact = step_metrics(params, Model.CONTINUOUS, 0.1)
     run = run_metrics(params, Model.CONTINUOUS, 0.1, exact.steps + 100, speed=1.0)
-    for field in ("max_spacing_error", "max_control_effort", "convergence_time", "h_max"):
+    for field in ("max_spacing_error", "max_speed_error", "max_control_effort", "convergence_time", "h_max"):
         assert getattr(exact, field) == pytest.approx(getattr(run, field), rel=1e-6), field
     # the integral itself against the run's trapezoid of it: equal to the trapezoid's error, O(dt^2)
     assert exact.total_error == pytest.approx(run.total_error, rel=1e-3)

@@ -66,6 +66,7 @@ def test_the_vehicle_option_is_an_index_and_the_force_lands_on_it(vehicle: int, 
         ("noise:vehicle=5", "vehicle must be an integer in 1..4 or 0 for all"),
         ("pulse:width=0", "width must be > 0"),
         ("worst:tf=0", "tf must be > 0"),
+        ("worst:seeded=0.5", "seeded must be 0 .* or 1"),
         ("gramian-worst:tf=-1", "tf must be >= 0"),
         ("gramian-worst:tf=1e9", "too large"),
     ],
@@ -73,6 +74,25 @@ def test_the_vehicle_option_is_an_index_and_the_force_lands_on_it(vehicle: int, 
 def test_a_bad_option_is_refused_by_its_class_naming_the_kind(text: str, message: str) -> None:
     with pytest.raises(ParameterError, match=f"^disturbance: {text.partition(':')[0]}: .*{message}"):
         parse_disturbance(text, PARAMS, 0.1, 20)
+
+
+def test_the_worst_case_starts_from_rest_along_1_over_sqrt_n_or_a_direction_drawn_from_the_seed() -> None:
+    at_rest = np.zeros(PARAMS.N)
+    uniform = parse_disturbance("worst:tf=2", PARAMS, 0.1, 20, seed=3).forces(0, lambda: at_rest)
+    assert np.allclose(uniform, 1 / np.sqrt(PARAMS.N) / np.sqrt(2))
+    drawn = {seed: parse_disturbance("worst:tf=2,seeded=1", PARAMS, 0.1, 20, seed=seed).forces(0, lambda: at_rest) for seed in (1, 2)}
+    for d in drawn.values():
+        assert np.linalg.norm(d) == pytest.approx(1 / np.sqrt(2))  # unit energy over tf, as the uniform start
+    assert not np.allclose(drawn[1], drawn[2]) and not np.allclose(drawn[1], uniform)
+    again = parse_disturbance("worst:tf=2,seeded=1", PARAMS, 0.1, 20, seed=1).forces(0, lambda: at_rest)
+    assert np.array_equal(again, drawn[1])  # the seed decides it: a network run and its reference agree
+    moving = np.arange(1.0, PARAMS.N + 1)
+    assert np.allclose(parse_disturbance("worst:tf=2,seeded=1", PARAMS, 0.1, 20, seed=1).forces(1, lambda: moving), uniform_along(moving))
+
+
+def uniform_along(momentum: np.ndarray) -> np.ndarray:
+    """The worst case's force once the platoon moves: along the momentum (m = 1), unit energy over tf = 2 s."""
+    return momentum / np.linalg.norm(momentum) / np.sqrt(2)
 
 
 def test_the_gramian_worst_case_is_computed_on_demand_and_once() -> None:

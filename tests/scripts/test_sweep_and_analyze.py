@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from platoon_core.bagread import read_run
+from platoon_core.paper import network_check
 from tests.helpers import run_script
 
 
@@ -52,6 +54,11 @@ def test_a_ros_engine_sweep_records_bags_the_analysis_reads(tmp_path: Path) -> N
     assert result.returncode == 0, result.stdout + result.stderr
     rows = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*/metrics.json"))]
     assert [r["N"] for r in rows] == [2, 3, 4] and all(r["status"] == "completed" for r in rows)
+    # the preset's check of the network (paper.network_check): each bag against the sampled reference of its config
+    recorded = [read_run(p.parent) for p in sorted(tmp_path.glob("*/metrics.json"))]
+    check = network_check([(run.config, run.trajectory()) for run in recorded])
+    assert check["checks"][0]["outcome"] == "agrees", check
+    assert [r["steps"] for r in check["rows"]] == [20, 20, 20]
 
 
 def test_analyze_rejects_what_is_not_a_run(tmp_path: Path) -> None:
@@ -96,8 +103,6 @@ SMALL_GRID = ["--N", "3,4,5", "--hp", "0,0.5", "--disturbance", "noise:norm=0.5"
 
 def same_results(a: Path, b: Path) -> None:
     """Every point of two sweeps: the same names, and bags holding the same states."""
-    from platoon_core.bagread import read_run
-
     names = sorted(p.name for p in a.iterdir() if p.is_dir())
     assert names and names == sorted(p.name for p in b.iterdir() if p.is_dir())
     for name in names:
@@ -167,3 +172,28 @@ def test_a_scheduler_that_does_not_answer_is_named(tmp_path: Path) -> None:
     assert result.returncode == 2 and "argument --scheduler" in result.stderr and "Traceback" not in result.stderr
     bad = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--jobs", "0")
     assert bad.returncode == 2 and "argument --jobs" in bad.stderr
+
+
+def test_a_continuous_point_is_its_own_run_and_never_resumed_from_a_sampled_bag(tmp_path: Path) -> None:
+    grid = ["--out", str(tmp_path), "--N", "3", "--hp", "0.5", "--duration", "1", "--no-analysis"]
+    assert "1 completed" in run_script("sweep.py", *grid).stdout
+    continuous = run_script("sweep.py", *grid, "--integrator", "continuous")
+    assert continuous.returncode == 0 and "1 completed" in continuous.stdout, continuous.stdout + continuous.stderr
+    sampled, other = sorted(tmp_path.iterdir(), key=lambda p: p.stat().st_mtime)
+    assert sampled.name != other.name
+    assert "integrator: continuous" in (other / "metadata.yaml").read_text()
+    # the sampled run's bag under the continuous point's name: run again, not taken for it
+    for file in other.iterdir():
+        file.unlink()
+    for file in sampled.iterdir():
+        shutil.copy(file, other / file.name)
+    again = run_script("sweep.py", *grid, "--integrator", "continuous")
+    assert "1 completed" in again.stdout and "integrator: continuous" in (other / "metadata.yaml").read_text()
+
+
+def test_flags_that_do_not_go_together_are_refused_before_any_run(tmp_path: Path) -> None:
+    out = ["--out", str(tmp_path / "s"), "--N", "3", "--no-analysis"]
+    for flags, name in ((["--engine", "ros", "--integrator", "continuous"], "--integrator"), (["--publish"], "--publish")):
+        refused = run_script("sweep.py", *out, *flags)
+        assert refused.returncode == 2 and f"argument {name}" in refused.stderr and "Traceback" not in refused.stderr, refused.stderr
+    assert not (tmp_path / "s").exists()

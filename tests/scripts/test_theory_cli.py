@@ -52,7 +52,7 @@ def test_claims_judges_every_leader_step_claim_and_has_no_figure(tmp_path: Path)
     assert result.returncode == 0, result.stderr
     verdicts = {row["claim"]: row for row in json.loads(result.stdout)}
     assert len(verdicts) == len(claims.LEADER_STEP_CLAIMS)
-    assert verdicts["SPAV max control effort: equal to 1"]["verdict"] == "differs"
+    assert verdicts["SPAV control effort: equal to 1"]["verdict"] == "differs"
     assert verdicts["SPSV total error: cubic (0.1N³)"]["line_verdict"] == "differs"
     refused = run_script("theory.py", "claims", "--png", str(tmp_path / "c.png"), timeout=60)
     assert refused.returncode == 2 and "argument --png" in refused.stderr and not (tmp_path / "c.png").exists()

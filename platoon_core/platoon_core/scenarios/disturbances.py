@@ -213,15 +213,32 @@ class Noise(Tabulated):
 
 @dataclass(frozen=True, kw_only=True)
 class Worst(DisturbanceProfile):
-    """The paper's worst case: unit energy over ``tf``, along the momentum m (v - v0) at each step."""
+    """The paper's worst case: unit energy over ``tf``, along the momentum m (v - v0) at each step.
+
+    Where the momentum is zero (from rest, at the start) it has no direction, and the paper gives none: the
+    force then points along the uniform 1/sqrt(N), or, with ``seeded=1``, along a unit vector drawn from the
+    run's seed (to see how much the outcome depends on that choice).
+    """
 
     kind = "worst"
     state_dependent = True
     tf: float = 200.0
+    seeded: float = 0.0
 
     def __post_init__(self) -> None:
         if self.tf <= 0:
             self._refuse(f"tf must be > 0, got {self.tf}")
+        if self.seeded not in (0.0, 1.0):
+            self._refuse(f"seeded must be 0 (start along 1/sqrt(N)) or 1 (a direction from the seed), got {number(self.seeded)}")
+
+    @functools.cached_property
+    def start_direction(self) -> FloatArray:
+        """The unit force direction where the momentum is zero."""
+        N = self.params.N
+        if not self.seeded:
+            return np.full(N, 1.0 / math.sqrt(N))
+        draw = np.random.default_rng(self.seed).standard_normal(N)
+        return draw / float(np.linalg.norm(draw))
 
     def forces(self, step: int, velocity_error: StateFn | None = None) -> FloatArray:
         N = self.params.N
@@ -231,7 +248,7 @@ class Worst(DisturbanceProfile):
             raise ValueError("the 'worst' disturbance needs the platoon's state")
         momentum = self.params.m * velocity_error()
         norm = float(np.linalg.norm(momentum))
-        direction = momentum / norm if norm > 0 else np.full(N, 1.0 / math.sqrt(N))
+        direction = momentum / norm if norm > 0 else self.start_direction
         return direction / math.sqrt(self.tf)
 
 
