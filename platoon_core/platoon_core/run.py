@@ -7,7 +7,6 @@ only a run about to start needs (disk space, readable ``bag:`` sources, the wors
 
 from __future__ import annotations
 
-import re
 import uuid
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -23,11 +22,6 @@ from platoon_core.paths import check_name
 from platoon_core.run_rules import Mode
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 from platoon_core.simulate import initial_state
-
-#: A run ID: what every message of the run carries (``--run-id``; by default 12 hex digits of a UUID).
-RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
-#: The largest flow-control window [steps].
-MAX_WINDOW = 10_000
 
 
 @dataclass(frozen=True)
@@ -78,12 +72,12 @@ class RunConfig:
             run_rules.num_steps(length, period) if num_steps is None else run_rules.integer("num_steps", num_steps, 1, run_rules.MAX_STEPS)
         )
         checked_seed = run_rules.seed(seed)
-        run_rules.integer("window", window, 1, MAX_WINDOW)
+        run_rules.integer("window", window, 1, run_rules.MAX_WINDOW)
         run_rules.finite("delay_ms", delay_ms, 0.0)
         run_rules.loss(loss)
         if run_id is None:
             run_id = uuid.uuid4().hex[:12]
-        elif not (isinstance(run_id, str) and RUN_ID.fullmatch(run_id)):
+        elif not (isinstance(run_id, str) and run_rules.RUN_ID.fullmatch(run_id)):
             raise ParameterError("run_id", f"must be 1 to 64 letters, digits, '-' or '_', got {run_id!r}")
         if name is None:
             name = f"{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"

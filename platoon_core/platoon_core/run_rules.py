@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -68,6 +69,10 @@ MAX_STEPS = 1e12
 SEED_LIMIT = 2**64
 #: The longest control period [s].
 MAX_DT = 10.0
+#: The largest flow-control window [steps].
+MAX_WINDOW = 10_000
+#: A run ID: what every message of the run carries (``--run-id``; by default 12 hex digits of a UUID).
+RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
 def _gib(size: float) -> str:

@@ -28,7 +28,7 @@ from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
 from platoon_core.control import LocalGains, hold_step, local_control_force
 from platoon_core.params import ParameterError
-from platoon_core.run import MAX_WINDOW, RunConfig
+from platoon_core.run import RunConfig
 from platoon_core.run_rules import Mode
 
 #: The vehicle node's parameters and their defaults (a params file or ``-p`` sets them; types as here).
@@ -105,7 +105,7 @@ class VehicleSettings:
         for name in ("hp", "hd", "spacing", "spacing_follower", "initial_position", "initial_velocity"):
             run_rules.finite(name, values[name])
         mode, period, loss = run_rules.mode(values["mode"]), run_rules.dt(values["dt"]), run_rules.loss(values["loss"])
-        run_rules.integer("window", values["window"], 1, MAX_WINDOW)
+        run_rules.integer("window", values["window"], 1, run_rules.MAX_WINDOW)
         run_rules.seed(values["seed"])
         num_vehicles = run_rules.run_vehicles(values["num_vehicles"])
         run_rules.integer("num_steps", values["num_steps"], 1, run_rules.MAX_STEPS)
