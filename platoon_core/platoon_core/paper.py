@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from platoon_core import claims, exact, theory
-from platoon_core.analysis import DEFAULT_THRESHOLD
+from platoon_core.analysis import DEFAULT_THRESHOLD, scenario
 from platoon_core.claims import CONFIGURATIONS, Claim, Law, Outcome, Verdict
 from platoon_core.hurwitz import is_stable_string
 from platoon_core.params import PlatoonParams
@@ -268,8 +268,11 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
         else:  # one point per T_f, where the range of N resolves it (several T_f can share one)
             rows = [c for c in closest if c["configuration"] == claim.configuration and c["resolved"]]
         verdicts.append(_verdict_json(claims.judge(claim, [r["N"] for r in rows], [r["h_max"] for r in rows])))
-    exact_jobs = sorted({(e["configuration"], e["N"]) for e in curves}, key=lambda job: -job[1])  # the longest first
-    exact_rows = sorted(run(_exact_worst, exact_jobs), key=lambda e: (e["configuration"], e["N"]))
+    # the exact worst case once for every length either use needs: the curves' and the bound's scan
+    run_lengths = {(e["configuration"], e["N"]) for e in curves}
+    exact_jobs = sorted(run_lengths | {(name, N) for name in names for N in BOUND_SCAN}, key=lambda job: -job[1])  # longest first
+    gains = {(e["configuration"], e["N"]): e for e in run(_exact_worst, exact_jobs)}
+    exact_rows = [gains[job] for job in sorted(run_lengths)]
     held = [e for e in curves if e["h_max"] <= e["bound"]]
     checks = [
         _check(
@@ -278,7 +281,7 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
             f"{len(held)} of {len(curves)} runs below it; H_max / bound at most {max(e['h_max'] / e['bound'] for e in curves):.3g}",
         ),
         _spav_far_lower(curves),
-        *(_bound_for_every_input(name, run) for name in names),
+        *(_bound_for_every_input(name, {N: gains[(name, N)] for N in BOUND_SCAN}) for name in names),
     ]
     spread = _seed_spread(seeded, curves)
     return {
@@ -320,9 +323,9 @@ def _spav_far_lower(curves: Sequence[Json]) -> Json:
 BOUND_SCAN = (*range(1, 101), *range(110, 201, 10))
 
 
-def _bound_for_every_input(name: str, run: Map) -> Json:
-    """Theorem: H ≤ H(0) + ‖d‖²/(2σ_min) for every input; the exact worst case (Gramian) is the test."""
-    ratios = dict(zip(BOUND_SCAN, run(_gain_over_bound, [(name, N) for N in BOUND_SCAN])))
+def _bound_for_every_input(name: str, gains: Mapping[int, Json]) -> Json:
+    """Theorem: H ≤ H(0) + ‖d‖²/(2σ_min) for every input; the exact worst case (Gramian, by N) is the test."""
+    ratios = {N: row["gain"] / row["bound"] for N, row in gains.items()}
     failing = [N for N, ratio in ratios.items() if ratio > 1]
     if not failing:
         evidence = f"exact worst case / bound at most {max(ratios.values()):.3g} for N = 1 to {BOUND_SCAN[-1]}"
@@ -332,11 +335,6 @@ def _bound_for_every_input(name: str, run: Map) -> Json:
         f"the exact worst case exceeds it from N = {first} ({ratios[first]:.4f} × the bound; {ratios[first - 1]:.4f} at N = {first - 1})"
     )
     return _check(f"{name}: the energy bound holds for every unit-energy input", Outcome.DIFFERS, evidence)
-
-
-def _gain_over_bound(job: tuple[str, int]) -> float:
-    params = params_of(*job)
-    return theory.worst_case_gain(params).gain / theory.energy_bound(params)
 
 
 def _seed_spread(seeded: Sequence[Json], curves: Sequence[Json]) -> list[Json]:
@@ -489,7 +487,7 @@ def network_check(recorded: Sequence[tuple[RunConfig, Trajectory]]) -> Json:
                 "N": p.N,
                 "hp": p.hp,
                 "hd": p.hd,
-                "scenario": f"{config.leader.spec} / {config.disturbance.spec}",
+                "scenario": scenario(config),
                 "steps": trajectory.num_steps,
                 "deviation": deviation,
             }

@@ -169,31 +169,37 @@ INTRO = (
 )
 
 
-def _sections(results: Json) -> list[tuple[str, list[str]]]:
+#: A section's body: paragraphs and bullets (text) and tables, rendered as Markdown or HTML.
+Block = str | Table
+
+
+def _sections(results: Json) -> list[tuple[str, list[Block]]]:
     step, gap = results["leader_step"], results["sampled_gap"]
+    network: list[Block] = [network_table(results)] if "network" in results else []
     return [
-        ("Verdicts", _markdown_table(verdicts(results))),
-        (f"The leader's step, exactly (dt = {step['dt']:g} s grid)", _markdown_table(step_table(results))),
+        ("Verdicts", [verdicts(results)]),
+        (f"The leader's step, exactly (dt = {step['dt']:g} s grid)", [step_table(results)]),
         (
             f"The sampled-data platoon (what the network runs) against the continuous model, N = {gap['N']}",
-            [
-                "Each metric of the sampled-data platoon (forces held over dt) relative to the continuous model's:",
-                "",
-                *_markdown_table(gap_table(results)),
-            ],
+            ["Each metric of the sampled-data platoon (forces held over dt) relative to the continuous model's:", gap_table(results)],
         ),
-        (
-            "The paper's worst-case input",
-            [*_markdown_table(worst_table(results)), "", *(f"* {line}" for line in seed_lines(results))],
-        ),
-        *([("The network against the sampled reference", _markdown_table(network_table(results)))] if "network" in results else []),
+        ("The paper's worst-case input", [worst_table(results), "\n".join(f"* {line}" for line in seed_lines(results))]),
+        *([("The network against the sampled reference", network)] if network else []),
     ]
+
+
+def _markdown_body(body: Sequence[Block]) -> list[str]:
+    """The blocks, a blank line between two."""
+    lines: list[str] = []
+    for k, block in enumerate(body):
+        lines += ([""] if k else []) + (_markdown_table(block) if isinstance(block, list) else [block])
+    return lines
 
 
 def markdown(results: Json, pictures: Sequence[str]) -> str:
     lines = ["# The paper, tested", "", INTRO.format(threshold=results["leader_step"]["threshold"]), "", _timing(results), ""]
     for title, body in _sections(results):
-        lines += [f"## {title}", "", *body, ""]
+        lines += [f"## {title}", "", *_markdown_body(body), ""]
     lines += ["## Figures", ""]
     lines += [f"![{FIGURES[name]}]({name})\n" for name in pictures]
     return "\n".join(lines)
@@ -208,7 +214,7 @@ def readme_section(results: Json) -> str:
     """The README's generated section: the verdicts and the tables, with the committed figures."""
     lines = [BEGIN, "", INTRO.format(threshold=results["leader_step"]["threshold"]), ""]
     for title, body in _sections(results):
-        lines += [f"#### {title}", "", *body, ""]
+        lines += [f"#### {title}", "", *_markdown_body(body), ""]
     lines += ["| " + " | ".join(FIGURES[n] for n in ("sigma_min.png", "h_max.png")) + " |", "|---|---|"]
     lines += ["| ![sigma_min](docs/figures/sigma_min.png) | ![h_max](docs/figures/h_max.png) |", ""]
     lines += [f"![{FIGURES[name]}](docs/figures/{name})\n" for name in ("other_quantities.png", "time_response.png", "n_stab.png")]
@@ -228,12 +234,15 @@ def html_page(results: Json, pictures: Sequence[str]) -> str:
     parts.append(f"<p>{html.escape(INTRO.format(threshold=results['leader_step']['threshold']))}</p><p>{html.escape(_timing(results))}</p>")
     for title, body in _sections(results):
         parts.append(f"<h2>{html.escape(title)}</h2>")
-        for line in body:
-            if line.startswith("| ") and not line.startswith("|---"):
-                cells = [html.escape(c.strip().strip("*")) for c in line.strip("|").split(" | ")]
-                parts.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-            elif line and not line.startswith("|"):
-                parts.append(f"<p>{html.escape(line)}</p>")
+        for block in body:
+            if isinstance(block, list):
+                rows = [
+                    "".join(f"<{cell}>{html.escape(c.strip('*'))}</{cell}>" for c in row)
+                    for row, cell in zip(block, ["th"] + ["td"] * len(block))
+                ]
+                parts.append("<table border='1' cellpadding='3'>" + "".join(f"<tr>{r}</tr>" for r in rows) + "</table>")
+            else:
+                parts += [f"<p>{html.escape(line)}</p>" for line in block.split("\n")]
     parts += [f"<h2>{html.escape(FIGURES[n])}</h2><img src='{n}' alt='{html.escape(FIGURES[n])}'>" for n in pictures]
     return "\n".join(parts)
 
