@@ -10,6 +10,7 @@ alignment of each primitive relative to the end of that header.
 
 from __future__ import annotations
 
+import functools
 import struct
 
 import numpy as np
@@ -97,7 +98,9 @@ class RunCodec:
     field is read.
     """
 
-    def __init__(self, dtype: np.dtype, run_id: str) -> None:
+    def __init__(self, dtype: np.dtype, run_id: str, body: str, read: str) -> None:
+        """``body``: the struct format of the fields after ``index`` (step first), as the dtype lays them out;
+        ``read``: the leading ones of those that ``decode`` returns."""
         self.size = dtype.itemsize
         self._prefix = ENCAPSULATION
         self._template = empty(dtype, 1, run_id).tobytes()
@@ -106,8 +109,14 @@ class RunCodec:
         self._ids = self._template[self._ids_at : _RUN_ID_AT + 4 + len(run_id.encode()) + 1]
         self._index_at = dtype.fields["index"][1]  # type: ignore[index]
         self._step_at = dtype.fields["step"][1]  # type: ignore[index]
-        self._index = struct.Struct("<I")
-        self._stamp = struct.Struct("<iI")
+        # one struct for a whole message, and one from index to the last field decode() reads: a message is a single
+        # pack or unpack (a third of the time of a template copy and three pack_into calls, on the nodes' hot path)
+        before_index = self._index_at - self._ids_at - len(self._ids)
+        before_step = self._step_at - self._index_at - 4
+        self._message = struct.Struct(f"<4siI{len(self._ids)}s{before_index}xI{before_step}x{body}")
+        assert self._message.size == self.size, "the struct and the dtype disagree on the layout"
+        assert body.startswith(read)
+        self._fields = struct.Struct(f"<I{before_step}x{read}")
 
     @property
     def template(self) -> bytes:
@@ -125,47 +134,38 @@ class RunCodec:
         """True if ``data`` has this run's size, encapsulation, frame_id and run ID."""
         return len(data) == self.size and data[:4] == self._prefix and data[self._ids_at : self._ids_at + len(self._ids)] == self._ids
 
-    def _encode(self, stamp_ns: int, index: int, body: struct.Struct, values: tuple[int | float, ...]) -> bytes:
-        buffer = bytearray(self._template)
-        self._stamp.pack_into(buffer, 4, *divmod(stamp_ns, 1_000_000_000))
-        self._index.pack_into(buffer, self._index_at, index)
-        body.pack_into(buffer, self._step_at, *values)
-        return bytes(buffer)
+    def _encode(self, stamp_ns: int, index: int, values: tuple[int | float, ...]) -> bytes:
+        """A message of this run: its stamp, sender and the body fields in order."""
+        return self._message.pack(self._prefix, *divmod(stamp_ns, 1_000_000_000), self._ids, index, *values)
 
 
 class StateCodec(RunCodec):
     """platoon_msgs/VehicleState of one run."""
 
     def __init__(self, run_id: str) -> None:
-        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id)
-        self._body = struct.Struct("<Q" + "d" * len(STATE_FIELDS))  # step, then the contiguous float64 fields
+        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id, "Q" + "d" * len(STATE_FIELDS), read="Qdd")
 
     def decode(self, data: bytes) -> tuple[int, int, float, float]:
         """(index, step, position, velocity) of a message that ``belongs``."""
-        (index,) = self._index.unpack_from(data, self._index_at)
-        step, position, velocity, *_ = self._body.unpack_from(data, self._step_at)
-        return index, step, position, velocity
+        return self._fields.unpack_from(data, self._index_at)
 
     def encode(self, stamp_ns: int, index: int, step: int, values: tuple[float, ...]) -> bytes:
         """Serialize a state; ``values`` follow STATE_FIELDS."""
-        return self._encode(stamp_ns, index, self._body, (step, *values))
+        return self._encode(stamp_ns, index, (step, *values))
 
 
 class DisturbanceCodec(RunCodec):
     """platoon_msgs/Disturbance of one run."""
 
     def __init__(self, run_id: str) -> None:
-        super().__init__(disturbance_dtype(len(run_id.encode())), run_id)
-        self._body = struct.Struct("<QQd")  # step, last_step, force
+        super().__init__(disturbance_dtype(len(run_id.encode())), run_id, "QQd", read="QQd")  # step, last_step, force
 
     def decode(self, data: bytes) -> tuple[int, int, int, float]:
         """(index, first step, last step, force) of a message that ``belongs``."""
-        (index,) = self._index.unpack_from(data, self._index_at)
-        step, last_step, force = self._body.unpack_from(data, self._step_at)
-        return index, step, last_step, force
+        return self._fields.unpack_from(data, self._index_at)
 
     def encode(self, stamp_ns: int, index: int, step: int, last_step: int, force: float) -> bytes:
-        return self._encode(stamp_ns, index, self._body, (step, last_step, force))
+        return self._encode(stamp_ns, index, (step, last_step, force))
 
 
 #: rosgraph_msgs/Clock: encapsulation + builtin_interfaces/Time.
@@ -182,8 +182,13 @@ def encode_clock(stamp_ns: int) -> bytes:
     return ENCAPSULATION + _CLOCK.pack(*divmod(stamp_ns, 1_000_000_000))
 
 
+@functools.lru_cache(maxsize=16)
 def poses_dtype(count: int) -> np.dtype:
-    """dtype of one serialized geometry_msgs/PoseArray of ``count`` poses in the platoon frame."""
+    """dtype of one serialized geometry_msgs/PoseArray of ``count`` poses in the platoon frame.
+
+    Cached: the supervisor encodes one PoseArray of the same count at every pose step, and building the dtype
+    took a third of that.
+    """
     poses_at = 4 + _align(_RUN_ID_AT + 4 - 4, 8)  # after the sequence length, float64-aligned
     return np.dtype(
         {

@@ -9,7 +9,8 @@ last bit; a test checks it.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TypeVar
+from functools import cached_property
+from typing import Generic, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -53,14 +54,31 @@ class LocalGains:
             spacing_follower=0.0 if last else float(params.spacing[i + 1]),
         )
 
+    @cached_property
+    def coefficients(self) -> LawCoefficients[float]:
+        """The law's gains of this vehicle (computed once: a vehicle node uses them every step)."""
+        return law_coefficients(self.hp, self.hd, self.r, self.r_follower, self.a, self.a_follower)
+
+
+class LawCoefficients(NamedTuple, Generic[Number]):
+    """The law's four gains, (1+hp) r_i, (1-hp) r_{i+1}, (1+hd) a_i and (1-hd) a_{i+1}: floats for one vehicle, arrays for a string.
+
+    Computed once per vehicle (or string) instead of once per step; the products are the ones the law's formula
+    evaluates first, so a force is bit for bit what the formula gives (tests/core/test_control.py).
+    """
+
+    predecessor_velocity: Number
+    follower_velocity: Number
+    predecessor_spacing: Number
+    follower_spacing: Number
+
+
+def law_coefficients(hp: float, hd: float, r: Number, r_follower: Number, a: Number, a_follower: Number) -> LawCoefficients[Number]:
+    return LawCoefficients((1.0 + hp) * r, (1.0 - hp) * r_follower, (1.0 + hd) * a, (1.0 - hd) * a_follower)
+
 
 def _law(
-    hp: float,
-    hd: float,
-    r: Number,
-    r_follower: Number,
-    a: Number,
-    a_follower: Number,
+    k: LawCoefficients[Number],
     relative_velocity: Number,
     follower_relative_velocity: Number,
     spacing_error: Number,
@@ -68,10 +86,10 @@ def _law(
 ) -> Number:
     """F_i = (1+hp) r_i (v_{i-1}-v_i) - (1-hp) r_{i+1} (v_i-v_{i+1}) + (1+hd) a_i D_i - (1-hd) a_{i+1} D_{i+1}."""
     return (
-        (1.0 + hp) * r * relative_velocity
-        - (1.0 - hp) * r_follower * follower_relative_velocity
-        + (1.0 + hd) * a * spacing_error
-        - (1.0 - hd) * a_follower * follower_spacing_error
+        k.predecessor_velocity * relative_velocity
+        - k.follower_velocity * follower_relative_velocity
+        + k.predecessor_spacing * spacing_error
+        - k.follower_spacing * follower_spacing_error
     )
 
 
@@ -95,18 +113,7 @@ def local_control_force(
     else:
         follower_relative_velocity = velocity - follower_velocity
         follower_spacing_error = position - follower_position - gains.spacing_follower
-    force = _law(
-        gains.hp,
-        gains.hd,
-        gains.r,
-        gains.r_follower,
-        gains.a,
-        gains.a_follower,
-        predecessor_velocity - velocity,
-        follower_relative_velocity,
-        spacing_error,
-        follower_spacing_error,
-    )
+    force = _law(gains.coefficients, predecessor_velocity - velocity, follower_relative_velocity, spacing_error, follower_spacing_error)
     return float(force), float(spacing_error)
 
 
@@ -129,12 +136,7 @@ def control_forces(
     follower_relative_velocity = np.append(relative_velocity[1:], 0.0)
     follower_spacing_error = np.append(spacing_error[1:], 0.0)
     force = _law(
-        params.hp,
-        params.hd,
-        params.r,
-        params.follower("r"),
-        params.a,
-        params.follower("a"),
+        law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a")),
         relative_velocity,
         follower_relative_velocity,
         spacing_error,

@@ -108,7 +108,9 @@ class InputScheduler:
         # not at the first block, where it would stop the run's callbacks (and the watchdog's clock) mid-run
         c.disturbance.prepare()
         self.blocks = dict(c.disturbance_blocks())  # lockstep: first step -> end (exclusive) of each block
-        self.last_step = np.full(N, -1, dtype=np.int64)  # last step received from each vehicle
+        self._last_steps = [-1] * N  # last step received from each vehicle (a list: read and written for every state)
+        self._leader_positions = self.leader_states[:, 0].tolist()  # the divergence check's reference, as Python floats
+        self._pose_step = (-1, False)  # the last step asked about, and whether it is a pose step (N states ask in turn)
         self.step_counts = [0] * (K + 2)  # vehicles that reported each step
         self.complete = -1  # every vehicle has reported every step up to this one
         self.next_input = 0  # next step whose leader state is not yet sent
@@ -124,6 +126,11 @@ class InputScheduler:
 
     # ------------------------------------------------------------------ states
 
+    @property
+    def last_step(self) -> npt.NDArray[np.int64]:
+        """The last step received from each vehicle."""
+        return np.array(self._last_steps, dtype=np.int64)
+
     def now_ns(self) -> int:
         """The run's clock: simulated time in lockstep (as on /clock), the wall clock in realtime mode."""
         return self.wall_ns() if self.realtime else self.clock_ns
@@ -135,14 +142,13 @@ class InputScheduler:
         if state is None:
             return Receipt(index, None, None, f"a {len(data)}-byte message that is not a state of run {c.run_id!r}")
         sender, step, position, velocity = state
-        in_sequence = step == self.last_step[index - 1] + 1 and step <= c.num_steps
+        last = self._last_steps[index - 1]
+        in_sequence = step == last + 1 and step <= c.num_steps
         stamp = round(step * c.dt * 1e9) if in_sequence else None
         if sender != index or not (math.isfinite(position) and math.isfinite(velocity)):
             return Receipt(index, state, stamp, f"a state claiming vehicle {sender} step {step} (position {position}, velocity {velocity})")
         if not self.realtime and not in_sequence:
-            return Receipt(
-                index, state, stamp, f"step {step} of vehicle {index} after step {self.last_step[index - 1]} (duplicate or out of sequence)"
-            )
+            return Receipt(index, state, stamp, f"step {step} of vehicle {index} after step {last} (duplicate or out of sequence)")
         return Receipt(index, state, stamp, None)
 
     def accept(self, receipt: Receipt) -> list[Send]:
@@ -150,9 +156,9 @@ class InputScheduler:
         assert receipt.state is not None and receipt.rejection is None, "accept() takes good states only"
         c, i = self.config, receipt.vehicle - 1
         _, step, position, velocity = receipt.state
-        self.last_step[i] = step
+        self._last_steps[i] = step
         k = min(step, c.num_steps)
-        if not abs(position - self.leader_states[k, 0]) < DIVERGENCE_LIMIT:
+        if not abs(position - self._leader_positions[k]) < DIVERGENCE_LIMIT:
             self.diverged = f"states diverged: vehicle {receipt.vehicle} at step {step} has position {position:.3g} m (unstable settings?)"
             return []
         self.latest_velocity[i] = velocity
@@ -160,8 +166,11 @@ class InputScheduler:
         if not self.realtime:
             if c.disturbance.state_dependent:
                 self.velocity_error.setdefault(step, np.zeros(c.params.N))[i] = velocity - self.leader_states[k, 1]
-            if is_pose_step(k, c.dt):
-                self.pose_positions.setdefault(k, np.zeros(c.params.N))[i] = position
+            if self._is_pose_step(k):
+                row = self.pose_positions.get(k)
+                if row is None:
+                    row = self.pose_positions[k] = np.zeros(c.params.N)
+                row[i] = position
         self.step_counts[k] += 1
         if k != self.complete + 1 or self.step_counts[k] < c.params.N:
             return []
@@ -171,6 +180,12 @@ class InputScheduler:
         if self.realtime:
             return []
         return self._completed_poses(before + 1, self.complete) + self.due()
+
+    def _is_pose_step(self, k: int) -> bool:
+        """:func:`is_pose_step` of step k, worked out once for the N states of that step."""
+        if self._pose_step[0] != k:
+            self._pose_step = (k, is_pose_step(k, self.config.dt))
+        return self._pose_step[1]
 
     @property
     def all_reported_start(self) -> bool:
@@ -265,7 +280,7 @@ class InputScheduler:
         """Lockstep: the poses of the steps in [first, last] every vehicle has now reached, on the simulation clock."""
         dt = self.config.dt
         return [
-            self.poses(round(k * dt * 1e9), float(self.leader_states[k, 0]), self.pose_positions.pop(k))
+            self.poses(round(k * dt * 1e9), self._leader_positions[k], self.pose_positions.pop(k))
             for k in range(max(first, 0), last + 1)  # mostly one step: plain Python beats building arrays
             if is_pose_step(k, dt)
         ]

@@ -21,7 +21,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from platoon_core import run_rules
 from platoon_core.cdr import DisturbanceCodec, StateCodec
@@ -148,9 +148,8 @@ class VehicleSettings:
         return StreamContract(self.num_vehicles, self.window, realtime_dt=self.dt if self.realtime else None)
 
 
-@dataclass
-class Neighbour:
-    """Position and velocity a neighbour published for one step."""
+class Neighbour(NamedTuple):
+    """Position and velocity a neighbour published for one step (a tuple: two are made every step)."""
 
     step: int
     position: float
@@ -220,6 +219,8 @@ class VehicleStepper:
         self.latest_force = 0.0  # realtime: the disturbance last received
         self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
+        # read every step: plain attributes, not the settings' properties
+        self._is_last, self._num_steps, self._lead = s.is_last, s.num_steps, self.contract.state_lead
 
     @property
     def finished(self) -> bool:
@@ -284,13 +285,13 @@ class VehicleStepper:
             # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
             if state.step > 0 and s.loss and self.random.random() < s.loss:
                 return []
-            state.received = self.monotonic() + s.delay  # when it "arrives" over the emulated link
-            buffer[state.step] = state
+            buffer[state.step] = state._replace(received=self.monotonic() + s.delay)  # when it "arrives" over the emulated link
             return []
-        if state.step < self.step or state.step in buffer or state.step > self.step + self.contract.state_lead:
-            self.reject(f"step {state.step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
+        step = state.step
+        if step < self.step or step in buffer or step > self.step + self._lead:
+            self.reject(f"step {step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
             return []
-        buffer[state.step] = state
+        buffer[step] = state
         return self.advance()
 
     # ------------------------------------------------------------------ stepping
@@ -315,16 +316,19 @@ class VehicleStepper:
     def advance(self) -> list[Outgoing]:
         """Lockstep: compute every step whose inputs are all here."""
         out: list[Outgoing] = []
-        while self.started and self.step < self.settings.num_steps:
+        predecessors, followers, last = self.predecessor, self.follower, self._is_last
+        while self.started and self.step < self._num_steps:
             k = self.step
-            predecessor = self.predecessor.get(k)
-            follower = None if self.settings.is_last else self.follower.get(k)
-            disturbance = self._disturbance_at(k)
-            if predecessor is None or disturbance is None or (follower is None and not self.settings.is_last):
+            predecessor = predecessors.get(k)
+            follower = None if last else followers.get(k)
+            if predecessor is None or (follower is None and not last):
                 break
-            del self.predecessor[k]
+            disturbance = self._disturbance_at(k)
+            if disturbance is None:
+                break
+            del predecessors[k]
             if follower is not None:
-                del self.follower[k]
+                del followers[k]
             out.append(self._integrate(predecessor, follower, disturbance))
         return out
 
@@ -354,7 +358,8 @@ class VehicleStepper:
 
     def stamp_ns(self) -> int:
         """The time of this vehicle's step on the run's clock: simulated (step * dt) in lockstep, the wall clock in realtime."""
-        return self.wall_ns() if self.settings.realtime else round(self.step * self.settings.dt * 1e9)
+        s = self.settings
+        return self.wall_ns() if s.realtime else round(self.step * s.dt * 1e9)
 
     # ------------------------------------------------------------------ realtime
 
