@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -35,7 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from platoon_core.cdr import StateCodec
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import middleware
-from platoon_nodes.process import spin_until_shutdown
+from platoon_nodes.process import exit_if_teardown_hangs, spin_until_shutdown
 
 CODEC = StateCodec("")
 
@@ -157,9 +158,21 @@ def main() -> int:
         start = end + 1
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     driver = Driver(args.N, args.steps, args.window, qos(args.N, args.window))
+
+    def report() -> int:
+        """The rate, printed before any teardown: a teardown cut short by its alarm cannot lose it."""
+        if driver.first is None or driver.finished is None:
+            return 1
+        rate = (args.steps - 1) / (driver.finished - driver.first)
+        print(json.dumps({"N": args.N, "processes": args.processes, "steps_per_s": rate}), flush=True)
+        return 0
+
+    code = 1
     try:
-        spin_until_shutdown([driver.node], done=lambda: driver.finished is not None)
+        code = spin_until_shutdown([driver.node], done=lambda: driver.finished is not None, finish=report)
     finally:
+        # the driver's own teardown is over; its alarm was for that, not for the relays' (30 of them took longer)
+        signal.alarm(0)
         for child in children:
             child.terminate()
         for child in children:
@@ -168,11 +181,9 @@ def main() -> int:
             except subprocess.TimeoutExpired:
                 child.kill()
                 child.wait()
+        exit_if_teardown_hangs()
         rclpy.shutdown()
-    assert driver.first is not None and driver.finished is not None
-    rate = (args.steps - 1) / (driver.finished - driver.first)
-    print(json.dumps({"N": args.N, "processes": args.processes, "steps_per_s": rate}))
-    return 0
+    return code
 
 
 if __name__ == "__main__":

@@ -11,7 +11,9 @@ the benchmark goes on, and the exit status is 1 only after every row is printed.
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
+import math
 import os
 import platform
 import re
@@ -64,7 +66,8 @@ def run_command(command: list[str], timeout: float, env: dict[str, str] | None =
         raise BenchError(f"{Path(command[1]).name} ran past {timeout:.0f} s and was killed; stderr: {tail(stderr)}") from None
     if proc.returncode != 0:
         how = f"was ended by signal {-proc.returncode}" if proc.returncode < 0 else f"exited {proc.returncode}"
-        raise BenchError(f"{Path(command[1]).name} {how}; stderr: {tail(stderr)}")
+        said = f"; stdout: {tail(stdout, 3)}" if stdout.strip() else ""  # the launcher says how a run ended on stdout
+        raise BenchError(f"{Path(command[1]).name} {how}; stderr: {tail(stderr)}{said}")
     return stdout, stderr
 
 
@@ -290,6 +293,19 @@ def bench_writers(bag: Path, repeats: int) -> list[str]:
     return table
 
 
+def bench_hot_path(steps: int) -> list[str]:
+    """The nodes' Python work per message without DDS (bench/hot_path.py), against the bare pattern's."""
+    stdout, _ = run_command([sys.executable, str(ROOT / "bench" / "hot_path.py"), "--steps", str(steps)], timeout=600)
+    us = json.loads(stdout)
+    return [
+        "| Python work on the lockstep path (bench/hot_path.py) | µs |",
+        "|---|---|",
+        f"| a vehicle-step of VehicleStepper (two states in, the law, one state out) | {us['vehicle_us']:.2f} |",
+        f"| a state at the supervisor (InputScheduler, the bag, the inputs it lets out) | {us['supervisor_us']:.2f} |",
+        f"| the bare pattern's vehicle-step (two states decoded, one encoded) | {us['floor_us']:.2f} |",
+    ]
+
+
 def ros_env(N: int) -> dict[str, str]:
     return {**os.environ, "ROS_DOMAIN_ID": str(150 + N % 50), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
@@ -405,26 +421,47 @@ def bench_startup_memory(layouts: list[tuple[int, int, str]], duration: float) -
     return rows
 
 
-def sleep_loop_misses(rate_hz: float, duration: float) -> tuple[int, int, float]:
-    """The machine's own timer jitter: a bare Python loop sleeping to a fixed-rate schedule."""
-    period, stamps = 1 / rate_hz, [time.monotonic()]
-    deadline = stamps[0]
-    while stamps[-1] - stamps[0] < duration:
-        deadline += period
+def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple[int, int, float]:
+    """The machine's own timer jitter: one Python thread sleeping to ``timers`` fixed-rate schedules.
+
+    As the platoon's timers in one process (one executor thread, the timers' phases spread over a period), and
+    counted as a vehicle counts its control periods: an interval of two periods or more between two calls of one
+    schedule is a missed period, and a late schedule skips the periods it missed (as rcl's timers do).
+    (periods, missed, longest interval [ms]), over every schedule.
+    """
+    period = 1 / rate_hz
+    start = time.monotonic()
+    due = [(start + period * (1 + j / timers), j) for j in range(timers)]
+    heapq.heapify(due)
+    last: list[float | None] = [None] * timers
+    intervals: list[float] = []
+    while True:
+        deadline, j = heapq.heappop(due)
         time.sleep(max(deadline - time.monotonic(), 0.0))
-        stamps.append(time.monotonic())
-    intervals = np.diff(stamps)
-    periods = np.maximum(np.round(intervals / period), 1)
-    return int(periods.sum()), int((periods - 1).sum()), float(intervals.max() * 1e3)
+        now = time.monotonic()
+        if now - start >= duration:
+            break
+        previous, last[j] = last[j], now
+        if previous is not None:
+            intervals.append(now - previous)
+        following = deadline + period
+        if following <= now:  # late: on to the next period of the schedule still ahead
+            following += math.ceil((now - following) / period) * period
+        heapq.heappush(due, (following, j))
+    spans = np.array(intervals)
+    periods = np.maximum(np.round(spans / period), 1)
+    return int(periods.sum()), int((periods - 1).sum()), float(spans.max() * 1e3)
 
 
 def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float) -> list[str]:
-    periods, missed, longest = sleep_loop_misses(rate_hz, duration)
     rows = [
         "| N | rate | vehicle processes | control periods | missed | held | longest control period [ms] | max neighbour age [ms] |",
         "|---|---|---|---|---|---|---|---|",
-        f"| (baseline: Python sleep loop) | {rate_hz:.0f} Hz | 1 | {periods} | {missed} ({missed / periods:.2%}) | | {longest:.1f} | |",
     ]
+    for timers in (1, N):
+        periods, missed, longest = sleep_loop_misses(rate_hz, duration, timers)
+        what = f"(baseline: a Python sleep loop, {timers} schedule{'s' if timers > 1 else ''})"
+        rows.append(f"| {what} | {rate_hz:.0f} Hz | 1 | {periods} | {missed} ({missed / periods:.2%}) | | {longest:.1f} | |")
     for processes in layouts:
         r = attempt(f"realtime N={N} over {processes}", run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
         if r is None:
@@ -467,6 +504,8 @@ def main() -> int:
         print()
         print("| what | time | per step |\n|---|---|---|")
         print("\n".join(bench_reference(10000, 1000 if args.quick else 10000, 20)))
+        print()
+        print("\n".join(attempt("hot path", bench_hot_path, 4000 if args.quick else 40000) or ["hot path: failed"]))
         print()
     if "data" in sections:
         print(

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import math
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -60,3 +63,37 @@ def test_a_failure_is_recorded_and_its_row_says_so(monkeypatch: pytest.MonkeyPat
     assert run_all.FAILURES == ["bare N=30 over 30: -c exited 1; stderr: no discovery"]
     assert run_all.median_or_failed([None, 3.0, 5.0]) == (4.0, "4 (1 failed)")
     assert run_all.median_or_failed([None, None])[1] == "failed"
+
+
+def test_the_bare_baseline_prints_its_rate_and_ends_every_relay() -> None:
+    """The rate is out before any teardown (30 relays once took longer than the driver's teardown alarm)."""
+    marker = "--steps 137"  # this run's relays, and no other process, have it on their command line
+    command = [sys.executable, str(ROOT / "bench" / "bare_rclpy.py"), "--N", "4", "--processes", "2", *marker.split()]
+    stdout, _ = run_all.run_command(command, timeout=120)
+    result = json.loads(stdout.strip().splitlines()[-1])
+    assert (result["N"], result["processes"]) == (4, 2) and result["steps_per_s"] > 0
+    left = subprocess.run(["pgrep", "-f", f"bare_rclpy.py .*{marker}"], capture_output=True, text=True).stdout.split()
+    assert not left, f"relays left running: {left}"
+
+
+def test_the_hot_path_benchmark_times_more_work_than_its_floor() -> None:
+    stdout, _ = run_all.run_command([sys.executable, str(ROOT / "bench" / "hot_path.py"), "--steps", "400"], timeout=120)
+    times = json.loads(stdout)
+    assert set(times) == {"vehicle_us", "supervisor_us", "floor_us"}
+    assert all(math.isfinite(us) and us > 0 for us in times.values())
+    assert times["vehicle_us"] > times["floor_us"], "a vehicle-step decodes and encodes what the floor does, and more"
+
+
+def test_the_sleep_loop_baseline_counts_every_period_of_every_schedule() -> None:
+    """Missed periods are counted in, so the total is the schedules' length whatever the machine's load."""
+    periods, missed, longest = run_all.sleep_loop_misses(50.0, 1.0, timers=5)
+    assert 5 * 40 <= periods <= 5 * 50
+    assert 0 <= missed < periods
+    assert longest >= 20.0 * 0.9, "the longest interval is at least about a period"
+
+
+def test_a_failed_run_is_reported_with_the_end_of_its_stdout_too() -> None:
+    """spawn_platoon.py says how a run ended on stdout ("run: vehicle_lost: ..."), and --quiet leaves stderr empty."""
+    code = "import sys; print('steps: 3'); print('run: vehicle_lost: vehicle 57 is not alive'); sys.exit(4)"
+    with pytest.raises(run_all.BenchError, match=r"exited 4; stderr: \(empty\); stdout: steps: 3 \| run: vehicle_lost: vehicle 57"):
+        run_all.run_command(python(code), timeout=60)
