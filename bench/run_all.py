@@ -453,25 +453,40 @@ def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple
     return int(periods.sum()), int((periods - 1).sum()), float(spans.max() * 1e3)
 
 
-def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float) -> list[str]:
+def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float, repeats: int) -> list[str]:
+    """Missed control periods of the platoon against sleep loops on the same machine, interleaved, ``repeats`` each.
+
+    Misses come in bursts (the VM's hiccups: one run of 24000 periods had 54, the next 3), so a row gives the median
+    share of periods missed and every run's.
+    """
+    runs: dict[str, list[dict[str, float] | None]] = {}
+    names = {timers: f"(baseline: a Python sleep loop, {timers} schedule{'s' if timers > 1 else ''})" for timers in (1, N)}
+    for repeat in range(repeats):
+        for timers, name in names.items():
+            periods, missed, longest = sleep_loop_misses(rate_hz, duration, timers)
+            runs.setdefault(name, []).append({"periods": periods, "missed": missed, "interval": longest, "held": math.nan, "age": math.nan})
+        for processes in layouts:
+            what = f"realtime N={N} over {processes}, repeat {repeat + 1}"
+            r = attempt(what, run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
+            runs.setdefault(f"N = {N}, {processes} vehicle process{'es' if processes > 1 else ''}", []).append(r)
     rows = [
-        "| N | rate | vehicle processes | control periods | missed | held | longest control period [ms] | max neighbour age [ms] |",
+        "| run | rate | control periods (a run) | missed: median | missed: each run | held | longest control period [ms] "
+        "| max neighbour age [ms] |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for timers in (1, N):
-        periods, missed, longest = sleep_loop_misses(rate_hz, duration, timers)
-        what = f"(baseline: a Python sleep loop, {timers} schedule{'s' if timers > 1 else ''})"
-        rows.append(f"| {what} | {rate_hz:.0f} Hz | 1 | {periods} | {missed} ({missed / periods:.2%}) | | {longest:.1f} | |")
-    for processes in layouts:
-        r = attempt(f"realtime N={N} over {processes}", run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
-        if r is None:
-            rows.append(f"| {N} | {rate_hz:.0f} Hz | {processes} | failed | | | | |")
+    for name, results in runs.items():
+        done = [r for r in results if r is not None]
+        if not done:
+            rows.append(f"| {name} | {rate_hz:.0f} Hz | failed | | | | | |")
             continue
+        shares = [r["missed"] / r["periods"] for r in done]
+        each = ", ".join(f"{r['missed']:.0f}" for r in done) + (f" ({len(results) - len(done)} failed)" if len(done) < len(results) else "")
+        held = "" if math.isnan(done[0]["held"]) else f"{sum(r['held'] for r in done):.0f}"
+        age = max(r["age"] for r in done)
         rows.append(
-            f"| {N} | {rate_hz:.0f} Hz | {processes} | {r['periods']:.0f} | {r['missed']:.0f} ({r['missed'] / r['periods']:.2%}) |"
-            f" {r['held']:.0f} | {r['interval']:.1f} | {r['age']:.1f} |"
+            f"| {name} | {rate_hz:.0f} Hz | {done[0]['periods']:.0f} | {float(np.median(shares)):.3%} | {each} | {held} |"
+            f" {max(r['interval'] for r in done):.1f} | {'' if math.isnan(age) else f'{age:.1f}'} |"
         )
-        print(rows[-1], file=sys.stderr, flush=True)
     return rows
 
 
@@ -524,7 +539,7 @@ def main() -> int:
         print("\n".join(bench_startup_memory(STARTUP_LAYOUTS, duration)))
         print()
     if "realtime" in sections:
-        print("\n".join(bench_realtime(30, [1, 2], 20.0, duration)))
+        print("\n".join(bench_realtime(30, [1, 2], 20.0, duration, 1 if args.quick else 3)))
     if FAILURES:
         print("\n## Failures\n")
         print("\n".join(f"- {failure}" for failure in FAILURES))
