@@ -79,16 +79,15 @@ def supervisor_us(c: RunConfig) -> float:
         for topic in run_topics(StreamContract(N, c.window)):
             bag.add_topic(topic.name, topic.msgtype, topic.qos)
         count, start = 0, time.perf_counter()
-        sent = scheduler.start()  # nothing yet: no vehicle has reported
+        scheduler.start()  # sends nothing yet: no vehicle has reported
         for k in range(K + 1):
             for i in range(N):
                 receipt = scheduler.receive(i + 1, states[i][k])
-                bag.write(topics[i], round(k * c.dt * 1e9), states[i][k])
-                sent += scheduler.accept(receipt)
-                for _, _, stamp_ns, data in sent:
+                assert receipt.stamp_ns is not None, "every state is in sequence"
+                bag.write(topics[i], receipt.stamp_ns, states[i][k])
+                for _, _, stamp_ns, data in scheduler.accept(receipt):
                     bag.write(topics[0], stamp_ns, data)  # as the supervisor records what it sends (the topic does not matter here)
-                count += len(sent)
-                sent = []
+                    count += 1
         elapsed = time.perf_counter() - start
         bag.close("completed", {})
     assert scheduler.completed and count > K, "every step completed, the leader sent"

@@ -446,7 +446,7 @@ def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple
             intervals.append(now - previous)
         following = deadline + period
         if following <= now:  # late: on to the next period of the schedule still ahead
-            following += math.ceil((now - following) / period) * period
+            following += (math.floor((now - following) / period) + 1) * period
         heapq.heappush(due, (following, j))
     spans = np.array(intervals)
     periods = np.maximum(np.round(spans / period), 1)
@@ -469,6 +469,8 @@ def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float, 
             what = f"realtime N={N} over {processes}, repeat {repeat + 1}"
             r = attempt(what, run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
             runs.setdefault(f"N = {N}, {processes} vehicle process{'es' if processes > 1 else ''}", []).append(r)
+            if r is not None:
+                print(f"{what}: {r['missed']:.0f} of {r['periods']:.0f} periods missed", file=sys.stderr, flush=True)
     rows = [
         "| run | rate | control periods (a run) | missed: median | missed: each run | held | longest control period [ms] "
         "| max neighbour age [ms] |",

@@ -222,10 +222,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     if args.no_analysis:
         return 0
-    analysis = out / "analysis"
-    runs = [str(out / p.name) for p in points]
     if args.preset:
         return paper_study(points, out, args.engine, args.jobs, args.publish)
+    analysis = out / "analysis"
+    runs = [str(out / p.name) for p in points]
     result = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--scaling", "--reuse", "--out", str(analysis)])
     return result.returncode
 

@@ -282,7 +282,7 @@ class InputScheduler:
         return [
             self.poses(round(k * dt * 1e9), self._leader_positions[k], self.pose_positions.pop(k))
             for k in range(max(first, 0), last + 1)  # mostly one step: plain Python beats building arrays
-            if is_pose_step(k, dt)
+            if self._is_pose_step(k)
         ]
 
 
