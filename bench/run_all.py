@@ -425,8 +425,8 @@ def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple
     """The machine's own timer jitter: one Python thread sleeping to ``timers`` fixed-rate schedules.
 
     As the platoon's timers in one process (one executor thread, the timers' phases spread over a period), and
-    counted as a vehicle counts its control periods: an interval of two periods or more between two calls of one
-    schedule is a missed period, and a late schedule skips the periods it missed (as rcl's timers do).
+    counted as a vehicle counts its control periods: an interval between two calls of one schedule that rounds
+    to two periods or more is a missed period, and a late schedule skips the periods it missed (as rcl's timers do).
     (periods, missed, longest interval [ms]), over every schedule.
     """
     period = 1 / rate_hz

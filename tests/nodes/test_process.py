@@ -37,6 +37,34 @@ def test_a_teardown_that_finishes_is_left_alone() -> None:
     assert result.returncode == 0 and result.stdout == "done\n" and result.stderr == ""
 
 
+# Start-up garbage (a reference cycle) is collected; what start-up keeps is frozen, out of every later pass;
+# and what the run makes afterwards is collected as before.
+FREEZE = """
+import gc, weakref
+from platoon_nodes.process import freeze_startup_objects
+
+class Cycle:
+    def __init__(self):
+        self.me = self
+
+kept = {"nodes": [Cycle()]}
+startup_garbage = weakref.ref(Cycle())
+assert startup_garbage() is not None and any(o is kept for o in gc.get_objects())
+freeze_startup_objects()
+assert startup_garbage() is None, "start-up garbage was frozen instead of collected"
+assert gc.get_freeze_count() > 0 and not any(o is kept for o in gc.get_objects()), "start-up objects are still scanned"
+run_garbage = weakref.ref(Cycle())
+gc.collect()
+assert run_garbage() is None, "the run's garbage is no longer collected"
+print("ok")
+"""
+
+
+def test_start_up_objects_are_frozen_and_the_runs_garbage_is_still_collected() -> None:
+    result = subprocess.run([sys.executable, "-c", FREEZE], capture_output=True, text=True, timeout=60)
+    assert result.stdout == "ok\n", result.stderr
+
+
 @pytest.mark.parametrize(
     ("code", "status", "interrupted", "outcome"),
     [
