@@ -126,11 +126,18 @@ class DiscoveryServer:
         """How a ros2cli-like tool sees this run's graph."""
         return f"ROS_DISCOVERY_SERVER={self.address} ROS_SUPER_CLIENT=TRUE"
 
-    def start(self, env: Mapping[str, str]) -> None:
-        """Start the server and wait until it listens; RuntimeError with its output if it does not."""
+    def start(self, env: Mapping[str, str], profiles: Path | None = None) -> None:
+        """Start the server and wait until it listens; RuntimeError with its output if it does not.
+
+        ``profiles``: a Fast DDS XML file whose default participant profile the server takes (``-x``; its
+        address and port stay these). The server reads no FASTDDS_DEFAULT_PROFILES_FILE of its own: without one
+        its sockets keep the system's default receive buffer (208 KiB here), the one place of a 100-process
+        run that overflowed (``ss -uam``: every drop at the server).
+        """
         executable = Path(sys.prefix) / "bin" / SERVER_EXECUTABLE
+        xml = ["-x", str(profiles)] if profiles is not None else []
         self.process = subprocess.Popen(
-            [str(executable), SERVER_COMMAND, "-l", self.host, "-p", str(self.port)],
+            [str(executable), SERVER_COMMAND, "-l", self.host, "-p", str(self.port), *xml],
             env=dict(env),
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

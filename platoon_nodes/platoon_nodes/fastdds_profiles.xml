@@ -26,8 +26,20 @@
       inside the lease on a loaded machine. Over a discovery server of the
       run the launcher writes a copy with a 30 s lease (discovery.SERVER_LEASE).
     -->
+    <!--
+      Socket buffers of 4 MiB (the kernel grants at most net.core.rmem_max /
+      wmem_max, and Fast DDS takes what it is granted). Over UDP (a discovery
+      server's run is UDPv4 only) a receiver that falls behind on 2 busy cores
+      overflowed the system's default 208 KiB: 4108 of 151 000 datagrams dropped
+      in a 30-process run, each a reliable sample repaired after a heartbeat.
+      With these, 0 in the same run (RcvbufErrors in /proc/net/snmp).
+      The launcher gives the same participant settings to the run's discovery
+      server (middleware.for_server).
+    -->
     <participant profile_name="platoon_participant" is_default_profile="true">
       <rtps>
+        <sendSocketBufferSize>4194304</sendSocketBufferSize>
+        <listenSocketBufferSize>4194304</listenSocketBufferSize>
         <builtin>
           <discovery_config>
             <leaseDuration><sec>6</sec><nanosec>0</nanosec></leaseDuration>

@@ -394,7 +394,12 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
             children.append(start_node(executable, [*arguments, *ros_args], env, fork=server is not None))
         if server is not None and not interrupted:
             try:
-                server.start(os.environ)  # the user's Fast DDS settings, not the clients'
+                # the run's participant settings (socket buffers, lease), unless the user has Fast DDS profiles of their own
+                users = middleware.PROFILES_VARIABLE in os.environ
+                profiles = (
+                    None if users else middleware.for_server(Path(env[middleware.PROFILES_VARIABLE]), Path(workdir.name) / "server.xml")
+                )
+                server.start(os.environ, profiles)
             except RuntimeError as error:
                 server_failure = str(error)
                 return Status.ERROR.exit_code

@@ -42,3 +42,17 @@ def with_lease(seconds: int, target: Path) -> Path:
     duration.text = str(seconds)
     tree.write(target, encoding="UTF-8", xml_declaration=True)
     return target
+
+
+def for_server(clients: Path, target: Path) -> Path:
+    """The clients' profiles (``clients``) as a discovery server's (``fast-discovery-server -x``), written to ``target``.
+
+    The same participant settings (socket buffers, lease), as a SERVER: the tool refuses any other kind.
+    """
+    tree = ET.parse(clients)
+    (config,) = tree.getroot().iterfind(f".//{{{NAMESPACE}}}participant//{{{NAMESPACE}}}discovery_config")
+    protocol = ET.Element(f"{{{NAMESPACE}}}discoveryProtocol")
+    protocol.text = "SERVER"
+    config.insert(0, protocol)
+    tree.write(target, encoding="UTF-8", xml_declaration=True)
+    return target

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -9,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from platoon_core.params import ParameterError
-from platoon_nodes.discovery import LOCALHOST_PARTICIPANTS, Discovery, choose
+from platoon_nodes.discovery import LOCALHOST_PARTICIPANTS, SERVER_LEASE, Discovery, DiscoveryServer, choose
+from platoon_nodes.middleware import for_server, with_lease
 from tests.helpers import assert_equals_reference, run_script
 
 SCENARIO = ["--hp", "0.5", "--leader", "step:speed=1", "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2"]
@@ -76,3 +78,32 @@ def test_a_run_within_localhost_reach_uses_no_server(tmp_path: Path) -> None:
     result = run_script("spawn_platoon.py", "--N", "3", *SCENARIO, "--processes", "3", "--out", str(tmp_path), "--name", "ros", timeout=120)
     assert result.returncode == 0, result.stdout + result.stderr
     assert server_ports(result.stderr) == []
+
+
+def receive_buffers(pid: int) -> list[int]:
+    """The receive buffers of process ``pid``'s UDP sockets, as the kernel accounts them (``ss``'s rb) [bytes]."""
+    listing = subprocess.run(["ss", "-uampn"], capture_output=True, text=True, check=True).stdout
+    buffers, owned = [], False
+    for line in listing.splitlines():
+        if "users:((" in line:
+            owned = f"pid={pid}," in line
+        elif owned and (match := re.search(r"skmem:\(r\d+,rb(\d+)", line)):
+            buffers.append(int(match.group(1)))
+    return buffers
+
+
+@pytest.mark.parametrize("profiles", [True, False], ids=["the-runs-profile", "no-profile"])
+def test_the_runs_server_listens_with_the_runs_socket_buffers(tmp_path: Path, profiles: bool) -> None:
+    """The server is where a 100-process run overflowed: without the profile it keeps the system's default."""
+    xml = for_server(with_lease(SERVER_LEASE, tmp_path / "clients.xml"), tmp_path / "server.xml") if profiles else None
+    server = DiscoveryServer()
+    server.start(os.environ, xml)
+    assert server.process is not None
+    try:
+        buffers = receive_buffers(server.process.pid)
+    finally:
+        server.process.kill()
+        server.process.wait()
+    default = int(Path("/proc/sys/net/core/rmem_default").read_text())
+    assert buffers, "the server has UDP sockets"
+    assert (max(buffers) > default) == profiles, (buffers, default)

@@ -9,7 +9,7 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from platoon_nodes.middleware import NAMESPACE, PROFILES_VARIABLE, environment, profiles_file, with_lease
+from platoon_nodes.middleware import NAMESPACE, PROFILES_VARIABLE, environment, for_server, profiles_file, with_lease
 from tests.helpers import children_of, cmdline, live_platoon
 
 NODE_WITH_READER_AND_WRITER = """
@@ -54,6 +54,25 @@ def test_the_profiles_with_another_lease_differ_in_the_lease_only_and_fast_dds_p
     assert ET.tostring(original) == ET.tostring(changed)
     assert environment({}, (30, tmp_path / "other.xml"))[PROFILES_VARIABLE] == str(tmp_path / "other.xml")
     assert environment({PROFILES_VARIABLE: "/etc/mine.xml"}, (30, tmp_path / "x.xml"))[PROFILES_VARIABLE] == "/etc/mine.xml"
+
+
+def test_the_servers_profiles_are_the_clients_as_a_server(tmp_path: Path) -> None:
+    clients = with_lease(30, tmp_path / "clients.xml")
+    server = ET.parse(for_server(clients, tmp_path / "server.xml")).getroot()
+    assert [element.text for element in server.iterfind(f".//{{{NAMESPACE}}}discoveryProtocol")] == ["SERVER"]
+    for config in server.iterfind(f".//{{{NAMESPACE}}}discovery_config"):
+        for protocol in config.findall(f"{{{NAMESPACE}}}discoveryProtocol"):
+            config.remove(protocol)
+    assert ET.tostring(server) == ET.tostring(ET.parse(clients).getroot())
+
+
+def test_the_profiles_ask_for_socket_buffers_above_the_systems_default() -> None:
+    root = ET.parse(profiles_file()).getroot()
+    sizes = [
+        int(e.text or 0) for tag in ("sendSocketBufferSize", "listenSocketBufferSize") for e in root.iterfind(f".//{{{NAMESPACE}}}{tag}")
+    ]
+    assert len(sizes) == 2
+    assert min(sizes) > int(Path("/proc/sys/net/core/rmem_default").read_text())
 
 
 def test_every_node_process_of_a_run_has_the_profiles(tmp_path: Path) -> None:
