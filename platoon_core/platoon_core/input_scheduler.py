@@ -286,6 +286,30 @@ class InputScheduler:
         ]
 
 
+@dataclass
+class StallClock:
+    """How long a run may go without moving on: ``startup`` seconds until its inputs go out, ``liveness`` for each step after.
+
+    Start-up ends when the inputs start (every vehicle has sent its step 0 and the supervisor's endpoints are
+    matched), not at the step 0s: over a discovery server the supervisor's writers match the vehicles' readers
+    later than the vehicles see them (seen with 100 processes: every step 0 in, and 44 disturbance readers
+    still unmatched 10 s on), and the run is still starting. The liveness clock starts with the inputs.
+    """
+
+    startup: float
+    liveness: float
+    last_advance: float  # monotonic: when the run last moved on (made at its start)
+    progress: tuple[bool, int] = (False, -1)  # (inputs started, every vehicle has reported up to this step)
+
+    def expired(self, inputs_started: bool, complete: int, now: float) -> float | None:
+        """The limit that has run out without the run moving on, or None."""
+        progress = (inputs_started, complete)
+        if progress > self.progress:
+            self.progress, self.last_advance = progress, now
+        limit = self.liveness if inputs_started else self.startup
+        return limit if now - self.last_advance > limit else None
+
+
 def stall_diagnosis(
     last_steps: npt.NDArray[np.int64], limit: float, report: tuple[float, dict[str, str]] | None, last_advance: float, now: float
 ) -> str:

@@ -81,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=None,
         metavar="SECONDS",
-        help="how long the supervisor waits for every vehicle's first state (another host still starting; default "
+        help="how long the supervisor waits for every vehicle's first state, and then for discovery to match its own "
+        "endpoints (another host still starting; default "
         f"{discovery.STARTUP_TIMEOUT:.0f}, over a discovery server {discovery.SERVER_STARTUP_PER_PROCESS:.0f} per process if longer)",
     )
     layout.add_argument(

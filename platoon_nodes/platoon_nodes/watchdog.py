@@ -9,7 +9,7 @@ from collections.abc import Callable
 import numpy as np
 from rclpy.node import Node
 
-from platoon_core.input_scheduler import InputScheduler, stall_diagnosis
+from platoon_core.input_scheduler import InputScheduler, StallClock, stall_diagnosis
 from platoon_core.run_rules import Status
 from platoon_nodes.diagnostics import Reports
 
@@ -34,12 +34,9 @@ class Watchdog:
         self.state_topics = state_topics
         self.reports = reports
         self.unmatched = unmatched
-        self.startup_timeout = startup_timeout
-        self.liveness_timeout = liveness_timeout
+        self.clock = StallClock(startup_timeout, liveness_timeout, time.monotonic())
         self.parent = os.getppid()
         self.seen_publishers = np.zeros(len(state_topics), dtype=bool)
-        self.progress_min = -1
-        self.last_advance = time.monotonic()  # when the slowest vehicle last moved on
 
     def launcher_gone(self, wait: float = 1.0) -> bool:
         """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""
@@ -57,18 +54,14 @@ class Watchdog:
         if self.launcher_gone(wait=0.0):
             return Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone"
         now = time.monotonic()
-        slowest = self.scheduler.complete
-        if slowest > self.progress_min:
-            self.progress_min = slowest
-            self.last_advance = now
         last_steps = self.scheduler.last_step
         for i, topic in enumerate(self.state_topics):
             if self.node.count_publishers(topic) > 0:
                 self.seen_publishers[i] = True
             elif self.seen_publishers[i] and last_steps[i] < self.scheduler.config.num_steps:
                 return Status.VEHICLE_LOST, f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
-        limit = self.startup_timeout if slowest < 0 else self.liveness_timeout
-        if now - self.last_advance > limit:
+        limit = self.clock.expired(self.scheduler.inputs_started, self.scheduler.complete, now)
+        if limit is not None:
             return Status.VEHICLE_LOST, self.stall_message(limit, now)
         return None
 
@@ -78,4 +71,4 @@ class Watchdog:
             return f"the run could not start: in {limit:.0f} s discovery did not match {', '.join(self.unmatched())}"
         last_steps = self.scheduler.last_step
         report = self.reports.get(f"{self.node.get_namespace()}/vehicle_{int(np.argmin(last_steps)) + 1}")
-        return stall_diagnosis(last_steps, limit, report, self.last_advance, now)
+        return stall_diagnosis(last_steps, limit, report, self.clock.last_advance, now)

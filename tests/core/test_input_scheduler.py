@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import MARGIN
-from platoon_core.input_scheduler import Channel, InputScheduler, stall_diagnosis
+from platoon_core.input_scheduler import Channel, InputScheduler, StallClock, stall_diagnosis
 from platoon_core.record import reference_run
 from platoon_core.run import RunConfig
 from platoon_core.simulate import DIVERGENCE_LIMIT, simulate_sampled
@@ -215,6 +215,26 @@ def test_a_stalled_vehicle_is_named_with_what_it_waits_for() -> None:
 )
 def test_a_silent_vehicle_is_named_as_not_alive(report: tuple[float, dict[str, str]] | None, tail: str) -> None:
     assert stall_diagnosis(np.array([7, 4, 5]), 10.0, report, 90.0, 100.0) == f"vehicle 2 is not alive: no step after 4 for 10 s{tail}"
+
+
+def test_start_up_lasts_until_the_inputs_go_out_not_until_the_first_states() -> None:
+    clock = StallClock(startup=100.0, liveness=10.0, last_advance=0.0)
+    assert clock.expired(False, 0, now=50.0) is None  # every step 0 is in at 50 s; the supervisor is still matching
+    assert clock.expired(False, 0, now=140.0) is None, "the liveness limit must not end a run that is still starting"
+    assert clock.expired(False, 0, now=150.5) == 100.0  # start-up's limit since the step 0s
+    clock = StallClock(startup=100.0, liveness=10.0, last_advance=0.0)
+    assert clock.expired(False, -1, now=100.5) == 100.0  # no vehicle's first state at all
+
+
+def test_the_liveness_clock_starts_with_the_inputs_and_each_step_restarts_it() -> None:
+    clock = StallClock(startup=100.0, liveness=10.0, last_advance=0.0)
+    clock.expired(False, 0, now=60.0)
+    assert clock.expired(True, 0, now=90.0) is None  # the inputs went out at 90 s: 30 s after the step 0s is no stall
+    assert clock.expired(True, 0, now=99.0) is None
+    assert clock.expired(True, 1, now=100.5) is None
+    assert clock.expired(True, 1, now=110.0) is None
+    assert clock.expired(True, 1, now=110.6) == 10.0
+    assert clock.last_advance == 100.5
 
 
 def test_the_scheduler_builds_the_disturbance_s_table_before_the_run() -> None:
