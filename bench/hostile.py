@@ -45,7 +45,7 @@ def main() -> int:
     parser.add_argument("--processes", type=int, default=2)
     parser.add_argument("--targets", type=int, default=5, help="vehicles whose state and disturbance topics are flooded")
     args = parser.parse_args()
-    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     flags = ["--N", str(args.N), "--hp", "0.5", "--disturbance", "noise:vehicle=0,norm=2", "--duration", str(args.duration)]
     flags += ["--processes", str(args.processes)]

@@ -47,18 +47,20 @@ class BenchError(Exception):
 FAILURES: list[str] = []
 
 
-def run_command(command: list[str], timeout: float, env: dict[str, str] | None = None, sample: Any = None) -> tuple[str, str]:
+def run_command(
+    command: list[str], timeout: float, env: dict[str, str] | None = None, sample: Any = None, every: float = 0.5
+) -> tuple[str, str]:
     """Run ``command`` in its own process group to completion: (stdout, stderr), or BenchError.
 
     A run past ``timeout`` seconds is ended with its whole group (by PID), so no vehicle outlives it; ``sample``
-    is called about twice a second with the PID while it runs (memory sampling).
+    is called every ``every`` seconds with the PID while it runs (memory sampling).
     """
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
     deadline = time.monotonic() + timeout
     try:
         while sample is not None and proc.poll() is None and time.monotonic() < deadline:
             sample(proc.pid)
-            time.sleep(0.5)
+            time.sleep(every)
         stdout, stderr = proc.communicate(timeout=max(deadline - time.monotonic(), 0.1))
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -307,7 +309,10 @@ def bench_hot_path(steps: int) -> list[str]:
 
 
 def ros_env(N: int) -> dict[str, str]:
-    return {**os.environ, "ROS_DOMAIN_ID": str(150 + N % 50), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    """A domain of its own per size, within 0-100: above that, a participant's ports (7400 + 250 x domain + ...)
+    reach Linux's ephemeral range (32768 and up), which the ROS 2 docs say to avoid (100 processes on domain 150
+    took 124 s to their first step, on 86 64-81 s)."""
+    return {**os.environ, "ROS_DOMAIN_ID": str(60 + N % 40), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
 def descendants(pid: int) -> list[int]:
@@ -355,7 +360,9 @@ def run_platoon(N: int, processes: int, duration: float, *extra: str) -> dict[st
                 peaks[role] = max(peaks[role], sum(k for c, k in sampled if f"platoon_nodes.{role}" in c or f"name={role} " in c))
 
         # the run's own limits stop it long before this; it is here for a run that hangs in a way they miss
-        stdout, _ = run_command(command, timeout=600 + 20 * duration, env=ros_env(N), sample=sample)
+        # reading smaps_rollup takes each process's memory lock: 100 processes twice a second slowed their start-up
+        every = max(0.5, processes / 20)
+        stdout, _ = run_command(command, timeout=600 + 20 * duration, env=ros_env(N), sample=sample, every=every)
         vehicle_kib, supervisor_kib = peaks["vehicle"], peaks["supervisor"]
 
     def figure(pattern: str) -> float:

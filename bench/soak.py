@@ -37,7 +37,7 @@ def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[
     with tempfile.TemporaryDirectory() as out:
         command = [sys.executable, str(ROOT / "scripts/spawn_platoon.py"), "--N", str(N), "--hp", "0.5", "--mode", mode]
         command += ["--dt", str(dt), "--duration", str(minutes * 60), "--processes", str(processes), "--out", out, "--name", "soak"]
-        env = {**os.environ, "ROS_DOMAIN_ID": str(200 + N % 30), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        env = {**os.environ, "ROS_DOMAIN_ID": str(40 + N % 20), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         started = time.monotonic()
         proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         samples: list[tuple[float, float, int]] = []  # (wall s, PSS MiB, step)
