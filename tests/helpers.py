@@ -35,6 +35,11 @@ def run_script(name: str, *args: str, timeout: float = 240) -> subprocess.Comple
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], capture_output=True, text=True, timeout=timeout)
 
 
+def default_receive_buffer() -> int:
+    """The kernel's default socket receive buffer (net.core.rmem_default) [bytes]."""
+    return int(Path("/proc/sys/net/core/rmem_default").read_text())
+
+
 def children_of(pid: int) -> list[int]:
     out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout.split()
     return [int(p) for p in out]

@@ -95,7 +95,7 @@ def freeze_startup_objects() -> None:
 
     Those objects live as long as the process, yet each full collection walks all of them: measured, a
     vehicle process of 30 nodes holds ~53 000 tracked objects, and a full pass over them stopped it for
-    31-35 ms, once or twice a minute. In realtime mode that is a missed 20 Hz period for every vehicle whose
+    29-35 ms, once or twice a minute. In realtime mode that is a missed 20 Hz period for every vehicle whose
     timer fell in the pause (a period counts as missed when its callback is half a period late). Collected,
     then frozen (moved to the permanent generation), they are never scanned again; what the run allocates is
     collected as before.

@@ -12,7 +12,7 @@ import pytest
 from platoon_core.params import ParameterError
 from platoon_nodes.discovery import LOCALHOST_PARTICIPANTS, SERVER_LEASE, Discovery, DiscoveryServer, choose
 from platoon_nodes.middleware import for_server, with_lease
-from tests.helpers import assert_equals_reference, run_script
+from tests.helpers import assert_equals_reference, default_receive_buffer, run_script
 
 SCENARIO = ["--hp", "0.5", "--leader", "step:speed=1", "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2"]
 LOCALHOST = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
@@ -104,6 +104,6 @@ def test_the_runs_server_listens_with_the_runs_socket_buffers(tmp_path: Path, pr
     finally:
         server.process.kill()
         server.process.wait()
-    default = int(Path("/proc/sys/net/core/rmem_default").read_text())
+    default = default_receive_buffer()
     assert buffers, "the server has UDP sockets"
     assert (max(buffers) > default) == profiles, (buffers, default)

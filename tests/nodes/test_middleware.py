@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from platoon_nodes.middleware import NAMESPACE, PROFILES_VARIABLE, environment, for_server, profiles_file, with_lease
-from tests.helpers import children_of, cmdline, live_platoon
+from tests.helpers import children_of, cmdline, default_receive_buffer, live_platoon
 
 NODE_WITH_READER_AND_WRITER = """
 import rclpy
@@ -72,7 +72,7 @@ def test_the_profiles_ask_for_socket_buffers_above_the_systems_default() -> None
         int(e.text or 0) for tag in ("sendSocketBufferSize", "listenSocketBufferSize") for e in root.iterfind(f".//{{{NAMESPACE}}}{tag}")
     ]
     assert len(sizes) == 2
-    assert min(sizes) > int(Path("/proc/sys/net/core/rmem_default").read_text())
+    assert min(sizes) > default_receive_buffer()
 
 
 def test_every_node_process_of_a_run_has_the_profiles(tmp_path: Path) -> None:
