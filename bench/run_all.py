@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import heapq
+import itertools
 import json
 import math
 import os
@@ -35,6 +36,7 @@ from platoon_core.record import reference_run
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
 from platoon_core.theory import sigma_min, sigma_min_dense
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -460,6 +462,13 @@ def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple
     return int(periods.sum()), int((periods - 1).sum()), float(spans.max() * 1e3)
 
 
+#: The vehicles' scheduling in the realtime rows: SCHED_FIFO at the launcher's default priority, and the default scheduler.
+SCHEDULERS: dict[str, tuple[str, ...]] = {
+    f" (SCHED_FIFO {DEFAULT_THREAD_PRIORITY})": (),
+    " (default scheduler)": ("--thread-priority", "0"),
+}
+
+
 def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float, repeats: int) -> list[str]:
     """Missed control periods of the platoon against sleep loops on the same machine, interleaved, ``repeats`` each.
 
@@ -472,10 +481,10 @@ def bench_realtime(N: int, layouts: list[int], rate_hz: float, duration: float, 
         for timers, name in names.items():
             periods, missed, longest = sleep_loop_misses(rate_hz, duration, timers)
             runs.setdefault(name, []).append({"periods": periods, "missed": missed, "interval": longest, "held": math.nan, "age": math.nan})
-        for processes in layouts:
-            what = f"realtime N={N} over {processes}, repeat {repeat + 1}"
-            r = attempt(what, run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz))
-            runs.setdefault(f"N = {N}, {processes} vehicle process{'es' if processes > 1 else ''}", []).append(r)
+        for processes, (scheduler, flags) in itertools.product(layouts, SCHEDULERS.items()):
+            what = f"realtime N={N} over {processes}{scheduler}, repeat {repeat + 1}"
+            r = attempt(what, run_platoon, N, processes, duration, "--mode", "realtime", "--dt", str(1 / rate_hz), *flags)
+            runs.setdefault(f"N = {N}, {processes} vehicle process{'es' if processes > 1 else ''}{scheduler}", []).append(r)
             if r is not None:
                 print(f"{what}: {r['missed']:.0f} of {r['periods']:.0f} periods missed", file=sys.stderr, flush=True)
     rows = [

@@ -29,14 +29,14 @@ from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.params import ParameterError
 from platoon_core.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.run import RunConfig
-from platoon_core.run_rules import RECORDING, Status
+from platoon_core.run_rules import RECORDING, Mode, Status
 from platoon_core.salvage import salvage
 from platoon_core.vehicle_stepper import vehicle_parameters
 from platoon_nodes import discovery, foxglove_bridge, middleware, topics
 from platoon_nodes.discovery import Discovery, DiscoveryServer
 from platoon_nodes.forked import ForkedProcess
 from platoon_nodes.lean import FULL_NODES
-from platoon_nodes.process import parse_indices
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority, fifo_scheduling_refused, parse_indices
 
 NAMESPACE = re.compile(r"(/[A-Za-z][A-Za-z0-9_]*)+")
 
@@ -66,6 +66,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     layout.add_argument("--delay-ms", type=float, default=0.0, help="realtime: per-link delay [ms]")
     layout.add_argument("--loss", type=float, default=0.0, help="realtime: per-link loss probability [0, 1)")
+    layout.add_argument(
+        "--thread-priority",
+        type=int,
+        default=DEFAULT_THREAD_PRIORITY,
+        metavar="PRIORITY",
+        help="realtime: SCHED_FIFO priority 1..99 of each vehicle process's control thread, where the system permits it; "
+        f"0 keeps the default scheduler (default {DEFAULT_THREAD_PRIORITY})",
+    )
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
     layout.add_argument("--run-id", default=None, help="run ID shared by every host of one platoon (default: a random one)")
     foxglove_bridge.add_argument(layout, "the run")
@@ -116,6 +124,7 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
         raise ParameterError("processes", f"must be in 1..{len(indices)} (the vehicles started), got {processes}")
     whole_run = not args.no_supervisor and args.vehicles is None
     found_by = discovery.choose(args.discovery, processes, os.environ, whole_run)
+    check_thread_priority(args.thread_priority)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise ParameterError("domain-id", f"must be in 0..232, got {args.domain_id}")
     if args.startup_timeout is None:  # the default depends on the layout: filled in here, for every later use of args
@@ -195,15 +204,29 @@ def params_yaml(sections: dict[str, Any]) -> str:
     return yaml.dump(sections, Dumper=_ParamsDumper, sort_keys=False)
 
 
-def launch_plan(namespace: str, indices: list[int], processes: int, supervisor: bool = True) -> list[tuple[str, list[str]]]:
+def launch_plan(
+    namespace: str, indices: list[int], processes: int, supervisor: bool = True, thread_priority: int = DEFAULT_THREAD_PRIORITY
+) -> list[tuple[str, list[str]]]:
     """The processes of a platoon: (executable of platoon_nodes, its arguments before ``--ros-args``).
 
     One plan for both ways to start a run: this launcher (``python -m platoon_nodes.<executable>``) and, on a
     ROS 2 install, ``launch/platoon.launch.py`` (launch_ros Nodes of the same executables).
     """
     plan = [("supervisor", ["--namespace", namespace])] if supervisor else []
-    plan += [("vehicle", ["--indices", f"{group[0]}-{group[-1]}", "--namespace", namespace]) for group in split(indices, processes)]
+    vehicle = ["--namespace", namespace, "--thread-priority", str(thread_priority)]
+    plan += [("vehicle", ["--indices", f"{group[0]}-{group[-1]}", *vehicle]) for group in split(indices, processes)]
     return plan
+
+
+def realtime_priority(args: argparse.Namespace, config: RunConfig) -> int:
+    """The vehicles' SCHED_FIFO priority: the flag's in realtime mode where permitted (else 0, said once), 0 in lockstep."""
+    if config.mode != Mode.REALTIME or not args.thread_priority:
+        return 0
+    refused = fifo_scheduling_refused(args.thread_priority)
+    if refused is not None:
+        print(f"spawn_platoon.py: warning: {refused}; the vehicles run under the default scheduler", file=sys.stderr)
+        return 0
+    return int(args.thread_priority)
 
 
 def split(indices: list[int], parts: int) -> list[list[int]]:
@@ -386,7 +409,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     if server is not None:
         env = server.client_environment(env)
     try:
-        plan = launch_plan(args.namespace, indices, processes, supervisor=not args.no_supervisor)
+        plan = launch_plan(args.namespace, indices, processes, not args.no_supervisor, realtime_priority(args, config))
         supervisor_arguments = plan.pop(0)[1] if not args.no_supervisor else []
         # The vehicle processes first: they may be forked, and a fork must come before this process starts a thread.
         for executable, arguments in plan:

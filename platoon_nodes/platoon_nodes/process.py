@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import gc
+import os
 import signal
+import threading
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -102,6 +104,44 @@ def freeze_startup_objects() -> None:
     """
     gc.collect()
     gc.freeze()
+
+
+#: SCHED_FIFO priority of a realtime vehicle process's executor thread, as ros2_control's controller manager
+#: asks for its control loop: above every normal (SCHED_OTHER) thread, below the kernel's own threads at 99.
+DEFAULT_THREAD_PRIORITY = 50
+#: The priorities SCHED_FIFO takes on Linux; 0 is the default scheduler.
+THREAD_PRIORITIES = range(0, 100)
+
+
+def check_thread_priority(priority: int) -> int:
+    """``priority`` if it is 0 (the default scheduler) or a SCHED_FIFO priority, else ParameterError."""
+    if priority not in THREAD_PRIORITIES:
+        raise ParameterError("thread-priority", f"must be 0 (the default scheduler) or a SCHED_FIFO priority 1..99, got {priority}")
+    return priority
+
+
+def use_fifo_scheduling(priority: int) -> str | None:
+    """Run the calling thread, and every thread it starts from now on, under SCHED_FIFO at ``priority``.
+
+    Returns why not if the kernel refuses (no CAP_SYS_NICE and RLIMIT_RTPRIO below ``priority``): the thread
+    then keeps the default scheduler. Under SCHED_FIFO a timer's callback runs when the timer fires instead of
+    when the other processes' time slices end; the kernel still keeps 5 % of each second for normal threads
+    (sched_rt_runtime_us), so a busy loop cannot take a core for good.
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))  # 0: the calling thread (Linux)
+    except OSError as error:
+        return f"SCHED_FIFO priority {priority} refused ({error.strerror}; needs CAP_SYS_NICE or `ulimit -r {priority}`)"
+    return None
+
+
+def fifo_scheduling_refused(priority: int) -> str | None:
+    """Why :func:`use_fifo_scheduling` would fail here, tried in a thread of its own (this one keeps its scheduler)."""
+    answer: list[str | None] = []
+    probe = threading.Thread(target=lambda: answer.append(use_fifo_scheduling(priority)), name="sched-probe")
+    probe.start()
+    probe.join()
+    return answer[0]
 
 
 def spin_until_shutdown(

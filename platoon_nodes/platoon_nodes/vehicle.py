@@ -27,7 +27,15 @@ from platoon_core.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, Ve
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import Stop, parse_indices, poll_until, spin_until_shutdown
+from platoon_nodes.process import (
+    DEFAULT_THREAD_PRIORITY,
+    Stop,
+    check_thread_priority,
+    parse_indices,
+    poll_until,
+    spin_until_shutdown,
+    use_fifo_scheduling,
+)
 from platoon_nodes.rejections import Rejections
 
 #: How long a process whose vehicles are all finished waits for the supervisor to end the run [s].
@@ -58,6 +66,7 @@ class VehicleNode:
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
+        self.scheduler = "SCHED_OTHER"  # realtime: how the process's executor thread is scheduled (set by main)
         poll_until(self.node, self.start_when_matched)
         if settings.realtime:
             self.node.create_timer(settings.dt, lambda: self.send(self.stepper.on_period()))
@@ -114,6 +123,7 @@ class VehicleNode:
             values["waiting_for"] = self.waiting_for()
         if realtime:
             values.update(stepper.accounting.values())
+            values["scheduler"] = self.scheduler
             problems = problems or stepper.accounting.missed > 0
             text += f", {stepper.accounting.missed} of {stepper.accounting.periods} control periods missed"
         sec, nanosec = divmod(stepper.stamp_ns(), 1_000_000_000)
@@ -150,6 +160,26 @@ class VehicleNode:
             publisher.wait_for_all_acked(Duration(seconds=timeout))
 
 
+THREAD_PRIORITY_HELP = (
+    "realtime mode: run the executor thread (the control periods) under SCHED_FIFO at this priority, 1..99; "
+    f"0 keeps the default scheduler (default {DEFAULT_THREAD_PRIORITY})"
+)
+
+
+def schedule_realtime(vehicles: list[VehicleNode], priority: int) -> None:
+    """SCHED_FIFO for the thread that will run the vehicles' control periods (and the executor threads it starts).
+
+    Called before the executor exists, so that the threads it starts inherit the policy. Refused, the run
+    goes on under the default scheduler, says so once, and the vehicles' diagnostics say which one they ran under.
+    """
+    refused = use_fifo_scheduling(priority)
+    if refused is not None:
+        vehicles[0].node.get_logger().warning(f"{refused}: the control periods run under the default scheduler")
+    scheduler = f"SCHED_FIFO {priority}" if refused is None else "SCHED_OTHER"
+    for vehicle in vehicles:
+        vehicle.scheduler = scheduler
+
+
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv if argv is None else argv
     rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
@@ -160,13 +190,17 @@ def main(argv: list[str] | None = None) -> int:
         group.add_argument("--index", type=int, help="vehicle index (1..N)")
         group.add_argument("--indices", type=str, help="range A-B of vehicles to host in this process")
         parser.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE)
+        parser.add_argument("--thread-priority", type=int, default=DEFAULT_THREAD_PRIORITY, help=THREAD_PRIORITY_HELP)
         args = parser.parse_args(rclpy.utilities.remove_ros_args(args_in)[1:])
         indices = [args.index] if args.index is not None else parse_indices(args.indices)
         try:
+            priority = check_thread_priority(args.thread_priority)
             vehicles = [VehicleNode(i, args.namespace) for i in indices]
         except ParameterError as error:
             print(f"vehicle: error: {error}", file=sys.stderr)
             return 2
+        if priority and any(v.settings.realtime for v in vehicles):
+            schedule_realtime(vehicles, priority)
 
         # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes away.
         # So a finished process stays until the run's supervisor is gone (its config publisher), or RUN_END_WAIT

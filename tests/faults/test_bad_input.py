@@ -45,6 +45,8 @@ def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> N
         (["--vehicles", "3-1"], "--vehicles"),
         (["--vehicles", "1-99"], "--vehicles"),
         (["--domain-id", "300"], "--domain-id"),
+        (["--thread-priority", "100"], "--thread-priority"),
+        (["--thread-priority", "-1"], "--thread-priority"),
         (["--duration", "inf"], "--duration"),
         (["--seed", "-1"], "--seed"),
         (["--hd", "nan"], "--hd"),

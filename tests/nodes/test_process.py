@@ -2,15 +2,22 @@
 
 from __future__ import annotations
 
+import ctypes
+import os
+import resource
 import signal
 import subprocess
 import sys
 import time
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
+from platoon_core.params import ParameterError
 from platoon_core.run_rules import Status
 from platoon_nodes.launch import run_outcome
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority, fifo_scheduling_refused
 
 # A C call that never returns and holds the GIL, as the hung destroy_node() did: a Python watchdog thread
 # would never run; exponential backtracking in the re module holds the GIL the same way.
@@ -63,6 +70,84 @@ print("ok")
 def test_start_up_objects_are_frozen_and_the_runs_garbage_is_still_collected() -> None:
     result = subprocess.run([sys.executable, "-c", FREEZE], capture_output=True, text=True, timeout=60)
     assert result.stdout == "ok\n", result.stderr
+
+
+# The thread that asks for SCHED_FIFO gets it, and so do the threads it starts afterwards (the executor's);
+# a thread started before (Fast DDS's, made with the nodes) keeps the default scheduler.
+FIFO = """
+import os, sys, threading
+from platoon_nodes.process import use_fifo_scheduling
+
+def policy():
+    return os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+
+gate = threading.Event()
+before = {}
+earlier = threading.Thread(target=lambda: (gate.wait(), before.update(policy=policy())))
+earlier.start()
+refused = use_fifo_scheduling(int(sys.argv[1]))
+after = {}
+later = threading.Thread(target=lambda: after.update(policy=policy()))
+later.start(); later.join()
+gate.set(); earlier.join()
+print(refused, policy(), after["policy"], before["policy"], sep="|")
+"""
+
+
+#: prctl(2): drop a capability from the bounding set, so that a program the process executes never has it.
+PR_CAPBSET_DROP, CAP_SYS_NICE = 24, 23
+
+
+def without_permission() -> None:
+    """In the child before exec: no CAP_SYS_NICE (root has it whatever its limits) and RLIMIT_RTPRIO 0."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_CAPBSET_DROP, CAP_SYS_NICE, 0, 0, 0)  # fails harmlessly if not root
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+
+
+def scheduling(priority: int, *, permitted: bool) -> list[str]:
+    """What FIFO prints, run with the process's own permissions or without the permission to ask for SCHED_FIFO."""
+    result = subprocess.run(
+        [sys.executable, "-c", FIFO, str(priority)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        preexec_fn=None if permitted else without_permission,
+    )
+    assert result.returncode == 0, result.stderr
+    return result.stdout.strip().split("|")
+
+
+PERMITTED = fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY) is None
+
+
+@pytest.mark.skipif(not PERMITTED, reason="SCHED_FIFO needs root, CAP_SYS_NICE or RLIMIT_RTPRIO >= 50 (CI runs as root)")
+def test_fifo_scheduling_covers_the_thread_and_the_threads_it_starts_not_those_before() -> None:
+    refused, own, later, earlier = scheduling(DEFAULT_THREAD_PRIORITY, permitted=True)
+    assert refused == "None"
+    fifo = f"({os.SCHED_FIFO}, {DEFAULT_THREAD_PRIORITY})"
+    assert own == fifo and later == fifo, "the executor's threads inherit the control thread's policy"
+    assert earlier == f"({os.SCHED_OTHER}, 0)"
+
+
+def test_fifo_scheduling_refused_says_why_and_what_grants_it() -> None:
+    refused, own, later, _ = scheduling(DEFAULT_THREAD_PRIORITY, permitted=False)
+    assert f"SCHED_FIFO priority {DEFAULT_THREAD_PRIORITY} refused" in refused and "CAP_SYS_NICE" in refused
+    assert f"ulimit -r {DEFAULT_THREAD_PRIORITY}" in refused
+    assert own == later == f"({os.SCHED_OTHER}, 0)", "refused, the process keeps the default scheduler"
+
+
+def test_the_probe_leaves_the_calling_thread_as_it_was() -> None:
+    fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY)
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+@given(st.integers(min_value=-(2**40), max_value=2**40))
+def test_a_thread_priority_is_0_or_a_sched_fifo_priority(priority: int) -> None:
+    if os.sched_get_priority_min(os.SCHED_FIFO) <= priority <= os.sched_get_priority_max(os.SCHED_FIFO) or priority == 0:
+        assert check_thread_priority(priority) == priority
+    else:
+        with pytest.raises(ParameterError, match=r"thread-priority: must be 0 .* 1\.\.99"):
+            check_thread_priority(priority)
 
 
 @pytest.mark.parametrize(

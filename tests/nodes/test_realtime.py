@@ -6,10 +6,14 @@ from pathlib import Path
 
 from platoon_core.bagread import read_run
 from platoon_core.metrics import diagnostic_totals
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, fifo_scheduling_refused
 from tests.helpers import assert_readable_by_rosbags_and_mcap, run_script
 
+#: How the vehicles' control threads run by default: SCHED_FIFO where this machine permits it (CI runs as root).
+DEFAULT_SCHEDULER = "SCHED_OTHER" if fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY) else f"SCHED_FIFO {DEFAULT_THREAD_PRIORITY}"
 
-def realtime_run(tmp_path: Path, name: str, *link: str) -> dict[str, float]:
+
+def realtime_run(tmp_path: Path, name: str, *link: str, scheduler: str = DEFAULT_SCHEDULER) -> dict[str, float]:
     result = run_script(
         "spawn_platoon.py",
         *("--N", "4", "--hp", "0.5", "--mode", "realtime", "--dt", "0.02", "--duration", "2", "--seed", "3"),
@@ -20,7 +24,9 @@ def realtime_run(tmp_path: Path, name: str, *link: str) -> dict[str, float]:
     run = read_run(tmp_path / name)
     assert (run.counts[1:] == 1).all(), "every step of every vehicle, once"
     assert_readable_by_rosbags_and_mcap(tmp_path / name)
-    totals = diagnostic_totals(run.diagnostics())
+    reports = run.diagnostics()
+    assert {values["scheduler"] for values in reports.values()} == {scheduler}, "each vehicle says how its periods were scheduled"
+    totals = diagnostic_totals(reports)
     assert totals["vehicles"] == 4
     assert totals["periods"] >= 4 * 99, "a period per step at least (the first step starts the count)"
     return totals
@@ -28,7 +34,7 @@ def realtime_run(tmp_path: Path, name: str, *link: str) -> dict[str, float]:
 
 def test_link_delay_and_loss_age_the_neighbour_states(tmp_path: Path) -> None:
     clean = realtime_run(tmp_path, "clean")
-    lossy = realtime_run(tmp_path, "lossy", "--delay-ms", "60", "--loss", "0.5")
+    lossy = realtime_run(tmp_path, "lossy", "--delay-ms", "60", "--loss", "0.5", "--thread-priority", "0", scheduler="SCHED_OTHER")
     assert clean["mean_neighbour_age_ms"] < 40, "without a link model a state is used within about a period (20 ms)"
     assert lossy["max_neighbour_age_ms"] >= 60, "a 60 ms link delay makes every neighbour state at least 60 ms old"
     assert lossy["mean_neighbour_age_ms"] >= 60 + 0.5 * 20, "and losing half of them ages them by at least another half period"
