@@ -135,6 +135,13 @@ def use_fifo_scheduling(priority: int) -> str | None:
     return None
 
 
+def thread_scheduler() -> str:
+    """The calling thread's scheduling, as the vehicles report it: ``SCHED_FIFO <priority>`` or ``SCHED_OTHER``."""
+    if os.sched_getscheduler(0) == os.SCHED_FIFO:
+        return f"SCHED_FIFO {os.sched_getparam(0).sched_priority}"
+    return "SCHED_OTHER"
+
+
 def fifo_scheduling_refused(priority: int) -> str | None:
     """Why :func:`use_fifo_scheduling` would fail here, tried in a thread of its own (this one keeps its scheduler)."""
     answer: list[str | None] = []

@@ -34,6 +34,7 @@ from platoon_nodes.process import (
     parse_indices,
     poll_until,
     spin_until_shutdown,
+    thread_scheduler,
     use_fifo_scheduling,
 )
 from platoon_nodes.rejections import Rejections
@@ -66,7 +67,6 @@ class VehicleNode:
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
-        self.scheduler = "SCHED_OTHER"  # realtime: how the process's executor thread is scheduled (set by main)
         poll_until(self.node, self.start_when_matched)
         if settings.realtime:
             self.node.create_timer(settings.dt, lambda: self.send(self.stepper.on_period()))
@@ -123,7 +123,7 @@ class VehicleNode:
             values["waiting_for"] = self.waiting_for()
         if realtime:
             values.update(stepper.accounting.values())
-            values["scheduler"] = self.scheduler
+            values["scheduler"] = thread_scheduler()  # report runs on the executor thread, the one that runs the periods
             problems = problems or stepper.accounting.missed > 0
             text += f", {stepper.accounting.missed} of {stepper.accounting.periods} control periods missed"
         sec, nanosec = divmod(stepper.stamp_ns(), 1_000_000_000)
@@ -170,14 +170,11 @@ def schedule_realtime(vehicles: list[VehicleNode], priority: int) -> None:
     """SCHED_FIFO for the thread that will run the vehicles' control periods (and the executor threads it starts).
 
     Called before the executor exists, so that the threads it starts inherit the policy. Refused, the run
-    goes on under the default scheduler, says so once, and the vehicles' diagnostics say which one they ran under.
+    goes on under the default scheduler and says so once; the vehicles' diagnostics say which one they ran under.
     """
     refused = use_fifo_scheduling(priority)
     if refused is not None:
         vehicles[0].node.get_logger().warning(f"{refused}: the control periods run under the default scheduler")
-    scheduler = f"SCHED_FIFO {priority}" if refused is None else "SCHED_OTHER"
-    for vehicle in vehicles:
-        vehicle.scheduler = scheduler
 
 
 def main(argv: list[str] | None = None) -> int:
