@@ -32,6 +32,7 @@ from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.control import control_forces, hold_step
 from platoon_core.matrices import position_coupling, velocity_coupling
 from platoon_core.params import FloatArray, PlatoonParams
+from platoon_core.periods import next_deadline
 from platoon_core.record import reference_run
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
@@ -453,10 +454,7 @@ def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple
         previous, last[j] = last[j], now
         if previous is not None:
             intervals.append(now - previous)
-        following = deadline + period
-        if following <= now:  # late: on to the next period of the schedule still ahead
-            following += (math.floor((now - following) / period) + 1) * period
-        heapq.heappush(due, (following, j))
+        heapq.heappush(due, (next_deadline(deadline, now, period), j))  # late: on to the next period still ahead
     spans = np.array(intervals)
     periods = np.maximum(np.round(spans / period), 1)
     return int(periods.sum()), int((periods - 1).sum()), float(spans.max() * 1e3)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -13,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
@@ -21,6 +24,7 @@ from rosbags.highlevel import AnyReader
 from platoon_core.bag import typestore
 from platoon_core.bagread import RecordedRun, read_run
 from platoon_nodes import middleware
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, fifo_scheduling_refused
 from tests.rosbag2_rules import rosbag2_violations
 from tests.scenarios import HETEROGENEOUS
 
@@ -28,6 +32,23 @@ __all__ = ["HETEROGENEOUS"]  # most end-to-end tests take it from here
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
+
+
+#: prctl(2): drop a capability from the bounding set, so that a program the process executes never has it.
+PR_CAPBSET_DROP, CAP_SYS_NICE = 24, 23
+
+
+def without_realtime_permission() -> None:
+    """In a child before exec: no CAP_SYS_NICE (root has it whatever its limits) and RLIMIT_RTPRIO 0."""
+    ctypes.CDLL(None, use_errno=True).prctl(PR_CAPBSET_DROP, CAP_SYS_NICE, 0, 0, 0)  # fails harmlessly if not root
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+
+
+#: Marks a test of SCHED_FIFO as it runs where the system grants it.
+FIFO_PERMITTED = pytest.mark.skipif(
+    fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY) is not None,
+    reason="SCHED_FIFO needs root, CAP_SYS_NICE or RLIMIT_RTPRIO >= 50 (CI runs as root)",
+)
 
 
 def run_script(name: str, *args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:

@@ -7,6 +7,7 @@ import os
 import signal
 import threading
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import rclpy
 from rclpy.experimental import EventsExecutor
@@ -151,6 +152,14 @@ def fifo_scheduling_refused(priority: int) -> str | None:
     return answer[0]
 
 
+class Worker(Protocol):
+    """A thread of a node process that the spin loop starts and stops."""
+
+    def start(self) -> None: ...
+
+    def stop(self) -> None: ...
+
+
 def spin_until_shutdown(
     nodes: Sequence[Node],
     done: Callable[[], bool] = lambda: False,
@@ -158,8 +167,12 @@ def spin_until_shutdown(
     poll: float = 0.05,
     stop: Stop | None = None,
     finish: Callable[[], int] | None = None,
+    workers: Sequence[Worker] = (),
 ) -> int:
     """Spin the nodes on one EventsExecutor until a signal or ``done()``; then ``drain()`` if done.
+
+    ``workers`` (threads that use the nodes, such as a control loop) start once the executor spins and
+    stop before any node is torn down.
 
     The EventsExecutor is the fastest rclpy executor here; it only sees
     entities created before add_node, so nodes are complete when passed in.
@@ -181,12 +194,16 @@ def spin_until_shutdown(
     rounds: Future = Future()  # never done: spin_until_future_complete returns at each timeout
     code = 1  # unless the loop and finish() complete
     try:
+        for worker in workers:
+            worker.start()
         while not stop and not done() and rclpy.ok():
             executor.spin_until_future_complete(rounds, timeout_sec=poll)
         if drain is not None and done():
             drain()
         code = finish() if finish is not None else 0
     finally:
+        for worker in workers:
+            worker.stop()
         exit_if_teardown_hangs()
         executor.shutdown()
         for node in nodes:

@@ -11,7 +11,9 @@ parameters come from ``--ros-args --params-file`` (keyed by node name) or -p.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -26,17 +28,9 @@ from platoon_core.params import ParameterError
 from platoon_core.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
+from platoon_nodes.control_loop import ControlLoop
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import (
-    DEFAULT_THREAD_PRIORITY,
-    Stop,
-    check_thread_priority,
-    parse_indices,
-    poll_until,
-    spin_until_shutdown,
-    thread_scheduler,
-    use_fifo_scheduling,
-)
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, Stop, check_thread_priority, parse_indices, poll_until, spin_until_shutdown
 from platoon_nodes.rejections import Rejections
 
 #: How long a process whose vehicles are all finished waits for the supervisor to end the run [s].
@@ -63,17 +57,30 @@ class VehicleNode:
         inputs.append(
             (Input.DISTURBANCE, Disturbance, topics.disturbance_topic(index, namespace), self.stepper.on_disturbance, disturbance_qos)
         )
+        # the stepper is fed on the executor thread and, in realtime mode, stepped on the control loop's
+        self.lock = threading.Lock()
         self.subscriptions = {what: self._subscribe(*how) for what, *how in inputs}
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
+        self.control_loop: ControlLoop | None = None  # realtime: the loop that runs this vehicle's periods (main sets it)
         poll_until(self.node, self.start_when_matched)
-        if settings.realtime:
-            self.node.create_timer(settings.dt, lambda: self.send(self.stepper.on_period()))
 
     def _subscribe(self, msg_class: Any, topic: str, feed: Callable[[bytes], list[Outgoing]], qos: Any) -> Any:
         """A raw, KEEP_ALL (topics.guarded) subscription whose bytes go to ``feed``; what it returns is published."""
-        return self.node.create_subscription(msg_class, topic, lambda data: self.send(feed(data)), topics.guarded(qos), raw=True)
+
+        def receive(data: bytes) -> None:
+            with self.lock:
+                states = feed(data)
+            self.send(states)
+
+        return self.node.create_subscription(msg_class, topic, receive, topics.guarded(qos), raw=True)
+
+    def on_period(self) -> None:
+        """Realtime: one control period (on the control loop's thread)."""
+        with self.lock:
+            states = self.stepper.on_period()
+        self.send(states)
 
     def send(self, states: list[Outgoing]) -> None:
         """Publish the stepper's states; the final report goes out before the final state, which ends the run."""
@@ -106,13 +113,19 @@ class VehicleNode:
         """Send step 0 once every endpoint is matched; whether it went."""
         if self.unmatched():
             return False
-        self.send(self.stepper.start())
+        with self.lock:
+            states = self.stepper.start()
+        self.send(states)
         return True
 
     def report(self) -> None:
         """Publish this vehicle's diagnostics (once a second, and once more at the last step)."""
         if self.reported_final:
             return
+        with self.lock:
+            self._report()
+
+    def _report(self) -> None:
         stepper, realtime = self.stepper, self.settings.realtime
         final = stepper.finished
         self.reported_final = final
@@ -123,7 +136,7 @@ class VehicleNode:
             values["waiting_for"] = self.waiting_for()
         if realtime:
             values.update(stepper.accounting.values())
-            values["scheduler"] = thread_scheduler()  # report runs on the executor thread, the one that runs the periods
+            values["scheduler"] = self.control_loop.scheduler if self.control_loop is not None else "not started"
             problems = problems or stepper.accounting.missed > 0
             text += f", {stepper.accounting.missed} of {stepper.accounting.periods} control periods missed"
         sec, nanosec = divmod(stepper.stamp_ns(), 1_000_000_000)
@@ -161,20 +174,34 @@ class VehicleNode:
 
 
 THREAD_PRIORITY_HELP = (
-    "realtime mode: run the executor thread (the control periods) under SCHED_FIFO at this priority, 1..99; "
+    "realtime mode: run the control loop (the vehicles' control periods) under SCHED_FIFO at this priority, 1..99; "
     f"0 keeps the default scheduler (default {DEFAULT_THREAD_PRIORITY})"
 )
 
 
-def schedule_realtime(vehicles: list[VehicleNode], priority: int) -> None:
-    """SCHED_FIFO for the thread that will run the vehicles' control periods (and the executor threads it starts).
+def control_loops(vehicles: list[VehicleNode], priority: int) -> list[ControlLoop]:
+    """One control loop per control period among the realtime ``vehicles`` (one for a run's vehicles), each set on its vehicles.
 
-    Called before the executor exists, so that the threads it starts inherit the policy. Refused, the run
-    goes on under the default scheduler and says so once; the vehicles' diagnostics say which one they ran under.
+    The loop runs its vehicles' periods one after the other at each deadline; its thread, not the executor's,
+    gets SCHED_FIFO ``priority`` (refused, it warns once and runs under the default scheduler).
     """
-    refused = use_fifo_scheduling(priority)
-    if refused is not None:
-        vehicles[0].node.get_logger().warning(f"{refused}: the control periods run under the default scheduler")
+    by_period: dict[float, list[VehicleNode]] = {}
+    for vehicle in vehicles:
+        if vehicle.settings.realtime:
+            by_period.setdefault(vehicle.settings.dt, []).append(vehicle)
+    loops = []
+    for period, members in by_period.items():
+        loop = ControlLoop(period, functools.partial(run_periods, members), priority, members[0].node.get_logger().warning)
+        for vehicle in members:
+            vehicle.control_loop = loop
+        loops.append(loop)
+    return loops
+
+
+def run_periods(vehicles: list[VehicleNode]) -> None:
+    """One control period of each of ``vehicles``, in index order."""
+    for vehicle in vehicles:
+        vehicle.on_period()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -196,8 +223,7 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as error:
             print(f"vehicle: error: {error}", file=sys.stderr)
             return 2
-        if priority and any(v.settings.realtime for v in vehicles):
-            schedule_realtime(vehicles, priority)
+        loops = control_loops(vehicles, priority)
 
         # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes away.
         # So a finished process stays until the run's supervisor is gone (its config publisher), or RUN_END_WAIT
@@ -215,7 +241,9 @@ def main(argv: list[str] | None = None) -> int:
             while supervisor_watch.get_publisher_count() > 0 and time.monotonic() < deadline:
                 time.sleep(0.1)
 
-        return spin_until_shutdown([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, stop=stop)
+        return spin_until_shutdown(
+            [v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, stop=stop, workers=loops
+        )
     finally:
         if rclpy.ok():
             rclpy.shutdown()

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import ctypes
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -18,6 +16,7 @@ from platoon_core.params import ParameterError
 from platoon_core.run_rules import Status
 from platoon_nodes.launch import run_outcome
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority, fifo_scheduling_refused
+from tests.helpers import FIFO_PERMITTED, without_realtime_permission
 
 # A C call that never returns and holds the GIL, as the hung destroy_node() did: a Python watchdog thread
 # would never run; exponential backtracking in the re module holds the GIL the same way.
@@ -72,8 +71,8 @@ def test_start_up_objects_are_frozen_and_the_runs_garbage_is_still_collected() -
     assert result.stdout == "ok\n", result.stderr
 
 
-# The thread that asks for SCHED_FIFO gets it, and so do the threads it starts afterwards (the executor's);
-# a thread started before (Fast DDS's, made with the nodes) keeps the default scheduler.
+# The thread that asks for SCHED_FIFO gets it, and so do the threads it starts afterwards; a thread started
+# before (Fast DDS's, made with the nodes) keeps the default scheduler.
 FIFO = """
 import os, sys, threading
 from platoon_nodes.process import use_fifo_scheduling
@@ -94,16 +93,6 @@ print(refused, policy(), after["policy"], before["policy"], sep="|")
 """
 
 
-#: prctl(2): drop a capability from the bounding set, so that a program the process executes never has it.
-PR_CAPBSET_DROP, CAP_SYS_NICE = 24, 23
-
-
-def without_permission() -> None:
-    """In the child before exec: no CAP_SYS_NICE (root has it whatever its limits) and RLIMIT_RTPRIO 0."""
-    ctypes.CDLL(None, use_errno=True).prctl(PR_CAPBSET_DROP, CAP_SYS_NICE, 0, 0, 0)  # fails harmlessly if not root
-    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
-
-
 def scheduling(priority: int, *, permitted: bool) -> list[str]:
     """What FIFO prints, run with the process's own permissions or without the permission to ask for SCHED_FIFO."""
     result = subprocess.run(
@@ -111,21 +100,18 @@ def scheduling(priority: int, *, permitted: bool) -> list[str]:
         capture_output=True,
         text=True,
         timeout=60,
-        preexec_fn=None if permitted else without_permission,
+        preexec_fn=None if permitted else without_realtime_permission,
     )
     assert result.returncode == 0, result.stderr
     return result.stdout.strip().split("|")
 
 
-PERMITTED = fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY) is None
-
-
-@pytest.mark.skipif(not PERMITTED, reason="SCHED_FIFO needs root, CAP_SYS_NICE or RLIMIT_RTPRIO >= 50 (CI runs as root)")
+@FIFO_PERMITTED
 def test_fifo_scheduling_covers_the_thread_and_the_threads_it_starts_not_those_before() -> None:
     refused, own, later, earlier = scheduling(DEFAULT_THREAD_PRIORITY, permitted=True)
     assert refused == "None"
     fifo = f"({os.SCHED_FIFO}, {DEFAULT_THREAD_PRIORITY})"
-    assert own == fifo and later == fifo, "the executor's threads inherit the control thread's policy"
+    assert own == fifo and later == fifo, "the threads it starts inherit the thread's policy"
     assert earlier == f"({os.SCHED_OTHER}, 0)"
 
 
