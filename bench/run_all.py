@@ -434,7 +434,7 @@ def bench_startup_memory(layouts: list[tuple[int, int, str]], duration: float) -
 def sleep_loop_misses(rate_hz: float, duration: float, timers: int = 1) -> tuple[int, int, float]:
     """The machine's own timer jitter: one Python thread sleeping to ``timers`` fixed-rate schedules.
 
-    As the platoon's timers in one process (one executor thread, the timers' phases spread over a period), and
+    As a vehicle process's control loop (one thread for its vehicles; here the schedules' phases spread over a period), and
     counted as a vehicle counts its control periods: an interval between two calls of one schedule that rounds
     to two periods or more is a missed period, and a late schedule skips the periods it missed (as rcl's timers do).
     (periods, missed, longest interval [ms]), over every schedule.

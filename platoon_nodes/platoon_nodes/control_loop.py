@@ -31,10 +31,10 @@ class ControlLoop:
         run_period: Callable[[], object],
         priority: int = 0,
         warn: Callable[[str], object] = lambda _message: None,
-        monotonic: Callable[[], float] = time.monotonic,
     ) -> None:
-        self.period, self.run_period, self.priority, self.warn, self.monotonic = period, run_period, priority, warn, monotonic
+        self.period, self.run_period, self.priority, self.warn = period, run_period, priority, warn
         self.scheduler = "not started"
+        self.failure: BaseException | None = None  # what ended the loop early (process.spin_until_shutdown raises it)
         self._stopping = threading.Event()
         self._started = threading.Event()
         self._thread = threading.Thread(target=self._run, name="control-loop", daemon=True)
@@ -51,14 +51,22 @@ class ControlLoop:
             self._thread.join()
 
     def _run(self) -> None:
+        try:
+            self._loop()
+        except BaseException as error:  # the process's spin loop sees it, ends and raises it
+            self.failure = error
+        finally:
+            self._started.set()
+
+    def _loop(self) -> None:
         if self.priority:
             refused = use_fifo_scheduling(self.priority)
             if refused is not None:
                 self.warn(f"{refused}: the control periods run under the default scheduler")
         self.scheduler = thread_scheduler()
         self._started.set()
-        deadline = self.monotonic() + self.period
+        deadline = time.monotonic() + self.period
         # Event.wait sleeps on the monotonic clock (sem_clockwait) and wakes at once when stop() is called
-        while not self._stopping.wait(max(deadline - self.monotonic(), 0.0)):
+        while not self._stopping.wait(max(deadline - time.monotonic(), 0.0)):
             self.run_period()
-            deadline = next_deadline(deadline, self.monotonic(), self.period)
+            deadline = next_deadline(deadline, time.monotonic(), self.period)

@@ -71,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=DEFAULT_THREAD_PRIORITY,
         metavar="PRIORITY",
-        help="realtime: SCHED_FIFO priority 1..99 of each vehicle process's control thread, where the system permits it; "
+        help="realtime: SCHED_FIFO priority 1..99 of each vehicle process's control loop, where the system permits it; "
         f"0 keeps the default scheduler (default {DEFAULT_THREAD_PRIORITY})",
     )
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")

@@ -107,7 +107,7 @@ def freeze_startup_objects() -> None:
     gc.freeze()
 
 
-#: SCHED_FIFO priority of a realtime vehicle process's executor thread, as ros2_control's controller manager
+#: SCHED_FIFO priority of a realtime vehicle process's control loop, as ros2_control's controller manager
 #: asks for its control loop: above every normal (SCHED_OTHER) thread, below the kernel's own threads at 99.
 DEFAULT_THREAD_PRIORITY = 50
 #: The priorities SCHED_FIFO takes on Linux; 0 is the default scheduler.
@@ -153,7 +153,9 @@ def fifo_scheduling_refused(priority: int) -> str | None:
 
 
 class Worker(Protocol):
-    """A thread of a node process that the spin loop starts and stops."""
+    """A thread of a node process that the spin loop starts and stops; its failure ends the spin, which raises it."""
+
+    failure: BaseException | None
 
     def start(self) -> None: ...
 
@@ -172,7 +174,7 @@ def spin_until_shutdown(
     """Spin the nodes on one EventsExecutor until a signal or ``done()``; then ``drain()`` if done.
 
     ``workers`` (threads that use the nodes, such as a control loop) start once the executor spins and
-    stop before any node is torn down.
+    stop before any node is torn down; one that fails ends the spin, and its error is raised after the teardown.
 
     The EventsExecutor is the fastest rclpy executor here; it only sees
     entities created before add_node, so nodes are complete when passed in.
@@ -196,7 +198,7 @@ def spin_until_shutdown(
     try:
         for worker in workers:
             worker.start()
-        while not stop and not done() and rclpy.ok():
+        while not stop and not done() and rclpy.ok() and not any(worker.failure for worker in workers):
             executor.spin_until_future_complete(rounds, timeout_sec=poll)
         if drain is not None and done():
             drain()
@@ -208,4 +210,7 @@ def spin_until_shutdown(
         executor.shutdown()
         for node in nodes:
             node.destroy_node()
+    for worker in workers:
+        if worker.failure is not None:
+            raise worker.failure
     return code

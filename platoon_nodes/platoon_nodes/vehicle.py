@@ -57,8 +57,10 @@ class VehicleNode:
         inputs.append(
             (Input.DISTURBANCE, Disturbance, topics.disturbance_topic(index, namespace), self.stepper.on_disturbance, disturbance_qos)
         )
-        # the stepper is fed on the executor thread and, in realtime mode, stepped on the control loop's
-        self.lock = threading.Lock()
+        # The stepper is fed on the executor thread and, in realtime mode, stepped on the control loop's. The
+        # lock covers a call and the publication of what it returns, so that states go out in the stepper's order
+        # (reentrant: the final state's publication makes the final report).
+        self.lock = threading.RLock()
         self.subscriptions = {what: self._subscribe(*how) for what, *how in inputs}
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
@@ -71,16 +73,14 @@ class VehicleNode:
 
         def receive(data: bytes) -> None:
             with self.lock:
-                states = feed(data)
-            self.send(states)
+                self.send(feed(data))
 
         return self.node.create_subscription(msg_class, topic, receive, topics.guarded(qos), raw=True)
 
     def on_period(self) -> None:
         """Realtime: one control period (on the control loop's thread)."""
         with self.lock:
-            states = self.stepper.on_period()
-        self.send(states)
+            self.send(self.stepper.on_period())
 
     def send(self, states: list[Outgoing]) -> None:
         """Publish the stepper's states; the final report goes out before the final state, which ends the run."""
@@ -114,16 +114,14 @@ class VehicleNode:
         if self.unmatched():
             return False
         with self.lock:
-            states = self.stepper.start()
-        self.send(states)
+            self.send(self.stepper.start())
         return True
 
     def report(self) -> None:
         """Publish this vehicle's diagnostics (once a second, and once more at the last step)."""
-        if self.reported_final:
-            return
         with self.lock:
-            self._report()
+            if not self.reported_final:
+                self._report()
 
     def _report(self) -> None:
         stepper, realtime = self.stepper, self.settings.realtime

@@ -91,3 +91,40 @@ def test_refused_the_loop_warns_once_and_runs_under_the_default_scheduler() -> N
     assert scheduler == "SCHED_OTHER" and ran == "True"
     assert len(warnings) == 1 and f"SCHED_FIFO priority {DEFAULT_THREAD_PRIORITY} refused" in warnings[0]
     assert "the control periods run under the default scheduler" in warnings[0]
+
+
+def test_a_period_that_raises_ends_the_loop_and_keeps_the_error() -> None:
+    def period() -> None:
+        raise ZeroDivisionError("a bug in a control period")
+
+    loop = ControlLoop(0.01, period)
+    loop.start()
+    time.sleep(0.2)
+    loop.stop()
+    assert isinstance(loop.failure, ZeroDivisionError)
+
+
+# A vehicle process whose control loop fails ends with the loop's error instead of spinning on without periods.
+FAILING_PROCESS = """
+import rclpy
+from rclpy.node import Node
+from platoon_nodes.control_loop import ControlLoop
+from platoon_nodes.process import spin_until_shutdown
+
+def period():
+    raise ZeroDivisionError("a bug in a control period")
+
+rclpy.init()
+node = Node("failing_loop")
+try:
+    spin_until_shutdown([node], workers=[ControlLoop(0.01, period)])
+except ZeroDivisionError as error:
+    print("raised:", error)
+rclpy.shutdown()
+"""
+
+
+def test_a_failed_loop_ends_the_spin_and_the_spin_raises_its_error() -> None:
+    result = subprocess.run([sys.executable, "-c", FAILING_PROCESS], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "raised: a bug in a control period"
