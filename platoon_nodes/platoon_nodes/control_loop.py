@@ -1,11 +1,10 @@
 """A realtime vehicle process's control loop: one thread that runs its vehicles' control periods on a fixed-rate
 schedule, as ros2_control's controller manager runs its update loop, rather than on the executor's timers.
 
-The executor thread keeps everything else (the neighbours' states, disturbances, diagnostics, discovery).
-Measured on the 2-core VM (BENCHMARKS.md), a Python thread sleeping to absolute deadlines missed no 20 Hz
-period in minutes while the same periods as rclpy timers on the EventsExecutor, under SCHED_FIFO, missed
-bursts of tens a minute: a timer's callback waits for the executor's round and its other events, the loop
-for nothing but its deadline.
+The executor thread keeps everything else (the neighbours' states, disturbances, diagnostics, discovery), and only
+the loop's thread asks for SCHED_FIFO. Measured on the 2-core VM (BENCHMARKS.md, session 16), 30 vehicles at
+20 Hz in one process under SCHED_FIFO missed 115 of 6 x 35970 periods in 60 s runs as rclpy timers on the
+EventsExecutor and 11 on this loop (a Python sleep loop alone: 0); over two processes 42 and 21.
 """
 
 from __future__ import annotations
