@@ -44,10 +44,13 @@ def without_realtime_permission() -> None:
     resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
 
 
+#: Why this machine refuses SCHED_FIFO at the default priority (None: it grants it; CI runs as root).
+FIFO_REFUSAL = fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY)
+#: How the vehicles' control loops run by default here.
+DEFAULT_SCHEDULER = "SCHED_OTHER" if FIFO_REFUSAL else f"SCHED_FIFO {DEFAULT_THREAD_PRIORITY}"
 #: Marks a test of SCHED_FIFO as it runs where the system grants it.
 FIFO_PERMITTED = pytest.mark.skipif(
-    fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY) is not None,
-    reason="SCHED_FIFO needs root, CAP_SYS_NICE or RLIMIT_RTPRIO >= 50 (CI runs as root)",
+    FIFO_REFUSAL is not None, reason="SCHED_FIFO needs root, CAP_SYS_NICE or RLIMIT_RTPRIO >= 50 (CI runs as root)"
 )
 
 

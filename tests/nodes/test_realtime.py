@@ -6,11 +6,7 @@ from pathlib import Path
 
 from platoon_core.bagread import read_run
 from platoon_core.metrics import diagnostic_totals
-from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, fifo_scheduling_refused
-from tests.helpers import assert_readable_by_rosbags_and_mcap, run_script
-
-#: How the vehicles' control loops run by default: SCHED_FIFO where this machine permits it (CI runs as root).
-DEFAULT_SCHEDULER = "SCHED_OTHER" if fifo_scheduling_refused(DEFAULT_THREAD_PRIORITY) else f"SCHED_FIFO {DEFAULT_THREAD_PRIORITY}"
+from tests.helpers import DEFAULT_SCHEDULER, assert_readable_by_rosbags_and_mcap, run_script
 
 
 def realtime_run(tmp_path: Path, name: str, *link: str, scheduler: str = DEFAULT_SCHEDULER) -> dict[str, float]:
