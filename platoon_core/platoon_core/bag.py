@@ -26,6 +26,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from platoon_core.mcapwrite import McapWriter
+from platoon_core.run_rules import LOW_SPACE
 
 #: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
 #: Python emitter took a tenth of its time with 100 topics.
@@ -134,8 +135,6 @@ class Qos:
 
 #: Chunks are closed at this many bytes: a writer killed without warning loses at most the open chunk.
 CHUNK_SIZE = 256 * 1024
-#: Free space below which a recorder stops a run rather than fill the disk (room to finish the file).
-LOW_SPACE = 4 * CHUNK_SIZE + (1 << 20)
 
 
 class BagWriter:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from pathlib import Path
 
@@ -41,8 +42,9 @@ def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes
 
 
 def rows(records: np.ndarray) -> np.ndarray:
-    """Contiguous fixed-size messages as rows of bytes, as BagWriter.write_rows takes them."""
-    return np.ascontiguousarray(records).view(np.uint8).reshape(len(records), -1)
+    """Contiguous fixed-size messages as rows of bytes, as BagWriter.write_rows takes them (none is zero rows)."""
+    # the row length is the record's size, not inferred: numpy cannot infer it for zero records
+    return np.ascontiguousarray(records).view(np.uint8).reshape(len(records), records.dtype.itemsize)
 
 
 def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
@@ -52,8 +54,19 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
     them: the config at 0, the states and /clock of step k at k * dt, a disturbance segment at its first step,
     the poses at POSES_RATE_HZ of simulated time.
     """
-    N, K = config.params.N, trajectory.num_steps
     bag = BagWriter(directory)
+    try:
+        _write_trajectory(bag, config, trajectory)
+    except BaseException as error:  # a failed or interrupted write still leaves a finished bag that says so
+        status = Status.INTERRUPTED if isinstance(error, KeyboardInterrupt) else Status.ERROR
+        with contextlib.suppress(Exception):  # a bag that cannot be finished (its disk failed): the first error is the one to see
+            bag.close(status, {"message": f"writing the reference run failed: {type(error).__name__}: {error}", "engine": "reference"})
+        raise
+    return bag
+
+
+def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory) -> None:
+    N, K = config.params.N, trajectory.num_steps
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
     write_layout(bag.directory, N, DEFAULT_NAMESPACE)
     for topic in run_topics(config.contract, DEFAULT_NAMESPACE):  # /diagnostics too, though no node runs to report
@@ -98,7 +111,6 @@ def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: s
         bag.write_rows(np.tile(state_channels, steps), np.repeat(times[k0:k1], N + 1), rows(states[k0:k1].ravel()))
         posed = (pose_at >= k0) & (pose_at < k1)
         bag.write_rows(np.full(int(posed.sum()), poses_channel), times[pose_at[posed]], rows(poses[posed]))
-    return bag
 
 
 def reference_run(config: RunConfig, directory: str | Path, integrator: Model = Model.SAMPLED) -> tuple[Trajectory, BagWriter, str, str]:

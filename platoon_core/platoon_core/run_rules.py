@@ -61,6 +61,9 @@ RECORDING = "recording"
 MEMORY_PER_VEHICLE_STEP = 160
 #: Disk a bag needs per vehicle-step (measured: 82 bytes for N = 20 under the worst case, zstd chunks).
 DISK_PER_VEHICLE_STEP = 100
+#: Free space below which a recorder stops a run (disk_full) rather than fill the disk: room to finish the file
+#: (four of the bag's 256 KiB chunks in flight and 1 MiB for its summary). A run must fit above it to be started.
+LOW_SPACE = 4 * 256 * 1024 + (1 << 20)
 #: A run's bag has 2N + 5 topics, and an MCAP file at most 65 535 channels; 10 000 vehicles leave a wide margin.
 MAX_RUN_VEHICLES = 10_000
 #: Steps of one run: far beyond any memory, and still an exact integer in a float64.
@@ -75,8 +78,12 @@ MAX_WINDOW = 10_000
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
-def _gib(size: float) -> str:
-    return f"{size / 2**30:.3g} GiB"
+def _size(size: float) -> str:
+    """A size in the largest binary unit it fills, as du -h and rosbag2 print them."""
+    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if size >= scale:
+            return f"{size / scale:.3g} {unit}"
+    return f"{size:.0f} B"
 
 
 def available_memory() -> int:
@@ -155,19 +162,21 @@ def memory(N: int, steps: int, extra: int = 0) -> None:
     if needed > 0.8 * available_memory():
         raise ParameterError(
             "duration",
-            f"a run of N = {N} over {steps} steps needs about {_gib(needed)} of memory, and {_gib(available_memory())}"
+            f"a run of N = {N} over {steps} steps needs about {_size(needed)} of memory, and {_size(available_memory())}"
             " is available; shorten --duration, raise --dt or lower --N",
         )
 
 
 def disk(N: int, steps: int, out: str | Path) -> None:
-    """Refuse a run whose bag cannot fit on the disk of ``out``; say the estimate."""
+    """Refuse a run whose bag cannot fit on the disk of ``out`` above the recorder's reserve; say the estimate."""
     target = Path(out)
     while not target.exists() and target != target.parent:
         target = target.parent
     usage = shutil.disk_usage(target)
     needed, free = (steps + 1) * (N + 1) * DISK_PER_VEHICLE_STEP, usage.free
-    if usage.total > 0 and needed > free:  # a pseudo file system (/proc) has no size: creating the directory fails
+    if usage.total > 0 and needed + LOW_SPACE > free:  # a pseudo file system (/proc) has no size: creating the directory fails
         raise ParameterError(
-            "duration", f"the bag of N = {N} over {steps} steps needs about {_gib(needed)}, and {target} has {_gib(free)} free"
+            "duration",
+            f"the bag of N = {N} over {steps} steps needs about {_size(needed)} and the recorder keeps {_size(LOW_SPACE)} free"
+            f" to finish it, and {target} has {_size(free)} free",
         )
