@@ -14,6 +14,10 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+from platoon_nodes.environment import exit_unless_usable  # noqa: E402
+
+exit_unless_usable("replay_bag.py")  # before rclpy loads (rcl ends the process at its import), and before the player starts ROS
+
 from platoon_nodes.replay import main  # noqa: E402
 
 if __name__ == "__main__":

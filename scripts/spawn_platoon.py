@@ -20,6 +20,9 @@ from _venv import ensure_venv, exit_with
 if __name__ == "__main__":
     launched = time.monotonic()  # the start-up time counts the launcher's own imports too
     ensure_venv()
+    from platoon_nodes.environment import exit_unless_rmw_loads
+
+    exit_unless_rmw_loads("spawn_platoon.py")  # before rclpy loads: rcl ends the process at its import
     try:
         from platoon_nodes.launch import main
     except KeyboardInterrupt:  # Ctrl-C while importing: nothing was started yet

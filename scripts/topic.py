@@ -16,6 +16,10 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+from platoon_nodes.environment import exit_unless_rmw_loads  # noqa: E402
+
+exit_unless_rmw_loads("topic.py")  # before rclpy loads: rcl ends the process at its import
+
 from platoon_nodes.graph import main  # noqa: E402
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ from platoon_core.bag import (
     Qos,
 )
 from platoon_core.contract import StreamContract
+from platoon_core.params import ParameterError
 
 DEFAULT_NAMESPACE = "/platoon"
 CLOCK_TOPIC = "/clock"
@@ -50,6 +51,22 @@ _VEHICLE_STATE = re.compile(r"/vehicle_(\d+)/state$")
 def stream_qos(depth: int) -> Qos:
     """The states and disturbances: reliable and transient_local, keep_last(``depth``)."""
     return Qos(reliability="reliable", durability="transient_local", depth=depth)
+
+
+#: The longest topic or service name rmw takes (RMW_TOPIC_MAX_NAME_LENGTH): 255, less 8 kept for what a DDS topic
+#: name adds to it ("rt/", "rq/" and "Request"). A longer name stops the node that makes it.
+MAX_NAME_LENGTH = 247
+#: The services rclpy gives a full node (``--full-nodes``) under its own name: its parameters and its type description.
+NODE_SERVICES = (
+    "describe_parameters",
+    "get_parameter_types",
+    "get_parameters",
+    "get_type_description",
+    "list_parameters",
+    "set_parameters",
+    "set_parameters_atomically",
+)
+SUPERVISOR_NODE = "supervisor"
 
 
 def vehicle_node(index: int) -> str:
@@ -104,3 +121,26 @@ def run_topics(contract: StreamContract, namespace: str = DEFAULT_NAMESPACE) -> 
             Topic(disturbance_topic(i, namespace), DISTURBANCE_TYPE, disturbances),
         ]
     return [*topics, Topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS), Topic(poses_topic(namespace), POSES_TYPE, POSES_QOS)]
+
+
+def longest_name(N: int, services: bool, namespace: str = "") -> str:
+    """The longest topic or service name a run of N vehicles makes under ``namespace``; ``services``: its nodes are full."""
+    names = [config_topic(namespace), poses_topic(namespace), state_topic(0, namespace), state_topic(N, namespace)]
+    names.append(disturbance_topic(N, namespace))  # vehicle N's names are the longest of the vehicles': the most digits
+    if services:
+        names += [f"{namespace}/{node}/{service}" for node in (SUPERVISOR_NODE, vehicle_node(N)) for service in NODE_SERVICES]
+    return max(names, key=len)
+
+
+def check_namespace_length(namespace: str, N: int, services: bool) -> str:
+    """``namespace`` if every name of the run fits rmw's MAX_NAME_LENGTH under it, else a ParameterError that gives the limit."""
+    longest = longest_name(N, services)
+    limit = MAX_NAME_LENGTH - len(longest)
+    if len(namespace) > limit:
+        nodes = "full nodes" if services else "lean nodes"
+        raise ParameterError(
+            "namespace",
+            f"must be at most {limit} characters for N = {N} with {nodes}: the run's longest name is the namespace followed by "
+            f"{longest} ({len(longest)} characters), and rmw takes names of at most {MAX_NAME_LENGTH}; got {len(namespace)} characters",
+        )
+    return namespace

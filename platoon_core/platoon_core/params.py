@@ -13,6 +13,8 @@ import numpy as np
 import numpy.typing as npt
 import yaml
 
+from platoon_core.yamltext import DuplicateKeyError, load_yaml
+
 FloatArray = npt.NDArray[np.floating[Any]]
 
 #: Per-vehicle parameters and their meaning, for messages and ``--help``.
@@ -127,11 +129,13 @@ class PlatoonParams:
     def from_yaml(cls, path: str | Path, **overrides: Any) -> PlatoonParams:
         """Read a YAML file of parameters (keys N, hp, hd, r, a, m, spacing)."""
         try:
-            data = yaml.safe_load(Path(path).read_text())
+            data = load_yaml(Path(path).read_text())
         except OSError as error:
             raise ParameterError("params", f"cannot read {path}: {error.strerror}") from error
         except UnicodeDecodeError as error:
             raise ParameterError("params", f"{path} is not UTF-8 text (byte {error.start}): a YAML file is expected") from error
+        except DuplicateKeyError as error:
+            raise ParameterError("params", f"{path}: {error}") from error
         except yaml.YAMLError as error:
             raise ParameterError("params", f"{path} is not valid YAML: {error}") from error
         if not isinstance(data, Mapping):

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import enum
 import math
+import os
 import re
 import shutil
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -76,6 +78,10 @@ MAX_DT = 10.0
 MAX_WINDOW = 10_000
 #: A run ID: what every message of the run carries (``--run-id``; by default 12 hex digits of a UUID).
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+#: The largest ROS domain ID: the RTPS port mapping puts domain d on UDP ports from 7400 + 250 d on, past 65535 above 232.
+MAX_DOMAIN_ID = 232
+#: How ROS_DOMAIN_ID is written: decimal digits without a leading zero (rcl reads ``010`` as octal 8 and ``0x10`` as 16).
+_DOMAIN_ID_TEXT = re.compile(r"0|[1-9][0-9]*")
 
 
 def _size(size: float) -> str:
@@ -115,6 +121,27 @@ def integer(name: str, value: Any, low: int, high: float) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ParameterError(name, f"must be an integer in {low}..{high:.0f}, got {value!r}")
     return int(value)
+
+
+def domain_id(value: Any, name: str = "domain-id") -> int:
+    """A ROS domain ID, 0..MAX_DOMAIN_ID (``--domain-id``; ``name`` says where it came from)."""
+    return integer(name, value, 0, MAX_DOMAIN_ID)
+
+
+def domain_id_from_environment(environ: Mapping[str, str] | None = None) -> int:
+    """The domain ``environ`` (default: this process's environment) gives ROS, by the rule of :func:`domain_id`.
+
+    Unset or empty is domain 0, as rcl has it. Anything else must be a decimal domain ID: rcl itself would stop
+    the node with an error for text and above 232, and take -1 for its "default" (domain 0) without a word.
+    """
+    text = (os.environ if environ is None else environ).get("ROS_DOMAIN_ID", "")
+    if text == "":
+        return 0
+    if not _DOMAIN_ID_TEXT.fullmatch(text) or int(text) > MAX_DOMAIN_ID:
+        raise ParameterError(
+            "ROS_DOMAIN_ID", f"must be an integer in 0..{MAX_DOMAIN_ID} in decimal digits without a leading zero (or unset), got {text!r}"
+        )
+    return domain_id(int(text), "ROS_DOMAIN_ID")  # the flag's rule, which the text now passes
 
 
 def mode(value: Any) -> Mode:

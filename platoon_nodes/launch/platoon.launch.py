@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from platoon_core.yamltext import load_yaml
 from platoon_nodes.launch import launch_plan
 
 
@@ -23,7 +23,7 @@ def nodes(context: LaunchContext) -> list[Node]:
     params_file = Path(LaunchConfiguration("params_file").perform(context)).expanduser()
     namespace = LaunchConfiguration("namespace").perform(context)
     processes = int(LaunchConfiguration("processes").perform(context))
-    sections = yaml.safe_load(params_file.read_text())
+    sections = load_yaml(params_file.read_text())  # a key given twice is refused, as by the other tools
     num_vehicles = int(sections[f"{namespace}/supervisor"]["ros__parameters"]["num_vehicles"])
     plan = launch_plan(namespace, list(range(1, num_vehicles + 1)), min(processes, num_vehicles))
     return [

@@ -22,6 +22,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from platoon_core.params import ParameterError
+from platoon_nodes.environment import discovery_range
 
 #: Participants a LOCALHOST discovery reaches (measured: 32), with margin for the supervisor.
 LOCALHOST_PARTICIPANTS = 31
@@ -54,8 +55,8 @@ HELP = (
 
 
 def localhost_only(env: Mapping[str, str]) -> bool:
-    """The environment's discovery is LOCALHOST's, with its reach of about 32 participants."""
-    return env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST" and not env.get("ROS_DISCOVERY_SERVER")
+    """The environment's discovery is LOCALHOST's (rcl's reading: unset or empty is LOCALHOST), with its reach of about 32 participants."""
+    return discovery_range(env) == "LOCALHOST" and not env.get("ROS_DISCOVERY_SERVER")
 
 
 def choose(requested: Discovery, processes: int, env: Mapping[str, str], whole_run: bool) -> Discovery:

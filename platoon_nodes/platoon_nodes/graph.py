@@ -4,7 +4,7 @@
     topic echo TOPIC [--field F] [--csv] [--once] [--filter EXPR] [--no-arr] [-l N | -f]
     topic hz TOPIC [TOPIC ...] [-w N] [--filter EXPR]
     topic info TOPIC [-v]        type, publishers and subscriptions (with QoS when -v)
-    topic nodes                  node names
+    topic nodes [-a] [-c]        node names (each node's, shared names too)
 
 For machines without ros2cli (it is not on PyPI); on a real ROS 2 install,
 `ros2 topic ...` and `ros2 node ...` show the same graph.
@@ -16,18 +16,18 @@ import argparse
 import statistics
 import sys
 import time
-from collections import deque
+from collections import Counter, deque
+from collections.abc import Iterable
 from typing import Any
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from platoon_core.cli.argtypes import positive
 from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
-from platoon_nodes.process import Stop
+from platoon_nodes.process import Stop, init_ros
 from platoon_nodes.replay import message_class
 
 #: A leading underscore hides the tool's own node from `ros2 node list`, as ros2cli's are.
@@ -72,10 +72,35 @@ def command_list(node: Node, executor: SingleThreadedExecutor, args: argparse.Na
         print(f"{name} [{', '.join(types)}]" if args.show_types else name)
 
 
+def node_list(names_and_namespaces: Iterable[tuple[str, str]], include_hidden: bool = False) -> list[str]:
+    """ros2 node list's lines: every node's full name, sorted, a name shared by several nodes once for each of them.
+
+    A node whose name starts with an underscore is hidden unless ``include_hidden`` (``-a``), as in ros2cli.
+    """
+    return sorted(
+        f"{namespace}{'' if namespace.endswith('/') else '/'}{name}"
+        for name, namespace in names_and_namespaces
+        if include_hidden or (name and not name.startswith("_"))
+    )
+
+
+def shared_names(names: list[str]) -> dict[str, int]:
+    """The names of ``names`` that several nodes have, with how many: ros2 node list warns of them."""
+    return {name: count for name, count in Counter(names).items() if count > 1}
+
+
 def command_nodes(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
+    """ros2 node list: every node (two of one name are two lines, with a warning on stderr); ``-c`` only their number."""
     spin_for(executor, args.spin_time)
-    names = {f"{ns.rstrip('/')}/{name}" for name, ns in node.get_node_names_and_namespaces() if not name.startswith("_")}
-    print("\n".join(sorted(names)))
+    names = node_list(node.get_node_names_and_namespaces(), args.all)
+    if args.count_nodes:
+        print(len(names))
+        return
+    if shared := shared_names(names):
+        listed = ", ".join(f"{name} ({count} nodes)" for name, count in shared.items())
+        print(f"WARNING: nodes of the graph share a name, which can have unintended side effects: {listed}", file=sys.stderr)
+    if names:
+        print("\n".join(names))
 
 
 def command_info(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
@@ -213,6 +238,8 @@ def build_parser() -> argparse.ArgumentParser:
     listing = commands.add_parser("list", help="topics on the graph")
     listing.add_argument("-t", "--show-types", action="store_true")
     nodes = commands.add_parser("nodes", help="nodes on the graph")
+    nodes.add_argument("-a", "--all", action="store_true", help="display all nodes, hidden ones (a leading underscore) too")
+    nodes.add_argument("-c", "--count-nodes", "--count", action="store_true", help="only display the number of nodes discovered")
     info = commands.add_parser("info", help="a topic's type and endpoints")
     for sub in (listing, nodes, info):
         sub.add_argument("--spin-time", type=positive(float), default=1.5, help="seconds to let discovery run (default 1.5)")
@@ -250,7 +277,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    init_ros("topic.py")
     stop = Stop()
     node = rclpy.create_node(TOOL_NODE, enable_rosout=False, start_parameter_services=False)
     executor = SingleThreadedExecutor()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import ctypes
 import importlib
 import json
 import math
@@ -15,15 +14,16 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any, NamedTuple, cast
 
 import yaml
 
-from platoon_core import foxglove_layout
+from platoon_core import foxglove_layout, graph_contract, run_rules
 from platoon_core.bag import load_yaml
 from platoon_core.bagfile import BagError
+from platoon_core.children import die_with_parent
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.contract import DEFAULT_WINDOW
 from platoon_core.params import ParameterError
@@ -32,7 +32,7 @@ from platoon_core.run import RunConfig
 from platoon_core.run_rules import RECORDING, Mode, Status
 from platoon_core.salvage import salvage
 from platoon_core.vehicle_stepper import vehicle_parameters
-from platoon_nodes import discovery, foxglove_bridge, middleware, topics
+from platoon_nodes import discovery, environment, foxglove_bridge, middleware, topics
 from platoon_nodes.discovery import Discovery, DiscoveryServer
 from platoon_nodes.forked import ForkedProcess
 from platoon_nodes.lean import FULL_NODES
@@ -125,8 +125,8 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
     whole_run = not args.no_supervisor and args.vehicles is None
     found_by = discovery.choose(args.discovery, processes, os.environ, whole_run)
     check_thread_priority(args.thread_priority)
-    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-        raise ParameterError("domain-id", f"must be in 0..232, got {args.domain_id}")
+    if args.domain_id is not None:
+        run_rules.domain_id(args.domain_id)
     if args.startup_timeout is None:  # the default depends on the layout: filled in here, for every later use of args
         args.startup_timeout = discovery.startup_timeout(found_by, processes)
     for name in ("liveness_timeout", "startup_timeout"):
@@ -136,7 +136,13 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
         raise ParameterError("foxglove", problem)
     if not NAMESPACE.fullmatch(args.namespace):
         raise ParameterError("namespace", f"must be an absolute ROS namespace such as /platoon, got {args.namespace!r}")
+    graph_contract.check_namespace_length(args.namespace, N, services=args.full_nodes)
     return Layout(indices, processes, found_by)
+
+
+def with_domain(environ: Mapping[str, str], domain_id: int | None) -> dict[str, str]:
+    """The environment of the run's processes: ``environ``, with ``--domain-id`` (checked) for its ROS_DOMAIN_ID if given."""
+    return {**environ, "ROS_DOMAIN_ID": str(domain_id)} if domain_id is not None else dict(environ)
 
 
 def node_parameters(config: RunConfig, bag: Path, namespace: str) -> dict[str, Any]:
@@ -283,15 +289,6 @@ def start_node(executable: str, arguments: list[str], env: dict[str, str], fork:
     return ForkedProcess(main, [executable, *arguments], env, die_with_parent, name)
 
 
-def die_with_parent() -> None:
-    """In a child, before exec: get SIGTERM when the launcher dies, even by SIGKILL (Linux prctl)."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
-
-
-PR_SET_PDEATHSIG = 1
-
-
 def bag_status(bag: Path) -> str | None:
     try:
         return str(load_yaml((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["custom_data"]["status"])
@@ -361,10 +358,14 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         config = run_config(args)
         indices, processes, found_by = check_layout(args, config.params.N)
     except ParameterError as error:
-        parser.error(f"argument --{error.name}: {error.reason}")
+        parser.error(environment.describe(error) if error.name in environment.VARIABLES else f"argument --{error.name}: {error.reason}")
     bag = Path(args.out) / config.name
     if args.write_params is not None:
         return write_params(parser, args, config, bag)
+    try:
+        ros_env = environment.ros_environment(with_domain(os.environ, args.domain_id))
+    except ParameterError as error:
+        parser.error(environment.describe(error))
     if not args.no_supervisor:
         try:
             claim_run_directory(args.out, config.name)
@@ -373,10 +374,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
 
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     lease = (discovery.SERVER_LEASE, Path(workdir.name) / "fastdds_profiles.xml") if found_by == Discovery.SERVER else None
-    env = middleware.environment(os.environ, lease)
+    env = middleware.environment(ros_env, lease)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    if args.domain_id is not None:
-        env["ROS_DOMAIN_ID"] = str(args.domain_id)
     env["PYTHONUNBUFFERED"] = "1"
     if args.full_nodes:
         env[FULL_NODES] = "1"

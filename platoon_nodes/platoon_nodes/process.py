@@ -5,6 +5,7 @@ from __future__ import annotations
 import gc
 import os
 import signal
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from typing import Protocol
@@ -12,10 +13,29 @@ from typing import Protocol
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.timer import Timer
 
 from platoon_core.params import ParameterError
+from platoon_core.run_rules import domain_id_from_environment
+from platoon_nodes import environment
+
+
+def init_ros(program: str, args: list[str] | None = None) -> None:
+    """rclpy.init for a process of the platoon, its environment checked and completed first (:mod:`.environment`).
+
+    Every node and tool starts ROS here. A variable that would make rclpy.init or a node raise (or quietly run
+    otherwise than asked) ends the process with exit 2 and the variable named; a missing log directory is
+    supplied. Signals stay the process's own (:class:`Stop`), not rclpy's.
+    """
+    try:
+        completed = environment.ros_environment(os.environ)
+    except ParameterError as error:
+        print(f"{program}: error: {environment.describe(error)}", file=sys.stderr)
+        raise SystemExit(2) from None
+    os.environ.update(completed)
+    rclpy.init(args=args, domain_id=domain_id_from_environment(), signal_handler_options=SignalHandlerOptions.NO)
 
 
 def parse_indices(text: str) -> list[int]:

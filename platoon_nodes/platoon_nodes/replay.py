@@ -36,6 +36,7 @@ from rosgraph_msgs.msg import Clock
 from platoon_core.bagfile import BagError
 from platoon_core.cli.argtypes import positive, regex
 from platoon_core.playback import Playlist, ReadAhead, Recorded, Schedule, Selection, parse_remaps, playlist
+from platoon_core.yamltext import DuplicateKeyError, load_yaml
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node
@@ -190,12 +191,20 @@ class Player:
             time.sleep(0.05)
 
     def play(self, stop: Stop) -> None:
-        """Every pass (one, or until stopped with --loop), each after --delay."""
+        """Every pass (one, or until stopped with --loop), each after --delay.
+
+        A pass that published nothing ends the loop: the window holds no message of the chosen topics, so every
+        pass after it would end at once, and the loop would spin on the CPU playing nothing.
+        """
         while not (stop or self.stopped.is_set()):
             time.sleep(self.args.delay)
             with self.lock:
                 self.schedule.jump(self.plan.first, time.monotonic())
+            before = self.published
             if not self.play_once(stop) or not self.args.loop:
+                return
+            if self.published == before:
+                print(f"replay_bag.py: warning: {self.plan.path} has no message of the chosen topics to play; not looping", file=sys.stderr)
                 return
             with self.lock:
                 self.reader = self.reader.restart(self.plan.first)
@@ -312,7 +321,9 @@ def qos_overrides(path: str | None) -> dict[str, dict[str, Any]]:
     if path is None:
         return {}
     try:
-        overrides = yaml.safe_load(Path(path).read_text())
+        overrides = load_yaml(Path(path).read_text())
+    except DuplicateKeyError as error:
+        raise ValueError(f"--qos-profile-overrides-path: {path}: {error}") from error
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
         raise ValueError(f"--qos-profile-overrides-path: cannot read {path}: {error}") from error
     if not isinstance(overrides, dict) or not all(isinstance(t, str) and isinstance(p, dict) for t, p in overrides.items()):

@@ -19,7 +19,6 @@ from typing import Any
 
 import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
-from rclpy.signals import SignalHandlerOptions
 
 from platoon_core.cdr import FRAME_ID
 from platoon_core.contract import POSES_RATE_HZ
@@ -31,7 +30,7 @@ from platoon_core.run_rules import Mode, Status
 from platoon_msgs.msg import PlatoonConfig
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import MATCH_POLL, Stop, poll_until, spin_until_shutdown
+from platoon_nodes.process import MATCH_POLL, Stop, init_ros, poll_until, spin_until_shutdown
 from platoon_nodes.recorder import Recorder
 from platoon_nodes.rejections import Rejections
 from platoon_nodes.rivals import Rivals
@@ -244,7 +243,7 @@ class Supervisor:
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv if argv is None else argv
-    rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
+    init_ros("supervisor", args_in)
     stop = Stop()  # from here on, Ctrl-C ends the run through close(): the bag always gets its config and status
     supervisor: Supervisor | None = None
     try:

@@ -22,7 +22,6 @@ import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from platoon_core.params import ParameterError
 from platoon_core.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
@@ -30,7 +29,15 @@ from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.control_loop import ControlLoop
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, Stop, check_thread_priority, parse_indices, poll_until, spin_until_shutdown
+from platoon_nodes.process import (
+    DEFAULT_THREAD_PRIORITY,
+    Stop,
+    check_thread_priority,
+    init_ros,
+    parse_indices,
+    poll_until,
+    spin_until_shutdown,
+)
 from platoon_nodes.rejections import Rejections
 
 #: How long a process whose vehicles are all finished waits for the supervisor to end the run [s].
@@ -204,7 +211,7 @@ def run_periods(vehicles: list[VehicleNode]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args_in = sys.argv if argv is None else argv
-    rclpy.init(args=args_in, signal_handler_options=SignalHandlerOptions.NO)
+    init_ros("vehicle", args_in)
     stop = Stop()
     try:
         parser = argparse.ArgumentParser(prog="vehicle", description="Run one or several platoon vehicle nodes.")

@@ -1,4 +1,5 @@
-"""The graph contract: every topic of a run once, its vehicle found from its name, its QoS as rosbag2 records it."""
+"""The graph contract: every topic of a run once, its vehicle found from its name, its QoS as rosbag2 records it,
+and a namespace short enough for every name of the run."""
 
 from __future__ import annotations
 
@@ -10,7 +11,18 @@ from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
 from platoon_core.bag import Qos
 from platoon_core.contract import StreamContract
-from platoon_core.graph_contract import run_topics, state_topic, vehicle_of_topic
+from platoon_core.graph_contract import (
+    MAX_NAME_LENGTH,
+    NODE_SERVICES,
+    SUPERVISOR_NODE,
+    check_namespace_length,
+    longest_name,
+    run_topics,
+    state_topic,
+    vehicle_node,
+    vehicle_of_topic,
+)
+from platoon_core.params import ParameterError
 from tests.fuzzing import budget
 
 
@@ -51,3 +63,26 @@ def test_a_qos_survives_rosbag2_s_profile_form_and_rosbags_reading_it(reliabilit
     assert Qos.from_profile(profile) == qos
     # rosbags parses what rosbag2 wrote and writes it back the same
     assert dump_qos_v9(parse_qos([profile])) == [profile]
+
+
+@pytest.mark.parametrize("services", [False, True])
+@pytest.mark.parametrize("N", [1, 9, 10, 99, 100, 1000])
+def test_the_longest_name_of_a_run_is_the_longest_of_its_topics_and_its_full_nodes_services(N: int, services: bool) -> None:
+    namespace = "/ns"
+    names = [topic.name for topic in run_topics(StreamContract(N), namespace) if topic.name.startswith(namespace + "/")]
+    if services:
+        nodes = [SUPERVISOR_NODE, *(vehicle_node(i) for i in range(1, N + 1))]
+        names += [f"{namespace}/{node}/{service}" for node in nodes for service in NODE_SERVICES]
+    assert len(longest_name(N, services, namespace)) == max(map(len, names))
+
+
+@pytest.mark.parametrize(
+    ("N", "services", "limit"), [(2, False, 225), (10, False, 224), (1000, False, 222), (2, True, 210), (1000, True, 208)]
+)
+def test_a_namespace_is_refused_one_character_beyond_what_rmw_takes_for_the_run_s_longest_name(N: int, services: bool, limit: int) -> None:
+    at_limit = "/" + "a" * (limit - 1)
+    assert check_namespace_length(at_limit, N, services) == at_limit
+    assert len(at_limit + longest_name(N, services)) == MAX_NAME_LENGTH
+    with pytest.raises(ParameterError, match=f"at most {limit} characters") as refused:
+        check_namespace_length(at_limit + "a", N, services)
+    assert refused.value.name == "namespace" and str(MAX_NAME_LENGTH) in refused.value.reason

@@ -1,4 +1,5 @@
-"""The disk a run is started on: its bag must fit above the recorder's reserve, or the run is refused up front."""
+"""The run rules: the disk a run is started on (its bag must fit above the recorder's reserve, or the run is refused up
+front), and the ROS domain a run takes from ``--domain-id`` or the environment."""
 
 from __future__ import annotations
 
@@ -8,11 +9,14 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import example, given
+from hypothesis import strategies as st
 
 from platoon_core import run_rules
 from platoon_core.params import ParameterError
 from platoon_core.record import reference_run
 from platoon_core.run_rules import DISK_PER_VEHICLE_STEP, LOW_SPACE
+from tests.fuzzing import budget
 from tests.protocol_platoon import config_of
 
 
@@ -56,3 +60,38 @@ def test_the_largest_run_accepted_leaves_the_reserve_free_when_its_bag_is_writte
     assert config.num_steps == steps
     reference_run(config, small_disk / "run")
     assert shutil.disk_usage(small_disk).free >= LOW_SPACE
+
+
+@pytest.mark.parametrize(("text", "domain"), [("", 0), ("0", 0), ("7", 7), ("101", 101), ("232", 232)])
+def test_the_environment_s_domain_id_is_rcl_s_reading_of_it(text: str, domain: int) -> None:
+    assert run_rules.domain_id_from_environment({"ROS_DOMAIN_ID": text}) == domain
+    assert run_rules.domain_id_from_environment({}) == 0, "unset is domain 0"
+
+
+@budget(300)
+@given(text=st.text(max_size=6))
+@example(text="300")
+@example(text="233")
+@example(text="abc")
+@example(text="-1")  # rcl would read it as its "default domain" and run on 0
+@example(text="010")  # rcl would read it as octal 8
+@example(text="0x10")
+@example(text=" 5")
+@example(text="\u0663")  # a digit, but not a decimal one rcl reads
+def test_an_environment_domain_id_is_a_decimal_domain_id_or_refused_naming_the_variable_and_the_range(text: str) -> None:
+    try:
+        domain = run_rules.domain_id_from_environment({"ROS_DOMAIN_ID": text})
+    except ParameterError as error:
+        assert error.name == "ROS_DOMAIN_ID" and f"0..{run_rules.MAX_DOMAIN_ID}" in error.reason and repr(text) in error.reason
+        return
+    assert text == "" or (text == str(domain) and 0 <= domain <= run_rules.MAX_DOMAIN_ID)
+
+
+def test_the_environment_and_the_flag_have_one_range() -> None:
+    assert run_rules.domain_id(232) == 232
+    for bad in (233, -1):
+        with pytest.raises(ParameterError, match=r"0\.\.232") as flag:
+            run_rules.domain_id(bad)
+        assert flag.value.name == "domain-id"
+        with pytest.raises(ParameterError, match=r"0\.\.232"):
+            run_rules.domain_id_from_environment({"ROS_DOMAIN_ID": str(bad)})

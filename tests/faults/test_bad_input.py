@@ -15,6 +15,7 @@ PARAMS_FILES = {
     "negative-gain": "N: 3\na: [1, -1, 1]\n",
     "not-a-mapping": "- 1\n- 2\n",
     "not-yaml": "N: [3\n",
+    "duplicate-key": "N: 3\nhp: 0.5\nhp: 0.1\n",
 }
 #: Files that are no text at all: the YAML parser would raise UnicodeDecodeError.
 BINARY_PARAMS_FILES = {"binary": b"\x00\xff\xfe\x00 binary", "latin-1": b"N: 5\nhp: \xe9\n"}
@@ -55,6 +56,8 @@ def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> N
         (["--disturbance", "pulse:colour=3"], "--disturbance"),
         (["--leader", "bag:"], "--leader"),
         (["--name", "a/b"], "--name"),
+        (["--namespace", "/" + "a" * 225], "--namespace"),  # 226 characters: /vehicle_5/disturbance passes rmw's 247
+        (["--namespace", "/" + "a" * 210, "--full-nodes"], "--namespace"),  # and its parameter services 210 characters
     ],
 )
 def test_spawn_platoon_names_the_bad_argument(tmp_path: Path, flags: list[str], name: str) -> None:

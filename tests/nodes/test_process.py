@@ -1,4 +1,5 @@
-"""Node processes end: a teardown that hangs (a Fast DDS deadlock seen at the end of runs) is cut short."""
+"""Node processes start and end: ROS starts only in an environment that lets it, and a teardown that hangs (a Fast DDS
+deadlock seen at the end of runs) is cut short."""
 
 from __future__ import annotations
 
@@ -7,15 +8,18 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
+import rclpy
 from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.params import ParameterError
 from platoon_core.run_rules import Status
+from platoon_nodes import environment
 from platoon_nodes.launch import run_outcome
-from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority, fifo_scheduling_refused
+from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority, fifo_scheduling_refused, init_ros
 from tests.helpers import FIFO_PERMITTED, without_realtime_permission
 
 # A C call that never returns and holds the GIL, as the hung destroy_node() did: a Python watchdog thread
@@ -151,3 +155,26 @@ def test_the_launcher_takes_the_runs_outcome_from_a_closed_bag(
     code: int, status: str | None, interrupted: bool, outcome: tuple[int, bool]
 ) -> None:
     assert run_outcome(code, status, interrupted) == outcome
+
+
+def test_ros_starts_only_in_an_environment_that_lets_it_and_names_the_variable_otherwise(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setenv("ROS_DOMAIN_ID", "abc")
+    with pytest.raises(SystemExit) as stopped:
+        init_ros("vehicle")
+    assert stopped.value.code == 2 and not rclpy.ok()
+    assert "vehicle: error: environment variable ROS_DOMAIN_ID: " in capsys.readouterr().err
+
+
+def test_ros_starts_without_home_with_its_logs_in_a_directory_it_can_write(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("HOME", raising=False)
+    monkeypatch.delenv("ROS_LOG_DIR", raising=False)
+    monkeypatch.delenv("ROS_HOME", raising=False)
+    monkeypatch.setattr(environment, "_account_home", lambda: str(tmp_path))
+    init_ros("topic.py")
+    try:
+        assert rclpy.ok() and os.environ["ROS_LOG_DIR"] == str(tmp_path / ".ros" / "log")
+        assert list((tmp_path / ".ros" / "log").glob("*.log")), "rcl's log file is there"
+    finally:
+        rclpy.shutdown()

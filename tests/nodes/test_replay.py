@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import pickle
 import subprocess
@@ -12,7 +14,9 @@ from pathlib import Path
 
 import pytest
 
+from platoon_core.bag import BagWriter, Qos
 from platoon_core.playback import Selection, load
+from platoon_nodes import replay
 from tests.helpers import ROOT, run_script
 
 
@@ -202,3 +206,41 @@ def test_the_stop_service_ends_the_replay(realtime_bag: Path) -> None:
             replay.kill()
             replay.wait()
     assert replay.returncode == 0 and "replayed 1 messages" in out
+
+
+STRING = b"\x00\x01\x00\x00\x03\x00\x00\x00hi\x00"  # a serialized std_msgs/msg/String
+
+
+@pytest.fixture(scope="module")
+def nothing_to_play(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A bag with a topic and no message, and one whose topic /quiet holds none (/chatter holds one)."""
+    root = tmp_path_factory.mktemp("nothing")
+    empty = BagWriter(root / "empty")
+    empty.add_topic("/chatter", "std_msgs/msg/String", Qos())
+    empty.close()
+    quiet = BagWriter(root / "quiet")
+    for topic in ("/chatter", "/quiet"):
+        quiet.add_topic(topic, "std_msgs/msg/String", Qos())
+    quiet.write("/chatter", 1_000_000_000, STRING)
+    quiet.close()
+    return root
+
+
+@pytest.mark.parametrize(("bag", "flags"), [("empty", []), ("quiet", ["--topics", "/quiet"])])
+def test_a_loop_with_nothing_to_play_plays_nothing_and_ends(nothing_to_play: Path, bag: str, flags: list[str]) -> None:
+    """Every pass would end at once: the loop ends after the first, instead of spinning on the CPU."""
+    result = run_script("replay_bag.py", str(nothing_to_play / bag), "--loop", "--quiet", *flags, timeout=30)
+    assert result.returncode == 0 and "replayed 0 messages" in result.stdout, result.stdout + result.stderr
+    assert "has no message of the chosen topics to play; not looping" in result.stderr
+
+
+def test_a_qos_override_file_that_gives_a_topic_twice_is_refused(nothing_to_play: Path, tmp_path: Path) -> None:
+    overrides = tmp_path / "qos.yaml"
+    overrides.write_text("/chatter:\n  depth: 5\n/quiet:\n  depth: 1\n/chatter:\n  reliability: best_effort\n")
+    with pytest.raises(ValueError) as refused:
+        replay.qos_overrides(str(overrides))
+    assert str(refused.value) == f"--qos-profile-overrides-path: {overrides}: the key '/chatter' is given twice, at line 1 and at line 5"
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert replay.main([str(nothing_to_play / "quiet"), "--qos-profile-overrides-path", str(overrides)]) == 2
+    assert "the key '/chatter' is given twice" in err.getvalue()

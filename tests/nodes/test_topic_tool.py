@@ -5,12 +5,13 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import pytest
 import yaml
 
 from platoon_core.bag import STATE_TYPE, type_description_hash
+from platoon_nodes.graph import build_parser, command_nodes, node_list, shared_names
 from tests.helpers import live_platoon, run_script
 
 if TYPE_CHECKING:
@@ -44,6 +45,36 @@ def test_list_shows_the_platoon_topics_with_their_types(running_platoon: None) -
 def test_nodes_are_named_after_what_they_are(running_platoon: None) -> None:
     result = run_script("topic.py", "nodes", "--spin-time", "8")
     assert result.stdout.split() == ["/platoon/supervisor", "/platoon/vehicle_1", "/platoon/vehicle_2", "/platoon/vehicle_3"]
+
+
+NODES_OF_A_GRAPH = [("player", "/bags"), ("player", "/bags"), ("_hidden", "/"), ("supervisor", "/platoon"), ("top", "/")]
+
+
+def test_node_list_shows_every_node_as_ros2_node_list_does_two_of_one_name_too() -> None:
+    assert node_list(NODES_OF_A_GRAPH) == ["/bags/player", "/bags/player", "/platoon/supervisor", "/top"]
+    assert node_list(NODES_OF_A_GRAPH, include_hidden=True) == ["/_hidden", "/bags/player", "/bags/player", "/platoon/supervisor", "/top"]
+    assert shared_names(node_list(NODES_OF_A_GRAPH)) == {"/bags/player": 2}
+
+
+class _Graph:
+    """What command_nodes asks of the tool's node and executor: the graph's names, and a spin that finds nothing new."""
+
+    def get_node_names_and_namespaces(self) -> list[tuple[str, str]]:
+        return NODES_OF_A_GRAPH
+
+    def spin_once(self, timeout_sec: float) -> None:
+        pass
+
+
+@pytest.mark.parametrize("flags", [[], ["-a"], ["-c"], ["-c", "-a"]])
+def test_nodes_prints_each_node_warns_of_a_shared_name_and_counts_them_all(capsys: pytest.CaptureFixture[str], flags: list[str]) -> None:
+    args = build_parser().parse_args(["nodes", "--spin-time", "0.01", *flags])
+    graph: Any = _Graph()
+    command_nodes(graph, graph, args)
+    out, err = capsys.readouterr()
+    names = node_list(NODES_OF_A_GRAPH, include_hidden="-a" in flags)
+    assert out == (f"{len(names)}\n" if "-c" in flags else "\n".join(names) + "\n")
+    assert ("/bags/player (2 nodes)" in err and err.startswith("WARNING: ")) == ("-c" not in flags)
 
 
 def test_echo_prints_a_field_of_each_message(running_platoon: None) -> None:

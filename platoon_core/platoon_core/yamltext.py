@@ -1,0 +1,51 @@
+"""The one YAML loader of every file the tools read: metadata.yaml, params files, QoS override files.
+
+Safe types only, and a mapping that gives a key twice is refused (PyYAML keeps the last value silently, so a
+params file saying ``hp`` twice would run with whichever came last).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import yaml
+
+#: libyaml's parser where PyYAML has it: the metadata of a 100-vehicle bag took 2 s to read with the pure Python one.
+_LOADER: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+class DuplicateKeyError(yaml.constructor.ConstructorError):
+    """A mapping of YAML text that gives one key twice: which value was meant is not known."""
+
+    def __init__(self, key: object, node: yaml.Node, first: yaml.Node) -> None:
+        super().__init__(None, None, f"found duplicate key {key!r}", node.start_mark)
+        self.key = key
+        self.line = node.start_mark.line + 1
+        self.first_line = first.start_mark.line + 1
+
+    def __str__(self) -> str:
+        return f"the key {self.key!r} is given twice, at line {self.first_line} and at line {self.line}"
+
+
+class _UniqueKeyLoader(_LOADER):  # type: ignore[misc,valid-type]
+    """The safe loader, refusing a mapping with a duplicate key (PyYAML keeps the last one silently)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, yaml.Node] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":  # `<<: *base`: merged keys may be overridden
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.setdefault(key, key_node)
+            except TypeError:  # an unhashable key: the constructor below refuses it
+                continue
+            if first is not key_node:
+                raise DuplicateKeyError(key, key_node, first)
+        return super().construct_mapping(node, deep)
+
+
+def load_yaml(text: str) -> Any:
+    """The data of YAML text (safe types only), a duplicate key refused (DuplicateKeyError, a YAMLError): the
+    one loader of every YAML file the tools read (metadata.yaml, params files, QoS override files)."""
+    return yaml.load(text, Loader=_UniqueKeyLoader)
