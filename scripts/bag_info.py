@@ -4,7 +4,8 @@
     python scripts/bag_info.py runs/RUN [--json]
 
 Counts come from reading the MCAP file itself, so a bag whose writer died
-(metadata still "recording", no MCAP summary) is described as far as it can be read.
+(metadata still "recording", no MCAP summary) is described as far as it can be read, and
+so is a bag still being recorded (its directory held by the recording process), which it says.
 """
 
 from __future__ import annotations
@@ -64,11 +65,20 @@ def describe(directory: Path) -> dict[str, Any]:
         "message_count": sum(counts.values()),
         "topics": [{"name": t, "type": contents.types[t], "count": n, "qos": qos.get(t, "")} for t, n in sorted(counts.items())],
         "status": custom.get("status", "unknown"),
+        "being_recorded": contents.recording,
         "message": custom.get("message", ""),
         "truncated": contents.truncated,
         "partial": contents.damage(),
         "config": config,
     }
+
+
+#: What a bag that says "recording" is, by whether a process still holds its directory (None: the file system cannot tell).
+RECORDER_STATES = {
+    True: "still being recorded: a process holds the run directory",
+    False: "the recorder stopped without closing the bag: it was killed or crashed",
+    None: "not closed: still being recorded, or its recorder was killed or crashed (this file system keeps no locks to tell)",
+}
 
 
 def _plain(value: Any) -> Any:
@@ -113,7 +123,7 @@ def render(info: dict[str, Any]) -> str:
         f"Run ended:         {info['status']}: {info['message']}",
     ]
     if info["status"] == "recording":
-        lines.append("                   (the recorder stopped without closing the bag: it was killed or crashed)")
+        lines.append(f"                   ({RECORDER_STATES[info['being_recorded']]})")
     if info["partial"]:
         lines.append(f"Partial:           {info['partial']}; what follows is what it holds")
     c = info["config"]
@@ -126,8 +136,10 @@ def render(info: dict[str, Any]) -> str:
             f"                   leader {c['leader']}, disturbance {c['disturbance']}, seed {c['seed']}, run ID {c['run_id']}",
             f"                   {c['software_version']}",
         ]
+    elif info["being_recorded"]:
+        lines.append(f"Platoon:           no {CONFIG_TYPE} message written yet (the recorder writes whole chunks)")
     else:
-        lines.append("Platoon:           no platoon_msgs/msg/PlatoonConfig message: not a platoon run")
+        lines.append(f"Platoon:           no {CONFIG_TYPE} message: not a platoon run")
     return "\n".join(lines)
 
 

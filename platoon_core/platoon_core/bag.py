@@ -26,23 +26,18 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from platoon_core.mcapwrite import McapWriter
+from platoon_core.paths import DirectoryHold
 from platoon_core.run_rules import LOW_SPACE
+from platoon_core.yamltext import load_yaml as load_yaml  # metadata.yaml is read with the tools' one YAML loader
 
 #: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
 #: Python emitter took a tenth of its time with 100 topics.
 _DUMPER: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-#: and its parser: the metadata of a 100-vehicle bag took 2 s to read with the pure Python one.
-_LOADER: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def dump_yaml(data: Any) -> str:
     """YAML text of ``data`` (block style, keys in the given order), as metadata.yaml is written."""
     return yaml.dump(data, Dumper=_DUMPER, sort_keys=False)
-
-
-def load_yaml(text: str) -> Any:
-    """The data of YAML text (safe types only), as metadata.yaml is read."""
-    return yaml.load(text, Loader=_LOADER)
 
 
 STORE = Stores.ROS2_KILTED
@@ -145,9 +140,14 @@ class BagWriter:
         if self.directory.exists() and any(self.directory.iterdir()):
             raise FileExistsError(f"bag directory {self.directory} exists and is not empty")
         self.directory.mkdir(parents=True, exist_ok=True)
+        self._hold = DirectoryHold(self.directory)  # held until closed: nothing removes a bag being written
         self.file_name = file_name or f"{self.directory.name}_0.mcap"  # rosbag2's name for the first file of a bag
-        # "x": the file is claimed atomically; of two writers started at once on one directory, one fails here
-        self._stream = open(self.directory / self.file_name, "xb")  # noqa: SIM115 - open for the writer's lifetime
+        try:
+            # "x": the file is claimed atomically; of two writers started at once on one directory, one fails here
+            self._stream = open(self.directory / self.file_name, "xb")  # noqa: SIM115 - open for the writer's lifetime
+        except BaseException:
+            self._hold.release()
+            raise
         self._writer = McapWriter(self._stream, chunk_size=chunk_size, compression=compression, profile="ros2", library="platoon")
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
@@ -297,3 +297,4 @@ class BagWriter:
         self._writer.finish()
         self._stream.close()
         self.write_metadata()
+        self._hold.release()

@@ -28,6 +28,7 @@ from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, ST
 from platoon_core.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
 from platoon_core.graph_contract import vehicle_of_topic
 from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
+from platoon_core.paths import being_written
 
 #: What reading a damaged or cut MCAP file raises: the record layer's errors, and for a flipped byte in a chunk's
 #: compressed data the decompressor's (zstd: ZstdError; lz4: RuntimeError). Reading stops there.
@@ -42,12 +43,29 @@ class BagError(ValueError):
     """A bag that is missing, foreign or broken; the message says what is wrong."""
 
 
+#: Why a file whose recorder is still at work ends early: it holds what has been written so far.
+STILL_RECORDING = "the bag is still being recorded: its file holds what has been written so far"
+
+
+def being_recorded(directory: Path) -> bool | None:
+    """Whether a process still writes the bag in ``directory``: its recorder, or the run that claimed the directory.
+
+    Both hold the run directory while they work (:class:`platoon_core.paths.DirectoryHold`), and the kernel lets go
+    of it when they end, by SIGKILL too. None where the file system keeps no such locks (flock fails).
+    """
+    try:
+        return being_written(directory)
+    except OSError:
+        return None
+
+
 class BagContents:
     """The messages of one MCAP file in file order, read as a stream.
 
     A file cut short (a crashed writer, a full disk) has no summary and may end
     in a partial chunk; reading stops at the last complete record and
-    ``truncated`` says why, instead of failing the whole file.
+    ``truncated`` says why, instead of failing the whole file. The file of a bag
+    still being recorded (``recording``) ends early in the same way; ``truncated`` then says so.
     """
 
     def __init__(self, path: Path) -> None:
@@ -55,9 +73,12 @@ class BagContents:
         self.scan = McapScan(path)
         self.types: dict[str, str] = {}  # topic -> message type
         self.channel_qos: dict[str, str] = {}  # topic -> its channel's offered_qos_profiles (YAML text), as rosbag2 writes it
+        self.recording = being_recorded(path.parent)  # before reading: a recorder that ends meanwhile has closed the file too
 
     @property
     def truncated(self) -> str | None:
+        if self.scan.truncated is not None and self.recording:
+            return f"{STILL_RECORDING} ({self.scan.truncated})"
         return self.scan.truncated
 
     @property
@@ -115,6 +136,8 @@ class BagContents:
         """Where a file that could not be read to its end stopped: which chunk, of how many (if its index says)."""
         if self.truncated is None:
             return None
+        if self.recording:
+            return self.truncated  # not damage: the rest is still to be written
         try:
             with open(self.path, "rb") as stream:
                 summary = make_reader(stream).get_summary()
@@ -197,6 +220,8 @@ def _first_config(path: Path, contents: BagContents) -> bytes:
             return batch.data(configs)[0]
         read += len(batch)
     if contents.truncated and not read:
+        if contents.recording:
+            raise BagError(f"{path}: nothing is readable in it yet ({contents.truncated})")
         raise BagError(f"{path}: the MCAP file is damaged, nothing in it is readable ({contents.truncated})")
     raise BagError(f"{path}: no {CONFIG_TYPE} message; not a platoon run")
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from platoon_core import figures
 from platoon_core.claims import CONFIGURATIONS, LEADER_STEP_CLAIMS
+from platoon_core.paths import write_text_atomic
 from platoon_core.trajectory import Trajectory
 
 Json = dict[str, Any]
@@ -250,10 +251,10 @@ def html_page(results: Json, pictures: Sequence[str]) -> str:
 def write(results: Json, responses: Mapping[str, Trajectory], out: Path) -> Path:
     """scaling.json, report.md, report.html and the figures in ``out``; the report's path."""
     out.mkdir(parents=True, exist_ok=True)
-    (out / "scaling.json").write_text(json.dumps(results, indent=1, ensure_ascii=False) + "\n")
+    write_text_atomic(out / "scaling.json", json.dumps(results, indent=1, ensure_ascii=False) + "\n")
     pictures = draw(results, responses, out)
-    (out / "report.md").write_text(markdown(results, pictures))
-    (out / "report.html").write_text(html_page(results, pictures))
+    write_text_atomic(out / "report.md", markdown(results, pictures))
+    write_text_atomic(out / "report.html", html_page(results, pictures))
     return out / "report.md"
 
 
@@ -263,7 +264,7 @@ def publish(analysis: Path, figures_dir: Path, readme: Path) -> None:
     for name in ("scaling.json", *FIGURES):
         if (analysis / name).exists():
             (figures_dir / name).write_bytes((analysis / name).read_bytes())
-    (figures_dir / "paper-report.md").write_text((analysis / "report.md").read_text())
+    write_text_atomic(figures_dir / "paper-report.md", (analysis / "report.md").read_text())
     results = json.loads((analysis / "scaling.json").read_text())
     readme.write_text(replace_section(readme.read_text(), readme_section(results)))
 

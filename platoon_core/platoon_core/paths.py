@@ -2,12 +2,19 @@
 
 A bad --out or --name, a figure path in a missing directory or a name longer than the file system allows are
 refused with the argument named, instead of a traceback after minutes of work or an empty directory left behind.
+
+A run directory is *held* while anything writes into it: a shared ``flock`` on the directory itself, taken by the
+tool that claimed it and by the bag's writer, released when they finish or die. Whatever removes a run directory
+(a sweep re-running a partial point) first takes it exclusively, so a run still being written is never removed,
+by this process or any other on the same file system.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
+import shutil
 from pathlib import Path
 
 from platoon_core.params import ParameterError
@@ -39,12 +46,39 @@ def check_output_directory(argument: str, directory: str | Path) -> Path:
     return path
 
 
+class DirectoryHold:
+    """A shared claim on a directory for as long as this process writes into it (see the module's docstring)."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        self._fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_SH)  # waits only while a remover empties it
+            if os.fstat(self._fd).st_ino != os.stat(directory).st_ino:  # removed (and perhaps made anew) meanwhile
+                raise FileNotFoundError(f"{directory} was removed as it was claimed")
+        except BaseException:
+            os.close(self._fd)
+            raise
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            # LOCK_UN, not only close: a child forked meanwhile shares the descriptor, and must not keep the claim
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = -1
+
+
+#: The run directories this process claimed, held until it releases them (or ends).
+_claimed: dict[Path, DirectoryHold] = {}
+
+
 def claim_run_directory(out: str | Path, name: str) -> Path:
-    """Create out/name, atomically: of two runs given the same --out and --name, exactly one gets it."""
+    """Create out/name, atomically, and hold it: of two runs given the same --out and --name, exactly one gets it."""
     check_name(name)
     directory = check_output_directory("out", out) / name
     try:
         directory.mkdir()
+        _claimed[directory] = DirectoryHold(directory)
     except FileExistsError as error:
         raise ParameterError("name", f"{directory} exists already; choose another --name or --out") from error
     except OSError as error:
@@ -53,9 +87,47 @@ def claim_run_directory(out: str | Path, name: str) -> Path:
 
 
 def release_run_directory(directory: Path) -> None:
-    """Remove a claimed run directory if nothing was written into it (the run stopped before its bag existed)."""
+    """Let go of a claimed run directory, and remove it if nothing was written into it (stopped before its bag existed)."""
+    if (hold := _claimed.pop(directory, None)) is not None:
+        hold.release()
     with contextlib.suppress(OSError):  # rmdir fails, as it should, on a directory that holds a bag
         directory.rmdir()
+
+
+def being_written(directory: Path) -> bool:
+    """Whether a process (this one included) holds the run directory: a run or a bag writer still at work in it."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)  # closing the only descriptor of this open file releases what it took
+    return False
+
+
+def remove_run_directory(directory: Path) -> bool:
+    """Remove a run directory that nothing holds (True, also if it is gone); False, and nothing removed, while held."""
+    try:
+        fd = os.open(directory, os.O_RDONLY | os.O_DIRECTORY)
+    except FileNotFoundError:
+        return True
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return False
+        if os.fstat(fd).st_ino != os.stat(directory).st_ino:  # removed and made anew meanwhile: look again
+            return False
+        shutil.rmtree(directory)
+        return True
+    except FileNotFoundError:  # removed by another remover meanwhile
+        return True
+    finally:
+        os.close(fd)
 
 
 def check_output_file(argument: str, path: str | Path) -> Path:
@@ -69,3 +141,19 @@ def check_output_file(argument: str, path: str | Path) -> Path:
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ParameterError(argument, f"cannot write into {parent}")
     return file
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all: a reader (another sweep's analysis, a resumed one) never sees half a file.
+
+    The text goes to a temporary file beside it, which then replaces ``path`` in one rename; a failed write
+    leaves ``path`` as it was and no temporary file behind.
+    """
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        temporary.write_text(text)
+        os.replace(temporary, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+        raise

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from platoon_core import figures
+from platoon_core.paths import write_text_atomic
 from platoon_core.scaling import Fit, best_fit, growth, predicted_region
 
 #: Metrics fitted against N, with their labels in the report.
@@ -127,9 +128,9 @@ def write_report(groups: list[GroupResult], out: Path, criterion_note: str, extr
         ("Fits", fit_rows),
         ("Runs", run_rows),
     ]
-    (out / "scaling.json").write_text(json.dumps([_group_json(g) for g in groups], indent=2) + "\n")
-    (out / "report.md").write_text(_markdown(sections, pictures, criterion_note))
-    (out / "report.html").write_text(_html(sections, pictures, criterion_note))
+    write_text_atomic(out / "scaling.json", json.dumps([_group_json(g) for g in groups], indent=2) + "\n")
+    write_text_atomic(out / "report.md", _markdown(sections, pictures, criterion_note))
+    write_text_atomic(out / "report.html", _html(sections, pictures, criterion_note))
     return out / "report.md"
 
 

@@ -15,7 +15,16 @@ from pathlib import Path
 from typing import Any
 
 from platoon_core.bag import BagWriter, Qos
-from platoon_core.bagfile import BagContents, bag_file, offered_profiles, read_metadata, recorded_topics
+from platoon_core.bagfile import (
+    STILL_RECORDING,
+    BagContents,
+    BagError,
+    bag_file,
+    being_recorded,
+    offered_profiles,
+    read_metadata,
+    recorded_topics,
+)
 
 
 def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:
@@ -24,9 +33,14 @@ def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:
 
 
 def salvage(directory: str | Path, status: str, message: str) -> int:
-    """Rewrite a bag left open by a dead writer; returns the number of messages kept."""
+    """Rewrite a bag left open by a dead writer; returns the number of messages kept.
+
+    A bag still being recorded is refused (BagError): its writer would go on writing into the file this replaces.
+    """
     directory = Path(directory)
     metadata = read_metadata(directory)
+    if being_recorded(directory):
+        raise BagError(f"{directory}: {STILL_RECORDING}; only a bag whose recorder has ended can be salvaged")
     original = bag_file(directory)
     qos = recorded_qos(metadata)
     work = directory / ".salvage"

@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
+from platoon_core.bagfile import STILL_RECORDING
 from platoon_core.bagread import read_run
-from tests.helpers import run_script
+from tests.core.test_bagfile import record, write_bag_and_die
+from tests.helpers import SCRIPTS, run_script
+
+sys.path.insert(0, str(SCRIPTS))
+import bag_info
 
 
 def test_bag_info_counts_every_topic_and_shows_the_run(tmp_path: Path) -> None:
@@ -25,3 +31,19 @@ def test_bag_info_counts_every_topic_and_shows_the_run(tmp_path: Path) -> None:
     for line in ("Storage id:        mcap", "Messages:          ", "Topic: /platoon/vehicle_2/state", "Run ended:         completed"):
         assert line in text.stdout
     assert "N = 3, hp = 0.5, hd = 0, mode lockstep" in text.stdout
+
+
+def test_a_bag_being_recorded_is_said_to_be_and_one_whose_recorder_died_is_said_to_be_cut_short(tmp_path: Path) -> None:
+    live = record(tmp_path / "live")
+    try:
+        info = bag_info.describe(tmp_path / "live")
+        assert info["status"] == "recording" and info["being_recorded"] is True
+        text = bag_info.render(info)
+        assert "still being recorded" in text and "killed or crashed" not in text
+        assert f"Partial:           {STILL_RECORDING}" in text
+    finally:
+        live.close()
+    write_bag_and_die(tmp_path / "dead")
+    dead = run_script("bag_info.py", str(tmp_path / "dead"))
+    assert dead.returncode == 3, dead.stderr
+    assert "killed or crashed" in dead.stdout and "still being recorded" not in dead.stdout

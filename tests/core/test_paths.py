@@ -1,0 +1,90 @@
+"""Run directories: claimed atomically, held while anything writes into them, removed only when nothing does."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from platoon_core.bag import BagWriter
+from platoon_core.params import ParameterError
+from platoon_core.paths import being_written, claim_run_directory, release_run_directory, remove_run_directory
+
+
+@contextmanager
+def held_by_another_process(out: Path, name: str) -> Iterator[subprocess.Popen[str]]:
+    """A process that claims out/name, as spawn_platoon.py or simulate.py do, and holds it until it is killed."""
+    code = textwrap.dedent(
+        f"""
+        import sys, time
+        from platoon_core.paths import claim_run_directory
+        claim_run_directory({str(out)!r}, {name!r})
+        print("claimed", flush=True)
+        time.sleep(600)
+        """
+    )
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline() == "claimed\n"
+        yield holder
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_a_run_directory_is_claimed_by_one_run_only(tmp_path: Path) -> None:
+    directory = claim_run_directory(tmp_path, "run")
+    with pytest.raises(ParameterError, match="exists already") as refused:
+        claim_run_directory(tmp_path, "run")
+    assert refused.value.name == "name"
+    release_run_directory(directory)
+    assert not directory.exists(), "a claim let go before anything was written leaves nothing behind"
+
+
+def test_a_directory_held_by_another_process_is_not_removed_until_that_process_ends(tmp_path: Path) -> None:
+    with held_by_another_process(tmp_path, "run") as holder:
+        (tmp_path / "run" / "partial.mcap").write_bytes(b"\x89MCAP0\r\n")
+        assert being_written(tmp_path / "run")
+        assert not remove_run_directory(tmp_path / "run")
+        assert (tmp_path / "run" / "partial.mcap").exists()
+        holder.send_signal(signal.SIGKILL)  # even a killed writer lets go: the kernel drops its lock
+        holder.wait()
+        assert not being_written(tmp_path / "run")
+        assert remove_run_directory(tmp_path / "run") and not (tmp_path / "run").exists()
+
+
+def test_a_bag_writer_holds_its_directory_until_it_is_closed(tmp_path: Path) -> None:
+    bag = BagWriter(tmp_path / "bag")
+    assert being_written(tmp_path / "bag") and not remove_run_directory(tmp_path / "bag")
+    bag.close()
+    assert not being_written(tmp_path / "bag")
+    assert remove_run_directory(tmp_path / "bag")
+
+
+def test_a_released_claim_is_no_longer_held_by_the_children_forked_while_it_was(tmp_path: Path) -> None:
+    """spawn_platoon.py forks vehicle processes after it claims the run: they share the lock's open file."""
+    directory = claim_run_directory(tmp_path, "run")
+    (directory / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    child = os.fork()
+    if child == 0:  # the fork: holds every descriptor of its parent, the claim's too, until it is killed
+        time.sleep(600)
+        os._exit(0)
+    try:
+        assert being_written(directory)
+        release_run_directory(directory)
+        assert not being_written(directory)
+    finally:
+        os.kill(child, signal.SIGKILL)
+        os.waitpid(child, 0)
+
+
+def test_removing_a_directory_that_is_gone_is_done(tmp_path: Path) -> None:
+    assert remove_run_directory(tmp_path / "never-made")
