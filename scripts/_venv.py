@@ -27,11 +27,19 @@ def ensure_venv() -> None:
 BROKEN_PIPE = 141
 
 
+#: The exit status of a tool stopped by Ctrl-C: 128 + SIGINT, as a shell reports it.
+INTERRUPTED = 130
+
+
 def exit_with(main: Callable[[], int]) -> NoReturn:
-    """``sys.exit(main())``, without a traceback when the reader of stdout has gone (``... | head``)."""
+    """``sys.exit(main())``, without a traceback when the reader of stdout has gone (``... | head``) or the user
+    pressed Ctrl-C (a tool that has something to finish first catches KeyboardInterrupt itself)."""
     try:
         code = main()
         sys.stdout.flush()
+    except KeyboardInterrupt:
+        sys.stderr.write(f"{Path(sys.argv[0]).name}: interrupted\n")
+        code = INTERRUPTED
     except BrokenPipeError:
         # as Python's signal documentation advises: stdout to devnull, so that the flush at exit does not fail again
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

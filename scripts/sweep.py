@@ -15,18 +15,19 @@ partial one is removed and run again.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
+import multiprocessing
 import os
 import subprocess
 import sys
 import uuid
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from contextlib import contextmanager
 from multiprocessing import get_context
 from pathlib import Path
-from queue import Queue
 from typing import Any, TypeVar
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -42,8 +43,23 @@ from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # no
 from platoon_core.paper import configuration_of  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
+from platoon_core.run_rules import Status  # noqa: E402
 from platoon_core.simulate import Model  # noqa: E402
-from platoon_core.sweeps import Point, grid, paper_points, point_cost, run_point_on_a_free_domain, sweep_domains  # noqa: E402
+from platoon_core.sweeps import (  # noqa: E402
+    DONE,
+    STOP_GRACE,
+    STOP_POLL,
+    Point,
+    StopCheck,
+    SweepStoppedError,
+    grid,
+    paper_points,
+    point_cost,
+    run_point_on_a_free_domain,
+    status_of,
+    stop_on_signals,
+    worker_started,
+)
 from platoon_core.trajectory import Trajectory  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
@@ -51,56 +67,80 @@ ROOT = SCRIPTS.parent
 T = TypeVar("T")
 
 
-@contextmanager
-def local_pool(engine: str, jobs: int) -> Iterator[tuple[Callable[..., Future[str]] | None, Any]]:
-    """submit() of a local pool (None for --jobs 1), and the domain IDs its ROS runs take turns on.
+#: What a pool gives the grid: submit(function, *args) (None: run here, one after another), the StopCheck its
+#: points take, and stop(): end what still runs in it, quickly, leaving each partial point marked for redo.
+Pool = tuple[Callable[..., Any] | None, StopCheck, Callable[[], None]]
 
-    Reference runs are CPU-bound Python: processes (spawned, not forked: the parent holds threads). ROS runs are
-    processes of their own already: threads that wait for them.
-    """
-    domains: Queue[int] = Queue()
-    for domain_id in sweep_domains(jobs):
-        domains.put(domain_id)
-    if jobs == 1:  # no pool: the points run in this process (no worker to start)
-        yield None, domains
+
+@contextmanager
+def local_pool(engine: str, jobs: int) -> Iterator[Pool]:
+    """A local pool: here (--jobs 1), processes (reference runs: CPU-bound Python) or threads (ROS runs: each waits
+    for a launcher, a process of its own). Processes are spawned, not forked: the parent holds threads."""
+    if jobs == 1:
+        yield None, StopCheck(), lambda: None
     elif engine == "reference":
-        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
-            yield pool.submit, None
+        processes = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=worker_started)
+
+        def stop_processes() -> None:
+            processes.shutdown(wait=False, cancel_futures=True)
+            workers = multiprocessing.active_children()
+            for worker in workers:  # SIGTERM: each stops its point at the next step (worker_started)
+                worker.terminate()
+            for worker in workers:
+                worker.join(STOP_GRACE)
+                if worker.is_alive():
+                    worker.kill()
+
+        with processes:
+            yield processes.submit, StopCheck(), stop_processes
     else:
-        with ThreadPoolExecutor(jobs) as threads:
-            yield threads.submit, domains
+        threads = ThreadPoolExecutor(jobs)
+
+        def stop_threads() -> None:  # each thread sees the sweep stopping within STOP_POLL and ends its launcher
+            threads.shutdown(wait=True, cancel_futures=True)
+
+        with threads:
+            yield threads.submit, StopCheck(), stop_threads
 
 
 @contextmanager
-def dask_pool(address: str, engine: str) -> Iterator[tuple[Callable[..., Any], Any]]:
-    """submit() of a Dask distributed client, and a cluster-wide queue of domain IDs for its ROS runs."""
-    from distributed import Client  # here: only --scheduler needs Dask (0.53 s to import)
-    from distributed import Queue as DaskQueue
+def dask_pool(address: str) -> Iterator[Pool]:
+    """submit() of a Dask distributed client; its points stop when the sweep sets its event on the scheduler."""
+    from distributed import Client, Event  # here: only --scheduler needs Dask (0.53 s to import)
+    from distributed import wait as dask_wait
 
     try:
         client = Client(address, timeout="20s")
     except (OSError, TimeoutError, ValueError) as error:
         raise ParameterError("scheduler", f"no Dask scheduler answers at {address!r} ({type(error).__name__}: {error})") from error
     with client:
-        domains = None
         sweep = uuid.uuid4().hex[:12]  # names on the scheduler of this sweep only: others may share the cluster
-        if engine == "ros":
-            domains = DaskQueue(f"platoon-sweep-domains-{sweep}", client=client)
-            for domain_id in sweep_domains(max(1, sum(client.nthreads().values()))):
-                domains.put(domain_id)
+        stopping = Event(f"platoon-sweep-stop-{sweep}", client=client)
+        futures: list[Any] = []
 
         def submit(function: Callable[..., str], *args: Any) -> Any:
-            return client.submit(function, *args, pure=False, key=f"platoon-{sweep}-{args[0].name}")
+            futures.append(client.submit(function, *args, pure=False, key=f"platoon-{sweep}-{args[0].name}"))
+            return futures[-1]
 
-        yield submit, domains
+        def stop() -> None:
+            stopping.set()  # points still to start end at once, the running ones at their next check
+            with contextlib.suppress(TimeoutError):
+                dask_wait(futures, timeout=STOP_GRACE + 2 * STOP_POLL)
+            client.cancel(futures)
+
+        yield submit, StopCheck(stopping.name), stop
 
 
 def run_grid(points: list[Point], out: Path, engine: str, processes: int | None, jobs: int, scheduler: str | None) -> dict[str, int]:
-    """Run every point, ``jobs`` at a time (or on the cluster), with progress over the whole grid; outcome counts."""
+    """Run every point, ``jobs`` at a time (or on the cluster), with progress over the whole grid; outcome counts.
+
+    A KeyboardInterrupt (SIGINT or SIGTERM, see :func:`platoon_core.sweeps.stop_on_signals`) stops the sweep: points
+    not started stay so, running ones end as interrupted runs, and it comes out once nothing of the sweep runs any more.
+    """
     outcomes: dict[str, int] = {}
-    pool = dask_pool(scheduler, engine) if scheduler else local_pool(engine, jobs)
+    pool = dask_pool(scheduler) if scheduler else local_pool(engine, jobs)
     where = f"on {scheduler}" if scheduler else f"{jobs} at a time"
-    with pool as (submit, domains), Progress() as progress:
+    with pool as (submit, check, stop), Progress() as progress:
         task = progress.add_task(f"sweep ({engine}, {where})", total=len(points))
         # the longest first (N x steps): the last point to start is a short one, so the cores finish together
         ordered = sorted(points, key=lambda point: point_cost(point, out), reverse=True)
@@ -108,19 +148,26 @@ def run_grid(points: list[Point], out: Path, engine: str, processes: int | None,
         def done(point: Point, result: Callable[[], str]) -> None:
             try:
                 outcome = result()
+            except SweepStoppedError:
+                outcome = "interrupted"
             except Exception as error:  # one failed point is reported; the grid goes on
                 outcome = "failed"
                 progress.console.print(f"sweep.py: {point.name} failed: {error}", style="red")
             outcomes[outcome] = outcomes.get(outcome, 0) + 1
             progress.advance(task)
 
-        if submit is None:  # --jobs 1: here, one after another
-            for point in ordered:
-                done(point, functools.partial(run_point_on_a_free_domain, point, out, engine, processes, domains))
-            return outcomes
-        futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, domains): point for point in ordered}
-        for future in completed(futures, scheduler):
-            done(futures[future], future.result)
+        try:
+            if submit is None:  # --jobs 1: here, one after another
+                for point in ordered:
+                    done(point, functools.partial(run_point_on_a_free_domain, point, out, engine, processes, check))
+                return outcomes
+            futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, check): point for point in ordered}
+            for future in completed(futures, scheduler):
+                done(futures[future], future.result)
+        except KeyboardInterrupt:
+            progress.console.print("sweep.py: stopping: the points running end as interrupted runs")
+            stop()
+            raise
     return outcomes
 
 
@@ -161,6 +208,11 @@ def positive_int(text: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    with stop_on_signals():  # SIGTERM as Ctrl-C: the grid stops, and so does the analysis after it
+        return sweep(argv)
+
+
+def sweep(argv: list[str] | None) -> int:
     parser = argparse.ArgumentParser(prog="sweep.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--preset", choices=("paper",), default=None, help="a predefined grid (the paper's simulations)")
     parser.add_argument("--engine", choices=("reference", "ros"), default="reference")
@@ -217,6 +269,10 @@ def main(argv: list[str] | None = None) -> int:
         outcomes = run_grid(points, out.resolve(), args.engine, args.processes, args.jobs, args.scheduler)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
+    except KeyboardInterrupt:
+        kept = sum(status_of(out / point.name) in DONE for point in points)
+        print(f"sweep: interrupted: {kept} of {len(points)} runs in {out} are whole and kept; the next call runs the others")
+        return Status.INTERRUPTED.exit_code
     print(f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items())))
     if outcomes.get("failed"):
         return 1

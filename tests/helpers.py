@@ -238,3 +238,50 @@ def held_run(tmp_path: Path, flags: list[str], attacker: list[str], ready: Calla
     assert last.returncode == 0, last.stdout + last.stderr
     assert victim.returncode == 0, out + err
     return assert_equals_reference(tmp_path / "victim", *flags), out
+
+
+def start_sweep(*args: str) -> subprocess.Popen[str]:
+    """sweep.py in a session of its own, as a shell starts a job: its process group is the terminal's Ctrl-C target."""
+    command = [sys.executable, str(SCRIPTS / "sweep.py"), *args]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid``: its children, theirs, and so on."""
+    found, queue = [], [pid]
+    while queue:
+        children = children_of(queue.pop())
+        found += children
+        queue += children
+    return found
+
+
+def stop_and_wait(sweep: subprocess.Popen[str], how: str, within: float) -> tuple[str, str]:
+    """Stop the sweep as a user would (SIGTERM to it, or Ctrl-C to its process group); it must end ``within`` s."""
+    if how == "ctrl-c":
+        os.killpg(sweep.pid, signal.SIGINT)
+    else:
+        sweep.send_signal(signal.SIGTERM)
+    try:
+        return sweep.communicate(timeout=within)
+    finally:
+        if sweep.poll() is None:
+            os.killpg(sweep.pid, signal.SIGKILL)
+            sweep.wait()
+
+
+def assert_all_ended(pids: list[int]) -> None:
+    """Every process has ended, at most a moment after the sweep (multiprocessing's resource tracker ends once its
+    last client has)."""
+    deadline = time.monotonic() + 5
+    while (left := [pid for pid in pids if alive(pid)]) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not left, [cmdline(pid) for pid in left]
+
+
+def wait_for(condition: Callable[[], object], timeout: float = 60) -> None:
+    """Poll ``condition`` every 0.1 s until it holds; fail the test after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.1)

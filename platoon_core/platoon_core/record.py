@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -47,25 +48,36 @@ def rows(records: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(records).view(np.uint8).reshape(len(records), records.dtype.itemsize)
 
 
-def write_trajectory_bag(config: RunConfig, trajectory: Trajectory, directory: str | Path) -> BagWriter:
+def write_trajectory_bag(
+    config: RunConfig, trajectory: Trajectory, directory: str | Path, interrupt: Callable[[], None] | None = None
+) -> BagWriter:
     """Record ``trajectory`` with the topics, types, QoS, layout and clock of a lockstep run.
 
     Every message is logged at the time it stands for on the simulation clock, as the network's recorder logs
     them: the config at 0, the states and /clock of step k at k * dt, a disturbance segment at its first step,
-    the poses at POSES_RATE_HZ of simulated time.
+    the poses at POSES_RATE_HZ of simulated time. ``interrupt`` is called before every chunk of states; what it
+    raises, or a KeyboardInterrupt, leaves a finished bag whose status is interrupted (any other error: error).
     """
     bag = BagWriter(directory)
+    stopped = [False]
+
+    def checked() -> None:
+        if interrupt is not None:
+            stopped[0] = True
+            interrupt()
+            stopped[0] = False
+
     try:
-        _write_trajectory(bag, config, trajectory)
+        _write_trajectory(bag, config, trajectory, checked)
     except BaseException as error:  # a failed or interrupted write still leaves a finished bag that says so
-        status = Status.INTERRUPTED if isinstance(error, KeyboardInterrupt) else Status.ERROR
+        status = Status.INTERRUPTED if stopped[0] or isinstance(error, KeyboardInterrupt) else Status.ERROR
         with contextlib.suppress(Exception):  # a bag that cannot be finished (its disk failed): the first error is the one to see
             bag.close(status, {"message": f"writing the reference run failed: {type(error).__name__}: {error}", "engine": "reference"})
         raise
     return bag
 
 
-def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory) -> None:
+def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory, interrupt: Callable[[], None]) -> None:
     N, K = config.params.N, trajectory.num_steps
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
     write_layout(bag.directory, N, DEFAULT_NAMESPACE)
@@ -98,6 +110,7 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory)
     dist_dtype = disturbance_dtype(len(config.run_id.encode()))
     steps_at_once = max(1, 2048 // (N + 1))  # about a chunk of states a time: the file stays in step order
     for k0 in range(0, K + 1, steps_at_once):
+        interrupt()
         k1 = min(K + 1, k0 + steps_at_once)
         for k in sorted(b for b in blocks if k0 <= b < min(k1, K)):
             segments = segment_array(trajectory.disturbance[k : blocks[k]], k)
@@ -113,11 +126,17 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory)
         bag.write_rows(np.full(int(posed.sum()), poses_channel), times[pose_at[posed]], rows(poses[posed]))
 
 
-def reference_run(config: RunConfig, directory: str | Path, integrator: Model = Model.SAMPLED) -> tuple[Trajectory, BagWriter, str, str]:
-    """Simulate a run centrally and record it as the platoon would: (trajectory, bag, status, message)."""
+def reference_run(
+    config: RunConfig, directory: str | Path, integrator: Model = Model.SAMPLED, interrupt: Callable[[], None] | None = None
+) -> tuple[Trajectory, BagWriter, str, str]:
+    """Simulate a run centrally and record it as the platoon would: (trajectory, bag, status, message).
+
+    ``interrupt`` is called as the simulation goes (:func:`platoon_core.simulate.simulate_sampled`) and as its bag
+    is written (:func:`write_trajectory_bag`): what it raises stops the run, before its bag or with it finished.
+    """
     run = simulate_sampled if integrator == Model.SAMPLED else simulate_continuous
-    trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
-    bag = write_trajectory_bag(config, trajectory, directory)
+    trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)
+    bag = write_trajectory_bag(config, trajectory, directory, interrupt)
     status = Status.DIVERGED if trajectory.diverged_at else Status.COMPLETED
     message = (
         f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"

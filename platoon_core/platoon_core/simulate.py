@@ -48,8 +48,12 @@ def simulate_sampled(
     num_steps: int,
     on_step: Callable[[int, FloatArray, FloatArray], None] | None = None,
     record: bool = True,
+    interrupt: Callable[[], None] | None = None,
 ) -> Trajectory:
-    """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state."""
+    """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
+
+    ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop).
+    """
     N = params.N
     position, velocity = initial_state(params, leader)
     rows = num_steps + 1 if record else 1
@@ -64,6 +68,8 @@ def simulate_sampled(
         out_x[0], out_v[0] = position, velocity
     executed = num_steps
     for k in range(num_steps):
+        if interrupt is not None:
+            interrupt()
         x0, v0, _ = leader_states[k]
         force, spacing_error = control_forces(params, x0, v0, position, velocity)
         d = disturbance.forces(k, lambda: velocity - v0)  # noqa: B023 - called right here
@@ -104,8 +110,10 @@ def simulate_continuous(
     disturbance: DisturbanceProfile,
     dt: float,
     num_steps: int,
+    interrupt: Callable[[], None] | None = None,
 ) -> Trajectory:
-    """Continuous-time run sampled every dt (DOP853, rtol = atol = 1e-10)."""
+    """Continuous-time run sampled every dt (DOP853, rtol = atol = 1e-10); ``interrupt`` as for :func:`simulate_sampled`,
+    called at every evaluation of the model."""
     N = params.N
     position, velocity = initial_state(params, leader)
     time = np.arange(num_steps + 1) * dt
@@ -118,6 +126,8 @@ def simulate_continuous(
         return force, d, spacing_error
 
     def rhs(t: float, y: FloatArray) -> FloatArray:
+        if interrupt is not None:
+            interrupt()
         x, v = y[:N], y[N:]
         force, d, _ = forces_at(t, x, v)
         return np.concatenate((v, (force + d) / params.m))

@@ -7,16 +7,20 @@ workers of a Dask cluster (which import this module, so it must not live in a sc
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import itertools
+import math
 import os
 import re
-import shutil
+import signal
 import subprocess
 import sys
+import tempfile
+import time
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
 
 import yaml
 
@@ -24,8 +28,12 @@ from platoon_core import paper
 from platoon_core.bag import load_yaml
 from platoon_core.bagfile import BagError
 from platoon_core.bagread import read_config
+from platoon_core.children import die_with_parent
 from platoon_core.claims import CONFIGURATIONS
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.domains import free_domain
+from platoon_core.params import ParameterError
+from platoon_core.paths import being_written, claim_run_directory, release_run_directory, remove_run_directory
 from platoon_core.record import reference_run
 from platoon_core.run import RunConfig
 from platoon_core.run_rules import Status
@@ -125,73 +133,206 @@ def same_run(recorded: RunConfig, requested: RunConfig) -> bool:
     return essence(recorded) == essence(requested)
 
 
-def run_point(point: Point, out: Path, engine: str, processes: int | None = None, domain_id: int | None = None) -> str:
+class SweepStoppedError(Exception):
+    """The sweep was asked to stop while this point ran: what it wrote says so (interrupted), and the next call runs it
+    again. An Exception, not a KeyboardInterrupt: a Dask worker survives only those."""
+
+
+#: Set once this process's sweep is stopping (its signal handler, or the sweep's stop event on a Dask cluster).
+_stopping = False
+#: How often a running point asks whether its sweep is stopping, where it must ask (a Dask scheduler, a launcher) [s].
+STOP_POLL = 1.0
+_last_poll = [-math.inf]
+
+
+@dataclass(frozen=True)
+class StopCheck:
+    """Called as a point runs: raises :class:`SweepStoppedError` once its sweep is stopping.
+
+    Locally the sweep's processes learn it from a signal (:func:`stop_on_signals`, :func:`worker_started`); on a Dask
+    cluster from the sweep's ``distributed.Event`` named ``event``, asked at most every STOP_POLL seconds.
+    """
+
+    event: str | None = None
+
+    def __call__(self) -> None:
+        global _stopping
+        if not _stopping and self.event is not None and time.monotonic() - _last_poll[0] >= STOP_POLL:
+            from distributed import Event  # only on a Dask worker (see scripts/sweep.py's dask_pool)
+
+            _last_poll[0] = time.monotonic()
+            _stopping = Event(self.event).is_set()
+        if _stopping:
+            raise SweepStoppedError("the sweep is stopping")
+
+
+def run_point(
+    point: Point, out: Path, engine: str, processes: int | None = None, domain_id: int | None = None, stop: StopCheck = StopCheck()
+) -> str:
     """Run one point unless its bag is already there (completed or diverged, same configuration); its outcome.
 
+    A run directory that another process writes (this point of another sweep on the same --out) is waited for, then
+    judged as any other; only a directory that nothing writes is removed to run again (platoon_core.paths).
     ``domain_id`` (--engine ros): the ROS_DOMAIN_ID of this run, so that runs in parallel never meet.
     """
     directory = out / point.name
     requested = point_config(point, out)
+    _running[0] += 1
+    try:
+        while True:
+            stop()
+            if finished_as_requested(directory, point, requested):
+                return "skipped"
+            if being_written(directory) or not remove_run_directory(directory):
+                time.sleep(WAIT_POLL)  # another process runs this point now: its outcome decides
+                continue
+            if engine == "reference":
+                outcome = run_reference(point, out, requested, stop)
+            else:
+                outcome = run_network(point, out, processes, domain_id, stop)
+            if outcome is not None:
+                return outcome
+            # another process claimed the directory first: judge what it does
+    finally:
+        _running[0] -= 1
+
+
+#: How often a point waits for another process that writes its run directory [s].
+WAIT_POLL = 0.5
+_running = [0]  # points this process is running now
+
+
+def finished_as_requested(directory: Path, point: Point, requested: RunConfig) -> bool:
+    """Completed or diverged, with the requested configuration and model, and nothing writing into it any more."""
     # a network run records no integrator: it is the sampled-data platoon
     same_model = (recorded(directory, "integrator") or str(Model.SAMPLED)) == str(point.integrator)
-    if status_of(directory) in DONE and same_model:
-        try:
-            if same_run(read_config(directory), requested):
-                return "skipped"
-        except BagError:
-            pass  # unreadable: run it again
-    if directory.exists():
-        shutil.rmtree(directory)  # a partial run, or another configuration under this name: run it again
-    flags = [*point.flags, "--out", str(out), "--name", point.name]
-    if engine == "reference":
-        directory.mkdir(parents=True)
-        reference_run(requested, directory, point.integrator)
-    else:
-        layout = ["--processes", str(processes)] if processes else []
-        layout += ["--domain-id", str(domain_id)] if domain_id is not None else []
-        result = subprocess.run(
-            [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, *layout, "--quiet"], capture_output=True, text=True
-        )
-        if result.returncode not in (0, 3):
-            raise RuntimeError(f"{point.name}: spawn_platoon.py exited {result.returncode}: {result.stdout}{result.stderr}")
+    if status_of(directory) not in DONE or not same_model or being_written(directory):
+        return False
+    try:
+        return same_run(read_config(directory), requested)
+    except BagError:
+        return False  # unreadable: run it again
+
+
+def run_reference(point: Point, out: Path, requested: RunConfig, stop: StopCheck) -> str | None:
+    """The point on the reference engine, in this process; None if another process claimed its directory first."""
+    try:
+        directory = claim_run_directory(out, point.name)
+    except ParameterError:
+        return None
+    try:
+        reference_run(requested, directory, point.integrator, interrupt=stop)
+    finally:
+        release_run_directory(directory)  # and removed if the run stopped before its bag
     return status_of(directory) or "unknown"
 
 
-class DomainIds(Protocol):
-    """A pool of free ROS_DOMAIN_IDs shared by the runs of a sweep (queue.Queue locally, distributed.Queue on Dask)."""
+def run_network(point: Point, out: Path, processes: int | None, domain_id: int | None, stop: StopCheck) -> str | None:
+    """The point as a platoon of processes (spawn_platoon.py); None if another process claimed its directory first.
 
-    def get(self) -> int: ...
-
-    def put(self, domain_id: int) -> None: ...
-
-
-def sweep_domains(count: int) -> list[int]:
-    """``count`` domain IDs for runs in parallel, from the environment's ROS_DOMAIN_ID + DOMAIN_OFFSET on.
-
-    Away from the environment's own and its neighbours: the test suite gives each of its runs a domain in 1..100.
+    The launcher runs in a session of its own and dies with this process (PDEATHSIG): a stopping sweep ends it with
+    SIGTERM, as a user's Ctrl-C would end it, and it leaves an interrupted bag.
     """
-    base = int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
-    if count > MAX_DOMAIN_ID:
-        raise ValueError(f"at most {MAX_DOMAIN_ID} ROS runs at once (ROS_DOMAIN_ID is 0..{MAX_DOMAIN_ID})")
-    return [(base + DOMAIN_OFFSET + n) % (MAX_DOMAIN_ID + 1) for n in range(count)]
+    directory = out / point.name
+    flags = [*point.flags, "--out", str(out), "--name", point.name]
+    layout = ["--processes", str(processes)] if processes else []
+    layout += ["--domain-id", str(domain_id)] if domain_id is not None else []
+    command = [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *flags, *layout, "--quiet"]
+    with tempfile.TemporaryFile("w+") as output:
+        launcher = subprocess.Popen(
+            command,
+            env=one_machine(os.environ),
+            stdout=output,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+            preexec_fn=die_with_parent,
+        )
+        try:
+            while launcher.poll() is None:
+                stop()
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    launcher.wait(timeout=STOP_POLL)
+        except BaseException:  # stopping: the run ends as an interrupted one, its bag finished
+            end_process(launcher)
+            raise
+        output.seek(0)
+        text = output.read()
+    if launcher.returncode == 2 and "exists already" in text and directory.exists():
+        return None
+    if launcher.returncode not in (0, 3):
+        raise RuntimeError(f"{point.name}: spawn_platoon.py exited {launcher.returncode}: {text}")
+    return status_of(directory) or "unknown"
 
 
-DOMAIN_OFFSET = 101
+def one_machine(environ: Mapping[str, str]) -> dict[str, str]:
+    """The environment of a point's launcher: discovery kept to this machine (LOCALHOST, no static peers).
+
+    A point runs whole on one machine, and the domain it runs on is claimed on that machine only
+    (:mod:`platoon_core.domains`); a wider discovery range would let two machines' points on one domain meet.
+    """
+    return {**{k: v for k, v in environ.items() if k != "ROS_STATIC_PEERS"}, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
 
-#: The largest ROS_DOMAIN_ID Fast DDS accepts (its port arithmetic: 7400 + 250 * domain < 65536).
-MAX_DOMAIN_ID = 232
+#: How long a launcher asked to stop may take to finish its bag before it is killed [s].
+STOP_GRACE = 20.0
 
 
-def run_point_on_a_free_domain(point: Point, out: Path, engine: str, processes: int | None, domains: DomainIds | None) -> str:
-    """:func:`run_point` on a domain ID of its own while it runs (ROS runs in parallel must never meet)."""
-    if engine != "ros" or domains is None:
-        return run_point(point, out, engine, processes)
-    domain_id = domains.get()
+def end_process(process: subprocess.Popen[str]) -> None:
+    """SIGTERM to the process's session, SIGKILL after STOP_GRACE."""
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(process.pid, signal.SIGTERM)
     try:
-        return run_point(point, out, engine, processes, domain_id)
+        process.wait(timeout=STOP_GRACE)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+
+
+def run_point_on_a_free_domain(point: Point, out: Path, engine: str, processes: int | None, stop: StopCheck = StopCheck()) -> str:
+    """:func:`run_point`; a network run on a ROS_DOMAIN_ID of its own while it runs (runs in parallel must never meet)."""
+    if engine != "ros":
+        return run_point(point, out, engine, processes, stop=stop)
+    with free_domain() as domain_id:
+        return run_point(point, out, engine, processes, domain_id, stop)
+
+
+def worker_started() -> None:
+    """A pool worker's initializer: the worker stops with its sweep, by the sweep's signal path.
+
+    The sweep (its parent) decides what a Ctrl-C at the terminal means, so the worker ignores SIGINT; SIGTERM (the
+    sweep stopping) stops the point it runs at its next step, or ends an idle worker at once; and the worker gets
+    SIGTERM when the sweep dies, even by SIGKILL.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_worker)
+    die_with_parent()
+
+
+def _stop_worker(_signum: int, _frame: object) -> None:
+    global _stopping
+    _stopping = True
+    if not _running[0]:
+        os._exit(128 + signal.SIGTERM)  # idle: nothing to finish
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """In the sweep's own process: SIGINT and SIGTERM alike stop the sweep (KeyboardInterrupt, and every point of
+    this process stops at its next step); the handlers before it are back afterwards."""
+
+    def stop(_signum: int, _frame: object) -> None:
+        global _stopping
+        _stopping = True
+        raise KeyboardInterrupt
+
+    previous = {number: signal.signal(number, stop) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
     finally:
-        domains.put(domain_id)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 def point_cost(point: Point, out: Path) -> int:

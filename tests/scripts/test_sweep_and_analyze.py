@@ -17,7 +17,9 @@ import numpy as np
 
 from platoon_core.bagread import read_run
 from platoon_core.paper import network_check
-from tests.helpers import run_script
+from platoon_core.paths import being_written
+from platoon_core.sweeps import STOP_GRACE, status_of
+from tests.helpers import run_script, start_sweep, stop_and_wait, wait_for
 
 
 def test_a_small_reference_sweep_classifies_spsv_as_quadratic_and_spav_as_linear(tmp_path: Path) -> None:
@@ -32,7 +34,7 @@ def test_a_small_reference_sweep_classifies_spsv_as_quadratic_and_spav_as_linear
     for name in ("report.md", "report.html", "sigma_min.png", "h_max.png", "other_quantities.png"):
         assert (tmp_path / "analysis" / name).stat().st_size > 0, name
     (point,) = tmp_path.glob("N0010_hp0.5_hd0_step-speed-1-none_*")
-    metrics = json.loads((point / "metrics.json").read_text())
+    metrics = json.loads((tmp_path / "analysis" / point.name / "metrics.json").read_text())  # analyze.py --out analysis
     assert metrics["N"] == 10 and metrics["status"] == "completed" and metrics["bound_held"] is True
 
     again = run_script("sweep.py", *grid, "--no-analysis")
@@ -52,10 +54,10 @@ def test_a_partial_run_is_run_again(tmp_path: Path) -> None:
 def test_a_ros_engine_sweep_records_bags_the_analysis_reads(tmp_path: Path) -> None:
     result = run_script("sweep.py", "--engine", "ros", "--out", str(tmp_path), "--N", "2,3,4", "--hp", "0.5", "--duration", "1")
     assert result.returncode == 0, result.stdout + result.stderr
-    rows = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("*/metrics.json"))]
+    rows = [json.loads(p.read_text()) for p in sorted(tmp_path.glob("analysis/*/metrics.json"))]  # analyze.py --out analysis
     assert [r["N"] for r in rows] == [2, 3, 4] and all(r["status"] == "completed" for r in rows)
     # the preset's check of the network (paper.network_check): each bag against the sampled reference of its config
-    recorded = [read_run(p.parent) for p in sorted(tmp_path.glob("*/metrics.json"))]
+    recorded = [read_run(tmp_path / p.parent.name) for p in sorted(tmp_path.glob("analysis/*/metrics.json"))]
     check = network_check([(run.config, run.trajectory()) for run in recorded])
     assert check["checks"][0]["outcome"] == "agrees", check
     assert [r["steps"] for r in check["rows"]] == [20, 20, 20]
@@ -165,6 +167,33 @@ def test_a_dask_cluster_of_two_workers_runs_the_grid_as_a_local_sweep_does(tmp_p
         same_results(tmp_path / "local", tmp_path / "cluster")
         again = run_script("sweep.py", "--out", str(tmp_path / "cluster"), *SMALL_GRID, "--scheduler", address)
         assert "6 skipped" in again.stdout
+        stopped = tmp_path / "stopped"  # a point of half a minute on a worker, the sweep stopped as it runs
+        sweep = start_sweep(
+            "--N",
+            "3,400",
+            "--hp",
+            "0.5",
+            "--dt",
+            "0.002",
+            "--duration",
+            "40",
+            "--no-analysis",
+            "--out",
+            str(stopped),
+            "--scheduler",
+            address,
+        )
+        wait_for(lambda: any(stopped.glob("N0400*/*.mcap")))
+        asked = time.monotonic()
+        out, err = stop_and_wait(sweep, "sigterm", within=30)
+        assert sweep.returncode == 130 and "Traceback" not in err, out + err
+        assert time.monotonic() - asked < STOP_GRACE, "the worker's point saw the sweep's stop event within its poll"
+        (long_run,) = stopped.glob("N0400*")
+        assert status_of(long_run) == "interrupted" and not being_written(long_run)
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:  # the workers are free for the next sweep
+            wait_for(lambda: not any(client.processing().values()), timeout=10)
 
 
 def test_a_scheduler_that_does_not_answer_is_named(tmp_path: Path) -> None:
