@@ -29,6 +29,7 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
@@ -115,6 +116,9 @@ def run_row(directory: Path, threshold: float, partial_ok: bool) -> dict[str, An
     run = read_run(directory)
     if not run.counts.any():
         raise BagError(f"{directory}: no state of run {run.config.run_id!r} in it (it stopped before its first step?)")
+    if not (started := run.counts[:, 0] > 0).all():  # the metrics start from step 0: the initial state of every vehicle
+        missing = ", ".join(str(i) for i in np.flatnonzero(~started))
+        raise BagError(f"{directory}: step 0 of vehicle {missing} is not in it, so no step of the run is whole (0 is the leader)")
     if run.partial and not partial_ok:
         raise PartialBagError(f"{directory}: partial: {run.partial}")
     metrics = run_metrics(run.config, run.trajectory(), run.status, threshold)

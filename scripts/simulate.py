@@ -16,11 +16,12 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+from platoon_core.children import terminate_as_interrupt  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.contract import DEFAULT_WINDOW  # noqa: E402
 from platoon_core.metrics import summary  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
-from platoon_core.paths import claim_run_directory  # noqa: E402
+from platoon_core.paths import claim_run_directory, release_run_directory  # noqa: E402
 from platoon_core.record import reference_run  # noqa: E402
 from platoon_core.simulate import Model  # noqa: E402
 
@@ -42,7 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
     started = time.monotonic()
-    trajectory, bag, status, message = reference_run(config, directory, Model(args.integrator))
+    try:
+        with terminate_as_interrupt():  # SIGTERM as Ctrl-C: the bag is finished as interrupted
+            trajectory, bag, status, message = reference_run(config, directory, Model(args.integrator))
+    finally:  # stopped (Ctrl-C) or failed before its bag existed: no empty directory left to refuse the next run's --name
+        release_run_directory(directory)
     s = summary(trajectory)
     print(f"run: {status}: {message}")
     print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")

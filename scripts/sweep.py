@@ -53,9 +53,11 @@ from platoon_core.sweeps import (  # noqa: E402
     StopCheck,
     SweepStoppedError,
     grid,
+    one_machine,
     paper_points,
     point_cost,
     run_point_on_a_free_domain,
+    sigint_blocked,
     status_of,
     stop_on_signals,
     worker_started,
@@ -73,26 +75,60 @@ Pool = tuple[Callable[..., Any] | None, StopCheck, Callable[[], None]]
 
 
 @contextmanager
+def worker_processes(jobs: int) -> Iterator[ProcessPoolExecutor]:
+    """A pool of ``jobs`` spawned worker processes that stop with the sweep (:func:`worker_started`): what leaves
+    the block by an exception (a Ctrl-C) ends them first. Spawned, not forked: the parent holds threads."""
+    pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=worker_started)
+    with pool:
+        try:
+            yield pool
+        except BaseException:
+            stop_workers(pool)
+            raise
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End a pool's work now: no task starts, each running point stops at its next step (SIGTERM, see
+    :func:`worker_started`), and a worker that is still busy after STOP_GRACE is killed."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    workers = multiprocessing.active_children()
+    for worker in workers:
+        worker.terminate()
+    for worker in workers:
+        worker.join(STOP_GRACE)
+        if worker.is_alive():
+            worker.kill()
+
+
+def submit_to(pool: ProcessPoolExecutor) -> Callable[..., Any]:
+    """``pool.submit``, SIGINT blocked meanwhile: a worker spawned by it must not die of a Ctrl-C as it imports."""
+
+    def submit(function: Callable[..., Any], *args: Any) -> Any:
+        with sigint_blocked():
+            return pool.submit(function, *args)
+
+    return submit
+
+
+def map_on(pool: ProcessPoolExecutor) -> Callable[..., Iterator[Any]]:
+    """``pool.map`` one item a task, its tasks submitted as :func:`submit_to` submits them."""
+
+    def mapped(function: Callable[..., Any], *iterables: Any) -> Iterator[Any]:
+        with sigint_blocked():
+            return pool.map(function, *iterables, chunksize=1)
+
+    return mapped
+
+
+@contextmanager
 def local_pool(engine: str, jobs: int) -> Iterator[Pool]:
     """A local pool: here (--jobs 1), processes (reference runs: CPU-bound Python) or threads (ROS runs: each waits
-    for a launcher, a process of its own). Processes are spawned, not forked: the parent holds threads."""
+    for a launcher, a process of its own)."""
     if jobs == 1:
         yield None, StopCheck(), lambda: None
     elif engine == "reference":
-        processes = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=worker_started)
-
-        def stop_processes() -> None:
-            processes.shutdown(wait=False, cancel_futures=True)
-            workers = multiprocessing.active_children()
-            for worker in workers:  # SIGTERM: each stops its point at the next step (worker_started)
-                worker.terminate()
-            for worker in workers:
-                worker.join(STOP_GRACE)
-                if worker.is_alive():
-                    worker.kill()
-
-        with processes:
-            yield processes.submit, StopCheck(), stop_processes
+        with worker_processes(jobs) as processes:
+            yield submit_to(processes), StopCheck(), functools.partial(stop_workers, processes)
     else:
         threads = ThreadPoolExecutor(jobs)
 
@@ -251,6 +287,14 @@ def sweep(argv: list[str] | None) -> int:
             args.N, args.hp, args.hd, args.leader or ["step:speed=1"], args.disturbance or ["none"], common, Model(args.integrator)
         )
         out = Path(args.out or "runs/sweep")
+    if args.engine == "ros":  # what every launcher would refuse, said once (this machine's; a Dask worker checks its own)
+        from platoon_nodes import environment  # here: only the network engine reads the ROS environment
+
+        try:
+            environment.check_rmw(os.environ)
+            environment.ros_environment(one_machine(os.environ))
+        except ParameterError as error:
+            parser.error(environment.describe(error))
     # check every point before running any: a typo must not surface an hour in
     check = argparse.ArgumentParser(prog="sweep.py")
     add_run_arguments(check)
@@ -293,8 +337,8 @@ def paper_study(points: list[Point], out: Path, engine: str, jobs: int, publish:
     if metrics.returncode:
         return metrics.returncode
     rows = [json.loads((out / p.name / "metrics.json").read_text()) for p in points]
-    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
-        results = paper.study(rows, functools.partial(pool.map, chunksize=1))
+    with worker_processes(jobs) as pool:
+        results = paper.study(rows, map_on(pool))
     recorded = {p.name: read_run(out / p.name) for p in points if engine == "ros" or _is_response(p)}
     if engine == "ros":
         results["network"] = paper.network_check([(run.config, run.trajectory()) for run in recorded.values()])

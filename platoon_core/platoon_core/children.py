@@ -1,9 +1,11 @@
-"""Child processes that end with their parent, whichever way the parent ends."""
+"""How a tool's processes end: children with their parent, whichever way it ends; a tool on SIGTERM as on Ctrl-C."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import signal
+from collections.abc import Callable, Iterator
 
 #: prctl's option for the signal a process gets when its parent dies (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
@@ -13,3 +15,23 @@ def die_with_parent() -> None:
     """In a child (before exec, or a pool worker at its start): get SIGTERM when the parent dies, even by SIGKILL."""
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def terminate_as_interrupt(on_signal: Callable[[], None] = lambda: None) -> Iterator[None]:
+    """SIGINT and SIGTERM alike raise KeyboardInterrupt here (after ``on_signal()``), the handlers before are back after.
+
+    A service manager or a shell's ``kill`` stops a tool with SIGTERM; ending it as Ctrl-C does lets it finish what
+    it writes (a bag says ``interrupted``) and exit 130, instead of dying in the middle of a file.
+    """
+
+    def stop(_signum: int, _frame: object) -> None:
+        on_signal()
+        raise KeyboardInterrupt
+
+    previous = {number: signal.signal(number, stop) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)

@@ -10,15 +10,14 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import os
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 from platoon_core.run_rules import MAX_DOMAIN_ID, domain_id_from_environment
 
 #: Where the claims live: one file per domain ID, shared by every user of the machine (a sticky, world-writable
-#: directory, as /tmp itself).
-CLAIMS = Path(tempfile.gettempdir()) / "platoon-ros-domains"
+#: directory, as /tmp itself). /tmp, not the user's TMPDIR: two sweeps with different TMPDIRs must see each other.
+CLAIMS = Path("/tmp/platoon-ros-domains")
 #: A sweep's domains start this far from the environment's own (the test suite gives its runs domains 1..100).
 DOMAIN_OFFSET = 101
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from platoon_core.paths import replaced_whole
 from platoon_core.scaling import Fit
 from platoon_core.trajectory import Trajectory
 
@@ -35,7 +36,8 @@ def save(fig: Any, path: Path) -> Path:
     for ax in fig.axes:
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with replaced_whole(path) as temporary:  # two analyses into one --out leave whole figures
+        fig.savefig(temporary, dpi=110)
     pyplot().close(fig)
     return path
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from platoon_core import figures
 from platoon_core.claims import CONFIGURATIONS, LEADER_STEP_CLAIMS
-from platoon_core.paths import write_text_atomic
+from platoon_core.paths import write_bytes_atomic, write_text_atomic
 from platoon_core.trajectory import Trajectory
 
 Json = dict[str, Any]
@@ -263,10 +263,10 @@ def publish(analysis: Path, figures_dir: Path, readme: Path) -> None:
     figures_dir.mkdir(parents=True, exist_ok=True)
     for name in ("scaling.json", *FIGURES):
         if (analysis / name).exists():
-            (figures_dir / name).write_bytes((analysis / name).read_bytes())
+            write_bytes_atomic(figures_dir / name, (analysis / name).read_bytes())
     write_text_atomic(figures_dir / "paper-report.md", (analysis / "report.md").read_text())
     results = json.loads((analysis / "scaling.json").read_text())
-    readme.write_text(replace_section(readme.read_text(), readme_section(results)))
+    write_text_atomic(readme, replace_section(readme.read_text(), readme_section(results)))
 
 
 # --- figures ------------------------------------------------------------------------------------------------

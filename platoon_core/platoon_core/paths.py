@@ -12,9 +12,11 @@ by this process or any other on the same file system.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import os
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
 
 from platoon_core.params import ParameterError
@@ -94,6 +96,11 @@ def release_run_directory(directory: Path) -> None:
         directory.rmdir()
 
 
+def claimed_here(directory: Path) -> bool:
+    """Whether this process claimed the run directory (:func:`claim_run_directory`) and holds it still."""
+    return directory in _claimed
+
+
 def being_written(directory: Path) -> bool:
     """Whether a process (this one included) holds the run directory: a run or a bag writer still at work in it."""
     try:
@@ -126,6 +133,10 @@ def remove_run_directory(directory: Path) -> bool:
         return True
     except FileNotFoundError:  # removed by another remover meanwhile
         return True
+    except OSError as error:
+        if error.errno == errno.ENOTEMPTY:  # a file made in it meanwhile (an analysis's metrics): look again
+            return False
+        raise
     finally:
         os.close(fd)
 
@@ -143,17 +154,31 @@ def check_output_file(argument: str, path: str | Path) -> Path:
     return file
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``path`` whole or not at all: a reader (another sweep's analysis, a resumed one) never sees half a file.
+@contextlib.contextmanager
+def replaced_whole(path: Path) -> Iterator[Path]:
+    """A temporary file beside ``path`` to write, which then replaces ``path`` in one rename.
 
-    The text goes to a temporary file beside it, which then replaces ``path`` in one rename; a failed write
-    leaves ``path`` as it was and no temporary file behind.
+    A reader (another sweep's analysis, a resumed one) never sees half a file, and two writers at once leave one
+    whole file, not a mix. If the block fails, ``path`` is as it was and no temporary file is left. The temporary
+    name keeps the suffix, for writers that choose the format by it (matplotlib).
     """
-    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    temporary = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
     try:
-        temporary.write_text(text)
+        yield temporary
         os.replace(temporary, path)
     except BaseException:
         with contextlib.suppress(OSError):
             temporary.unlink()
         raise
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write ``path`` whole or not at all (:func:`replaced_whole`)."""
+    with replaced_whole(path) as temporary:
+        temporary.write_text(text)
+
+
+def write_bytes_atomic(path: Path, data: bytes) -> None:
+    """Write ``path`` whole or not at all (:func:`replaced_whole`)."""
+    with replaced_whole(path) as temporary:
+        temporary.write_bytes(data)

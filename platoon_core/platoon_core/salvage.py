@@ -25,6 +25,7 @@ from platoon_core.bagfile import (
     read_metadata,
     recorded_topics,
 )
+from platoon_core.paths import claimed_here
 
 
 def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:
@@ -36,10 +37,12 @@ def salvage(directory: str | Path, status: str, message: str) -> int:
     """Rewrite a bag left open by a dead writer; returns the number of messages kept.
 
     A bag still being recorded is refused (BagError): its writer would go on writing into the file this replaces.
+    One whose directory this process claimed is its own to salvage (the launcher, whose supervisor died), and it
+    stays held meanwhile, so that nothing else removes it.
     """
     directory = Path(directory)
     metadata = read_metadata(directory)
-    if being_recorded(directory):
+    if not claimed_here(directory) and being_recorded(directory):
         raise BagError(f"{directory}: {STILL_RECORDING}; only a bag whose recorder has ended can be salvaged")
     original = bag_file(directory)
     qos = recorded_qos(metadata)

@@ -28,7 +28,7 @@ from platoon_core import paper
 from platoon_core.bag import load_yaml
 from platoon_core.bagfile import BagError
 from platoon_core.bagread import read_config
-from platoon_core.children import die_with_parent
+from platoon_core.children import die_with_parent, terminate_as_interrupt
 from platoon_core.claims import CONFIGURATIONS
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.domains import free_domain
@@ -195,11 +195,15 @@ def run_point(
             # another process claimed the directory first: judge what it does
     finally:
         _running[0] -= 1
+        if _stopping and _pool_worker[0] and not _running[0]:
+            # a stop that came while this point ran: idle, the worker would wait on its pool's queue for ever
+            os._exit(128 + signal.SIGTERM)
 
 
 #: How often a point waits for another process that writes its run directory [s].
 WAIT_POLL = 0.5
 _running = [0]  # points this process is running now
+_pool_worker = [False]  # this process is a local pool's worker (worker_started)
 
 
 def finished_as_requested(directory: Path, point: Point, requested: RunConfig) -> bool:
@@ -266,12 +270,18 @@ def run_network(point: Point, out: Path, processes: int | None, domain_id: int |
 
 
 def one_machine(environ: Mapping[str, str]) -> dict[str, str]:
-    """The environment of a point's launcher: discovery kept to this machine (LOCALHOST, no static peers).
+    """The environment of a point's launcher: discovery kept to this machine (LOCALHOST, no static peers, no
+    discovery server but the one the launcher starts for a run of many processes).
 
     A point runs whole on one machine, and the domain it runs on is claimed on that machine only
-    (:mod:`platoon_core.domains`); a wider discovery range would let two machines' points on one domain meet.
+    (:mod:`platoon_core.domains`); a wider discovery would let two machines' points on one domain meet.
     """
-    return {**{k: v for k, v in environ.items() if k != "ROS_STATIC_PEERS"}, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    kept = {name: value for name, value in environ.items() if name not in WIDER_DISCOVERY}
+    return {**kept, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+#: What would let a point's processes discover beyond its machine.
+WIDER_DISCOVERY = ("ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER", "ROS_SUPER_CLIENT")
 
 
 #: How long a launcher asked to stop may take to finish its bag before it is killed [s].
@@ -305,8 +315,10 @@ def worker_started() -> None:
     sweep stopping) stops the point it runs at its next step, or ends an idle worker at once; and the worker gets
     SIGTERM when the sweep dies, even by SIGKILL.
     """
+    _pool_worker[0] = True
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_worker)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked while it was spawned (see sigint_blocked)
     die_with_parent()
 
 
@@ -318,21 +330,29 @@ def _stop_worker(_signum: int, _frame: object) -> None:
 
 
 @contextlib.contextmanager
-def stop_on_signals() -> Iterator[None]:
-    """In the sweep's own process: SIGINT and SIGTERM alike stop the sweep (KeyboardInterrupt, and every point of
-    this process stops at its next step); the handlers before it are back afterwards."""
+def sigint_blocked() -> Iterator[None]:
+    """SIGINT blocked in this thread: what it spawns meanwhile (a pool's worker) starts with SIGINT blocked.
 
-    def stop(_signum: int, _frame: object) -> None:
-        global _stopping
-        _stopping = True
-        raise KeyboardInterrupt
-
-    previous = {number: signal.signal(number, stop) for number in (signal.SIGINT, signal.SIGTERM)}
+    A worker that is still importing when the terminal's Ctrl-C reaches its process group would otherwise die
+    there with a KeyboardInterrupt traceback, before :func:`worker_started` could ignore it. The sweep itself
+    loses nothing: the kernel hands the signal to another of its threads, and Python runs its handler here.
+    """
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
     finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def stop_on_signals() -> contextlib.AbstractContextManager[None]:
+    """In the sweep's own process: SIGINT and SIGTERM alike stop the sweep (KeyboardInterrupt, and every point of
+    this process stops at its next step)."""
+
+    def stopping() -> None:
+        global _stopping
+        _stopping = True
+
+    return terminate_as_interrupt(stopping)
 
 
 def point_cost(point: Point, out: Path) -> int:

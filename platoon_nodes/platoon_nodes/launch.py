@@ -356,7 +356,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         config = run_config(args)
-        indices, processes, found_by = check_layout(args, config.params.N)
+        layout = check_layout(args, config.params.N)
     except ParameterError as error:
         parser.error(environment.describe(error) if error.name in environment.VARIABLES else f"argument --{error.name}: {error.reason}")
     bag = Path(args.out) / config.name
@@ -372,6 +372,18 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
 
+    try:
+        return run_platoon(args, config, layout, ros_env, bag, launched)
+    finally:  # after the run and its salvage: a sweep sharing --out must not remove a bag still being rewritten
+        if not args.no_supervisor:
+            release_run_directory(bag)
+
+
+def run_platoon(
+    args: argparse.Namespace, config: RunConfig, layout: Layout, ros_env: dict[str, str], bag: Path, launched: float | None
+) -> int:
+    """Start the run's processes, wait for its end, salvage its bag if the supervisor died; the exit code."""
+    indices, processes, found_by = layout
     workdir = tempfile.TemporaryDirectory(prefix="platoon-")
     lease = (discovery.SERVER_LEASE, Path(workdir.name) / "fastdds_profiles.xml") if found_by == Discovery.SERVER else None
     env = middleware.environment(ros_env, lease)
@@ -383,8 +395,8 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     sections = run_parameters(args, config, bag.resolve())
     if args.foxglove:
         if not args.quiet:
-            layout = bag / foxglove_layout.FILE_NAME
-            print(f"foxglove: open ws://127.0.0.1:{args.foxglove} in Foxglove (layout: {layout})", file=sys.stderr)
+            layout_file = bag / foxglove_layout.FILE_NAME
+            print(f"foxglove: open ws://127.0.0.1:{args.foxglove} in Foxglove (layout: {layout_file})", file=sys.stderr)
     params_file.write_text(params_yaml(sections))
     ros_args = ["--ros-args", "--params-file", str(params_file)]
     python = sys.executable
@@ -456,8 +468,6 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
         if server_failure is not None:
             print(f"spawn_platoon.py: error: {server_failure}", file=sys.stderr)
         workdir.cleanup()
-        if not args.no_supervisor:
-            release_run_directory(bag)
     wall = time.monotonic() - started
     if supervisor is None:
         if interrupted and not args.no_supervisor:

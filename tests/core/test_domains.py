@@ -58,5 +58,10 @@ def test_a_bad_environment_domain_is_named(value: str, monkeypatch: pytest.Monke
 
 def test_a_sweeps_network_point_discovers_only_its_own_machine() -> None:
     """Domains are claimed per machine, so a point's launcher must not reach other machines' points."""
-    wide = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "ROS_STATIC_PEERS": "10.0.0.2", "PATH": "/bin"}
+    wide = {
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET",
+        "ROS_STATIC_PEERS": "10.0.0.2",
+        "ROS_DISCOVERY_SERVER": "10.0.0.2:11811",
+        "PATH": "/bin",
+    }
     assert one_machine(wide) == {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PATH": "/bin"}

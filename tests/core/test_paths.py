@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import signal
 import subprocess
@@ -14,9 +15,18 @@ from pathlib import Path
 
 import pytest
 
+from platoon_core import paths
 from platoon_core.bag import BagWriter
 from platoon_core.params import ParameterError
-from platoon_core.paths import being_written, claim_run_directory, release_run_directory, remove_run_directory
+from platoon_core.paths import (
+    being_written,
+    claim_run_directory,
+    release_run_directory,
+    remove_run_directory,
+    replaced_whole,
+    write_bytes_atomic,
+    write_text_atomic,
+)
 
 
 @contextmanager
@@ -88,3 +98,27 @@ def test_a_released_claim_is_no_longer_held_by_the_children_forked_while_it_was(
 
 def test_removing_a_directory_that_is_gone_is_done(tmp_path: Path) -> None:
     assert remove_run_directory(tmp_path / "never-made")
+
+
+@pytest.mark.parametrize("writer", ["text", "bytes"])
+def test_a_file_written_whole_replaces_the_old_one_in_one_step_and_a_failed_write_leaves_it(tmp_path: Path, writer: str) -> None:
+    target = tmp_path / "metrics.json"
+    write = write_text_atomic if writer == "text" else lambda path, text: write_bytes_atomic(path, text.encode())
+    write(target, "old")
+    write(target, "new")
+    assert target.read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["metrics.json"]
+    with pytest.raises(ZeroDivisionError), replaced_whole(target) as temporary:
+        temporary.write_text("half")
+        raise ZeroDivisionError
+    assert target.read_text() == "new" and [p.name for p in tmp_path.iterdir()] == ["metrics.json"], "no temporary file left"
+
+
+def test_a_run_directory_that_gains_a_file_as_it_is_removed_is_looked_at_again(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    directory = tmp_path / "run"
+    directory.mkdir()
+
+    def interrupted_rmtree(path: Path) -> None:
+        raise OSError(errno.ENOTEMPTY, "Directory not empty", str(path))
+
+    monkeypatch.setattr(paths.shutil, "rmtree", interrupted_rmtree)
+    assert remove_run_directory(directory) is False, "not removed: the caller looks again"

@@ -243,9 +243,14 @@ TOOL_VARIABLES = [
     (PROFILES, "{broken}"),
 ]
 TOOL_CASES = [(tool, variable, value) for tool in ("topic.py", "replay_bag.py") for variable, value in TOOL_VARIABLES]
+#: A network sweep says it once, before its grid, rather than once per point (its points discover over LOCALHOST
+#: only, so static peers are not theirs to check).
+SWEEP_CASES = [("sweep.py", variable, value) for variable, value in TOOL_VARIABLES if variable != "ROS_STATIC_PEERS"]
 
 
-@pytest.mark.parametrize(("script", "variable", "value"), [("spawn_platoon.py", *case) for case in BAD_VARIABLES] + TOOL_CASES)
+@pytest.mark.parametrize(
+    ("script", "variable", "value"), [("spawn_platoon.py", *case) for case in BAD_VARIABLES] + TOOL_CASES + SWEEP_CASES
+)
 def test_a_bad_environment_variable_is_named_before_anything_starts(tmp_path: Path, script: str, variable: str, value: str) -> None:
     if value == "{broken}":
         value = str(tmp_path / "broken.xml")
@@ -254,6 +259,7 @@ def test_a_bad_environment_variable_is_named_before_anything_starts(tmp_path: Pa
         "spawn_platoon.py": ["--N", "2", "--duration", "0.5", "--out", str(tmp_path / "runs")],
         "topic.py": ["list", "--spin-time", "0.2"],
         "replay_bag.py": [str(tmp_path / "no-bag")],
+        "sweep.py": ["--engine", "ros", "--N", "2", "--duration", "0.5", "--out", str(tmp_path / "runs")],
     }[script]
     env = {**os.environ, variable: value}
     result = subprocess.run([sys.executable, str(SCRIPTS / script), *arguments], env=env, capture_output=True, text=True, timeout=60)

@@ -16,11 +16,13 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.contract import DEFAULT_WINDOW
-from platoon_core.record import reference_run
+from platoon_core.record import reference_run, write_trajectory_bag
+from platoon_core.simulate import simulate_sampled
 from tests.helpers import SCRIPTS
 
 sys.path.insert(0, str(SCRIPTS))
@@ -95,6 +97,23 @@ def test_a_bad_run_named_itself_ends_the_analysis(source: Path, tmp_path: Path) 
     assert out == "" and not (good / analyze.METRICS).exists()
     code, out, err = analyze_main(str(cut(copy(source, tmp_path / "cut"))))
     assert code == analyze.PARTIAL and "give --partial" in err and out == ""
+
+
+@pytest.mark.parametrize("vehicle", [0, 2])
+def test_a_run_that_lacks_a_vehicle_s_step_0_is_named_not_a_traceback(tmp_path: Path, vehicle: int) -> None:
+    """A run stopped while it started (some vehicles never sent step 0) has no whole step for the metrics."""
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    config = config_from_args(parser.parse_args(["--N", "3", "--duration", "1", "--out", str(tmp_path), "--name", "run"]))
+    trajectory = simulate_sampled(config.params, config.leader, config.disturbance, config.dt, config.num_steps)
+    if vehicle == 0:
+        trajectory.leader[0, 0] = np.nan
+    else:
+        trajectory.position[0, vehicle - 1] = np.nan  # a state the reader refuses: as if it never came
+    write_trajectory_bag(config, trajectory, tmp_path / "run").close("interrupted")
+    code, out, err = analyze_main(str(tmp_path / "run"))
+    assert code == analyze.REFUSED and out == "" and "Traceback" not in err
+    assert f"step 0 of vehicle {vehicle} is not in it" in err
 
 
 def test_the_scaling_report_covers_the_runs_that_could_be_read(tmp_path: Path) -> None:

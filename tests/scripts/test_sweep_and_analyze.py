@@ -185,7 +185,7 @@ def test_a_dask_cluster_of_two_workers_runs_the_grid_as_a_local_sweep_does(tmp_p
         )
         wait_for(lambda: any(stopped.glob("N0400*/*.mcap")))
         asked = time.monotonic()
-        out, err = stop_and_wait(sweep, "sigterm", within=30)
+        out, err = stop_and_wait(sweep, "sigterm", within=15)
         assert sweep.returncode == 130 and "Traceback" not in err, out + err
         assert time.monotonic() - asked < STOP_GRACE, "the worker's point saw the sweep's stop event within its poll"
         (long_run,) = stopped.glob("N0400*")

@@ -45,7 +45,7 @@ def test_a_stopped_reference_sweep_keeps_its_finished_runs_and_leaves_no_process
     wait_for(lambda: len(list(tmp_path.iterdir())) == 3)  # the long point has begun
     started = descendants(sweep.pid)
     assert started, "the pool's workers"
-    out, err = stop_and_wait(sweep, how, within=30)
+    out, err = stop_and_wait(sweep, how, within=10)  # a worker left waiting would hold it STOP_GRACE (20 s)
     assert sweep.returncode == 130, out + err
     assert "Traceback" not in err, err
     assert_all_ended(started)
