@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 ROOT = Path(__file__).resolve().parents[1]
 VENV = ROOT / ".venv"
@@ -31,9 +32,22 @@ BROKEN_PIPE = 141
 INTERRUPTED = 130
 
 
+def warn_in_one_line(program: str) -> None:
+    """Warnings as a command line tool gives them, ``program: warning: ...`` on one line of stderr, not as Python's
+    ``warnings`` module formats them for a programmer (the source file, its line number and the line itself)."""
+
+    def show(
+        message: Warning | str, category: type[Warning], filename: str, lineno: int, file: Any = None, line: str | None = None
+    ) -> None:
+        print(f"{program}: warning: {message}", file=file if file is not None else sys.stderr)
+
+    warnings.showwarning = show
+
+
 def exit_with(main: Callable[[], int]) -> NoReturn:
     """``sys.exit(main())``, without a traceback when the reader of stdout has gone (``... | head``) or the user
-    pressed Ctrl-C (a tool that has something to finish first catches KeyboardInterrupt itself)."""
+    pressed Ctrl-C (a tool that has something to finish first catches KeyboardInterrupt itself); warnings on one line."""
+    warn_in_one_line(Path(sys.argv[0]).name)
     try:
         code = main()
         sys.stdout.flush()

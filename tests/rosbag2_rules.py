@@ -135,10 +135,17 @@ def check_information(v: Violations, info: Any, where: str) -> None:
             v.check(isinstance(value, (str, int, float, bool)), f"{where}.custom_data.{key}", "must be a scalar (read as a string)")
 
 
+def has_anchors(text: str) -> bool:
+    """Whether YAML text uses an anchor or an alias (rosbag2's yaml-cpp writes every value out)."""
+    return any(getattr(event, "anchor", None) for event in yaml.parse(text))
+
+
 def rosbag2_violations(directory: Path) -> list[str]:
     """Every rule of rosbag2 kilted (and of the project's promise to follow it) that the bag in ``directory`` breaks."""
     v = Violations()
-    document = yaml.safe_load((directory / "metadata.yaml").read_text())
+    text = (directory / "metadata.yaml").read_text()
+    v.check(not has_anchors(text), "metadata.yaml", "must write every value out, without YAML anchors and aliases")
+    document = yaml.safe_load(text)
     if not v.mapping(document, "metadata.yaml") or not v.mapping(info := document.get("rosbag2_bagfile_information"), "metadata.yaml"):
         return v.found
     check_information(v, info, "rosbag2_bagfile_information")
@@ -180,7 +187,9 @@ def rosbag2_violations(directory: Path) -> list[str]:
             count = stats.channel_message_counts.get(channel.id, 0)
             v.check(count == topics[name]["message_count"], at, "count must equal metadata.yaml's")
             v.check(channel.metadata.get("topic_type_hash") == topic["type_description_hash"], at, "topic_type_hash must be the type hash")
-            offered = yaml.safe_load(channel.metadata["offered_qos_profiles"]) if "offered_qos_profiles" in channel.metadata else None
+            offered_text = channel.metadata.get("offered_qos_profiles", "")
+            v.check(not has_anchors(offered_text), at, "offered_qos_profiles must be without YAML anchors and aliases")
+            offered = yaml.safe_load(offered_text) if "offered_qos_profiles" in channel.metadata else None
             v.check(offered == topic["offered_qos_profiles"], at, "offered_qos_profiles must be metadata.yaml's profiles")
         records = [m for m in reader.iter_metadata() if m.name == "rosbag2"]
         if v.check(len(records) == 1 and "serialized_metadata" in records[0].metadata, "MCAP", "must have one 'rosbag2' metadata record"):

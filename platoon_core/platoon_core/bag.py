@@ -21,24 +21,14 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from platoon_core.mcapwrite import McapWriter
 from platoon_core.paths import DirectoryHold
 from platoon_core.run_rules import LOW_SPACE
-from platoon_core.yamltext import load_yaml as load_yaml  # metadata.yaml is read with the tools' one YAML loader
-
-#: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
-#: Python emitter took a tenth of its time with 100 topics.
-_DUMPER: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
-
-
-def dump_yaml(data: Any) -> str:
-    """YAML text of ``data`` (block style, keys in the given order), as metadata.yaml is written."""
-    return yaml.dump(data, Dumper=_DUMPER, sort_keys=False)
-
+from platoon_core.yamltext import dump_yaml as dump_yaml  # metadata.yaml is written with the bag's one YAML writer
+from platoon_core.yamltext import load_yaml as load_yaml  # and read with the tools' one YAML loader
 
 STORE = Stores.ROS2_KILTED
 METADATA_VERSION = 9
@@ -125,7 +115,7 @@ class Qos:
 
     def to_yaml(self) -> str:
         """The list of profiles as text, the form of an MCAP channel's ``offered_qos_profiles``."""
-        return yaml.safe_dump([self.profile()], sort_keys=False)
+        return dump_yaml([self.profile()])
 
 
 #: Chunks are closed at this many bytes: a writer killed without warning loses at most the open chunk.

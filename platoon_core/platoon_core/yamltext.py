@@ -1,7 +1,9 @@
-"""The one YAML loader of every file the tools read: metadata.yaml, params files, QoS override files.
+"""The one YAML loader of every file the tools read (metadata.yaml, params files, QoS override files), and the
+one writer of the YAML a bag holds.
 
 Safe types only, and a mapping that gives a key twice is refused (PyYAML keeps the last value silently, so a
-params file saying ``hp`` twice would run with whichever came last).
+params file saying ``hp`` twice would run with whichever came last). What is written has no anchors and aliases
+(``&id001``, ``*id001``): rosbag2 writes each value out, and a reader that is not PyYAML need not resolve them.
 """
 
 from __future__ import annotations
@@ -12,6 +14,9 @@ import yaml
 
 #: libyaml's parser where PyYAML has it: the metadata of a 100-vehicle bag took 2 s to read with the pure Python one.
 _LOADER: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+#: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
+#: Python emitter took a tenth of its time with 100 topics.
+_DUMPER: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
 
 
 class DuplicateKeyError(yaml.constructor.ConstructorError):
@@ -49,3 +54,15 @@ def load_yaml(text: str) -> Any:
     """The data of YAML text (safe types only), a duplicate key refused (DuplicateKeyError, a YAMLError): the
     one loader of every YAML file the tools read (metadata.yaml, params files, QoS override files)."""
     return yaml.load(text, Loader=_UniqueKeyLoader)
+
+
+class _PlainDumper(_DUMPER):  # type: ignore[misc,valid-type]
+    """The safe dumper, writing a value referenced twice twice (no anchor and alias)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
+
+
+def dump_yaml(data: Any) -> str:
+    """YAML text of ``data`` (block style, keys in the given order, no anchors), as a bag's YAML is written."""
+    return yaml.dump(data, Dumper=_PlainDumper, sort_keys=False)

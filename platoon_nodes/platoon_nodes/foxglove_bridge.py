@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import socket
 import time
 from collections.abc import Iterable
 from typing import Any
@@ -36,9 +37,21 @@ def add_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup, what
 
 
 def check_port(port: int | None) -> str | None:
-    """Why ``--foxglove PORT`` is not usable, or None."""
-    if port is not None and not 1024 <= port <= 65535:
+    """Why ``--foxglove PORT`` is not usable, or None: out of range, or taken on 127.0.0.1.
+
+    The server binds only once the run has started (its channels first); a port another program holds would then
+    stop the supervisor or the player, so it is tried here, before anything starts, as the server will bind it.
+    """
+    if port is None:
+        return None
+    if not 1024 <= port <= 65535:
         return f"must be a port in 1024..65535, got {port}"
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as the server's listener does
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError as error:
+            return f"port {port} on 127.0.0.1 cannot be used ({error.strerror or error}); give another port"
     return None
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import pytest
@@ -142,3 +143,16 @@ def test_hp_at_or_above_one_warns_as_the_readme_says(tmp_path: Path) -> None:
     result = run_script("simulate.py", "--N", "3", "--hp", "1.5", "--duration", "1", "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr
     assert "hp = 1.5 >= 1 is outside the paper's assumption" in result.stderr
+
+
+@pytest.mark.parametrize("script", ["spawn_platoon.py", "replay_bag.py"])
+def test_a_live_view_port_another_program_holds_is_refused_before_anything_starts(tmp_path: Path, script: str) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        port = holder.getsockname()[1]
+        arguments = ["--N", "2", "--out", str(tmp_path / "out")] if script == "spawn_platoon.py" else [str(tmp_path)]
+        result = run_script(script, *arguments, "--foxglove", str(port), timeout=60)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stdout + result.stderr
+    assert f"argument --foxglove: port {port} on 127.0.0.1 cannot be used" in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir()), "nothing recorded"
