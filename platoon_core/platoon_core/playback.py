@@ -10,7 +10,7 @@ import enum
 import queue
 import re
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -56,7 +56,8 @@ class Selection:
     """Which topics a replay plays, as ros2 bag play chooses them.
 
     ``--topics`` names and ``-e/--regex`` select (a topic either names or matches is played; with neither, every
-    topic is); ``--exclude-topics`` and ``-x/--exclude-regex`` then take topics out.
+    topic is); ``--exclude-topics`` and ``-x/--exclude-regex`` then take topics out. A regular expression must
+    match the whole name, as rosbag2's ``std::regex_match`` does: ``-e '/platoon/.*'``, not ``-e '^/platoon/'``.
     """
 
     topics: tuple[str, ...] = ()
@@ -65,8 +66,8 @@ class Selection:
     exclude_regex: str | None = None
 
     def keeps(self, topic: str) -> bool:
-        chosen = (not self.topics and not self.regex) or topic in self.topics or bool(self.regex and re.search(self.regex, topic))
-        excluded = topic in self.exclude_topics or bool(self.exclude_regex and re.search(self.exclude_regex, topic))
+        chosen = (not self.topics and not self.regex) or topic in self.topics or bool(self.regex and re.fullmatch(self.regex, topic))
+        excluded = topic in self.exclude_topics or bool(self.exclude_regex and re.fullmatch(self.exclude_regex, topic))
         return chosen and not excluded
 
 
@@ -167,7 +168,8 @@ def playlist(
 
     ``path`` is a bag directory or a bare MCAP file (then each topic's QoS comes from its channel, as rosbag2's
     MCAP plugin records it). Playback starts ``start_offset`` s after the bag's first message, as ros2 bag play's
-    does, and ends after ``duration`` s of bag time or at bag time ``until_ns``, whichever comes first.
+    does, and ends after ``duration`` s of bag time or at bag time ``until_ns``; given both, at the later of the two,
+    as rosbag2's player takes the maximum of its two stop times. A message at the stop time is played.
     """
     selection = selection or Selection()
     remaps = remaps or {}
@@ -196,11 +198,10 @@ def playlist(
         raise BagError(f"{path}: no message to replay (check --topics, --regex and the excludes)")
     bag_start, bag_end = int(outline.starts.min()), int(outline.ends.max())
     first = bag_start + round(start_offset * 1e9)
-    last = min(
-        first + round(duration * 1e9) if duration is not None else bag_end,
-        until_ns if until_ns is not None else bag_end,
-        bag_end,
-    )
+    # rosbag2 stops at once for a duration of 0 (its stop time 0), unless a later --playback-until is given
+    after_duration = None if duration is None else first + round(duration * 1e9) if duration > 0 else first - 1
+    stops = [stop for stop in (after_duration, until_ns) if stop is not None]
+    last = min(max(stops), bag_end) if stops else bag_end
     if last < first:
         raise BagError(f"{path}: nothing to replay between --start-offset and --playback-duration / --playback-until")
     return Playlist(path, mcap, topics, bag_start, bag_end, first, last, selection, remaps, outline, contents.truncated)
@@ -305,3 +306,52 @@ class Schedule:
             raise ValueError(f"--rate must be > 0, got {rate}")
         self.jump(self.bag_time(wall), wall)
         self.rate = rate
+
+
+#: The policies of a QoS profile in a ``--qos-profile-overrides-path`` file, with the values ros2bag takes for
+#: each (``interpret_dict_as_qos_profile``: rclpy's short keys, in any case).
+QOS_POLICIES = {
+    "history": ("keep_last", "keep_all", "system_default"),
+    "reliability": ("reliable", "best_effort", "system_default", "best_available"),
+    "durability": ("volatile", "transient_local", "system_default", "best_available"),
+    "liveliness": ("automatic", "manual_by_topic", "system_default", "best_available"),
+}
+QOS_DURATIONS = ("deadline", "lifespan", "liveliness_lease_duration")
+QOS_KEYS = (*QOS_POLICIES, "depth", *QOS_DURATIONS, "avoid_ros_namespace_conventions")
+
+
+def qos_override(topic: str, profile: Mapping[str, Any]) -> dict[str, Any]:
+    """One topic's QoS override, checked by ros2bag's rules and normalised (policies in lower case, durations as
+    ``{sec, nsec}``); a ValueError names the topic, the key and what is allowed."""
+    checked: dict[str, Any] = {}
+    for key, value in profile.items():
+        where = f"{topic}: {key}"
+        if key in QOS_POLICIES:
+            if not isinstance(value, str) or value.lower() not in QOS_POLICIES[key]:
+                raise ValueError(f"{where}: must be one of {', '.join(QOS_POLICIES[key])}, got {value!r}")
+            checked[key] = value.lower()
+        elif key == "depth":
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{where}: must be an integer >= 0, got {value!r}")
+            checked[key] = value
+        elif key in QOS_DURATIONS:
+            checked[key] = _qos_duration(where, value)
+        elif key == "avoid_ros_namespace_conventions":
+            if not isinstance(value, bool):
+                raise ValueError(f"{where}: must be true or false, got {value!r}")
+            checked[key] = value
+        else:
+            raise ValueError(f"{topic}: unexpected key {key!r} for a QoS profile; the keys are {', '.join(QOS_KEYS)}")
+    return checked
+
+
+def _qos_duration(where: str, value: Any) -> dict[str, int]:
+    """A duration policy as ros2bag takes it: both ``sec`` and ``nsec``, integers, not negative in total."""
+    if not isinstance(value, Mapping) or set(value) != {"sec", "nsec"}:
+        raise ValueError(f"{where}: must give both seconds (sec) and nanoseconds (nsec), got {value!r}")
+    sec, nsec = value["sec"], value["nsec"]
+    if any(isinstance(v, bool) or not isinstance(v, int) for v in (sec, nsec)):
+        raise ValueError(f"{where}: sec and nsec must be integers, got {value!r}")
+    if sec * 1_000_000_000 + nsec < 0:
+        raise ValueError(f"{where}: may not be a negative duration, got {value!r}")
+    return {"sec": sec, "nsec": nsec}

@@ -27,15 +27,16 @@ from typing import Any
 
 import rclpy
 import yaml
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosbag2_interfaces import srv
 from rosgraph_msgs.msg import Clock
 
 from platoon_core.bagfile import BagError
 from platoon_core.cli.argtypes import positive, regex
-from platoon_core.playback import Playlist, ReadAhead, Recorded, Schedule, Selection, parse_remaps, playlist
+from platoon_core.playback import QOS_DURATIONS, Playlist, ReadAhead, Recorded, Schedule, Selection, parse_remaps, playlist, qos_override
 from platoon_core.yamltext import DuplicateKeyError, load_yaml
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
@@ -56,13 +57,25 @@ def message_class(msgtype: str) -> Any:
 
 
 def recorded_profile(qos: dict[str, Any]) -> QoSProfile:
-    """The QoS a topic was recorded with (reliable, volatile, depth 10 where the bag says nothing)."""
-    return QoSProfile(
+    """The QoS a topic was recorded with, or as its override gives it (reliable, volatile, depth 10 where neither
+    says; a duration that is infinite or zero, and a policy given as system_default, stay rmw's default)."""
+    profile = QoSProfile(
         history=HistoryPolicy.KEEP_ALL if qos.get("history") == "keep_all" else HistoryPolicy.KEEP_LAST,
         depth=int(qos.get("depth") or 10),
         reliability=ReliabilityPolicy.BEST_EFFORT if qos.get("reliability") == "best_effort" else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if qos.get("durability") == "transient_local" else DurabilityPolicy.VOLATILE,
     )
+    for policy, kind in (("reliability", ReliabilityPolicy), ("durability", DurabilityPolicy), ("liveliness", LivelinessPolicy)):
+        if qos.get(policy) in ("system_default", "best_available", "manual_by_topic"):
+            setattr(profile, policy, kind.get_from_short_key(qos[policy]))
+    for name in QOS_DURATIONS:
+        if isinstance(value := qos.get(name), dict) and 0 < (ns := value["sec"] * 1_000_000_000 + value["nsec"]) < INFINITE_NS:
+            setattr(profile, name, Duration(nanoseconds=ns))
+    return profile
+
+
+#: rmw's infinite duration ({sec: 9223372036, nsec: 854775807}, as rosbag2 records it): the default.
+INFINITE_NS = 2**63 - 1
 
 
 class Player:
@@ -273,8 +286,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("bag_path", metavar="BAG", help="a bag directory (metadata.yaml and MCAP) or a bare .mcap file")
     parser.add_argument("-r", "--rate", type=float, default=1.0, help="rate at which to play back messages; > 0 (default 1)")
     parser.add_argument("--topics", nargs="+", default=[], metavar="topic", help="space-delimited list of topics to play")
-    parser.add_argument("-e", "--regex", type=regex, default=None, help="play only topics that match this regular expression")
-    parser.add_argument("-x", "--exclude-regex", type=regex, default=None, help="do not play topics that match this regular expression")
+    parser.add_argument(
+        "-e",
+        "--regex",
+        type=regex,
+        default=None,
+        help="play only topics whose whole name matches this regular expression (as std::regex_match)",
+    )
+    parser.add_argument(
+        "-x", "--exclude-regex", type=regex, default=None, help="do not play topics whose whole name matches this regular expression"
+    )
     parser.add_argument("--exclude-topics", nargs="+", default=[], metavar="topic", help="space-delimited list of topics not to play")
     parser.add_argument(
         "--qos-profile-overrides-path", default=None, metavar="FILE", help="YAML file of QoS profiles by topic, as ros2 bag play reads it"
@@ -328,7 +349,10 @@ def qos_overrides(path: str | None) -> dict[str, dict[str, Any]]:
         raise ValueError(f"--qos-profile-overrides-path: cannot read {path}: {error}") from error
     if not isinstance(overrides, dict) or not all(isinstance(t, str) and isinstance(p, dict) for t, p in overrides.items()):
         raise ValueError(f"--qos-profile-overrides-path: {path} must map topic names to QoS profiles")
-    return overrides
+    try:
+        return {topic: qos_override(topic, profile) for topic, profile in overrides.items()}
+    except ValueError as error:
+        raise ValueError(f"--qos-profile-overrides-path: {path}: {error}") from error
 
 
 def main(argv: list[str] | None = None) -> int:

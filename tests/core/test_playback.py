@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from platoon_core.bagfile import BagContents, BagError, bag_file
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.playback import Selection, load, playlist
+from platoon_core.playback import QOS_DURATIONS, QOS_KEYS, QOS_POLICIES, Selection, load, playlist, qos_override
 from platoon_core.record import reference_run
 from tests.core.test_mcapscan import Written, message_lists, write, writer_options
 from tests.fuzzing import budget
@@ -41,11 +41,19 @@ def test_topics_and_regex_choose_and_the_excludes_take_out(bag: Path) -> None:
     assert played(bag, selection=Selection(regex=STATE)) == states
     assert played(bag, selection=Selection(topics=("/clock",), regex=STATE)) == states | {"/clock"}, "either chooses"
     assert played(bag, selection=Selection(regex=STATE, exclude_topics=("/platoon/leader/state",))) == states - {"/platoon/leader/state"}
-    assert played(bag, selection=Selection(exclude_regex="state|disturbance")) == every - states - {
+    assert played(bag, selection=Selection(exclude_regex=".*(state|disturbance)")) == every - states - {
         f"/platoon/vehicle_{i}/disturbance" for i in (1, 2, 3)
     }
     with pytest.raises(BagError, match="no message to replay"):
         load(bag, Selection(topics=("/nothing",)))
+
+
+def test_a_regular_expression_matches_a_whole_topic_name_as_rosbag2_s_regex_match() -> None:
+    assert Selection(regex="/platoon/.*").keeps("/platoon/vehicle_2/state")
+    assert not Selection(regex="/platoon/").keeps("/platoon/vehicle_2/state"), "a part of the name is no match"
+    assert not Selection(regex="^/platoon/").keeps("/platoon/vehicle_2/state")
+    assert not Selection(regex="state").keeps("/platoon/vehicle_2/state")
+    assert Selection(exclude_regex="/clock").keeps("/clock/extra") and not Selection(exclude_regex="/clock").keeps("/clock")
 
 
 def test_start_offset_duration_and_until_cut_the_bag_time(bag: Path) -> None:
@@ -56,6 +64,21 @@ def test_start_offset_duration_and_until_cut_the_bag_time(bag: Path) -> None:
     assert min(times) == 0 and max(times) == 250_000_000
     with pytest.raises(BagError, match="nothing to replay"):
         load(bag, start_offset=0.5, until_ns=100_000_000)
+
+
+@pytest.mark.parametrize(("duration", "until_ns", "last"), [(1.0, 250_000_000, 1_000_000_000), (0.25, 1_500_000_000, 1_500_000_000)])
+def test_with_a_duration_and_an_until_time_playback_stops_at_the_later_of_the_two(
+    bag: Path, duration: float, until_ns: int, last: int
+) -> None:
+    times = [m.log_time for m in load(bag, Selection(regex=STATE), duration=duration, until_ns=until_ns)[0]]
+    assert min(times) == 0 and max(times) == last
+
+
+def test_a_duration_of_zero_plays_nothing_unless_an_until_time_is_given(bag: Path) -> None:
+    with pytest.raises(BagError, match="nothing to replay"):
+        load(bag, duration=0.0)
+    times = [m.log_time for m in load(bag, Selection(regex=STATE), duration=0.0, until_ns=100_000_000)[0]]
+    assert max(times) == 100_000_000
 
 
 def test_a_bare_mcap_file_plays_as_its_bag_with_the_channels_qos(bag: Path) -> None:
@@ -121,3 +144,50 @@ def test_a_pass_holds_back_only_what_a_later_chunk_may_precede(tmp_path: Path) -
     assert times == sorted(times) and len(times) > 50_000
     assert plan.held_most < len(times) / 10, "a pass held back a good part of the bag"
     assert next(plan.messages(start=plan.bag_end)).log_time == plan.bag_end
+
+
+#: What a QoS overrides file may hold as a value, anything YAML gives.
+YAML_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-(2**70), 2**70) | st.floats() | st.text(max_size=12),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3),
+    max_leaves=6,
+)
+
+
+@budget(300)
+@given(st.dictionaries(st.sampled_from([*QOS_KEYS, "reliabilty", "depht", "qos"]), YAML_VALUES, max_size=5))
+def test_any_qos_override_is_taken_as_ros2bag_takes_it_or_refused_naming_the_topic_and_key(profile: dict[str, object]) -> None:
+    try:
+        checked = qos_override("/t", profile)
+    except ValueError as error:
+        assert str(error).startswith("/t: "), error
+        return
+    assert set(checked) == set(profile) <= set(QOS_KEYS)
+    for key, value in checked.items():
+        if key in QOS_POLICIES:
+            assert value in QOS_POLICIES[key]
+        elif key == "depth":
+            assert isinstance(value, int) and value >= 0
+        elif key in QOS_DURATIONS:
+            assert value["sec"] * 10**9 + value["nsec"] >= 0
+
+
+@pytest.mark.parametrize(
+    ("profile", "said"),
+    [
+        ({"reliabilty": "reliable"}, "/t: unexpected key 'reliabilty' for a QoS profile"),
+        ({"depth": -1}, "/t: depth: must be an integer >= 0, got -1"),
+        ({"deadline": {"sec": 1}}, "/t: deadline: must give both seconds (sec) and nanoseconds (nsec)"),
+        ({"lifespan": {"sec": -1, "nsec": 0}}, "/t: lifespan: may not be a negative duration"),
+        ({"durability": "transient"}, "/t: durability: must be one of volatile, transient_local"),
+    ],
+)
+def test_a_qos_override_ros2bag_refuses_is_refused_with_what_is_wrong(profile: dict[str, object], said: str) -> None:
+    with pytest.raises(ValueError) as refused:
+        qos_override("/t", profile)
+    assert str(refused.value).startswith(said)
+
+
+def test_policy_names_are_taken_in_any_case_and_durations_as_given() -> None:
+    profile = {"reliability": "BEST_EFFORT", "deadline": {"sec": 0, "nsec": 5}, "depth": 0}
+    assert qos_override("/t", profile) == {"reliability": "best_effort", "deadline": {"sec": 0, "nsec": 5}, "depth": 0}

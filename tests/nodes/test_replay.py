@@ -13,6 +13,8 @@ from collections import defaultdict
 from pathlib import Path
 
 import pytest
+from rclpy.duration import Duration
+from rclpy.qos import LivelinessPolicy, ReliabilityPolicy
 
 from platoon_core.bag import BagWriter, Qos
 from platoon_core.playback import Selection, load
@@ -244,3 +246,27 @@ def test_a_qos_override_file_that_gives_a_topic_twice_is_refused(nothing_to_play
     with contextlib.redirect_stderr(err):
         assert replay.main([str(nothing_to_play / "quiet"), "--qos-profile-overrides-path", str(overrides)]) == 2
     assert "the key '/chatter' is given twice" in err.getvalue()
+
+
+@pytest.mark.parametrize(
+    ("text", "said"), [("reliabilty: reliable", "unexpected key 'reliabilty'"), ("depth: -1", "depth: must be an integer >= 0")]
+)
+def test_a_qos_override_ros2bag_refuses_ends_the_replay_before_it_starts(
+    nothing_to_play: Path, tmp_path: Path, text: str, said: str
+) -> None:
+    overrides = tmp_path / "qos.yaml"
+    overrides.write_text(f"/quiet:\n  {text}\n")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert replay.main([str(nothing_to_play / "quiet"), "--qos-profile-overrides-path", str(overrides)]) == 2
+    assert f"--qos-profile-overrides-path: {overrides}: /quiet: {said}" in err.getvalue() and "Traceback" not in err.getvalue()
+
+
+def test_every_policy_of_an_override_reaches_the_publisher_s_profile() -> None:
+    override = {"reliability": "best_effort", "liveliness": "manual_by_topic", "depth": 3}
+    override |= {name: {"sec": 2, "nsec": 5} for name in ("deadline", "lifespan", "liveliness_lease_duration")}
+    profile = replay.recorded_profile(override)
+    assert (profile.reliability, profile.liveliness, profile.depth) == (ReliabilityPolicy.BEST_EFFORT, LivelinessPolicy.MANUAL_BY_TOPIC, 3)
+    assert profile.deadline == profile.lifespan == profile.liveliness_lease_duration == Duration(seconds=2, nanoseconds=5)
+    recorded = replay.recorded_profile(Qos(reliability="reliable", durability="transient_local", depth=1).profile())
+    assert recorded.deadline == Duration(), "the recorded infinite deadline is rmw's default"
