@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """What a recorded run holds, like `ros2 bag info`, plus the platoon's config and how the run ended.
 
-    python scripts/bag_info.py runs/RUN [--json]
+    python scripts/bag_info.py runs/RUN [--json] [-t | -v] [--sort name|type|count]
+    python scripts/bag_info.py runs/RUN/RUN_0.mcap              a bare MCAP file, as ros2 bag info takes it
 
 Counts come from reading the MCAP file itself, so a bag whose writer died
 (metadata still "recording", no MCAP summary) is described as far as it can be read, and
@@ -13,7 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from datetime import UTC, datetime
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -28,20 +29,30 @@ from platoon_core.bagfile import (  # noqa: E402
     BagContents,
     BagError,
     bag_file,
+    embedded_metadata,
     offered_profiles,
     read_metadata,
     recorded_topics,
 )
+from platoon_core.run_rules import file_size  # noqa: E402
 
 
-def describe(directory: Path) -> dict[str, Any]:
-    metadata = read_metadata(directory)
-    contents = BagContents(bag_file(directory))
+def describe(path: Path) -> dict[str, Any]:
+    """Everything the tool prints of the bag directory or bare MCAP file ``path``."""
+    if path.is_file():  # a bare MCAP file: its metadata is the copy rosbag2's writer embeds, if it is there
+        directory, mcap, metadata = path.parent, path, embedded_metadata(path)
+        files = [path]
+    else:
+        directory, metadata = path, read_metadata(path)
+        mcap, files = bag_file(path), sorted(path.glob("*.mcap"))
+    contents = BagContents(mcap)
     counts: dict[str, int] = {}
+    sizes: dict[str, int] = {}
     first = last = None
     config: dict[str, Any] | None = None
     for topic, msgtype, log_time, data in contents.messages():
         counts[topic] = counts.get(topic, 0) + 1
+        sizes[topic] = sizes.get(topic, 0) + len(data)
         first = log_time if first is None else min(first, log_time)
         last = log_time if last is None else max(last, log_time)
         if config is None and msgtype == CONFIG_TYPE:
@@ -52,18 +63,24 @@ def describe(directory: Path) -> dict[str, Any]:
                 continue
             config = {k: _plain(getattr(message, k)) for k in message.__dataclass_fields__ if k not in ("header", "__msgtype__")}
     qos = {topic.get("name"): _qos(offered_profiles(topic)) for topic in recorded_topics(metadata)}
-    custom = metadata["custom_data"]
+    qos.update({t: _qos(offered_profiles({"offered_qos_profiles": text})) for t, text in contents.channel_qos.items() if t not in qos})
+    custom = metadata.get("custom_data") or {}
+    topics = [
+        {"name": t, "type": contents.types[t], "count": n, "size_bytes": sizes[t], "qos": qos.get(t, "")} for t, n in sorted(counts.items())
+    ]
     return {
-        "path": str(directory),
-        "files": [p.name for p in sorted(directory.glob("*.mcap"))],
-        "size_bytes": sum(p.stat().st_size for p in directory.iterdir() if p.is_file()),
-        "storage_identifier": metadata.get("storage_identifier"),
-        "ros_distro": metadata.get("ros_distro"),
+        "path": str(path),
+        "files": [p.name for p in files],
+        "size_bytes": sum(p.stat().st_size for p in files)
+        if path.is_file()
+        else sum(p.stat().st_size for p in directory.iterdir() if p.is_file()),
+        "storage_identifier": metadata.get("storage_identifier", "mcap"),
+        "ros_distro": metadata.get("ros_distro") or "unknown",
         "start_ns": first,
         "end_ns": last,
         "duration_ns": (last - first) if first is not None and last is not None else 0,
         "message_count": sum(counts.values()),
-        "topics": [{"name": t, "type": contents.types[t], "count": n, "qos": qos.get(t, "")} for t, n in sorted(counts.items())],
+        "topics": topics,
         "status": custom.get("status", "unknown"),
         "being_recorded": contents.recording,
         "message": custom.get("message", ""),
@@ -98,17 +115,25 @@ def _qos(profiles: list[dict[str, Any]]) -> str:
 
 
 def _time(ns: int | None) -> str:
+    """A time as ros2 bag info prints it: local time, the day of the month space-padded (``%b %e %Y``)."""
     if ns is None:
         return "-"
-    stamp = datetime.fromtimestamp(ns / 1e9, UTC)
-    return f"{stamp:%b %d %Y %H:%M:%S}.{ns % 1_000_000_000:09d} ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
+    seconds, nanoseconds = divmod(ns, 1_000_000_000)
+    stamp = datetime.fromtimestamp(seconds)
+    return f"{stamp:%b %e %Y %H:%M:%S}.{nanoseconds:09d} ({seconds}.{nanoseconds:09d})"
 
 
-def render(info: dict[str, Any]) -> str:
+#: The orders of ``--sort``, as ros2 bag info's (rosbag2_py's sorting methods).
+SORT_KEYS = {"name": lambda t: t["name"], "type": lambda t: (t["type"], t["name"]), "count": lambda t: (t["count"], t["name"])}
+
+
+def render(info: dict[str, Any], verbose: bool = False, sort: str = "name") -> str:
     width = max((len(t["name"]) for t in info["topics"]), default=10)
+    topics = sorted(info["topics"], key=SORT_KEYS[sort])
+    size = (lambda t: f"Size Contribution: {file_size(t['size_bytes'])} | ") if verbose else (lambda t: "")
     lines = [
         f"Files:             {', '.join(info['files'])}",
-        f"Bag size:          {info['size_bytes'] / 2**20:.1f} MiB",
+        f"Bag size:          {file_size(info['size_bytes'])}",
         f"Storage id:        {info['storage_identifier']}",
         f"ROS Distro:        {info['ros_distro']}",
         f"Duration:          {info['duration_ns'] / 1e9:.9f}s",
@@ -117,8 +142,8 @@ def render(info: dict[str, Any]) -> str:
         f"Messages:          {info['message_count']}",
         "Topic information: "
         + "\n                   ".join(
-            f"Topic: {t['name']:<{width}} | Type: {t['type']} | Count: {t['count']} | Serialization Format: cdr | QoS: {t['qos']}"
-            for t in info["topics"]
+            f"Topic: {t['name']:<{width}} | Type: {t['type']} | Count: {t['count']} | {size(t)}Serialization Format: cdr | QoS: {t['qos']}"
+            for t in topics
         ),
         f"Run ended:         {info['status']}: {info['message']}",
     ]
@@ -145,16 +170,31 @@ def render(info: dict[str, Any]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bag_info.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("bag", metavar="RUN_DIR")
+    parser.add_argument("bag", metavar="BAG", help="a run directory, or a bare .mcap file")
     parser.add_argument("--json", action="store_true", help="print the description as JSON")
+    parser.add_argument("-t", "--topic-name", action="store_true", help="only the names of the topics, one a line")
+    parser.add_argument("-v", "--verbose", action="store_true", help="each topic's size contribution too")
+    parser.add_argument("--sort", choices=tuple(SORT_KEYS), default="name", help="the order of the topics (default name)")
     parser.add_argument("--partial", action="store_true", help="exit 0 for a damaged or cut bag too (else 3)")
     args = parser.parse_args(argv)
+    if args.topic_name and args.verbose:  # as ros2 bag info warns of it
+        print("bag_info.py: warning: both -t and -v are given; -t is ignored", file=sys.stderr)
+        args.topic_name = False
+    path = Path(args.bag)
+    if not path.exists():
+        print(f"bag_info.py: error: {path}: no such bag directory or .mcap file", file=sys.stderr)
+        return 2
     try:
-        info = describe(Path(args.bag))
+        info = describe(path)
     except BagError as error:
         print(f"bag_info.py: error: {error}", file=sys.stderr)
         return 2
-    print(json.dumps(info, indent=2) if args.json else render(info))
+    if args.json:
+        print(json.dumps(info, indent=2))
+    elif args.topic_name:
+        print("\n".join(t["name"] for t in sorted(info["topics"], key=SORT_KEYS[args.sort])))
+    else:
+        print(render(info, args.verbose, args.sort))
     return 3 if info["partial"] and not args.partial else 0
 
 

@@ -24,7 +24,7 @@ from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 from rosbags.serde import SerdeError
 
-from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, STATE_TYPE, load_yaml, typestore
+from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, ROSBAG2_METADATA, STATE_TYPE, load_yaml, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
 from platoon_core.graph_contract import vehicle_of_topic
 from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
@@ -174,6 +174,18 @@ def read_metadata(path: Path) -> dict[str, Any]:
     if not isinstance(metadata.get("custom_data"), dict):  # rosbag2 allows it absent or null; a list or string is not ours
         metadata["custom_data"] = {}
     return metadata
+
+
+def embedded_metadata(mcap: Path) -> dict[str, Any]:
+    """The rosbag2_bagfile_information a bare MCAP file carries (the copy of metadata.yaml rosbag2's writer puts in
+    its ``rosbag2`` metadata record, written as it closes), or {} for a file without one (another writer's, or cut)."""
+    try:
+        with open(mcap, "rb") as stream:
+            records = [m for m in make_reader(stream).iter_metadata() if m.name == ROSBAG2_METADATA]
+        information = load_yaml(records[0].metadata["serialized_metadata"]) if records else {}
+    except (OSError, McapError, EndOfFile, KeyError, ValueError, yaml.YAMLError, struct.error):
+        return {}
+    return information if isinstance(information, dict) else {}
 
 
 def offered_profiles(topic_metadata: dict[str, Any]) -> list[dict[str, Any]]:

@@ -84,12 +84,15 @@ MAX_DOMAIN_ID = 232
 _DOMAIN_ID_TEXT = re.compile(r"0|[1-9][0-9]*")
 
 
-def _size(size: float) -> str:
-    """A size in the largest binary unit it fills, as du -h and rosbag2 print them."""
-    for unit, scale in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
-        if size >= scale:
-            return f"{size / scale:.3g} {unit}"
-    return f"{size:.0f} B"
+def file_size(size: float) -> str:
+    """A size as rosbag2 prints it (``format_file_size``): in the largest binary unit up to TiB it fills, bytes
+    without decimals and the others with one (512 B, 1.5 KiB, 3.0 MiB)."""
+    units = ("B", "KiB", "MiB", "GiB", "TiB")
+    index = 0
+    while size >= 1024 and index < len(units) - 1:
+        size /= 1024
+        index += 1
+    return f"{size:.0f} B" if index == 0 else f"{size:.1f} {units[index]}"
 
 
 def available_memory() -> int:
@@ -189,7 +192,7 @@ def memory(N: int, steps: int, extra: int = 0) -> None:
     if needed > 0.8 * available_memory():
         raise ParameterError(
             "duration",
-            f"a run of N = {N} over {steps} steps needs about {_size(needed)} of memory, and {_size(available_memory())}"
+            f"a run of N = {N} over {steps} steps needs about {file_size(needed)} of memory, and {file_size(available_memory())}"
             " is available; shorten --duration, raise --dt or lower --N",
         )
 
@@ -204,6 +207,6 @@ def disk(N: int, steps: int, out: str | Path) -> None:
     if usage.total > 0 and needed + LOW_SPACE > free:  # a pseudo file system (/proc) has no size: creating the directory fails
         raise ParameterError(
             "duration",
-            f"the bag of N = {N} over {steps} steps needs about {_size(needed)} and the recorder keeps {_size(LOW_SPACE)} free"
-            f" to finish it, and {target} has {_size(free)} free",
+            f"the bag of N = {N} over {steps} steps needs about {file_size(needed)} and the recorder keeps {file_size(LOW_SPACE)} free"
+            f" to finish it, and {target} has {file_size(free)} free",
         )

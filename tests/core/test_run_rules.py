@@ -43,7 +43,7 @@ def steps_for(size: int, N: int) -> int:
 def test_a_bag_that_fits_only_into_the_recorders_reserve_is_refused(small_disk: Path) -> None:
     free = shutil.disk_usage(small_disk).free
     steps = steps_for(free - LOW_SPACE // 2, 5)  # fits the free space, not the free space above the reserve
-    with pytest.raises(ParameterError, match=r"keeps 2 MiB free to finish it") as refused:
+    with pytest.raises(ParameterError, match=r"keeps 2.0 MiB free to finish it") as refused:
         run_rules.disk(5, steps, small_disk / "runs")
     assert refused.value.name == "duration"
     run_rules.disk(5, steps_for(free - LOW_SPACE, 5) - 1, small_disk / "runs")  # just above the reserve: accepted

@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
+
+import pytest
 
 from platoon_core.bagfile import STILL_RECORDING
 from platoon_core.bagread import read_run
+from platoon_core.run_rules import file_size
 from tests.core.test_bagfile import record, write_bag_and_die
 from tests.helpers import SCRIPTS, run_script
 
@@ -47,3 +51,39 @@ def test_a_bag_being_recorded_is_said_to_be_and_one_whose_recorder_died_is_said_
     dead = run_script("bag_info.py", str(tmp_path / "dead"))
     assert dead.returncode == 3, dead.stderr
     assert "killed or crashed" in dead.stdout and "still being recorded" not in dead.stdout
+
+
+GOLDEN = Path(__file__).resolve().parents[1] / "golden" / "noise"
+
+
+def test_a_bare_mcap_file_is_described_as_its_bag_from_the_metadata_it_carries() -> None:
+    whole, bare = bag_info.describe(GOLDEN), bag_info.describe(GOLDEN / "noise_0.mcap")
+    different = {"path", "size_bytes"}
+    assert {k: v for k, v in bare.items() if k not in different} == {k: v for k, v in whole.items() if k not in different}
+    assert bare["size_bytes"] == (GOLDEN / "noise_0.mcap").stat().st_size < whole["size_bytes"]
+    assert bare["status"] == "completed" and bare["ros_distro"] == "kilted"
+
+
+def test_the_options_of_ros2_bag_info_list_sort_and_size_the_topics() -> None:
+    info = bag_info.describe(GOLDEN)
+    names = run_script("bag_info.py", str(GOLDEN), "-t").stdout.splitlines()
+    assert names == sorted(t["name"] for t in info["topics"])
+    verbose = run_script("bag_info.py", str(GOLDEN), "-v", "--sort", "count").stdout
+    listed = [line.split("Topic: ")[1].split(" ")[0] for line in verbose.splitlines() if "Topic: " in line]
+    assert listed == [t["name"] for t in sorted(info["topics"], key=lambda t: (t["count"], t["name"]))]
+    assert verbose.count("Size Contribution: ") == len(info["topics"])
+    both = run_script("bag_info.py", str(GOLDEN), "-t", "-v")
+    assert "-t is ignored" in both.stderr and "Size Contribution" in both.stdout
+    assert run_script("bag_info.py", str(GOLDEN / "missing")).returncode == 2
+
+
+def test_sizes_and_times_are_printed_as_rosbag2_prints_them(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("TZ", "UTC")  # ros2 bag info prints local time
+    time.tzset()
+    assert [file_size(n) for n in (0, 512, 1023, 1024, 1536, 3 * 2**20, 2**40 * 5)] == [
+        "0 B", "512 B", "1023 B", "1.0 KiB", "1.5 KiB", "3.0 MiB", "5.0 TiB",
+    ]  # fmt: skip
+    assert bag_info._time(5 * 1_000_000_000 + 7).endswith(":05.000000007 (5.000000007)")
+    assert bag_info._time(0).startswith("Jan  1 1970 00:00:00"), "the day of the month space-padded, as %e"
+    monkeypatch.undo()
+    time.tzset()
