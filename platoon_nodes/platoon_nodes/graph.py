@@ -1,7 +1,7 @@
 """topic: inspect the live ROS 2 graph with the rclpy graph API, with output modelled on ros2cli.
 
     topic list [-t]              topics (and their types)
-    topic echo TOPIC [--field F] [--csv] [--once] [--filter EXPR] [--no-arr] [-l N | -f]
+    topic echo TOPIC [TYPE] [--field F] [--csv] [--once] [--filter EXPR] [--no-arr] [-l N | -f]
     topic hz TOPIC [TOPIC ...] [-w N] [--filter EXPR]
     topic info TOPIC [-v]        type, publishers and subscriptions (with QoS when -v)
     topic nodes [-a] [-c]        node names (each node's, shared names too)
@@ -25,6 +25,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
 from platoon_core.cli.argtypes import positive
 from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
 from platoon_nodes.process import Stop, init_ros
@@ -34,15 +35,31 @@ from platoon_nodes.replay import message_class
 TOOL_NODE = "_platoon_topic"
 
 
-def wait_for_topic(node: Node, executor: SingleThreadedExecutor, topic: str, timeout: float) -> str:
-    """The topic's type, once a publisher of it is discovered; SystemExit(2) naming it otherwise."""
+class StoppedWaitingError(Exception):
+    """SIGINT or SIGTERM came while the tool waited: it ends at once, with 130."""
+
+
+def wait_for_topic(node: Node, executor: SingleThreadedExecutor, topic: str, timeout: float, stop: Stop) -> str:
+    """The topic's type, once a publisher of it is discovered; SystemExit(2) naming it after ``timeout`` s, StoppedWaitingError
+    as soon as ``stop`` is set."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
+        if stop:
+            raise StoppedWaitingError
         types = dict(node.get_topic_names_and_types())
         if topic in types and node.get_publishers_info_by_topic(topic):
             return str(types[topic][0])
         executor.spin_once(timeout_sec=0.1)
     raise SystemExit(f"topic: error: no publisher of {topic} found within {timeout:g} s (domain, namespace, discovery range?)")
+
+
+#: What echo subscribes with when it is given the type and no publisher is there yet: rclpy's default profile,
+#: as ``ros2 topic echo TOPIC TYPE`` (reliable, volatile: it matches every publisher, latched or not) ...
+DEFAULT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+#: ... but the run's streams are latched by the graph contract, and a run sends steps before a foreign reader made
+#: before it is matched (about a second): for their types echo asks for the writers' history, which it then gets.
+STREAM_TYPES = (STATE_TYPE, DISTURBANCE_TYPE, CONFIG_TYPE)
+STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def matching_qos(node: Node, topic: str, history: bool = True) -> QoSProfile:
@@ -103,9 +120,9 @@ def command_nodes(node: Node, executor: SingleThreadedExecutor, args: argparse.N
         print("\n".join(names))
 
 
-def command_info(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
+def command_info(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> None:
     """ros2 topic info [-v]: each endpoint as rclpy describes it (type hash, GID, every QoS policy)."""
-    msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
+    msgtype = wait_for_topic(node, executor, args.topic, args.timeout, stop)
     spin_for(executor, args.spin_time)  # let discovery find the other endpoints too
     line_end = "\n\n" if args.verbose else "\n"
     print(f"Type: {msgtype}", end=line_end)
@@ -120,8 +137,21 @@ def command_info(node: Node, executor: SingleThreadedExecutor, args: argparse.Na
 
 
 def command_echo(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> None:
-    """ros2 topic echo: each message (or ``--field`` of it) as YAML or CSV, then ``---``; ``--filter`` on ``m``."""
-    msgtype = wait_for_topic(node, executor, args.topic, args.timeout)
+    """ros2 topic echo: each message (or ``--field`` of it) as YAML or CSV, then ``---``; ``--filter`` on ``m``.
+
+    Given the message type, it subscribes at once and waits for a publisher as long as it takes (started before the
+    run, it prints the run's first message); else it waits ``--timeout`` s for a publisher to learn the type from.
+    """
+    if args.message_type is not None:
+        msgtype = args.message_type
+        try:
+            kind = message_class(msgtype)
+        except (ImportError, AttributeError, ValueError) as error:
+            raise SystemExit(f"topic: error: argument message_type: no message type {msgtype!r} is installed ({error})") from None
+        qos = STREAM_QOS if msgtype in STREAM_TYPES else DEFAULT_QOS
+    else:
+        msgtype = wait_for_topic(node, executor, args.topic, args.timeout, stop)
+        kind, qos = message_class(msgtype), matching_qos(node, args.topic)
     truncate_length = None if args.full_length else args.truncate_length
     path = args.field.split(".") if args.field else []
     accept = expression(args.filter_expr, "filter") if args.filter_expr else None
@@ -144,7 +174,7 @@ def command_echo(node: Node, executor: SingleThreadedExecutor, args: argparse.Na
             print(message_to_yaml(value, flow_style=args.flow_style, **options), end="---\n", flush=True)
         received[0] += 1
 
-    node.create_subscription(message_class(msgtype), args.topic, show, matching_qos(node, args.topic))
+    node.create_subscription(kind, args.topic, show, qos)
     limit = 1 if args.once else args.count
     while not stop and (limit is None or received[0] < limit):
         executor.spin_once(timeout_sec=0.1)
@@ -204,7 +234,7 @@ def command_hz(node: Node, executor: SingleThreadedExecutor, args: argparse.Name
     accept = expression(args.filter_expr, "filter") if args.filter_expr else None
     rates = {topic: Rates(args.window) for topic in args.topic}
     for topic in args.topic:
-        msgtype = wait_for_topic(node, executor, topic, args.timeout)
+        msgtype = wait_for_topic(node, executor, topic, args.timeout, stop)
 
         def arrived(message: Any, rate: Rates = rates[topic]) -> None:
             if accept is None or accept(message):
@@ -245,6 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--spin-time", type=positive(float), default=1.5, help="seconds to let discovery run (default 1.5)")
     echo = commands.add_parser("echo", help="print the messages of a topic")
     echo.add_argument("topic")
+    echo.add_argument("message_type", nargs="?", default=None, help="its type (platoon_msgs/msg/VehicleState): subscribe now, wait for it")
     echo.add_argument("--csv", action="store_true", help="every field of a message, comma-separated, on one line")
     echo.add_argument("--field", default=None, help="echo a selected field of a message; '.' selects sub-fields (header.stamp)")
     echo.add_argument("--full-length", "-f", action="store_true", help="do not truncate arrays, bytes and strings")
@@ -288,11 +319,13 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "nodes":
             command_nodes(node, executor, args)
         elif args.command == "info":
-            command_info(node, executor, args)
+            command_info(node, executor, args, stop)
         elif args.command == "echo":
             command_echo(node, executor, args, stop)
         else:
             command_hz(node, executor, args, stop)
+    except StoppedWaitingError:
+        return 130
     except SystemExit as error:
         if isinstance(error.code, str):
             print(error.code, file=sys.stderr)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -12,7 +15,7 @@ import yaml
 
 from platoon_core.bag import STATE_TYPE, type_description_hash
 from platoon_nodes.graph import build_parser, command_nodes, node_list, shared_names
-from tests.helpers import live_platoon, run_script
+from tests.helpers import SCRIPTS, live_platoon, run_script
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -235,3 +238,42 @@ def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path)
     rates = [i for i, line in enumerate(lines) if line.startswith("average rate")]
     silent = [i for i, line in enumerate(lines) if line == "no new messages"]
     assert rates and silent and min(silent) > max(rates), lines
+
+
+@pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
+def test_echo_waiting_for_a_publisher_ends_on_a_signal(how: signal.Signals) -> None:
+    command = [sys.executable, str(SCRIPTS / "topic.py"), "echo", "/nobody/publishes/this", "--timeout", "120"]
+    echo = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2)  # ROS has started, and it waits
+        asked = time.monotonic()
+        echo.send_signal(how)
+        _, err = echo.communicate(timeout=10)
+        assert echo.returncode == 130 and time.monotonic() - asked < 2 and "Traceback" not in err, err
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+            echo.wait()
+
+
+def test_echo_given_the_type_before_the_run_prints_its_messages(tmp_path: Path) -> None:
+    """As ``ros2 topic echo TOPIC TYPE``: subscribed before any publisher exists, it waits for the run (a realtime
+    one: a lockstep run of a second can be over before discovery has matched a reader made before it)."""
+    command = [sys.executable, str(SCRIPTS / "topic.py"), "echo", "/early/vehicle_1/state", STATE_TYPE, "--once", "--field", "index"]
+    echo = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2)  # subscribed, with nothing to match yet
+        flags = ["--N", "2", "--mode", "realtime", "--duration", "4", "--namespace", "/early", "--out", str(tmp_path), "--quiet"]
+        run = run_script("spawn_platoon.py", *flags)
+        out, err = echo.communicate(timeout=30)
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+            echo.wait()
+    assert run.returncode == 0, run.stderr
+    assert echo.returncode == 0 and out == "1\n---\n", out + err
+
+
+def test_echo_names_a_type_that_is_not_installed() -> None:
+    result = run_script("topic.py", "echo", "/t", "platoon_msgs/msg/NoSuchType", "--once")
+    assert result.returncode == 2 and "argument message_type: no message type 'platoon_msgs/msg/NoSuchType'" in result.stderr
