@@ -139,7 +139,7 @@ def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:
     """The run fits the disk when it starts (else it is refused up front), and another file then fills the disk."""
     disk = tmp_path / "small-disk"
     disk.mkdir()
-    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=8m", "tmpfs", str(disk)], capture_output=True, text=True)
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16m", "tmpfs", str(disk)], capture_output=True, text=True)
     if mounted.returncode != 0 and ("permission denied" in mounted.stderr.lower() or "not permitted" in mounted.stderr.lower()):
         pytest.skip(f"this machine does not allow mounting a small tmpfs: {mounted.stderr.strip()}")
     assert mounted.returncode == 0, mounted.stderr
