@@ -15,7 +15,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from platoon_core.control import control_forces, hold_step, spacing_errors
+from platoon_core.control import control_forces, spacing_errors
+from platoon_core.dynamics import DoubleIntegrator, Dynamics
+from platoon_core.laws import Bidirectional, Law, StringState
 from platoon_core.params import FloatArray, PlatoonParams
 from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
 from platoon_core.trajectory import Trajectory
@@ -34,10 +36,13 @@ class Model(enum.StrEnum):
 DIVERGENCE_LIMIT = 1e12
 
 
-def initial_state(params: PlatoonParams, leader: LeaderProfile) -> tuple[FloatArray, FloatArray]:
-    """Equilibrium behind the leader: Delta = 0, every vehicle at the leader's initial speed."""
-    x0 = leader.state(0.0)[0]
-    return params.initial_positions(x0), np.full(params.N, leader.initial_velocity())
+def initial_state(params: PlatoonParams, leader: LeaderProfile, law: Law | None = None) -> tuple[FloatArray, FloatArray]:
+    """The law's equilibrium behind the leader: every vehicle at the leader's initial speed, at the law's gaps for it
+    (the paper's law: Delta = 0)."""
+    x0, speed = leader.state(0.0)[0], leader.initial_velocity()
+    if law is None:
+        return params.initial_positions(x0), np.full(params.N, speed)
+    return x0 - np.cumsum(law.gaps(params, speed)), np.full(params.N, speed)
 
 
 def simulate_sampled(
@@ -49,19 +54,27 @@ def simulate_sampled(
     on_step: Callable[[int, FloatArray, FloatArray], None] | None = None,
     record: bool = True,
     interrupt: Callable[[], None] | None = None,
+    law: Law | None = None,
+    dynamics: Dynamics | None = None,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
-    ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop).
+    ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop). ``law`` and
+    ``dynamics``: the plug-ins the run uses, by default the paper's law on the paper's double integrator.
     """
     N = params.N
-    position, velocity = initial_state(params, leader)
+    law = law or Bidirectional()
+    dynamics = dynamics or DoubleIntegrator()
+    position, velocity = initial_state(params, leader, law)
+    state = dynamics.at_rest(position, velocity)
+    lagged = "acceleration" in dynamics.states  # its acceleration is a state: recorded as such
     rows = num_steps + 1 if record else 1
     out_x = np.empty((rows, N))
     out_v = np.empty((rows, N))
     out_f = np.empty((max(rows - 1, 0), N))
     out_d = np.empty((max(rows - 1, 0), N))
     out_e = np.empty((max(rows - 1, 0), N))
+    out_a = np.zeros((rows, N)) if lagged else None
     leader_states = np.array([leader.state(k * dt) for k in range(num_steps + 1)])
     diverged: tuple[int, int] | None = None
     if record:
@@ -70,13 +83,16 @@ def simulate_sampled(
     for k in range(num_steps):
         if interrupt is not None:
             interrupt()
-        x0, v0, _ = leader_states[k]
-        force, spacing_error = control_forces(params, x0, v0, position, velocity)
-        d = disturbance.forces(k, lambda: velocity - v0)  # noqa: B023 - called right here
-        position, velocity = hold_step(position, velocity, (force + d) / params.m, dt)
+        x0, v0, a0 = leader_states[k]
+        force, spacing_error = law.string_control(params, StringState((x0, v0, a0), *state))
+        d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
+        state = dynamics.step(params, state, force + d, dt)
+        position, velocity = state.position, state.velocity
         if record:
             out_x[k + 1], out_v[k + 1] = position, velocity
             out_f[k], out_d[k], out_e[k] = force, d, spacing_error
+            if out_a is not None:
+                out_a[k + 1] = state.acceleration
         if on_step is not None:
             on_step(k + 1, position, velocity)
         bad = np.flatnonzero(~(np.abs(position - leader_states[k + 1, 0]) < DIVERGENCE_LIMIT))
@@ -86,9 +102,10 @@ def simulate_sampled(
             break
     if not record:
         out_x[0], out_v[0] = position, velocity
-        return Trajectory(
-            params, dt, np.array([executed * dt]), leader_states[executed : executed + 1], out_x, out_v, out_f, out_d, out_e, diverged
-        )
+        if out_a is not None:
+            out_a[0] = state.acceleration
+        times, leader_rows = np.array([executed * dt]), leader_states[executed : executed + 1]
+        return Trajectory(params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a)
     end = executed + 1
     return Trajectory(
         params,
@@ -101,6 +118,7 @@ def simulate_sampled(
         out_d[: end - 1],
         out_e[: end - 1],
         diverged,
+        None if out_a is None else out_a[:end],
     )
 
 

@@ -27,6 +27,9 @@ class Trajectory:
     disturbance: FloatArray  # (K, N)
     spacing_error: FloatArray  # (K, N), Delta at t_k
     diverged_at: tuple[int, int] | None = None  # (step, vehicle) where a state became non-finite or huge
+    #: (K+1, N) where the vehicle model has the acceleration as a state (an actuator lag); else None, and the
+    #: acceleration over [t_k, t_k+1) is (force + disturbance) / m.
+    acceleration: FloatArray | None = None
 
     @property
     def num_steps(self) -> int:

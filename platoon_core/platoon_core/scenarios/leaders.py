@@ -3,34 +3,19 @@
 from __future__ import annotations
 
 import abc
-import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar
 
 from platoon_core.params import ParameterError
-from platoon_core.scenarios.spec import Spec
+from platoon_core.scenarios.spec import Written
 
 
 @dataclass(frozen=True)
-class LeaderProfile(abc.ABC):
+class LeaderProfile(Written, abc.ABC):
     """Motion of the virtual leader: position, velocity and acceleration at time t."""
 
     kind: ClassVar[str]
-
-    @classmethod
-    def defaults(cls) -> dict[str, Any]:
-        """The kind's options and their defaults, in the order the canonical spelling lists them."""
-        return {f.name: f.default for f in dataclasses.fields(cls)}
-
-    @classmethod
-    def from_spec(cls, spec: Spec) -> Self:
-        return cls(**spec.options)
-
-    @property
-    def spec(self) -> Spec:
-        """What the run records (``str(spec)``), and parses back to an equal profile."""
-        return Spec(self.kind, {f.name: getattr(self, f.name) for f in dataclasses.fields(self)})
 
     @abc.abstractmethod
     def state(self, t: float) -> tuple[float, float, float]:
