@@ -16,6 +16,8 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+import numpy as np  # noqa: E402
+
 from platoon_core.children import terminate_as_interrupt  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.contract import DEFAULT_WINDOW  # noqa: E402
@@ -38,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         config = config_from_args(args, window=args.window)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
+    if args.integrator == Model.CONTINUOUS and not config.paper_model:
+        parser.error("argument --integrator: the continuous-time platoon is the paper's law on the double integrator; use sampled")
     try:
         directory = claim_run_directory(args.out, config.name)
     except ParameterError as error:
@@ -51,10 +55,16 @@ def main(argv: list[str] | None = None) -> int:
     s = summary(trajectory)
     print(f"run: {status}: {message}")
     print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")
-    print(
-        f"max |Delta| = {s['max_abs_spacing_error']:.4g} m, max |F| = {s['max_abs_control_force']:.4g} N, H_max = {s['h_max']:.4g} J, "
-        f"bound = {s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'}), sigma_min = {s['sigma_min']:.4g}"
-    )
+    if config.paper_model:
+        print(
+            f"max |Delta| = {s['max_abs_spacing_error']:.4g} m, max |F| = {s['max_abs_control_force']:.4g} N, H_max = {s['h_max']:.4g} J, "
+            f"bound = {s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'}), sigma_min = {s['sigma_min']:.4g}"
+        )
+    else:  # the paper's energy and bound are about its law on its vehicles
+        errors = np.abs(trajectory.spacing_error)
+        print(
+            f"law {config.law.spec} on {config.dynamics.spec}: max |e| = {errors.max():.4g} m, max |u| = {s['max_abs_control_force']:.4g} N"
+        )
     return 3 if trajectory.diverged_at else 0
 
 

@@ -69,12 +69,20 @@ def scenario(config: RunConfig) -> str:
 
 
 def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshold: float = DEFAULT_THRESHOLD) -> dict[str, Any]:
-    """The metrics of one run (JSON-ready: inf and NaN become None)."""
+    """The metrics of one run (JSON-ready: inf and NaN become None).
+
+    The spacing errors are the law's own (the paper's Delta_i; a time-headway law's e_i, as recorded). The paper's
+    energy, its bound and sigma_min are about the paper's law on its vehicles: for any other, they are None.
+    """
     p = config.params
     t = complete_prefix(trajectory)
-    spacing = t.spacing_errors_at_states()
-    velocity = t.velocity_errors()
     base = summary(t)
+    if config.paper_model:
+        time, spacing, velocity = t.time, t.spacing_errors_at_states(), t.velocity_errors()
+    else:  # the law's errors at t_k, k < K, as the run recorded them
+        time, spacing, velocity = t.time[:-1], t.spacing_error, t.velocity_errors()[:-1]
+        base |= dict.fromkeys(("h_max", "sigma_min", "energy_bound", "bound_held"))
+        base["max_abs_spacing_error"] = float(np.max(np.abs(spacing))) if spacing.size else None
     metrics: dict[str, Any] = {
         "name": config.name,
         "run_id": config.run_id,
@@ -82,6 +90,8 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "N": p.N,
         "hp": p.hp,
         "hd": p.hd,
+        "law": str(config.law.spec),
+        "dynamics": str(config.dynamics.spec),
         "scenario": scenario(config),
         "mode": str(config.mode),
         "dt": config.dt,
@@ -92,10 +102,10 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "max_spacing_error": float(np.max(spacing)) if spacing.size else None,
         "max_abs_spacing_error": base["max_abs_spacing_error"],
         "max_control_effort": base["max_abs_control_force"],
-        "convergence_time": convergence_time(t.time, np.hstack((spacing, velocity)), threshold),
-        "total_error": total_error(t.time, spacing, velocity),
+        "convergence_time": convergence_time(time, np.hstack((spacing, velocity)), threshold),
+        "total_error": total_error(time, spacing, velocity),
         "sigma_min": base["sigma_min"],
-        "inverse_sigma_min": 1.0 / base["sigma_min"] if base["sigma_min"] > 0 else None,
+        "inverse_sigma_min": 1.0 / base["sigma_min"] if base["sigma_min"] else None,
         "disturbance_energy": base["disturbance_energy"],
         "energy_bound": base["energy_bound"],
         "bound_held": base["bound_held"],

@@ -7,6 +7,7 @@ Nothing here builds a :class:`~platoon_core.run.RunConfig`, so the scenarios tha
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections import defaultdict
 from collections.abc import Iterator
@@ -23,8 +24,11 @@ from mcap.reader import make_reader
 from rosbags.rosbag2.errors import ReaderError
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 from rosbags.serde import SerdeError
+from rosbags.typesys import get_types_from_msg, get_typestore
+from rosbags.typesys.base import TypesysError
+from rosbags.typesys.store import Typestore
 
-from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, ROSBAG2_METADATA, STATE_TYPE, load_yaml, typestore
+from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, ROSBAG2_METADATA, STATE_TYPE, STORE, load_yaml, typestore
 from platoon_core.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
 from platoon_core.graph_contract import vehicle_of_topic
 from platoon_core.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
@@ -211,25 +215,42 @@ def recorded_topics(metadata: dict[str, Any]) -> list[dict[str, Any]]:
 
 def config_fields(path: Path, contents: BagContents) -> dict[str, Any]:
     """The fields of a bag's first PlatoonConfig message; BagError if there is none or it cannot be decoded."""
-    return decode_config_fields(path, _first_config(path, contents))
+    return decode_config_fields(path, *_first_config(path, contents))
 
 
-def decode_config_fields(path: Path, data: bytes) -> dict[str, Any]:
-    """The fields of a serialized PlatoonConfig (``path``: the bag it is from, for the message); BagError if it is not one."""
+def decode_config_fields(path: Path, data: bytes, schema_text: str = "") -> dict[str, Any]:
+    """The fields of a serialized PlatoonConfig (``path``: the bag it is from, for the message); BagError if it is not one.
+
+    It is decoded as the bag's own schema defines it (``schema_text``) where the bag has one: a bag recorded before
+    a field was added has none of it, and its run is read with that field's default.
+    """
     try:
-        message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
+        store = schema_typestore(schema_text) if schema_text else typestore()
+        message: Any = store.deserialize_cdr(data, CONFIG_TYPE)
     except CDR_ERRORS as error:
         raise BagError(f"{path}: its {CONFIG_TYPE} message cannot be decoded ({type(error).__name__}: {error})") from error
     return {k: getattr(message, k) for k in message.__dataclass_fields__}
 
 
-def _first_config(path: Path, contents: BagContents) -> bytes:
-    """The first PlatoonConfig message of a bag; BagError if there is none."""
+@functools.cache
+def schema_typestore(schema_text: str) -> Typestore:
+    """The kilted type store with the PlatoonConfig of ``schema_text`` (an MCAP ros2msg schema) registered."""
+    store = get_typestore(STORE)
+    try:
+        store.register(get_types_from_msg(schema_text, CONFIG_TYPE))
+    except (TypesysError, ValueError) as error:
+        raise ValueError(f"its schema of {CONFIG_TYPE} does not parse ({error})") from error
+    return store
+
+
+def _first_config(path: Path, contents: BagContents) -> tuple[bytes, str]:
+    """The first PlatoonConfig message of a bag and its channel's schema text; BagError if there is none."""
     read = 0
     for channels, batch in contents.batches():
-        configs = np.isin(batch.channels, [c.id for c in channels.values() if c.schema == CONFIG_TYPE])
+        ids = {c.id: c.schema_text for c in channels.values() if c.schema == CONFIG_TYPE}
+        configs = np.isin(batch.channels, list(ids))
         if configs.any():
-            return batch.data(configs)[0]
+            return batch.data(configs)[0], ids[int(batch.channels[configs][0])]
         read += len(batch)
     if contents.truncated and not read:
         if contents.recording:

@@ -25,6 +25,8 @@ import numpy.typing as npt
 
 from platoon_core.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
 from platoon_core.contract import DEFAULT_WINDOW, is_pose_step
+from platoon_core.dynamics import DEFAULT_DYNAMICS
+from platoon_core.laws import DEFAULT_LAW
 from platoon_core.params import FloatArray
 from platoon_core.run import RunConfig, disturbance_segments
 from platoon_core.run_rules import Mode
@@ -39,6 +41,8 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "a": [1.0],
     "m": [1.0],
     "spacing": [0.0],
+    "law": DEFAULT_LAW,
+    "dynamics": DEFAULT_DYNAMICS,
     "mode": Mode.LOCKSTEP.value,
     "dt": 0.05,
     "duration": 30.0,

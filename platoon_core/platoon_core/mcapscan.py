@@ -60,6 +60,7 @@ class Channel:
     schema: str  # the schema's name: the message type
     encoding: str
     metadata: dict[str, str]
+    schema_text: str = ""  # the schema's definition (ros2msg text), as the writer of the file had the type
 
 
 @dataclass
@@ -169,6 +170,7 @@ class McapScan:
     path: Path
     channels: dict[int, Channel] = field(default_factory=dict)
     schemas: dict[int, str] = field(default_factory=dict)
+    schema_texts: dict[int, str] = field(default_factory=dict)
     complete: bool = False
     truncated: str | None = None
     stopped_at: int = 0
@@ -299,15 +301,22 @@ class McapScan:
         try:
             if opcode == OP_SCHEMA:
                 schema_id = _U16.unpack_from(body, start)[0]
-                name, _ = _string(body, start + 2, end)
+                name, at = _string(body, start + 2, end)
                 if self.schemas.setdefault(schema_id, name) != name:
                     raise ValueError(f"schema {schema_id} is {self.schemas[schema_id]!r} and {name!r}")
+                _, at = _string(body, at, end)  # its encoding
+                length = _U32.unpack_from(body, at)[0]
+                if at + 4 + length > end:
+                    raise ValueError(f"schema {schema_id}'s data runs past its record")
+                self.schema_texts.setdefault(schema_id, bytes(body[at + 4 : at + 4 + length]).decode())
             else:
                 channel_id, schema_id = struct.unpack_from("<HH", body, start)
                 topic, at = _string(body, start + 4, end)
                 encoding, at = _string(body, at, end)
                 metadata = _string_map(body, at, end)
-                channel = Channel(channel_id, topic, self.schemas.get(schema_id, ""), encoding, metadata)
+                channel = Channel(
+                    channel_id, topic, self.schemas.get(schema_id, ""), encoding, metadata, self.schema_texts.get(schema_id, "")
+                )
                 if self.channels.setdefault(channel_id, channel) != channel:
                     raise ValueError(f"channel {channel_id} is {self.channels[channel_id].topic!r} and {topic!r}")
                 self._defined[channel_id] = True

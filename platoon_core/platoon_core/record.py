@@ -95,7 +95,10 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
     states["velocity"][:, 1:] = trajectory.velocity
     states["control_force"][1:, 1:] = trajectory.force
     states["disturbance"][1:, 1:] = trajectory.disturbance
-    states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / config.params.m
+    if trajectory.acceleration is not None:  # a state of the vehicle model (an actuator lag)
+        states["acceleration"][:, 1:] = trajectory.acceleration
+    else:  # the double integrator's over [t_k, t_k+1), recorded with step k + 1 as the nodes publish it
+        states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / config.params.m
     states["spacing_error"][1:, 1:] = trajectory.spacing_error
     clock = empty(CLOCK_DTYPE, K + 1, "")
     set_stamp(clock, times)
@@ -134,8 +137,19 @@ def reference_run(
     ``interrupt`` is called as the simulation goes (:func:`platoon_core.simulate.simulate_sampled`) and as its bag
     is written (:func:`write_trajectory_bag`): what it raises stops the run, before its bag or with it finished.
     """
-    run = simulate_sampled if integrator == Model.SAMPLED else simulate_continuous
-    trajectory = run(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)
+    if integrator == Model.SAMPLED:
+        trajectory = simulate_sampled(
+            config.params,
+            config.leader,
+            config.disturbance,
+            config.dt,
+            config.num_steps,
+            interrupt=interrupt,
+            law=config.law,
+            dynamics=config.dynamics,
+        )
+    else:
+        trajectory = simulate_continuous(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)
     bag = write_trajectory_bag(config, trajectory, directory, interrupt)
     status = Status.DIVERGED if trajectory.diverged_at else Status.COMPLETED
     message = (

@@ -8,7 +8,7 @@ only a run about to start needs (disk space, readable ``bag:`` sources, the wors
 from __future__ import annotations
 
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -17,6 +17,8 @@ import numpy as np
 
 from platoon_core import __version__, run_rules
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
+from platoon_core.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
+from platoon_core.laws import DEFAULT_LAW, Bidirectional, Law, parse_law
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
 from platoon_core.paths import check_name
 from platoon_core.run_rules import Mode
@@ -41,6 +43,8 @@ class RunConfig:
     window: int = DEFAULT_WINDOW
     delay_ms: float = 0.0
     loss: float = 0.0
+    law: Law = field(default_factory=Bidirectional)
+    dynamics: Dynamics = field(default_factory=DoubleIntegrator)
 
     @classmethod
     def create(
@@ -58,6 +62,8 @@ class RunConfig:
         window: int = DEFAULT_WINDOW,
         delay_ms: float = 0.0,
         loss: float = 0.0,
+        law: str = DEFAULT_LAW,
+        dynamics: str = DEFAULT_DYNAMICS,
     ) -> RunConfig:
         """Check every field; raise :class:`ParameterError` naming the first bad one.
 
@@ -83,6 +89,7 @@ class RunConfig:
             name = f"{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
+        chosen_law, model = parse_law(law), parse_dynamics(dynamics)
         return cls(
             params=params,
             leader=parse_leader(leader),
@@ -97,7 +104,14 @@ class RunConfig:
             window=int(window),
             delay_ms=float(delay_ms),
             loss=float(loss),
+            law=chosen_law,
+            dynamics=model,
         )
+
+    @property
+    def paper_model(self) -> bool:
+        """The paper's law on the paper's vehicles: what the vehicle nodes run, and what its theory is about."""
+        return isinstance(self.law, Bidirectional) and isinstance(self.dynamics, DoubleIntegrator)
 
     def check_runnable(self, out: str | Path | None = None) -> None:
         """What a run about to start needs beyond valid fields: its bag's directory name and disk space under
@@ -128,6 +142,8 @@ class RunConfig:
             "dt": self.dt,
             "duration": self.duration,
             "num_steps": self.num_steps,
+            "law": str(self.law.spec),
+            "dynamics": str(self.dynamics.spec),
             "leader": str(self.leader.spec),
             "disturbance": str(self.disturbance.spec),
             "seed": self.seed,
@@ -164,6 +180,8 @@ class RunConfig:
             window=fields["window"],
             delay_ms=fields["delay_ms"],
             loss=fields["loss"],
+            law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
+            dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,
         )
 
     @property
@@ -181,7 +199,7 @@ class RunConfig:
         return blocks
 
     def initial_state(self) -> tuple[FloatArray, FloatArray]:
-        return initial_state(self.params, self.leader)
+        return initial_state(self.params, self.leader, self.law)
 
 
 #: A run of equal forces on one vehicle: vehicle (1-based), first and last step, force.

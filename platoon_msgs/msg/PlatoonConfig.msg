@@ -24,6 +24,11 @@ float64[] r
 float64[] a
 float64[] m
 float64[] spacing
+# The control law and the vehicle model, in the same syntax as the command line
+# (e.g. "bidirectional", "acc:h=1.2,lambda=0.5"; "double-integrator", "lag:tau=0.5").
+# A bag recorded without them ran the paper's law on the double integrator.
+string law
+string dynamics
 
 # "lockstep" or "realtime".
 string mode

@@ -40,6 +40,8 @@
     "dt": 0.05
     "duration": 30.0
     "num_steps": 600
+    "law": "bidirectional"
+    "dynamics": "double-integrator"
     "leader": "step:speed=1,initial=0,time=0"
     "disturbance": "none"
     "seed": 0

@@ -27,6 +27,8 @@ from platoon_core.bagfile import CDR_ERRORS, BagError, decode_config_fields
 from platoon_core.bagread import decode_config
 from platoon_core.cdr import DisturbanceCodec, StateCodec, decode
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.dynamics import DYNAMICS, parse_dynamics
+from platoon_core.laws import LAWS, parse_law
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
 from platoon_nodes import launch
@@ -47,6 +49,15 @@ scenario_texts = st.one_of(
         st.lists(st.tuples(st.sampled_from(["speed", "time", "vehicle", "force", "tf", "norm", "width", "x"]), numbers), max_size=4),
     ),
 )
+#: Laws and vehicle models as they are written: every kind of both (and strangers), with their options and others.
+model_texts = st.one_of(
+    texts,
+    st.builds(
+        lambda kind, options: kind + (":" + ",".join(f"{k}={v}" for k, v in options) if options else ""),
+        st.sampled_from([*LAWS, *DYNAMICS, "bag", "pid"]),
+        st.lists(st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "x"]), numbers), max_size=3),
+    ),
+)
 RUN_FLAGS = {
     "--N": numbers,
     "--hp": numbers,
@@ -59,6 +70,8 @@ RUN_FLAGS = {
     "--mode": st.sampled_from(["lockstep", "realtime", "fast", ""]),
     "--leader": scenario_texts,
     "--disturbance": scenario_texts,
+    "--law": model_texts,
+    "--dynamics": model_texts,
     "--name": texts,
 }
 SPAWN_FLAGS = {
@@ -175,6 +188,18 @@ def test_any_scenario_is_refused_clearly_or_gives_finite_inputs(text: str, N: in
         if disturbance.spec.kind != "bag":
             forces = [disturbance.forces(k, lambda: np.zeros(N)) for k in range(steps)]
             assert np.isfinite(forces).all()
+
+
+@budget(300)
+@given(model_texts)
+def test_any_law_or_vehicle_model_is_refused_naming_its_flag_or_prints_back_to_itself(text: str) -> None:
+    for parse, flag in ((parse_law, "law"), (parse_dynamics, "dynamics")):
+        try:
+            built = parse(text)
+        except ParameterError as error:
+            assert error.name == flag, error
+            continue
+        assert parse(str(built.spec)) == built, "its canonical spelling is the same law or model"
 
 
 @budget(500)

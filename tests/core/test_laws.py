@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.control import control_forces
-from platoon_core.dynamics import parse_dynamics
+from platoon_core.dynamics import Lag, parse_dynamics
 from platoon_core.laws import LAWS, Acc, Bidirectional, Neighbour, StringState, parse_law
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
@@ -105,3 +107,26 @@ def test_acc_on_a_lag_of_half_a_second_is_string_stable_exactly_when_h_is_at_lea
     ratios = norms[1:] / norms[:-1]
     assert run.diverged_at is None and norms[0] > 0.1
     assert (ratios < 1).all() if stable else (ratios > 1).all(), ratios
+
+
+def test_a_run_of_another_law_records_it_and_is_reproduced_from_its_bag(tmp_path: Path) -> None:
+    import argparse
+
+    from platoon_core.bagread import read_config, read_run
+    from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+    from platoon_core.record import reference_run
+
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    flags = ["--N", "4", "--law", "acc:h=1.5", "--dynamics", "lag:tau=0.3", "--leader", "brake", "--duration", "10"]
+    config = config_from_args(parser.parse_args([*flags, "--out", str(tmp_path), "--name", "acc"]))
+    trajectory, _, status, _ = reference_run(config, tmp_path / "acc")
+    recorded = read_config(tmp_path / "acc")
+    assert status == "completed" and str(recorded.law.spec) == "acc:h=1.5,lambda=0.5" and recorded.dynamics == Lag(tau=0.3)
+    run = read_run(tmp_path / "acc")
+    assert trajectory.acceleration is not None
+    # the states as read are (N + 1, K + 1), the leader first
+    assert np.array_equal(run.states["acceleration"][1:].T, trajectory.acceleration), "the lag's acceleration state, recorded"
+    assert np.array_equal(run.states["spacing_error"][1:, 1:].T, trajectory.spacing_error), "the law's own spacing error"
+    again, _, _, _ = reference_run(recorded, tmp_path / "again")
+    assert np.array_equal(again.position, trajectory.position)

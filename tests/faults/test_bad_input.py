@@ -156,3 +156,15 @@ def test_a_live_view_port_another_program_holds_is_refused_before_anything_start
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stdout + result.stderr
     assert f"argument --foxglove: port {port} on 127.0.0.1 cannot be used" in result.stderr, result.stderr
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir()), "nothing recorded"
+
+
+@pytest.mark.parametrize(("flags", "name"), [(["--law", "acc"], "--law"), (["--dynamics", "lag"], "--dynamics")])
+def test_the_network_refuses_a_law_or_model_its_nodes_do_not_run_naming_the_flag(tmp_path: Path, flags: list[str], name: str) -> None:
+    result = run_script("spawn_platoon.py", "--N", "3", *flags, "--out", str(tmp_path), timeout=60)
+    assert result.returncode == 2 and f"argument {name}: the vehicle nodes run the law bidirectional" in result.stderr, result.stderr
+    assert not any(tmp_path.iterdir())
+
+
+def test_the_continuous_platoon_is_the_paper_s_only(tmp_path: Path) -> None:
+    result = run_script("simulate.py", "--N", "3", "--law", "acc", "--integrator", "continuous", "--out", str(tmp_path), timeout=60)
+    assert result.returncode == 2 and "argument --integrator" in result.stderr and not any(tmp_path.iterdir())

@@ -11,6 +11,8 @@ import argparse
 from typing import Any
 
 from platoon_core.contract import DEFAULT_WINDOW
+from platoon_core.dynamics import DEFAULT_DYNAMICS, DYNAMICS
+from platoon_core.laws import DEFAULT_LAW, LAWS
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.run import RunConfig
 from platoon_core.run_rules import Mode, run_vehicles
@@ -37,6 +39,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE.yaml",
         help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)",
     )
+    model.add_argument(
+        "--law",
+        default=DEFAULT_LAW,
+        help=f"control law: {', '.join(LAWS)} (kind:key=value,...; default {DEFAULT_LAW}, whose gains are --hp --hd --r --a)",
+    )
+    model.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help=f"vehicle model: {', '.join(DYNAMICS)} (default {DEFAULT_DYNAMICS})")
     scenario = parser.add_argument_group("scenario")
     scenario.add_argument(
         "--leader",
@@ -95,6 +103,8 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             duration=args.duration,
             seed=args.seed,
             name=args.name,
+            law=getattr(args, "law", DEFAULT_LAW),
+            dynamics=getattr(args, "dynamics", DEFAULT_DYNAMICS),
             **{"window": DEFAULT_WINDOW, **fields},
         )
         config.check_runnable(getattr(args, "out", None))
