@@ -40,6 +40,8 @@ from rich.progress import Progress  # noqa: E402
 from platoon_core import paper, paper_report  # noqa: E402
 from platoon_core.bagread import read_run  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.dynamics import parse_dynamics  # noqa: E402
+from platoon_core.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.paper import configuration_of  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
@@ -261,6 +263,8 @@ def sweep(argv: list[str] | None) -> int:
     parser.add_argument("--N", type=numbers(int), default=[5, 10, 20, 40])
     parser.add_argument("--hp", type=numbers(float), default=[0.0, 0.5])
     parser.add_argument("--hd", type=numbers(float), default=[0.0])
+    parser.add_argument("--law", action="append", default=None, help="control law (repeat for several; default bidirectional)")
+    parser.add_argument("--dynamics", action="append", default=None, help="vehicle model (repeat for several; default double-integrator)")
     parser.add_argument("--leader", action="append", default=None, help="leader profile (repeat for several)")
     parser.add_argument("--disturbance", action="append", default=None, help="disturbance profile (repeat for several)")
     parser.add_argument("--dt", type=float, default=0.05)
@@ -283,9 +287,13 @@ def sweep(argv: list[str] | None) -> int:
         out = Path(args.out or f"runs/paper-{args.engine}")
     else:
         common = ["--dt", str(args.dt), "--duration", str(args.duration)]
-        points = grid(
-            args.N, args.hp, args.hd, args.leader or ["step:speed=1"], args.disturbance or ["none"], common, Model(args.integrator)
-        )
+        try:  # canonical spellings: "acc" and "acc:h=1.2,lambda=0.5" are one law, and one run
+            laws = list(dict.fromkeys(str(parse_law(text).spec) for text in args.law or []))
+            models = list(dict.fromkeys(str(parse_dynamics(text).spec) for text in args.dynamics or []))
+        except ParameterError as error:
+            parser.error(f"argument --{error.name}: {error.reason}")
+        leaders, disturbances = args.leader or ["step:speed=1"], args.disturbance or ["none"]
+        points = grid(args.N, args.hp, args.hd, leaders, disturbances, common, Model(args.integrator), laws, models)
         out = Path(args.out or "runs/sweep")
     if args.engine == "ros":  # what every launcher would refuse, said once (this machine's; a Dask worker checks its own)
         from platoon_nodes import environment  # here: only the network engine reads the ROS environment
@@ -303,6 +311,11 @@ def sweep(argv: list[str] | None) -> int:
             config = config_from_args(check.parse_args(list(point.flags)))
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
+        if args.engine == "ros" and not config.paper_model:
+            flag = "law" if config.law.spec.kind != DEFAULT_LAW else "dynamics"
+            parser.error(f"argument --{flag}: the nodes run only the paper's law on the double integrator (--engine reference runs others)")
+        if args.integrator == Model.CONTINUOUS and not config.paper_model:
+            parser.error("argument --integrator: the continuous-time platoon is the paper's law on the double integrator")
         if args.engine == "ros" and args.processes is not None and not 1 <= args.processes <= config.params.N:
             parser.error(f"argument --processes: must be in 1..N for every run of the grid, and one has N = {config.params.N}")
     try:

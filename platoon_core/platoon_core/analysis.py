@@ -64,8 +64,10 @@ def complete_prefix(trajectory: Trajectory) -> Trajectory:
 
 
 def scenario(config: RunConfig) -> str:
-    """Leader and disturbance of a run, as the grouping key of a scaling study."""
-    return f"{config.leader.spec} / {config.disturbance.spec}"
+    """Leader and disturbance of a run, as the grouping key of a scaling study; the law and the vehicle model first
+    where they are not the paper's (runs of different laws are never fitted together)."""
+    inputs = f"{config.leader.spec} / {config.disturbance.spec}"
+    return inputs if config.paper_model else f"{config.law.spec} on {config.dynamics.spec} / {inputs}"
 
 
 def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshold: float = DEFAULT_THRESHOLD) -> dict[str, Any]:

@@ -32,6 +32,8 @@ from platoon_core.children import die_with_parent, terminate_as_interrupt
 from platoon_core.claims import CONFIGURATIONS
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.domains import free_domain
+from platoon_core.dynamics import DEFAULT_DYNAMICS
+from platoon_core.laws import DEFAULT_LAW
 from platoon_core.params import ParameterError
 from platoon_core.paths import being_written, claim_run_directory, release_run_directory, remove_run_directory
 from platoon_core.record import reference_run
@@ -61,12 +63,21 @@ def grid(
     disturbances: list[str],
     common: list[str],
     integrator: Model = Model.SAMPLED,
+    laws: list[str] | None = None,
+    models: list[str] | None = None,
 ) -> list[Point]:
-    """Every combination; a point's name is readable, and unique to its full set of flags and model (a digest of them)."""
+    """Every combination; a point's name is readable, and unique to its full set of flags and model (a digest of them).
+
+    ``laws`` and ``models`` (canonical spellings) are axes too; the paper's law and vehicle add no flag, so that a
+    point of the paper's model keeps the name it had before the axes existed, and a resumed sweep finds its runs.
+    """
     points = []
-    for N, hp, hd, leader, disturbance in itertools.product(Ns, hps, hds, leaders, disturbances):
-        label = re.sub(r"[^A-Za-z0-9.]+", "-", f"{leader}_{disturbance}").strip("-")[:80]
-        flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), "--leader", leader, "--disturbance", disturbance, *common)
+    axes = (Ns, hps, hds, laws or [DEFAULT_LAW], models or [DEFAULT_DYNAMICS], leaders, disturbances)
+    for N, hp, hd, law, model, leader, disturbance in itertools.product(*axes):
+        chosen = [("--law", law)] * (law != DEFAULT_LAW) + [("--dynamics", model)] * (model != DEFAULT_DYNAMICS)
+        label = re.sub(r"[^A-Za-z0-9.]+", "-", "_".join([*(spec for _, spec in chosen), leader, disturbance])).strip("-")[:80]
+        model_flags = tuple(item for pair in chosen for item in pair)
+        flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), *model_flags, "--leader", leader, "--disturbance", disturbance, *common)
         # the sampled model's names are those of the runs recorded before the continuous one could be asked for
         identity = flags if integrator == Model.SAMPLED else (*flags, str(integrator))
         digest = hashlib.sha256("\0".join(identity).encode()).hexdigest()[:10]
