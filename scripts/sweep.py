@@ -41,7 +41,7 @@ from platoon_core import paper, paper_report  # noqa: E402
 from platoon_core.bagread import read_run  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.dynamics import parse_dynamics  # noqa: E402
-from platoon_core.laws import DEFAULT_LAW, parse_law  # noqa: E402
+from platoon_core.laws import parse_law  # noqa: E402
 from platoon_core.paper import configuration_of  # noqa: E402
 from platoon_core.params import ParameterError  # noqa: E402
 from platoon_core.paths import check_output_directory  # noqa: E402
@@ -311,9 +311,6 @@ def sweep(argv: list[str] | None) -> int:
             config = config_from_args(check.parse_args(list(point.flags)))
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
-        if args.engine == "ros" and not config.paper_model:
-            flag = "law" if config.law.spec.kind != DEFAULT_LAW else "dynamics"
-            parser.error(f"argument --{flag}: the nodes run only the paper's law on the double integrator (--engine reference runs others)")
         if args.integrator == Model.CONTINUOUS and not config.paper_model:
             parser.error("argument --integrator: the continuous-time platoon is the paper's law on the double integrator")
         if args.engine == "ros" and args.processes is not None and not 1 <= args.processes <= config.params.N:

@@ -18,6 +18,7 @@ import numpy as np
 from platoon_core.cdr import StateCodec
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.input_scheduler import Channel, InputScheduler, Send
+from platoon_core.laws import Neighbour
 from platoon_core.run import RunConfig
 from platoon_core.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
 
@@ -68,12 +69,14 @@ class ProtocolPlatoon:
             self.most_waiting[kind] = max(self.most_waiting[kind], len(queue))
 
     def publish_state(self, index: int, data: bytes) -> None:
-        """Vehicle ``index``'s state goes to the recorder and to both neighbours."""
+        """Vehicle ``index``'s state goes to the recorder and to the neighbours whose law reads it."""
+        law, N = self.config.law, self.config.params.N
         readers: list[Reader] = [(0, "state")]
-        if index < len(self.vehicles):
+        if index < N and Neighbour.PREDECESSOR in law.reads:
             readers.append((index + 1, "predecessor"))
-        if index > 1:
+        if index > 1 and law.reads_follower(index - 1, N):
             readers.append((index - 1, "follower"))
+        assert len(readers) == 1 + law.readers(index, N), "as many readers as the vehicle node waits for"
         self._write(f"s{index}", readers, data)
 
     def send(self, messages: list[Send]) -> None:

@@ -90,6 +90,11 @@ class RunConfig:
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
         chosen_law, model = parse_law(law), parse_dynamics(dynamics)
+        if profile.spec.kind == "gramian-worst" and not (isinstance(chosen_law, Bidirectional) and isinstance(model, DoubleIntegrator)):
+            raise ParameterError(
+                "disturbance",
+                f"gramian-worst is the exact worst case of the paper's law on the double integrator, not of {law} on {dynamics}",
+            )
         return cls(
             params=params,
             leader=parse_leader(leader),

@@ -26,7 +26,9 @@ from typing import Any, NamedTuple
 from platoon_core import run_rules
 from platoon_core.cdr import DisturbanceCodec, StateCodec
 from platoon_core.contract import DEFAULT_WINDOW, StreamContract
-from platoon_core.control import LocalGains, hold_step, local_control_force
+from platoon_core.control import LocalGains
+from platoon_core.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
+from platoon_core.laws import DEFAULT_LAW, Bidirectional, Law, parse_law
 from platoon_core.params import ParameterError
 from platoon_core.run import RunConfig
 from platoon_core.run_rules import Mode
@@ -43,6 +45,8 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "r_follower": 0.0,
     "a_follower": 0.0,
     "spacing_follower": 0.0,
+    "law": DEFAULT_LAW,
+    "dynamics": DEFAULT_DYNAMICS,
     "initial_position": 0.0,
     "initial_velocity": 0.0,
     "dt": 0.05,
@@ -59,7 +63,8 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
 def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     """Every vehicle's node parameters for ``config`` (vehicle 1 first): what the launcher's params file holds."""
     p, fields = config.params, config.to_message_fields()
-    common = {k: fields[k] for k in ("hp", "hd", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")}
+    names = ("hp", "hd", "law", "dynamics", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
+    common = {k: fields[k] for k in names}
     positions, velocities = config.initial_state()
     parameters = []
     for index in range(1, p.N + 1):
@@ -94,6 +99,8 @@ class VehicleSettings:
     delay: float = 0.0  # realtime: the emulated link's delay [s]
     loss: float = 0.0  # realtime: the emulated link's loss probability
     seed: int = 0
+    law: Law = field(default_factory=Bidirectional)
+    dynamics: Dynamics = field(default_factory=DoubleIntegrator)
 
     @classmethod
     def from_parameters(cls, index: int, values: dict[str, Any]) -> VehicleSettings:
@@ -137,11 +144,18 @@ class VehicleSettings:
             delay=float(values["delay_ms"]) / 1000.0,
             loss=loss,
             seed=int(values["seed"]),
+            law=parse_law(str(values["law"])),
+            dynamics=parse_dynamics(str(values["dynamics"])),
         )
 
     @property
     def is_last(self) -> bool:
         return self.index == self.num_vehicles
+
+    @property
+    def reads_follower(self) -> bool:
+        """Whether this vehicle's law reads its follower's state (it has one, and the law reads it)."""
+        return self.law.reads_follower(self.index, self.num_vehicles)
 
     @property
     def contract(self) -> StreamContract:
@@ -208,6 +222,7 @@ class VehicleStepper:
     def __post_init__(self) -> None:
         s = self.settings
         self.position, self.velocity = s.initial_position, s.initial_velocity
+        self.acceleration = 0.0  # at rest in its equilibrium; the model's state where it has one
         self.contract = s.contract
         self.codec = StateCodec(s.run_id)
         self.disturbance_codec = DisturbanceCodec(s.run_id)
@@ -220,7 +235,7 @@ class VehicleStepper:
         self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
         # read every step: plain attributes, not the settings' properties
-        self._is_last, self._num_steps, self._lead = s.is_last, s.num_steps, self.contract.state_lead
+        self._no_follower, self._num_steps, self._lead = not s.reads_follower, s.num_steps, self.contract.state_lead
 
     @property
     def finished(self) -> bool:
@@ -300,7 +315,7 @@ class VehicleStepper:
         """Lockstep: the inputs of the next step that have not arrived."""
         k = self.step
         missing = [Input.PREDECESSOR] if k not in self.predecessor else []
-        if not self.settings.is_last and k not in self.follower:
+        if not self._no_follower and k not in self.follower:
             missing.append(Input.FOLLOWER)
         if self._disturbance_at(k) is None:
             missing.append(Input.DISTURBANCE)
@@ -316,7 +331,7 @@ class VehicleStepper:
     def advance(self) -> list[Outgoing]:
         """Lockstep: compute every step whose inputs are all here."""
         out: list[Outgoing] = []
-        predecessors, followers, last = self.predecessor, self.follower, self._is_last
+        predecessors, followers, last = self.predecessor, self.follower, self._no_follower
         while self.started and self.step < self._num_steps:
             k = self.step
             predecessor = predecessors.get(k)
@@ -333,24 +348,24 @@ class VehicleStepper:
         return out
 
     def _integrate(self, predecessor: Neighbour, follower: Neighbour | None, disturbance: float) -> Outgoing:
-        force, spacing_error = local_control_force(
-            self.settings.gains,
+        s = self.settings
+        force, spacing_error = s.law.vehicle_control(
+            s.gains,
             self.position,
             self.velocity,
-            predecessor.position,
-            predecessor.velocity,
-            None if follower is None else follower.position,
-            None if follower is None else follower.velocity,
+            (predecessor.position, predecessor.velocity),
+            None if follower is None else (follower.position, follower.velocity),
         )
         return self._hold(force, disturbance, spacing_error)
 
     def _hold(self, force: float, disturbance: float, spacing_error: float) -> Outgoing:
         """One period with the force and disturbance held (zero-order hold): the next state."""
-        acceleration = (force + disturbance) / self.settings.gains.m
-        self.position, self.velocity = hold_step(self.position, self.velocity, acceleration, self.settings.dt)
+        s = self.settings
+        state = (self.position, self.velocity, self.acceleration)
+        self.position, self.velocity, self.acceleration = s.dynamics.vehicle_step(s.gains.m, state, force + disturbance, s.dt)
         self.step += 1
         self.held = (force, disturbance, spacing_error)
-        return self._state(acceleration, force, disturbance, spacing_error)
+        return self._state(self.acceleration, force, disturbance, spacing_error)
 
     def _state(self, acceleration: float, force: float, disturbance: float, spacing_error: float) -> Outgoing:
         values = (self.position, self.velocity, acceleration, force, disturbance, spacing_error)
@@ -392,8 +407,8 @@ class VehicleStepper:
                 out.append(self._hold(*self.held))
         self.last_callback = now
         predecessor = self._latest_arrived(self.predecessor, now)
-        follower = None if s.is_last else self._latest_arrived(self.follower, now)
-        if predecessor is None or (follower is None and not s.is_last):
+        follower = None if self._no_follower else self._latest_arrived(self.follower, now)
+        if predecessor is None or (follower is None and not self._no_follower):
             acc.held += self.step > 0
             return out  # nothing (yet) from a neighbour: hold, do not guess
         # age of live data: a neighbour's initial state waits for the run to start, and is not counted

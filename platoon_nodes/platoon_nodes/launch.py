@@ -26,8 +26,6 @@ from platoon_core.bagfile import BagError
 from platoon_core.children import die_with_parent
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.contract import DEFAULT_WINDOW
-from platoon_core.dynamics import DEFAULT_DYNAMICS
-from platoon_core.laws import DEFAULT_LAW
 from platoon_core.params import ParameterError
 from platoon_core.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.run import RunConfig
@@ -111,19 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def run_config(args: argparse.Namespace) -> RunConfig:
-    """The run the flags describe, with the fields only the launcher has flags for (the link, the run ID).
-
-    The vehicle nodes run the paper's law on the double integrator; any other law or model is refused, naming it.
-    """
-    config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss, run_id=args.run_id)
-    if not config.paper_model:
-        flag, spec = ("law", config.law.spec) if config.law.spec.kind != DEFAULT_LAW else ("dynamics", config.dynamics.spec)
-        raise ParameterError(
-            flag,
-            f"the vehicle nodes run the law {DEFAULT_LAW} on the {DEFAULT_DYNAMICS} only, got {spec}; "
-            "the reference engine runs every law and vehicle model (simulate.py)",
-        )
-    return config
+    """The run the flags describe, with the fields only the launcher has flags for (the link, the run ID)."""
+    return config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss, run_id=args.run_id)
 
 
 def check_layout(args: argparse.Namespace, N: int) -> Layout:

@@ -58,7 +58,7 @@ class VehicleNode:
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
         # each input and the subscription whose matched writers say if anyone sends it
         inputs = [(Input.PREDECESSOR, VehicleState, topics.state_topic(index - 1, namespace), self.stepper.on_predecessor, qos)]
-        if not settings.is_last:
+        if settings.reads_follower:  # the law's topology: a follower only where it reads one
             inputs.append((Input.FOLLOWER, VehicleState, topics.state_topic(index + 1, namespace), self.stepper.on_follower, qos))
         disturbance_qos = topics.stream_qos(contract.disturbance_depth)
         inputs.append(
@@ -104,12 +104,12 @@ class VehicleNode:
     def unmatched(self) -> list[str]:
         """The endpoints of this vehicle that discovery has not matched yet.
 
-        Its state has readers in the recorder and in each neighbour; each input has a writer. Until all are
+        Its state has readers in the recorder and in each neighbour whose law reads it; each input has a writer. Until all are
         matched the vehicle publishes nothing, so that its step 0 and its neighbours' reach matched readers
         as live data rather than as the history a late-joining reader is sent (which Fast DDS occasionally
         fails to deliver: a run that waited for ever at its first step).
         """
-        readers = 1 + (self.index > 1) + (not self.settings.is_last)  # the recorder, vehicle i - 1, vehicle i + 1
+        readers = 1 + self.settings.law.readers(self.index, self.settings.num_vehicles)  # the recorder, and its law's readers
         missing = []
         if self.publisher.get_subscription_count() < readers:
             missing.append(f"{readers - self.publisher.get_subscription_count()} reader(s) of {self.publisher.topic_name}")

@@ -56,7 +56,7 @@ def scenario(case: str, source: Path, *flags: str) -> RunConfig:
 
 def assert_equals_reference(platoon: ProtocolPlatoon) -> None:
     c = platoon.config
-    reference = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps)
+    reference = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics)
     position, velocity = platoon.states()
     assert platoon.rejections == []
     assert platoon.scheduler.completed
@@ -76,6 +76,20 @@ def assert_within_the_contract(platoon: ProtocolPlatoon) -> None:
 @given(seed=st.integers(0, 2**32 - 1), starved=st.sets(st.sampled_from(READERS), max_size=3))
 def test_every_scenario_equals_the_reference_in_any_delivery_order(source: Path, case: str, seed: int, starved: set[Reader]) -> None:
     platoon = ProtocolPlatoon(scenario(case, source), seed, frozenset(starved))
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+
+
+#: Laws and vehicle models beyond the paper's, each over the whole matrix: a predecessor-only topology, a lag.
+MODELS = [("acc:h=1.2,lambda=0.5", "lag:tau=0.5"), ("acc:h=0.8,lambda=1", "double-integrator"), ("bidirectional", "lag:tau=0.3")]
+
+
+@pytest.mark.parametrize(("law", "dynamics"), MODELS)
+@pytest.mark.parametrize("case", [case for case in SCENARIOS if "gramian" not in case])  # the paper's model's worst case
+def test_every_law_and_model_equals_the_reference_on_every_scenario(source: Path, case: str, law: str, dynamics: str) -> None:
+    config = scenario(case, source, "--law", law, "--dynamics", dynamics)
+    platoon = ProtocolPlatoon(config, seed=13, starved=frozenset({(0, "state"), (3, "predecessor")}))
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from platoon_core.control import control_forces
+from platoon_core.control import LocalGains, control_forces
 from platoon_core.dynamics import Lag, parse_dynamics
-from platoon_core.laws import LAWS, Acc, Bidirectional, Neighbour, StringState, parse_law
+from platoon_core.laws import LAWS, Acc, Bidirectional, Law, Neighbour, StringState, parse_law
 from platoon_core.params import ParameterError, PlatoonParams
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_core.simulate import simulate_sampled
@@ -23,6 +23,13 @@ FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 def test_the_registry_holds_the_paper_s_law_and_acc_each_with_what_it_reads() -> None:
     assert set(LAWS) == {"bidirectional", "acc"}
     assert Bidirectional.reads == {Neighbour.PREDECESSOR, Neighbour.FOLLOWER} and Acc.reads == {Neighbour.PREDECESSOR}
+
+
+@pytest.mark.parametrize(("law", "readers"), [(Bidirectional(), [1, 1, 2, 2, 1]), (Acc(), [1, 1, 1, 1, 0])])
+def test_the_topology_follows_from_what_the_law_reads(law: Law, readers: list[int]) -> None:
+    """Who reads vehicle i's state (0: the leader's): its follower as predecessor, and its predecessor where the law reads followers."""
+    assert [law.readers(i, 4) for i in range(5)] == readers
+    assert [law.reads_follower(i, 4) for i in range(1, 5)] == [isinstance(law, Bidirectional)] * 3 + [False]
 
 
 @pytest.mark.parametrize(
@@ -67,8 +74,8 @@ def test_acc_s_vehicle_form_is_its_string_form_bit_for_bit(
     law = Acc(h=h, lambda_=lam)
     u, e = law.string_control(params, StringState((x0, v0, 0.0), positions, velocities, np.zeros(N)))
     for i in range(N):
-        x_pred, v_pred = (x0, v0) if i == 0 else (positions[i - 1], velocities[i - 1])
-        one = law.vehicle_control(float(params.m[i]), float(params.spacing[i]), positions[i], velocities[i], x_pred, v_pred)
+        predecessor = (x0, v0) if i == 0 else (float(positions[i - 1]), float(velocities[i - 1]))
+        one = law.vehicle_control(LocalGains.of_vehicle(params, i + 1), float(positions[i]), float(velocities[i]), predecessor, None)
         assert one == (u[i], e[i])
 
 

@@ -24,8 +24,6 @@ def test_every_law_and_model_is_a_point_of_its_own_named_after_it() -> None:
     assert len(lagged) == 4 and all("acc-h-" in p.name and "lag-tau-0.5" in p.name for p in lagged)
 
 
-def test_a_network_sweep_refuses_a_law_its_nodes_do_not_run_before_any_run(tmp_path: Path) -> None:
-    result = run_script("sweep.py", "--engine", "ros", "--N", "3", "--law", "acc", "--out", str(tmp_path))
-    assert result.returncode == 2 and "argument --law: the nodes run only the paper's law" in result.stderr
+def test_a_sweep_refuses_a_law_that_does_not_parse_before_any_run(tmp_path: Path) -> None:
     result = run_script("sweep.py", "--N", "3", "--law", "pid", "--out", str(tmp_path))
     assert result.returncode == 2 and "argument --law: unknown law 'pid'" in result.stderr

@@ -158,10 +158,9 @@ def test_a_live_view_port_another_program_holds_is_refused_before_anything_start
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir()), "nothing recorded"
 
 
-@pytest.mark.parametrize(("flags", "name"), [(["--law", "acc"], "--law"), (["--dynamics", "lag"], "--dynamics")])
-def test_the_network_refuses_a_law_or_model_its_nodes_do_not_run_naming_the_flag(tmp_path: Path, flags: list[str], name: str) -> None:
-    result = run_script("spawn_platoon.py", "--N", "3", *flags, "--out", str(tmp_path), timeout=60)
-    assert result.returncode == 2 and f"argument {name}: the vehicle nodes run the law bidirectional" in result.stderr, result.stderr
+def test_the_paper_s_exact_worst_case_is_refused_for_another_law_naming_the_disturbance(tmp_path: Path) -> None:
+    result = run_script("simulate.py", "--N", "3", "--law", "acc", "--disturbance", "gramian-worst", "--out", str(tmp_path), timeout=60)
+    assert result.returncode == 2 and "argument --disturbance: gramian-worst is the exact worst case of the paper's law" in result.stderr
     assert not any(tmp_path.iterdir())
 
 

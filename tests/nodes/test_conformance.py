@@ -76,3 +76,27 @@ def test_every_scenario_runs_in_realtime_with_every_step_recorded_once(tmp_path:
     assert run.counts.shape[1] == 51
     assert (run.counts == 1).all(), "every step of every vehicle (and of the leader) exactly once"
     assert np.isfinite(run.states["position"]).all()
+
+
+#: Rajamani's ACC on a lag behind a braking leader: a law that reads only its predecessor, a model with a state more.
+ACC_ON_LAG = ["--N", "10", "--law", "acc:h=1.2,lambda=0.5", "--dynamics", "lag:tau=0.5", "--leader", "brake:speed=2,decel=2,time=0.5"]
+
+
+@pytest.fixture(scope="module")
+def acc_reference(tmp_path_factory: pytest.TempPathFactory) -> RecordedRun:
+    out = tmp_path_factory.mktemp("acc")
+    result = run_script("simulate.py", *ACC_ON_LAG, *TIMING, "--disturbance", "noise:vehicle=0,norm=1", "--out", str(out), "--name", "ref")
+    assert result.returncode == 0, result.stderr
+    return read_run(out / "ref")
+
+
+@pytest.mark.parametrize("processes", ["1", "2", "10"])
+def test_another_law_on_another_vehicle_model_equals_the_reference_over_any_layout(
+    tmp_path: Path, acc_reference: RecordedRun, processes: str
+) -> None:
+    flags = [*ACC_ON_LAG, *TIMING, "--disturbance", "noise:vehicle=0,norm=1", "--processes", processes]
+    network = run_script("spawn_platoon.py", *flags, "--out", str(tmp_path), "--name", "ros", "--quiet")
+    assert network.returncode == 0, network.stdout + network.stderr
+    ros = read_run(tmp_path / "ros")
+    assert str(ros.config.law.spec) == "acc:h=1.2,lambda=0.5" and str(ros.config.dynamics.spec) == "lag:tau=0.5"
+    assert_conforms(ros, acc_reference)

@@ -42,6 +42,10 @@ class Dynamics(Written, abc.ABC):
         """The state one period dt later, the total force ``force`` (u + d) [N] held over it."""
 
     @abc.abstractmethod
+    def vehicle_step(self, m: float, state: tuple[float, float, float], force: float, dt: float) -> tuple[float, float, float]:
+        """One vehicle's (position, velocity, acceleration) a period later: bit for bit :meth:`step`'s for it."""
+
+    @abc.abstractmethod
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         """The state's time derivative under the total force ``force`` [N]."""
 

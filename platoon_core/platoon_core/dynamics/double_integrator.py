@@ -21,6 +21,11 @@ class DoubleIntegrator(Dynamics):
         position, velocity = hold_step(state.position, state.velocity, acceleration, dt)
         return VehicleStates(position, velocity, acceleration)
 
+    def vehicle_step(self, m: float, state: tuple[float, float, float], force: float, dt: float) -> tuple[float, float, float]:
+        acceleration = force / m
+        position, velocity = hold_step(state[0], state[1], acceleration, dt)
+        return position, velocity, acceleration
+
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         acceleration = force / params.m
         return VehicleStates(state.velocity, acceleration, acceleration * 0.0)

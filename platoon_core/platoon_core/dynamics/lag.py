@@ -12,11 +12,24 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 
 from platoon_core.dynamics.base import Dynamics, VehicleStates
 from platoon_core.params import FloatArray, PlatoonParams
+
+Number = TypeVar("Number", float, FloatArray)
+
+
+def lag_kernel(
+    coefficients: tuple[float, float, float], m: Number, x: Number, v: Number, a: Number, force: Number, dt: float
+) -> tuple[Number, Number, Number]:
+    """The exact step of the lag under a held force: one expression for a vehicle and for the string."""
+    e, c_v, c_x = coefficients
+    w = force / m
+    lead = a - w
+    return x + v * dt + 0.5 * w * dt * dt + lead * c_x, v + w * dt + lead * c_v, w + lead * e
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,12 +52,11 @@ class Lag(Dynamics):
         return 1.0 - one_minus_e, self.tau * one_minus_e, self.tau * (dt - self.tau * one_minus_e)
 
     def step(self, params: PlatoonParams, state: VehicleStates, force: FloatArray, dt: float) -> VehicleStates:
-        e, c_v, c_x = self.coefficients(dt)
-        w = force / params.m
-        lead = state.acceleration - w
-        position = state.position + state.velocity * dt + 0.5 * w * dt * dt + lead * c_x
-        velocity = state.velocity + w * dt + lead * c_v
-        return VehicleStates(position, velocity, w + lead * e)
+        return VehicleStates(*lag_kernel(self.coefficients(dt), params.m, *state, force, dt))
+
+    def vehicle_step(self, m: float, state: tuple[float, float, float], force: float, dt: float) -> tuple[float, float, float]:
+        position, velocity, acceleration = lag_kernel(self.coefficients(dt), m, *state, force, dt)
+        return float(position), float(velocity), float(acceleration)
 
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         return VehicleStates(state.velocity, state.acceleration, (force / params.m - state.acceleration) / self.tau)

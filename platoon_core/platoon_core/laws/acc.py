@@ -14,6 +14,7 @@ from typing import TypeVar
 
 import numpy as np
 
+from platoon_core.control import LocalGains
 from platoon_core.laws.base import Law, Neighbour, StringState, predecessors
 from platoon_core.params import FloatArray, PlatoonParams
 
@@ -54,6 +55,7 @@ class Acc(Law):
         x_pred, v_pred = predecessors(x0, state.position), predecessors(v0, state.velocity)
         return acc_kernel(self.h, self.lambda_, params.m, params.spacing, state.position, state.velocity, x_pred, v_pred)
 
-    def vehicle_control(self, m: float, spacing: float, x: float, v: float, x_pred: float, v_pred: float) -> tuple[float, float]:
-        """The one-vehicle form (a vehicle node's): bit for bit the string form's value for that vehicle."""
-        return acc_kernel(self.h, self.lambda_, m, spacing, x, v, x_pred, v_pred)
+    def vehicle_control(
+        self, gains: LocalGains, position: float, velocity: float, predecessor: tuple[float, float], follower: tuple[float, float] | None
+    ) -> tuple[float, float]:
+        return acc_kernel(self.h, self.lambda_, gains.m, gains.spacing, position, velocity, *predecessor)

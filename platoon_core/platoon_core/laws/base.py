@@ -16,6 +16,7 @@ from typing import ClassVar, NamedTuple
 
 import numpy as np
 
+from platoon_core.control import LocalGains
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
 from platoon_core.scenarios.spec import Written
 
@@ -51,6 +52,22 @@ class Law(Written, abc.ABC):
     @abc.abstractmethod
     def string_control(self, params: PlatoonParams, state: StringState) -> tuple[FloatArray, FloatArray]:
         """(u, e): every vehicle's input [N] and spacing error [m] at ``state``."""
+
+    @abc.abstractmethod
+    def vehicle_control(
+        self, gains: LocalGains, position: float, velocity: float, predecessor: tuple[float, float], follower: tuple[float, float] | None
+    ) -> tuple[float, float]:
+        """(u_i, e_i) of one vehicle from its state and its neighbours' (position, velocity), the follower's only if
+        it reads it and has one: bit for bit the string form's value for that vehicle (a vehicle node's form)."""
+
+    def reads_follower(self, index: int, num_vehicles: int) -> bool:
+        """Whether vehicle ``index`` reads a follower's state: it has one, and the law reads it."""
+        return Neighbour.FOLLOWER in self.reads and index < num_vehicles
+
+    def readers(self, index: int, num_vehicles: int) -> int:
+        """How many vehicles read vehicle ``index``'s state (0: the leader's): its follower, and its predecessor."""
+        follower_reads = Neighbour.PREDECESSOR in self.reads and index < num_vehicles
+        return int(follower_reads) + int(index > 1 and self.reads_follower(index - 1, num_vehicles))
 
     def _refuse(self, message: str) -> None:
         raise ParameterError("law", f"{self.kind}: {message}")

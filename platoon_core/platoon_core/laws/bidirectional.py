@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from platoon_core.control import control_forces
+from platoon_core.control import LocalGains, control_forces, local_control_force
 from platoon_core.laws.base import Law, Neighbour, StringState
 from platoon_core.params import FloatArray, PlatoonParams
 
@@ -23,3 +23,9 @@ class Bidirectional(Law):
     def string_control(self, params: PlatoonParams, state: StringState) -> tuple[FloatArray, FloatArray]:
         x0, v0, _ = state.leader
         return control_forces(params, x0, v0, state.position, state.velocity)
+
+    def vehicle_control(
+        self, gains: LocalGains, position: float, velocity: float, predecessor: tuple[float, float], follower: tuple[float, float] | None
+    ) -> tuple[float, float]:
+        follower_position, follower_velocity = (None, None) if follower is None else follower
+        return local_control_force(gains, position, velocity, *predecessor, follower_position, follower_velocity)
