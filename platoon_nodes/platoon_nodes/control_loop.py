@@ -2,7 +2,7 @@
 schedule, as ros2_control's controller manager runs its update loop, rather than on the executor's timers.
 
 The executor thread keeps everything else (the neighbours' states, disturbances, diagnostics, discovery), and only
-the loop's thread asks for SCHED_FIFO. Measured on the 2-core VM (BENCHMARKS.md, session 16), 30 vehicles at
+the loop's thread asks for SCHED_FIFO. Measured on the 2-core VM (BENCHMARKS.md), 30 vehicles at
 20 Hz in one process under SCHED_FIFO missed 115 of 6 x 35970 periods in 60 s runs as rclpy timers on the
 EventsExecutor and 11 on this loop (a Python sleep loop alone: 0); over two processes 42 and 21.
 """

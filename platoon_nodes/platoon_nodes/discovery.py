@@ -2,7 +2,7 @@
 
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (the launcher's default) reaches about 32 participants on one host:
 rmw_fastrtps gives it a UDPv4 transport whose ``maxInitialPeersRange`` is 32, and two participants in port slots
-32 and above never announce to each other (measured in session 8: of 40 processes, 8 saw only 33). Beyond that
+32 and above never announce to each other (of 40 processes, 8 saw only 33; RELIABILITY.md). Beyond that
 the launcher runs Fast DDS's own discovery server (the wheel's ``fast-discovery-server``, which
 ``fastdds discovery`` starts) on 127.0.0.1 for the run, and every process of the run is its client.
 A client learns only the endpoints it matches, so a node that watches another's endpoint subscribes to it
@@ -113,7 +113,7 @@ class DiscoveryServer:
     def client_environment(self, env: Mapping[str, str]) -> dict[str, str]:
         """``env`` for a process of the run: a client of this server only.
 
-        UDPv4 only: at 100 processes the shared-memory transport's port locks stalled discovery (session 8).
+        UDPv4 only: at 100 processes the shared-memory transport's port locks stall discovery.
         The SUBNET range keeps rmw_fastrtps from replacing the client's transports with LOCALHOST's.
         """
         return {

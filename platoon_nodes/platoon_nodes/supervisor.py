@@ -130,7 +130,7 @@ class Supervisor:
         """The inputs go out once every vehicle of this run has sent its step 0 and every endpoint is matched; whether they went.
 
         Matched alone is not enough: another platoon's vehicles in this namespace match every endpoint at once, so a
-        second platoon's supervisor started before discovery showed it the other supervisor (2 of 4 tries). Its own
+        second platoon's supervisor could start before discovery has shown it the other supervisor. Its own
         vehicles' step 0 (this run's ID) comes only once they are up, by when discovery has shown the other one.
         """
         if not self.scheduler.all_reported_start or self.status is not None:

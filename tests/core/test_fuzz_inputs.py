@@ -111,8 +111,8 @@ def refused_or_valid(parse: Any) -> Any:
 
 @budget(300)
 @given(argv=argument_vectors(RUN_FLAGS))
-@example(argv=["--disturbance", "gramian-worst", "--r", "15"])  # make fuzz, session 8: the Gramian overflowed (ValueError)
-@example(argv=["--disturbance", "gramian-worst:tf=NAN"])  # session 8: the size check parsed the spec itself (ValueError)
+@example(argv=["--disturbance", "gramian-worst", "--r", "15"])  # the Gramian must not overflow (a ValueError)
+@example(argv=["--disturbance", "gramian-worst:tf=NAN"])  # the size check must not parse the spec itself
 @example(argv=["--disturbance", "gramian-worst:tf="])
 def test_any_command_line_of_a_run_is_refused_clearly_or_valid(tmp_path_factory: pytest.TempPathFactory, argv: list[str]) -> None:
     parser = argparse.ArgumentParser(exit_on_error=True)
@@ -170,7 +170,7 @@ def test_any_params_file_is_refused_clearly_or_valid(tmp_path_factory: pytest.Te
 
 @budget(400)
 @given(text=scenario_texts, N=st.integers(1, 8), steps=st.integers(1, 50))
-@example(text="constant:speed=1.634266486238469e+308", N=1, steps=11)  # make fuzz, session 8: an infinite position
+@example(text="constant:speed=1.634266486238469e+308", N=1, steps=11)  # an option this large must not give an infinite position
 def test_any_scenario_is_refused_clearly_or_gives_finite_inputs(text: str, N: int, steps: int) -> None:
     params, dt = PlatoonParams.create(N), 0.1
     try:

@@ -166,8 +166,8 @@ def test_a_damaged_chunk_stops_the_reading_there_and_is_called_corrupt(tmp_path:
 
 
 def test_a_channel_the_summary_redefines_differently_is_damage(tmp_path: Path) -> None:
-    """The spec: records sharing an ID are identical. A flipped byte in the summary's copy (make fuzz, session 8:
-    '/platoon/veiicle_7/state') made a second topic of one channel, and the tools a KeyError."""
+    """The spec: records sharing an ID are identical. A flipped byte in the summary's copy ('/platoon/veiicle_7/state')
+    must not make a second topic of one channel (the tools would meet a KeyError)."""
     messages = [("/platoon/vehicle_7/state", k, b"x") for k in range(100)]
     path = tmp_path / "redefined.mcap"
     write(path, messages, chunk_size=256, compression=CompressionType.NONE)

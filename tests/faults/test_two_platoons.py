@@ -14,11 +14,11 @@ from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
 
 @pytest.mark.timeout(600)
 def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_or_both_run_apart(tmp_path: Path) -> None:
-    """Refused within seconds when discovery shows it the first supervisor in time (most tries); else both runs go on,
+    """Refused within seconds when discovery shows it the first supervisor in time; else both runs go on,
     each rejecting the other's messages, and both equal the reference. Never a stall.
 
     The first runs 12 000 steps, long enough to be running while the second starts; the second only 1200: run apart
-    beside the first, 12 000 steps took from 61 s to over 240 s on two cores (session 11), past any fair limit.
+    beside the first, 12 000 steps take from 61 s to over 240 s on two cores, past any fair limit.
     """
     model = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--out", str(tmp_path)]
     durations = {"first": "600", "second": "60"}

@@ -78,8 +78,8 @@ def test_every_command_writes_its_figure(tmp_path: Path) -> None:
 def test_hinf_at_the_default_lengths_converges() -> None:
     """At N = 160 and hp = 0 the iterative eigensolver did not converge (the default --N ends at 160).
 
-    The dense computation takes about 250 s on the CI machine (session 8: 4 min 10 s idle), so this test has a
-    limit of its own; at 300 s it failed a CI run.
+    The dense computation takes about 250 s on the CI machine (4 min 10 s idle), so this test has a limit of its
+    own, beyond the suite's 300 s.
     """
     result = run_script("theory.py", "hinf", "--hp", "0", "--N", "160", "--json", timeout=1100)
     assert result.returncode == 0, result.stderr
