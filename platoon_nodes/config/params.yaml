@@ -55,6 +55,8 @@
   "ros__parameters":
     "hp": 0.5
     "hd": 0.0
+    "law": "bidirectional"
+    "dynamics": "double-integrator"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -77,6 +79,8 @@
   "ros__parameters":
     "hp": 0.5
     "hd": 0.0
+    "law": "bidirectional"
+    "dynamics": "double-integrator"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -99,6 +103,8 @@
   "ros__parameters":
     "hp": 0.5
     "hd": 0.0
+    "law": "bidirectional"
+    "dynamics": "double-integrator"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -121,6 +127,8 @@
   "ros__parameters":
     "hp": 0.5
     "hd": 0.0
+    "law": "bidirectional"
+    "dynamics": "double-integrator"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -143,6 +151,8 @@
   "ros__parameters":
     "hp": 0.5
     "hd": 0.0
+    "law": "bidirectional"
+    "dynamics": "double-integrator"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
