@@ -8,9 +8,12 @@ taken yet, and every writer (the supervisor's blocks, the reference recorder) us
 
 * The leader publishes step k only once every vehicle has reported step k - ``window``: it leads the slowest
   vehicle by at most ``window`` steps.
-* Vehicle i computes step s + 1 from its neighbours' step-s states, so two neighbours are never more than one
-  step apart; along the string the steps form a staircase, and a vehicle can lead the slowest one (and so the
-  recorder, which has every state up to the slowest vehicle's) by at most ``window + num_vehicles`` steps.
+* Vehicle i computes step s + 1 from the step-s states of the vehicles it reads, so it is at most one step ahead of
+  its predecessor, and of the leader by at most i; a vehicle can lead the slowest one (and so the recorder, which
+  has every state up to the slowest vehicle's, and any vehicle that reads it) by at most ``window + num_vehicles``
+  steps. Where the law reads the follower too (the paper's), two neighbours are never more than one step apart,
+  but where it reads only the predecessor, a vehicle waiting for its disturbance may hold that many of its
+  predecessor's states.
 * A disturbance known in advance goes out as run-length segments of a block of at most ``horizon`` steps, the
   block that starts at the first step not yet covered, when the leader reaches it: at most ``window + horizon``
   steps, and so segments, are ahead of the vehicle that reads them.
@@ -57,8 +60,8 @@ class StreamContract:
 
     @property
     def state_lead(self) -> int:
-        """Steps a state may be ahead of the vehicle that reads it: the leader's ``window`` (a neighbour's is 1)."""
-        return self.window
+        """Steps a state may be ahead of the vehicle that reads it: ``window + num_vehicles`` (see the module)."""
+        return self.window + self.num_vehicles
 
     @property
     def state_depth(self) -> int:

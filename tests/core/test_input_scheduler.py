@@ -89,7 +89,7 @@ MODELS = [("acc:h=1.2,lambda=0.5", "lag:tau=0.5"), ("acc:h=0.8,lambda=1", "doubl
 @pytest.mark.parametrize("case", [case for case in SCENARIOS if "gramian" not in case])  # the paper's model's worst case
 def test_every_law_and_model_equals_the_reference_on_every_scenario(source: Path, case: str, law: str, dynamics: str) -> None:
     config = scenario(case, source, "--law", law, "--dynamics", dynamics)
-    platoon = ProtocolPlatoon(config, seed=13, starved=frozenset({(0, "state"), (3, "predecessor")}))
+    platoon = ProtocolPlatoon(config, seed=13, starved=frozenset({(5, "disturbance")}))  # the last vehicle, the furthest behind
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)

@@ -92,7 +92,7 @@ def test_a_segment_covers_its_steps_and_the_stepper_runs_as_far_as_its_inputs_go
         (state(1, 0, run="another"), "not of run"),
         (state(3, 0), "claiming vehicle 3"),
         (state(1, 0, position=math.inf), "claiming vehicle 1 step 0 (position inf"),
-        (state(1, 5), "step 5 from vehicle 1 at step 0 (duplicate, stale or too far ahead)"),  # window 4
+        (state(1, 8), "step 8 from vehicle 1 at step 0 (duplicate, stale or too far ahead)"),  # lead: window 4 + N 3
         (b"\x00" * 7, "7-byte state"),
     ],
 )
