@@ -236,6 +236,7 @@ class VehicleStepper:
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
         # read every step: plain attributes, not the settings' properties
         self._no_follower, self._num_steps, self._lead = not s.reads_follower, s.num_steps, self.contract.state_lead
+        self._control, self._move = s.law.vehicle_form(s.gains), s.dynamics.vehicle_form(s.gains.m, s.dt)  # bound once
 
     @property
     def finished(self) -> bool:
@@ -348,21 +349,19 @@ class VehicleStepper:
         return out
 
     def _integrate(self, predecessor: Neighbour, follower: Neighbour | None, disturbance: float) -> Outgoing:
-        s = self.settings
-        force, spacing_error = s.law.vehicle_control(
-            s.gains,
+        force, spacing_error = self._control(
             self.position,
             self.velocity,
-            (predecessor.position, predecessor.velocity),
-            None if follower is None else (follower.position, follower.velocity),
+            predecessor.position,
+            predecessor.velocity,
+            None if follower is None else follower.position,
+            None if follower is None else follower.velocity,
         )
         return self._hold(force, disturbance, spacing_error)
 
     def _hold(self, force: float, disturbance: float, spacing_error: float) -> Outgoing:
         """One period with the force and disturbance held (zero-order hold): the next state."""
-        s = self.settings
-        state = (self.position, self.velocity, self.acceleration)
-        self.position, self.velocity, self.acceleration = s.dynamics.vehicle_step(s.gains.m, state, force + disturbance, s.dt)
+        self.position, self.velocity, self.acceleration = self._move(self.position, self.velocity, self.acceleration, force + disturbance)
         self.step += 1
         self.held = (force, disturbance, spacing_error)
         return self._state(self.acceleration, force, disturbance, spacing_error)

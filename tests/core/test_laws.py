@@ -75,7 +75,7 @@ def test_acc_s_vehicle_form_is_its_string_form_bit_for_bit(
     u, e = law.string_control(params, StringState((x0, v0, 0.0), positions, velocities, np.zeros(N)))
     for i in range(N):
         predecessor = (x0, v0) if i == 0 else (float(positions[i - 1]), float(velocities[i - 1]))
-        one = law.vehicle_control(LocalGains.of_vehicle(params, i + 1), float(positions[i]), float(velocities[i]), predecessor, None)
+        one = law.vehicle_form(LocalGains.of_vehicle(params, i + 1))(float(positions[i]), float(velocities[i]), *predecessor, None, None)
         assert one == (u[i], e[i])
 
 

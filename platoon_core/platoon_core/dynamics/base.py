@@ -8,6 +8,7 @@ the string's arrays, so that one vehicle's step (the same expression on floats) 
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
@@ -15,6 +16,9 @@ import numpy as np
 
 from platoon_core.params import FloatArray, ParameterError, PlatoonParams
 from platoon_core.scenarios.spec import Written
+
+#: A vehicle's step with its mass and period bound (:meth:`Dynamics.vehicle_form`).
+VehicleStep = Callable[[float, float, float, float], tuple[float, float, float]]
 
 
 class VehicleStates(NamedTuple):
@@ -42,8 +46,9 @@ class Dynamics(Written, abc.ABC):
         """The state one period dt later, the total force ``force`` (u + d) [N] held over it."""
 
     @abc.abstractmethod
-    def vehicle_step(self, m: float, state: tuple[float, float, float], force: float, dt: float) -> tuple[float, float, float]:
-        """One vehicle's (position, velocity, acceleration) a period later: bit for bit :meth:`step`'s for it."""
+    def vehicle_form(self, m: float, dt: float) -> VehicleStep:
+        """One vehicle's step, its mass and period bound: (x, v, a, force) -> (x, v, a) a period later, bit for bit
+        :meth:`step`'s for it (a vehicle node calls it every step)."""
 
     @abc.abstractmethod
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:

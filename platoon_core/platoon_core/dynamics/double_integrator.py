@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from platoon_core.control import hold_step
-from platoon_core.dynamics.base import Dynamics, VehicleStates
+from platoon_core.dynamics.base import Dynamics, VehicleStates, VehicleStep
 from platoon_core.params import FloatArray, PlatoonParams
 
 
@@ -21,10 +21,13 @@ class DoubleIntegrator(Dynamics):
         position, velocity = hold_step(state.position, state.velocity, acceleration, dt)
         return VehicleStates(position, velocity, acceleration)
 
-    def vehicle_step(self, m: float, state: tuple[float, float, float], force: float, dt: float) -> tuple[float, float, float]:
-        acceleration = force / m
-        position, velocity = hold_step(state[0], state[1], acceleration, dt)
-        return position, velocity, acceleration
+    def vehicle_form(self, m: float, dt: float) -> VehicleStep:
+        def step(x: float, v: float, _a: float, force: float) -> tuple[float, float, float]:
+            acceleration = force / m
+            position, velocity = hold_step(x, v, acceleration, dt)
+            return position, velocity, acceleration
+
+        return step
 
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         acceleration = force / params.m

@@ -16,7 +16,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from platoon_core.dynamics.base import Dynamics, VehicleStates
+from platoon_core.dynamics.base import Dynamics, VehicleStates, VehicleStep
 from platoon_core.params import FloatArray, PlatoonParams
 
 Number = TypeVar("Number", float, FloatArray)
@@ -54,9 +54,13 @@ class Lag(Dynamics):
     def step(self, params: PlatoonParams, state: VehicleStates, force: FloatArray, dt: float) -> VehicleStates:
         return VehicleStates(*lag_kernel(self.coefficients(dt), params.m, *state, force, dt))
 
-    def vehicle_step(self, m: float, state: tuple[float, float, float], force: float, dt: float) -> tuple[float, float, float]:
-        position, velocity, acceleration = lag_kernel(self.coefficients(dt), m, *state, force, dt)
-        return float(position), float(velocity), float(acceleration)
+    def vehicle_form(self, m: float, dt: float) -> VehicleStep:
+        coefficients = self.coefficients(dt)
+
+        def step(x: float, v: float, a: float, force: float) -> tuple[float, float, float]:
+            return lag_kernel(coefficients, m, x, v, a, force, dt)
+
+        return step
 
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         return VehicleStates(state.velocity, state.acceleration, (force / params.m - state.acceleration) / self.tau)

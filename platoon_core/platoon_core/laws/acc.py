@@ -15,7 +15,7 @@ from typing import TypeVar
 import numpy as np
 
 from platoon_core.control import LocalGains
-from platoon_core.laws.base import Law, Neighbour, StringState, predecessors
+from platoon_core.laws.base import Law, Neighbour, StringState, VehicleControl, predecessors
 from platoon_core.params import FloatArray, PlatoonParams
 
 Number = TypeVar("Number", float, FloatArray)
@@ -55,7 +55,10 @@ class Acc(Law):
         x_pred, v_pred = predecessors(x0, state.position), predecessors(v0, state.velocity)
         return acc_kernel(self.h, self.lambda_, params.m, params.spacing, state.position, state.velocity, x_pred, v_pred)
 
-    def vehicle_control(
-        self, gains: LocalGains, position: float, velocity: float, predecessor: tuple[float, float], follower: tuple[float, float] | None
-    ) -> tuple[float, float]:
-        return acc_kernel(self.h, self.lambda_, gains.m, gains.spacing, position, velocity, *predecessor)
+    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
+        h, lam, m, spacing = self.h, self.lambda_, gains.m, gains.spacing
+
+        def control(x: float, v: float, x_pred: float, v_pred: float, _x_f: float | None, _v_f: float | None) -> tuple[float, float]:
+            return acc_kernel(h, lam, m, spacing, x, v, x_pred, v_pred)
+
+        return control

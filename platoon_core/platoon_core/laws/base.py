@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import abc
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
@@ -26,6 +27,10 @@ class Neighbour(enum.StrEnum):
 
     PREDECESSOR = "predecessor"  # vehicle i - 1; the leader for vehicle 1
     FOLLOWER = "follower"  # vehicle i + 1; none for the last vehicle
+
+
+#: A vehicle's law with its gains bound (:meth:`Law.vehicle_form`).
+VehicleControl = Callable[[float, float, float, float, float | None, float | None], tuple[float, float]]
 
 
 class StringState(NamedTuple):
@@ -54,11 +59,10 @@ class Law(Written, abc.ABC):
         """(u, e): every vehicle's input [N] and spacing error [m] at ``state``."""
 
     @abc.abstractmethod
-    def vehicle_control(
-        self, gains: LocalGains, position: float, velocity: float, predecessor: tuple[float, float], follower: tuple[float, float] | None
-    ) -> tuple[float, float]:
-        """(u_i, e_i) of one vehicle from its state and its neighbours' (position, velocity), the follower's only if
-        it reads it and has one: bit for bit the string form's value for that vehicle (a vehicle node's form)."""
+    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
+        """One vehicle's law, its gains bound: (x, v, x_pred, v_pred, x_follower, v_follower) -> (u_i, e_i), the
+        follower's None where it has none or the law does not read it. Bit for bit the string form's value for that
+        vehicle; a vehicle node calls it every step, so it binds what it can once."""
 
     def reads_follower(self, index: int, num_vehicles: int) -> bool:
         """Whether vehicle ``index`` reads a follower's state: it has one, and the law reads it."""

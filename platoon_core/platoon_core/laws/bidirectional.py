@@ -6,10 +6,11 @@ Both forms are :mod:`platoon_core.control`'s, which share one kernel (``control.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 from platoon_core.control import LocalGains, control_forces, local_control_force
-from platoon_core.laws.base import Law, Neighbour, StringState
+from platoon_core.laws.base import Law, Neighbour, StringState, VehicleControl
 from platoon_core.params import FloatArray, PlatoonParams
 
 
@@ -24,8 +25,5 @@ class Bidirectional(Law):
         x0, v0, _ = state.leader
         return control_forces(params, x0, v0, state.position, state.velocity)
 
-    def vehicle_control(
-        self, gains: LocalGains, position: float, velocity: float, predecessor: tuple[float, float], follower: tuple[float, float] | None
-    ) -> tuple[float, float]:
-        follower_position, follower_velocity = (None, None) if follower is None else follower
-        return local_control_force(gains, position, velocity, *predecessor, follower_position, follower_velocity)
+    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
+        return functools.partial(local_control_force, gains)
