@@ -20,7 +20,6 @@ from collections import Counter, deque
 from collections.abc import Iterable
 from typing import Any
 
-import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -28,7 +27,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
 from platoon_core.cli.argtypes import positive
 from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
-from platoon_nodes.process import Stop, init_ros
+from platoon_nodes.process import Stop, run_tool
 from platoon_nodes.replay import message_class
 
 #: A leading underscore hides the tool's own node from `ros2 node list`, as ros2cli's are.
@@ -308,30 +307,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    init_ros("topic.py")
-    stop = Stop()
-    node = rclpy.create_node(TOOL_NODE, enable_rosout=False, start_parameter_services=False)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        if args.command == "list":
-            command_list(node, executor, args)
-        elif args.command == "nodes":
-            command_nodes(node, executor, args)
-        elif args.command == "info":
-            command_info(node, executor, args, stop)
-        elif args.command == "echo":
-            command_echo(node, executor, args, stop)
-        else:
-            command_hz(node, executor, args, stop)
-    except StoppedWaitingError:
-        return 130
-    except SystemExit as error:
-        if isinstance(error.code, str):
-            print(error.code, file=sys.stderr)
-            return 2
-        raise
-    finally:
-        node.destroy_node()
-        rclpy.shutdown()
-    return 130 if stop else 0
+
+    def command(node: Node, executor: SingleThreadedExecutor, stop: Stop) -> int:
+        try:
+            if args.command == "list":
+                command_list(node, executor, args)
+            elif args.command == "nodes":
+                command_nodes(node, executor, args)
+            elif args.command == "info":
+                command_info(node, executor, args, stop)
+            elif args.command == "echo":
+                command_echo(node, executor, args, stop)
+            else:
+                command_hz(node, executor, args, stop)
+        except StoppedWaitingError:
+            return 130
+        return 130 if stop else 0
+
+    return run_tool("topic.py", TOOL_NODE, command)

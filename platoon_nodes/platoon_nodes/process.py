@@ -11,6 +11,7 @@ from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import rclpy
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -234,3 +235,24 @@ def spin_until_shutdown(
         if worker.failure is not None:
             raise worker.failure
     return code
+
+
+def run_tool(program: str, node_name: str, command: Callable[[Node, SingleThreadedExecutor, Stop], int]) -> int:
+    """A graph tool's life (topic.py, service.py): ROS started with its environment checked, a hidden node of
+    ``node_name`` on an executor of its own, ``command`` run; a SystemExit with a message is the tool's error (its
+    text on stderr, exit 2). The node and ROS end whatever happens."""
+    init_ros(program)
+    stop = Stop()
+    node = rclpy.create_node(node_name, enable_rosout=False, start_parameter_services=False)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        return command(node, executor, stop)
+    except SystemExit as error:
+        if isinstance(error.code, str):
+            print(error.code, file=sys.stderr)
+            return 2
+        raise
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
