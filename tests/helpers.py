@@ -285,3 +285,19 @@ def wait_for(condition: Callable[[], object], timeout: float = 60) -> None:
     while not condition():
         assert time.monotonic() < deadline, "timed out"
         time.sleep(0.1)
+
+
+def assert_ends_on_signal(command: list[str], how: signal.Signals, ready: Callable[[subprocess.Popen[str]], object]) -> None:
+    """``command``, once ``ready(process)`` returns (it waits for something), ends on ``how`` within 2 s: exit 130,
+    no traceback."""
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        ready(process)
+        asked = time.monotonic()
+        process.send_signal(how)
+        _, err = process.communicate(timeout=10)
+        assert process.returncode == 130 and time.monotonic() - asked < 2 and "Traceback" not in err, err
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

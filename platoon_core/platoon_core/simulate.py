@@ -40,9 +40,7 @@ def initial_state(params: PlatoonParams, leader: LeaderProfile, law: Law | None 
     """The law's equilibrium behind the leader: every vehicle at the leader's initial speed, at the law's gaps for it
     (the paper's law: Delta = 0)."""
     x0, speed = leader.state(0.0)[0], leader.initial_velocity()
-    if law is None:
-        return params.initial_positions(x0), np.full(params.N, speed)
-    return x0 - np.cumsum(law.gaps(params, speed)), np.full(params.N, speed)
+    return x0 - np.cumsum((law or Bidirectional()).gaps(params, speed)), np.full(params.N, speed)
 
 
 def simulate_sampled(

@@ -5,7 +5,6 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 
 import pytest
@@ -15,7 +14,7 @@ from rclpy.serialization import serialize_message
 
 from platoon_nodes import service
 from tests.fuzzing import budget
-from tests.helpers import ROOT, SCRIPTS, run_script
+from tests.helpers import ROOT, SCRIPTS, assert_ends_on_signal, run_script
 
 GOLDEN = ROOT / "tests" / "golden" / "noise"
 
@@ -79,17 +78,11 @@ def test_a_bad_type_or_value_is_named(arguments: list[str], said: str) -> None:
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
 def test_waiting_for_a_service_ends_on_a_signal(how: signal.Signals) -> None:
     command = [sys.executable, str(SCRIPTS / "service.py"), "call", "/nobody/serves", "rosbag2_interfaces/srv/Pause"]
-    waiting = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        assert waiting.stdout is not None and waiting.stdout.readline() == "waiting for service to become available...\n"
-        asked = time.monotonic()
-        waiting.send_signal(how)
-        _, err = waiting.communicate(timeout=10)
-        assert waiting.returncode == 130 and time.monotonic() - asked < 2 and "Traceback" not in err, err
-    finally:
-        if waiting.poll() is None:
-            waiting.kill()
-            waiting.wait()
+
+    def waits(process: subprocess.Popen[str]) -> None:
+        assert process.stdout is not None and process.stdout.readline() == "waiting for service to become available...\n"
+
+    assert_ends_on_signal(command, how, waits)
 
 
 #: Any YAML a user may type for a request: scalars, lists and mappings of them, under the fields' names and others.

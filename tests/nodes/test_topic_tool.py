@@ -15,7 +15,7 @@ import yaml
 
 from platoon_core.bag import STATE_TYPE, type_description_hash
 from platoon_nodes.graph import build_parser, command_nodes, node_list, shared_names
-from tests.helpers import SCRIPTS, live_platoon, run_script
+from tests.helpers import SCRIPTS, assert_ends_on_signal, live_platoon, run_script
 
 if TYPE_CHECKING:
     from rclpy.node import Node
@@ -243,17 +243,7 @@ def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path)
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
 def test_echo_waiting_for_a_publisher_ends_on_a_signal(how: signal.Signals) -> None:
     command = [sys.executable, str(SCRIPTS / "topic.py"), "echo", "/nobody/publishes/this", "--timeout", "120"]
-    echo = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        time.sleep(2)  # ROS has started, and it waits
-        asked = time.monotonic()
-        echo.send_signal(how)
-        _, err = echo.communicate(timeout=10)
-        assert echo.returncode == 130 and time.monotonic() - asked < 2 and "Traceback" not in err, err
-    finally:
-        if echo.poll() is None:
-            echo.kill()
-            echo.wait()
+    assert_ends_on_signal(command, how, lambda _: time.sleep(2))  # ROS has started, and it waits
 
 
 def test_echo_given_the_type_before_the_run_prints_its_messages(tmp_path: Path) -> None:
