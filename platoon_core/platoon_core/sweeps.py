@@ -194,8 +194,8 @@ def run_point(
             stop()
             if finished_as_requested(directory, point, requested):
                 return "skipped"
-            if being_written(directory) or not remove_run_directory(directory):
-                time.sleep(WAIT_POLL)  # another process runs this point now: its outcome decides
+            if not remove_run_directory(directory):  # held: another process runs this point now, its outcome decides
+                time.sleep(WAIT_POLL)
                 continue
             if engine == "reference":
                 outcome = run_reference(point, out, requested, stop)
