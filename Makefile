@@ -27,8 +27,8 @@ soak: setup
 FUZZ_SCALE ?= 20
 fuzz: setup
 	PLATOON_FUZZ_SCALE=$(FUZZ_SCALE) $(PY) -m pytest -q -p no:cacheprovider --hypothesis-show-statistics --timeout $$((300 * $(FUZZ_SCALE))) \
-		tests/core/test_fuzz_inputs.py tests/faults/test_fuzz_bags.py tests/core/test_contract.py \
-		tests/core/test_mcapscan.py tests/core/test_mcapwrite.py tests/core/test_bagread.py tests/core/test_playback.py
+		tests/core/test_fuzz_inputs.py tests/faults/test_fuzz_bags.py tests/core/graph/test_streams.py \
+		tests/core/bag/test_mcapscan.py tests/core/bag/test_mcapwrite.py tests/core/run/test_bagread.py tests/core/bag/test_playback.py
 	for seed in 1 2 3 4 5; do PLATOON_FORGER_SEED=$$seed $(PY) -m pytest -q -p no:cacheprovider tests/faults/test_hostile_graph.py || exit 1; done
 
 clean:

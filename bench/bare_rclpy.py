@@ -33,7 +33,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from platoon_core.cdr import StateCodec
+from platoon_core.graph.cdr import StateCodec
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import middleware
 from platoon_nodes.process import exit_if_teardown_hangs, spin_until_shutdown

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
-"""Why platoon_core.exact moves a window of samples: three ways to follow z_{k+1} = Phi z_k, timed.
+"""Why platoon_core.study.exact moves a window of samples: three ways to follow z_{k+1} = Phi z_k, timed.
 
     .venv/bin/python bench/exact_propagation.py [--N 80] [--steps 585984]
 
-The default is SPSV at N = 80 over the 5.9e5 steps platoon_core.exact follows it for (dt = 0.1 s). Each way
+The default is SPSV at N = 80 over the 5.9e5 steps platoon_core.study.exact follows it for (dt = 0.1 s). Each way
 computes every sample and the largest |z_i| over all of them; the three maxima must agree.
 """
 
@@ -17,9 +17,9 @@ from collections.abc import Callable
 import numpy as np
 import scipy.linalg as la
 
-from platoon_core.exact import BLOCK
-from platoon_core.matrices import closed_loop
-from platoon_core.params import FloatArray, PlatoonParams
+from platoon_core.model.matrices import closed_loop
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.study.exact import BLOCK
 
 
 def one_at_a_time(one_period: FloatArray, z0: FloatArray, steps: int) -> float:
@@ -45,7 +45,7 @@ def stacked_powers(one_period: FloatArray, z0: FloatArray, steps: int, block: in
 
 
 def moving_window(one_period: FloatArray, z0: FloatArray, steps: int, block: int = BLOCK) -> float:
-    """What platoon_core.exact does: BLOCK consecutive samples, moved on by Phi^BLOCK (matrix-matrix)."""
+    """What platoon_core.study.exact does: BLOCK consecutive samples, moved on by Phi^BLOCK (matrix-matrix)."""
     window = np.empty((len(z0), block))
     window[:, 0] = z0
     for j in range(1, block):

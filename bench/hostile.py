@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))

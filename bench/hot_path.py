@@ -22,14 +22,14 @@ import tempfile
 import time
 from pathlib import Path
 
-from platoon_core.bag import BagWriter
-from platoon_core.cdr import DisturbanceCodec, StateCodec
+from platoon_core.bag.writer import BagWriter
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.contract import StreamContract
-from platoon_core.graph_contract import run_topics, state_topic
-from platoon_core.input_scheduler import InputScheduler
-from platoon_core.run import RunConfig
-from platoon_core.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
+from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
+from platoon_core.graph.contract import run_topics, state_topic
+from platoon_core.graph.streams import StreamContract
+from platoon_core.protocol.input_scheduler import InputScheduler
+from platoon_core.protocol.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
+from platoon_core.run.config import RunConfig
 
 #: The vehicle whose path is timed: one with a follower, as all but the last.
 INDEX = 2

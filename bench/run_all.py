@@ -29,14 +29,14 @@ from typing import Any
 import numpy as np
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.control import control_forces, hold_step
-from platoon_core.matrices import position_coupling, velocity_coupling
-from platoon_core.params import FloatArray, PlatoonParams
-from platoon_core.periods import next_deadline
-from platoon_core.record import reference_run
+from platoon_core.model.control import control_forces, hold_step
+from platoon_core.model.matrices import position_coupling, velocity_coupling
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.theory import sigma_min, sigma_min_dense
+from platoon_core.protocol.periods import next_deadline
+from platoon_core.run.record import reference_run
+from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
-from platoon_core.simulate import simulate_sampled
-from platoon_core.theory import sigma_min, sigma_min_dense
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -154,13 +154,13 @@ def bench_reference(N: int, steps: int, dense_steps: int) -> list[str]:
 #: Reading one bag back, each in a fresh process (so that its peak memory is its own): what analyze.py does,
 #: and the mcap library's two ways of iterating the same file's messages.
 READERS = {
-    "read_run (platoon_core.mcapscan, numpy)": "from platoon_core.bagread import read_run; n = int(read_run(bag).counts.sum())",
+    "read_run (platoon_core.bag.mcapscan, numpy)": "from platoon_core.run.bagread import read_run; n = int(read_run(bag).counts.sum())",
     "analyze.py on the bag, end to end (metrics.json, table)": (
         f"import sys; sys.path.insert(0, {str(ROOT / 'scripts')!r}); import analyze\n"
         "n = analyze.main([str(bag)]); assert n == 0, n; n = int((bag / 'metrics.json').exists())"
     ),
     "replay's stream (playback.playlist().messages(), log-time order, bounded memory)": (
-        "from platoon_core.playback import playlist; n = sum(1 for _ in playlist(bag).messages())"
+        "from platoon_core.bag.playback import playlist; n = sum(1 for _ in playlist(bag).messages())"
     ),
     "mcap StreamReader, records in file order": (
         "from mcap.stream_reader import StreamReader; from mcap.records import Message\n"
@@ -236,9 +236,9 @@ def bench_writers(bag: Path, repeats: int) -> list[str]:
     """Writing the bag's messages again: the mcap library's Writer, and ours one at a time and in bulk (medians)."""
     from mcap.writer import CompressionType, Writer
 
-    from platoon_core.bag import CHUNK_SIZE
-    from platoon_core.bagfile import BagContents, bag_file
-    from platoon_core.mcapwrite import McapWriter
+    from platoon_core.bag.file import BagContents, bag_file
+    from platoon_core.bag.mcapwrite import McapWriter
+    from platoon_core.bag.writer import CHUNK_SIZE
 
     messages = [(topic, log_time, data) for topic, _, log_time, data in BagContents(bag_file(bag)).messages()]
     topics = sorted({topic for topic, _, _ in messages})

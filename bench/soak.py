@@ -29,8 +29,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run_all import ROOT, descendants, pss_kib
 
-from platoon_core.bagread import read_run
-from platoon_core.metrics import diagnostic_totals
+from platoon_core.run.bagread import read_run
+from platoon_core.study.metrics import diagnostic_totals
 
 
 def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[str, bool]:

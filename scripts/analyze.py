@@ -33,12 +33,12 @@ import numpy as np  # noqa: E402
 from rich.console import Console  # noqa: E402
 from rich.table import Table  # noqa: E402
 
-from platoon_core import figures, scaling  # noqa: E402
-from platoon_core.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
-from platoon_core.bagfile import BagError  # noqa: E402
-from platoon_core.bagread import read_run  # noqa: E402
-from platoon_core.paths import write_text_atomic  # noqa: E402
-from platoon_core.report import GroupResult, study, write_report  # noqa: E402
+from platoon_core.bag.file import BagError  # noqa: E402
+from platoon_core.common.paths import write_text_atomic  # noqa: E402
+from platoon_core.run.bagread import read_run  # noqa: E402
+from platoon_core.study import figures, scaling  # noqa: E402
+from platoon_core.study.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
+from platoon_core.study.report import GroupResult, study, write_report  # noqa: E402
 
 COLUMNS = (
     ("N", "N"),

@@ -23,8 +23,7 @@ from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
-from platoon_core.bag import CONFIG_TYPE, typestore  # noqa: E402
-from platoon_core.bagfile import (  # noqa: E402
+from platoon_core.bag.file import (  # noqa: E402
     CDR_ERRORS,
     BagContents,
     BagError,
@@ -34,7 +33,9 @@ from platoon_core.bagfile import (  # noqa: E402
     read_metadata,
     recorded_topics,
 )
-from platoon_core.run_rules import file_size  # noqa: E402
+from platoon_core.bag.writer import typestore  # noqa: E402
+from platoon_core.common.run_rules import file_size  # noqa: E402
+from platoon_core.graph.contract import CONFIG_TYPE  # noqa: E402
 
 
 def describe(path: Path) -> dict[str, Any]:

@@ -24,7 +24,7 @@ verify() {
 import rclpy
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from rosbag2_interfaces.srv import Burst, Pause, Seek
-import platoon_core.bag, platoon_nodes
+import platoon_core.bag.writer, platoon_nodes
 rclpy.init()
 node = rclpy.create_node("platoon_setup_check", enable_rosout=False, start_parameter_services=False)
 node.destroy_node()

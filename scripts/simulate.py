@@ -18,14 +18,14 @@ ensure_venv()
 
 import numpy as np  # noqa: E402
 
-from platoon_core.children import terminate_as_interrupt  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
-from platoon_core.contract import DEFAULT_WINDOW  # noqa: E402
-from platoon_core.metrics import summary  # noqa: E402
-from platoon_core.params import ParameterError  # noqa: E402
-from platoon_core.paths import claim_run_directory, release_run_directory  # noqa: E402
-from platoon_core.record import reference_run  # noqa: E402
-from platoon_core.simulate import Model  # noqa: E402
+from platoon_core.common.children import terminate_as_interrupt  # noqa: E402
+from platoon_core.common.errors import ParameterError  # noqa: E402
+from platoon_core.common.paths import claim_run_directory, release_run_directory  # noqa: E402
+from platoon_core.graph.streams import DEFAULT_WINDOW  # noqa: E402
+from platoon_core.run.record import reference_run  # noqa: E402
+from platoon_core.run.simulate import Model  # noqa: E402
+from platoon_core.study.metrics import summary  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

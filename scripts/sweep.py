@@ -37,17 +37,18 @@ ensure_venv()
 
 from rich.progress import Progress  # noqa: E402
 
-from platoon_core import paper, paper_report  # noqa: E402
-from platoon_core.bagread import read_run  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
-from platoon_core.dynamics import parse_dynamics  # noqa: E402
-from platoon_core.laws import parse_law  # noqa: E402
-from platoon_core.paper import configuration_of  # noqa: E402
-from platoon_core.params import ParameterError  # noqa: E402
-from platoon_core.paths import check_output_directory  # noqa: E402
-from platoon_core.run_rules import Status  # noqa: E402
-from platoon_core.simulate import Model  # noqa: E402
-from platoon_core.sweeps import (  # noqa: E402
+from platoon_core.common.errors import ParameterError  # noqa: E402
+from platoon_core.common.paths import check_output_directory  # noqa: E402
+from platoon_core.common.run_rules import Status  # noqa: E402
+from platoon_core.model.dynamics import parse_dynamics  # noqa: E402
+from platoon_core.model.laws import parse_law  # noqa: E402
+from platoon_core.model.trajectory import Trajectory  # noqa: E402
+from platoon_core.run.bagread import read_run  # noqa: E402
+from platoon_core.run.simulate import Model  # noqa: E402
+from platoon_core.study import paper, paper_report  # noqa: E402
+from platoon_core.study.paper import configuration_of  # noqa: E402
+from platoon_core.study.sweeps import (  # noqa: E402
     DONE,
     STOP_GRACE,
     STOP_POLL,
@@ -64,7 +65,6 @@ from platoon_core.sweeps import (  # noqa: E402
     stop_on_signals,
     worker_started,
 )
-from platoon_core.trajectory import Trajectory  # noqa: E402
 
 SCRIPTS = Path(__file__).resolve().parent
 ROOT = SCRIPTS.parent
@@ -172,7 +172,7 @@ def dask_pool(address: str) -> Iterator[Pool]:
 def run_grid(points: list[Point], out: Path, engine: str, processes: int | None, jobs: int, scheduler: str | None) -> dict[str, int]:
     """Run every point, ``jobs`` at a time (or on the cluster), with progress over the whole grid; outcome counts.
 
-    A KeyboardInterrupt (SIGINT or SIGTERM, see :func:`platoon_core.sweeps.stop_on_signals`) stops the sweep: points
+    A KeyboardInterrupt (SIGINT or SIGTERM, see :func:`platoon_core.study.sweeps.stop_on_signals`) stops the sweep: points
     not started stay so, running ones end as interrupted runs, and it comes out once nothing of the sweep runs any more.
     """
     outcomes: dict[str, int] = {}
@@ -341,7 +341,7 @@ def sweep(argv: list[str] | None) -> int:
 
 
 def paper_study(points: list[Point], out: Path, engine: str, jobs: int, publish: bool) -> int:
-    """The preset's analysis: every run's metrics, then the paper study (platoon_core.paper) and its report."""
+    """The preset's analysis: every run's metrics, then the paper study (platoon_core.study.paper) and its report."""
     runs = [str(out / p.name) for p in points]
     metrics = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--reuse"], stdout=subprocess.DEVNULL)
     if metrics.returncode:

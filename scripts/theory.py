@@ -29,11 +29,13 @@ ensure_venv()
 import numpy as np  # noqa: E402
 from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
-from platoon_core import claims, exact, figures, theory  # noqa: E402
-from platoon_core.analysis import DEFAULT_THRESHOLD  # noqa: E402
-from platoon_core.params import ParameterError, PlatoonParams  # noqa: E402
-from platoon_core.paths import check_output_file  # noqa: E402
-from platoon_core.simulate import Model  # noqa: E402
+from platoon_core.common.errors import ParameterError  # noqa: E402
+from platoon_core.common.paths import check_output_file  # noqa: E402
+from platoon_core.model import theory  # noqa: E402
+from platoon_core.model.params import PlatoonParams  # noqa: E402
+from platoon_core.run.simulate import Model  # noqa: E402
+from platoon_core.study import claims, exact, figures  # noqa: E402
+from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
 
 #: Largest N per command: sigma_min is sparse (N = 10^5 in 0.15 s); the Gramian and the norms are dense, O(N^3).
 MAX_N = {
@@ -85,7 +87,7 @@ def hinf_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 def step_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """The leader step's metrics, computed exactly (platoon_core.exact) for each model and dt."""
+    """The leader step's metrics, computed exactly (platoon_core.study.exact) for each model and dt."""
     models = list(Model) if args.model == "both" else [Model(args.model)]
     rows = []
     for p in grid(args):
@@ -101,7 +103,7 @@ def step_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 
 def claims_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """Each of the paper's leader-step claims, judged on the exact metrics of its configuration (platoon_core.claims)."""
+    """Each of the paper's leader-step claims, judged on the exact metrics of its configuration (platoon_core.study.claims)."""
     model = Model.CONTINUOUS if args.model == "both" else Model(args.model)
     rows: dict[str, list[dict[str, float]]] = {}
     for name, (hp, hd) in claims.CONFIGURATIONS.items():

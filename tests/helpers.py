@@ -21,8 +21,8 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
-from platoon_core.bag import typestore
-from platoon_core.bagread import RecordedRun, read_run
+from platoon_core.bag.writer import typestore
+from platoon_core.run.bagread import RecordedRun, read_run
 from platoon_nodes import middleware
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, fifo_scheduling_refused
 from tests.rosbag2_rules import rosbag2_violations
@@ -174,9 +174,9 @@ def assert_one_time_base(directory: Path) -> None:
     duration, the poses at POSES_RATE_HZ of simulated time with the states' positions. Realtime: stamps and log
     times on the wall clock, a message logged after it was stamped.
     """
-    from platoon_core.bagfile import BagContents, bag_file
-    from platoon_core.bagread import read_run
-    from platoon_core.contract import pose_steps
+    from platoon_core.bag.file import BagContents, bag_file
+    from platoon_core.graph.streams import pose_steps
+    from platoon_core.run.bagread import read_run
 
     run = read_run(directory)
     config = run.config

@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from platoon_core.cdr import StateCodec
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.input_scheduler import Channel, InputScheduler, Send
-from platoon_core.laws import Neighbour
-from platoon_core.run import RunConfig
-from platoon_core.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
+from platoon_core.graph.cdr import StateCodec
+from platoon_core.model.laws import Neighbour
+from platoon_core.protocol.input_scheduler import Channel, InputScheduler, Send
+from platoon_core.protocol.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
+from platoon_core.run.config import RunConfig
 
 #: A reader: the scheduler (0) or vehicle i's predecessor, follower or disturbance input.
 Reader = tuple[int, str]

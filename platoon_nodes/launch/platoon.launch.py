@@ -2,7 +2,7 @@
 
 FILE holds every node's parameters, as ``spawn_platoon.py ... --write-params FILE`` writes them (the installed
 ``config/params.yaml`` is an example for 5 vehicles). The processes are those spawn_platoon.py starts
-(platoon_nodes.launch.launch_plan): the supervisor, and the vehicles spread over ``processes`` processes.
+(platoon_nodes.plan.launch_plan): the supervisor, and the vehicles spread over ``processes`` processes.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from platoon_core.yamltext import load_yaml
-from platoon_nodes.launch import launch_plan
+from platoon_core.common.yamltext import load_yaml
+from platoon_nodes.plan import launch_plan
 
 
 def nodes(context: LaunchContext) -> list[Node]:

@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from platoon_core.periods import next_deadline
+from platoon_core.protocol.periods import next_deadline
 from platoon_nodes.process import thread_scheduler, use_fifo_scheduling
 
 

@@ -15,9 +15,8 @@ from collections.abc import Mapping
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.qos import QoSProfile
 
-from platoon_core.bag import DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE
-from platoon_core.cdr import FRAME_ID
-from platoon_core.graph_contract import DIAGNOSTICS_QOS
+from platoon_core.graph.cdr import FRAME_ID
+from platoon_core.graph.contract import DIAGNOSTICS_QOS, DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE
 from platoon_nodes.topics import profile
 
 TOPIC = DIAGNOSTICS_TOPIC

@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
-from platoon_core.params import ParameterError
+from platoon_core.common.errors import ParameterError
 from platoon_nodes.environment import discovery_range
 
 #: Participants a LOCALHOST discovery reaches (measured: 32), with margin for the supervisor.

@@ -23,8 +23,8 @@ import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping
 
-from platoon_core.params import ParameterError
-from platoon_core.run_rules import domain_id_from_environment
+from platoon_core.common.errors import ParameterError
+from platoon_core.common.run_rules import domain_id_from_environment
 from platoon_nodes.middleware import PROFILES_VARIABLE
 
 #: The rmw the platoon runs on: the only one of the ros wheels, and the one its Fast DDS profiles and discovery server are for.

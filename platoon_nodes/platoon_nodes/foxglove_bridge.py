@@ -14,7 +14,7 @@ import time
 from collections.abc import Iterable
 from typing import Any
 
-from platoon_core.bag import typestore
+from platoon_core.bag.writer import typestore
 from platoon_nodes.topics import CLOCK_TOPIC
 
 DEFAULT_PORT = 8765

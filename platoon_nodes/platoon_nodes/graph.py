@@ -24,8 +24,8 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
 from platoon_core.cli.argtypes import positive
+from platoon_core.graph.contract import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
 from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
 from platoon_nodes.process import Stop, run_tool
 from platoon_nodes.replay import message_class

@@ -18,7 +18,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from platoon_core.params import ParameterError
+from platoon_core.common.errors import ParameterError
 
 #: The environment variable that asks for full nodes.
 FULL_NODES = "PLATOON_FULL_NODES"

@@ -1,13 +1,15 @@
-"""Process-level plumbing shared by the node executables: signals, spinning, index ranges."""
+"""Process-level plumbing shared by the node executables: their lifecycle, signals, spinning, index ranges."""
 
 from __future__ import annotations
 
+import argparse
 import gc
 import os
 import signal
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Protocol
 
 import rclpy
@@ -18,8 +20,8 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.timer import Timer
 
-from platoon_core.params import ParameterError
-from platoon_core.run_rules import domain_id_from_environment
+from platoon_core.common.errors import ParameterError
+from platoon_core.common.run_rules import domain_id_from_environment
 from platoon_nodes import environment
 
 
@@ -235,6 +237,47 @@ def spin_until_shutdown(
         if worker.failure is not None:
             raise worker.failure
     return code
+
+
+@dataclass
+class Hosted:
+    """What a node process hosts, and the hooks of its run (their order: :func:`run_node_process`)."""
+
+    nodes: Sequence[Node]
+    done: Callable[[], bool] = lambda: False
+    start: Callable[[], None] | None = None  # once the nodes exist, before the spin
+    drain: Callable[[], None] | None = None  # when done(): what is acknowledged must also have been read
+    finish: Callable[[], int] | None = None  # before teardown: save results, say how the run ended, the exit code
+    workers: Sequence[Worker] = ()
+    cleanup: Callable[[], None] | None = None  # whatever happens, an unexpected error included, before ROS ends
+
+
+def run_node_process(
+    program: str, parser: argparse.ArgumentParser, host: Callable[[argparse.Namespace], Hosted], argv: list[str] | None = None
+) -> int:
+    """A node executable's life: ROS started with its environment checked, the signals taken before anything
+    else (a Ctrl-C during start-up is not lost), its arguments parsed without the ROS ones, its nodes built by
+    ``host`` (a ParameterError or an existing output there: exit 2, named), spun until done or stopped
+    (:func:`spin_until_shutdown`), then ``cleanup`` and ``rclpy.shutdown`` whatever happened."""
+    args_in = sys.argv if argv is None else argv
+    init_ros(program, args_in)
+    stop = Stop()
+    hosted: Hosted | None = None
+    try:
+        args = parser.parse_args(rclpy.utilities.remove_ros_args(args_in)[1:])
+        try:
+            hosted = host(args)
+        except (ParameterError, FileExistsError) as error:
+            print(f"{program}: error: {error}", file=sys.stderr)
+            return 2
+        if hosted.start is not None:
+            hosted.start()
+        return spin_until_shutdown(hosted.nodes, hosted.done, hosted.drain, stop=stop, finish=hosted.finish, workers=hosted.workers)
+    finally:
+        if hosted is not None and hosted.cleanup is not None:
+            hosted.cleanup()
+        if rclpy.ok():
+            rclpy.shutdown()
 
 
 def run_tool(program: str, node_name: str, command: Callable[[Node, SingleThreadedExecutor, Stop], int]) -> int:

@@ -6,9 +6,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from platoon_core.bag import BagWriter
-from platoon_core.foxglove_layout import write_layout
-from platoon_core.graph_contract import Topic
+from platoon_core.bag.foxglove_layout import write_layout
+from platoon_core.bag.writer import BagWriter
+from platoon_core.graph.contract import Topic
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 
 

@@ -34,10 +34,20 @@ from rclpy.signals import SignalHandlerOptions
 from rosbag2_interfaces import srv
 from rosgraph_msgs.msg import Clock
 
-from platoon_core.bagfile import BagError
+from platoon_core.bag.file import BagError
+from platoon_core.bag.playback import (
+    QOS_DURATIONS,
+    Playlist,
+    ReadAhead,
+    Recorded,
+    Schedule,
+    Selection,
+    parse_remaps,
+    playlist,
+    qos_override,
+)
 from platoon_core.cli.argtypes import positive, regex
-from platoon_core.playback import QOS_DURATIONS, Playlist, ReadAhead, Recorded, Schedule, Selection, parse_remaps, playlist, qos_override
-from platoon_core.yamltext import DuplicateKeyError, load_yaml
+from platoon_core.common.yamltext import DuplicateKeyError, load_yaml
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node

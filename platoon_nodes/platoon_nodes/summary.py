@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from platoon_core.analysis import complete_prefix
-from platoon_core.bagfile import BagError
-from platoon_core.bagread import read_run
-from platoon_core.metrics import diagnostic_totals, summary
+from platoon_core.bag.file import BagError
+from platoon_core.run.bagread import read_run
+from platoon_core.study.analysis import complete_prefix
+from platoon_core.study.metrics import diagnostic_totals, summary
 
 
 def print_summary(bag: Path, wall: float) -> None:

@@ -1,6 +1,6 @@
 """Supervisor node: an rclpy adapter that drives, watches and records one run.
 
-The protocol is platoon_core's :class:`~platoon_core.input_scheduler.InputScheduler` (which states count, when
+The protocol is platoon_core's :class:`~platoon_core.protocol.input_scheduler.InputScheduler` (which states count, when
 the leader's state and the disturbances go out); the bag and the live view are the :class:`Recorder`'s, the
 liveness checks the :class:`Watchdog`'s, and another platoon in the namespace the :class:`Rivals`'. This node
 wires them to the graph: it ends the run at num_steps, when the states diverge, or when a vehicle stops
@@ -17,20 +17,18 @@ import sys
 import time
 from typing import Any
 
-import rclpy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from platoon_core.cdr import FRAME_ID
-from platoon_core.contract import POSES_RATE_HZ
-from platoon_core.input_scheduler import SUPERVISOR_PARAMETERS, InputScheduler, Send
-from platoon_core.params import ParameterError
-from platoon_core.progress import ProgressMeter
-from platoon_core.run import RunConfig
-from platoon_core.run_rules import Mode, Status
+from platoon_core.common.run_rules import Mode, Status
+from platoon_core.graph.cdr import FRAME_ID
+from platoon_core.graph.streams import POSES_RATE_HZ
+from platoon_core.protocol.input_scheduler import SUPERVISOR_PARAMETERS, InputScheduler, Send
+from platoon_core.protocol.progress import ProgressMeter
+from platoon_core.run.config import RunConfig
 from platoon_msgs.msg import PlatoonConfig
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.lean import declare, lean_node
-from platoon_nodes.process import MATCH_POLL, Stop, init_ros, poll_until, spin_until_shutdown
+from platoon_nodes.process import MATCH_POLL, Hosted, poll_until, run_node_process
 from platoon_nodes.recorder import Recorder
 from platoon_nodes.rejections import Rejections
 from platoon_nodes.rivals import Rivals
@@ -207,7 +205,7 @@ class Supervisor:
         self.bag.maybe_write_metadata()
 
     def report_progress(self, final: bool = False) -> None:
-        """A progress line for the launcher (see platoon_core.progress)."""
+        """A progress line for the launcher (see platoon_core.protocol.progress)."""
         ending = {"status": self.status, "message": self.message, "messages": self.bag.message_count} if final else None
         with contextlib.suppress(BrokenPipeError, ValueError):  # the launcher reading this is gone; the bag tells
             print(self.progress.line(self.complete, ending), flush=True)
@@ -241,40 +239,31 @@ class Supervisor:
         return True
 
 
-def main(argv: list[str] | None = None) -> int:
-    args_in = sys.argv if argv is None else argv
-    init_ros("supervisor", args_in)
-    stop = Stop()  # from here on, Ctrl-C ends the run through close(): the bag always gets its config and status
-    supervisor: Supervisor | None = None
-    try:
-        parser = argparse.ArgumentParser(prog="supervisor", description="Drive, watch and record a platoon run.")
-        parser.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE)
-        args = parser.parse_args(rclpy.utilities.remove_ros_args(args_in)[1:])
-        try:
-            supervisor = Supervisor(args.namespace)
-        except (ParameterError, FileExistsError) as error:
-            print(f"supervisor: error: {error}", file=sys.stderr)
-            return 2
-        supervisor.start()
-        sup = supervisor
+def host_supervisor(args: argparse.Namespace) -> Hosted:
+    """The supervisor node, and how its run ends: the bag always gets its config and its status."""
+    supervisor = Supervisor(args.namespace)
 
-        def finish() -> int:
-            """How the run ended, and the bag closed, before the DDS entities go."""
-            if sup.status is None and sup.watchdog.launcher_gone():
-                sup.finish(Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone")
-            if sup.status is None:
-                sup.finish(Status.INTERRUPTED, "stopped by a signal")
-            sup.close()
-            return (sup.status or Status.ERROR).exit_code
+    def finish() -> int:
+        """How the run ended, and the bag closed, before the DDS entities go."""
+        if supervisor.status is None and supervisor.watchdog.launcher_gone():
+            supervisor.finish(Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone")
+        if supervisor.status is None:
+            supervisor.finish(Status.INTERRUPTED, "stopped by a signal")
+        supervisor.close()
+        return (supervisor.status or Status.ERROR).exit_code
 
-        return spin_until_shutdown([sup.node], done=lambda: sup.done, stop=stop, finish=finish)
-    finally:
-        if supervisor is not None and supervisor.status is None:
+    def cleanup() -> None:
+        if supervisor.status is None:
             supervisor.finish(Status.ERROR, "the supervisor failed")
-        if supervisor is not None:
-            supervisor.close()
-        if rclpy.ok():
-            rclpy.shutdown()
+        supervisor.close()
+
+    return Hosted([supervisor.node], done=lambda: supervisor.done, start=supervisor.start, finish=finish, cleanup=cleanup)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="supervisor", description="Drive, watch and record a platoon run.")
+    parser.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE)
+    return run_node_process("supervisor", parser, host_supervisor, argv)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,9 @@ from geometry_msgs.msg import PoseArray
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from platoon_core.graph_contract import run_topics
-from platoon_core.input_scheduler import Channel
-from platoon_core.run import RunConfig
+from platoon_core.graph.contract import run_topics
+from platoon_core.protocol.input_scheduler import Channel
+from platoon_core.run.config import RunConfig
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 

@@ -1,12 +1,11 @@
-"""The graph contract's QoS as rclpy profiles (the names, types and policies are platoon_core.graph_contract's)."""
+"""The graph contract's QoS as rclpy profiles (the names, types and policies are platoon_core.graph.contract's)."""
 
 from __future__ import annotations
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from platoon_core import graph_contract
-from platoon_core.bag import Qos
-from platoon_core.graph_contract import (
+from platoon_core.graph import contract as graph_contract
+from platoon_core.graph.contract import (
     CLOCK_TOPIC,
     DEFAULT_NAMESPACE,
     config_topic,
@@ -14,6 +13,7 @@ from platoon_core.graph_contract import (
     poses_topic,
     state_topic,
 )
+from platoon_core.graph.qos import Qos
 
 __all__ = ["CLOCK_TOPIC", "DEFAULT_NAMESPACE", "config_topic", "disturbance_topic", "poses_topic", "state_topic"]
 

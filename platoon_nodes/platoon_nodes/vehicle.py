@@ -18,25 +18,22 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from platoon_core.params import ParameterError
-from platoon_core.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
+from platoon_core.protocol.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.control_loop import ControlLoop
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import (
     DEFAULT_THREAD_PRIORITY,
-    Stop,
+    Hosted,
     check_thread_priority,
-    init_ros,
     parse_indices,
     poll_until,
-    spin_until_shutdown,
+    run_node_process,
 )
 from platoon_nodes.rejections import Rejections
 
@@ -209,49 +206,43 @@ def run_periods(vehicles: list[VehicleNode]) -> None:
         vehicle.on_period()
 
 
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vehicle", description="Run one or several platoon vehicle nodes.")
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--index", type=int, help="vehicle index (1..N)")
+    group.add_argument("--indices", type=str, help="range A-B of vehicles to host in this process")
+    parser.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE)
+    parser.add_argument("--thread-priority", type=int, default=DEFAULT_THREAD_PRIORITY, help=THREAD_PRIORITY_HELP)
+    return parser
+
+
+def host_vehicles(args: argparse.Namespace) -> Hosted:
+    """The vehicle nodes of ``args``, their control loops, and how the process waits at the end of the run."""
+    indices = [args.index] if args.index is not None else parse_indices(args.indices)
+    priority = check_thread_priority(args.thread_priority)
+    vehicles = [VehicleNode(i, args.namespace) for i in indices]
+    loops = control_loops(vehicles, priority)
+
+    # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes away.
+    # So a finished process stays until the run's supervisor is gone (its config publisher), or RUN_END_WAIT
+    # seconds. It watches through a subscription of its own: with a discovery server a participant learns
+    # only the endpoints it matches, and the graph never shows it the config publisher.
+    supervisor_watch = vehicles[0].node.create_subscription(
+        PlatoonConfig, topics.config_topic(args.namespace), lambda _data: None, topics.config_qos(), raw=True
+    )
+
+    def flush_all() -> None:
+        for vehicle in vehicles:
+            vehicle.flush()
+        deadline = time.monotonic() + RUN_END_WAIT
+        while supervisor_watch.get_publisher_count() > 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
+
+    return Hosted([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, workers=loops)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args_in = sys.argv if argv is None else argv
-    init_ros("vehicle", args_in)
-    stop = Stop()
-    try:
-        parser = argparse.ArgumentParser(prog="vehicle", description="Run one or several platoon vehicle nodes.")
-        group = parser.add_mutually_exclusive_group(required=True)
-        group.add_argument("--index", type=int, help="vehicle index (1..N)")
-        group.add_argument("--indices", type=str, help="range A-B of vehicles to host in this process")
-        parser.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE)
-        parser.add_argument("--thread-priority", type=int, default=DEFAULT_THREAD_PRIORITY, help=THREAD_PRIORITY_HELP)
-        args = parser.parse_args(rclpy.utilities.remove_ros_args(args_in)[1:])
-        indices = [args.index] if args.index is not None else parse_indices(args.indices)
-        try:
-            priority = check_thread_priority(args.thread_priority)
-            vehicles = [VehicleNode(i, args.namespace) for i in indices]
-        except ParameterError as error:
-            print(f"vehicle: error: {error}", file=sys.stderr)
-            return 2
-        loops = control_loops(vehicles, priority)
-
-        # Acknowledged is not yet read: a reader may drop what it has not taken from a writer that goes away.
-        # So a finished process stays until the run's supervisor is gone (its config publisher), or RUN_END_WAIT
-        # seconds. It watches through a subscription of its own: with a discovery server a participant learns
-        # only the endpoints it matches, and the graph never shows it the config publisher (the vehicles then
-        # left at once, and the run ended "vehicle_lost" a few steps before its end).
-        supervisor_watch = vehicles[0].node.create_subscription(
-            PlatoonConfig, topics.config_topic(args.namespace), lambda _data: None, topics.config_qos(), raw=True
-        )
-
-        def flush_all() -> None:
-            for vehicle in vehicles:
-                vehicle.flush()
-            deadline = time.monotonic() + RUN_END_WAIT
-            while supervisor_watch.get_publisher_count() > 0 and time.monotonic() < deadline:
-                time.sleep(0.1)
-
-        return spin_until_shutdown(
-            [v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, stop=stop, workers=loops
-        )
-    finally:
-        if rclpy.ok():
-            rclpy.shutdown()
+    return run_node_process("vehicle", build_parser(), host_vehicles, argv)
 
 
 if __name__ == "__main__":

@@ -9,8 +9,8 @@ from collections.abc import Callable
 import numpy as np
 from rclpy.node import Node
 
-from platoon_core.input_scheduler import InputScheduler, StallClock, stall_diagnosis
-from platoon_core.run_rules import Status
+from platoon_core.common.run_rules import Status
+from platoon_core.protocol.input_scheduler import InputScheduler, StallClock, stall_diagnosis
 from platoon_nodes.diagnostics import Reports
 
 #: A node's latest diagnostics: when they arrived (monotonic) and their values.

@@ -22,17 +22,20 @@ import yaml
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from platoon_core.bag import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE, typestore
-from platoon_core.bagfile import CDR_ERRORS, BagError, decode_config_fields
-from platoon_core.bagread import decode_config
-from platoon_core.cdr import DisturbanceCodec, StateCodec, decode
+from platoon_core.bag.file import CDR_ERRORS, BagError, decode_config_fields
+from platoon_core.bag.writer import typestore
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.dynamics import DYNAMICS, parse_dynamics
-from platoon_core.laws import LAWS, parse_law
-from platoon_core.params import ParameterError, PlatoonParams
+from platoon_core.common.errors import ParameterError
+from platoon_core.graph.cdr import DisturbanceCodec, StateCodec, decode
+from platoon_core.graph.contract import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
+from platoon_core.model.dynamics import DYNAMICS, parse_dynamics
+from platoon_core.model.laws import LAWS, parse_law
+from platoon_core.model.params import PlatoonParams
+from platoon_core.run.bagread import decode_config
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
 from platoon_nodes import launch
 from platoon_nodes.discovery import Discovery
+from platoon_nodes.launcher import Layout
 from tests.fuzzing import budget
 
 numbers = st.one_of(
@@ -132,7 +135,7 @@ def test_any_command_line_of_spawn_platoon_is_refused_clearly_or_valid(tmp_path_
     parser = launch.build_parser()
     out = ["--out", str(tmp_path_factory.getbasetemp() / "runs")]
 
-    def parse() -> launch.Layout:
+    def parse() -> Layout:
         args = parser.parse_args([*argv, *out])
         return launch.check_layout(args, launch.run_config(args).params.N)
 

@@ -1,5 +1,7 @@
-"""The packages' import graph: layered (no cycle, even through imports inside functions), and every import
-inside a function says why it is there (a comment on its line or just above, or its function's docstring)."""
+"""The packages' import graph: the core's wings in layers (each imports only the wings before it in
+:data:`WINGS`, as ``platoon_core/__init__.py`` lists them), no cycle between modules (even through imports
+inside functions), and every import inside a function says why it is there (a comment on its line or just
+above, or its function's docstring)."""
 
 from __future__ import annotations
 
@@ -20,6 +22,9 @@ def module_name(path: Path) -> str:
 
 
 MODULES = {module_name(path): path for package in PACKAGES for path in sorted(package.rglob("*.py"))}
+
+#: The core's wings, lowest first; the nodes' package sits above them all.
+WINGS = ("common", "model", "graph", "bag", "scenarios", "run", "protocol", "cli", "study")
 
 
 def imported(node: ast.Import | ast.ImportFrom, module: str) -> list[str]:
@@ -64,6 +69,34 @@ def test_the_modules_import_each_other_without_a_cycle() -> None:
         if module not in state:
             visit(module)
     assert len(state) == len(MODULES) > 40
+
+
+def wing_of(module: str) -> int:
+    """The layer of a module: its wing's place in :data:`WINGS`, the package itself below them, the nodes above."""
+    package, _, rest = module.partition(".")
+    if package == "platoon_nodes":
+        return len(WINGS)
+    return WINGS.index(rest.partition(".")[0]) if rest else -1
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Every import of a module from a wing after its own (an arrow pointing the wrong way)."""
+    return [f"{m} -> {t}" for m in sorted(graph) for t in sorted(graph[m]) if wing_of(t) > wing_of(m)]
+
+
+def test_every_core_module_lives_in_a_wing() -> None:
+    loose = [m for m in MODULES if m.startswith("platoon_core.") and m.split(".")[1] not in WINGS]
+    assert not loose, f"modules outside the wings {WINGS}: {loose}"
+    assert {m.split(".")[1] for m in MODULES if m.startswith("platoon_core.")} == set(WINGS)
+
+
+def test_each_wing_imports_only_the_wings_before_it() -> None:
+    assert not upward_imports({module: imports_of(module) for module in MODULES})
+
+
+def test_the_wing_rule_finds_an_arrow_pointing_up() -> None:
+    graph = {"platoon_core.model.params": {"platoon_core.common.errors", "platoon_core.bag.writer"}}
+    assert upward_imports(graph) == ["platoon_core.model.params -> platoon_core.bag.writer"]
 
 
 def nested_imports(path: Path) -> list[tuple[int, str]]:

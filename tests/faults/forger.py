@@ -34,7 +34,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
-from platoon_core.cdr import DisturbanceCodec, StateCodec
+from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import topics
 

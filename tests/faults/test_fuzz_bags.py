@@ -18,11 +18,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from platoon_core.bagfile import BagError
-from platoon_core.bagread import RecordedRun, read_run
+from platoon_core.bag.file import BagError
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.contract import DEFAULT_WINDOW
-from platoon_core.record import reference_run
+from platoon_core.graph.streams import DEFAULT_WINDOW
+from platoon_core.run.bagread import RecordedRun, read_run
+from platoon_core.run.record import reference_run
 from tests.helpers import SCRIPTS
 
 sys.path.insert(0, str(SCRIPTS))

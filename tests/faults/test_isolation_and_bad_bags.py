@@ -11,8 +11,10 @@ import pytest
 import yaml
 from mcap.reader import make_reader
 
-from platoon_core.bag import CONFIG_TYPE, BagWriter, Qos
-from platoon_core.bagread import read_run
+from platoon_core.bag.writer import BagWriter
+from platoon_core.graph.contract import CONFIG_TYPE
+from platoon_core.graph.qos import Qos
+from platoon_core.run.bagread import read_run
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
 
 

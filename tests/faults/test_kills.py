@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from platoon_core.bagread import RecordedRun, read_run
+from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, start_spawn, wait_for_steps
 
 LONG_RUN = ["--hp", "0.5", "--duration", "100000"]

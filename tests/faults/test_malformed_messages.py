@@ -14,7 +14,7 @@ from tests.helpers import HETEROGENEOUS, held_run
 INJECTOR = r"""
 import sys, time, rclpy
 from rclpy.duration import Duration
-from platoon_core.cdr import StateCodec
+from platoon_core.graph.cdr import StateCodec
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import topics
 rclpy.init()

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn, wait_for_steps
 
 

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from platoon_core.bagread import RecordedRun, read_run
-from platoon_core.contract import DISTURBANCE_HORIZON
+from platoon_core.graph.streams import DISTURBANCE_HORIZON
+from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import relative_error, run_script
 from tests.scenarios import HETEROGENEOUS, MOVING, SCENARIOS, SOURCE_FLAGS, STEPS, TIME_VARYING, TIMING, heterogeneous, scenario_flags
 

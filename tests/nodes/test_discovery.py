@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.params import ParameterError
+from platoon_core.common.errors import ParameterError
 from platoon_nodes.discovery import LOCALHOST_PARTICIPANTS, SERVER_LEASE, Discovery, DiscoveryServer, choose
 from platoon_nodes.middleware import for_server, with_lease
 from tests.helpers import assert_equals_reference, default_receive_buffer, run_script

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
 
-from platoon_core.params import ParameterError
+from platoon_core.common.errors import ParameterError
 from platoon_nodes import environment, middleware
 from platoon_nodes.discovery import localhost_only
 from platoon_nodes.environment import (

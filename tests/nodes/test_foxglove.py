@@ -16,9 +16,9 @@ from typing import Any
 import pytest
 import websockets
 
-from platoon_core.bag import typestore
-from platoon_core.bagread import read_run
-from platoon_core.foxglove_layout import FILE_NAME, layout
+from platoon_core.bag.foxglove_layout import FILE_NAME, layout
+from platoon_core.bag.writer import typestore
+from platoon_core.run.bagread import read_run
 from tests.helpers import ROOT, live_platoon, run_script
 
 

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import ROOT, live_platoon, wait_for_steps
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import HETEROGENEOUS, SCRIPTS, assert_equals_reference, run_script
 
 COMMON = [*HETEROGENEOUS, "--leader", "step:speed=1", "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2"]

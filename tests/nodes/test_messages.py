@@ -109,7 +109,8 @@ def test_the_type_hashes_bags_record_are_those_rmw_announces(tmp_path) -> None:
     """A bag's type_description_hash (rosbags' computation) equals the RIHS01 hash the middleware gives each type."""
     import importlib
 
-    from platoon_core.bag import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE, type_description_hash
+    from platoon_core.bag.writer import type_description_hash
+    from platoon_core.graph.contract import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, POSES_TYPE, STATE_TYPE
 
     rclpy.init()
     try:

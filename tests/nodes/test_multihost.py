@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import HETEROGENEOUS, SCRIPTS, relative_error, run_script
 
 

@@ -8,7 +8,7 @@ import pytest
 import rclpy
 from rclpy.exceptions import InvalidServiceNameException, InvalidTopicNameException
 
-from platoon_core.graph_contract import MAX_NAME_LENGTH, NODE_SERVICES, disturbance_topic, longest_name, vehicle_node
+from platoon_core.graph.contract import MAX_NAME_LENGTH, NODE_SERVICES, disturbance_topic, longest_name, vehicle_node
 from platoon_msgs.msg import Disturbance
 from platoon_nodes.lean import FULL_NODES, lean_node
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import yaml
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import ROOT, relative_error, run_script
 
 NODES = ROOT / "platoon_nodes"
@@ -59,7 +59,7 @@ def test_what_setup_py_installs_exists_and_the_entry_points_are_the_launch_plan_
         assert (NODES / path).is_file(), path
     assert {"launch/platoon.launch.py", "config/params.yaml"} <= set(re.findall(r'"((?:launch|config)/[^"]+)"', setup))
     entry_points = dict(re.findall(r'"(\w+) = (platoon_nodes\.\w+):main"', setup))
-    from platoon_nodes.launch import launch_plan
+    from platoon_nodes.plan import launch_plan
 
     for executable, _ in launch_plan("/platoon", [1, 2, 3], 2):
         assert entry_points[executable] == f"platoon_nodes.{executable}"
@@ -82,7 +82,7 @@ def test_a_run_started_node_by_node_from_a_written_params_file_equals_the_refere
     assert written.returncode == 0, written.stderr
     assert not (tmp_path / "installed").exists(), "--write-params starts nothing"
     sections = yaml.safe_load(params.read_text())
-    from platoon_nodes.launch import launch_plan
+    from platoon_nodes.plan import launch_plan
 
     plan = launch_plan("/platoon", list(range(1, sections["/platoon/supervisor"]["ros__parameters"]["num_vehicles"] + 1)), 2)
     processes = [

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from platoon_core.bagfile import offered_profiles, read_metadata, recorded_topics
-from platoon_core.bagread import read_run
+from platoon_core.bag.file import offered_profiles, read_metadata, recorded_topics
+from platoon_core.run.bagread import read_run
 from tests.helpers import (
     HETEROGENEOUS,
     alive,

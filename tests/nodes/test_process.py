@@ -15,10 +15,10 @@ import rclpy
 from hypothesis import given
 from hypothesis import strategies as st
 
-from platoon_core.params import ParameterError
-from platoon_core.run_rules import Status
+from platoon_core.common.errors import ParameterError
+from platoon_core.common.run_rules import Status
 from platoon_nodes import environment
-from platoon_nodes.launch import run_outcome
+from platoon_nodes.outcome import run_outcome
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority, fifo_scheduling_refused, init_ros
 from tests.helpers import FIFO_PERMITTED, without_realtime_permission
 

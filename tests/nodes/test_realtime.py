@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from platoon_core.bagread import read_run
-from platoon_core.metrics import diagnostic_totals
+from platoon_core.run.bagread import read_run
+from platoon_core.study.metrics import diagnostic_totals
 from tests.helpers import DEFAULT_SCHEDULER, assert_readable_by_rosbags_and_mcap, run_script
 
 

@@ -16,8 +16,9 @@ import pytest
 from rclpy.duration import Duration
 from rclpy.qos import LivelinessPolicy, ReliabilityPolicy
 
-from platoon_core.bag import BagWriter, Qos
-from platoon_core.playback import Selection, load
+from platoon_core.bag.playback import Selection, load
+from platoon_core.bag.writer import BagWriter
+from platoon_core.graph.qos import Qos
 from platoon_nodes import replay
 from tests.helpers import ROOT, run_script
 

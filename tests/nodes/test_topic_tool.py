@@ -13,7 +13,8 @@ from typing import TYPE_CHECKING, Any
 import pytest
 import yaml
 
-from platoon_core.bag import STATE_TYPE, type_description_hash
+from platoon_core.bag.writer import type_description_hash
+from platoon_core.graph.contract import STATE_TYPE
 from platoon_nodes.graph import build_parser, command_nodes, node_list, shared_names
 from tests.helpers import SCRIPTS, assert_ends_on_signal, live_platoon, run_script
 

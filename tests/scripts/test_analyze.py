@@ -20,9 +20,9 @@ import numpy as np
 import pytest
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.contract import DEFAULT_WINDOW
-from platoon_core.record import reference_run, write_trajectory_bag
-from platoon_core.simulate import simulate_sampled
+from platoon_core.graph.streams import DEFAULT_WINDOW
+from platoon_core.run.record import reference_run, write_trajectory_bag
+from platoon_core.run.simulate import simulate_sampled
 from tests.helpers import SCRIPTS
 
 sys.path.insert(0, str(SCRIPTS))

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.bagfile import STILL_RECORDING
-from platoon_core.bagread import read_run
-from platoon_core.run_rules import file_size
-from tests.core.test_bagfile import record, write_bag_and_die
+from platoon_core.bag.file import STILL_RECORDING
+from platoon_core.common.run_rules import file_size
+from platoon_core.run.bagread import read_run
+from tests.core.bag.test_file import record, write_bag_and_die
 from tests.helpers import SCRIPTS, run_script
 
 sys.path.insert(0, str(SCRIPTS))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import SCRIPTS
 
 

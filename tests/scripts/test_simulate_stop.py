@@ -7,7 +7,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from platoon_core.bagread import read_run
+from platoon_core.run.bagread import read_run
 from tests.helpers import SCRIPTS, run_script, stop_and_wait, wait_for
 
 #: About a second of simulation, then several seconds of writing 8e6 states.

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from platoon_core.bagread import read_run
-from platoon_core.paper import network_check
-from platoon_core.paths import being_written
-from platoon_core.sweeps import STOP_GRACE, status_of
+from platoon_core.common.paths import being_written
+from platoon_core.run.bagread import read_run
+from platoon_core.study.paper import network_check
+from platoon_core.study.sweeps import STOP_GRACE, status_of
 from tests.helpers import run_script, start_sweep, stop_and_wait, wait_for
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.bagread import read_run
-from platoon_core.sweeps import DONE, status_of
+from platoon_core.run.bagread import read_run
+from platoon_core.study.sweeps import DONE, status_of
 from tests.helpers import assert_all_ended, descendants, run_script, start_sweep, stop_and_wait, wait_for, wait_for_steps
 
 #: Long enough that the second sweep starts while the first one runs its point.

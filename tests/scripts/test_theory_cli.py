@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core import claims, exact, theory
-from platoon_core.params import PlatoonParams
-from platoon_core.simulate import Model
+from platoon_core.model import theory
+from platoon_core.model.params import PlatoonParams
+from platoon_core.run.simulate import Model
+from platoon_core.study import claims, exact
 from tests.helpers import run_script
 
 

@@ -1,6 +1,6 @@
 """The command-line flags that define a run, shared by spawn_platoon.py, simulate.py and the sweeps.
 
-Every script parses the same flags into a :class:`~platoon_core.run.RunConfig` through
+Every script parses the same flags into a :class:`~platoon_core.run.config.RunConfig` through
 :func:`config_from_args`, records the same ``PlatoonConfig`` and so produces bags that every analysis tool
 reads alike. The checks are :meth:`RunConfig.create`'s; this module only maps flags onto it.
 """
@@ -10,12 +10,13 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from platoon_core.contract import DEFAULT_WINDOW
-from platoon_core.dynamics import DEFAULT_DYNAMICS, DYNAMICS
-from platoon_core.laws import DEFAULT_LAW, LAWS
-from platoon_core.params import ParameterError, PlatoonParams
-from platoon_core.run import RunConfig
-from platoon_core.run_rules import Mode, run_vehicles
+from platoon_core.common.errors import ParameterError
+from platoon_core.common.run_rules import Mode, run_vehicles
+from platoon_core.graph.streams import DEFAULT_WINDOW
+from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DYNAMICS
+from platoon_core.model.laws import DEFAULT_LAW, LAWS
+from platoon_core.model.params import PlatoonParams
+from platoon_core.run.config import RunConfig
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
 
 

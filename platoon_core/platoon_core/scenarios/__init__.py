@@ -1,7 +1,7 @@
 """Leader and disturbance scenarios, shared by the reference simulator and the supervisor node.
 
 A scenario is written like ``step:speed=1,time=0`` (kind, colon, comma-separated key=value options, see
-:mod:`.spec`); each kind is a small class with its options as typed fields (:mod:`.leaders`,
+:mod:`platoon_core.model.spec`); each kind is a small class with its options as typed fields (:mod:`.leaders`,
 :mod:`.disturbances`, and ``bag:RUN_DIR`` in :mod:`.recorded`). :func:`parse_leader` and
 :func:`parse_disturbance` check a written scenario and build it; the canonical spelling, ``str(profile.spec)``,
 is what runs record.
@@ -9,11 +9,11 @@ is what runs record.
 
 from __future__ import annotations
 
-from platoon_core.params import PlatoonParams
+from platoon_core.model.params import PlatoonParams
+from platoon_core.model.spec import BAG, OPTION_LIMIT, Spec, parse_spec
 from platoon_core.scenarios.disturbances import DISTURBANCE_KINDS, DISTURBANCES, GRAMIAN_MEMORY, DisturbanceProfile, StateFn
 from platoon_core.scenarios.leaders import LEADER_KINDS, LEADERS, LeaderProfile
 from platoon_core.scenarios.recorded import RecordedDisturbance, RecordedInputs, RecordedLeader, check_recorded, recorded_inputs
-from platoon_core.scenarios.spec import BAG, OPTION_LIMIT, Spec, parse_spec
 
 __all__ = [
     "BAG",

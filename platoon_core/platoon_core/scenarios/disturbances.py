@@ -12,8 +12,9 @@ from typing import Any, ClassVar, NoReturn, Self
 
 import numpy as np
 
-from platoon_core.params import FloatArray, ParameterError, PlatoonParams
-from platoon_core.scenarios.spec import Spec, number
+from platoon_core.common.errors import ParameterError
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.spec import Spec, number
 
 #: Memory the gramian worst case may take for its lifted map (2N x N per step of its horizon) [bytes].
 GRAMIAN_MEMORY = 8 * 2**30
@@ -275,7 +276,7 @@ class GramianWorst(Tabulated):
 
     def build_table(self) -> FloatArray:
         # here: scipy's linear algebra costs every vehicle process 0.31 s to import, and only this kind needs it
-        from platoon_core.theory import sampled_worst_case
+        from platoon_core.model.theory import sampled_worst_case
 
         try:
             worst = sampled_worst_case(self.params, self.dt, self.horizon)

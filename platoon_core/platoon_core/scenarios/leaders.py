@@ -7,8 +7,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from platoon_core.params import ParameterError
-from platoon_core.scenarios.spec import Written
+from platoon_core.common.errors import ParameterError
+from platoon_core.model.spec import Written
 
 
 @dataclass(frozen=True)

@@ -14,12 +14,13 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
-from platoon_core import run_rules
-from platoon_core.bagfile import BagContents, BagError, bag_file, config_fields, read_metadata, read_states
-from platoon_core.params import FloatArray, ParameterError, PlatoonParams
+from platoon_core.bag.file import BagContents, BagError, bag_file, config_fields, read_metadata, read_states
+from platoon_core.common import run_rules
+from platoon_core.common.errors import ParameterError
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.spec import BAG, Spec
 from platoon_core.scenarios.disturbances import Tabulated
 from platoon_core.scenarios.leaders import LeaderProfile
-from platoon_core.scenarios.spec import BAG, Spec
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,150 @@
+"""The bidirectional control law and the sampled-data vehicle update.
+
+The local law (what a vehicle node computes from what its neighbours publish)
+and the vectorised law (what the reference simulator computes for the whole
+string) evaluate the same expression in the same order, so they agree to the
+last bit; a test checks it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Generic, NamedTuple, TypeVar
+
+import numpy as np
+
+from platoon_core.model.params import FloatArray, PlatoonParams
+
+Number = TypeVar("Number", float, FloatArray)
+
+
+@dataclass(frozen=True)
+class LocalGains:
+    """What vehicle i must know of itself and its follower to compute F_i.
+
+    ``r_follower`` and ``a_follower`` are r_{i+1} and a_{i+1}; ``spacing_follower``
+    is delta_ref_{i+1}. The last vehicle has no follower: its terms vanish.
+    """
+
+    hp: float
+    hd: float
+    r: float
+    a: float
+    m: float
+    spacing: float
+    r_follower: float = 0.0
+    a_follower: float = 0.0
+    spacing_follower: float = 0.0
+
+    @classmethod
+    def of_vehicle(cls, params: PlatoonParams, index: int) -> LocalGains:
+        """Gains of vehicle ``index`` (1-based) taken from the whole-string parameters."""
+        i = index - 1
+        last = index == params.N
+        return cls(
+            hp=params.hp,
+            hd=params.hd,
+            r=float(params.r[i]),
+            a=float(params.a[i]),
+            m=float(params.m[i]),
+            spacing=float(params.spacing[i]),
+            r_follower=0.0 if last else float(params.r[i + 1]),
+            a_follower=0.0 if last else float(params.a[i + 1]),
+            spacing_follower=0.0 if last else float(params.spacing[i + 1]),
+        )
+
+    @cached_property
+    def coefficients(self) -> LawCoefficients[float]:
+        """The law's gains of this vehicle (computed once: a vehicle node uses them every step)."""
+        return law_coefficients(self.hp, self.hd, self.r, self.r_follower, self.a, self.a_follower)
+
+
+class LawCoefficients(NamedTuple, Generic[Number]):
+    """The law's four gains, (1+hp) r_i, (1-hp) r_{i+1}, (1+hd) a_i and (1-hd) a_{i+1}: floats for one vehicle, arrays for a string.
+
+    Computed once per vehicle (or string) instead of once per step; the products are the ones the law's formula
+    evaluates first, so a force is bit for bit what the formula gives (tests/core/model/test_control.py).
+    """
+
+    predecessor_velocity: Number
+    follower_velocity: Number
+    predecessor_spacing: Number
+    follower_spacing: Number
+
+
+def law_coefficients(hp: float, hd: float, r: Number, r_follower: Number, a: Number, a_follower: Number) -> LawCoefficients[Number]:
+    return LawCoefficients((1.0 + hp) * r, (1.0 - hp) * r_follower, (1.0 + hd) * a, (1.0 - hd) * a_follower)
+
+
+def _law(
+    k: LawCoefficients[Number],
+    relative_velocity: Number,
+    follower_relative_velocity: Number,
+    spacing_error: Number,
+    follower_spacing_error: Number,
+) -> Number:
+    """F_i = (1+hp) r_i (v_{i-1}-v_i) - (1-hp) r_{i+1} (v_i-v_{i+1}) + (1+hd) a_i D_i - (1-hd) a_{i+1} D_{i+1}."""
+    return (
+        k.predecessor_velocity * relative_velocity
+        - k.follower_velocity * follower_relative_velocity
+        + k.predecessor_spacing * spacing_error
+        - k.follower_spacing * follower_spacing_error
+    )
+
+
+def local_control_force(
+    gains: LocalGains,
+    position: float,
+    velocity: float,
+    predecessor_position: float,
+    predecessor_velocity: float,
+    follower_position: float | None = None,
+    follower_velocity: float | None = None,
+) -> tuple[float, float]:
+    """Control force F_i and spacing error Delta_i of one vehicle.
+
+    The follower's state is ``None`` for the last vehicle.
+    """
+    spacing_error = predecessor_position - position - gains.spacing
+    if follower_position is None or follower_velocity is None:
+        follower_relative_velocity = 0.0
+        follower_spacing_error = 0.0
+    else:
+        follower_relative_velocity = velocity - follower_velocity
+        follower_spacing_error = position - follower_position - gains.spacing_follower
+    force = _law(gains.coefficients, predecessor_velocity - velocity, follower_relative_velocity, spacing_error, follower_spacing_error)
+    return float(force), float(spacing_error)
+
+
+def spacing_errors(params: PlatoonParams, leader_position: float, positions: FloatArray) -> FloatArray:
+    """Delta_i = x_{i-1} - x_i - delta_ref_i for i = 1..N."""
+    predecessors = np.concatenate(([leader_position], positions[:-1]))
+    return predecessors - positions - params.spacing
+
+
+def control_forces(
+    params: PlatoonParams,
+    leader_position: float,
+    leader_velocity: float,
+    positions: FloatArray,
+    velocities: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Control forces F and spacing errors Delta of the whole string (vectorised)."""
+    spacing_error = spacing_errors(params, leader_position, positions)
+    relative_velocity = np.concatenate(([leader_velocity], velocities[:-1])) - velocities
+    follower_relative_velocity = np.append(relative_velocity[1:], 0.0)
+    follower_spacing_error = np.append(spacing_error[1:], 0.0)
+    force = _law(
+        law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a")),
+        relative_velocity,
+        follower_relative_velocity,
+        spacing_error,
+        follower_spacing_error,
+    )
+    return force, spacing_error
+
+
+def hold_step(position: Number, velocity: Number, acceleration: Number, dt: float) -> tuple[Number, Number]:
+    """Exact update of a double integrator whose acceleration is held over dt."""
+    return position + velocity * dt + 0.5 * acceleration * dt * dt, velocity + acceleration * dt

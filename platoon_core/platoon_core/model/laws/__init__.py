@@ -1,0 +1,23 @@
+"""Control laws as plug-ins: one class per kind (one file each), parsed from ``--law kind:key=value,...``.
+
+:mod:`.base` says what a law is; :data:`LAWS` is the registry. ``bidirectional`` (the paper's law) is the default.
+"""
+
+from __future__ import annotations
+
+from platoon_core.model.laws.acc import Acc
+from platoon_core.model.laws.base import Law, Neighbour, StringState
+from platoon_core.model.laws.bidirectional import Bidirectional
+from platoon_core.model.spec import parse_spec
+
+__all__ = ["DEFAULT_LAW", "LAWS", "Acc", "Bidirectional", "Law", "Neighbour", "StringState", "parse_law"]
+
+#: Every law, by its kind.
+LAWS: dict[str, type[Law]] = {law.kind: law for law in (Bidirectional, Acc)}
+DEFAULT_LAW = Bidirectional.kind
+
+
+def parse_law(text: str) -> Law:
+    """Check a ``--law`` value such as ``acc:h=1.2,lambda=0.5`` and build the law (a ParameterError names --law)."""
+    spec = parse_spec("law", text, {kind: law.defaults() for kind, law in LAWS.items()}, what="law")
+    return LAWS[spec.kind].from_spec(spec)

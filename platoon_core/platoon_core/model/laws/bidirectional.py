@@ -1,0 +1,29 @@
+"""The paper's bidirectional law over predecessor and follower: its gains are the run's hp, hd, r and a.
+
+F_i = (1+hp) r_i (v_{i-1}-v_i) - (1-hp) r_{i+1} (v_i-v_{i+1}) + (1+hd) a_i Delta_i - (1-hd) a_{i+1} Delta_{i+1}.
+Both forms are :mod:`platoon_core.model.control`'s, which share one kernel (``control._law``).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+from platoon_core.model.control import LocalGains, control_forces, local_control_force
+from platoon_core.model.laws.base import Law, Neighbour, StringState, VehicleControl
+from platoon_core.model.params import FloatArray, PlatoonParams
+
+
+@dataclass(frozen=True, kw_only=True)
+class Bidirectional(Law):
+    """No options of its own: hp, hd, r and a are the run's parameters (``--hp --hd --r --a``)."""
+
+    kind = "bidirectional"
+    reads = frozenset({Neighbour.PREDECESSOR, Neighbour.FOLLOWER})
+
+    def string_control(self, params: PlatoonParams, state: StringState) -> tuple[FloatArray, FloatArray]:
+        x0, v0, _ = state.leader
+        return control_forces(params, x0, v0, state.position, state.velocity)
+
+    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
+        return functools.partial(local_control_force, gains)

@@ -1,0 +1,44 @@
+"""A run's states and inputs step by step, as the simulators produce them and a bag reads back."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from platoon_core.model.params import FloatArray, PlatoonParams
+
+
+@dataclass
+class Trajectory:
+    """States at steps 0..K and the inputs held over each interval [t_k, t_k+1).
+
+    ``force[k]``, ``disturbance[k]`` and ``spacing_error[k]`` are what was used to
+    go from step k to k+1 (K rows); states have K+1 rows.
+    """
+
+    params: PlatoonParams
+    dt: float
+    time: FloatArray  # (K+1,)
+    leader: FloatArray  # (K+1, 3): x0, v0, a0
+    position: FloatArray  # (K+1, N)
+    velocity: FloatArray  # (K+1, N)
+    force: FloatArray  # (K, N)
+    disturbance: FloatArray  # (K, N)
+    spacing_error: FloatArray  # (K, N), Delta at t_k
+    diverged_at: tuple[int, int] | None = None  # (step, vehicle) where a state became non-finite or huge
+    #: (K+1, N) where the vehicle model has the acceleration as a state (an actuator lag); else None, and the
+    #: acceleration over [t_k, t_k+1) is (force + disturbance) / m.
+    acceleration: FloatArray | None = None
+
+    @property
+    def num_steps(self) -> int:
+        return len(self.time) - 1
+
+    def spacing_errors_at_states(self) -> FloatArray:
+        """Delta_i(t_k) for every recorded step k (K+1 rows)."""
+        predecessors = np.concatenate((self.leader[:, :1], self.position[:, :-1]), axis=1)
+        return predecessors - self.position - self.params.spacing
+
+    def velocity_errors(self) -> FloatArray:
+        return self.velocity - self.leader[:, 1:2]

@@ -1,0 +1,419 @@
+"""One vehicle's side of the run protocol, without ROS: what it accepts, when it steps, what it publishes.
+
+The vehicle node is an adapter around :class:`VehicleStepper`: it hands over the bytes its subscriptions
+receive and publishes the states the stepper returns. Keeping the protocol here lets unit tests drive it,
+message by message, with no DDS in between (``tests/core/protocol/test_vehicle_stepper.py``).
+
+Lockstep: state k + 1 is computed from the neighbours' step-k states and the step-k disturbance, and from
+nothing else; inputs are buffered by step, and one that is stale, duplicate or further ahead than the stream
+contract allows is rejected. Realtime: each control period uses the latest state of each neighbour (optionally
+delayed and dropped, seeded, to emulate a V2V link). A period the timer misses is still integrated, with the
+last force held as an actuator would, so that step k stays the k-th period of the wall clock.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import random
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+from platoon_core.common import run_rules
+from platoon_core.common.errors import ParameterError
+from platoon_core.common.run_rules import Mode
+from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
+from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
+from platoon_core.model.control import LocalGains
+from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
+from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, parse_law
+from platoon_core.run.config import RunConfig
+
+#: The vehicle node's parameters and their defaults (a params file or ``-p`` sets them; types as here).
+VEHICLE_PARAMETERS: dict[str, Any] = {
+    "num_vehicles": 1,
+    "hp": 0.0,
+    "hd": 0.0,
+    "r": 1.0,
+    "a": 1.0,
+    "m": 1.0,
+    "spacing": 0.0,
+    "r_follower": 0.0,
+    "a_follower": 0.0,
+    "spacing_follower": 0.0,
+    "law": DEFAULT_LAW,
+    "dynamics": DEFAULT_DYNAMICS,
+    "initial_position": 0.0,
+    "initial_velocity": 0.0,
+    "dt": 0.05,
+    "num_steps": 600,
+    "mode": Mode.LOCKSTEP.value,
+    "run_id": "",
+    "window": DEFAULT_WINDOW,
+    "delay_ms": 0.0,
+    "loss": 0.0,
+    "seed": 0,
+}
+
+
+def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
+    """Every vehicle's node parameters for ``config`` (vehicle 1 first): what the launcher's params file holds."""
+    p, fields = config.params, config.to_message_fields()
+    names = ("hp", "hd", "law", "dynamics", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
+    common = {k: fields[k] for k in names}
+    positions, velocities = config.initial_state()
+    parameters = []
+    for index in range(1, p.N + 1):
+        gains = dataclasses.asdict(LocalGains.of_vehicle(p, index))  # hp and hd as in common, the rest its own
+        initial = {"initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1])}
+        parameters.append({**common, "num_vehicles": p.N, **gains, **initial})
+    return parameters
+
+
+class Input(enum.Enum):
+    """The inputs a vehicle's step waits for."""
+
+    PREDECESSOR = "predecessor"
+    FOLLOWER = "follower"
+    DISTURBANCE = "disturbance"
+
+
+@dataclass(frozen=True)
+class VehicleSettings:
+    """Vehicle ``index``'s parameters, checked."""
+
+    index: int
+    num_vehicles: int
+    gains: LocalGains
+    dt: float
+    num_steps: int
+    realtime: bool
+    run_id: str
+    window: int
+    initial_position: float = 0.0
+    initial_velocity: float = 0.0
+    delay: float = 0.0  # realtime: the emulated link's delay [s]
+    loss: float = 0.0  # realtime: the emulated link's loss probability
+    seed: int = 0
+    law: Law = field(default_factory=Bidirectional)
+    dynamics: Dynamics = field(default_factory=DoubleIntegrator)
+
+    @classmethod
+    def from_parameters(cls, index: int, values: dict[str, Any]) -> VehicleSettings:
+        """Check the node's parameters; a :class:`ParameterError` names the first bad one."""
+        for name in ("r", "a", "m"):
+            run_rules.finite(name, values[name], 0.0, low_open=True)
+        for name in ("r_follower", "a_follower", "delay_ms"):
+            run_rules.finite(name, values[name], 0.0)
+        for name in ("hp", "hd", "spacing", "spacing_follower", "initial_position", "initial_velocity"):
+            run_rules.finite(name, values[name])
+        mode, period, loss = run_rules.mode(values["mode"]), run_rules.dt(values["dt"]), run_rules.loss(values["loss"])
+        run_rules.integer("window", values["window"], 1, run_rules.MAX_WINDOW)
+        run_rules.seed(values["seed"])
+        num_vehicles = run_rules.run_vehicles(values["num_vehicles"])
+        run_rules.integer("num_steps", values["num_steps"], 1, run_rules.MAX_STEPS)
+        if not 1 <= index <= num_vehicles:
+            raise ParameterError("index", f"must be in 1..num_vehicles = {num_vehicles}, got {index}")
+        last = index == num_vehicles  # no follower: its terms vanish
+        gains = LocalGains(
+            hp=values["hp"],
+            hd=values["hd"],
+            r=values["r"],
+            a=values["a"],
+            m=values["m"],
+            spacing=values["spacing"],
+            r_follower=0.0 if last else values["r_follower"],
+            a_follower=0.0 if last else values["a_follower"],
+            spacing_follower=0.0 if last else values["spacing_follower"],
+        )
+        return cls(
+            index=index,
+            num_vehicles=num_vehicles,
+            gains=gains,
+            dt=period,
+            num_steps=int(values["num_steps"]),
+            realtime=mode == Mode.REALTIME,
+            run_id=str(values["run_id"]),
+            window=int(values["window"]),
+            initial_position=float(values["initial_position"]),
+            initial_velocity=float(values["initial_velocity"]),
+            delay=float(values["delay_ms"]) / 1000.0,
+            loss=loss,
+            seed=int(values["seed"]),
+            law=parse_law(str(values["law"])),
+            dynamics=parse_dynamics(str(values["dynamics"])),
+        )
+
+    @property
+    def is_last(self) -> bool:
+        return self.index == self.num_vehicles
+
+    @property
+    def reads_follower(self) -> bool:
+        """Whether this vehicle's law reads its follower's state (it has one, and the law reads it)."""
+        return self.law.reads_follower(self.index, self.num_vehicles)
+
+    @property
+    def contract(self) -> StreamContract:
+        return StreamContract(self.num_vehicles, self.window, realtime_dt=self.dt if self.realtime else None)
+
+
+class Neighbour(NamedTuple):
+    """Position and velocity a neighbour published for one step (a tuple: two are made every step)."""
+
+    step: int
+    position: float
+    velocity: float
+    received: float = 0.0  # realtime: monotonic time [s] it arrives over the emulated link
+
+
+@dataclass
+class PeriodAccounting:
+    """Realtime: how the control periods went.
+
+    A period is missed when its timer callback did not run in it, held when the callback ran but a neighbour's
+    state had not arrived.
+    """
+
+    periods: int = 0
+    missed: int = 0
+    held: int = 0
+    max_interval: float = 0.0  # longest time between two control callbacks [s]
+    max_age: float = 0.0  # oldest live neighbour state used [s]
+    age_sum: float = 0.0
+    age_count: int = 0
+
+    def values(self) -> dict[str, object]:
+        """As the vehicle's diagnostics report them (milliseconds)."""
+        return {
+            "periods": self.periods,
+            "missed_periods": self.missed,
+            "held_periods": self.held,
+            "max_interval_ms": round(self.max_interval * 1e3, 3),
+            "max_neighbour_age_ms": round(self.max_age * 1e3, 3),
+            "mean_neighbour_age_ms": round(self.age_sum / max(self.age_count, 1) * 1e3, 3),
+        }
+
+
+#: A state to publish: its step and its serialized VehicleState.
+Outgoing = tuple[int, bytes]
+
+
+@dataclass
+class VehicleStepper:
+    """Vehicle ``settings.index``'s protocol: feed it what arrives, publish what it returns.
+
+    ``reject`` is told why each refused message was refused. ``monotonic`` and ``wall_ns`` are the clocks
+    (realtime periods, the emulated link and the stamps of realtime states); tests pass their own.
+    """
+
+    settings: VehicleSettings
+    reject: Callable[[str], None]
+    monotonic: Callable[[], float] = time.monotonic
+    wall_ns: Callable[[], int] = time.time_ns
+    step: int = field(init=False, default=0)
+    started: bool = field(init=False, default=False)
+    accounting: PeriodAccounting = field(init=False, default_factory=PeriodAccounting)
+
+    def __post_init__(self) -> None:
+        s = self.settings
+        self.position, self.velocity = s.initial_position, s.initial_velocity
+        self.acceleration = 0.0  # at rest in its equilibrium; the model's state where it has one
+        self.contract = s.contract
+        self.codec = StateCodec(s.run_id)
+        self.disturbance_codec = DisturbanceCodec(s.run_id)
+        self.random = random.Random(s.seed * 1_000_003 + s.index)
+        self.predecessor: dict[int, Neighbour] = {}
+        self.follower: dict[int, Neighbour] = {}
+        self.disturbances: deque[tuple[int, int, float]] = deque()  # (first, last, force), in order
+        self.disturbance_next = 0  # lockstep: the segments received cover every step before this one
+        self.latest_force = 0.0  # realtime: the disturbance last received
+        self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
+        self.last_callback = 0.0  # realtime: monotonic time of the last control period
+        # read every step: plain attributes, not the settings' properties
+        self._no_follower, self._num_steps, self._lead = not s.reads_follower, s.num_steps, self.contract.state_lead
+        self._control, self._move = s.law.vehicle_form(s.gains), s.dynamics.vehicle_form(s.gains.m, s.dt)  # bound once
+
+    @property
+    def finished(self) -> bool:
+        """The last state has been returned for publication."""
+        return self.step >= self.settings.num_steps
+
+    # ------------------------------------------------------------------ input
+
+    def start(self) -> list[Outgoing]:
+        """The initial state (step 0), once the vehicle's endpoints are matched; in lockstep, any step now due."""
+        self.started = True
+        out = [self._state(0.0, 0.0, 0.0, 0.0)]
+        if not self.settings.realtime:
+            out += self.advance()  # inputs that came while discovery was still matching
+        return out
+
+    def on_predecessor(self, data: bytes) -> list[Outgoing]:
+        return self._store(self.predecessor, data, self.settings.index - 1)
+
+    def on_follower(self, data: bytes) -> list[Outgoing]:
+        return self._store(self.follower, data, self.settings.index + 1)
+
+    def on_disturbance(self, data: bytes) -> list[Outgoing]:
+        s = self.settings
+        if not self.disturbance_codec.belongs(data):
+            self.reject(f"a {len(data)}-byte message on the disturbance topic that is not a disturbance of run {s.run_id!r}")
+            return []
+        index, first, last, force = self.disturbance_codec.decode(data)
+        if index != s.index or not math.isfinite(force) or last < first:
+            self.reject(f"a disturbance for vehicle {index} steps {first}..{last} (force {force})")
+            return []
+        self.latest_force = force
+        if s.realtime:
+            return []
+        # lockstep segments come in order and cover every step once; any other is not of this run
+        if first != self.disturbance_next or last >= s.num_steps:
+            limit = f"starting at step {self.disturbance_next} and ending before step {s.num_steps}"
+            self.reject(f"a disturbance for steps {first}..{last}: segments are contiguous, {limit}")
+            return []
+        self.disturbance_next = last + 1
+        self.disturbances.append((first, last, force))
+        return self.advance()
+
+    def _decode(self, data: bytes, expected_index: int) -> Neighbour | None:
+        """Reject what a run must never use: foreign runs, wrong senders, non-finite states."""
+        if not self.codec.belongs(data):
+            self.reject(f"a {len(data)}-byte state that is not of run {self.settings.run_id!r}")
+            return None
+        index, step, position, velocity = self.codec.decode(data)
+        if index != expected_index or not (math.isfinite(position) and math.isfinite(velocity)):
+            self.reject(f"a state claiming vehicle {index} step {step} (position {position}, velocity {velocity})")
+            return None
+        return Neighbour(step, position, velocity)
+
+    def _store(self, buffer: dict[int, Neighbour], data: bytes, expected_index: int) -> list[Outgoing]:
+        state = self._decode(data, expected_index)
+        if state is None:
+            return []
+        s = self.settings
+        if s.realtime:
+            # the emulated link loses live states only: the initial formation (step 0) is known before the
+            # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
+            if state.step > 0 and s.loss and self.random.random() < s.loss:
+                return []
+            buffer[state.step] = state._replace(received=self.monotonic() + s.delay)  # when it "arrives" over the emulated link
+            return []
+        step = state.step
+        if step < self.step or step in buffer or step > self.step + self._lead:
+            self.reject(f"step {step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
+            return []
+        buffer[step] = state
+        return self.advance()
+
+    # ------------------------------------------------------------------ stepping
+
+    def missing(self) -> list[Input]:
+        """Lockstep: the inputs of the next step that have not arrived."""
+        k = self.step
+        missing = [Input.PREDECESSOR] if k not in self.predecessor else []
+        if not self._no_follower and k not in self.follower:
+            missing.append(Input.FOLLOWER)
+        if self._disturbance_at(k) is None:
+            missing.append(Input.DISTURBANCE)
+        return missing
+
+    def _disturbance_at(self, step: int) -> float | None:
+        while self.disturbances and self.disturbances[0][1] < step:
+            self.disturbances.popleft()
+        if self.disturbances and self.disturbances[0][0] <= step:
+            return self.disturbances[0][2]
+        return None
+
+    def advance(self) -> list[Outgoing]:
+        """Lockstep: compute every step whose inputs are all here."""
+        out: list[Outgoing] = []
+        predecessors, followers, last = self.predecessor, self.follower, self._no_follower
+        while self.started and self.step < self._num_steps:
+            k = self.step
+            predecessor = predecessors.get(k)
+            follower = None if last else followers.get(k)
+            if predecessor is None or (follower is None and not last):
+                break
+            disturbance = self._disturbance_at(k)
+            if disturbance is None:
+                break
+            del predecessors[k]
+            if follower is not None:
+                del followers[k]
+            out.append(self._integrate(predecessor, follower, disturbance))
+        return out
+
+    def _integrate(self, predecessor: Neighbour, follower: Neighbour | None, disturbance: float) -> Outgoing:
+        force, spacing_error = self._control(
+            self.position,
+            self.velocity,
+            predecessor.position,
+            predecessor.velocity,
+            None if follower is None else follower.position,
+            None if follower is None else follower.velocity,
+        )
+        return self._hold(force, disturbance, spacing_error)
+
+    def _hold(self, force: float, disturbance: float, spacing_error: float) -> Outgoing:
+        """One period with the force and disturbance held (zero-order hold): the next state."""
+        self.position, self.velocity, self.acceleration = self._move(self.position, self.velocity, self.acceleration, force + disturbance)
+        self.step += 1
+        self.held = (force, disturbance, spacing_error)
+        return self._state(self.acceleration, force, disturbance, spacing_error)
+
+    def _state(self, acceleration: float, force: float, disturbance: float, spacing_error: float) -> Outgoing:
+        values = (self.position, self.velocity, acceleration, force, disturbance, spacing_error)
+        return self.step, self.codec.encode(self.stamp_ns(), self.settings.index, self.step, values)
+
+    def stamp_ns(self) -> int:
+        """The time of this vehicle's step on the run's clock: simulated (step * dt) in lockstep, the wall clock in realtime."""
+        s = self.settings
+        return self.wall_ns() if s.realtime else round(self.step * s.dt * 1e9)
+
+    # ------------------------------------------------------------------ realtime
+
+    def _latest_arrived(self, buffer: dict[int, Neighbour], now: float) -> Neighbour | None:
+        """The newest state that has arrived over the (delayed) link; older ones are dropped."""
+        arrived = [step for step, state in buffer.items() if state.received <= now]
+        for step in arrived[:-1]:
+            del buffer[step]
+        return buffer[arrived[-1]] if arrived else None
+
+    def on_period(self) -> list[Outgoing]:
+        """Realtime: one control period with the latest neighbour states that have arrived.
+
+        The period accounting starts with the first step, so that the time the other vehicles take to come up
+        is not counted as missed periods.
+        """
+        s, acc = self.settings, self.accounting
+        if not self.started or self.step >= s.num_steps:
+            return []
+        now = self.monotonic()
+        out: list[Outgoing] = []
+        if self.step > 0:
+            interval = now - self.last_callback  # one period when on time; a missed period makes it two
+            periods = max(round(interval / s.dt), 1)
+            acc.periods += periods
+            acc.missed += periods - 1
+            acc.max_interval = max(acc.max_interval, interval)
+            # the vehicle moves on while its controller misses periods: the actuator holds the last force
+            for _ in range(min(periods - 1, s.num_steps - self.step - 1)):
+                out.append(self._hold(*self.held))
+        self.last_callback = now
+        predecessor = self._latest_arrived(self.predecessor, now)
+        follower = None if self._no_follower else self._latest_arrived(self.follower, now)
+        if predecessor is None or (follower is None and not self._no_follower):
+            acc.held += self.step > 0
+            return out  # nothing (yet) from a neighbour: hold, do not guess
+        # age of live data: a neighbour's initial state waits for the run to start, and is not counted
+        ages = [now - state.received + s.delay for state in (predecessor, follower) if state is not None and state.step > 0]
+        acc.max_age = max(acc.max_age, *ages, 0.0)
+        acc.age_sum += sum(ages)
+        acc.age_count += len(ages)
+        out.append(self._integrate(predecessor, follower, self.latest_force))
+        return out

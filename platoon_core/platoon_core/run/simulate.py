@@ -1,0 +1,170 @@
+"""Centralized reference simulators.
+
+``sampled``: every vehicle holds its control force (and its disturbance) over
+one period dt and integrates its double integrator exactly - the computation a
+distributed lockstep run performs, in the same order, so the two agree to
+round-off. ``continuous``: the continuous-time closed loop of the paper,
+integrated by DOP853 at rtol = atol = 1e-10 (disturbances, which scenarios
+define per step, are held over each output period).
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Callable
+
+import numpy as np
+
+from platoon_core.model.control import control_forces, spacing_errors
+from platoon_core.model.dynamics import DoubleIntegrator, Dynamics
+from platoon_core.model.laws import Bidirectional, Law, StringState
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.trajectory import Trajectory
+from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
+
+CONTINUOUS_TOLERANCE = 1e-10
+
+
+class Model(enum.StrEnum):
+    """Which platoon a reference run computes: the sampled-data loop the nodes run, or the paper's continuous one."""
+
+    SAMPLED = "sampled"  # each force (and disturbance) held over dt, as a vehicle node applies it
+    CONTINUOUS = "continuous"
+
+
+#: |state| beyond which a run counts as diverged (unstable settings).
+DIVERGENCE_LIMIT = 1e12
+
+
+def initial_state(params: PlatoonParams, leader: LeaderProfile, law: Law | None = None) -> tuple[FloatArray, FloatArray]:
+    """The law's equilibrium behind the leader: every vehicle at the leader's initial speed, at the law's gaps for it
+    (the paper's law: Delta = 0)."""
+    x0, speed = leader.state(0.0)[0], leader.initial_velocity()
+    return x0 - np.cumsum((law or Bidirectional()).gaps(params, speed)), np.full(params.N, speed)
+
+
+def simulate_sampled(
+    params: PlatoonParams,
+    leader: LeaderProfile,
+    disturbance: DisturbanceProfile,
+    dt: float,
+    num_steps: int,
+    on_step: Callable[[int, FloatArray, FloatArray], None] | None = None,
+    record: bool = True,
+    interrupt: Callable[[], None] | None = None,
+    law: Law | None = None,
+    dynamics: Dynamics | None = None,
+) -> Trajectory:
+    """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
+
+    ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop). ``law`` and
+    ``dynamics``: the plug-ins the run uses, by default the paper's law on the paper's double integrator.
+    """
+    N = params.N
+    law = law or Bidirectional()
+    dynamics = dynamics or DoubleIntegrator()
+    position, velocity = initial_state(params, leader, law)
+    state = dynamics.at_rest(position, velocity)
+    lagged = "acceleration" in dynamics.states  # its acceleration is a state: recorded as such
+    rows = num_steps + 1 if record else 1
+    out_x = np.empty((rows, N))
+    out_v = np.empty((rows, N))
+    out_f = np.empty((max(rows - 1, 0), N))
+    out_d = np.empty((max(rows - 1, 0), N))
+    out_e = np.empty((max(rows - 1, 0), N))
+    out_a = np.zeros((rows, N)) if lagged else None
+    leader_states = np.array([leader.state(k * dt) for k in range(num_steps + 1)])
+    diverged: tuple[int, int] | None = None
+    if record:
+        out_x[0], out_v[0] = position, velocity
+    executed = num_steps
+    for k in range(num_steps):
+        if interrupt is not None:
+            interrupt()
+        x0, v0, a0 = leader_states[k]
+        force, spacing_error = law.string_control(params, StringState((x0, v0, a0), *state))
+        d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
+        state = dynamics.step(params, state, force + d, dt)
+        position, velocity = state.position, state.velocity
+        if record:
+            out_x[k + 1], out_v[k + 1] = position, velocity
+            out_f[k], out_d[k], out_e[k] = force, d, spacing_error
+            if out_a is not None:
+                out_a[k + 1] = state.acceleration
+        if on_step is not None:
+            on_step(k + 1, position, velocity)
+        bad = np.flatnonzero(~(np.abs(position - leader_states[k + 1, 0]) < DIVERGENCE_LIMIT))
+        if bad.size:
+            diverged = (k + 1, int(bad[0]) + 1)
+            executed = k + 1
+            break
+    if not record:
+        out_x[0], out_v[0] = position, velocity
+        if out_a is not None:
+            out_a[0] = state.acceleration
+        times, leader_rows = np.array([executed * dt]), leader_states[executed : executed + 1]
+        return Trajectory(params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a)
+    end = executed + 1
+    return Trajectory(
+        params,
+        dt,
+        np.arange(end) * dt,
+        leader_states[:end],
+        out_x[:end],
+        out_v[:end],
+        out_f[: end - 1],
+        out_d[: end - 1],
+        out_e[: end - 1],
+        diverged,
+        None if out_a is None else out_a[:end],
+    )
+
+
+def simulate_continuous(
+    params: PlatoonParams,
+    leader: LeaderProfile,
+    disturbance: DisturbanceProfile,
+    dt: float,
+    num_steps: int,
+    interrupt: Callable[[], None] | None = None,
+) -> Trajectory:
+    """Continuous-time run sampled every dt (DOP853, rtol = atol = 1e-10); ``interrupt`` as for :func:`simulate_sampled`,
+    called at every evaluation of the model."""
+    N = params.N
+    position, velocity = initial_state(params, leader)
+    time = np.arange(num_steps + 1) * dt
+
+    def forces_at(t: float, x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        x0, v0, _ = leader.state(t)
+        force, spacing_error = control_forces(params, x0, v0, x, v)
+        step = min(int(np.floor(t / dt + 1e-9)), num_steps - 1)
+        d = disturbance.forces(step, lambda: v - v0)
+        return force, d, spacing_error
+
+    def rhs(t: float, y: FloatArray) -> FloatArray:
+        if interrupt is not None:
+            interrupt()
+        x, v = y[:N], y[N:]
+        force, d, _ = forces_at(t, x, v)
+        return np.concatenate((v, (force + d) / params.m))
+
+    from scipy.integrate import solve_ivp  # here, not at the top: it costs every node process ~0.5 s to import
+
+    solution = solve_ivp(
+        rhs,
+        (0.0, time[-1]),
+        np.concatenate((position, velocity)),
+        method="DOP853",
+        t_eval=time,
+        rtol=CONTINUOUS_TOLERANCE,
+        atol=CONTINUOUS_TOLERANCE,
+    )
+    if not solution.success:
+        raise RuntimeError(f"continuous integration failed: {solution.message}")
+    x, v = solution.y[:N].T, solution.y[N:].T
+    leader_states = np.array([leader.state(t) for t in time])
+    pairs = [forces_at(t, xi, vi) for t, xi, vi in zip(time[:-1], x[:-1], v[:-1])]
+    force = np.array([p[0] for p in pairs]).reshape(num_steps, N)
+    dist = np.array([p[1] for p in pairs]).reshape(num_steps, N)
+    errors = np.array([spacing_errors(params, ls[0], xi) for ls, xi in zip(leader_states[:-1], x[:-1])]).reshape(num_steps, N)
+    return Trajectory(params, dt, time, leader_states, x, v, force, dist, errors)

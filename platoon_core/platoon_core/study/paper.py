@@ -1,0 +1,520 @@
+"""The paper's claims, judged in one study: what ``sweep.py --preset paper`` computes after its runs.
+
+Everything is on the paper's continuous-time model (r = a = m = 1, zero spacing and initial states):
+
+* the leader's step, measured exactly (:mod:`platoon_core.study.exact`) at :data:`STEP_LENGTHS`, no bag;
+* the momentum-parallel worst-case input, integrated by DOP853 and recorded as bags by the sweep
+  (:func:`worst_case_points`), with the bound and the exact worst case (the Gramian) beside it;
+* the theory: σ_min, N_stab in exact arithmetic, the N = 2 lemma;
+
+and the sampled-data platoon the network runs, against that model at several dt. The result is one
+JSON-ready dict (``docs/figures/scaling.json``); :mod:`platoon_core.study.paper_report` renders it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from platoon_core.model import theory
+from platoon_core.model.hurwitz import is_stable_string
+from platoon_core.model.params import PlatoonParams
+from platoon_core.model.spec import parse_spec
+from platoon_core.model.trajectory import Trajectory
+from platoon_core.run.config import RunConfig
+from platoon_core.run.simulate import Model, simulate_sampled
+from platoon_core.scenarios import DISTURBANCE_KINDS
+from platoon_core.study import claims, exact
+from platoon_core.study.analysis import DEFAULT_THRESHOLD, scenario
+from platoon_core.study.claims import CONFIGURATIONS, Claim, Law, Outcome, Verdict
+from platoon_core.study.scaling import Fit, fit_power
+
+#: Lengths of the exact leader-step study (the paper's N = 10 ... 150, more densely).
+STEP_LENGTHS = (10, 15, 20, 30, 40, 60, 80, 110, 150)
+#: The sampling period of the step's metrics (the grid its maxima and convergence time are taken on) [s].
+STEP_DT = 0.1
+#: The sampled-data platoon against the continuous model: at this length, these periods.
+GAP_LENGTH = 10
+GAP_PERIODS = (0.2, 0.1, 0.05, 0.02, 0.01, 0.005)
+#: The worst-case input (the paper's Fig. 4): T_f in [200, 10000] s, N = 25 ... 200.
+WORST_DURATIONS = (200, 300, 500, 700, 1000, 1400, 2000, 5000, 10000)
+WORST_LENGTHS = (25, 35, 50, 70, 100, 140, 200)
+#: SPAV's curves come closest to the bound beyond N = 200 for every T_f >= 500 s: followed further, to see where.
+SPAV_LENGTHS = (*WORST_LENGTHS, 280, 400, 560, 800)
+#: Samples of H over a worst-case run (1.2 T_f): H is smooth there; sampling every 2 s instead of 0.25 s moves
+#: H_max by 3e-8 (SPSV, N = 25, T_f = 10000), so each run keeps 1200 samples whatever its T_f.
+WORST_SAMPLES_PER_TF = 1000
+#: The greedy input's start from rest, drawn from these seeds (seeded=1), against the uniform 1/sqrt(N).
+SEED_LENGTH, SEED_DURATION, SEEDS = 50, 1000, (1, 2, 3, 4, 5)
+#: The time-response figure: N = 150, as the paper's Fig. 5.
+RESPONSE_LENGTH, RESPONSE_DURATION, RESPONSE_DT = 150, 600.0, 0.1
+#: σ_min's figure: the paper's values of hp, up to N = 10^4.
+SIGMA_HP = (0.0, 0.001, 0.1, 0.5, 1.0)
+SIGMA_LENGTHS = tuple(int(n) for n in np.unique(np.round(np.geomspace(2, 10_000, 40))))
+#: APAV's σ_min(E (B + hp|B|) R Bᵀ) is dense (E is graded): up to this N.
+SCALED_LENGTHS = (5, 10, 15, 20, 25, 30, 40, 50, 60)
+#: The N_stab map: hp in [0, 2], hd in [0, 4] on this many points per axis; N_stab > MAP_N_MAX - 1 is "stable".
+MAP_GRID, MAP_N_MAX = 81, 11
+
+Map = Callable[[Callable[[Any], Any], Iterable[Any]], Iterable[Any]]
+Json = dict[str, Any]
+
+
+def params_of(configuration: str, N: int) -> PlatoonParams:
+    hp, hd = CONFIGURATIONS[configuration]
+    return PlatoonParams.create(N, hp, hd, warn=False)
+
+
+@dataclasses.dataclass(frozen=True)
+class WorstRun:
+    """One run of the paper's worst-case input: a configuration, N, the input's duration T_f and its start."""
+
+    configuration: str
+    N: int
+    tf: float
+    seeded: bool = False
+    seed: int = 0
+
+    @property
+    def disturbance(self) -> str:
+        return worst_spec(self.tf, self.seeded)
+
+    @property
+    def dt(self) -> float:
+        return self.tf / WORST_SAMPLES_PER_TF
+
+    @property
+    def duration(self) -> float:
+        return 1.2 * self.tf  # H peaks by T_f (it cannot grow once the input stops) and is seen falling after it
+
+
+def worst_spec(tf: float, seeded: bool = False) -> str:
+    return f"worst:tf={tf:g},seeded={int(seeded)}"
+
+
+def worst_case_runs() -> list[WorstRun]:
+    """Every worst-case run the preset records: SPSV and SPAV for each T_f and N, and from seeded starts."""
+    runs = []
+    for name, lengths in (("SPSV", WORST_LENGTHS), ("SPAV", SPAV_LENGTHS)):
+        runs += [WorstRun(name, N, tf) for tf in WORST_DURATIONS for N in lengths]
+        runs += [WorstRun(name, SEED_LENGTH, SEED_DURATION, True, seed) for seed in SEEDS]
+    return runs
+
+
+# --- the leader's step, exactly ---------------------------------------------------------------------------
+
+
+def _step_row(job: tuple[str, int, str, float, float]) -> Json:
+    name, N, model, dt, threshold = job
+    metrics = exact.step_metrics(params_of(name, N), Model(model), dt, threshold=threshold)
+    return {"configuration": name, "N": N, "model": model, "dt": dt, **dataclasses.asdict(metrics)}
+
+
+def _verdict_json(verdict: Verdict) -> Json:
+    fit = verdict.fit
+    return {
+        "claim": verdict.claim.text,
+        "configuration": verdict.claim.configuration,
+        "metric": verdict.claim.metric,
+        "law": str(verdict.claim.law),
+        "outcome": str(verdict.outcome),
+        "evidence": verdict.evidence,
+        "fit": None if fit is None else _fit_json(fit),
+        "line": verdict.claim.line or None,
+        "line_ratio": None if verdict.line_ratio is None else list(verdict.line_ratio),
+        "line_outcome": None if verdict.line_outcome is None else str(verdict.line_outcome),
+    }
+
+
+def _fit_json(fit: Fit) -> Json:
+    return {
+        "model": fit.model,
+        "coefficient": fit.coefficient,
+        "exponent": fit.exponent,
+        "interval": list(fit.interval),
+        "points": fit.points,
+    }
+
+
+def _by_configuration(rows: Sequence[Json]) -> dict[str, list[Json]]:
+    grouped: dict[str, list[Json]] = {}
+    for row in rows:
+        grouped.setdefault(row["configuration"], []).append(row)
+    return grouped
+
+
+def leader_step(run: Map, lengths: Sequence[int] = STEP_LENGTHS, threshold: float = DEFAULT_THRESHOLD) -> Json:
+    """The step's metrics at every length, exactly, and the verdict on each of the paper's step claims."""
+    jobs = [(name, N, str(Model.CONTINUOUS), STEP_DT, threshold) for name in CONFIGURATIONS for N in lengths]
+    rows = list(run(_step_row, sorted(jobs, key=lambda job: -job[1])))  # the longest first: the pool ends together
+    rows.sort(key=lambda r: (list(CONFIGURATIONS).index(r["configuration"]), r["N"]))
+    verdicts = claims.judge_all(_by_configuration(rows))
+    checks = [_spav_overshoot_below_spsv(rows), _apav_peak_states(rows), _apav_faster(rows)]
+    return {"threshold": threshold, "dt": STEP_DT, "rows": rows, "verdicts": [_verdict_json(v) for v in verdicts], "checks": checks}
+
+
+def _check(claim: str, outcome: Outcome, evidence: str) -> Json:
+    return {"claim": claim, "outcome": str(outcome), "evidence": evidence}
+
+
+def _at(rows: Sequence[Json], configuration: str, key: str) -> dict[int, float]:
+    return {r["N"]: r[key] for r in rows if r["configuration"] == configuration}
+
+
+def _spav_overshoot_below_spsv(rows: Sequence[Json]) -> Json:
+    spsv, spav = _at(rows, "SPSV", "max_spacing_error"), _at(rows, "SPAV", "max_spacing_error")
+    lower = all(spav[N] < spsv[N] for N in spsv)
+    ratio = max(spav[N] / spsv[N] for N in spsv)
+    return _check("SPAV overshoot lower than SPSV's", Outcome.AGREES if lower else Outcome.DIFFERS, f"SPAV / SPSV at most {ratio:.3g}")
+
+
+def _apav_peak_states(rows: Sequence[Json]) -> Json:
+    """ "during the transient the states of some vehicles reached up to the order of 10^6" (APAV, N = 150)."""
+    apav = [r for r in rows if r["configuration"] == "APAV"]
+    largest = max(apav, key=lambda r: r["N"])
+    peak = max(largest["max_spacing_error"], largest["max_speed_error"])
+    order = round(math.log10(peak))
+    outcome = Outcome.AGREES if order == 6 else Outcome.DIFFERS
+    evidence = f"max Δ = {largest['max_spacing_error']:.3g} m, max |v − v₀| = {largest['max_speed_error']:.3g} m/s (order 10^{order})"
+    return _check(f"APAV states of the order of 10^6 at N = {largest['N']}", outcome, evidence)
+
+
+def _apav_faster(rows: Sequence[Json]) -> Json:
+    """ "APAV achieved about 4 times faster transient" (than SPAV: the one exception to SPAV being best)."""
+    spav, apav = _at(rows, "SPAV", "convergence_time"), _at(rows, "APAV", "convergence_time")
+    ratios = [spav[N] / apav[N] for N in sorted(spav)]
+    within = all(4 / claims.CONSTANT_FACTOR <= r <= 4 * claims.CONSTANT_FACTOR for r in ratios)
+    evidence = f"SPAV / APAV convergence time {min(ratios):.3g} to {max(ratios):.3g} (N = {min(spav)} to {max(spav)})"
+    return _check("APAV converges about 4 times faster than SPAV", Outcome.AGREES if within else Outcome.DIFFERS, evidence)
+
+
+# --- the sampled-data platoon against the continuous model ------------------------------------------------
+
+GAP_METRICS = ("total_error", "convergence_time", "max_spacing_error")
+
+
+def sampled_gap(run: Map, N: int = GAP_LENGTH, periods: Sequence[float] = GAP_PERIODS) -> Json:
+    """Each step metric of the sampled-data platoon relative to the continuous one's, at each dt, and the order."""
+    jobs = [(name, N, str(model), dt, DEFAULT_THRESHOLD) for name in CONFIGURATIONS for dt in periods for model in Model]
+    results = {(r["configuration"], r["model"], r["dt"]): r for r in run(_step_row, jobs)}
+    rows, orders = [], {}
+    for name in CONFIGURATIONS:
+        for metric in GAP_METRICS:
+            gaps = [
+                results[(name, str(Model.SAMPLED), dt)][metric] / results[(name, str(Model.CONTINUOUS), dt)][metric] - 1 for dt in periods
+            ]
+            rows.append({"configuration": name, "metric": metric, "gaps": gaps})
+            if all(g > 0 for g in gaps):
+                orders[f"{name} {metric}"] = _fit_json(fit_power(np.array(periods), np.array(gaps)))
+    return {"N": N, "periods": list(periods), "rows": rows, "orders": orders}
+
+
+# --- the worst-case input ----------------------------------------------------------------------------------
+
+#: Fig. 4: "On the curve for each T_f, consider the point which is the closest to the bound ... [it] scales
+#: quadratically with N" (SPSV), linearly (SPAV). Also judged on the envelope, the largest H_max over T_f at each N.
+CLOSEST, ENVELOPE = "H_max where each T_f's curve comes closest to the bound", "H_max over all T_f (envelope)"
+WORST_CASE_CLAIMS = (
+    Claim("SPSV", "h_max", Law.QUADRATIC, subject=CLOSEST),
+    Claim("SPAV", "h_max", Law.LINEAR, subject=CLOSEST),
+    Claim("SPSV", "h_max", Law.QUADRATIC, subject=ENVELOPE),
+    Claim("SPAV", "h_max", Law.LINEAR, subject=ENVELOPE),
+)
+
+
+def worst_options(row: Mapping[str, Any]) -> dict[str, float] | None:
+    """tf and seeded of a run of the worst-case input (from its recorded scenario), or None for another run."""
+    disturbance = str(row["scenario"]).split(" / ")[-1]
+    if not disturbance.startswith("worst:"):
+        return None
+    return parse_spec("disturbance", disturbance, DISTURBANCE_KINDS).options
+
+
+def configuration_of(row: Mapping[str, Any]) -> str | None:
+    return next((name for name, gains in CONFIGURATIONS.items() if gains == (row["hp"], row["hd"])), None)
+
+
+def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
+    """The paper's input run for every T_f and N: its H_max, the bound, the exact worst case, and the verdicts."""
+    curves: list[Json] = []
+    seeded: list[Json] = []
+    for row in runs:
+        options, name = worst_options(row), configuration_of(row)
+        if options is None or name is None:
+            continue
+        entry = {"configuration": name, "N": row["N"], "tf": options["tf"], "h_max": row["h_max"], "bound": row["energy_bound"]}
+        entry["status"] = row["status"]
+        (seeded if options["seeded"] else curves).append(entry)
+    curves.sort(key=lambda e: (e["configuration"], e["tf"], e["N"]))
+    names = sorted({e["configuration"] for e in curves}, key=list(CONFIGURATIONS).index)
+    envelope: dict[str, list[Json]] = {}
+    closest: list[Json] = []
+    for name in names:
+        mine = [e for e in curves if e["configuration"] == name]
+        lengths = sorted({e["N"] for e in mine})
+        envelope[name] = [{"N": N, "h_max": max(e["h_max"] for e in mine if e["N"] == N)} for N in lengths]
+        for tf in sorted({e["tf"] for e in mine}):
+            nearest = max((e for e in mine if e["tf"] == tf), key=lambda e: e["h_max"] / e["bound"])
+            inside = lengths[0] < nearest["N"] < lengths[-1]  # at an end of the range, the closest point may lie beyond it
+            closest.append({**nearest, "ratio": nearest["h_max"] / nearest["bound"], "resolved": inside})
+    verdicts = []
+    for claim in (c for c in WORST_CASE_CLAIMS if c.configuration in envelope):
+        if claim.subject == ENVELOPE:
+            rows = envelope[claim.configuration]
+        else:  # one point per T_f, where the range of N resolves it (several T_f can share one)
+            rows = [c for c in closest if c["configuration"] == claim.configuration and c["resolved"]]
+        verdicts.append(_verdict_json(claims.judge(claim, [r["N"] for r in rows], [r["h_max"] for r in rows])))
+    # the exact worst case once for every length either use needs: the curves' and the bound's scan
+    run_lengths = {(e["configuration"], e["N"]) for e in curves}
+    exact_jobs = sorted(run_lengths | {(name, N) for name in names for N in BOUND_SCAN}, key=lambda job: -job[1])  # longest first
+    gains = {(e["configuration"], e["N"]): e for e in run(_exact_worst, exact_jobs)}
+    exact_rows = [gains[job] for job in sorted(run_lengths)]
+    held = [e for e in curves if e["h_max"] <= e["bound"]]
+    checks = [
+        _check(
+            "the paper's input stays below the bound H(0) + ‖d‖²/(2σ_min)",
+            Outcome.AGREES if len(held) == len(curves) else Outcome.DIFFERS,
+            f"{len(held)} of {len(curves)} runs below it; H_max / bound at most {max(e['h_max'] / e['bound'] for e in curves):.3g}",
+        ),
+        _spav_far_lower(curves),
+        *(_bound_for_every_input(name, {N: gains[(name, N)] for N in BOUND_SCAN}) for name in names),
+    ]
+    spread = _seed_spread(seeded, curves)
+    return {
+        "curves": curves,
+        "envelope": envelope,
+        "closest": closest,
+        "exact": exact_rows,
+        "verdicts": verdicts,
+        "checks": checks,
+        "seeds": spread,
+    }
+
+
+def _exact_worst(job: tuple[str, int]) -> Json:
+    name, N = job
+    params = params_of(name, N)
+    gain = theory.worst_case_gain(params).gain
+    return {
+        "configuration": name,
+        "N": N,
+        "gain": gain,
+        "bound": theory.energy_bound(params),
+        "corrected": 1 / (4 * theory.dissipation_rate(params)),
+    }
+
+
+def _spav_far_lower(curves: Sequence[Json]) -> Json:
+    spsv = {(e["N"], e["tf"]): e["h_max"] for e in curves if e["configuration"] == "SPSV"}
+    ratios = [e["h_max"] / spsv[(e["N"], e["tf"])] for e in curves if e["configuration"] == "SPAV" and (e["N"], e["tf"]) in spsv]
+    if not ratios:
+        return _check("H_max much smaller for SPAV than for SPSV", Outcome.INSUFFICIENT, "no pair of runs")
+    outcome = Outcome.AGREES if max(ratios) < 1 else Outcome.DIFFERS
+    return _check(
+        "H_max much smaller for SPAV than for SPSV", outcome, f"SPAV / SPSV {min(ratios):.3g} to {max(ratios):.3g} at equal N and T_f"
+    )
+
+
+#: The lengths at which the exact worst case is compared with the bound: every N to 100, then every 10 to 200.
+BOUND_SCAN = (*range(1, 101), *range(110, 201, 10))
+
+
+def _bound_for_every_input(name: str, gains: Mapping[int, Json]) -> Json:
+    """Theorem: H ≤ H(0) + ‖d‖²/(2σ_min) for every input; the exact worst case (Gramian, by N) is the test."""
+    ratios = {N: row["gain"] / row["bound"] for N, row in gains.items()}
+    failing = [N for N, ratio in ratios.items() if ratio > 1]
+    if not failing:
+        evidence = f"exact worst case / bound at most {max(ratios.values()):.3g} for N = 1 to {BOUND_SCAN[-1]}"
+        return _check(f"{name}: the energy bound holds for every unit-energy input", Outcome.AGREES, evidence)
+    first = failing[0]
+    evidence = (
+        f"the exact worst case exceeds it from N = {first} ({ratios[first]:.4f} × the bound; {ratios[first - 1]:.4f} at N = {first - 1})"
+    )
+    return _check(f"{name}: the energy bound holds for every unit-energy input", Outcome.DIFFERS, evidence)
+
+
+def _seed_spread(seeded: Sequence[Json], curves: Sequence[Json]) -> list[Json]:
+    spread = []
+    for name in sorted({e["configuration"] for e in seeded}, key=list(CONFIGURATIONS).index):
+        mine = [e for e in seeded if e["configuration"] == name]
+        N, tf = mine[0]["N"], mine[0]["tf"]
+        uniform = next((e["h_max"] for e in curves if (e["configuration"], e["N"], e["tf"]) == (name, N, tf)), None)
+        values = [e["h_max"] for e in mine]
+        spread.append(
+            {"configuration": name, "N": N, "tf": tf, "uniform": uniform, "seeds": len(values), "min": min(values), "max": max(values)}
+        )
+    return spread
+
+
+# --- the theory --------------------------------------------------------------------------------------------
+
+SIGMA_CLAIMS = (
+    Claim("SPSV", "inverse_sigma_min", Law.QUADRATIC),
+    Claim("SPAV", "inverse_sigma_min", Law.LINEAR),
+    Claim("APAV", "inverse_sigma_min", Law.EXPONENTIAL),
+)
+
+
+def _sigma(job: tuple[float, int]) -> float:
+    hp, N = job
+    return theory.sigma_min(PlatoonParams.create(N, hp, 0.0, warn=False))
+
+
+def _local_slope(hp: float, N: int) -> float:
+    """d log σ_min / d log N at N (from N and 1.05 N, or N + 1)."""
+    M = max(N + 1, round(1.05 * N))
+    return math.log(_sigma((hp, M)) / _sigma((hp, N))) / math.log(M / N)
+
+
+def sigma_study(run: Map) -> Json:
+    """σ_min((B + hp|B|) R Bᵀ) for the paper's hp up to N = 10^4, APAV's σ_min(E ...), and the claims on them."""
+    jobs = [(hp, N) for hp in SIGMA_HP for N in SIGMA_LENGTHS]
+    values = dict(zip(jobs, run(_sigma, jobs)))
+    curves = [{"hp": hp, "N": list(SIGMA_LENGTHS), "sigma_min": [values[(hp, N)] for N in SIGMA_LENGTHS]} for hp in SIGMA_HP]
+    scaled = [theory.sigma_min_scaled(params_of("APAV", N)) for N in SCALED_LENGTHS]
+    tail = [N for N in SIGMA_LENGTHS if N >= 10]
+    rows = {
+        "SPSV": [{"N": N, "inverse_sigma_min": 1 / values[(0.0, N)]} for N in tail],
+        "SPAV": [{"N": N, "inverse_sigma_min": 1 / values[(0.5, N)]} for N in tail],
+        "APAV": [{"N": N, "inverse_sigma_min": 1 / s} for N, s in zip(SCALED_LENGTHS, scaled)],
+    }
+    verdicts = [_verdict_json(v) for v in claims.judge_all(rows, SIGMA_CLAIMS)]
+    onset = []
+    for hp in (h for h in SIGMA_HP if 0 < h < 1):
+        paper = max(2, math.ceil(1 / (4 * hp)))
+        slope = _local_slope(hp, paper)
+        linear_from = next(N for N in _doubling(paper) if abs(_local_slope(hp, N) + 1) <= 0.1)
+        onset.append(
+            {"hp": hp, "paper_onset": paper, "slope_there": slope, "linear_from": linear_from, "linear_from_times_hp": linear_from * hp}
+        )
+    worst = min(onset, key=lambda o: o["slope_there"])
+    onset_check = _check(
+        "σ_min scales as 1/N from N ≥ 1/(4hp) on",
+        Outcome.AGREES if all(abs(o["slope_there"] + 1) <= 0.1 for o in onset) else Outcome.DIFFERS,
+        f"local slope at N = 1/(4hp): {worst['slope_there']:.2f} (hp = {worst['hp']:g}); within 0.1 of −1 only from "
+        + ", ".join(f"N ≈ {o['linear_from']} (hp = {o['hp']:g})" for o in onset),
+    )
+    return {
+        "curves": curves,
+        "scaled": {"N": list(SCALED_LENGTHS), "sigma_min": scaled},
+        "verdicts": verdicts,
+        "onset": onset,
+        "checks": [onset_check],
+    }
+
+
+def _doubling(start: int) -> Iterable[int]:
+    """start, then up by about 1.2× at a time (the N at which 1/N is reached, to within 20 %)."""
+    N = start
+    while True:
+        yield N
+        N = max(N + 1, round(N * 1.2))
+
+
+#: Probes of the conjecture beyond the map: hd = 1.9 hp at this N.
+CONJECTURE_PROBE, CONJECTURE_LENGTH = 1.9, 100
+
+
+def _long_string(job: tuple[float, float]) -> bool:
+    return is_stable_string(CONJECTURE_LENGTH, *job)
+
+
+def _map_point(job: tuple[float, float]) -> int | None:
+    return theory.critical_length(job[0], job[1], MAP_N_MAX).n_stab
+
+
+def stability(run: Map, grid: int = MAP_GRID, n_max: int = MAP_N_MAX) -> Json:
+    """N_stab on the paper's (hp, hd) plane, exactly, and what it says of the paper's region, conjecture and lemma."""
+    hps, hds = np.linspace(0, 2, grid), np.linspace(0, 4, grid)
+    jobs = [(float(hp), float(hd)) for hp in hps for hd in hds]
+    n_stab = list(run(_map_point, jobs))
+    stable = {job for job, n in zip(jobs, n_stab) if n is None}
+    paper = {(hp, hd) for hp, hd in jobs if hd <= hp + 1e-12 and hd < 1}
+    twice = {(hp, hd) for hp, hd in jobs if hd <= 2 * hp + 1e-12}
+    conjectured = {(hp, hd) for hp, hd in jobs if hd > hp + 1e-12}
+    lemma_unstable = {(hp, hd) for hp, hd in jobs if hd >= theory.n2_instability_bounds(hp)[0] - 1e-12}
+    n2_unstable = {job for job, n in zip(jobs, n_stab) if n == 1}  # N = 1 is always stable
+    extra = sorted(stable - twice)
+    # beyond the map: strings well above hd = hp, and long, decided in exact arithmetic
+    probes = [(hp, CONJECTURE_PROBE * hp) for hp in (0.25, 0.5, 1.0)]
+    long_stable = [probe for probe, ok in zip(probes, run(_long_string, probes)) if ok]
+    checks = [
+        _check(
+            f"strings of every length are stable where hd ≤ hp and hd < 1 (on the grid, N ≤ {n_max})",
+            Outcome.AGREES if paper <= stable else Outcome.DIFFERS,
+            f"{len(paper & stable)} of the region's {len(paper)} points stable",
+        ),
+        _check(
+            "conjecture: hd > hp is unstable beyond a critical N",
+            Outcome.AGREES if not (conjectured & stable) else Outcome.DIFFERS,
+            f"{len(conjectured & stable)} points with hd > hp stable up to N = {n_max}; the stable set is hd ≤ 2hp "
+            f"({len(twice & stable)} of {len(twice)}) plus {len(extra)} just above it"
+            + (f" (hd − 2hp at most {max(hd - 2 * hp for hp, hd in extra):.3g}; the margin shrinks as N grows)" if extra else "")
+            + f"; stable at N = {CONJECTURE_LENGTH}: "
+            + (", ".join(f"(hp, hd) = ({hp:g}, {hd:g})" for hp, hd in long_stable) or "none of the probes"),
+        ),
+        _check(
+            "N = 2 lemma: strings of N ≥ 2 are unstable where hd ≥ its bound",
+            Outcome.AGREES if lemma_unstable <= n2_unstable else Outcome.DIFFERS,
+            f"N = 2 unstable at {len(n2_unstable)} grid points, the lemma's bound predicts {len(lemma_unstable)}; "
+            f"{len(n2_unstable ^ lemma_unstable)} differ",
+        ),
+    ]
+    return {"hp": hps.tolist(), "hd": hds.tolist(), "n_max": n_max, "n_stab": n_stab, "checks": checks}
+
+
+# --- the network against the sampled reference -------------------------------------------------------------
+
+#: A network run equals its sampled reference to this (the same arithmetic, in the same order).
+NETWORK_TOLERANCE = 1e-9
+
+
+def network_check(recorded: Sequence[tuple[RunConfig, Trajectory]]) -> Json:
+    """Each network run against the sampled-data reference of its own recorded configuration."""
+    rows: list[Json] = []
+    for config, trajectory in recorded:
+        p = config.params
+        reference = simulate_sampled(p, config.leader, config.disturbance, config.dt, trajectory.num_steps)
+        deviation = max(
+            float(np.max(np.abs(trajectory.position - reference.position))), float(np.max(np.abs(trajectory.velocity - reference.velocity)))
+        )
+        rows.append(
+            {
+                "N": p.N,
+                "hp": p.hp,
+                "hd": p.hd,
+                "scenario": scenario(config),
+                "steps": trajectory.num_steps,
+                "deviation": deviation,
+            }
+        )
+    equal = all(r["deviation"] <= NETWORK_TOLERANCE for r in rows)
+    worst = max((r["deviation"] for r in rows), default=0.0)
+    check = _check(
+        f"the network equals the sampled reference to {NETWORK_TOLERANCE:g}",
+        Outcome.AGREES if equal and rows else Outcome.DIFFERS if rows else Outcome.INSUFFICIENT,
+        f"{len(rows)} runs; largest |x − x_ref|, |v − v_ref| {worst:.3g}",
+    )
+    return {"rows": rows, "checks": [check]}
+
+
+def study(runs: Sequence[Mapping[str, Any]], run: Map = map) -> Json:
+    """Every part, timed; ``runs`` are the metrics of the preset's bags (analysis.run_metrics), ``run`` a map."""
+    results: Json = {"model": str(Model.CONTINUOUS), "timings": {}}
+    parts: Mapping[str, Callable[[], Json]] = {
+        "leader_step": lambda: leader_step(run),
+        "sampled_gap": lambda: sampled_gap(run),
+        "worst_case": lambda: worst_case(runs, run),
+        "sigma_min": lambda: sigma_study(run),
+        "stability": lambda: stability(run),
+    }
+    for name, part in parts.items():
+        start = time.monotonic()
+        results[name] = part()
+        results["timings"][name] = round(time.monotonic() - start, 1)
+    return results

@@ -1,0 +1,140 @@
+"""Control laws as plug-ins: parsed and printed as the scenarios are, one kernel for a vehicle and for the string."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from platoon_core.common.errors import ParameterError
+from platoon_core.model.control import LocalGains, control_forces
+from platoon_core.model.dynamics import Lag, parse_dynamics
+from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Neighbour, StringState, parse_law
+from platoon_core.model.params import PlatoonParams
+from platoon_core.run.simulate import simulate_sampled
+from platoon_core.scenarios import parse_disturbance, parse_leader
+from tests.fuzzing import budget
+
+FINITE = st.floats(-1e3, 1e3, allow_nan=False)
+
+
+def test_the_registry_holds_the_paper_s_law_and_acc_each_with_what_it_reads() -> None:
+    assert set(LAWS) == {"bidirectional", "acc"}
+    assert Bidirectional.reads == {Neighbour.PREDECESSOR, Neighbour.FOLLOWER} and Acc.reads == {Neighbour.PREDECESSOR}
+
+
+@pytest.mark.parametrize(("law", "readers"), [(Bidirectional(), [1, 1, 2, 2, 1]), (Acc(), [1, 1, 1, 1, 0])])
+def test_the_topology_follows_from_what_the_law_reads(law: Law, readers: list[int]) -> None:
+    """Who reads vehicle i's state (0: the leader's): its follower as predecessor, and its predecessor where the law reads followers."""
+    assert [law.readers(i, 4) for i in range(5)] == readers
+    assert [law.reads_follower(i, 4) for i in range(1, 5)] == [isinstance(law, Bidirectional)] * 3 + [False]
+
+
+@pytest.mark.parametrize(
+    ("text", "canonical"),
+    [("acc", "acc:h=1.2,lambda=0.5"), ("acc:lambda=2, h=0.8", "acc:h=0.8,lambda=2"), ("bidirectional", "bidirectional")],
+)
+def test_a_law_prints_canonically_and_parses_back_to_itself(text: str, canonical: str) -> None:
+    law = parse_law(text)
+    assert str(law.spec) == canonical and parse_law(canonical) == law
+
+
+@pytest.mark.parametrize(
+    ("text", "said"),
+    [
+        ("pid", "unknown law 'pid'; choose one of bidirectional, acc"),
+        ("acc:h=0", "acc: h must be > 0 s"),
+        ("acc:lambda=-1", "acc: lambda must be > 0"),
+        ("acc:tau=1", "acc: unknown option 'tau=1'; options are h, lambda"),
+        ("bag:runs/x", "unknown law 'bag'"),
+    ],
+)
+def test_a_bad_law_is_refused_naming_the_flag(text: str, said: str) -> None:
+    with pytest.raises(ParameterError) as refused:
+        parse_law(text)
+    assert refused.value.name == "law" and said in refused.value.reason
+
+
+@budget(200)
+@given(
+    st.integers(1, 12).flatmap(lambda n: st.tuples(st.lists(FINITE, min_size=n, max_size=n), st.lists(FINITE, min_size=n, max_size=n))),
+    FINITE,
+    FINITE,
+    st.floats(0.1, 5),
+    st.floats(0.05, 5),
+)
+def test_acc_s_vehicle_form_is_its_string_form_bit_for_bit(
+    states: tuple[list[float], list[float]], x0: float, v0: float, h: float, lam: float
+) -> None:
+    positions, velocities = np.array(states[0]), np.array(states[1])
+    N = len(positions)
+    params = PlatoonParams.create(N, m=np.linspace(0.8, 1.6, N), spacing=np.linspace(1, 3, N))
+    law = Acc(h=h, lambda_=lam)
+    u, e = law.string_control(params, StringState((x0, v0, 0.0), positions, velocities, np.zeros(N)))
+    for i in range(N):
+        predecessor = (x0, v0) if i == 0 else (float(positions[i - 1]), float(velocities[i - 1]))
+        one = law.vehicle_form(LocalGains.of_vehicle(params, i + 1))(float(positions[i]), float(velocities[i]), *predecessor, None, None)
+        assert one == (u[i], e[i])
+
+
+def test_the_paper_s_law_through_the_registry_is_control_forces() -> None:
+    params = PlatoonParams.create(4, hp=0.5, hd=0.1)
+    x, v = np.array([-1.0, -2.5, -3.0, -4.2]), np.array([1.0, 0.9, 1.2, 1.1])
+    through = Bidirectional().string_control(params, StringState((0.3, 1.0, 0.0), x, v, np.zeros(4)))
+    direct = control_forces(params, 0.3, 1.0, x, v)
+    assert all(np.array_equal(a, b) for a, b in zip(through, direct, strict=True))
+
+
+def test_acc_starts_at_its_equilibrium_gaps_and_stays_there_behind_a_constant_leader() -> None:
+    params = PlatoonParams.create(5, spacing=4.0)
+    run = simulate_sampled(
+        params, parse_leader("constant:speed=20"), parse_disturbance("none", params, 0.05, 200), 0.05, 200, law=parse_law("acc:h=1.2")
+    )
+    gaps = np.diff(np.concatenate((run.leader[:, :1], run.position), axis=1), axis=1) * -1
+    assert np.allclose(gaps, 4.0 + 1.2 * 20, atol=1e-9) and np.allclose(run.spacing_error, 0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("h", "stable"), [(1.2, True), (0.8, False)])
+def test_acc_on_a_lag_of_half_a_second_is_string_stable_exactly_when_h_is_at_least_twice_tau(h: float, stable: bool) -> None:
+    """Rajamani's condition h >= 2 tau, on the reference engine: N = 20 behind a braking leader, the L2 norm of
+    each vehicle's spacing error falls along the string for h = 1.2 and grows for h = 0.8 (tau = 0.5)."""
+    params, dt, steps = PlatoonParams.create(20, spacing=5.0), 0.05, 4000
+    run = simulate_sampled(
+        params,
+        parse_leader("brake"),
+        parse_disturbance("none", params, dt, steps),
+        dt,
+        steps,
+        law=parse_law(f"acc:h={h},lambda=0.5"),
+        dynamics=parse_dynamics("lag:tau=0.5"),
+    )
+    norms = np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
+    ratios = norms[1:] / norms[:-1]
+    assert run.diverged_at is None and norms[0] > 0.1
+    assert (ratios < 1).all() if stable else (ratios > 1).all(), ratios
+
+
+def test_a_run_of_another_law_records_it_and_is_reproduced_from_its_bag(tmp_path: Path) -> None:
+    import argparse
+
+    from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+    from platoon_core.run.bagread import read_config, read_run
+    from platoon_core.run.record import reference_run
+
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    flags = ["--N", "4", "--law", "acc:h=1.5", "--dynamics", "lag:tau=0.3", "--leader", "brake", "--duration", "10"]
+    config = config_from_args(parser.parse_args([*flags, "--out", str(tmp_path), "--name", "acc"]))
+    trajectory, _, status, _ = reference_run(config, tmp_path / "acc")
+    recorded = read_config(tmp_path / "acc")
+    assert status == "completed" and str(recorded.law.spec) == "acc:h=1.5,lambda=0.5" and recorded.dynamics == Lag(tau=0.3)
+    run = read_run(tmp_path / "acc")
+    assert trajectory.acceleration is not None
+    # the states as read are (N + 1, K + 1), the leader first
+    assert np.array_equal(run.states["acceleration"][1:].T, trajectory.acceleration), "the lag's acceleration state, recorded"
+    assert np.array_equal(run.states["spacing_error"][1:, 1:].T, trajectory.spacing_error), "the law's own spacing error"
+    again, _, _, _ = reference_run(recorded, tmp_path / "again")
+    assert np.array_equal(again.position, trajectory.position)

@@ -1,0 +1,260 @@
+"""The supervisor's protocol, and whole platoons of the core's state machines, with no DDS in between.
+
+A :class:`~tests.protocol_platoon.ProtocolPlatoon` runs the scheduler and every vehicle's stepper in one process,
+with a FIFO queue per (writer, reader) and a random choice of which delivers next. For every scenario of the
+conformance matrix and for any delivery order, it must equal the reference simulator to the last bit and never
+leave more unread samples on a topic than the stream contract's history bound.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
+from platoon_core.graph.streams import MARGIN
+from platoon_core.protocol.input_scheduler import Channel, InputScheduler, StallClock, stall_diagnosis
+from platoon_core.run.config import RunConfig
+from platoon_core.run.record import reference_run
+from platoon_core.run.simulate import DIVERGENCE_LIMIT, simulate_sampled
+from tests.fuzzing import budget
+from tests.protocol_platoon import ProtocolPlatoon, Reader, config_of
+from tests.scenarios import HETEROGENEOUS, SCENARIOS, SOURCE_FLAGS, TIMING, heterogeneous, scenario_flags
+
+#: Every reader of a five-vehicle platoon: the recorder, and each vehicle's inputs.
+READERS: list[Reader] = [
+    (0, "state"),
+    *[(i, role) for i in range(1, 6) for role in ("predecessor", "disturbance")],
+    *[(i, "follower") for i in range(1, 5)],
+]
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The recorded run "bag:" cases are driven by (as in the conformance matrix)."""
+    directory = tmp_path_factory.mktemp("source") / "src"
+    reference_run(config_of(*SOURCE_FLAGS), directory)
+    return directory
+
+
+_configs: dict[str, RunConfig] = {}
+
+
+def scenario(case: str, source: Path, *flags: str) -> RunConfig:
+    """The matrix's run of ``case`` (built once: a gramian worst case takes a while)."""
+    key = f"{case} {' '.join(flags)}"
+    if key not in _configs:
+        _configs[key] = config_of(*HETEROGENEOUS, *TIMING, *scenario_flags(case, source), "--seed", "11", *flags)
+    return _configs[key]
+
+
+def assert_equals_reference(platoon: ProtocolPlatoon) -> None:
+    c = platoon.config
+    reference = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics)
+    position, velocity = platoon.states()
+    assert platoon.rejections == []
+    assert platoon.scheduler.completed
+    assert np.array_equal(position, reference.position)
+    assert np.array_equal(velocity, reference.velocity)
+
+
+def assert_within_the_contract(platoon: ProtocolPlatoon) -> None:
+    """The exact bounds the contract derives its depths from (without their margin) hold."""
+    contract = platoon.config.contract
+    assert platoon.most_waiting["state"] <= contract.state_depth - MARGIN
+    assert platoon.most_waiting["disturbance"] <= contract.disturbance_depth - MARGIN
+
+
+@pytest.mark.parametrize("case", SCENARIOS)
+@budget(4)
+@given(seed=st.integers(0, 2**32 - 1), starved=st.sets(st.sampled_from(READERS), max_size=3))
+def test_every_scenario_equals_the_reference_in_any_delivery_order(source: Path, case: str, seed: int, starved: set[Reader]) -> None:
+    platoon = ProtocolPlatoon(scenario(case, source), seed, frozenset(starved))
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+
+
+#: Laws and vehicle models beyond the paper's, each over the whole matrix: a predecessor-only topology, a lag.
+MODELS = [("acc:h=1.2,lambda=0.5", "lag:tau=0.5"), ("acc:h=0.8,lambda=1", "double-integrator"), ("bidirectional", "lag:tau=0.3")]
+
+
+@pytest.mark.parametrize(("law", "dynamics"), MODELS)
+@pytest.mark.parametrize("case", [case for case in SCENARIOS if "gramian" not in case])  # the paper's model's worst case
+def test_every_law_and_model_equals_the_reference_on_every_scenario(source: Path, case: str, law: str, dynamics: str) -> None:
+    config = scenario(case, source, "--law", law, "--dynamics", dynamics)
+    platoon = ProtocolPlatoon(config, seed=13, starved=frozenset({(5, "disturbance")}))  # the last vehicle, the furthest behind
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+
+
+@pytest.mark.parametrize("window", ["1", "3", "200"])
+@pytest.mark.parametrize("case", ["brake+sine-all", "sine+worst"])
+def test_any_window_keeps_the_backlog_within_the_history(source: Path, case: str, window: str) -> None:
+    """A window longer than the run (200 > 150 steps), or a horizon longer than the window, loses nothing."""
+    config = scenario(case, source)
+    config = dataclasses.replace(config, window=int(window))
+    platoon = ProtocolPlatoon(config, seed=7, starved=frozenset({(0, "state"), (5, "disturbance")}))
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+
+
+def test_the_demo_size_equals_the_reference() -> None:
+    config = config_of(*heterogeneous(30), *TIMING, "--disturbance", "noise:vehicle=0,norm=3", "--seed", "2")
+    platoon = ProtocolPlatoon(config, seed=3, starved=frozenset({(0, "state"), (17, "follower")}))
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+
+
+def test_disturbances_go_out_in_the_blocks_the_reference_writer_cuts(source: Path) -> None:
+    config = scenario("brake+sine-all", source)
+    platoon = ProtocolPlatoon(config, seed=5)
+    platoon.run()
+    codec = DisturbanceCodec(config.run_id)
+    segments = [codec.decode(m.data) for m in platoon.sent if m.channel is Channel.DISTURBANCE]
+    assert sorted({first for _, first, _, _ in segments}) == list(range(config.num_steps)), "a sine changes every step"
+    assert [first for first, _ in config.disturbance_blocks()] == [0, 64, 128]
+    # each block's segments are sent before the leader's state of the block's first step, and none earlier
+    order = [(m.channel, m.stamp_ns) for m in platoon.sent if m.channel in (Channel.LEADER, Channel.DISTURBANCE)]
+    for first, end in config.disturbance_blocks():
+        stamp = round(first * config.dt * 1e9)
+        leader_at = order.index((Channel.LEADER, stamp))
+        last_stamp = round((end - 1) * config.dt * 1e9)
+        assert order.index((Channel.DISTURBANCE, last_stamp)) < leader_at
+        assert all(s < stamp for channel, s in order[:leader_at] if channel is Channel.LEADER)
+
+
+# ---------------------------------------------------------------------------------------------------- receive
+
+
+@pytest.fixture
+def scheduler() -> InputScheduler:
+    return InputScheduler(config_of("--N", "3", "--duration", "1", "--dt", "0.1"), wall_ns=lambda: 123)
+
+
+def state(scheduler: InputScheduler, index: int, step: int, position: float = 0.0, velocity: float = 0.0, run: str = "") -> bytes:
+    return StateCodec(run or scheduler.config.run_id).encode(0, index, step, (position, velocity, 0.0, 0.0, 0.0, 0.0))
+
+
+def test_the_next_state_of_a_vehicle_is_logged_at_its_step(scheduler: InputScheduler) -> None:
+    receipt = scheduler.receive(2, state(scheduler, 2, 0))
+    assert (receipt.rejection, receipt.stamp_ns) == (None, 0)
+    scheduler.accept(receipt)
+    assert scheduler.receive(2, state(scheduler, 2, 1)).stamp_ns == 100_000_000
+
+
+@pytest.mark.parametrize(
+    ("sender", "step", "position", "run", "reason"),
+    [
+        (1, 0, 0.0, "another-run", "not a state of run"),
+        (3, 0, 0.0, "", "claiming vehicle 3 step 0"),
+        (2, 0, math.nan, "", "claiming vehicle 2 step 0 (position nan"),
+        (2, 1, 0.0, "", "step 1 of vehicle 2 after step -1 (duplicate or out of sequence)"),
+        (2, 11, 0.0, "", "step 11 of vehicle 2 after step -1"),
+    ],
+)
+def test_states_a_lockstep_run_must_not_use_are_rejected(
+    scheduler: InputScheduler, sender: int, step: int, position: float, run: str, reason: str
+) -> None:
+    receipt = scheduler.receive(2, state(scheduler, sender, step, position, run=run))
+    assert receipt.rejection is not None and reason in receipt.rejection
+    assert receipt.stamp_ns is None or step == 0, "only this vehicle's next step is logged at its step's time"
+
+
+def test_a_duplicate_is_rejected_and_logged_when_it_came(scheduler: InputScheduler) -> None:
+    scheduler.accept(scheduler.receive(1, state(scheduler, 1, 0)))
+    receipt = scheduler.receive(1, state(scheduler, 1, 0))
+    assert receipt.rejection is not None and "duplicate" in receipt.rejection
+    assert receipt.stamp_ns is None
+
+
+def test_a_state_far_from_the_leader_ends_the_run_as_diverged(scheduler: InputScheduler) -> None:
+    assert scheduler.accept(scheduler.receive(1, state(scheduler, 1, 0, position=2 * DIVERGENCE_LIMIT))) == []
+    assert scheduler.diverged is not None and "vehicle 1 at step 0" in scheduler.diverged
+
+
+def test_nothing_goes_out_before_start_and_the_window_limits_the_leader(scheduler: InputScheduler) -> None:
+    before_start = [m.channel for i in (1, 2, 3) for m in scheduler.accept(scheduler.receive(i, state(scheduler, i, 0)))]
+    assert before_start == [Channel.POSES], "step 0 complete: its poses, and no input yet"
+    assert scheduler.all_reported_start and not scheduler.inputs_started
+    sent = scheduler.start()
+    leader_steps = [StateCodec(scheduler.config.run_id).decode(m.data)[1] for m in sent if m.channel is Channel.LEADER]
+    assert leader_steps == list(range(0, scheduler.config.window + 1)), "step 0 complete: the leader may reach 0 + window"
+    # no disturbance: one block of zero force over the whole run (10 steps < the horizon), one segment a vehicle
+    assert [(m.channel, m.vehicle) for m in sent[:3]] == [(Channel.DISTURBANCE, i) for i in (1, 2, 3)]
+    assert Channel.DISTURBANCE not in [m.channel for m in sent[3:]]
+    assert sum(m.channel is Channel.CLOCK for m in sent) == len(leader_steps)
+
+
+def test_realtime_catches_up_the_steps_a_late_tick_missed_and_sends_a_disturbance_only_when_it_changes() -> None:
+    config = config_of("--N", "2", "--duration", "1", "--dt", "0.1", "--mode", "realtime", "--disturbance", "step:vehicle=1,start=0.3")
+    scheduler = InputScheduler(config, wall_ns=lambda: 5)
+    scheduler.start()
+    first = scheduler.realtime_due(100.0)
+    assert [m.channel for m in first] == [Channel.DISTURBANCE, Channel.DISTURBANCE, Channel.CLOCK, Channel.LEADER]
+    late = scheduler.realtime_due(100.45)  # steps 1..4: the disturbance changes at step 3 only
+    assert [m.channel for m in late].count(Channel.LEADER) == 4
+    codec = DisturbanceCodec(config.run_id)
+    changed = [codec.decode(m.data) for m in late if m.channel is Channel.DISTURBANCE]
+    assert changed == [(1, 3, 3, 1.0), (2, 3, 3, 0.0)], "one change, at step 3: the new forces of every vehicle"
+    assert all(m.stamp_ns == 5 for m in late), "realtime messages carry the wall clock"
+    rest = scheduler.realtime_due(1000.0)  # steps 5..10, and no more: the leader stops at the last step
+    assert [m.channel for m in rest] == [Channel.CLOCK, Channel.LEADER] * 6
+
+
+# ---------------------------------------------------------------------------------------------------- stalls
+
+
+def test_a_stalled_vehicle_is_named_with_what_it_waits_for() -> None:
+    message = stall_diagnosis(np.array([7, 4, 5]), 10.0, (99.0, {"waiting_for": "/platoon/vehicle_2/disturbance step 4"}), 90.0, 100.0)
+    assert message == "vehicle 2 is stalled: no step after 4 for 10 s; it is waiting for /platoon/vehicle_2/disturbance step 4"
+
+
+@pytest.mark.parametrize(
+    ("report", "tail"),
+    [
+        (None, ""),  # it never reported
+        ((89.0, {"waiting_for": "x"}), ", nor a report for 11 s"),  # its last report is from before the platoon stopped
+        ((96.0, {"step": "4"}), ", nor a report for 4 s"),  # recent, but from a vehicle that no longer says it waits
+    ],
+)
+def test_a_silent_vehicle_is_named_as_not_alive(report: tuple[float, dict[str, str]] | None, tail: str) -> None:
+    assert stall_diagnosis(np.array([7, 4, 5]), 10.0, report, 90.0, 100.0) == f"vehicle 2 is not alive: no step after 4 for 10 s{tail}"
+
+
+def test_start_up_lasts_until_the_inputs_go_out_not_until_the_first_states() -> None:
+    clock = StallClock(startup=100.0, liveness=10.0, last_advance=0.0)
+    assert clock.expired(False, 0, now=50.0) is None  # every step 0 is in at 50 s; the supervisor is still matching
+    assert clock.expired(False, 0, now=140.0) is None, "the liveness limit must not end a run that is still starting"
+    assert clock.expired(False, 0, now=150.5) == 100.0  # start-up's limit since the step 0s
+    clock = StallClock(startup=100.0, liveness=10.0, last_advance=0.0)
+    assert clock.expired(False, -1, now=100.5) == 100.0  # no vehicle's first state at all
+
+
+def test_the_liveness_clock_starts_with_the_inputs_and_each_step_restarts_it() -> None:
+    clock = StallClock(startup=100.0, liveness=10.0, last_advance=0.0)
+    clock.expired(False, 0, now=60.0)
+    assert clock.expired(True, 0, now=90.0) is None  # the inputs went out at 90 s: 30 s after the step 0s is no stall
+    assert clock.expired(True, 0, now=99.0) is None
+    assert clock.expired(True, 1, now=100.5) is None
+    assert clock.expired(True, 1, now=110.0) is None
+    assert clock.expired(True, 1, now=110.6) == 10.0
+    assert clock.last_advance == 100.5
+
+
+def test_the_scheduler_builds_the_disturbance_s_table_before_the_run() -> None:
+    """The gramian worst case is built when the supervisor starts, not at the first block mid-run (where it would
+    stop the callbacks, and the watchdog's clock, for as long as it takes); reading its config alone builds nothing."""
+    recorded = RunConfig.from_message_fields(config_of("--N", "4", "--disturbance", "gramian-worst", "--duration", "2").to_message_fields())
+    assert "table" not in vars(recorded.disturbance)
+    InputScheduler(recorded)
+    assert vars(recorded.disturbance)["table"].shape == (recorded.num_steps, 4)

@@ -1,0 +1,100 @@
+"""A run's configuration: one validation for the command line, a recorded config and the node parameters."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.common.errors import ParameterError
+from platoon_core.common.run_rules import Mode, Status
+from platoon_core.model.params import PlatoonParams
+from platoon_core.protocol.vehicle_stepper import VEHICLE_PARAMETERS, VehicleSettings
+from platoon_core.run.config import RunConfig
+from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
+from tests.fuzzing import budget
+
+PARAMS = PlatoonParams.create(3, hp=0.5)
+
+
+def valid_fields(**changes: Any) -> dict[str, Any]:
+    return {**RunConfig.create(PARAMS, duration=2.0, dt=0.1, name="r").to_message_fields(), **changes}
+
+
+def outcome(build: Any) -> str:
+    """'ok', or the name of the field a ParameterError names."""
+    try:
+        build()
+    except ParameterError as error:
+        return error.name
+    return "ok"
+
+
+@pytest.mark.parametrize("leader", sorted(LEADER_KINDS))
+@pytest.mark.parametrize("disturbance", sorted(DISTURBANCE_KINDS))
+def test_a_recorded_config_rebuilds_the_same_run(leader: str, disturbance: str) -> None:
+    config = RunConfig.create(PARAMS, leader=leader, disturbance=disturbance, mode="realtime", dt=0.1, duration=2.0, seed=5, window=3)
+    again = RunConfig.from_message_fields(config.to_message_fields(), name=config.name)
+    assert again.to_message_fields() == config.to_message_fields()
+    assert again.mode is Mode.REALTIME and type(again.disturbance) is type(config.disturbance)
+
+
+#: Values of the run's scalar fields, good and bad, as a recorded config or a node parameter could hold them.
+FIELD_VALUES = {
+    "dt": st.sampled_from([0.1, 0.0, -1.0, 10.0, 10.5, float("nan"), float("inf"), 1e-300]),
+    "mode": st.sampled_from(["lockstep", "realtime", "fast", ""]),
+    "seed": st.sampled_from([0, 7, -1, 2**64 - 1, 2**64]),
+    "window": st.sampled_from([1, 8, 0, -3, 10_000, 10_001]),
+    "loss": st.sampled_from([0.0, 0.5, 1.0, -0.1, float("nan")]),
+    "delay_ms": st.sampled_from([0.0, 20.0, -1.0, float("inf")]),
+}
+
+
+@given(field=st.sampled_from(sorted(FIELD_VALUES)), data=st.data())
+@budget(200)
+def test_a_recorded_config_and_a_vehicle_s_parameters_are_checked_alike(field: str, data: st.DataObject) -> None:
+    """The same value of a field is accepted or refused, naming that field, whichever way it comes in."""
+    value = data.draw(FIELD_VALUES[field])
+    recorded = outcome(lambda: RunConfig.from_message_fields(valid_fields(**{field: value})))
+    parameters = {**VEHICLE_PARAMETERS, "num_vehicles": 3, "run_id": "run", "num_steps": 20, field: value}
+    vehicle = outcome(lambda: VehicleSettings.from_parameters(1, parameters))
+    assert recorded == vehicle and recorded in ("ok", field)
+
+
+@given(
+    dt=st.sampled_from(["0.1", "0", "-1", "11", "nan"]),
+    mode=st.sampled_from(["lockstep", "realtime", "fast"]),
+    seed=st.sampled_from(["0", "-1", str(2**64)]),
+    window=st.sampled_from([1, 0, 10_001]),
+)
+@budget(100)
+def test_the_command_line_is_checked_as_a_recorded_config_is(dt: str, mode: str, seed: str, window: int) -> None:
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    args = parser.parse_args(["--N", "3", "--hp", "0.5", "--duration", "2", "--dt", dt, "--mode", mode, "--seed", seed, "--name", "r"])
+    command_line = outcome(lambda: config_from_args(args, window=window))
+    fields = valid_fields(dt=float(dt), mode=mode, seed=int(seed), window=window)
+    assert command_line == outcome(lambda: RunConfig.from_message_fields(fields))
+
+
+def test_a_bad_run_id_or_a_step_count_is_refused_by_name() -> None:
+    for field, value in (("run_id", "has space"), ("run_id", ""), ("num_steps", 0), ("num_steps", 1.5), ("duration", 0.0)):
+        assert outcome(lambda: RunConfig.from_message_fields(valid_fields(**{field: value}))) == field  # noqa: B023
+
+
+def test_a_flag_is_named_as_the_command_line_spells_it() -> None:
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    with pytest.raises(ParameterError) as error:
+        config_from_args(parser.parse_args(["--N", "3"]), delay_ms=-1.0)
+    assert error.value.name == "delay-ms"
+
+
+def test_every_status_has_its_own_exit_code() -> None:
+    codes = {status: status.exit_code for status in Status}
+    assert len(set(codes.values())) == len(codes) and codes[Status.COMPLETED] == 0 and codes[Status.INTERRUPTED] == 130
+    assert codes[Status.REFUSED] == 2  # as argparse's refusal: nothing ran

@@ -1,0 +1,176 @@
+"""The paper study: the preset's runs, each part's verdicts, and the report rendered from its JSON alone."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.run.config import RunConfig
+from platoon_core.run.simulate import simulate_continuous, simulate_sampled
+from platoon_core.study import paper, paper_report
+from platoon_core.study.analysis import run_metrics
+from platoon_core.study.sweeps import paper_points
+
+ROOT = Path(__file__).resolve().parents[3]
+COMMITTED = ROOT / "docs" / "figures" / "scaling.json"
+
+
+def config(*flags: str) -> RunConfig:
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    return config_from_args(parser.parse_args(list(flags)))
+
+
+def test_the_preset_records_the_paper_s_worst_case_grid_on_the_continuous_model() -> None:
+    points = paper_points("reference")
+    assert {p.integrator for p in points} == {paper.Model.CONTINUOUS}
+    worst = [p for p in points if "worst:tf=" in " ".join(p.flags)]
+    uniform = [p for p in worst if "seeded=0" in " ".join(p.flags)]
+    assert len(uniform) == len(paper.WORST_DURATIONS) * (len(paper.WORST_LENGTHS) + len(paper.SPAV_LENGTHS))
+    for point in worst:
+        c = config(*point.flags)
+        tf = c.disturbance.tf  # type: ignore[attr-defined]
+        assert min(paper.WORST_DURATIONS) <= tf <= max(paper.WORST_DURATIONS) and c.params.hd == 0
+        assert c.num_steps == round(1.2 * paper.WORST_SAMPLES_PER_TF)  # the same samples whatever T_f
+    seeds = {config(*p.flags).seed for p in worst if "seeded=1" in " ".join(p.flags)}
+    assert seeds == set(paper.SEEDS)
+    responses = [config(*p.flags) for p in points if "step:speed=1" in p.flags]
+    assert sorted((c.params.hp, c.params.hd) for c in responses) == sorted(paper.CONFIGURATIONS.values())
+    assert {c.params.N for c in responses} == {paper.RESPONSE_LENGTH}
+    assert len({p.name for p in points}) == len(points)
+
+
+def test_the_leader_step_judges_every_claim_and_the_checks_beside_them() -> None:
+    step = paper.leader_step(map, (10, 20, 30, 40))
+    outcomes = {v["claim"]: v["outcome"] for v in step["verdicts"]}
+    assert len(outcomes) == 12
+    assert outcomes["SPSV convergence time: quadratic (2N²)"] == "agrees"
+    assert outcomes["SPAV control effort: equal to 1"] == "differs"  # 1 + hp, the first vehicle at the step
+    checks = {c["claim"]: c for c in step["checks"]}
+    assert checks["SPAV overshoot lower than SPSV's"]["outcome"] == "agrees"
+    assert "SPAV / APAV convergence time" in checks["APAV converges about 4 times faster than SPAV"]["evidence"]
+    assert {r["N"] for r in step["rows"]} == {10, 20, 30, 40} and all(math.isfinite(r["convergence_time"]) for r in step["rows"])
+
+
+def test_the_sampled_data_gap_is_of_first_order_in_dt() -> None:
+    gap = paper.sampled_gap(map, 6, (0.1, 0.05, 0.025))
+    for name in ("SPSV", "SPAV", "APAV"):
+        order = gap["orders"][f"{name} total_error"]
+        assert 0.9 <= order["exponent"] <= 1.1, (name, order)
+    totals = [r for r in gap["rows"] if r["metric"] == "total_error"]
+    assert all(r["gaps"][0] > r["gaps"][1] > r["gaps"][2] > 0 for r in totals)  # halving dt shrinks it
+
+
+def worst_rows(durations: tuple[float, ...], lengths: tuple[int, ...], seeded: bool = False, seed: int = 0) -> list[dict[str, object]]:
+    rows = []
+    for hp in (0.0, 0.5):
+        for tf in durations:
+            for N in lengths:
+                flags = ["--N", str(N), "--hp", str(hp), "--leader", "constant:speed=0", "--disturbance", paper.worst_spec(tf, seeded)]
+                c = config(*flags, "--dt", f"{tf / 100:g}", "--duration", f"{1.2 * tf:g}", "--seed", str(seed))
+                trajectory = simulate_continuous(c.params, c.leader, c.disturbance, c.dt, c.num_steps)
+                rows.append(run_metrics(c, trajectory, "completed"))
+    return rows
+
+
+def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case() -> None:
+    rows = worst_rows((20.0, 40.0), (4, 6, 8, 12))
+    rows += worst_rows((20.0,), (6,), seeded=True, seed=1) + worst_rows((20.0,), (6,), seeded=True, seed=2)
+    worst = paper.worst_case(rows, map)
+    claims = {v["claim"]: v for v in worst["verdicts"]}
+    assert set(claims) == {
+        f"{name} {subject}: {law}"
+        for name, law in (("SPSV", "quadratic"), ("SPAV", "linear"))
+        for subject in (paper.CLOSEST, paper.ENVELOPE)
+    }
+    for point in worst["closest"]:  # one per (configuration, T_f); an end of the range of N does not resolve it
+        assert point["resolved"] == (4 < point["N"] < 12)
+    for name in ("SPSV", "SPAV"):
+        envelope = worst["envelope"][name]
+        curves = [e for e in worst["curves"] if e["configuration"] == name]
+        assert [e["N"] for e in envelope] == [4, 6, 8, 12] and len(curves) == 8
+        assert all(e["h_max"] == max(c["h_max"] for c in curves if c["N"] == e["N"]) for e in envelope)
+        exact = [e for e in worst["exact"] if e["configuration"] == name]
+        assert [e["N"] for e in exact] == [4, 6, 8, 12]  # no input of unit energy does better than the exact worst case
+        assert all(e["gain"] >= max(c["h_max"] for c in curves if c["N"] == e["N"]) for e in exact)
+    checks = {c["claim"]: c for c in worst["checks"]}
+    assert checks["the paper's input stays below the bound H(0) + ‖d‖²/(2σ_min)"]["outcome"] == "agrees"
+    assert checks["SPAV: the energy bound holds for every unit-energy input"]["outcome"] == "differs"
+    assert "from N = 68" in checks["SPAV: the energy bound holds for every unit-energy input"]["evidence"]
+    assert checks["SPSV: the energy bound holds for every unit-energy input"]["outcome"] == "agrees"
+    (spsv_seeds, _) = worst["seeds"]
+    assert spsv_seeds["seeds"] == 2 and spsv_seeds["uniform"] is not None and spsv_seeds["min"] <= spsv_seeds["max"]
+
+
+def test_sigma_min_is_judged_and_its_linear_regime_starts_later_than_the_paper_says() -> None:
+    sigma = paper.sigma_study(map)
+    assert [v["outcome"] for v in sigma["verdicts"]] == ["agrees", "agrees", "agrees"]
+    (onset,) = sigma["checks"]
+    assert onset["outcome"] == "differs"
+    small = next(o for o in sigma["onset"] if o["hp"] == 0.001)
+    assert small["slope_there"] < -1.5 and 3 <= small["linear_from_times_hp"] <= 6  # from about 4/hp, not 1/(4hp)
+    assert max(sigma["curves"][0]["N"]) == 10_000
+
+
+def test_the_stability_map_finds_the_paper_s_region_stable_and_a_wider_one() -> None:
+    stability = paper.stability(map, grid=11)
+    assert len(stability["n_stab"]) == 121
+    region, conjecture, lemma = stability["checks"]
+    assert region["outcome"] == "agrees" and lemma["outcome"] == "agrees"
+    assert conjecture["outcome"] == "differs" and "hd ≤ 2hp" in conjecture["evidence"]
+    assert "(hp, hd) = (0.5, 0.95)" in conjecture["evidence"]  # stable at N = 100, exactly
+
+
+def test_a_network_run_is_checked_against_the_sampled_reference_of_its_own_configuration() -> None:
+    c = config("--N", "4", "--hp", "0.5", "--duration", "2", "--dt", "0.1", "--disturbance", "pulse:vehicle=2")
+    sampled = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps)
+    assert paper.network_check([(c, sampled)])["checks"][0]["outcome"] == "agrees"
+    continuous = simulate_continuous(c.params, c.leader, c.disturbance, c.dt, c.num_steps)
+    (check,) = paper.network_check([(c, sampled), (c, continuous)])["checks"]
+    assert check["outcome"] == "differs"
+
+
+def test_the_committed_report_and_the_readme_section_are_rendered_from_the_committed_json() -> None:
+    results = json.loads(COMMITTED.read_text())
+    pictures = [name for name in paper_report.FIGURES if (COMMITTED.parent / name).exists()]
+    assert len(pictures) == len(paper_report.FIGURES)
+    assert (COMMITTED.parent / "paper-report.md").read_text() == paper_report.markdown(results, pictures)
+    readme = (ROOT / "README.md").read_text()
+    assert paper_report.readme_section(results) in readme, "regenerate it: python scripts/sweep.py --preset paper --publish"
+
+
+def test_every_claim_of_the_committed_study_has_a_verdict_with_evidence() -> None:
+    table = paper_report.verdicts(json.loads(COMMITTED.read_text()))
+    assert len(table) > 25
+    for claim, verdict, evidence, _ in table[1:]:
+        assert verdict.strip("*") in ("agrees", "differs", "insufficient") and evidence, claim
+
+
+def test_the_readme_section_is_replaced_between_its_markers_only() -> None:
+    text = f"before\n{paper_report.BEGIN}\nold\n{paper_report.END}\nafter\n"
+    assert paper_report.replace_section(text, "NEW") == "before\nNEW\nafter\n"
+    with pytest.raises(ValueError, match="no generated paper-study section"):
+        paper_report.replace_section("no markers here", "NEW")
+
+
+@pytest.mark.parametrize(
+    ("value", "text"), [(0.618, "0.618"), (88952.8, "88953"), (1136275.0, "1.14·10⁶"), (7.13e12, "7.13·10¹²"), (None, "—")]
+)
+def test_numbers_are_printed_with_four_digits_and_powers_of_ten(value: float | None, text: str) -> None:
+    assert paper_report.number(value) == text
+
+
+def test_the_figures_are_drawn_from_a_study(tmp_path: Path) -> None:
+    results = json.loads(COMMITTED.read_text())
+    c = config("--N", "6", "--hp", "0.5", "--leader", "step:speed=1", "--duration", "5")
+    response = simulate_continuous(c.params, c.leader, c.disturbance, c.dt, c.num_steps)
+    drawn = paper_report.draw(results, {"SPAV": response}, tmp_path)
+    assert sorted(drawn) == sorted(paper_report.FIGURES)
+    assert all((tmp_path / name).stat().st_size > 10_000 for name in drawn)
+    assert np.isfinite(response.position).all()
