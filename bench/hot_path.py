@@ -55,14 +55,16 @@ def vehicle_us(c: RunConfig) -> float:
     predecessor, follower = neighbour_states(c, INDEX - 1), neighbour_states(c, INDEX + 1)
     codec, K = DisturbanceCodec(c.run_id), c.num_steps
     segments = {first: codec.encode(0, INDEX, first, min(first + 63, K - 1), 0.0) for first in range(0, K, 64)}
+    # as the vehicle node feeds its subscriptions (vehicle 2 reads 1 and 3, in that order)
+    on_predecessor, on_follower = stepper.feeds
     stepper.start()
     published = 0
     start = time.perf_counter()
     for k in range(K):
         if k in segments:
             stepper.on_disturbance(segments[k])
-        stepper.on_predecessor(predecessor[k])
-        published += len(stepper.on_follower(follower[k]))
+        on_predecessor(predecessor[k])
+        published += len(on_follower(follower[k]))
     elapsed = time.perf_counter() - start
     assert published == K and stepper.finished, "every step computed"
     return elapsed / K * 1e6

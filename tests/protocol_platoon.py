@@ -8,6 +8,7 @@ the history each topic needs: the most samples a writer had published that its r
 from __future__ import annotations
 
 import argparse
+import functools
 import random
 from collections import defaultdict, deque
 from collections.abc import Callable
@@ -17,13 +18,12 @@ import numpy as np
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.graph.cdr import StateCodec
-from platoon_core.model.laws import Neighbour
 from platoon_core.protocol.input_scheduler import Channel, InputScheduler, Send
 from platoon_core.protocol.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
 from platoon_core.run.config import RunConfig
 
-#: A reader: the scheduler (0) or vehicle i's predecessor, follower or disturbance input.
-Reader = tuple[int, str]
+#: A reader: the recorder, (0, "state"); vehicle i reading vehicle j's state, (i, j); or its disturbance, (i, "disturbance").
+Reader = tuple[int, int | str]
 
 
 def config_of(*flags: str, **extra: object) -> RunConfig:
@@ -57,6 +57,11 @@ class ProtocolPlatoon:
         ]
         N, K = self.config.params.N, self.config.num_steps
         self.codec = StateCodec(self.config.run_id)
+        # whom each state goes to, as the topology wires the vehicles' subscriptions (the leader's is index 0)
+        self.readers: list[list[Reader]] = [[(0, "state")] if j else [] for j in range(N + 1)]
+        for vehicle in self.vehicles:
+            for neighbour in vehicle.neighbours:
+                self.readers[neighbour].append((vehicle.settings.index, neighbour))
         self.recorded = np.full((K + 1, N + 1, 2), np.nan)  # what the recorder took: (step, vehicle) -> x, v
 
     # ------------------------------------------------------------------ the graph
@@ -69,24 +74,20 @@ class ProtocolPlatoon:
             self.most_waiting[kind] = max(self.most_waiting[kind], len(queue))
 
     def publish_state(self, index: int, data: bytes) -> None:
-        """Vehicle ``index``'s state goes to the recorder and to the neighbours whose law reads it."""
-        law, N = self.config.law, self.config.params.N
-        readers: list[Reader] = [(0, "state")]
-        if index < N and Neighbour.PREDECESSOR in law.reads:
-            readers.append((index + 1, "predecessor"))
-        if index > 1 and law.reads_follower(index - 1, N):
-            readers.append((index - 1, "follower"))
-        assert len(readers) == 1 + law.readers(index, N), "as many readers as the vehicle node waits for"
+        """Vehicle ``index``'s state goes to the recorder and to the vehicles that read it."""
+        readers = self.readers[index]
+        assert len(readers) == 1 + self.vehicles[index - 1].settings.readers, "as many readers as the vehicle node waits for"
         self._write(f"s{index}", readers, data)
 
     def send(self, messages: list[Send]) -> None:
-        """The scheduler's messages: the leader's state to vehicle 1, each disturbance to its vehicle."""
+        """The scheduler's messages: the leader's state to the vehicles that read it, each disturbance to its vehicle."""
         self.sent += messages
         for message in messages:
             if message.channel is Channel.LEADER:
                 step = self.codec.decode(message.data)[1]
                 assert step <= self.scheduler.complete + self.config.window, "the leader leads the slowest vehicle by at most window"
-                self._write("s0", [(1, "predecessor")], message.data)
+                assert len(self.readers[0]) == self.config.topology.readers(self.config.params.N)[0], "the supervisor waits for as many"
+                self._write("s0", self.readers[0], message.data)
             elif message.channel is Channel.DISTURBANCE:
                 self._write(f"d{message.vehicle}", [(message.vehicle, "disturbance")], message.data)
 
@@ -103,11 +104,9 @@ class ProtocolPlatoon:
             self.send(self.scheduler.accept(receipt))
             return
         vehicle = self.vehicles[index - 1]
-        feed: Callable[[bytes], list[tuple[int, bytes]]] = {
-            "predecessor": vehicle.on_predecessor,
-            "follower": vehicle.on_follower,
-            "disturbance": vehicle.on_disturbance,
-        }[role]
+        feed: Callable[[bytes], list[tuple[int, bytes]]] = vehicle.on_disturbance
+        if role != "disturbance":
+            feed = functools.partial(vehicle.on_neighbour, vehicle.neighbours.index(int(role)))
         for _, state in feed(data):
             self.publish_state(index, state)
 

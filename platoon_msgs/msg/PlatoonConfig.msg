@@ -24,11 +24,14 @@ float64[] r
 float64[] a
 float64[] m
 float64[] spacing
-# The control law and the vehicle model, in the same syntax as the command line
-# (e.g. "bidirectional", "acc:h=1.2,lambda=0.5"; "double-integrator", "lag:tau=0.5").
-# A bag recorded without them ran the paper's law on the double integrator.
+# The control law, the vehicle model and the information topology (whom each
+# vehicle reads), in the same syntax as the command line (e.g. "bidirectional",
+# "acc:h=1.2,lambda=0.5"; "double-integrator", "lag:tau=0.5"; "bd", "pf"). A bag
+# recorded without them ran the paper's law on the double integrator; one without
+# the topology ran its law's own (bd for the paper's law, pf for acc).
 string law
 string dynamics
+string topology
 
 # "lockstep" or "realtime".
 string mode

@@ -41,6 +41,7 @@ class SupervisorEndpoints:
         self.config_pub = self.publisher(PlatoonConfig, self.config_topic)
         self.subscribe(PlatoonConfig, self.config_topic, on_config)
         self.leader_pub = self.publisher(VehicleState, topics.state_topic(0, namespace))
+        self.leader_readers = config.topology.readers(N)[0]  # the vehicles that read the leader (the topology's)
         self.disturbance_pubs = [self.publisher(Disturbance, topics.disturbance_topic(i, namespace)) for i in range(1, N + 1)]
         self.state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
         self.state_subscriptions = [
@@ -69,10 +70,11 @@ class SupervisorEndpoints:
     def unmatched(self) -> list[str]:
         """The endpoints that discovery has not matched with a vehicle yet.
 
-        Leader and disturbances go out only to matched readers, as live data (see VehicleNode.unmatched).
+        Leader and disturbances go out only to matched readers, as live data (see VehicleNode.unmatched): the
+        leader's state once every vehicle that reads it is matched.
         """
-        missing = [
-            f"a reader of {pub.topic_name}" for pub in [self.leader_pub, *self.disturbance_pubs] if pub.get_subscription_count() == 0
-        ]
+        leader_readers = self.leader_readers - self.leader_pub.get_subscription_count()
+        missing = [f"{leader_readers} reader(s) of {self.leader_pub.topic_name}"] if leader_readers > 0 else []
+        missing += [f"a reader of {pub.topic_name}" for pub in self.disturbance_pubs if pub.get_subscription_count() == 0]
         missing += [f"a writer of {sub.topic_name}" for sub in self.state_subscriptions if sub.get_publisher_count() == 0]
         return missing

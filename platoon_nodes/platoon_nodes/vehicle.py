@@ -22,7 +22,7 @@ from builtin_interfaces.msg import Time
 from rclpy.duration import Duration
 from rclpy.node import Node
 
-from platoon_core.protocol.vehicle_stepper import VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
+from platoon_core.protocol.vehicle_stepper import DISTURBANCE, STATE, VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
 from platoon_nodes.control_loop import ControlLoop
@@ -54,13 +54,14 @@ class VehicleNode:
         qos = topics.stream_qos(contract.state_depth)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
         # each input and the subscription whose matched writers say if anyone sends it
-        inputs = [(Input.PREDECESSOR, VehicleState, topics.state_topic(index - 1, namespace), self.stepper.on_predecessor, qos)]
-        if settings.reads_follower:  # the law's topology: a follower only where it reads one
-            inputs.append((Input.FOLLOWER, VehicleState, topics.state_topic(index + 1, namespace), self.stepper.on_follower, qos))
+        # the topology's: a subscription to the state of each vehicle its law reads, the leader's included
+        inputs: list[tuple[Input, Any, str, Callable[[bytes], list[Outgoing]], Any]] = [
+            (Input(STATE, j), VehicleState, topics.state_topic(j, namespace), self.stepper.feeds[slot], qos)
+            for slot, j in enumerate(settings.neighbours)
+        ]
         disturbance_qos = topics.stream_qos(contract.disturbance_depth)
-        inputs.append(
-            (Input.DISTURBANCE, Disturbance, topics.disturbance_topic(index, namespace), self.stepper.on_disturbance, disturbance_qos)
-        )
+        disturbance = (Input(DISTURBANCE, index), Disturbance, topics.disturbance_topic(index, namespace), self.stepper.on_disturbance)
+        inputs.append((*disturbance, disturbance_qos))
         # The stepper is fed on the executor thread and, in realtime mode, stepped on the control loop's. The
         # lock covers a call and the publication of what it returns, so that states go out in the stepper's order
         # (reentrant: the final state's publication makes the final report).
@@ -101,12 +102,12 @@ class VehicleNode:
     def unmatched(self) -> list[str]:
         """The endpoints of this vehicle that discovery has not matched yet.
 
-        Its state has readers in the recorder and in each neighbour whose law reads it; each input has a writer. Until all are
+        Its state has readers in the recorder and in each vehicle that reads it (the topology's); each input has a writer. Until all are
         matched the vehicle publishes nothing, so that its step 0 and its neighbours' reach matched readers
         as live data rather than as the history a late-joining reader is sent (which Fast DDS occasionally
         fails to deliver: a run that waited for ever at its first step).
         """
-        readers = 1 + self.settings.law.readers(self.index, self.settings.num_vehicles)  # the recorder, and its law's readers
+        readers = 1 + self.settings.readers  # the recorder, and the vehicles that read it
         missing = []
         if self.publisher.get_subscription_count() < readers:
             missing.append(f"{readers - self.publisher.get_subscription_count()} reader(s) of {self.publisher.topic_name}")

@@ -16,6 +16,7 @@ from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DYNAMICS
 from platoon_core.model.laws import DEFAULT_LAW, LAWS
 from platoon_core.model.params import PlatoonParams
+from platoon_core.model.topologies import TOPOLOGIES
 from platoon_core.run.config import RunConfig
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
 
@@ -46,6 +47,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"control law: {', '.join(LAWS)} (kind:key=value,...; default {DEFAULT_LAW}, whose gains are --hp --hd --r --a)",
     )
     model.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help=f"vehicle model: {', '.join(DYNAMICS)} (default {DEFAULT_DYNAMICS})")
+    model.add_argument(
+        "--topology",
+        default=None,
+        help=f"whom each vehicle reads: {', '.join(TOPOLOGIES)}, where the law runs on several (default: the law's own)",
+    )
     scenario = parser.add_argument_group("scenario")
     scenario.add_argument(
         "--leader",
@@ -106,6 +112,7 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             name=args.name,
             law=getattr(args, "law", DEFAULT_LAW),
             dynamics=getattr(args, "dynamics", DEFAULT_DYNAMICS),
+            topology=getattr(args, "topology", None),
             **{"window": DEFAULT_WINDOW, **fields},
         )
         config.check_runnable(getattr(args, "out", None))

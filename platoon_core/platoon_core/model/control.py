@@ -8,9 +8,10 @@ last bit; a test checks it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Generic, NamedTuple, TypeVar
+from typing import Generic, NamedTuple, Protocol, TypeVar
 
 import numpy as np
 
@@ -93,27 +94,35 @@ def _law(
     )
 
 
-def local_control_force(
-    gains: LocalGains,
-    position: float,
-    velocity: float,
-    predecessor_position: float,
-    predecessor_velocity: float,
-    follower_position: float | None = None,
-    follower_velocity: float | None = None,
-) -> tuple[float, float]:
-    """Control force F_i and spacing error Delta_i of one vehicle.
+class Motion(Protocol):
+    """What the law reads of a neighbour's published state."""
 
-    The follower's state is ``None`` for the last vehicle.
+    @property
+    def position(self) -> float: ...
+
+    @property
+    def velocity(self) -> float: ...
+
+
+def local_control_force(
+    gains: LocalGains, position: float, velocity: float, _acceleration: float, neighbours: Sequence[Motion]
+) -> tuple[float, float]:
+    """Control force F_i and spacing error Delta_i of one vehicle from its neighbours' states: (predecessor,
+    follower), or (predecessor,) for the last vehicle.
+
+    With its gains bound (``functools.partial``) it is the law's vehicle form, called once per step by a vehicle
+    node: one Python frame, no closure around it (bench/hot_path.py).
     """
-    spacing_error = predecessor_position - position - gains.spacing
-    if follower_position is None or follower_velocity is None:
+    if len(neighbours) == 2:
+        predecessor, follower = neighbours
+        follower_relative_velocity = velocity - follower.velocity
+        follower_spacing_error = position - follower.position - gains.spacing_follower
+    else:
+        (predecessor,) = neighbours
         follower_relative_velocity = 0.0
         follower_spacing_error = 0.0
-    else:
-        follower_relative_velocity = velocity - follower_velocity
-        follower_spacing_error = position - follower_position - gains.spacing_follower
-    force = _law(gains.coefficients, predecessor_velocity - velocity, follower_relative_velocity, spacing_error, follower_spacing_error)
+    spacing_error = predecessor.position - position - gains.spacing
+    force = _law(gains.coefficients, predecessor.velocity - velocity, follower_relative_velocity, spacing_error, follower_spacing_error)
     return float(force), float(spacing_error)
 
 

@@ -43,6 +43,7 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "spacing": [0.0],
     "law": DEFAULT_LAW,
     "dynamics": DEFAULT_DYNAMICS,
+    "topology": "",  # the law's own
     "mode": Mode.LOCKSTEP.value,
     "dt": 0.05,
     "duration": 30.0,

@@ -14,12 +14,12 @@ last force held as an actuator would, so that step k stays the k-th period of th
 from __future__ import annotations
 
 import dataclasses
-import enum
+import functools
 import math
 import random
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -30,7 +30,8 @@ from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
-from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, parse_law
+from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, parse_law
+from platoon_core.model.topologies import BidirectionalTopology, Topology, parse_topology
 from platoon_core.run.config import RunConfig
 
 #: The vehicle node's parameters and their defaults (a params file or ``-p`` sets them; types as here).
@@ -47,6 +48,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "spacing_follower": 0.0,
     "law": DEFAULT_LAW,
     "dynamics": DEFAULT_DYNAMICS,
+    "topology": "",  # the law's own
     "initial_position": 0.0,
     "initial_velocity": 0.0,
     "dt": 0.05,
@@ -63,7 +65,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
 def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     """Every vehicle's node parameters for ``config`` (vehicle 1 first): what the launcher's params file holds."""
     p, fields = config.params, config.to_message_fields()
-    names = ("hp", "hd", "law", "dynamics", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
+    names = ("hp", "hd", "law", "dynamics", "topology", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
     common = {k: fields[k] for k in names}
     positions, velocities = config.initial_state()
     parameters = []
@@ -74,12 +76,14 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     return parameters
 
 
-class Input(enum.Enum):
-    """The inputs a vehicle's step waits for."""
+class Input(NamedTuple):
+    """An input a vehicle's step waits for: the state of ``vehicle`` (0: the leader's), or its disturbance."""
 
-    PREDECESSOR = "predecessor"
-    FOLLOWER = "follower"
-    DISTURBANCE = "disturbance"
+    kind: str  # STATE or DISTURBANCE
+    vehicle: int
+
+
+STATE, DISTURBANCE = "state", "disturbance"
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,7 @@ class VehicleSettings:
     seed: int = 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
+    topology: Topology = field(default_factory=BidirectionalTopology)
 
     @classmethod
     def from_parameters(cls, index: int, values: dict[str, Any]) -> VehicleSettings:
@@ -119,6 +124,10 @@ class VehicleSettings:
         if not 1 <= index <= num_vehicles:
             raise ParameterError("index", f"must be in 1..num_vehicles = {num_vehicles}, got {index}")
         last = index == num_vehicles  # no follower: its terms vanish
+        law = parse_law(str(values["law"]))
+        topology = parse_topology(str(values["topology"])) if values["topology"] else law.default_topology()
+        law.check_topology(topology)
+        topology.check(num_vehicles)
         gains = LocalGains(
             hp=values["hp"],
             hd=values["hd"],
@@ -144,8 +153,9 @@ class VehicleSettings:
             delay=float(values["delay_ms"]) / 1000.0,
             loss=loss,
             seed=int(values["seed"]),
-            law=parse_law(str(values["law"])),
+            law=law,
             dynamics=parse_dynamics(str(values["dynamics"])),
+            topology=topology,
         )
 
     @property
@@ -153,22 +163,18 @@ class VehicleSettings:
         return self.index == self.num_vehicles
 
     @property
-    def reads_follower(self) -> bool:
-        """Whether this vehicle's law reads its follower's state (it has one, and the law reads it)."""
-        return self.law.reads_follower(self.index, self.num_vehicles)
+    def neighbours(self) -> tuple[int, ...]:
+        """The vehicles whose states this vehicle's law reads, in its order (0: the leader)."""
+        return self.topology.neighbours(self.index, self.num_vehicles)
+
+    @property
+    def readers(self) -> int:
+        """The vehicles that read this vehicle's state."""
+        return self.topology.readers(self.num_vehicles)[self.index]
 
     @property
     def contract(self) -> StreamContract:
         return StreamContract(self.num_vehicles, self.window, realtime_dt=self.dt if self.realtime else None)
-
-
-class Neighbour(NamedTuple):
-    """Position and velocity a neighbour published for one step (a tuple: two are made every step)."""
-
-    step: int
-    position: float
-    velocity: float
-    received: float = 0.0  # realtime: monotonic time [s] it arrives over the emulated link
 
 
 @dataclass
@@ -199,6 +205,8 @@ class PeriodAccounting:
         }
 
 
+_new_tuple = tuple.__new__
+
 #: A state to publish: its step and its serialized VehicleState.
 Outgoing = tuple[int, bytes]
 
@@ -227,16 +235,23 @@ class VehicleStepper:
         self.codec = StateCodec(s.run_id)
         self.disturbance_codec = DisturbanceCodec(s.run_id)
         self.random = random.Random(s.seed * 1_000_003 + s.index)
-        self.predecessor: dict[int, Neighbour] = {}
-        self.follower: dict[int, Neighbour] = {}
+        self.neighbours = s.neighbours
+        # lockstep: by step, the states of each neighbour (in the topology's order) that have come for it; one
+        # row a step, so that a step's readiness is one lookup (bench/hot_path.py)
+        self.rows: dict[int, list[NeighbourState | None]] = {}
+        # realtime: each neighbour's states by step, the latest of which a period uses
+        self.inputs: tuple[dict[int, NeighbourState], ...] = tuple({} for _ in self.neighbours)
+        #: what each of the vehicle's state subscriptions is fed to, in the order of ``neighbours``
+        self.feeds = tuple(functools.partial(self._store, slot) for slot in range(len(self.neighbours)))
         self.disturbances: deque[tuple[int, int, float]] = deque()  # (first, last, force), in order
         self.disturbance_next = 0  # lockstep: the segments received cover every step before this one
         self.latest_force = 0.0  # realtime: the disturbance last received
         self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
         # read every step: plain attributes, not the settings' properties
-        self._no_follower, self._num_steps, self._lead = not s.reads_follower, s.num_steps, self.contract.state_lead
-        self._control, self._move = s.law.vehicle_form(s.gains), s.dynamics.vehicle_form(s.gains.m, s.dt)  # bound once
+        self._num_steps, self._lead, self._width = s.num_steps, self.contract.state_lead, len(self.neighbours)
+        self._control = s.law.vehicle_form(s.gains, self.neighbours)  # bound once
+        self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
 
     @property
     def finished(self) -> bool:
@@ -253,11 +268,9 @@ class VehicleStepper:
             out += self.advance()  # inputs that came while discovery was still matching
         return out
 
-    def on_predecessor(self, data: bytes) -> list[Outgoing]:
-        return self._store(self.predecessor, data, self.settings.index - 1)
-
-    def on_follower(self, data: bytes) -> list[Outgoing]:
-        return self._store(self.follower, data, self.settings.index + 1)
+    def on_neighbour(self, slot: int, data: bytes) -> list[Outgoing]:
+        """A message on the state topic of ``self.neighbours[slot]`` (what ``self.feeds[slot]`` does)."""
+        return self._store(slot, data)
 
     def on_disturbance(self, data: bytes) -> list[Outgoing]:
         s = self.settings
@@ -280,18 +293,21 @@ class VehicleStepper:
         self.disturbances.append((first, last, force))
         return self.advance()
 
-    def _decode(self, data: bytes, expected_index: int) -> Neighbour | None:
+    def _decode(self, data: bytes, expected_index: int) -> NeighbourState | None:
         """Reject what a run must never use: foreign runs, wrong senders, non-finite states."""
         if not self.codec.belongs(data):
             self.reject(f"a {len(data)}-byte state that is not of run {self.settings.run_id!r}")
             return None
-        index, step, position, velocity = self.codec.decode(data)
-        if index != expected_index or not (math.isfinite(position) and math.isfinite(velocity)):
-            self.reject(f"a state claiming vehicle {index} step {step} (position {position}, velocity {velocity})")
+        index, step, position, velocity, acceleration = self.codec.decode_motion(data)
+        if index != expected_index or not (math.isfinite(position) and math.isfinite(velocity) and math.isfinite(acceleration)):
+            motion = f"position {position}, velocity {velocity}, acceleration {acceleration}"
+            self.reject(f"a state claiming vehicle {index} step {step} ({motion})")
             return None
-        return Neighbour(step, position, velocity)
+        # tuple.__new__ skips the named tuple's Python-level __new__: 0.06 us a state, two a step (bench/hot_path.py)
+        return _new_tuple(NeighbourState, (step, position, velocity, acceleration, 0.0))
 
-    def _store(self, buffer: dict[int, Neighbour], data: bytes, expected_index: int) -> list[Outgoing]:
+    def _store(self, slot: int, data: bytes) -> list[Outgoing]:
+        expected_index = self.neighbours[slot]
         state = self._decode(data, expected_index)
         if state is None:
             return []
@@ -301,25 +317,28 @@ class VehicleStepper:
             # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
             if state.step > 0 and s.loss and self.random.random() < s.loss:
                 return []
-            buffer[state.step] = state._replace(received=self.monotonic() + s.delay)  # when it "arrives" over the emulated link
+            # when it "arrives" over the emulated link
+            self.inputs[slot][state.step] = state._replace(received=self.monotonic() + s.delay)
             return []
         step = state.step
-        if step < self.step or step in buffer or step > self.step + self._lead:
+        row = self.rows.get(step)
+        if step < self.step or step > self.step + self._lead or (row is not None and row[slot] is not None):
             self.reject(f"step {step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
             return []
-        buffer[step] = state
-        return self.advance()
+        if row is None:
+            row = self.rows[step] = [None] * self._width
+        row[slot] = state
+        return self.advance() if step == self.step else []  # a later step waits for this one
 
     # ------------------------------------------------------------------ stepping
 
     def missing(self) -> list[Input]:
         """Lockstep: the inputs of the next step that have not arrived."""
         k = self.step
-        missing = [Input.PREDECESSOR] if k not in self.predecessor else []
-        if not self._no_follower and k not in self.follower:
-            missing.append(Input.FOLLOWER)
+        row = self.rows.get(k) or [None] * self._width
+        missing = [Input(STATE, index) for index, state in zip(self.neighbours, row, strict=True) if state is None]
         if self._disturbance_at(k) is None:
-            missing.append(Input.DISTURBANCE)
+            missing.append(Input(DISTURBANCE, self.settings.index))
         return missing
 
     def _disturbance_at(self, step: int) -> float | None:
@@ -332,31 +351,21 @@ class VehicleStepper:
     def advance(self) -> list[Outgoing]:
         """Lockstep: compute every step whose inputs are all here."""
         out: list[Outgoing] = []
-        predecessors, followers, last = self.predecessor, self.follower, self._no_follower
+        rows = self.rows
         while self.started and self.step < self._num_steps:
             k = self.step
-            predecessor = predecessors.get(k)
-            follower = None if last else followers.get(k)
-            if predecessor is None or (follower is None and not last):
+            states = rows.get(k)
+            if states is None or None in states:
                 break
             disturbance = self._disturbance_at(k)
             if disturbance is None:
                 break
-            del predecessors[k]
-            if follower is not None:
-                del followers[k]
-            out.append(self._integrate(predecessor, follower, disturbance))
+            del rows[k]
+            out.append(self._integrate(states, disturbance))  # type: ignore[arg-type]  # no None in it
         return out
 
-    def _integrate(self, predecessor: Neighbour, follower: Neighbour | None, disturbance: float) -> Outgoing:
-        force, spacing_error = self._control(
-            self.position,
-            self.velocity,
-            predecessor.position,
-            predecessor.velocity,
-            None if follower is None else follower.position,
-            None if follower is None else follower.velocity,
-        )
+    def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
+        force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)
         return self._hold(force, disturbance, spacing_error)
 
     def _hold(self, force: float, disturbance: float, spacing_error: float) -> Outgoing:
@@ -377,7 +386,7 @@ class VehicleStepper:
 
     # ------------------------------------------------------------------ realtime
 
-    def _latest_arrived(self, buffer: dict[int, Neighbour], now: float) -> Neighbour | None:
+    def _latest_arrived(self, buffer: dict[int, NeighbourState], now: float) -> NeighbourState | None:
         """The newest state that has arrived over the (delayed) link; older ones are dropped."""
         arrived = [step for step, state in buffer.items() if state.received <= now]
         for step in arrived[:-1]:
@@ -405,15 +414,15 @@ class VehicleStepper:
             for _ in range(min(periods - 1, s.num_steps - self.step - 1)):
                 out.append(self._hold(*self.held))
         self.last_callback = now
-        predecessor = self._latest_arrived(self.predecessor, now)
-        follower = None if self._no_follower else self._latest_arrived(self.follower, now)
-        if predecessor is None or (follower is None and not self._no_follower):
+        latest = [self._latest_arrived(buffer, now) for buffer in self.inputs]
+        states = [state for state in latest if state is not None]
+        if len(states) < len(latest):
             acc.held += self.step > 0
             return out  # nothing (yet) from a neighbour: hold, do not guess
         # age of live data: a neighbour's initial state waits for the run to start, and is not counted
-        ages = [now - state.received + s.delay for state in (predecessor, follower) if state is not None and state.step > 0]
+        ages = [now - state.received + s.delay for state in states if state.step > 0]
         acc.max_age = max(acc.max_age, *ages, 0.0)
         acc.age_sum += sum(ages)
         acc.age_count += len(ages)
-        out.append(self._integrate(predecessor, follower, self.latest_force))
+        out.append(self._integrate(states, self.latest_force))
         return out

@@ -24,6 +24,7 @@ from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, parse_law
 from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.topologies import BidirectionalTopology, Topology, parse_topology
 from platoon_core.run.simulate import initial_state
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 
@@ -47,6 +48,7 @@ class RunConfig:
     loss: float = 0.0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
+    topology: Topology = field(default_factory=BidirectionalTopology)
 
     @classmethod
     def create(
@@ -66,11 +68,12 @@ class RunConfig:
         loss: float = 0.0,
         law: str = DEFAULT_LAW,
         dynamics: str = DEFAULT_DYNAMICS,
+        topology: str | None = None,
     ) -> RunConfig:
         """Check every field; raise :class:`ParameterError` naming the first bad one.
 
         ``num_steps`` is derived from ``duration`` and ``dt`` unless given (a recorded run says it); ``name``
-        defaults to a time stamp and the parameters, ``run_id`` to a fresh one.
+        defaults to a time stamp and the parameters, ``run_id`` to a fresh one; ``topology`` to the law's default.
         """
         run_rules.run_vehicles(params.N)
         checked_mode = run_rules.mode(mode)
@@ -92,6 +95,9 @@ class RunConfig:
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
         chosen_law, model = parse_law(law), parse_dynamics(dynamics)
+        wiring = chosen_law.default_topology() if topology is None else parse_topology(topology)
+        chosen_law.check_topology(wiring)
+        wiring.check(params.N)
         if profile.spec.kind == "gramian-worst" and not (isinstance(chosen_law, Bidirectional) and isinstance(model, DoubleIntegrator)):
             raise ParameterError(
                 "disturbance",
@@ -113,6 +119,7 @@ class RunConfig:
             loss=float(loss),
             law=chosen_law,
             dynamics=model,
+            topology=wiring,
         )
 
     @property
@@ -151,6 +158,7 @@ class RunConfig:
             "num_steps": self.num_steps,
             "law": str(self.law.spec),
             "dynamics": str(self.dynamics.spec),
+            "topology": str(self.topology.spec),
             "leader": str(self.leader.spec),
             "disturbance": str(self.disturbance.spec),
             "seed": self.seed,
@@ -189,6 +197,7 @@ class RunConfig:
             loss=fields["loss"],
             law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
             dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,
+            topology=fields.get("topology") or None,  # a bag recorded before the field: the law's own
         )
 
     @property

@@ -148,6 +148,7 @@ def reference_run(
             interrupt=interrupt,
             law=config.law,
             dynamics=config.dynamics,
+            topology=config.topology,
         )
     else:
         trajectory = simulate_continuous(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)

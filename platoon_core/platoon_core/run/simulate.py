@@ -19,6 +19,7 @@ from platoon_core.model.control import control_forces, spacing_errors
 from platoon_core.model.dynamics import DoubleIntegrator, Dynamics
 from platoon_core.model.laws import Bidirectional, Law, StringState
 from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.topologies import Topology
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
 
@@ -54,15 +55,18 @@ def simulate_sampled(
     interrupt: Callable[[], None] | None = None,
     law: Law | None = None,
     dynamics: Dynamics | None = None,
+    topology: Topology | None = None,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
-    ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop). ``law`` and
-    ``dynamics``: the plug-ins the run uses, by default the paper's law on the paper's double integrator.
+    ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop). ``law``,
+    ``dynamics`` and ``topology``: the plug-ins the run uses, by default the paper's law on the paper's double
+    integrator over the law's default topology.
     """
     N = params.N
     law = law or Bidirectional()
     dynamics = dynamics or DoubleIntegrator()
+    topology = topology or law.default_topology()
     position, velocity = initial_state(params, leader, law)
     state = dynamics.at_rest(position, velocity)
     lagged = "acceleration" in dynamics.states  # its acceleration is a state: recorded as such
@@ -82,7 +86,7 @@ def simulate_sampled(
         if interrupt is not None:
             interrupt()
         x0, v0, a0 = leader_states[k]
-        force, spacing_error = law.string_control(params, StringState((x0, v0, a0), *state))
+        force, spacing_error = law.string_control(params, topology, StringState((x0, v0, a0), *state))
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)
         position, velocity = state.position, state.velocity

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from platoon_core.model.control import LocalGains, control_forces, hold_step, local_control_force
+from platoon_core.model.laws import NeighbourState
 from platoon_core.model.params import PlatoonParams
 
 
@@ -29,9 +30,8 @@ def test_local_and_vectorised_law_agree_bitwise(seed: int) -> None:
     full_x, full_v = np.concatenate(([x0], x)), np.concatenate(([v0], v))
     for i in range(1, N + 1):
         last = i == N
-        force, error = local_control_force(
-            LocalGains.of_vehicle(p, i), x[i - 1], v[i - 1], full_x[i - 1], full_v[i - 1], None if last else x[i], None if last else v[i]
-        )
+        neighbours = [NeighbourState(0, full_x[i - 1], full_v[i - 1], 0.0), *([] if last else [NeighbourState(0, x[i], v[i], 0.0)])]
+        force, error = local_control_force(LocalGains.of_vehicle(p, i), x[i - 1], v[i - 1], 0.0, neighbours)
         assert force == forces[i - 1]
         assert error == errors[i - 1]
 

@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains, control_forces
 from platoon_core.model.dynamics import Lag, parse_dynamics
-from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Neighbour, StringState, parse_law
+from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, NeighbourState, StringState, parse_law
 from platoon_core.model.params import PlatoonParams
+from platoon_core.model.topologies import BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from tests.fuzzing import budget
@@ -21,16 +22,17 @@ from tests.fuzzing import budget
 FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 
 
-def test_the_registry_holds_the_paper_s_law_and_acc_each_with_what_it_reads() -> None:
+def test_the_registry_holds_the_paper_s_law_and_acc_each_with_the_topologies_it_runs_on() -> None:
     assert set(LAWS) == {"bidirectional", "acc"}
-    assert Bidirectional.reads == {Neighbour.PREDECESSOR, Neighbour.FOLLOWER} and Acc.reads == {Neighbour.PREDECESSOR}
+    assert Bidirectional.topologies == ("bd",) and Acc.topologies == ("pf",)
+    assert Bidirectional().default_topology() == BidirectionalTopology() and Acc().default_topology() == PredecessorFollowing()
 
 
-@pytest.mark.parametrize(("law", "readers"), [(Bidirectional(), [1, 1, 2, 2, 1]), (Acc(), [1, 1, 1, 1, 0])])
-def test_the_topology_follows_from_what_the_law_reads(law: Law, readers: list[int]) -> None:
-    """Who reads vehicle i's state (0: the leader's): its follower as predecessor, and its predecessor where the law reads followers."""
-    assert [law.readers(i, 4) for i in range(5)] == readers
-    assert [law.reads_follower(i, 4) for i in range(1, 5)] == [isinstance(law, Bidirectional)] * 3 + [False]
+@pytest.mark.parametrize(("law", "topology"), [(Bidirectional(), "pf"), (Acc(), "bd")])
+def test_a_law_refuses_a_topology_it_does_not_run_on_naming_both_flags(law: Law, topology: str) -> None:
+    with pytest.raises(ParameterError) as refused:
+        law.check_topology(parse_topology(topology))
+    assert refused.value.name == "topology" and f"--law {law.kind} runs on --topology" in refused.value.reason
 
 
 @pytest.mark.parametrize(
@@ -60,30 +62,32 @@ def test_a_bad_law_is_refused_naming_the_flag(text: str, said: str) -> None:
 
 @budget(200)
 @given(
-    st.integers(1, 12).flatmap(lambda n: st.tuples(st.lists(FINITE, min_size=n, max_size=n), st.lists(FINITE, min_size=n, max_size=n))),
-    FINITE,
-    FINITE,
-    st.floats(0.1, 5),
-    st.floats(0.05, 5),
+    st.integers(1, 12).flatmap(lambda n: st.tuples(*(st.lists(FINITE, min_size=n, max_size=n) for _ in range(3)))),
+    st.tuples(FINITE, FINITE, FINITE),
+    st.sampled_from(["bidirectional", "acc:h=0.3,lambda=2", "acc:h=2.5,lambda=0.1"]),
 )
-def test_acc_s_vehicle_form_is_its_string_form_bit_for_bit(
-    states: tuple[list[float], list[float]], x0: float, v0: float, h: float, lam: float
+def test_every_law_s_vehicle_form_is_its_string_form_bit_for_bit(
+    states: tuple[list[float], list[float], list[float]], leader: tuple[float, float, float], text: str
 ) -> None:
-    positions, velocities = np.array(states[0]), np.array(states[1])
-    N = len(positions)
-    params = PlatoonParams.create(N, m=np.linspace(0.8, 1.6, N), spacing=np.linspace(1, 3, N))
-    law = Acc(h=h, lambda_=lam)
-    u, e = law.string_control(params, StringState((x0, v0, 0.0), positions, velocities, np.zeros(N)))
-    for i in range(N):
-        predecessor = (x0, v0) if i == 0 else (float(positions[i - 1]), float(velocities[i - 1]))
-        one = law.vehicle_form(LocalGains.of_vehicle(params, i + 1))(float(positions[i]), float(velocities[i]), *predecessor, None, None)
-        assert one == (u[i], e[i])
+    """What each vehicle node computes from its neighbours' states is what the reference engine computes for it."""
+    position, velocity, acceleration = (np.array(s) for s in states)
+    N = len(position)
+    params = PlatoonParams.create(N, hp=0.4, hd=0.1, r=np.linspace(2, 1, N), m=np.linspace(0.8, 1.6, N), spacing=np.linspace(1, 3, N))
+    law = parse_law(text)
+    topology = law.default_topology()
+    u, e = law.string_control(params, topology, StringState(leader, position, velocity, acceleration))
+    motion = np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration]), axis=1)
+    for i in range(1, N + 1):
+        neighbours = topology.neighbours(i, N)
+        states_read = [NeighbourState(0, *map(float, motion[j])) for j in neighbours]
+        one = law.vehicle_form(LocalGains.of_vehicle(params, i), neighbours)(*map(float, motion[i]), states_read)
+        assert one == (u[i - 1], e[i - 1])
 
 
 def test_the_paper_s_law_through_the_registry_is_control_forces() -> None:
     params = PlatoonParams.create(4, hp=0.5, hd=0.1)
     x, v = np.array([-1.0, -2.5, -3.0, -4.2]), np.array([1.0, 0.9, 1.2, 1.1])
-    through = Bidirectional().string_control(params, StringState((0.3, 1.0, 0.0), x, v, np.zeros(4)))
+    through = Bidirectional().string_control(params, BidirectionalTopology(), StringState((0.3, 1.0, 0.0), x, v, np.zeros(4)))
     direct = control_forces(params, 0.3, 1.0, x, v)
     assert all(np.array_equal(a, b) for a, b in zip(through, direct, strict=True))
 

@@ -30,8 +30,8 @@ from tests.scenarios import HETEROGENEOUS, SCENARIOS, SOURCE_FLAGS, TIMING, hete
 #: Every reader of a five-vehicle platoon: the recorder, and each vehicle's inputs.
 READERS: list[Reader] = [
     (0, "state"),
-    *[(i, role) for i in range(1, 6) for role in ("predecessor", "disturbance")],
-    *[(i, "follower") for i in range(1, 5)],
+    *[(i, j) for i in range(1, 6) for j in (i - 1, "disturbance")],
+    *[(i, i + 1) for i in range(1, 5)],
 ]
 
 
@@ -56,7 +56,7 @@ def scenario(case: str, source: Path, *flags: str) -> RunConfig:
 
 def assert_equals_reference(platoon: ProtocolPlatoon) -> None:
     c = platoon.config
-    reference = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics)
+    reference = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics, topology=c.topology)
     position, velocity = platoon.states()
     assert platoon.rejections == []
     assert platoon.scheduler.completed
@@ -109,7 +109,7 @@ def test_any_window_keeps_the_backlog_within_the_history(source: Path, case: str
 
 def test_the_demo_size_equals_the_reference() -> None:
     config = config_of(*heterogeneous(30), *TIMING, "--disturbance", "noise:vehicle=0,norm=3", "--seed", "2")
-    platoon = ProtocolPlatoon(config, seed=3, starved=frozenset({(0, "state"), (17, "follower")}))
+    platoon = ProtocolPlatoon(config, seed=3, starved=frozenset({(0, "state"), (17, 18)}))
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -12,7 +13,8 @@ from hypothesis import strategies as st
 from platoon_core.common.errors import ParameterError
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.model.control import hold_step, local_control_force
-from platoon_core.protocol.vehicle_stepper import VEHICLE_PARAMETERS, Input, VehicleSettings, VehicleStepper
+from platoon_core.model.laws import NeighbourState
+from platoon_core.protocol.vehicle_stepper import DISTURBANCE, STATE, VEHICLE_PARAMETERS, Input, VehicleSettings, VehicleStepper
 from tests.fuzzing import budget
 
 RUN = "run-1"
@@ -57,13 +59,15 @@ def steps(out: list[tuple[int, bytes]]) -> list[int]:
 def test_a_step_is_computed_once_its_three_inputs_are_here_and_follows_the_law() -> None:
     vehicle, rejected = stepper(2, r=1.5, a=0.5, m=2.0, hp=0.3, hd=0.1, r_follower=1.0, a_follower=1.0, initial_position=-5.0)
     assert steps(vehicle.start()) == [0]
-    assert vehicle.missing() == [Input.PREDECESSOR, Input.FOLLOWER, Input.DISTURBANCE]
-    assert vehicle.on_predecessor(state(1, 0, position=1.0, velocity=2.0)) == []
-    assert vehicle.on_follower(state(3, 0, position=-9.0, velocity=0.5)) == []
-    assert vehicle.missing() == [Input.DISTURBANCE]
+    assert vehicle.missing() == [Input(STATE, 1), Input(STATE, 3), Input(DISTURBANCE, 2)]
+    assert vehicle.on_neighbour(0, state(1, 0, position=1.0, velocity=2.0)) == []
+    assert vehicle.on_neighbour(1, state(3, 0, position=-9.0, velocity=0.5)) == []
+    assert vehicle.missing() == [Input(DISTURBANCE, 2)]
     out = vehicle.on_disturbance(disturbance(2, 0, 9, force=0.25))
     assert steps(out) == [1] and rejected == []
-    force, spacing_error = local_control_force(vehicle.settings.gains, -5.0, 0.0, 1.0, 2.0, -9.0, 0.5)
+    force, spacing_error = local_control_force(
+        vehicle.settings.gains, -5.0, 0.0, 0.0, [NeighbourState(0, 1.0, 2.0, 0.0), NeighbourState(0, -9.0, 0.5, 0.0)]
+    )
     position, velocity = hold_step(-5.0, 0.0, (force + 0.25) / 2.0, 0.1)
     index, step, x, v = STATES.decode(out[0][1])
     assert (index, step, x, v) == (2, 1, position, velocity)
@@ -72,7 +76,7 @@ def test_a_step_is_computed_once_its_three_inputs_are_here_and_follows_the_law()
 
 def test_the_last_vehicle_needs_no_follower_and_inputs_before_start_wait_for_it() -> None:
     vehicle, _ = stepper(3)
-    assert vehicle.on_predecessor(state(2, 0)) == [] and vehicle.on_disturbance(disturbance(3, 0, 19)) == []
+    assert vehicle.on_neighbour(0, state(2, 0)) == [] and vehicle.on_disturbance(disturbance(3, 0, 19)) == []
     assert steps(vehicle.start()) == [0, 1], "its initial state, then the step its inputs already allow"
 
 
@@ -81,8 +85,8 @@ def test_a_segment_covers_its_steps_and_the_stepper_runs_as_far_as_its_inputs_go
     vehicle.start()
     vehicle.on_disturbance(disturbance(3, 0, 2))
     for k in range(4):
-        vehicle.on_predecessor(state(2, k))
-    assert vehicle.step == 3 and vehicle.missing() == [Input.DISTURBANCE]
+        vehicle.on_neighbour(0, state(2, k))
+    assert vehicle.step == 3 and vehicle.missing() == [Input(DISTURBANCE, 3)]
     assert steps(vehicle.on_disturbance(disturbance(3, 3, 19))) == [4]
 
 
@@ -99,19 +103,19 @@ def test_a_segment_covers_its_steps_and_the_stepper_runs_as_far_as_its_inputs_go
 def test_a_predecessor_state_a_lockstep_run_must_not_use_is_rejected(message: bytes, reason: str) -> None:
     vehicle, rejected = stepper(2)
     vehicle.start()
-    assert vehicle.on_predecessor(message) == []
+    assert vehicle.on_neighbour(0, message) == []
     assert len(rejected) == 1 and reason in rejected[0]
-    assert vehicle.predecessor == {}
+    assert vehicle.inputs[0] == {}
 
 
 def test_a_duplicate_and_a_stale_state_are_rejected() -> None:
     vehicle, rejected = stepper(3)
     vehicle.start()
     vehicle.on_disturbance(disturbance(3, 0, 19))
-    vehicle.on_predecessor(state(2, 1))
-    vehicle.on_predecessor(state(2, 1))  # duplicate, buffered
-    vehicle.on_predecessor(state(2, 0))  # steps 0 and 1
-    vehicle.on_predecessor(state(2, 0))  # stale
+    vehicle.on_neighbour(0, state(2, 1))
+    vehicle.on_neighbour(0, state(2, 1))  # duplicate, buffered
+    vehicle.on_neighbour(0, state(2, 0))  # steps 0 and 1
+    vehicle.on_neighbour(0, state(2, 0))  # stale
     assert vehicle.step == 2
     assert [reason.split(" (")[1] for reason in rejected] == ["duplicate, stale or too far ahead)"] * 2
 
@@ -142,17 +146,18 @@ def test_the_final_state_is_the_last_and_nothing_comes_after_it() -> None:
     vehicle, _ = stepper(3, num_steps=3)
     vehicle.start()
     vehicle.on_disturbance(disturbance(3, 0, 2))
-    out = [step for k in range(5) for step in steps(vehicle.on_predecessor(state(2, k)))]
+    out = [step for k in range(5) for step in steps(vehicle.on_neighbour(0, state(2, k)))]
     assert out == [1, 2, 3] and vehicle.finished
 
 
-@pytest.mark.parametrize("role", ["on_predecessor", "on_follower", "on_disturbance"])
+@pytest.mark.parametrize("role", ["predecessor", "follower", "disturbance"])
 @budget(300)
 @given(data=st.binary(max_size=200))
 def test_no_bytes_on_any_input_raise_or_move_the_vehicle(role: str, data: bytes) -> None:
     vehicle, _ = stepper(2)
     vehicle.start()
-    assert getattr(vehicle, role)(data) == []
+    feed = {"predecessor": functools.partial(vehicle.on_neighbour, 0), "follower": functools.partial(vehicle.on_neighbour, 1)}
+    assert feed.get(role, vehicle.on_disturbance)(data) == []
     assert vehicle.step == 0
 
 
@@ -187,13 +192,13 @@ def test_realtime_holds_until_a_neighbour_state_has_arrived_then_uses_the_latest
     clock = Clock()
     vehicle, _ = realtime(clock)
     assert vehicle.on_period() == [] and vehicle.accounting.held == 0, "step 0 waits: not a held period"
-    vehicle.on_predecessor(state(2, 0, position=1.0))
-    vehicle.on_predecessor(state(2, 1, position=2.0))
+    vehicle.on_neighbour(0, state(2, 0, position=1.0))
+    vehicle.on_neighbour(0, state(2, 1, position=2.0))
     clock.now = 0.1
     out = vehicle.on_period()
     assert steps(out) == [1]
     assert vehicle.held[2] == 2.0, "the spacing error of the newest state (x = 2)"
-    assert list(vehicle.predecessor) == [1], "older states are dropped"
+    assert list(vehicle.inputs[0]) == [1], "older states are dropped"
     # realtime states carry the wall clock: after the 4-byte CDR header, the stamp's sec and nanosec
     assert out[0][1][4:8] == bytes(4) and int.from_bytes(out[0][1][8:12], "little") == 42
 
@@ -201,7 +206,7 @@ def test_realtime_holds_until_a_neighbour_state_has_arrived_then_uses_the_latest
 def test_a_missed_period_is_integrated_with_the_force_held_and_counted() -> None:
     clock = Clock()
     vehicle, _ = realtime(clock)
-    vehicle.on_predecessor(state(2, 0, position=3.0, velocity=1.0))
+    vehicle.on_neighbour(0, state(2, 0, position=3.0, velocity=1.0))
     ((_, first),) = vehicle.on_period()  # step 1, with a force from the neighbour's state
     clock.now = 0.3  # three periods: two of them missed
     out = vehicle.on_period()
@@ -216,13 +221,13 @@ def test_a_missed_period_is_integrated_with_the_force_held_and_counted() -> None
 def test_the_emulated_link_delays_live_states_and_its_loss_spares_step_0() -> None:
     clock = Clock()
     vehicle, _ = realtime(clock, delay_ms=250.0, loss=0.999999, seed=1)
-    vehicle.on_predecessor(state(2, 0))
-    assert list(vehicle.predecessor) == [0], "step 0 is never lost"
+    vehicle.on_neighbour(0, state(2, 0))
+    assert list(vehicle.inputs[0]) == [0], "step 0 is never lost"
     for k in range(1, 50):
-        vehicle.on_predecessor(state(2, k))
-    assert list(vehicle.predecessor) == [0], "at a loss of ~1 every live state is lost"
+        vehicle.on_neighbour(0, state(2, k))
+    assert list(vehicle.inputs[0]) == [0], "at a loss of ~1 every live state is lost"
     vehicle, _ = realtime(clock, delay_ms=250.0)
-    vehicle.on_predecessor(state(2, 0))
+    vehicle.on_neighbour(0, state(2, 0))
     clock.now = 0.2
     assert vehicle.on_period() == [], "not arrived yet: 0.2 s < 0.25 s"
     clock.now = 0.3
@@ -232,10 +237,10 @@ def test_the_emulated_link_delays_live_states_and_its_loss_spares_step_0() -> No
 def test_the_age_of_live_states_is_measured_with_the_link_delay() -> None:
     clock = Clock()
     vehicle, _ = realtime(clock, delay_ms=100.0)
-    vehicle.on_predecessor(state(2, 0))
+    vehicle.on_neighbour(0, state(2, 0))
     clock.now = 0.1
     vehicle.on_period()
-    vehicle.on_predecessor(state(2, 1))  # sent at 0.1, arrives at 0.2
+    vehicle.on_neighbour(0, state(2, 1))  # sent at 0.1, arrives at 0.2
     clock.now = 0.25
     vehicle.on_period()
     assert vehicle.accounting.max_age == pytest.approx(0.15)

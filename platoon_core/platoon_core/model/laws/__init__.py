@@ -6,11 +6,11 @@
 from __future__ import annotations
 
 from platoon_core.model.laws.acc import Acc
-from platoon_core.model.laws.base import Law, Neighbour, StringState
+from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl
 from platoon_core.model.laws.bidirectional import Bidirectional
 from platoon_core.model.spec import parse_spec
 
-__all__ = ["DEFAULT_LAW", "LAWS", "Acc", "Bidirectional", "Law", "Neighbour", "StringState", "parse_law"]
+__all__ = ["DEFAULT_LAW", "LAWS", "Acc", "Bidirectional", "Law", "NeighbourState", "StringState", "VehicleControl", "parse_law"]
 
 #: Every law, by its kind.
 LAWS: dict[str, type[Law]] = {law.kind: law for law in (Bidirectional, Acc)}

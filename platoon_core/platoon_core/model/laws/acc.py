@@ -9,14 +9,16 @@ reports is the time-headway one, e_i = x_{i-1} - x_i - delta_ref_i - h v_i = -de
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
 import numpy as np
 
 from platoon_core.model.control import LocalGains
-from platoon_core.model.laws.base import Law, Neighbour, StringState, VehicleControl, predecessors
+from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl, predecessors
 from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.topologies import Topology
 
 Number = TypeVar("Number", float, FloatArray)
 
@@ -36,7 +38,7 @@ class Acc(Law):
     """``acc:h=,lambda=``: the time headway h [s] > 0 and the gain lambda [1/s] > 0."""
 
     kind = "acc"
-    reads = frozenset({Neighbour.PREDECESSOR})
+    topologies = ("pf",)
 
     h: float = 1.2
     lambda_: float = 0.5
@@ -50,15 +52,16 @@ class Acc(Law):
     def gaps(self, params: PlatoonParams, speed: float) -> FloatArray:
         return np.asarray(params.spacing + self.h * speed, dtype=float)
 
-    def string_control(self, params: PlatoonParams, state: StringState) -> tuple[FloatArray, FloatArray]:
+    def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         x0, v0, _ = state.leader
         x_pred, v_pred = predecessors(x0, state.position), predecessors(v0, state.velocity)
         return acc_kernel(self.h, self.lambda_, params.m, params.spacing, state.position, state.velocity, x_pred, v_pred)
 
-    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
+    def vehicle_form(self, gains: LocalGains, neighbours: tuple[int, ...]) -> VehicleControl:
         h, lam, m, spacing = self.h, self.lambda_, gains.m, gains.spacing
 
-        def control(x: float, v: float, x_pred: float, v_pred: float, _x_f: float | None, _v_f: float | None) -> tuple[float, float]:
-            return acc_kernel(h, lam, m, spacing, x, v, x_pred, v_pred)
+        def control(x: float, v: float, _a: float, states: Sequence[NeighbourState]) -> tuple[float, float]:
+            (predecessor,) = states
+            return acc_kernel(h, lam, m, spacing, x, v, predecessor.position, predecessor.velocity)
 
         return control

@@ -1,7 +1,8 @@
 """What a control law is to the rest of the testbed: what it reads, its options, its equilibrium, its two forms.
 
 A law is a frozen dataclass whose fields are its options (with defaults), registered by its ``kind``; its written
-form is the scenarios' ``kind:key=value,...`` and ``str(law.spec)`` is what a run records. Each law computes the
+form is the scenarios' ``kind:key=value,...`` and ``str(law.spec)`` is what a run records. It names the
+topologies it runs on; whom each vehicle reads, and so the run's wiring, is the topology's. Each law computes the
 input u_i [N] and its spacing error e_i [m] of every vehicle at once (:meth:`Law.string_control`, the reference
 engine's form) from one kernel over floats or arrays, so that a vehicle's own form evaluates the same expression
 in the same order and agrees to the last bit.
@@ -10,8 +11,7 @@ in the same order and agrees to the last bit.
 from __future__ import annotations
 
 import abc
-import enum
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
 
@@ -21,17 +21,22 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.spec import Written
+from platoon_core.model.topologies import Topology, parse_topology
 
 
-class Neighbour(enum.StrEnum):
-    """Whom a vehicle's law reads, relative to it: the topology follows from these."""
+class NeighbourState(NamedTuple):
+    """What a neighbour published for one step, as a vehicle's law reads it (a tuple: several are made every step)."""
 
-    PREDECESSOR = "predecessor"  # vehicle i - 1; the leader for vehicle 1
-    FOLLOWER = "follower"  # vehicle i + 1; none for the last vehicle
+    step: int
+    position: float
+    velocity: float
+    acceleration: float
+    received: float = 0.0  # realtime: monotonic time [s] it arrives over the emulated link
 
 
-#: A vehicle's law with its gains bound (:meth:`Law.vehicle_form`).
-VehicleControl = Callable[[float, float, float, float, float | None, float | None], tuple[float, float]]
+#: A vehicle's law with its gains and neighbours bound (:meth:`Law.vehicle_form`): (x, v, a, the states of its
+#: neighbours in the topology's order) -> (u_i, e_i).
+VehicleControl = Callable[[float, float, float, Sequence[NeighbourState]], tuple[float, float]]
 
 
 class StringState(NamedTuple):
@@ -48,31 +53,30 @@ class Law(Written, abc.ABC):
     """A control law: options as fields, what it reads, its equilibrium gaps, and its input for the whole string."""
 
     kind: ClassVar[str]
-    #: Whom it reads (the information topology it runs on).
-    reads: ClassVar[frozenset[Neighbour]]
+    #: The topologies it runs on (:mod:`platoon_core.model.topologies`), its default first.
+    topologies: ClassVar[tuple[str, ...]]
+
+    def default_topology(self) -> Topology:
+        return parse_topology(self.topologies[0])
+
+    def check_topology(self, topology: Topology) -> None:
+        """Refuse a topology the law does not run on, naming both flags."""
+        if topology.kind not in self.topologies:
+            allowed = ", ".join(self.topologies)
+            raise ParameterError("topology", f"--law {self.kind} runs on --topology {allowed}, not {topology.spec}")
 
     def gaps(self, params: PlatoonParams, speed: float) -> FloatArray:
         """The gaps x_{i-1} - x_i of its equilibrium at the leader's speed ``speed``: where a run starts."""
         return np.asarray(params.spacing, dtype=float)
 
     @abc.abstractmethod
-    def string_control(self, params: PlatoonParams, state: StringState) -> tuple[FloatArray, FloatArray]:
-        """(u, e): every vehicle's input [N] and spacing error [m] at ``state``."""
+    def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
+        """(u, e): every vehicle's input [N] and spacing error [m] at ``state``, each reading its neighbours in ``topology``."""
 
     @abc.abstractmethod
-    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
-        """One vehicle's law, its gains bound: (x, v, x_pred, v_pred, x_follower, v_follower) -> (u_i, e_i), the
-        follower's None where it has none or the law does not read it. Bit for bit the string form's value for that
-        vehicle; a vehicle node calls it every step, so it binds what it can once."""
-
-    def reads_follower(self, index: int, num_vehicles: int) -> bool:
-        """Whether vehicle ``index`` reads a follower's state: it has one, and the law reads it."""
-        return Neighbour.FOLLOWER in self.reads and index < num_vehicles
-
-    def readers(self, index: int, num_vehicles: int) -> int:
-        """How many vehicles read vehicle ``index``'s state (0: the leader's): its follower, and its predecessor."""
-        follower_reads = Neighbour.PREDECESSOR in self.reads and index < num_vehicles
-        return int(follower_reads) + int(index > 1 and self.reads_follower(index - 1, num_vehicles))
+    def vehicle_form(self, gains: LocalGains, neighbours: tuple[int, ...]) -> VehicleControl:
+        """One vehicle's law, its gains and its neighbours (their indices, in the topology's order) bound. Bit for
+        bit the string form's value for that vehicle; a vehicle node calls it every step, so it binds what it can once."""
 
     def _refuse(self, message: str) -> None:
         raise ParameterError("law", f"{self.kind}: {message}")

@@ -10,8 +10,9 @@ import functools
 from dataclasses import dataclass
 
 from platoon_core.model.control import LocalGains, control_forces, local_control_force
-from platoon_core.model.laws.base import Law, Neighbour, StringState, VehicleControl
+from platoon_core.model.laws.base import Law, StringState, VehicleControl
 from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.topologies import Topology
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -19,11 +20,11 @@ class Bidirectional(Law):
     """No options of its own: hp, hd, r and a are the run's parameters (``--hp --hd --r --a``)."""
 
     kind = "bidirectional"
-    reads = frozenset({Neighbour.PREDECESSOR, Neighbour.FOLLOWER})
+    topologies = ("bd",)
 
-    def string_control(self, params: PlatoonParams, state: StringState) -> tuple[FloatArray, FloatArray]:
+    def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         x0, v0, _ = state.leader
         return control_forces(params, x0, v0, state.position, state.velocity)
 
-    def vehicle_form(self, gains: LocalGains) -> VehicleControl:
-        return functools.partial(local_control_force, gains)
+    def vehicle_form(self, gains: LocalGains, neighbours: tuple[int, ...]) -> VehicleControl:
+        return functools.partial(local_control_force, gains)  # (predecessor, follower), or the last vehicle's (predecessor,)

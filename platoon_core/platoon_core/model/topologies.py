@@ -1,0 +1,122 @@
+"""Information topologies: whose state each vehicle reads, written ``--topology kind[:key=value,...]``.
+
+A topology gives every vehicle i its neighbours, the vehicles whose published states its law reads, in the order
+the law reads them (index 0 is the leader, read once even where it is also vehicle 1's predecessor). Everything a
+run wires follows from these: the state topics a vehicle subscribes to, how many readers a state topic has (the
+recorder and the vehicles that read it), the input a lockstep vehicle waits for, the in-process protocol harness,
+and the reference engine's gathers (:meth:`Topology.table`). Each vehicle must reach the leader through the
+vehicles it reads (else nothing drives it); the predecessor-type kinds always do.
+
+The stream contract's bounds hold for every topology that does: a vehicle computes step s + 1 from step s of
+each vehicle it reads, so along its path of reads it leads the leader by at most N steps, and the leader leads
+the slowest vehicle by at most the window (:mod:`platoon_core.graph.streams`).
+"""
+
+from __future__ import annotations
+
+import abc
+import functools
+from dataclasses import dataclass
+from typing import ClassVar, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from platoon_core.common.errors import ParameterError
+from platoon_core.model.spec import Written, parse_spec
+
+
+class NeighbourTable(NamedTuple):
+    """Every vehicle's neighbours as arrays for the reference engine: row i - 1 lists vehicle i's in order.
+
+    ``vehicle`` is padded with 0 (the leader) past a vehicle's last neighbour, where ``present`` is False.
+    """
+
+    vehicle: npt.NDArray[np.intp]  # (N, widest), into [leader, vehicle 1, ..., vehicle N]
+    present: npt.NDArray[np.bool_]  # (N, widest)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Topology(Written, abc.ABC):
+    """Whom each vehicle reads; options as fields, as for laws and vehicle models."""
+
+    kind: ClassVar[str]
+
+    @abc.abstractmethod
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        """The vehicles vehicle ``index`` (1..N) reads, in the order its law reads them; 0 is the leader."""
+
+    def readers(self, num_vehicles: int) -> list[int]:
+        """How many vehicles read each state: entry 0 the leader's, entry i vehicle i's."""
+        return list(_reader_counts(self, num_vehicles))
+
+    def table(self, num_vehicles: int) -> NeighbourTable:
+        """The neighbours of every vehicle, as arrays."""
+        return _table(self, num_vehicles)
+
+    def check(self, num_vehicles: int) -> None:
+        """Refuse a topology in which a vehicle does not reach the leader through the vehicles it reads."""
+        reached = {0}
+        pending = set(range(1, num_vehicles + 1))
+        while pending:
+            now = {i for i in pending if reached.intersection(self.neighbours(i, num_vehicles))}
+            if not now:
+                unreached = min(pending)
+                raise ParameterError("topology", f"{self.spec}: vehicle {unreached} reaches the leader through none of those it reads")
+            reached |= now
+            pending -= now
+
+    def _refuse(self, message: str) -> None:
+        raise ParameterError("topology", f"{self.kind}: {message}")
+
+
+@functools.cache
+def _reader_counts(topology: Topology, num_vehicles: int) -> tuple[int, ...]:
+    counts = [0] * (num_vehicles + 1)
+    for index in range(1, num_vehicles + 1):
+        for neighbour in topology.neighbours(index, num_vehicles):
+            counts[neighbour] += 1
+    return tuple(counts)
+
+
+@functools.cache
+def _table(topology: Topology, num_vehicles: int) -> NeighbourTable:
+    rows = [topology.neighbours(i, num_vehicles) for i in range(1, num_vehicles + 1)]
+    widest = max(map(len, rows))
+    index = np.zeros((num_vehicles, widest), dtype=np.intp)
+    present = np.zeros((num_vehicles, widest), dtype=bool)
+    for row, neighbours in enumerate(rows):
+        index[row, : len(neighbours)] = neighbours
+        present[row, : len(neighbours)] = True
+    index.flags.writeable = present.flags.writeable = False  # cached: shared by every caller
+    return NeighbourTable(index, present)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PredecessorFollowing(Topology):
+    """``pf``: each vehicle reads its predecessor (the leader for vehicle 1)."""
+
+    kind = "pf"
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        return (index - 1,)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BidirectionalTopology(Topology):
+    """``bd``: each vehicle reads its predecessor and its follower (the last vehicle has none)."""
+
+    kind = "bd"
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        return (index - 1, index + 1) if index < num_vehicles else (index - 1,)
+
+
+#: Every topology, by its kind.
+TOPOLOGIES: dict[str, type[Topology]] = {t.kind: t for t in (PredecessorFollowing, BidirectionalTopology)}
+
+
+def parse_topology(text: str) -> Topology:
+    """Check a ``--topology`` value such as ``bd`` and build the topology (a ParameterError names --topology)."""
+    spec = parse_spec("topology", text, {kind: t.defaults() for kind, t in TOPOLOGIES.items()}, what="topology")
+    return TOPOLOGIES[spec.kind].from_spec(spec)
