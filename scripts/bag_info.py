@@ -159,7 +159,8 @@ def render(info: dict[str, Any], verbose: bool = False, sort: str = "name") -> s
         lines += [
             f"Platoon:           N = {c['num_vehicles']}, hp = {c['hp']:g}, hd = {c['hd']:g}, mode {c['mode']}, "
             f"dt = {c['dt']:g} s, {c['num_steps']} steps ({c['duration']:g} s)",
-            f"                   law {c.get('law') or 'bidirectional'} on {c.get('dynamics') or 'double-integrator'}",
+            f"                   law {c.get('law') or 'bidirectional'} on {c.get('dynamics') or 'double-integrator'}"
+            + (f", topology {c['topology']}" if c.get("topology") else ""),
             f"                   leader {c['leader']}, disturbance {c['disturbance']}, seed {c['seed']}, run ID {c['run_id']}",
             f"                   {c['software_version']}",
         ]

@@ -43,6 +43,7 @@ from platoon_core.common.paths import check_output_directory  # noqa: E402
 from platoon_core.common.run_rules import Status  # noqa: E402
 from platoon_core.model.dynamics import parse_dynamics  # noqa: E402
 from platoon_core.model.laws import parse_law  # noqa: E402
+from platoon_core.model.topologies import parse_topology  # noqa: E402
 from platoon_core.model.trajectory import Trajectory  # noqa: E402
 from platoon_core.run.bagread import read_run  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
@@ -265,6 +266,9 @@ def sweep(argv: list[str] | None) -> int:
     parser.add_argument("--hd", type=numbers(float), default=[0.0])
     parser.add_argument("--law", action="append", default=None, help="control law (repeat for several; default bidirectional)")
     parser.add_argument("--dynamics", action="append", default=None, help="vehicle model (repeat for several; default double-integrator)")
+    parser.add_argument(
+        "--topology", action="append", default=None, help="information topology (repeat for several; default: each law's own)"
+    )
     parser.add_argument("--leader", action="append", default=None, help="leader profile (repeat for several)")
     parser.add_argument("--disturbance", action="append", default=None, help="disturbance profile (repeat for several)")
     parser.add_argument("--dt", type=float, default=0.05)
@@ -290,10 +294,11 @@ def sweep(argv: list[str] | None) -> int:
         try:  # canonical spellings: "acc" and "acc:h=1.2,lambda=0.5" are one law, and one run
             laws = list(dict.fromkeys(str(parse_law(text).spec) for text in args.law or []))
             models = list(dict.fromkeys(str(parse_dynamics(text).spec) for text in args.dynamics or []))
+            topologies = list(dict.fromkeys(str(parse_topology(text).spec) for text in args.topology or []))
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
         leaders, disturbances = args.leader or ["step:speed=1"], args.disturbance or ["none"]
-        points = grid(args.N, args.hp, args.hd, leaders, disturbances, common, Model(args.integrator), laws, models)
+        points = grid(args.N, args.hp, args.hd, leaders, disturbances, common, Model(args.integrator), laws, models, topologies)
         out = Path(args.out or "runs/sweep")
     if args.engine == "ros":  # what every launcher would refuse, said once (this machine's; a Dask worker checks its own)
         from platoon_nodes import environment  # here: only the network engine reads the ROS environment

@@ -31,6 +31,7 @@ from platoon_core.graph.contract import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYP
 from platoon_core.model.dynamics import DYNAMICS, parse_dynamics
 from platoon_core.model.laws import LAWS, parse_law
 from platoon_core.model.params import PlatoonParams
+from platoon_core.model.topologies import TOPOLOGIES, parse_topology
 from platoon_core.run.bagread import decode_config
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
 from platoon_nodes import launch
@@ -53,12 +54,22 @@ scenario_texts = st.one_of(
     ),
 )
 #: Laws and vehicle models as they are written: every kind of both (and strangers), with their options and others.
+#: an option's value: a number, or a per-vehicle list of them (brackets sometimes left open or doubled)
+option_values = st.one_of(
+    numbers,
+    st.builds(
+        lambda values, open_, close: open_ + ",".join(map(str, values)) + close,
+        st.lists(numbers, max_size=4),
+        st.sampled_from(["[", "[[", ""]),
+        st.sampled_from(["]", "]]", ""]),
+    ),
+)
 model_texts = st.one_of(
     texts,
     st.builds(
         lambda kind, options: kind + (":" + ",".join(f"{k}={v}" for k, v in options) if options else ""),
-        st.sampled_from([*LAWS, *DYNAMICS, "bag", "pid"]),
-        st.lists(st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "x"]), numbers), max_size=3),
+        st.sampled_from([*LAWS, *DYNAMICS, *TOPOLOGIES, "bag", "pid"]),
+        st.lists(st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "r", "x"]), option_values), max_size=3),
     ),
 )
 RUN_FLAGS = {
@@ -75,6 +86,7 @@ RUN_FLAGS = {
     "--disturbance": scenario_texts,
     "--law": model_texts,
     "--dynamics": model_texts,
+    "--topology": model_texts,
     "--name": texts,
 }
 SPAWN_FLAGS = {
@@ -195,8 +207,8 @@ def test_any_scenario_is_refused_clearly_or_gives_finite_inputs(text: str, N: in
 
 @budget(300)
 @given(model_texts)
-def test_any_law_or_vehicle_model_is_refused_naming_its_flag_or_prints_back_to_itself(text: str) -> None:
-    for parse, flag in ((parse_law, "law"), (parse_dynamics, "dynamics")):
+def test_any_law_vehicle_model_or_topology_is_refused_naming_its_flag_or_prints_back_to_itself(text: str) -> None:
+    for parse, flag in ((parse_law, "law"), (parse_dynamics, "dynamics"), (parse_topology, "topology")):
         try:
             built = parse(text)
         except ParameterError as error:

@@ -15,7 +15,7 @@ from platoon_core.common.run_rules import Mode, run_vehicles
 from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DYNAMICS
 from platoon_core.model.laws import DEFAULT_LAW, LAWS
-from platoon_core.model.params import PlatoonParams
+from platoon_core.model.params import PlatoonParams, read_params_file
 from platoon_core.model.topologies import TOPOLOGIES
 from platoon_core.run.config import RunConfig
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
@@ -39,14 +39,14 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         type=str,
         default=None,
         metavar="FILE.yaml",
-        help="YAML file with any of N, hp, hd, r, a, m, spacing (flags override it)",
+        help="YAML file with any of N, hp, hd, r, a, m, spacing, law, dynamics, topology (flags override it)",
     )
     model.add_argument(
         "--law",
-        default=DEFAULT_LAW,
+        default=None,
         help=f"control law: {', '.join(LAWS)} (kind:key=value,...; default {DEFAULT_LAW}, whose gains are --hp --hd --r --a)",
     )
-    model.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help=f"vehicle model: {', '.join(DYNAMICS)} (default {DEFAULT_DYNAMICS})")
+    model.add_argument("--dynamics", default=None, help=f"vehicle model: {', '.join(DYNAMICS)} (default {DEFAULT_DYNAMICS})")
     model.add_argument(
         "--topology",
         default=None,
@@ -83,6 +83,10 @@ def _per_vehicle(name: str, text: str | None) -> float | list[float] | None:
     return values[0] if len(values) == 1 else values
 
 
+#: The params file's keys beyond the model's parameters: the plug-ins, written as their flags are (an example each).
+PLUGIN_KEYS = {"law": "acc:h=1.2,lambda=0.5", "dynamics": "lag:tau=0.5", "topology": "pf"}
+
+
 def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
     """The run the flags describe, checked and runnable; a :class:`ParameterError` names the flag (``--delay-ms``).
 
@@ -97,8 +101,16 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             "hd": args.hd,
             **{n: _per_vehicle(n, getattr(args, n)) for n in ("r", "a", "m", "spacing")},
         }
+        plugins = {key: getattr(args, key, None) for key in PLUGIN_KEYS}  # None: not given on the command line
         if args.params:
-            params = PlatoonParams.from_yaml(args.params, **overrides)
+            data = read_params_file(args.params)
+            for key in PLUGIN_KEYS:
+                if key in data:
+                    written = data.pop(key)
+                    if not isinstance(written, str):
+                        raise ParameterError("params", f"{args.params}: {key} must be written as its flag is, such as {PLUGIN_KEYS[key]!r}")
+                    plugins[key] = plugins[key] or written  # the flag overrides the file
+            params = PlatoonParams.from_file_data(args.params, data, **overrides)
         else:
             params = PlatoonParams.create(**{"N": 30, **{k: v for k, v in overrides.items() if v is not None}})
         config = RunConfig.create(
@@ -110,9 +122,9 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             duration=args.duration,
             seed=args.seed,
             name=args.name,
-            law=getattr(args, "law", DEFAULT_LAW),
-            dynamics=getattr(args, "dynamics", DEFAULT_DYNAMICS),
-            topology=getattr(args, "topology", None),
+            law=plugins["law"] or DEFAULT_LAW,
+            dynamics=plugins["dynamics"] or DEFAULT_DYNAMICS,
+            topology=plugins["topology"],
             **{"window": DEFAULT_WINDOW, **fields},
         )
         config.check_runnable(getattr(args, "out", None))

@@ -120,18 +120,12 @@ class PlatoonParams:
     @classmethod
     def from_yaml(cls, path: str | Path, **overrides: Any) -> PlatoonParams:
         """Read a YAML file of parameters (keys N, hp, hd, r, a, m, spacing)."""
-        try:
-            data = load_yaml(Path(path).read_text())
-        except OSError as error:
-            raise ParameterError("params", f"cannot read {path}: {error.strerror}") from error
-        except UnicodeDecodeError as error:
-            raise ParameterError("params", f"{path} is not UTF-8 text (byte {error.start}): a YAML file is expected") from error
-        except DuplicateKeyError as error:
-            raise ParameterError("params", f"{path}: {error}") from error
-        except yaml.YAMLError as error:
-            raise ParameterError("params", f"{path} is not valid YAML: {error}") from error
-        if not isinstance(data, Mapping):
-            raise ParameterError("params", f"{path} must hold a mapping of parameter names to values")
+        return cls.from_file_data(path, read_params_file(path), **overrides)
+
+    @classmethod
+    def from_file_data(cls, path: str | Path, data: Mapping[str, Any], **overrides: Any) -> PlatoonParams:
+        """The parameters of a params file's mapping (:func:`read_params_file`); a bad one is named with the file, a
+        flag's value with the flag."""
         given = {k for k, v in overrides.items() if v is not None}
         try:
             return cls.from_mapping(data, **overrides)
@@ -163,3 +157,20 @@ class PlatoonParams:
     def initial_positions(self, leader_position: float = 0.0) -> FloatArray:
         """Positions at equilibrium behind a leader at ``leader_position`` (Delta = 0)."""
         return leader_position - np.cumsum(self.spacing)
+
+
+def read_params_file(path: str | Path) -> dict[str, Any]:
+    """The mapping a ``--params`` YAML file holds (its errors name --params and the file)."""
+    try:
+        data = load_yaml(Path(path).read_text())
+    except OSError as error:
+        raise ParameterError("params", f"cannot read {path}: {error.strerror}") from error
+    except UnicodeDecodeError as error:
+        raise ParameterError("params", f"{path} is not UTF-8 text (byte {error.start}): a YAML file is expected") from error
+    except DuplicateKeyError as error:
+        raise ParameterError("params", f"{path}: {error}") from error
+    except yaml.YAMLError as error:
+        raise ParameterError("params", f"{path} is not valid YAML: {error}") from error
+    if not isinstance(data, Mapping):
+        raise ParameterError("params", f"{path} must hold a mapping of parameter names to values")
+    return dict(data)

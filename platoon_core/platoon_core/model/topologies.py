@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoon_core.common.errors import ParameterError
-from platoon_core.model.spec import Written, parse_spec
+from platoon_core.model.spec import Written, parse_written
 
 
 class NeighbourTable(NamedTuple):
@@ -118,5 +118,4 @@ TOPOLOGIES: dict[str, type[Topology]] = {t.kind: t for t in (PredecessorFollowin
 
 def parse_topology(text: str) -> Topology:
     """Check a ``--topology`` value such as ``bd`` and build the topology (a ParameterError names --topology)."""
-    spec = parse_spec("topology", text, {kind: t.defaults() for kind, t in TOPOLOGIES.items()}, what="topology")
-    return TOPOLOGIES[spec.kind].from_spec(spec)
+    return parse_written("topology", text, TOPOLOGIES, what="topology")

@@ -65,14 +65,15 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
 def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     """Every vehicle's node parameters for ``config`` (vehicle 1 first): what the launcher's params file holds."""
     p, fields = config.params, config.to_message_fields()
-    names = ("hp", "hd", "law", "dynamics", "topology", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
+    names = ("hp", "hd", "law", "topology", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
     common = {k: fields[k] for k in names}
     positions, velocities = config.initial_state()
     parameters = []
     for index in range(1, p.N + 1):
         gains = dataclasses.asdict(LocalGains.of_vehicle(p, index))  # hp and hd as in common, the rest its own
         initial = {"initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1])}
-        parameters.append({**common, "num_vehicles": p.N, **gains, **initial})
+        model = str(config.dynamics.of_vehicle(index).spec)  # its own entry of a per-vehicle list
+        parameters.append({**common, "num_vehicles": p.N, "dynamics": model, **gains, **initial})
     return parameters
 
 
@@ -128,6 +129,8 @@ class VehicleSettings:
         topology = parse_topology(str(values["topology"])) if values["topology"] else law.default_topology()
         law.check_topology(topology)
         topology.check(num_vehicles)
+        dynamics = parse_dynamics(str(values["dynamics"]))
+        dynamics.check(num_vehicles)  # a list of tau of the run's length, if a list
         gains = LocalGains(
             hp=values["hp"],
             hd=values["hd"],
@@ -154,7 +157,7 @@ class VehicleSettings:
             loss=loss,
             seed=int(values["seed"]),
             law=law,
-            dynamics=parse_dynamics(str(values["dynamics"])),
+            dynamics=dynamics.of_vehicle(index),
             topology=topology,
         )
 

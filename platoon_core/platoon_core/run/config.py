@@ -98,6 +98,7 @@ class RunConfig:
         wiring = chosen_law.default_topology() if topology is None else parse_topology(topology)
         chosen_law.check_topology(wiring)
         wiring.check(params.N)
+        model.check(params.N)
         if profile.spec.kind == "gramian-worst" and not (isinstance(chosen_law, Bidirectional) and isinstance(model, DoubleIntegrator)):
             raise ParameterError(
                 "disturbance",

@@ -64,10 +64,13 @@ def complete_prefix(trajectory: Trajectory) -> Trajectory:
 
 
 def scenario(config: RunConfig) -> str:
-    """Leader and disturbance of a run, as the grouping key of a scaling study; the law and the vehicle model first
-    where they are not the paper's (runs of different laws are never fitted together)."""
+    """Leader and disturbance of a run, as the grouping key of a scaling study; the law, the vehicle model and the
+    topology first where they are not the paper's (runs of different laws are never fitted together)."""
     inputs = f"{config.leader.spec} / {config.disturbance.spec}"
-    return inputs if config.paper_model else f"{config.law.spec} on {config.dynamics.spec} / {inputs}"
+    if config.paper_model:
+        return inputs
+    own = config.topology == config.law.default_topology()
+    return f"{config.law.spec}{'' if own else f' over {config.topology.spec}'} on {config.dynamics.spec} / {inputs}"
 
 
 def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshold: float = DEFAULT_THRESHOLD) -> dict[str, Any]:
@@ -94,6 +97,7 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "hd": p.hd,
         "law": str(config.law.spec),
         "dynamics": str(config.dynamics.spec),
+        "topology": str(config.topology.spec),
         "scenario": scenario(config),
         "mode": str(config.mode),
         "dt": config.dt,

@@ -20,7 +20,18 @@ def test_the_registry_holds_the_double_integrator_and_the_lag() -> None:
     assert str(parse_dynamics("lag").spec) == "lag:tau=0.5" and parse_dynamics("lag:tau=0.3") == Lag(tau=0.3)
 
 
-@pytest.mark.parametrize(("text", "said"), [("lag:tau=0", "lag: tau must be > 0 s"), ("engine", "unknown vehicle model 'engine'")])
+@pytest.mark.parametrize(
+    ("text", "said"),
+    [
+        ("lag:tau=0", "lag: tau must be > 0 s"),
+        ("engine", "unknown vehicle model 'engine'"),
+        ("lag:tau=[0.4,-1]", "lag: tau must be > 0 s"),
+        ("lag:tau=[0.4,]", "option tau must be a list of numbers such as [0.4,0.5]"),
+        ("lag:tau=[0.4,0.5", "unbalanced brackets"),
+        ("lag:tau=[[0.4]]", "unbalanced brackets"),
+        ("double-integrator:tau=[1]", "unknown option"),
+    ],
+)
 def test_a_bad_model_is_refused_naming_the_flag(text: str, said: str) -> None:
     with pytest.raises(ParameterError) as refused:
         parse_dynamics(text)
@@ -61,3 +72,28 @@ def test_a_lag_s_right_hand_side_is_what_its_step_integrates() -> None:
     stepped, slope = model.step(params, state, force, dt), model.rhs(params, state, force)
     for now, then, derivative in zip(state, stepped, slope, strict=True):
         assert np.allclose((then - now) / dt, derivative, rtol=1e-5, atol=1e-6)
+
+
+def test_a_lag_takes_one_tau_a_vehicle_printed_as_a_list_and_parsed_back() -> None:
+    model = parse_dynamics("lag:tau=[0.4, 0.5,0.75]")
+    assert model == Lag(tau=(0.4, 0.5, 0.75)) and str(model.spec) == "lag:tau=[0.4,0.5,0.75]"
+    assert parse_dynamics(str(model.spec)) == model
+    assert [model.of_vehicle(i) for i in (1, 3)] == [Lag(tau=0.4), Lag(tau=0.75)] and Lag(tau=0.3).of_vehicle(2) == Lag(tau=0.3)
+    model.check(3)
+    with pytest.raises(ParameterError) as refused:
+        model.check(4)
+    assert refused.value.name == "dynamics" and "a list of N = 4 values, got 3" in refused.value.reason
+
+
+@budget(100)
+@given(st.lists(st.floats(0.01, 5), min_size=1, max_size=8), st.floats(1e-3, 0.5), st.integers(0, 2**32 - 1))
+def test_each_vehicle_s_own_lag_steps_as_the_string_s_step_does_for_it(taus: list[float], dt: float, seed: int) -> None:
+    """Bit for bit: vehicle i's node runs of_vehicle(i), the reference engine the whole list."""
+    N, rng = len(taus), np.random.default_rng(seed)
+    params = PlatoonParams.create(N, m=rng.uniform(0.5, 2, N))
+    state, force = VehicleStates(*(rng.normal(size=N) for _ in range(3))), rng.normal(size=N)
+    model = Lag(tau=tuple(taus))
+    stepped = model.step(params, state, force, dt)
+    for i in range(N):
+        one = model.of_vehicle(i + 1).vehicle_form(float(params.m[i]), dt)(*(float(s[i]) for s in state), float(force[i]))
+        assert one == (stepped.position[i], stepped.velocity[i], stepped.acceleration[i])

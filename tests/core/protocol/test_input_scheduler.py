@@ -82,7 +82,12 @@ def test_every_scenario_equals_the_reference_in_any_delivery_order(source: Path,
 
 
 #: Laws and vehicle models beyond the paper's, each over the whole matrix: a predecessor-only topology, a lag.
-MODELS = [("acc:h=1.2,lambda=0.5", "lag:tau=0.5"), ("acc:h=0.8,lambda=1", "double-integrator"), ("bidirectional", "lag:tau=0.3")]
+MODELS = [
+    ("acc:h=1.2,lambda=0.5", "lag:tau=0.5"),
+    ("acc:h=0.8,lambda=1", "double-integrator"),
+    ("bidirectional", "lag:tau=0.3"),
+    ("bidirectional", "lag:tau=[0.3,0.5,0.2,0.4,0.6]"),  # a time constant a vehicle
+]
 
 
 @pytest.mark.parametrize(("law", "dynamics"), MODELS)

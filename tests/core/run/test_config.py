@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -13,7 +14,7 @@ from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import Mode, Status
 from platoon_core.model.params import PlatoonParams
-from platoon_core.protocol.vehicle_stepper import VEHICLE_PARAMETERS, VehicleSettings
+from platoon_core.protocol.vehicle_stepper import VEHICLE_PARAMETERS, VehicleSettings, vehicle_parameters
 from platoon_core.run.config import RunConfig
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
 from tests.fuzzing import budget
@@ -98,3 +99,55 @@ def test_every_status_has_its_own_exit_code() -> None:
     codes = {status: status.exit_code for status in Status}
     assert len(set(codes.values())) == len(codes) and codes[Status.COMPLETED] == 0 and codes[Status.INTERRUPTED] == 130
     assert codes[Status.REFUSED] == 2  # as argparse's refusal: nothing ran
+
+
+def config_of(*flags: str) -> RunConfig:
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    return config_from_args(parser.parse_args(["--N", "3", "--duration", "1", *flags]))
+
+
+@pytest.mark.parametrize(
+    ("flags", "name", "said"),
+    [
+        (["--law", "acc", "--topology", "bd"], "topology", "--law acc runs on --topology pf, not bd"),
+        (["--topology", "pf"], "topology", "--law bidirectional runs on --topology bd, not pf"),
+        (["--topology", "ring"], "topology", "unknown topology 'ring'"),
+        (["--dynamics", "lag:tau=[0.4,0.5]"], "dynamics", "a list of N = 3 values, got 2"),
+    ],
+)
+def test_a_topology_or_model_that_does_not_fit_the_law_or_the_string_is_refused_naming_the_flag(
+    flags: list[str], name: str, said: str
+) -> None:
+    with pytest.raises(ParameterError) as refused:
+        config_of(*flags)
+    assert refused.value.name == name and said in refused.value.reason
+
+
+def test_the_topology_defaults_to_the_law_s_own_and_is_recorded_and_read_back() -> None:
+    acc = config_of("--law", "acc", "--dynamics", "lag:tau=[0.4,0.5,0.6]")
+    assert str(acc.topology.spec) == "pf" and acc.to_message_fields()["topology"] == "pf"
+    again = RunConfig.from_message_fields(acc.to_message_fields())
+    assert again.topology == acc.topology and again.dynamics == acc.dynamics
+    unrecorded = {k: v for k, v in acc.to_message_fields().items() if k != "topology"}  # a bag recorded before the field
+    assert RunConfig.from_message_fields(unrecorded).topology == acc.topology
+    assert [VehicleSettings.from_parameters(i, p).dynamics for i, p in enumerate(vehicle_parameters(acc), start=1)] == [
+        acc.dynamics.of_vehicle(i) for i in (1, 2, 3)
+    ], "each vehicle node runs its own time constant"
+
+
+def test_a_params_file_may_name_the_law_the_model_and_the_topology_and_the_flags_override_it(tmp_path: Path) -> None:
+    path = tmp_path / "params.yaml"
+    path.write_text('N: 3\nlaw: "acc:h=1.5"\ndynamics: "lag:tau=[0.4,0.5,0.6]"\ntopology: pf\n')
+    from_file = config_of("--params", str(path))
+    assert (str(from_file.law.spec), str(from_file.dynamics.spec), str(from_file.topology.spec)) == (
+        "acc:h=1.5,lambda=0.5",
+        "lag:tau=[0.4,0.5,0.6]",
+        "pf",
+    )
+    overridden = config_of("--params", str(path), "--law", "bidirectional", "--topology", "bd")
+    assert str(overridden.law.spec) == "bidirectional" and str(overridden.topology.spec) == "bd" and overridden.dynamics == from_file.dynamics
+    path.write_text("N: 3\nlaw: 1.5\n")
+    with pytest.raises(ParameterError) as refused:
+        config_of("--params", str(path))
+    assert refused.value.name == "params" and "law must be written as its flag is" in refused.value.reason

@@ -8,7 +8,7 @@ from __future__ import annotations
 from platoon_core.model.dynamics.base import Dynamics, VehicleStates
 from platoon_core.model.dynamics.double_integrator import DoubleIntegrator
 from platoon_core.model.dynamics.lag import Lag
-from platoon_core.model.spec import parse_spec
+from platoon_core.model.spec import parse_written
 
 __all__ = ["DEFAULT_DYNAMICS", "DYNAMICS", "DoubleIntegrator", "Dynamics", "Lag", "VehicleStates", "parse_dynamics"]
 
@@ -19,5 +19,4 @@ DEFAULT_DYNAMICS = DoubleIntegrator.kind
 
 def parse_dynamics(text: str) -> Dynamics:
     """Check a ``--dynamics`` value such as ``lag:tau=0.5`` and build the model (a ParameterError names --dynamics)."""
-    spec = parse_spec("dynamics", text, {kind: model.defaults() for kind, model in DYNAMICS.items()}, what="vehicle model")
-    return DYNAMICS[spec.kind].from_spec(spec)
+    return parse_written("dynamics", text, DYNAMICS, what="vehicle model")

@@ -38,6 +38,13 @@ class Dynamics(Written, abc.ABC):
     #: The state it integrates, of position, velocity and acceleration.
     states: ClassVar[tuple[str, ...]]
 
+    def check(self, num_vehicles: int) -> None:
+        """Refuse options that do not fit a string of ``num_vehicles`` (a per-vehicle list of another length)."""
+
+    def of_vehicle(self, index: int) -> Dynamics:
+        """The model of vehicle ``index`` alone (its own entry of each per-vehicle list): what its node runs."""
+        return self
+
     def at_rest(self, position: FloatArray, velocity: FloatArray) -> VehicleStates:
         """The state at an equilibrium of constant speed: no acceleration."""
         return VehicleStates(position, velocity, np.zeros_like(position))

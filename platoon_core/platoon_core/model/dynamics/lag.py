@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -34,27 +34,41 @@ def lag_kernel(
 
 @dataclass(frozen=True, kw_only=True)
 class Lag(Dynamics):
-    """``lag:tau=``: the actuator's time constant tau [s] > 0."""
+    """``lag:tau=``: the actuator's time constant tau [s] > 0, or one a vehicle (``tau=[0.4,0.5,...]``)."""
 
     kind = "lag"
     states = ("position", "velocity", "acceleration")
+    per_vehicle = frozenset({"tau"})
 
-    tau: float = 0.5
+    tau: float | tuple[float, ...] = 0.5
 
     def __post_init__(self) -> None:
-        if not self.tau > 0:
+        taus = self.tau if isinstance(self.tau, tuple) else (self.tau,)
+        if not all(tau > 0 for tau in taus):
             self._refuse(f"tau must be > 0 s, got {self.tau}")
 
+    def check(self, num_vehicles: int) -> None:
+        if isinstance(self.tau, tuple) and len(self.tau) != num_vehicles:
+            self._refuse(f"tau must be one value or a list of N = {num_vehicles} values, got {len(self.tau)}")
+
+    def of_vehicle(self, index: int) -> Lag:
+        return Lag(tau=self.tau[index - 1]) if isinstance(self.tau, tuple) else self
+
     @functools.cache  # noqa: B019 - frozen and hashable: one entry per (model, dt)
-    def coefficients(self, dt: float) -> tuple[float, float, float]:
-        """E, tau (1 - E) and tau (dt - tau (1 - E)) for a step of dt."""
-        one_minus_e = -float(np.expm1(-dt / self.tau))
-        return 1.0 - one_minus_e, self.tau * one_minus_e, self.tau * (dt - self.tau * one_minus_e)
+    def coefficients(self, dt: float) -> tuple[Any, Any, Any]:
+        """E, tau (1 - E) and tau (dt - tau (1 - E)) for a step of dt: floats, or arrays of N for a list of tau."""
+        tau: Any = np.asarray(self.tau) if isinstance(self.tau, tuple) else self.tau
+        one_minus_e: Any = -np.expm1(-dt / tau)
+        if not isinstance(self.tau, tuple):
+            one_minus_e = float(one_minus_e)  # a vehicle's: Python floats on its hot path
+        return 1.0 - one_minus_e, tau * one_minus_e, tau * (dt - tau * one_minus_e)
 
     def step(self, params: PlatoonParams, state: VehicleStates, force: FloatArray, dt: float) -> VehicleStates:
         return VehicleStates(*lag_kernel(self.coefficients(dt), params.m, *state, force, dt))
 
     def vehicle_form(self, m: float, dt: float) -> VehicleStep:
+        if isinstance(self.tau, tuple):
+            raise ValueError("a vehicle's step is of its own model: take of_vehicle(index) first")
         coefficients = self.coefficients(dt)
 
         def step(x: float, v: float, a: float, force: float) -> tuple[float, float, float]:
@@ -63,4 +77,5 @@ class Lag(Dynamics):
         return step
 
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
-        return VehicleStates(state.velocity, state.acceleration, (force / params.m - state.acceleration) / self.tau)
+        tau = np.asarray(self.tau) if isinstance(self.tau, tuple) else self.tau
+        return VehicleStates(state.velocity, state.acceleration, (force / params.m - state.acceleration) / tau)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from platoon_core.model.laws.acc import Acc
 from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl
 from platoon_core.model.laws.bidirectional import Bidirectional
-from platoon_core.model.spec import parse_spec
+from platoon_core.model.spec import parse_written
 
 __all__ = ["DEFAULT_LAW", "LAWS", "Acc", "Bidirectional", "Law", "NeighbourState", "StringState", "VehicleControl", "parse_law"]
 
@@ -19,5 +19,4 @@ DEFAULT_LAW = Bidirectional.kind
 
 def parse_law(text: str) -> Law:
     """Check a ``--law`` value such as ``acc:h=1.2,lambda=0.5`` and build the law (a ParameterError names --law)."""
-    spec = parse_spec("law", text, {kind: law.defaults() for kind, law in LAWS.items()}, what="law")
-    return LAWS[spec.kind].from_spec(spec)
+    return parse_written("law", text, LAWS, what="law")
