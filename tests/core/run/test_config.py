@@ -146,7 +146,8 @@ def test_a_params_file_may_name_the_law_the_model_and_the_topology_and_the_flags
         "pf",
     )
     overridden = config_of("--params", str(path), "--law", "bidirectional", "--topology", "bd")
-    assert str(overridden.law.spec) == "bidirectional" and str(overridden.topology.spec) == "bd" and overridden.dynamics == from_file.dynamics
+    assert str(overridden.law.spec) == "bidirectional" and str(overridden.topology.spec) == "bd"
+    assert overridden.dynamics == from_file.dynamics
     path.write_text("N: 3\nlaw: 1.5\n")
     with pytest.raises(ParameterError) as refused:
         config_of("--params", str(path))
