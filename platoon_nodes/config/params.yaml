@@ -42,6 +42,7 @@
     "num_steps": 600
     "law": "bidirectional"
     "dynamics": "double-integrator"
+    "topology": "bd"
     "leader": "step:speed=1,initial=0,time=0"
     "disturbance": "none"
     "seed": 0
@@ -56,7 +57,7 @@
     "hp": 0.5
     "hd": 0.0
     "law": "bidirectional"
-    "dynamics": "double-integrator"
+    "topology": "bd"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -66,6 +67,7 @@
     "loss": 0.0
     "seed": 0
     "num_vehicles": 5
+    "dynamics": "double-integrator"
     "r": 1.0
     "a": 1.0
     "m": 1.0
@@ -80,7 +82,7 @@
     "hp": 0.5
     "hd": 0.0
     "law": "bidirectional"
-    "dynamics": "double-integrator"
+    "topology": "bd"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -90,6 +92,7 @@
     "loss": 0.0
     "seed": 0
     "num_vehicles": 5
+    "dynamics": "double-integrator"
     "r": 1.0
     "a": 1.0
     "m": 1.0
@@ -104,7 +107,7 @@
     "hp": 0.5
     "hd": 0.0
     "law": "bidirectional"
-    "dynamics": "double-integrator"
+    "topology": "bd"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -114,6 +117,7 @@
     "loss": 0.0
     "seed": 0
     "num_vehicles": 5
+    "dynamics": "double-integrator"
     "r": 1.0
     "a": 1.0
     "m": 1.0
@@ -128,7 +132,7 @@
     "hp": 0.5
     "hd": 0.0
     "law": "bidirectional"
-    "dynamics": "double-integrator"
+    "topology": "bd"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -138,6 +142,7 @@
     "loss": 0.0
     "seed": 0
     "num_vehicles": 5
+    "dynamics": "double-integrator"
     "r": 1.0
     "a": 1.0
     "m": 1.0
@@ -152,7 +157,7 @@
     "hp": 0.5
     "hd": 0.0
     "law": "bidirectional"
-    "dynamics": "double-integrator"
+    "topology": "bd"
     "dt": 0.05
     "num_steps": 600
     "mode": "lockstep"
@@ -162,6 +167,7 @@
     "loss": 0.0
     "seed": 0
     "num_vehicles": 5
+    "dynamics": "double-integrator"
     "r": 1.0
     "a": 1.0
     "m": 1.0

@@ -102,10 +102,10 @@ class VehicleNode:
     def unmatched(self) -> list[str]:
         """The endpoints of this vehicle that discovery has not matched yet.
 
-        Its state has readers in the recorder and in each vehicle that reads it (the topology's); each input has a writer. Until all are
-        matched the vehicle publishes nothing, so that its step 0 and its neighbours' reach matched readers
-        as live data rather than as the history a late-joining reader is sent (which Fast DDS occasionally
-        fails to deliver: a run that waited for ever at its first step).
+        Its state has readers in the recorder and in each vehicle that reads it (the topology's); each input has a
+        writer. Until all are matched the vehicle publishes nothing, so that its step 0 and its neighbours' reach
+        matched readers as live data rather than as the history a late-joining reader is sent, which Fast DDS does
+        not always deliver (RELIABILITY.md): a lockstep run would wait for ever at its first step.
         """
         readers = 1 + self.settings.readers  # the recorder, and the vehicles that read it
         missing = []

@@ -49,8 +49,8 @@ class Watchdog:
 
     def check(self) -> tuple[Status, str] | None:
         """(status, message) of a run that must end now, or None."""
-        # first: a launcher killed outright takes its children with it, and their going is not the cause (seen once
-        # under load: a vehicle's publisher was gone before this check, and the run ended "vehicle_lost")
+        # first: a launcher killed outright takes its children with it, and their going is not the cause (under load
+        # a vehicle's publisher can be gone before this check, which would end the run "vehicle_lost")
         if self.launcher_gone(wait=0.0):
             return Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone"
         now = time.monotonic()

@@ -40,7 +40,7 @@ def msg_directories() -> list[Path]:
     """Where platoon_msgs' .msg files are: installed prefixes first, then the source tree."""
     prefixes = [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     candidates = [p / "share" / "platoon_msgs" / "msg" for p in [Path(sys.prefix), *prefixes]]
-    candidates.append(Path(__file__).resolve().parents[2] / "platoon_msgs" / "msg")
+    candidates.append(Path(__file__).resolve().parents[3] / "platoon_msgs" / "msg")
     return [c for c in candidates if c.is_dir()]
 
 

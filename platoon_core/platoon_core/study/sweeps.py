@@ -42,7 +42,7 @@ from platoon_core.study import paper
 from platoon_core.study.claims import CONFIGURATIONS
 
 #: spawn_platoon.py's directory: the same path on every machine of a cluster (one set-up, a shared filesystem).
-SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
+SCRIPTS = Path(__file__).resolve().parents[3] / "scripts"
 DONE = (Status.COMPLETED, Status.DIVERGED)
 
 
