@@ -22,10 +22,13 @@ Number = TypeVar("Number", float, FloatArray)
 
 @dataclass(frozen=True)
 class LocalGains:
-    """What vehicle i must know of itself and its follower to compute F_i.
+    """What vehicle i must know of itself and of the vehicles it reads to compute its input.
 
     ``r_follower`` and ``a_follower`` are r_{i+1} and a_{i+1}; ``spacing_follower``
     is delta_ref_{i+1}. The last vehicle has no follower: its terms vanish.
+    ``place`` and ``neighbour_places`` are the places p of vehicle i and of each
+    vehicle it reads (in the topology's order) in the formation (:func:`places`), so
+    that a law's desired distance to a neighbour j is p_j - p_i.
     """
 
     hp: float
@@ -37,12 +40,16 @@ class LocalGains:
     r_follower: float = 0.0
     a_follower: float = 0.0
     spacing_follower: float = 0.0
+    place: float = 0.0
+    neighbour_places: tuple[float, ...] = ()
 
     @classmethod
-    def of_vehicle(cls, params: PlatoonParams, index: int) -> LocalGains:
-        """Gains of vehicle ``index`` (1-based) taken from the whole-string parameters."""
+    def of_vehicle(cls, params: PlatoonParams, index: int, neighbours: tuple[int, ...] = ()) -> LocalGains:
+        """Gains of vehicle ``index`` (1-based) taken from the whole-string parameters, with the places of the
+        vehicles it reads (``neighbours``, 0 the leader)."""
         i = index - 1
         last = index == params.N
+        formation = places(params)
         return cls(
             hp=params.hp,
             hd=params.hd,
@@ -53,12 +60,19 @@ class LocalGains:
             r_follower=0.0 if last else float(params.r[i + 1]),
             a_follower=0.0 if last else float(params.a[i + 1]),
             spacing_follower=0.0 if last else float(params.spacing[i + 1]),
+            place=float(formation[index]),
+            neighbour_places=tuple(float(formation[j]) for j in neighbours),
         )
 
     @cached_property
     def coefficients(self) -> LawCoefficients[float]:
         """The law's gains of this vehicle (computed once: a vehicle node uses them every step)."""
         return law_coefficients(self.hp, self.hd, self.r, self.r_follower, self.a, self.a_follower)
+
+
+def places(params: PlatoonParams) -> FloatArray:
+    """Each vehicle's place in the formation, the leader's first: p_0 = 0, p_i = -(delta_ref_1 + ... + delta_ref_i)."""
+    return np.concatenate(([0.0], -np.cumsum(params.spacing)))
 
 
 class LawCoefficients(NamedTuple, Generic[Number]):

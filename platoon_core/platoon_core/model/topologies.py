@@ -112,8 +112,65 @@ class BidirectionalTopology(Topology):
         return (index - 1, index + 1) if index < num_vehicles else (index - 1,)
 
 
+@dataclass(frozen=True, kw_only=True)
+class PredecessorLeaderFollowing(Topology):
+    """``plf``: each vehicle reads its predecessor and the leader (vehicle 1, whose predecessor the leader is, once)."""
+
+    kind = "plf"
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        return (0,) if index == 1 else (index - 1, 0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class BidirectionalLeader(Topology):
+    """``bdl``: each vehicle reads its predecessor, its follower (but the last) and the leader (once)."""
+
+    kind = "bdl"
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        around = BidirectionalTopology().neighbours(index, num_vehicles)
+        return around if index == 1 else (*around, 0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class TwoPredecessorFollowing(Topology):
+    """``tpf``: each vehicle reads its two predecessors (vehicle 1 the leader alone)."""
+
+    kind = "tpf"
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        return MultiplePredecessorFollowing(r=2).neighbours(index, num_vehicles)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MultiplePredecessorFollowing(Topology):
+    """``r-pf:r=R``: each vehicle reads its R nearest predecessors, the nearest first (the leader the furthest)."""
+
+    kind = "r-pf"
+
+    r: float = 2
+
+    def __post_init__(self) -> None:
+        if not (self.r >= 1 and float(self.r).is_integer()):
+            self._refuse(f"r must be a whole number of predecessors >= 1, got {self.r}")
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        return tuple(range(index - 1, max(index - 1 - int(self.r), -1), -1))
+
+
 #: Every topology, by its kind.
-TOPOLOGIES: dict[str, type[Topology]] = {t.kind: t for t in (PredecessorFollowing, BidirectionalTopology)}
+TOPOLOGIES: dict[str, type[Topology]] = {
+    t.kind: t
+    for t in (
+        PredecessorFollowing,
+        BidirectionalTopology,
+        PredecessorLeaderFollowing,
+        BidirectionalLeader,
+        TwoPredecessorFollowing,
+        MultiplePredecessorFollowing,
+    )
+}
 
 
 def parse_topology(text: str) -> Topology:

@@ -46,6 +46,8 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "r_follower": 0.0,
     "a_follower": 0.0,
     "spacing_follower": 0.0,
+    "place": 0.0,  # in the formation, and the places of the vehicles it reads (LocalGains)
+    "neighbour_places": [0.0],
     "law": DEFAULT_LAW,
     "dynamics": DEFAULT_DYNAMICS,
     "topology": "",  # the law's own
@@ -70,7 +72,9 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     positions, velocities = config.initial_state()
     parameters = []
     for index in range(1, p.N + 1):
-        gains = dataclasses.asdict(LocalGains.of_vehicle(p, index))  # hp and hd as in common, the rest its own
+        neighbours = config.topology.neighbours(index, p.N)
+        gains = dataclasses.asdict(LocalGains.of_vehicle(p, index, neighbours))  # hp and hd as in common, the rest its own
+        gains["neighbour_places"] = list(gains["neighbour_places"])
         initial = {"initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1])}
         model = str(config.dynamics.of_vehicle(index).spec)  # its own entry of a per-vehicle list
         parameters.append({**common, "num_vehicles": p.N, "dynamics": model, **gains, **initial})
@@ -115,7 +119,7 @@ class VehicleSettings:
             run_rules.finite(name, values[name], 0.0, low_open=True)
         for name in ("r_follower", "a_follower", "delay_ms"):
             run_rules.finite(name, values[name], 0.0)
-        for name in ("hp", "hd", "spacing", "spacing_follower", "initial_position", "initial_velocity"):
+        for name in ("hp", "hd", "spacing", "spacing_follower", "place", "initial_position", "initial_velocity"):
             run_rules.finite(name, values[name])
         mode, period, loss = run_rules.mode(values["mode"]), run_rules.dt(values["dt"]), run_rules.loss(values["loss"])
         run_rules.integer("window", values["window"], 1, run_rules.MAX_WINDOW)
@@ -131,6 +135,7 @@ class VehicleSettings:
         topology.check(num_vehicles)
         dynamics = parse_dynamics(str(values["dynamics"]))
         dynamics.check(num_vehicles)  # a list of tau of the run's length, if a list
+        law.check_model(dynamics, topology)
         gains = LocalGains(
             hp=values["hp"],
             hd=values["hd"],
@@ -141,6 +146,8 @@ class VehicleSettings:
             r_follower=0.0 if last else values["r_follower"],
             a_follower=0.0 if last else values["a_follower"],
             spacing_follower=0.0 if last else values["spacing_follower"],
+            place=values["place"],
+            neighbour_places=tuple(run_rules.finite("neighbour_places", value) for value in values["neighbour_places"]),
         )
         return cls(
             index=index,
@@ -253,7 +260,7 @@ class VehicleStepper:
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
         # read every step: plain attributes, not the settings' properties
         self._num_steps, self._lead, self._width = s.num_steps, self.contract.state_lead, len(self.neighbours)
-        self._control = s.law.vehicle_form(s.gains, self.neighbours)  # bound once
+        self._control = s.law.vehicle_form(s.gains, s.index, self.neighbours)  # bound once
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
 
     @property

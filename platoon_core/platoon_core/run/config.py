@@ -99,6 +99,7 @@ class RunConfig:
         chosen_law.check_topology(wiring)
         wiring.check(params.N)
         model.check(params.N)
+        chosen_law.check_model(model, wiring)
         if profile.spec.kind == "gramian-worst" and not (isinstance(chosen_law, Bidirectional) and isinstance(model, DoubleIntegrator)):
             raise ParameterError(
                 "disturbance",

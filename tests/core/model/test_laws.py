@@ -12,9 +12,9 @@ from hypothesis import strategies as st
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains, control_forces
 from platoon_core.model.dynamics import Lag, parse_dynamics
-from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, NeighbourState, StringState, parse_law
+from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Linear, NeighbourState, PathCacc, StringState, parse_law
 from platoon_core.model.params import PlatoonParams
-from platoon_core.model.topologies import BidirectionalTopology, PredecessorFollowing, parse_topology
+from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from tests.fuzzing import budget
@@ -22,13 +22,14 @@ from tests.fuzzing import budget
 FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 
 
-def test_the_registry_holds_the_paper_s_law_and_acc_each_with_the_topologies_it_runs_on() -> None:
-    assert set(LAWS) == {"bidirectional", "acc"}
-    assert Bidirectional.topologies == ("bd",) and Acc.topologies == ("pf",)
+def test_the_registry_holds_each_law_with_the_topologies_it_runs_on() -> None:
+    assert set(LAWS) == {"bidirectional", "acc", "linear", "path"}
+    assert Bidirectional.topologies == ("bd",) and Acc.topologies == ("pf",) and PathCacc.topologies == ("plf",)
+    assert set(Linear.topologies) == set(TOPOLOGIES), "the linear law runs on any topology"
     assert Bidirectional().default_topology() == BidirectionalTopology() and Acc().default_topology() == PredecessorFollowing()
 
 
-@pytest.mark.parametrize(("law", "topology"), [(Bidirectional(), "pf"), (Acc(), "bd")])
+@pytest.mark.parametrize(("law", "topology"), [(Bidirectional(), "pf"), (Acc(), "bd"), (PathCacc(), "pf")])
 def test_a_law_refuses_a_topology_it_does_not_run_on_naming_both_flags(law: Law, topology: str) -> None:
     with pytest.raises(ParameterError) as refused:
         law.check_topology(parse_topology(topology))
@@ -47,11 +48,15 @@ def test_a_law_prints_canonically_and_parses_back_to_itself(text: str, canonical
 @pytest.mark.parametrize(
     ("text", "said"),
     [
-        ("pid", "unknown law 'pid'; choose one of bidirectional, acc"),
+        ("pid", "unknown law 'pid'; choose one of bidirectional, acc, linear, path"),
         ("acc:h=0", "acc: h must be > 0 s"),
         ("acc:lambda=-1", "acc: lambda must be > 0"),
         ("acc:tau=1", "acc: unknown option 'tau=1'; options are h, lambda"),
         ("bag:runs/x", "unknown law 'bag'"),
+        ("linear:kp=0", "linear: kp must be > 0"),
+        ("linear:h=-1", "linear: h must be >= 0 s"),
+        ("path:xi=0.5", "path: xi must be >= 1"),
+        ("path:c1=2", "path: c1 must be in [0, 1]"),
     ],
 )
 def test_a_bad_law_is_refused_naming_the_flag(text: str, said: str) -> None:
@@ -60,27 +65,41 @@ def test_a_bad_law_is_refused_naming_the_flag(text: str, said: str) -> None:
     assert refused.value.name == "law" and said in refused.value.reason
 
 
-@budget(200)
+#: Each law on each kind of topology it runs on (and options that change its arithmetic).
+LAWS_ON_TOPOLOGIES = [
+    ("bidirectional", "bd"),
+    ("acc:h=0.3,lambda=2", "pf"),
+    ("acc:h=2.5,lambda=0.1", "pf"),
+    *(("linear", kind) for kind in ("pf", "bd", "plf", "bdl", "tpf", "r-pf:r=3")),
+    ("linear:kp=0.5,kv=0", "bdl"),
+    ("linear:h=0.5", "pf"),
+    ("linear:h=0.8,kp=2", "r-pf:r=2"),
+    ("path", "plf"),
+    ("path:c1=0.2,xi=1.5,wn=0.5", "plf"),
+]
+
+
+@budget(300)
 @given(
     st.integers(1, 12).flatmap(lambda n: st.tuples(*(st.lists(FINITE, min_size=n, max_size=n) for _ in range(3)))),
     st.tuples(FINITE, FINITE, FINITE),
-    st.sampled_from(["bidirectional", "acc:h=0.3,lambda=2", "acc:h=2.5,lambda=0.1"]),
+    st.sampled_from(LAWS_ON_TOPOLOGIES),
 )
 def test_every_law_s_vehicle_form_is_its_string_form_bit_for_bit(
-    states: tuple[list[float], list[float], list[float]], leader: tuple[float, float, float], text: str
+    states: tuple[list[float], list[float], list[float]], leader: tuple[float, float, float], law_on: tuple[str, str]
 ) -> None:
     """What each vehicle node computes from its neighbours' states is what the reference engine computes for it."""
     position, velocity, acceleration = (np.array(s) for s in states)
     N = len(position)
     params = PlatoonParams.create(N, hp=0.4, hd=0.1, r=np.linspace(2, 1, N), m=np.linspace(0.8, 1.6, N), spacing=np.linspace(1, 3, N))
-    law = parse_law(text)
-    topology = law.default_topology()
+    law, topology = parse_law(law_on[0]), parse_topology(law_on[1])
+    law.check_topology(topology)
     u, e = law.string_control(params, topology, StringState(leader, position, velocity, acceleration))
     motion = np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration]), axis=1)
     for i in range(1, N + 1):
         neighbours = topology.neighbours(i, N)
         states_read = [NeighbourState(0, *map(float, motion[j])) for j in neighbours]
-        one = law.vehicle_form(LocalGains.of_vehicle(params, i), neighbours)(*map(float, motion[i]), states_read)
+        one = law.vehicle_form(LocalGains.of_vehicle(params, i, neighbours), i, neighbours)(*map(float, motion[i]), states_read)
         assert one == (u[i - 1], e[i - 1])
 
 
@@ -142,3 +161,50 @@ def test_a_run_of_another_law_records_it_and_is_reproduced_from_its_bag(tmp_path
     assert np.array_equal(run.states["spacing_error"][1:, 1:].T, trajectory.spacing_error), "the law's own spacing error"
     again, _, _, _ = reference_run(recorded, tmp_path / "again")
     assert np.array_equal(again.position, trajectory.position)
+
+
+@pytest.mark.parametrize(
+    ("flags", "name", "said"),
+    [
+        (
+            ["--law", "linear:h=0.5", "--topology", "bd", "--dynamics", "lag"],
+            "topology",
+            "--law linear: a time headway h > 0 needs a predecessor-type --topology (pf, r-pf), not bd",
+        ),
+        (
+            ["--law", "linear:h=0.5", "--topology", "pf"],
+            "dynamics",
+            "--law linear: a time headway h > 0 reads the vehicle's acceleration, a state of --dynamics lag, not of double-integrator",
+        ),
+    ],
+)
+def test_a_headway_off_a_predecessor_topology_or_without_an_acceleration_state_is_refused_naming_the_flags(
+    flags: list[str], name: str, said: str
+) -> None:
+    import argparse
+
+    from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+
+    parser = argparse.ArgumentParser()
+    add_run_arguments(parser)
+    with pytest.raises(ParameterError) as refused:
+        config_from_args(parser.parse_args(["--N", "4", "--duration", "1", *flags]))
+    assert refused.value.name == name and said in refused.value.reason
+
+
+@pytest.mark.parametrize(("law", "topology"), [("linear", "bdl"), ("linear:h=0.6", "r-pf:r=2"), ("path", "plf")])
+def test_each_law_starts_at_its_equilibrium_and_stays_there_behind_a_constant_leader(law: str, topology: str) -> None:
+    params = PlatoonParams.create(6, spacing=np.linspace(4, 6, 6))
+    chosen = parse_law(law)
+    run = simulate_sampled(
+        params,
+        parse_leader("constant:speed=15"),
+        parse_disturbance("none", params, 0.05, 200),
+        0.05,
+        200,
+        law=chosen,
+        dynamics=parse_dynamics("lag:tau=0.4"),
+        topology=parse_topology(topology),
+    )
+    assert np.allclose(run.spacing_error, 0, atol=1e-9) and np.allclose(run.force, 0, atol=1e-9)
+    assert np.allclose(run.position[-1] - run.position[0], 15 * 10, atol=1e-9)

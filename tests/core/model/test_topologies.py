@@ -14,8 +14,9 @@ from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, Pre
 from tests.fuzzing import budget
 
 
-def test_the_registry_holds_predecessor_following_and_bidirectional() -> None:
-    assert {"pf": PredecessorFollowing, "bd": BidirectionalTopology} == TOPOLOGIES
+def test_the_registry_holds_the_classic_topologies() -> None:
+    assert set(TOPOLOGIES) == {"pf", "bd", "plf", "bdl", "tpf", "r-pf"}
+    assert TOPOLOGIES["pf"] is PredecessorFollowing and TOPOLOGIES["bd"] is BidirectionalTopology
 
 
 @pytest.mark.parametrize(
@@ -23,6 +24,11 @@ def test_the_registry_holds_predecessor_following_and_bidirectional() -> None:
     [
         (PredecessorFollowing(), [(0,), (1,), (2,), (3,)], [1, 1, 1, 1, 0]),
         (BidirectionalTopology(), [(0, 2), (1, 3), (2, 4), (3,)], [1, 1, 2, 2, 1]),
+        (parse_topology("plf"), [(0,), (1, 0), (2, 0), (3, 0)], [4, 1, 1, 1, 0]),
+        (parse_topology("bdl"), [(0, 2), (1, 3, 0), (2, 4, 0), (3, 0)], [4, 1, 2, 2, 1]),
+        (parse_topology("tpf"), [(0,), (1, 0), (2, 1), (3, 2)], [2, 2, 2, 1, 0]),
+        (parse_topology("r-pf:r=3"), [(0,), (1, 0), (2, 1, 0), (3, 2, 1)], [3, 3, 2, 1, 0]),
+        (parse_topology("r-pf:r=1"), [(0,), (1,), (2,), (3,)], [1, 1, 1, 1, 0]),
     ],
 )
 def test_each_vehicle_reads_its_neighbours_and_each_state_has_their_readers(
@@ -62,7 +68,12 @@ def test_a_topology_in_which_a_vehicle_does_not_reach_the_leader_is_refused() ->
 
 @pytest.mark.parametrize(
     ("text", "said"),
-    [("ring", "unknown topology 'ring'; choose one of pf, bd"), ("pf:r=2", "pf: unknown option 'r=2'; options are none")],
+    [
+        ("ring", "unknown topology 'ring'; choose one of pf, bd, plf, bdl, tpf, r-pf"),
+        ("pf:r=2", "pf: unknown option 'r=2'; options are none"),
+        ("r-pf:r=0", "r-pf: r must be a whole number of predecessors >= 1"),
+        ("r-pf:r=1.5", "r-pf: r must be a whole number of predecessors >= 1"),
+    ],
 )
 def test_a_bad_topology_is_refused_naming_the_flag(text: str, said: str) -> None:
     with pytest.raises(ParameterError) as refused:

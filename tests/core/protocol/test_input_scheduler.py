@@ -81,19 +81,25 @@ def test_every_scenario_equals_the_reference_in_any_delivery_order(source: Path,
     assert_within_the_contract(platoon)
 
 
-#: Laws and vehicle models beyond the paper's, each over the whole matrix: a predecessor-only topology, a lag.
+#: Laws, vehicle models and topologies beyond the paper's, each over the whole matrix.
 MODELS = [
-    ("acc:h=1.2,lambda=0.5", "lag:tau=0.5"),
-    ("acc:h=0.8,lambda=1", "double-integrator"),
-    ("bidirectional", "lag:tau=0.3"),
-    ("bidirectional", "lag:tau=[0.3,0.5,0.2,0.4,0.6]"),  # a time constant a vehicle
+    ("acc:h=1.2,lambda=0.5", "lag:tau=0.5", "pf"),
+    ("acc:h=0.8,lambda=1", "double-integrator", "pf"),
+    ("bidirectional", "lag:tau=0.3", "bd"),
+    ("bidirectional", "lag:tau=[0.3,0.5,0.2,0.4,0.6]", "bd"),  # a time constant a vehicle
+    ("linear", "double-integrator", "bdl"),  # every vehicle reads the leader
+    ("linear:kp=0.5,kv=1", "lag:tau=0.2", "tpf"),
+    ("linear:h=1", "lag:tau=0.3", "r-pf:r=3"),
+    ("path", "lag:tau=0.5", "plf"),
 ]
 
 
-@pytest.mark.parametrize(("law", "dynamics"), MODELS)
+@pytest.mark.parametrize(("law", "dynamics", "topology"), MODELS)
 @pytest.mark.parametrize("case", [case for case in SCENARIOS if "gramian" not in case])  # the paper's model's worst case
-def test_every_law_and_model_equals_the_reference_on_every_scenario(source: Path, case: str, law: str, dynamics: str) -> None:
-    config = scenario(case, source, "--law", law, "--dynamics", dynamics)
+def test_every_law_model_and_topology_equals_the_reference_on_every_scenario(
+    source: Path, case: str, law: str, dynamics: str, topology: str
+) -> None:
+    config = scenario(case, source, "--law", law, "--dynamics", dynamics, "--topology", topology)
     platoon = ProtocolPlatoon(config, seed=13, starved=frozenset({(5, "disturbance")}))  # the last vehicle, the furthest behind
     platoon.run()
     assert_equals_reference(platoon)

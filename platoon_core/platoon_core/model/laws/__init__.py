@@ -8,12 +8,26 @@ from __future__ import annotations
 from platoon_core.model.laws.acc import Acc
 from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl
 from platoon_core.model.laws.bidirectional import Bidirectional
+from platoon_core.model.laws.linear import Linear
+from platoon_core.model.laws.path import PathCacc
 from platoon_core.model.spec import parse_written
 
-__all__ = ["DEFAULT_LAW", "LAWS", "Acc", "Bidirectional", "Law", "NeighbourState", "StringState", "VehicleControl", "parse_law"]
+__all__ = [
+    "DEFAULT_LAW",
+    "LAWS",
+    "Acc",
+    "Bidirectional",
+    "Law",
+    "Linear",
+    "NeighbourState",
+    "Path",
+    "StringState",
+    "VehicleControl",
+    "parse_law",
+]
 
 #: Every law, by its kind.
-LAWS: dict[str, type[Law]] = {law.kind: law for law in (Bidirectional, Acc)}
+LAWS: dict[str, type[Law]] = {law.kind: law for law in (Bidirectional, Acc, Linear, PathCacc)}
 DEFAULT_LAW = Bidirectional.kind
 
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains
+from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.spec import Written
 from platoon_core.model.topologies import Topology, parse_topology
@@ -74,12 +75,18 @@ class Law(Written, abc.ABC):
         """(u, e): every vehicle's input [N] and spacing error [m] at ``state``, each reading its neighbours in ``topology``."""
 
     @abc.abstractmethod
-    def vehicle_form(self, gains: LocalGains, neighbours: tuple[int, ...]) -> VehicleControl:
-        """One vehicle's law, its gains and its neighbours (their indices, in the topology's order) bound. Bit for
-        bit the string form's value for that vehicle; a vehicle node calls it every step, so it binds what it can once."""
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> VehicleControl:
+        """Vehicle ``index``'s law, its gains and its neighbours (their indices, in the topology's order) bound. Bit
+        for bit the string form's value for that vehicle; a vehicle node calls it every step, so it binds what it can
+        once. A law that cannot run with what ``gains`` holds raises a ParameterError naming the parameter."""
 
-    def _refuse(self, message: str) -> None:
-        raise ParameterError("law", f"{self.kind}: {message}")
+    def check_model(self, dynamics: Dynamics, topology: Topology) -> None:
+        """Refuse a vehicle model or a topology the law cannot run with (a ParameterError naming the flag); the
+        topology is one of :attr:`topologies` already."""
+
+    def _refuse(self, message: str, flag: str = "law") -> None:
+        """A ParameterError naming ``flag``: the law's own options, or another flag the law does not fit."""
+        raise ParameterError(flag, f"{self.kind}: {message}" if flag == "law" else f"--law {self.kind}: {message}")
 
 
 def predecessors(leader_value: float, values: FloatArray) -> FloatArray:
