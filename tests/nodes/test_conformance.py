@@ -66,16 +66,22 @@ def test_the_demo_size_equals_the_reference(tmp_path: Path, disturbance: str) ->
     assert_conforms(*network_and_reference(tmp_path, flags, "2"))
 
 
-@pytest.mark.parametrize("case", SCENARIOS)
-def test_every_scenario_runs_in_realtime_with_every_step_recorded_once(tmp_path: Path, source: Path, case: str) -> None:
-    flags = [*HETEROGENEOUS, *scenario_flags(case, source), *TIMING, "--mode", "realtime", "--duration", "1"]
-    result = run_script("spawn_platoon.py", *flags, "--out", str(tmp_path), "--name", "rt", "--quiet")
+def assert_runs_in_realtime(tmp_path: Path, flags: list[str]) -> None:
+    """One second of realtime mode: completed, every step of every vehicle (and of the leader) recorded once."""
+    result = run_script(
+        "spawn_platoon.py", *flags, *TIMING, "--mode", "realtime", "--duration", "1", "--out", str(tmp_path), "--name", "rt", "--quiet"
+    )
     assert result.returncode == 0, result.stdout + result.stderr
     run = read_run(tmp_path / "rt")
     assert run.status == "completed"
     assert run.counts.shape[1] == 51
     assert (run.counts == 1).all(), "every step of every vehicle (and of the leader) exactly once"
     assert np.isfinite(run.states["position"]).all()
+
+
+@pytest.mark.parametrize("case", SCENARIOS)
+def test_every_scenario_runs_in_realtime_with_every_step_recorded_once(tmp_path: Path, source: Path, case: str) -> None:
+    assert_runs_in_realtime(tmp_path, [*HETEROGENEOUS, *scenario_flags(case, source)])
 
 
 #: Rajamani's ACC on a lag behind a braking leader: a law that reads only its predecessor, a model with a state more.
@@ -100,3 +106,27 @@ def test_another_law_on_another_vehicle_model_equals_the_reference_over_any_layo
     ros = read_run(tmp_path / "ros")
     assert str(ros.config.law.spec) == "acc:h=1.2,lambda=0.5" and str(ros.config.dynamics.spec) == "lag:tau=0.5"
     assert_conforms(ros, acc_reference)
+
+
+#: Laws over the topologies that wire a vehicle to more than its neighbours: the leader's state reaches every vehicle
+#: that reads it (plf, bdl), a vehicle reads two or three predecessors (tpf, r-pf), over one process a vehicle.
+TOPOLOGY_CASES = {
+    "linear-bdl": ["--law", "linear", "--topology", "bdl", "--disturbance", "pulse:vehicle=3,force=2,start=1,width=1"],
+    "linear-tpf-lag": ["--law", "linear:kp=0.5,kv=1", "--topology", "tpf", "--dynamics", "lag:tau=[0.2,0.3,0.4,0.3,0.2]"],
+    "linear-headway-r-pf": ["--law", "linear:h=1", "--topology", "r-pf:r=3", "--dynamics", "lag:tau=0.3", "--leader", MOVING],
+    "path-plf": ["--law", "path", "--dynamics", "lag:tau=0.5", "--leader", "brake:speed=2,decel=2,time=0.5"],
+}
+
+
+@pytest.mark.parametrize("case", sorted(TOPOLOGY_CASES))
+def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path: Path, case: str) -> None:
+    flags = [*HETEROGENEOUS, *TOPOLOGY_CASES[case]]
+    ros, ref = network_and_reference(tmp_path, flags, "5")
+    expected = flags[flags.index("--topology") + 1] if "--topology" in flags else "plf"  # PATH's own
+    assert str(ros.config.topology.spec) == str(ref.config.topology.spec) == expected
+    assert_conforms(ros, ref)
+
+
+@pytest.mark.parametrize("case", sorted(TOPOLOGY_CASES))
+def test_each_topology_runs_in_realtime_with_every_step_recorded_once(tmp_path: Path, case: str) -> None:
+    assert_runs_in_realtime(tmp_path, [*HETEROGENEOUS, *TOPOLOGY_CASES[case], "--processes", "2"])
