@@ -115,6 +115,7 @@ TOPOLOGY_CASES = {
     "linear-tpf-lag": ["--law", "linear:kp=0.5,kv=1", "--topology", "tpf", "--dynamics", "lag:tau=[0.2,0.3,0.4,0.3,0.2]"],
     "linear-headway-r-pf": ["--law", "linear:h=1", "--topology", "r-pf:r=3", "--dynamics", "lag:tau=0.3", "--leader", MOVING],
     "path-plf": ["--law", "path", "--dynamics", "lag:tau=0.5", "--leader", "brake:speed=2,decel=2,time=0.5"],
+    "ploeg-pf": ["--law", "ploeg", "--dynamics", "lag:tau=0.1", "--topology", "pf", "--disturbance", "noise:vehicle=0,norm=1"],
 }
 
 

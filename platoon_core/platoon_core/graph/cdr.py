@@ -146,14 +146,15 @@ class StateCodec(RunCodec):
     def __init__(self, run_id: str) -> None:
         super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id, "Q" + "d" * len(STATE_FIELDS), read="Qdd")
 
-        self._motion = struct.Struct(f"<I{self._before_step}xQddd")
+        self._motion = struct.Struct(f"<I{self._before_step}xQdddd")
 
     def decode(self, data: bytes) -> tuple[int, int, float, float]:
         """(index, step, position, velocity) of a message that ``belongs``."""
         return self._fields.unpack_from(data, self._index_at)
 
-    def decode_motion(self, data: bytes) -> tuple[int, int, float, float, float]:
-        """(index, step, position, velocity, acceleration) of a message that ``belongs``: what a law may read."""
+    def decode_motion(self, data: bytes) -> tuple[int, int, float, float, float, float]:
+        """(index, step, position, velocity, acceleration, control force) of a message that ``belongs``: what a law
+        may read."""
         return self._motion.unpack_from(data, self._index_at)
 
     def encode(self, stamp_ns: int, index: int, step: int, values: tuple[float, ...]) -> bytes:

@@ -28,7 +28,9 @@ class LocalGains:
     is delta_ref_{i+1}. The last vehicle has no follower: its terms vanish.
     ``place`` and ``neighbour_places`` are the places p of vehicle i and of each
     vehicle it reads (in the topology's order) in the formation (:func:`places`), so
-    that a law's desired distance to a neighbour j is p_j - p_i.
+    that a law's desired distance to a neighbour j is p_j - p_i; ``neighbour_masses``
+    their masses m_j (1 for the leader), so that a neighbour's input per unit mass is
+    its published control force over m_j.
     """
 
     hp: float
@@ -42,6 +44,7 @@ class LocalGains:
     spacing_follower: float = 0.0
     place: float = 0.0
     neighbour_places: tuple[float, ...] = ()
+    neighbour_masses: tuple[float, ...] = ()
 
     @classmethod
     def of_vehicle(cls, params: PlatoonParams, index: int, neighbours: tuple[int, ...] = ()) -> LocalGains:
@@ -62,6 +65,7 @@ class LocalGains:
             spacing_follower=0.0 if last else float(params.spacing[i + 1]),
             place=float(formation[index]),
             neighbour_places=tuple(float(formation[j]) for j in neighbours),
+            neighbour_masses=tuple(float(params.m[j - 1]) if j else 1.0 for j in neighbours),
         )
 
     @cached_property

@@ -48,6 +48,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "spacing_follower": 0.0,
     "place": 0.0,  # in the formation, and the places of the vehicles it reads (LocalGains)
     "neighbour_places": [0.0],
+    "neighbour_masses": [1.0],
     "law": DEFAULT_LAW,
     "dynamics": DEFAULT_DYNAMICS,
     "topology": "",  # the law's own
@@ -74,7 +75,7 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     for index in range(1, p.N + 1):
         neighbours = config.topology.neighbours(index, p.N)
         gains = dataclasses.asdict(LocalGains.of_vehicle(p, index, neighbours))  # hp and hd as in common, the rest its own
-        gains["neighbour_places"] = list(gains["neighbour_places"])
+        gains["neighbour_places"], gains["neighbour_masses"] = list(gains["neighbour_places"]), list(gains["neighbour_masses"])
         initial = {"initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1])}
         model = str(config.dynamics.of_vehicle(index).spec)  # its own entry of a per-vehicle list
         parameters.append({**common, "num_vehicles": p.N, "dynamics": model, **gains, **initial})
@@ -148,6 +149,7 @@ class VehicleSettings:
             spacing_follower=0.0 if last else values["spacing_follower"],
             place=values["place"],
             neighbour_places=tuple(run_rules.finite("neighbour_places", value) for value in values["neighbour_places"]),
+            neighbour_masses=tuple(run_rules.finite("neighbour_masses", value, 0.0, low_open=True) for value in values["neighbour_masses"]),
         )
         return cls(
             index=index,
@@ -260,7 +262,7 @@ class VehicleStepper:
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
         # read every step: plain attributes, not the settings' properties
         self._num_steps, self._lead, self._width = s.num_steps, self.contract.state_lead, len(self.neighbours)
-        self._control = s.law.vehicle_form(s.gains, s.index, self.neighbours)  # bound once
+        self._control = s.law.vehicle_form(s.gains, s.index, self.neighbours, s.dt)  # bound once
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
 
     @property
@@ -308,13 +310,13 @@ class VehicleStepper:
         if not self.codec.belongs(data):
             self.reject(f"a {len(data)}-byte state that is not of run {self.settings.run_id!r}")
             return None
-        index, step, position, velocity, acceleration = self.codec.decode_motion(data)
-        if index != expected_index or not (math.isfinite(position) and math.isfinite(velocity) and math.isfinite(acceleration)):
-            motion = f"position {position}, velocity {velocity}, acceleration {acceleration}"
+        index, step, position, velocity, acceleration, force = self.codec.decode_motion(data)
+        if index != expected_index or not all(map(math.isfinite, (position, velocity, acceleration, force))):
+            motion = f"position {position}, velocity {velocity}, acceleration {acceleration}, control force {force}"
             self.reject(f"a state claiming vehicle {index} step {step} ({motion})")
             return None
         # tuple.__new__ skips the named tuple's Python-level __new__: 0.06 us a state, two a step (bench/hot_path.py)
-        return _new_tuple(NeighbourState, (step, position, velocity, acceleration, 0.0))
+        return _new_tuple(NeighbourState, (step, position, velocity, acceleration, force, 0.0))
 
     def _store(self, slot: int, data: bytes) -> list[Outgoing]:
         expected_index = self.neighbours[slot]

@@ -67,6 +67,7 @@ def simulate_sampled(
     law = law or Bidirectional()
     dynamics = dynamics or DoubleIntegrator()
     topology = topology or law.default_topology()
+    control = law.string_form(params, topology, dt)
     position, velocity = initial_state(params, leader, law)
     state = dynamics.at_rest(position, velocity)
     lagged = "acceleration" in dynamics.states  # its acceleration is a state: recorded as such
@@ -86,7 +87,7 @@ def simulate_sampled(
         if interrupt is not None:
             interrupt()
         x0, v0, a0 = leader_states[k]
-        force, spacing_error = law.string_control(params, topology, StringState((x0, v0, a0), *state))
+        force, spacing_error = control(StringState((x0, v0, a0), *state))
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)
         position, velocity = state.position, state.velocity

@@ -30,7 +30,8 @@ def test_local_and_vectorised_law_agree_bitwise(seed: int) -> None:
     full_x, full_v = np.concatenate(([x0], x)), np.concatenate(([v0], v))
     for i in range(1, N + 1):
         last = i == N
-        neighbours = [NeighbourState(0, full_x[i - 1], full_v[i - 1], 0.0), *([] if last else [NeighbourState(0, x[i], v[i], 0.0)])]
+        follower = [] if last else [NeighbourState(0, x[i], v[i], 0.0, 0.0)]
+        neighbours = [NeighbourState(0, full_x[i - 1], full_v[i - 1], 0.0, 0.0), *follower]
         force, error = local_control_force(LocalGains.of_vehicle(p, i), x[i - 1], v[i - 1], 0.0, neighbours)
         assert force == forces[i - 1]
         assert error == errors[i - 1]

@@ -13,7 +13,7 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains, control_forces
 from platoon_core.model.dynamics import Lag, parse_dynamics
 from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Linear, NeighbourState, PathCacc, StringState, parse_law
-from platoon_core.model.params import PlatoonParams
+from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
@@ -23,7 +23,7 @@ FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 
 
 def test_the_registry_holds_each_law_with_the_topologies_it_runs_on() -> None:
-    assert set(LAWS) == {"bidirectional", "acc", "linear", "path"}
+    assert set(LAWS) == {"bidirectional", "acc", "linear", "path", "ploeg"}
     assert Bidirectional.topologies == ("bd",) and Acc.topologies == ("pf",) and PathCacc.topologies == ("plf",)
     assert set(Linear.topologies) == set(TOPOLOGIES), "the linear law runs on any topology"
     assert Bidirectional().default_topology() == BidirectionalTopology() and Acc().default_topology() == PredecessorFollowing()
@@ -48,7 +48,7 @@ def test_a_law_prints_canonically_and_parses_back_to_itself(text: str, canonical
 @pytest.mark.parametrize(
     ("text", "said"),
     [
-        ("pid", "unknown law 'pid'; choose one of bidirectional, acc, linear, path"),
+        ("pid", "unknown law 'pid'; choose one of bidirectional, acc, linear, path, ploeg"),
         ("acc:h=0", "acc: h must be > 0 s"),
         ("acc:lambda=-1", "acc: lambda must be > 0"),
         ("acc:tau=1", "acc: unknown option 'tau=1'; options are h, lambda"),
@@ -76,31 +76,41 @@ LAWS_ON_TOPOLOGIES = [
     ("linear:h=0.8,kp=2", "r-pf:r=2"),
     ("path", "plf"),
     ("path:c1=0.2,xi=1.5,wn=0.5", "plf"),
+    ("ploeg", "pf"),
+    ("ploeg:h=0.3,kp=1,kd=0.2", "pf"),
 ]
 
 
 @budget(300)
 @given(
-    st.integers(1, 12).flatmap(lambda n: st.tuples(*(st.lists(FINITE, min_size=n, max_size=n) for _ in range(3)))),
-    st.tuples(FINITE, FINITE, FINITE),
+    st.integers(1, 12).flatmap(
+        lambda n: st.lists(st.tuples(*(st.lists(FINITE, min_size=n, max_size=n) for _ in range(3))), min_size=3, max_size=3)
+    ),
+    st.lists(st.tuples(FINITE, FINITE, FINITE), min_size=3, max_size=3),
     st.sampled_from(LAWS_ON_TOPOLOGIES),
 )
 def test_every_law_s_vehicle_form_is_its_string_form_bit_for_bit(
-    states: tuple[list[float], list[float], list[float]], leader: tuple[float, float, float], law_on: tuple[str, str]
+    steps: list[tuple[list[float], list[float], list[float]]], leaders: list[tuple[float, float, float]], law_on: tuple[str, str]
 ) -> None:
-    """What each vehicle node computes from its neighbours' states is what the reference engine computes for it."""
-    position, velocity, acceleration = (np.array(s) for s in states)
-    N = len(position)
+    """What each vehicle node computes from its neighbours' states is what the reference engine computes for it, step
+    after step (a law's controller state included); each neighbour's state carries the control force it applied."""
+    N, dt = len(steps[0][0]), 0.05
     params = PlatoonParams.create(N, hp=0.4, hd=0.1, r=np.linspace(2, 1, N), m=np.linspace(0.8, 1.6, N), spacing=np.linspace(1, 3, N))
     law, topology = parse_law(law_on[0]), parse_topology(law_on[1])
     law.check_topology(topology)
-    u, e = law.string_control(params, topology, StringState(leader, position, velocity, acceleration))
-    motion = np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration]), axis=1)
+    string = law.string_form(params, topology, dt)
+    vehicles = []
     for i in range(1, N + 1):
         neighbours = topology.neighbours(i, N)
-        states_read = [NeighbourState(0, *map(float, motion[j])) for j in neighbours]
-        one = law.vehicle_form(LocalGains.of_vehicle(params, i, neighbours), i, neighbours)(*map(float, motion[i]), states_read)
-        assert one == (u[i - 1], e[i - 1])
+        vehicles.append((neighbours, law.vehicle_form(LocalGains.of_vehicle(params, i, neighbours), i, neighbours, dt)))
+    forces = np.zeros(N + 1)  # what each published as its control force, the leader's 0
+    for (position, velocity, acceleration), leader in zip(steps, leaders, strict=True):
+        u, e = string(StringState(leader, np.array(position), np.array(velocity), np.array(acceleration)))
+        motion = np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration], forces), axis=1)
+        for i, (neighbours, vehicle) in enumerate(vehicles, start=1):
+            states_read = [NeighbourState(0, *map(float, motion[j])) for j in neighbours]
+            assert vehicle(*map(float, motion[i, :3]), states_read) == (u[i - 1], e[i - 1])
+        forces[1:] = u
 
 
 def test_the_paper_s_law_through_the_registry_is_control_forces() -> None:
@@ -192,7 +202,7 @@ def test_a_headway_off_a_predecessor_topology_or_without_an_acceleration_state_i
     assert refused.value.name == name and said in refused.value.reason
 
 
-@pytest.mark.parametrize(("law", "topology"), [("linear", "bdl"), ("linear:h=0.6", "r-pf:r=2"), ("path", "plf")])
+@pytest.mark.parametrize(("law", "topology"), [("linear", "bdl"), ("linear:h=0.6", "r-pf:r=2"), ("path", "plf"), ("ploeg", "pf")])
 def test_each_law_starts_at_its_equilibrium_and_stays_there_behind_a_constant_leader(law: str, topology: str) -> None:
     params = PlatoonParams.create(6, spacing=np.linspace(4, 6, 6))
     chosen = parse_law(law)
@@ -208,3 +218,36 @@ def test_each_law_starts_at_its_equilibrium_and_stays_there_behind_a_constant_le
     )
     assert np.allclose(run.spacing_error, 0, atol=1e-9) and np.allclose(run.force, 0, atol=1e-9)
     assert np.allclose(run.position[-1] - run.position[0], 15 * 10, atol=1e-9)
+
+
+def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 6000) -> FloatArray:
+    """The L2 norm of each vehicle's spacing error behind a braking leader, on the reference engine."""
+    params = PlatoonParams.create(N, spacing=5.0)
+    run = simulate_sampled(
+        params,
+        parse_leader("brake"),
+        parse_disturbance("none", params, dt, steps),
+        dt,
+        steps,
+        law=parse_law(law),
+        dynamics=parse_dynamics(dynamics),
+        topology=parse_topology(topology),
+    )
+    assert run.diverged_at is None
+    return np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
+
+
+@pytest.mark.parametrize("law", ["ploeg", "ploeg:h=0.3", "ploeg:h=1,kp=0.5,kd=1"])
+def test_ploeg_s_cacc_attenuates_the_spacing_error_along_the_string(law: str) -> None:
+    """Without a communication delay its string transfer is 1 / (h s + 1) (Ploeg et al. 2011): below 1 at every
+    frequency, for any headway, so each vehicle's error norm is below its predecessor's (N = 20, tau = 0.1 s)."""
+    norms = spacing_error_norms(law, "lag:tau=0.1", "pf")
+    assert norms[0] > 0.01 and (norms[1:] < norms[:-1]).all()
+
+
+@pytest.mark.parametrize("law", ["linear", "linear:kp=4,kv=1", "linear:kp=0.2,kv=3"])
+def test_a_predecessor_following_pd_law_with_constant_spacing_amplifies_the_spacing_error(law: str) -> None:
+    """Seiler, Pant & Hedrick (2004): on a double integrator, predecessor following with constant spacing is string
+    unstable for every gain; each vehicle's error norm exceeds its predecessor's (N = 20)."""
+    norms = spacing_error_norms(law, "double-integrator", "pf")
+    assert (norms[1:] > norms[:-1]).all()

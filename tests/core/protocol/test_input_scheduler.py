@@ -91,6 +91,7 @@ MODELS = [
     ("linear:kp=0.5,kv=1", "lag:tau=0.2", "tpf"),
     ("linear:h=1", "lag:tau=0.3", "r-pf:r=3"),
     ("path", "lag:tau=0.5", "plf"),
+    ("ploeg", "lag:tau=0.1", "pf"),  # a controller state of its own, and the predecessor's input fed forward
 ]
 
 

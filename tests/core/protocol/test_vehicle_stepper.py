@@ -66,7 +66,7 @@ def test_a_step_is_computed_once_its_three_inputs_are_here_and_follows_the_law()
     out = vehicle.on_disturbance(disturbance(2, 0, 9, force=0.25))
     assert steps(out) == [1] and rejected == []
     force, spacing_error = local_control_force(
-        vehicle.settings.gains, -5.0, 0.0, 0.0, [NeighbourState(0, 1.0, 2.0, 0.0), NeighbourState(0, -9.0, 0.5, 0.0)]
+        vehicle.settings.gains, -5.0, 0.0, 0.0, [NeighbourState(0, 1.0, 2.0, 0.0, 0.0), NeighbourState(0, -9.0, 0.5, 0.0, 0.0)]
     )
     position, velocity = hold_step(-5.0, 0.0, (force + 0.25) / 2.0, 0.1)
     index, step, x, v = STATES.decode(out[0][1])

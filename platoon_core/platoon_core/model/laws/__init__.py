@@ -6,10 +6,11 @@
 from __future__ import annotations
 
 from platoon_core.model.laws.acc import Acc
-from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl
+from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl
 from platoon_core.model.laws.bidirectional import Bidirectional
 from platoon_core.model.laws.linear import Linear
 from platoon_core.model.laws.path import PathCacc
+from platoon_core.model.laws.ploeg import Ploeg
 from platoon_core.model.spec import parse_written
 
 __all__ = [
@@ -21,13 +22,14 @@ __all__ = [
     "Linear",
     "NeighbourState",
     "Path",
+    "StringControl",
     "StringState",
     "VehicleControl",
     "parse_law",
 ]
 
 #: Every law, by its kind.
-LAWS: dict[str, type[Law]] = {law.kind: law for law in (Bidirectional, Acc, Linear, PathCacc)}
+LAWS: dict[str, type[Law]] = {law.kind: law for law in (Bidirectional, Acc, Linear, PathCacc, Ploeg)}
 DEFAULT_LAW = Bidirectional.kind
 
 

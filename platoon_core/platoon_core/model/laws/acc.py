@@ -57,7 +57,7 @@ class Acc(Law):
         x_pred, v_pred = predecessors(x0, state.position), predecessors(v0, state.velocity)
         return acc_kernel(self.h, self.lambda_, params.m, params.spacing, state.position, state.velocity, x_pred, v_pred)
 
-    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> VehicleControl:
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         h, lam, m, spacing = self.h, self.lambda_, gains.m, gains.spacing
 
         def control(x: float, v: float, _a: float, states: Sequence[NeighbourState]) -> tuple[float, float]:

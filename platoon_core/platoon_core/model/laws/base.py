@@ -11,6 +11,7 @@ in the same order and agrees to the last bit.
 from __future__ import annotations
 
 import abc
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import ClassVar, NamedTuple
@@ -32,8 +33,12 @@ class NeighbourState(NamedTuple):
     position: float
     velocity: float
     acceleration: float
+    control_force: float  # the input it applied over the period before [N]: m_j u_j
     received: float = 0.0  # realtime: monotonic time [s] it arrives over the emulated link
 
+
+#: The string's law for one run (:meth:`Law.string_form`): the state at a step -> (u, e) of every vehicle.
+StringControl = Callable[["StringState"], tuple[FloatArray, FloatArray]]
 
 #: A vehicle's law with its gains and neighbours bound (:meth:`Law.vehicle_form`): (x, v, a, the states of its
 #: neighbours in the topology's order) -> (u_i, e_i).
@@ -74,8 +79,13 @@ class Law(Written, abc.ABC):
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         """(u, e): every vehicle's input [N] and spacing error [m] at ``state``, each reading its neighbours in ``topology``."""
 
+    def string_form(self, params: PlatoonParams, topology: Topology, dt: float) -> StringControl:
+        """The law of the whole string for one run, bound once: called every step in order, as the reference engine
+        steps. A law with a controller state of its own keeps it in here (and in its vehicle form)."""
+        return functools.partial(self.string_control, params, topology)
+
     @abc.abstractmethod
-    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> VehicleControl:
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         """Vehicle ``index``'s law, its gains and its neighbours (their indices, in the topology's order) bound. Bit
         for bit the string form's value for that vehicle; a vehicle node calls it every step, so it binds what it can
         once. A law that cannot run with what ``gains`` holds raises a ParameterError naming the parameter."""

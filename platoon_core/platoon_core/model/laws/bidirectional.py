@@ -26,5 +26,5 @@ class Bidirectional(Law):
         x0, v0, _ = state.leader
         return control_forces(params, x0, v0, state.position, state.velocity)
 
-    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> VehicleControl:
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         return functools.partial(local_control_force, gains)  # (predecessor, follower), or the last vehicle's (predecessor,)

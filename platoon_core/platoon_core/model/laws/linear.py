@@ -81,7 +81,7 @@ class Linear(Law):
             total = term if slot == 0 else np.where(present, total + term, total).astype(float)
         return params.m * total, predecessors(x0, x) - x - params.spacing - self.h * v
 
-    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> VehicleControl:
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         if len(gains.neighbour_places) != len(neighbours):
             raise ParameterError(
                 "neighbour_places", f"must hold the place of each of the {len(neighbours)} vehicles read, got {len(gains.neighbour_places)}"

@@ -74,7 +74,7 @@ class PathCacc(Law):
         predecessor = (predecessors(x0, x), predecessors(v0, v), predecessors(a0, a))
         return path_kernel(self.gains, params.m, params.spacing, (x, v), predecessor, (v0, a0))
 
-    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> VehicleControl:
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         weights, m, spacing = self.gains, gains.m, gains.spacing
 
         def control(x: float, v: float, _a: float, states: Sequence[NeighbourState]) -> tuple[float, float]:

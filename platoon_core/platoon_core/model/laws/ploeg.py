@@ -1,0 +1,111 @@
+"""Ploeg's CACC (Ploeg et al., "Design and experimental evaluation of cooperative adaptive cruise control", 2011):
+predecessor following with a time headway, the predecessor's input fed forward through the vehicle's own state,
+
+    h u_dot_i = -u_i + kp e_i + kd e_dot_i + u_{i-1},   e_i = x_{i-1} - x_i - delta_ref_i - h v_i,
+    e_dot_i = v_{i-1} - v_i - h a_i,
+
+u_i the desired acceleration, a controller state of the vehicle; u_{i-1} is the predecessor's, its published
+control force over its mass (vehicle 1 takes the leader's acceleration). Over each period the state follows the
+exact solution of its filter for the right-hand side held, u <- E u + (1 - E) w with E = exp(-dt/h), and the
+advanced u is applied: F_i = m_i u_i. It reads its own acceleration, so it runs on the ``lag``. Options and
+defaults are Plexe's (h = 0.5 s, kp = 0.2, kd = 0.7). Its equilibrium keeps the gaps delta_ref_i + h v with u = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TypeVar
+
+import numpy as np
+
+from platoon_core.model.control import LocalGains
+from platoon_core.model.dynamics import Dynamics
+from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, predecessors
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.topologies import Topology
+
+Number = TypeVar("Number", float, FloatArray)
+
+
+def ploeg_kernel(
+    filter_: tuple[float, float, float, float, float],
+    state: Number,
+    own: tuple[Number, Number, Number],
+    predecessor: tuple[Number, Number],
+    spacing: Number,
+    feedforward: Number,
+) -> tuple[Number, Number]:
+    """(the advanced controller state u_i, e_i): one expression for a vehicle and for the string. ``filter_``:
+    h, kp, kd, E and 1 - E."""
+    h, kp, kd, decay, gain = filter_
+    x, v, a = own
+    x_pred, v_pred = predecessor
+    e = x_pred - x - spacing - h * v
+    e_dot = v_pred - v - h * a
+    return decay * state + gain * (kp * e + kd * e_dot + feedforward), e
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ploeg(Law):
+    """``ploeg:h=,kp=,kd=``: the time headway h [s] > 0, the gains kp [1/s^2] and kd [1/s] >= 0."""
+
+    kind = "ploeg"
+    topologies = ("pf",)
+
+    h: float = 0.5
+    kp: float = 0.2
+    kd: float = 0.7
+
+    def __post_init__(self) -> None:
+        if not self.h > 0:
+            self._refuse(f"h must be > 0 s, got {self.h}")
+        for name in ("kp", "kd"):
+            if not getattr(self, name) >= 0:
+                self._refuse(f"{name} must be >= 0, got {getattr(self, name)}")
+
+    def check_model(self, dynamics: Dynamics, topology: Topology) -> None:
+        if "acceleration" not in dynamics.states:
+            self._refuse(f"it reads the vehicle's acceleration, a state of --dynamics lag, not of {dynamics.spec}", "dynamics")
+
+    def gaps(self, params: PlatoonParams, speed: float) -> FloatArray:
+        return np.asarray(params.spacing + self.h * speed, dtype=float)
+
+    def filter(self, dt: float) -> tuple[float, float, float, float, float]:
+        one_minus_decay = -math.expm1(-dt / self.h)
+        return self.h, self.kp, self.kd, 1.0 - one_minus_decay, one_minus_decay
+
+    def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
+        raise TypeError("ploeg keeps a controller state: take string_form(params, topology, dt), once a run")
+
+    def string_form(self, params: PlatoonParams, topology: Topology, dt: float) -> StringControl:
+        filter_, m, N = self.filter(dt), params.m, params.N
+        desired: FloatArray = np.zeros(N)  # u_i
+        forces: FloatArray = np.zeros(N)  # the control forces last published
+
+        def control(state: StringState) -> tuple[FloatArray, FloatArray]:
+            nonlocal desired, forces
+            x0, v0, a0 = state.leader
+            x, v = state.position, state.velocity
+            feedforward = np.concatenate(([a0], forces[:-1] / m[:-1]))
+            predecessor = (predecessors(x0, x), predecessors(v0, v))
+            desired, e = ploeg_kernel(filter_, desired, (x, v, state.acceleration), predecessor, params.spacing, feedforward)
+            forces = m * desired
+            return forces, e
+
+        return control
+
+    def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
+        filter_, m, spacing = self.filter(dt), gains.m, gains.spacing
+        predecessor_mass = gains.neighbour_masses[0] if gains.neighbour_masses else 1.0
+        desired = 0.0
+
+        def control(x: float, v: float, a: float, states: Sequence[NeighbourState]) -> tuple[float, float]:
+            nonlocal desired
+            (predecessor,) = states
+            feedforward = predecessor.acceleration if index == 1 else predecessor.control_force / predecessor_mass
+            desired, e = ploeg_kernel(filter_, desired, (x, v, a), (predecessor.position, predecessor.velocity), spacing, feedforward)
+            return m * desired, e
+
+        return control
