@@ -130,23 +130,30 @@ def test_acc_starts_at_its_equilibrium_gaps_and_stays_there_behind_a_constant_le
     assert np.allclose(gaps, 4.0 + 1.2 * 20, atol=1e-9) and np.allclose(run.spacing_error, 0, atol=1e-9)
 
 
-@pytest.mark.parametrize(("h", "stable"), [(1.2, True), (0.8, False)])
-def test_acc_on_a_lag_of_half_a_second_is_string_stable_exactly_when_h_is_at_least_twice_tau(h: float, stable: bool) -> None:
-    """Rajamani's condition h >= 2 tau, on the reference engine: N = 20 behind a braking leader, the L2 norm of
-    each vehicle's spacing error falls along the string for h = 1.2 and grows for h = 0.8 (tau = 0.5)."""
-    params, dt, steps = PlatoonParams.create(20, spacing=5.0), 0.05, 4000
+def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 6000) -> FloatArray:
+    """The L2 norm of each vehicle's spacing error behind a braking leader, on the reference engine."""
+    params = PlatoonParams.create(N, spacing=5.0)
     run = simulate_sampled(
         params,
         parse_leader("brake"),
         parse_disturbance("none", params, dt, steps),
         dt,
         steps,
-        law=parse_law(f"acc:h={h},lambda=0.5"),
-        dynamics=parse_dynamics("lag:tau=0.5"),
+        law=parse_law(law),
+        dynamics=parse_dynamics(dynamics),
+        topology=parse_topology(topology),
     )
-    norms = np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
+    assert run.diverged_at is None
+    return np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
+
+
+@pytest.mark.parametrize(("h", "stable"), [(1.2, True), (0.8, False)])
+def test_acc_on_a_lag_of_half_a_second_is_string_stable_exactly_when_h_is_at_least_twice_tau(h: float, stable: bool) -> None:
+    """Rajamani's condition h >= 2 tau, on the reference engine: N = 20 behind a braking leader, the L2 norm of
+    each vehicle's spacing error falls along the string for h = 1.2 and grows for h = 0.8 (tau = 0.5)."""
+    norms = spacing_error_norms(f"acc:h={h},lambda=0.5", "lag:tau=0.5", "pf", dt=0.05, steps=4000)
     ratios = norms[1:] / norms[:-1]
-    assert run.diverged_at is None and norms[0] > 0.1
+    assert norms[0] > 0.1
     assert (ratios < 1).all() if stable else (ratios > 1).all(), ratios
 
 
@@ -218,23 +225,6 @@ def test_each_law_starts_at_its_equilibrium_and_stays_there_behind_a_constant_le
     )
     assert np.allclose(run.spacing_error, 0, atol=1e-9) and np.allclose(run.force, 0, atol=1e-9)
     assert np.allclose(run.position[-1] - run.position[0], 15 * 10, atol=1e-9)
-
-
-def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 6000) -> FloatArray:
-    """The L2 norm of each vehicle's spacing error behind a braking leader, on the reference engine."""
-    params = PlatoonParams.create(N, spacing=5.0)
-    run = simulate_sampled(
-        params,
-        parse_leader("brake"),
-        parse_disturbance("none", params, dt, steps),
-        dt,
-        steps,
-        law=parse_law(law),
-        dynamics=parse_dynamics(dynamics),
-        topology=parse_topology(topology),
-    )
-    assert run.diverged_at is None
-    return np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
 
 
 @pytest.mark.parametrize("law", ["ploeg", "ploeg:h=0.3", "ploeg:h=1,kp=0.5,kd=1"])
