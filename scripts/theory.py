@@ -9,6 +9,7 @@ python scripts/theory.py hinf --hp 0.5 --hd 0 --N 5,10,20
 python scripts/theory.py step --hp 0 --N 10,150 --model continuous     the leader step's metrics, exactly
 python scripts/theory.py step --hp 0.5 --hd 0.2 --N 10 --model both --dt 0.2,0.1,0.05,0.02,0.01,0.005
 python scripts/theory.py claims --N 10,20,30,40,60,80,100,120,150     the paper's leader-step claims, judged
+python scripts/theory.py margin --law linear --topology bd --N 10,20,40,80 [--json]   any time-invariant law's margin
 """
 
 from __future__ import annotations
@@ -31,11 +32,15 @@ from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import check_output_file  # noqa: E402
-from platoon_core.model import theory  # noqa: E402
+from platoon_core.model import string_model, theory  # noqa: E402
+from platoon_core.model.dynamics import DEFAULT_DYNAMICS, parse_dynamics  # noqa: E402
+from platoon_core.model.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.model.params import PlatoonParams  # noqa: E402
+from platoon_core.model.topologies import parse_topology  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
 from platoon_core.study import claims, exact, figures  # noqa: E402
 from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
+from platoon_core.study.scaling import fit_power  # noqa: E402
 
 #: Largest N per command: sigma_min is sparse (N = 10^5 in 0.15 s); the Gramian and the norms are dense, O(N^3).
 MAX_N = {
@@ -44,6 +49,7 @@ MAX_N = {
     "hinf": (1000, "N^3"),
     "step": (300, "N^4 for hp = 0"),
     "claims": (300, "N^4"),
+    "margin": (string_model.MAX_STRING, "N, and N^3 where the vehicles read each other, up to 1000 of them"),
 }
 
 
@@ -126,6 +132,29 @@ def claims_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     return out
 
 
+def margin_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """The string's stability margin -max Re(lambda) at each N, for the chosen law, model and topology."""
+    law, model = parse_law(args.law), parse_dynamics(args.dynamics)
+    topology = law.default_topology() if args.topology is None else parse_topology(args.topology)
+    law.check_model(model, topology)
+    rows = []
+    for N in args.N:
+        params = PlatoonParams.create(N, hp=args.hp[0], hd=args.hd[0], warn=False)
+        model.check(N)
+        rows.append({"N": N, "margin": string_model.stability_margin(params, law, model, topology)})
+    return rows
+
+
+def margin_fit(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """margin ~ c N^alpha over the lengths whose margin is positive, with alpha's 95 % interval (three or more)."""
+    N, margin = np.array([r["N"] for r in rows], dtype=float), np.array([r["margin"] for r in rows])
+    if int(np.sum(margin > 0)) < 3:
+        return None
+    fit = fit_power(N, margin)
+    interval = [bound if math.isfinite(bound) else None for bound in fit.interval]  # None: an exact fit has no interval
+    return {"coefficient": fit.coefficient, "exponent": fit.exponent, "interval": interval, "points": fit.points}
+
+
 def critical_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     rows = []
     for hp in args.hp:
@@ -181,6 +210,9 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
             label = f"hp = {hp:g}, hd = {hd:g}, {model}, dt = {dt:g}"
             ax.loglog([r["N"] for r in sel], [r["total_error"] for r in sel], "o-", label=label)
         ax.set(xlabel="N", ylabel="total error Σ∫ Δ² + (v − v₀)² dt")
+    elif command == "margin":
+        ax.loglog([r["N"] for r in rows], [r["margin"] for r in rows], "o-", label="-max Re λ")
+        ax.set(xlabel="N", ylabel="stability margin [1/s]")
     else:
         for key in ("hinf", "h2"):
             ax.loglog([r["N"] for r in rows], [r[key] for r in rows], "o-", label=key)
@@ -193,7 +225,7 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims"))
+    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims", "margin"))
     parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
     parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
     parser.add_argument("--hd", type=floats, default=[0.0])
@@ -202,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model", choices=(*Model, "both"), default="both", help="step: the continuous-time or the sampled-data loop")
     parser.add_argument("--dt", type=floats, default=[0.1], help="step: the sampling period(s) [s], in (0, 10]; claims: the first")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="step, claims: convergence threshold [m, m/s]")
+    parser.add_argument("--law", default=DEFAULT_LAW, help="margin: the control law (as spawn_platoon.py takes it; the first --hp --hd)")
+    parser.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help="margin: the vehicle model")
+    parser.add_argument("--topology", default=None, help="margin: whom each vehicle reads (default: the law's own)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
     args = parser.parse_args(argv)
@@ -234,6 +269,7 @@ def main(argv: list[str] | None = None) -> int:
             "stability-map": stability_map,
             "step": step_rows,
             "claims": claims_rows,
+            "margin": margin_rows,
         }
         rows = command[args.command](args)
     except ParameterError as error:
@@ -241,7 +277,10 @@ def main(argv: list[str] | None = None) -> int:
     except (ArpackNoConvergence, np.linalg.LinAlgError, ValueError, RuntimeError) as error:
         # extreme asymmetries: the eigensolver does not converge, a factor is singular, |hd| = 1 has no scaling matrix
         parser.error(f"argument --hp/--hd: the theory cannot be computed for these --hp, --hd and --N ({error})")
-    if args.json:
+    if args.json and args.command == "margin":
+        spec = {"law": args.law, "dynamics": args.dynamics, "topology": args.topology}
+        print(json.dumps({**spec, "margins": rows, "fit": margin_fit(rows)}, indent=1))
+    elif args.json:
         print(json.dumps(rows, indent=1))
     elif args.command == "claims":  # sentences, not numbers: a Markdown table
         print("| " + " | ".join(rows[0]) + " |\n|" + "---|" * len(rows[0]))
@@ -252,6 +291,9 @@ def main(argv: list[str] | None = None) -> int:
         print("  ".join(f"{k:>16}" for k in keys))
         for row in rows:
             print("  ".join(f"{v:>16.6g}" if isinstance(v, float) else f"{v!s:>16}" for v in row.values()))
+        if args.command == "margin" and (fit := margin_fit(rows)) is not None:
+            low, high = (f"{bound:.2f}" if bound is not None else "?" for bound in fit["interval"])
+            print(f"margin ~ {fit['coefficient']:.3g} N^{fit['exponent']:.2f} (exponent in [{low}, {high}], {fit['points']} lengths)")
         if args.command == "bound" and not all(r["bound_holds"] for r in rows):
             print("NOTE: the paper's bound does NOT hold where bound_holds is False (exact worst case from the Gramian).")
     if args.png:

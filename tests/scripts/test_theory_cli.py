@@ -9,8 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.model import theory
+from platoon_core.model import string_model, theory
+from platoon_core.model.dynamics import parse_dynamics
+from platoon_core.model.laws import parse_law
 from platoon_core.model.params import PlatoonParams
+from platoon_core.model.topologies import parse_topology
 from platoon_core.run.simulate import Model
 from platoon_core.study import claims, exact
 from tests.helpers import run_script
@@ -67,7 +70,7 @@ def test_bad_n_exits_2_naming_it() -> None:
 def test_every_command_writes_its_figure(tmp_path: Path) -> None:
     """Each command has a figure (critical-length once had none: a KeyError after the work)."""
     sizes = {"stability-map": ["--grid", "3", "--n-max", "4"], "critical-length": ["--hd", "0,2", "--n-max", "5"]}
-    for command in ("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step"):
+    for command in ("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "margin"):
         png = tmp_path / f"{command}.png"
         flags = sizes.get(command, ["--N", "5,10"])
         result = run_script("theory.py", command, *flags, "--png", str(png), timeout=120)
@@ -86,3 +89,29 @@ def test_hinf_at_the_default_lengths_converges() -> None:
     assert result.returncode == 0, result.stderr
     (row,) = json.loads(result.stdout)
     assert row["N"] == 160 and row["hinf"] > 0 and math.isfinite(row["hinf"])
+
+
+def test_margin_json_is_the_core_s_for_any_law_model_and_topology_with_its_fit() -> None:
+    flags = ["--law", "linear:kp=1,kv=2", "--dynamics", "double-integrator", "--topology", "bd", "--N", "10,20,40"]
+    result = run_script("theory.py", "margin", *flags, "--json", timeout=120)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout)
+    law, model, topology = parse_law("linear:kp=1,kv=2"), parse_dynamics("double-integrator"), parse_topology("bd")
+    for row in report["margins"]:
+        assert row["margin"] == string_model.stability_margin(PlatoonParams.create(row["N"]), law, model, topology)
+    low, high = report["fit"]["interval"]
+    assert low < report["fit"]["exponent"] < high and report["fit"]["points"] == 3
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (["--law", "ploeg", "--dynamics", "lag"], "argument --law: ploeg keeps a controller state of its own"),
+        (["--law", "acc", "--topology", "bd"], "argument --topology: --law acc runs on --topology pf, not bd"),
+        (["--law", "linear:h=1"], "argument --dynamics: --law linear: a time headway h > 0 reads the vehicle's acceleration"),
+        (["--law", "linear", "--topology", "bd", "--N", "1500"], "argument --N: the margin is computed for groups of at most 1000"),
+    ],
+)
+def test_margin_refuses_what_has_no_closed_loop_naming_the_flag(flags: list[str], said: str) -> None:
+    result = run_script("theory.py", "margin", *flags, timeout=60)
+    assert result.returncode == 2 and said in result.stderr, result.stderr

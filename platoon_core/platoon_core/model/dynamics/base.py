@@ -59,6 +59,11 @@ class Dynamics(Written, abc.ABC):
         :meth:`step`'s for it (a vehicle node calls it every step)."""
 
     @abc.abstractmethod
+    def linear_model(self) -> tuple[FloatArray, FloatArray]:
+        """(A, B) of one vehicle in continuous time: its state' = A state + B w, the input per unit mass
+        w = (u + d) / m, the state in the order of :attr:`states` (one vehicle's model: ``of_vehicle`` first)."""
+
+    @abc.abstractmethod
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         """The state's time derivative under the total force ``force`` [N]."""
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from platoon_core.model.control import hold_step
 from platoon_core.model.dynamics.base import Dynamics, VehicleStates, VehicleStep
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -20,6 +22,9 @@ class DoubleIntegrator(Dynamics):
         acceleration = force / params.m
         position, velocity = hold_step(state.position, state.velocity, acceleration, dt)
         return VehicleStates(position, velocity, acceleration)
+
+    def linear_model(self) -> tuple[FloatArray, FloatArray]:
+        return np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([0.0, 1.0])
 
     def vehicle_form(self, m: float, dt: float) -> VehicleStep:
         def step(x: float, v: float, _a: float, force: float) -> tuple[float, float, float]:

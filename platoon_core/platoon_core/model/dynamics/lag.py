@@ -76,6 +76,11 @@ class Lag(Dynamics):
 
         return step
 
+    def linear_model(self) -> tuple[FloatArray, FloatArray]:
+        if isinstance(self.tau, tuple):
+            raise ValueError("a vehicle's linear model is of its own model: take of_vehicle(index) first")
+        return np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0 / self.tau]]), np.array([0.0, 0.0, 1.0 / self.tau])
+
     def rhs(self, params: PlatoonParams, state: VehicleStates, force: FloatArray) -> VehicleStates:
         tau = np.asarray(self.tau) if isinstance(self.tau, tuple) else self.tau
         return VehicleStates(state.velocity, state.acceleration, (force / params.m - state.acceleration) / tau)

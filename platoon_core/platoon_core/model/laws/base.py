@@ -61,6 +61,9 @@ class Law(Written, abc.ABC):
     kind: ClassVar[str]
     #: The topologies it runs on (:mod:`platoon_core.model.topologies`), its default first.
     topologies: ClassVar[tuple[str, ...]]
+    #: Whether its input is an affine function of the states it reads, with no state of its own: then its linear
+    #: model is its vehicle form's (:mod:`platoon_core.model.string_model`).
+    time_invariant: ClassVar[bool] = True
 
     def default_topology(self) -> Topology:
         return parse_topology(self.topologies[0])

@@ -53,6 +53,7 @@ class Ploeg(Law):
 
     kind = "ploeg"
     topologies = ("pf",)
+    time_invariant = False  # a controller state of its own
 
     h: float = 0.5
     kp: float = 0.2

@@ -1,0 +1,113 @@
+"""The closed loop of a whole string for any time-invariant law, vehicle model and topology, and its margin.
+
+A law that is time invariant (:attr:`Law.time_invariant`: its input an affine function of the states it reads,
+no state of its own) has its linear model in its vehicle form: the input per unit mass is read off the form at
+the zero state and at each unit state, so the theory and the runs use one law. With each vehicle's model
+(:meth:`Dynamics.linear_model`) that gives the string's closed loop in deviations from its equilibrium, the
+leader's motion held at its own (z' = M z, z every vehicle's model state, vehicle 1 first).
+
+The stability margin is -max Re(lambda(M)): how fast the slowest mode of the string decays; Zheng et al. (2016)
+show it decays as O(1/N^2) for bidirectional topologies without the leader, and stays bounded away from 0 where
+every vehicle reads the leader.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+from platoon_core.common.errors import ParameterError
+from platoon_core.model.control import LocalGains
+from platoon_core.model.dynamics import Dynamics
+from platoon_core.model.laws import Law, NeighbourState
+from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.topologies import Topology
+
+#: What a law may read of each vehicle, in this order: the motion (x, v, a), and the control force it applied.
+READ = ("position", "velocity", "acceleration", "control_force")
+#: The most vehicles that read each other whose margin is computed here: their eigenvalues are dense, O((3N)^3).
+MAX_MARGIN_VEHICLES = 1000
+#: The longest string: a cascade (predecessor-type topologies) is one vehicle at a time.
+MAX_STRING = 100_000
+
+
+def feedback(law: Law, gains: LocalGains, index: int, neighbours: tuple[int, ...]) -> tuple[FloatArray, list[FloatArray]]:
+    """The input per unit mass u_i / m_i as coefficients on :data:`READ` of the vehicle itself (its control force's
+    is zero) and of each neighbour: the law's vehicle form probed at the zero state and at each unit state."""
+    if not law.time_invariant:
+        raise ParameterError("law", f"{law.kind} keeps a controller state of its own: it has no closed loop here")
+    control = law.vehicle_form(gains, index, neighbours, 1.0)
+    zero = [NeighbourState(0, 0.0, 0.0, 0.0, 0.0) for _ in neighbours]
+    base = control(0.0, 0.0, 0.0, zero)[0]
+    unit = [(1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0)]  # one a field of READ
+    own: FloatArray = np.array([control(x, v, a, zero)[0] - base for x, v, a, _ in unit[:3]] + [0.0]) / gains.m
+    each: list[FloatArray] = []
+    for slot in range(len(neighbours)):
+        row = []
+        for x, v, a, force in unit:
+            probed = list(zero)
+            probed[slot] = NeighbourState(0, x, v, a, force)
+            row.append(control(0.0, 0.0, 0.0, probed)[0] - base)
+        each.append(np.array(row) / gains.m)
+    return own, each
+
+
+def closed_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> sp.csr_matrix:
+    """M of z' = M z (sparse): every vehicle's model state in deviation from the equilibrium, the leader's zero.
+
+    A law that reads what is not a state of the model (an acceleration on the double integrator, a control force)
+    has no such loop: a ParameterError names the flag."""
+    law.check_topology(topology)
+    N, n = params.N, len(dynamics.states)
+    rows: list[npt.NDArray[np.intp]] = []
+    columns: list[npt.NDArray[np.intp]] = []
+    values: list[FloatArray] = []
+
+    def block(i: int, j: int, matrix: FloatArray) -> None:
+        """Add an n x n block at vehicles (i, j), 1-based (duplicates are summed)."""
+        r, c = np.meshgrid(np.arange(n) + (i - 1) * n, np.arange(n) + (j - 1) * n, indexing="ij")
+        rows.append(r.ravel())
+        columns.append(c.ravel())
+        values.append(np.asarray(matrix, dtype=float).ravel())
+
+    for i in range(1, N + 1):
+        neighbours = topology.neighbours(i, N)
+        own, each = feedback(law, LocalGains.of_vehicle(params, i, neighbours), i, neighbours)
+        a, b = dynamics.of_vehicle(i).linear_model()
+        block(i, i, a)
+        for j, coefficients in [(i, own), *zip(neighbours, each, strict=True)]:
+            if np.any(coefficients[n:] != 0):
+                read = ", ".join(name for name, c in zip(READ[n:], coefficients[n:], strict=True) if c != 0)
+                raise ParameterError(
+                    "dynamics", f"--law {law.kind} reads the {read} of a vehicle, not a state of --dynamics {dynamics.spec}"
+                )
+            if j:  # the leader's deviation is zero: its terms drop out
+                block(i, j, np.outer(b, coefficients[:n]))
+    shape = (N * n, N * n)
+    return sp.coo_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(columns))), shape=shape).tocsr()
+
+
+def stability_margin(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> float:
+    """-max Re(lambda) of the string's closed loop [1/s]: positive where it is stable.
+
+    The eigenvalues are those of each group of vehicles that read each other (the strongly connected components of
+    who reads whom): a predecessor-type string is a cascade, whose loop has each vehicle's eigenvalues N times
+    over, and a dense eigensolver would scatter such a repeated eigenvalue by eps^(1/N) (0.4 against 0.09 s^-1 at
+    N = 300 for ACC); one vehicle at a time they are exact to rounding."""
+    N = params.N
+    loop = closed_loop(params, law, dynamics, topology)
+    pairs = np.array([(i - 1, j - 1) for i in range(1, N + 1) for j in topology.neighbours(i, N) if j], dtype=np.intp).reshape(-1, 2)
+    reads = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(N, N))  # vehicle i reads vehicle j
+    count, group = connected_components(reads, directed=True, connection="strong")
+    largest = int(np.bincount(group).max())
+    if largest > MAX_MARGIN_VEHICLES:
+        limit = f"at most {MAX_MARGIN_VEHICLES} vehicles that read each other (dense eigenvalues)"
+        raise ParameterError("N", f"the margin is computed for groups of {limit}, got {largest}")
+    n = len(dynamics.states)
+    worst = -np.inf
+    for component in range(count):
+        states = (np.flatnonzero(group == component)[:, None] * n + np.arange(n)).ravel()
+        worst = max(worst, float(np.linalg.eigvals(loop[states][:, states].toarray()).real.max()))
+    return -worst
