@@ -62,9 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         )
     else:  # the paper's energy and bound are about its law on its vehicles
         errors = np.abs(trajectory.spacing_error)
-        print(
-            f"law {config.law.spec} over {config.topology.spec} on {config.dynamics.spec}: max |e| = {errors.max():.4g} m, max |u| = {s['max_abs_control_force']:.4g} N"
-        )
+        model = f"law {config.law.spec} over {config.topology.spec} on {config.dynamics.spec}"
+        print(f"{model}: max |e| = {errors.max():.4g} m, max |u| = {s['max_abs_control_force']:.4g} N")
     return 3 if trajectory.diverged_at else 0
 
 
