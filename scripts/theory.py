@@ -10,6 +10,7 @@ python scripts/theory.py step --hp 0 --N 10,150 --model continuous     the leade
 python scripts/theory.py step --hp 0.5 --hd 0.2 --N 10 --model both --dt 0.2,0.1,0.05,0.02,0.01,0.005
 python scripts/theory.py claims --N 10,20,30,40,60,80,100,120,150     the paper's leader-step claims, judged
 python scripts/theory.py margin --law linear --topology bd --N 10,20,40,80 [--json]   any time-invariant law's margin
+python scripts/theory.py string --law acc --dynamics lag:tau=0.5 [--delay 0.1] [--h-min] [--json]   predecessor to vehicle
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import check_output_file  # noqa: E402
-from platoon_core.model import string_model, theory  # noqa: E402
+from platoon_core.model import string_model, string_stability, theory  # noqa: E402
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, parse_dynamics  # noqa: E402
 from platoon_core.model.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.model.params import PlatoonParams  # noqa: E402
@@ -155,6 +156,24 @@ def margin_fit(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
     return {"coefficient": fit.coefficient, "exponent": fit.exponent, "interval": interval, "points": fit.points}
 
 
+def string_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Gamma from predecessor to vehicle over pf: its peak gain and where, string stability, and the smallest headway."""
+    law, model = parse_law(args.law), parse_dynamics(args.dynamics)
+    transfer = string_stability.string_transfer(law, model, args.delay)
+    top = string_stability.peak(transfer)
+    row: dict[str, Any] = {
+        "law": str(law.spec),
+        "dynamics": str(model.spec),
+        "delay": args.delay,
+        "hinf": top.gain,
+        "peak_frequency": top.frequency if math.isfinite(top.frequency) else None,
+        "string_stable": string_stability.string_stable(transfer),
+    }
+    if args.h_min:
+        row["h_min"] = string_stability.smallest_headway(law, model, args.delay)
+    return [row]
+
+
 def critical_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     rows = []
     for hp in args.hp:
@@ -225,7 +244,9 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims", "margin"))
+    parser.add_argument(
+        "command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims", "margin", "string")
+    )
     parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
     parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
     parser.add_argument("--hd", type=floats, default=[0.0])
@@ -237,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--law", default=DEFAULT_LAW, help="margin: the control law (as spawn_platoon.py takes it; the first --hp --hd)")
     parser.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help="margin: the vehicle model")
     parser.add_argument("--topology", default=None, help="margin: whom each vehicle reads (default: the law's own)")
+    parser.add_argument("--delay", type=float, default=0.0, help="string: the communication delay on what a vehicle receives [s]")
+    parser.add_argument("--h-min", action="store_true", help="string: also the smallest string-stable time headway h of the law")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
     args = parser.parse_args(argv)
@@ -255,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("argument --grid: must be in 2..201 points per axis")
     if args.png is not None and args.command == "claims":
         parser.error("argument --png: claims has no figure (its verdicts are a table; the figures are sweep.py --preset paper's)")
+    if args.png is not None and args.command == "string":
+        parser.error("argument --png: string has no figure (its result is one row)")
     if args.png is not None:
         try:
             check_output_file("png", args.png)
@@ -270,6 +295,7 @@ def main(argv: list[str] | None = None) -> int:
             "step": step_rows,
             "claims": claims_rows,
             "margin": margin_rows,
+            "string": string_rows,
         }
         rows = command[args.command](args)
     except ParameterError as error:

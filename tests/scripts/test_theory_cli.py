@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.model import string_model, theory
+from platoon_core.model import string_model, string_stability, theory
 from platoon_core.model.dynamics import parse_dynamics
 from platoon_core.model.laws import parse_law
 from platoon_core.model.params import PlatoonParams
@@ -114,4 +114,28 @@ def test_margin_json_is_the_core_s_for_any_law_model_and_topology_with_its_fit()
 )
 def test_margin_refuses_what_has_no_closed_loop_naming_the_flag(flags: list[str], said: str) -> None:
     result = run_script("theory.py", "margin", *flags, timeout=60)
+    assert result.returncode == 2 and said in result.stderr, result.stderr
+
+
+def test_string_json_is_the_core_s_with_the_smallest_headway() -> None:
+    result = run_script("theory.py", "string", "--law", "acc", "--dynamics", "lag:tau=0.5", "--h-min", "--json", timeout=60)
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(result.stdout)
+    transfer = string_stability.string_transfer(parse_law("acc"), parse_dynamics("lag:tau=0.5"))
+    assert row["hinf"] == string_stability.peak(transfer).gain and row["string_stable"] is True
+    assert row["h_min"] == pytest.approx(1.0, abs=2e-6), "twice the lag"
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (["--law", "path", "--dynamics", "lag"], "argument --law: path does not run on --topology pf"),
+        (["--law", "ploeg", "--dynamics", "lag", "--delay", "-1"], "argument --delay: must be >= 0 s"),
+        (["--law", "ploeg"], "argument --dynamics: --law ploeg: it reads the vehicle's acceleration"),
+        (["--law", "bidirectional", "--h-min"], "argument --law: bidirectional does not run on --topology pf"),
+        (["--law", "acc", "--dynamics", "lag", "--png", "x.png"], "argument --png: string has no figure"),
+    ],
+)
+def test_string_refuses_what_it_cannot_judge_naming_the_flag(flags: list[str], said: str) -> None:
+    result = run_script("theory.py", "string", *flags, timeout=60)
     assert result.returncode == 2 and said in result.stderr, result.stderr

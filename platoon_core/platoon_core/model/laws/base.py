@@ -14,7 +14,7 @@ import abc
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from typing import TYPE_CHECKING, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -24,6 +24,9 @@ from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.spec import Written
 from platoon_core.model.topologies import Topology, parse_topology
+
+if TYPE_CHECKING:  # the transfer's module builds on the laws: a type here, no import at run time
+    from platoon_core.model.string_stability import Transfer
 
 
 class NeighbourState(NamedTuple):
@@ -92,6 +95,11 @@ class Law(Written, abc.ABC):
         """Vehicle ``index``'s law, its gains and its neighbours (their indices, in the topology's order) bound. Bit
         for bit the string form's value for that vehicle; a vehicle node calls it every step, so it binds what it can
         once. A law that cannot run with what ``gains`` holds raises a ParameterError naming the parameter."""
+
+    def string_transfer(self, dynamics: Dynamics, delay: float) -> Transfer | None:
+        """Gamma(s) from predecessor to vehicle over ``pf`` where the law gives it itself (one with a state of its
+        own); None: read off its linear model (:func:`platoon_core.model.string_stability.string_transfer`)."""
+        return None
 
     def check_model(self, dynamics: Dynamics, topology: Topology) -> None:
         """Refuse a vehicle model or a topology the law cannot run with (a ParameterError naming the flag); the

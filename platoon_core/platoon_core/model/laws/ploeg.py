@@ -16,15 +16,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
+from numpy.polynomial import Polynomial
 
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, predecessors
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
+
+if TYPE_CHECKING:
+    from platoon_core.model.string_stability import Transfer
 
 Number = TypeVar("Number", float, FloatArray)
 
@@ -69,6 +73,18 @@ class Ploeg(Law):
     def check_model(self, dynamics: Dynamics, topology: Topology) -> None:
         if "acceleration" not in dynamics.states:
             self._refuse(f"it reads the vehicle's acceleration, a state of --dynamics lag, not of {dynamics.spec}", "dynamics")
+
+    def string_transfer(self, dynamics: Dynamics, delay: float) -> Transfer:
+        """Ploeg et al.'s Gamma: with X = G U (G = num / den), u_{i-1} = X_{i-1} / G received after ``delay``,
+
+            Gamma = ((kp + kd s) num + den e^(-delay s)) / ((h s + 1) (den + (kp + kd s) num)),
+
+        1 / (h s + 1) without a delay, whatever the vehicle model."""
+        from platoon_core.model.string_stability import Transfer, vehicle_transfer  # it builds on the laws: no cycle at import
+
+        numerator, denominator = vehicle_transfer(dynamics)
+        pd = Polynomial([self.kp, self.kd])
+        return Transfer(pd * numerator, denominator, Polynomial([1.0, self.h]) * (denominator + pd * numerator), delay)
 
     def gaps(self, params: PlatoonParams, speed: float) -> FloatArray:
         return np.asarray(params.spacing + self.h * speed, dtype=float)
