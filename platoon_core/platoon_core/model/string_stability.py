@@ -26,37 +26,19 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 import scipy.optimize as opt
-import scipy.signal as signal
 from numpy.polynomial import Polynomial
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.laws import Law
-from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.params import PlatoonParams
 from platoon_core.model.string_model import feedback
 from platoon_core.model.topologies import PredecessorFollowing
+from platoon_core.model.transfer import Transfer, vehicle_transfer
 
 #: The frequencies searched where Gamma is not rational [rad/s].
 GRID = np.logspace(-4, 4, 20_000)
-
-
-@dataclass(frozen=True)
-class Transfer:
-    """Gamma(s) = (sensed(s) + communicated(s) e^(-delay s)) / denominator(s), polynomials in s."""
-
-    sensed: Polynomial
-    communicated: Polynomial
-    denominator: Polynomial
-    delay: float = 0.0
-
-    def __call__(self, omega: FloatArray) -> FloatArray:
-        s = 1j * np.asarray(omega, dtype=float)
-        return np.asarray((self.sensed(s) + self.communicated(s) * np.exp(-self.delay * s)) / self.denominator(s))
-
-    @property
-    def rational(self) -> bool:
-        return self.delay == 0 or not np.any(self.communicated.coef)
 
 
 @dataclass(frozen=True)
@@ -86,15 +68,6 @@ def string_stable(transfer: Transfer) -> bool:
     roots = sorted(float(r.real) for r in found if abs(r.imag) <= 1e-9 * max(1.0, abs(r)) and r.real > 0)
     probes = [*(a + (b - a) / 2 for a, b in zip([0.0, *roots], roots, strict=False)), (roots[-1] * 2 if roots else 1.0)]
     return all(margin(w) >= -1e-12 * scale * max(1.0, w) ** margin.degree() for w in probes)
-
-
-def vehicle_transfer(dynamics: Dynamics) -> tuple[Polynomial, Polynomial]:
-    """G(s) = X(s) / W(s) of one vehicle as (numerator, denominator), from its linear model."""
-    a, b = dynamics.linear_model()
-    c = np.zeros((1, len(dynamics.states)))
-    c[0, 0] = 1.0
-    numerator, denominator = signal.ss2tf(a, b[:, None], c, np.zeros((1, 1)))
-    return Polynomial(np.trim_zeros(numerator[0], "f")[::-1]), Polynomial(denominator[::-1])
 
 
 def string_transfer(law: Law, dynamics: Dynamics, delay: float = 0.0) -> Transfer:

@@ -13,11 +13,12 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains, control_forces
 from platoon_core.model.dynamics import Lag, parse_dynamics
 from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Linear, NeighbourState, PathCacc, StringState, parse_law
-from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
 from tests.fuzzing import budget
+from tests.helpers import spacing_error_norms
 
 FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 
@@ -128,23 +129,6 @@ def test_acc_starts_at_its_equilibrium_gaps_and_stays_there_behind_a_constant_le
     )
     gaps = np.diff(np.concatenate((run.leader[:, :1], run.position), axis=1), axis=1) * -1
     assert np.allclose(gaps, 4.0 + 1.2 * 20, atol=1e-9) and np.allclose(run.spacing_error, 0, atol=1e-9)
-
-
-def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 6000) -> FloatArray:
-    """The L2 norm of each vehicle's spacing error behind a braking leader, on the reference engine."""
-    params = PlatoonParams.create(N, spacing=5.0)
-    run = simulate_sampled(
-        params,
-        parse_leader("brake"),
-        parse_disturbance("none", params, dt, steps),
-        dt,
-        steps,
-        law=parse_law(law),
-        dynamics=parse_dynamics(dynamics),
-        topology=parse_topology(topology),
-    )
-    assert run.diverged_at is None
-    return np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
 
 
 @pytest.mark.parametrize(("h", "stable"), [(1.2, True), (0.8, False)])

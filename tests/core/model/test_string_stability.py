@@ -11,12 +11,9 @@ from hypothesis import strategies as st
 
 from platoon_core.model.dynamics import parse_dynamics
 from platoon_core.model.laws import parse_law
-from platoon_core.model.params import PlatoonParams
 from platoon_core.model.string_stability import GRID, peak, smallest_headway, string_stable, string_transfer
-from platoon_core.model.topologies import parse_topology
-from platoon_core.run.simulate import simulate_sampled
-from platoon_core.scenarios import parse_disturbance, parse_leader
 from tests.fuzzing import budget
+from tests.helpers import spacing_error_norms
 
 
 @pytest.mark.parametrize("tau", [0.1, 0.5, 1.0])
@@ -69,18 +66,7 @@ def test_a_run_s_spacing_error_grows_along_the_string_by_no_more_than_the_peak(l
     """The L2 gain from one vehicle's spacing error to the next is at most the peak of Gamma: the reference
     engine's run of 20 vehicles behind a braking leader (dt = 0.01 s) stays within it, and grows only where the
     peak is above 1."""
-    params, dt, steps = PlatoonParams.create(20, spacing=5.0), 0.01, 8000
-    run = simulate_sampled(
-        params,
-        parse_leader("brake"),
-        parse_disturbance("none", params, dt, steps),
-        dt,
-        steps,
-        law=parse_law(law),
-        dynamics=parse_dynamics(dynamics),
-        topology=parse_topology("pf"),
-    )
-    norms = np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
+    norms = spacing_error_norms(law, dynamics, "pf", steps=8000)
     ratios = norms[1:] / norms[:-1]
     gain = peak(string_transfer(parse_law(law), parse_dynamics(dynamics))).gain
     assert ratios.max() <= gain * 1.01

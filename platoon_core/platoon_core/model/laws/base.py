@@ -14,7 +14,7 @@ import abc
 import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar, NamedTuple
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
@@ -24,9 +24,7 @@ from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.spec import Written
 from platoon_core.model.topologies import Topology, parse_topology
-
-if TYPE_CHECKING:  # the transfer's module builds on the laws: a type here, no import at run time
-    from platoon_core.model.string_stability import Transfer
+from platoon_core.model.transfer import Transfer
 
 
 class NeighbourState(NamedTuple):

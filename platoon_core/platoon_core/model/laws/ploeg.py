@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, TypeVar
+from typing import TypeVar
 
 import numpy as np
 from numpy.polynomial import Polynomial
@@ -26,9 +26,7 @@ from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, predecessors
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
-
-if TYPE_CHECKING:
-    from platoon_core.model.string_stability import Transfer
+from platoon_core.model.transfer import Transfer, vehicle_transfer
 
 Number = TypeVar("Number", float, FloatArray)
 
@@ -80,8 +78,6 @@ class Ploeg(Law):
             Gamma = ((kp + kd s) num + den e^(-delay s)) / ((h s + 1) (den + (kp + kd s) num)),
 
         1 / (h s + 1) without a delay, whatever the vehicle model."""
-        from platoon_core.model.string_stability import Transfer, vehicle_transfer  # it builds on the laws: no cycle at import
-
         numerator, denominator = vehicle_transfer(dynamics)
         pd = Polynomial([self.kp, self.kd])
         return Transfer(pd * numerator, denominator, Polynomial([1.0, self.h]) * (denominator + pd * numerator), delay)
