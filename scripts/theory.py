@@ -11,6 +11,7 @@ python scripts/theory.py step --hp 0.5 --hd 0.2 --N 10 --model both --dt 0.2,0.1
 python scripts/theory.py claims --N 10,20,30,40,60,80,100,120,150     the paper's leader-step claims, judged
 python scripts/theory.py margin --law linear --topology bd --N 10,20,40,80 [--json]   any time-invariant law's margin
 python scripts/theory.py string --law acc --dynamics lag:tau=0.5 [--delay 0.1] [--h-min] [--json]   predecessor to vehicle
+python scripts/theory.py validation [--write README.md]     the published string-stability results, reproduced
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ from platoon_core.model.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.model.params import PlatoonParams  # noqa: E402
 from platoon_core.model.topologies import parse_topology  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
-from platoon_core.study import claims, exact, figures  # noqa: E402
+from platoon_core.study import claims, exact, figures, validation  # noqa: E402
 from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
 from platoon_core.study.scaling import fit_power  # noqa: E402
 
@@ -174,6 +175,23 @@ def string_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     return [row]
 
 
+def write_validation(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """Print the validation table (or its rows as JSON), or replace it in ``--write``'s file."""
+    table = validation.rows()
+    if args.json:
+        print(json.dumps([dataclasses.asdict(row) for row in table], indent=1, ensure_ascii=False))
+    elif args.write is None:
+        print(validation.markdown(table))
+    if args.write is not None:
+        target = Path(args.write)
+        try:
+            target.write_text(validation.replace_section(target.read_text(), validation.markdown(table)))
+        except (OSError, ValueError) as error:
+            parser.error(f"argument --write: {target}: {getattr(error, 'strerror', None) or error}")
+        print(f"wrote the validation table into {target}")
+    return 0 if all(row.holds for row in table) else 1
+
+
 def critical_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     rows = []
     for hp in args.hp:
@@ -245,7 +263,8 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
-        "command", choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims", "margin", "string")
+        "command",
+        choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims", "margin", "string", "validation"),
     )
     parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
     parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
@@ -260,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--topology", default=None, help="margin: whom each vehicle reads (default: the law's own)")
     parser.add_argument("--delay", type=float, default=0.0, help="string: the communication delay on what a vehicle receives [s]")
     parser.add_argument("--h-min", action="store_true", help="string: also the smallest string-stable time headway h of the law")
+    parser.add_argument("--write", default=None, metavar="README", help="validation: replace the table between its markers in this file")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
     args = parser.parse_args(argv)
@@ -278,8 +298,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("argument --grid: must be in 2..201 points per axis")
     if args.png is not None and args.command == "claims":
         parser.error("argument --png: claims has no figure (its verdicts are a table; the figures are sweep.py --preset paper's)")
-    if args.png is not None and args.command == "string":
-        parser.error("argument --png: string has no figure (its result is one row)")
+    if args.png is not None and args.command in ("string", "validation"):
+        parser.error(f"argument --png: {args.command} has no figure (its result is a table)")
+    if args.command == "validation":
+        return write_validation(parser, args)
     if args.png is not None:
         try:
             check_output_file("png", args.png)

@@ -22,13 +22,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from platoon_core.bag.writer import typestore
-from platoon_core.model.dynamics import parse_dynamics
-from platoon_core.model.laws import parse_law
-from platoon_core.model.params import FloatArray, PlatoonParams
-from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
-from platoon_core.run.simulate import simulate_sampled
-from platoon_core.scenarios import parse_disturbance, parse_leader
 from platoon_nodes import middleware
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, fifo_scheduling_refused
 from tests.rosbag2_rules import rosbag2_violations
@@ -307,20 +301,3 @@ def assert_ends_on_signal(command: list[str], how: signal.Signals, ready: Callab
         if process.poll() is None:
             process.kill()
             process.wait()
-
-
-def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 6000) -> FloatArray:
-    """The L2 norm of each vehicle's spacing error behind a braking leader, on the reference engine."""
-    params = PlatoonParams.create(N, spacing=5.0)
-    run = simulate_sampled(
-        params,
-        parse_leader("brake"),
-        parse_disturbance("none", params, dt, steps),
-        dt,
-        steps,
-        law=parse_law(law),
-        dynamics=parse_dynamics(dynamics),
-        topology=parse_topology(topology),
-    )
-    assert run.diverged_at is None
-    return np.sqrt((run.spacing_error**2).sum(axis=0) * dt)

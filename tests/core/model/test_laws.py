@@ -17,8 +17,8 @@ from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
+from platoon_core.study.validation import spacing_error_norms
 from tests.fuzzing import budget
-from tests.helpers import spacing_error_norms
 
 FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 

@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from platoon_core.model.dynamics import parse_dynamics
 from platoon_core.model.laws import parse_law
 from platoon_core.model.string_stability import GRID, peak, smallest_headway, string_stable, string_transfer
+from platoon_core.study.validation import spacing_error_norms
 from tests.fuzzing import budget
-from tests.helpers import spacing_error_norms
 
 
 @pytest.mark.parametrize("tau", [0.1, 0.5, 1.0])
