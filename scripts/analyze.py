@@ -3,6 +3,7 @@
 
     python scripts/analyze.py runs/RUN [runs/OTHER ...]       metrics.json per run, a table
     python scripts/analyze.py runs/sweep --scaling            + report.md / report.html with fits and figures
+    python scripts/analyze.py runs/acc runs/ploeg --compare   + compare.md: the runs side by side, with the theory
 
 A directory that is not a run itself stands for the runs directly inside it; a bad run among them (not a
 readable run, or partial without --partial) is reported and skipped, and the others are analysed and shown.
@@ -36,7 +37,7 @@ from rich.table import Table  # noqa: E402
 from platoon_core.bag.file import BagError  # noqa: E402
 from platoon_core.common.paths import write_text_atomic  # noqa: E402
 from platoon_core.run.bagread import read_run  # noqa: E402
-from platoon_core.study import figures, scaling  # noqa: E402
+from platoon_core.study import compare, figures, scaling  # noqa: E402
 from platoon_core.study.analysis import DEFAULT_THRESHOLD, run_metrics  # noqa: E402
 from platoon_core.study.report import GroupResult, study, write_report  # noqa: E402
 
@@ -107,7 +108,8 @@ def cached_metrics(directory: Path, cached: Path, threshold: float) -> dict[str,
         metrics = json.loads(cached.read_text())
     except (OSError, ValueError):
         return None
-    return metrics if isinstance(metrics, dict) and metrics.get("threshold") == threshold else None
+    current = isinstance(metrics, dict) and metrics.get("threshold") == threshold and "propagation" in metrics
+    return metrics if current else None
 
 
 def run_row(directory: Path, threshold: float, partial_ok: bool) -> dict[str, Any]:
@@ -220,6 +222,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run directories, or directories of runs")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="convergence threshold [m, m/s] (default 0.01)")
     parser.add_argument("--scaling", action="store_true", help="fit the metrics against N and write report.md / report.html")
+    parser.add_argument(
+        "--compare", action="store_true", help="write compare.md: the runs side by side, the theory's ||Gamma|| beside each"
+    )
     parser.add_argument("--reuse", action="store_true", help="keep a run's metrics.json if it is newer than its bag")
     parser.add_argument(
         "--out", default=None, help="where everything written goes: OUT/<run>/metrics.json, and the report in OUT "
@@ -261,6 +266,17 @@ def main(argv: list[str] | None = None) -> int:
             )
             return REFUSED
         console.print(f"report: {report} (and report.html, figures)")
+    if args.compare and analysis.rows:
+        report_dir = out or Path(args.runs[0]) / "analysis"
+        try:
+            comparison = compare.write_comparison(analysis.rows, report_dir)
+        except OSError as error:
+            print(
+                f"analyze.py: error: cannot write the comparison in {report_dir} ({error.strerror or error}); give --out DIR",
+                file=sys.stderr,
+            )
+            return REFUSED
+        console.print(f"comparison: {comparison} (and compare_l2.png)")
     return analysis.code
 
 

@@ -75,6 +75,13 @@
     "r_follower": 1.0
     "a_follower": 1.0
     "spacing_follower": 0.0
+    "place": -0.0
+    "neighbour_places":
+    - 0.0
+    - -0.0
+    "neighbour_masses":
+    - 1.0
+    - 1.0
     "initial_position": 0.0
     "initial_velocity": 0.0
 "/platoon/vehicle_2":
@@ -100,6 +107,13 @@
     "r_follower": 1.0
     "a_follower": 1.0
     "spacing_follower": 0.0
+    "place": -0.0
+    "neighbour_places":
+    - -0.0
+    - -0.0
+    "neighbour_masses":
+    - 1.0
+    - 1.0
     "initial_position": 0.0
     "initial_velocity": 0.0
 "/platoon/vehicle_3":
@@ -125,6 +139,13 @@
     "r_follower": 1.0
     "a_follower": 1.0
     "spacing_follower": 0.0
+    "place": -0.0
+    "neighbour_places":
+    - -0.0
+    - -0.0
+    "neighbour_masses":
+    - 1.0
+    - 1.0
     "initial_position": 0.0
     "initial_velocity": 0.0
 "/platoon/vehicle_4":
@@ -150,6 +171,13 @@
     "r_follower": 1.0
     "a_follower": 1.0
     "spacing_follower": 0.0
+    "place": -0.0
+    "neighbour_places":
+    - -0.0
+    - -0.0
+    "neighbour_masses":
+    - 1.0
+    - 1.0
     "initial_position": 0.0
     "initial_velocity": 0.0
 "/platoon/vehicle_5":
@@ -175,5 +203,10 @@
     "r_follower": 0.0
     "a_follower": 0.0
     "spacing_follower": 0.0
+    "place": -0.0
+    "neighbour_places":
+    - -0.0
+    "neighbour_masses":
+    - 1.0
     "initial_position": 0.0
     "initial_velocity": 0.0

@@ -23,7 +23,7 @@ from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.run.record import reference_run, write_trajectory_bag
 from platoon_core.run.simulate import simulate_sampled
-from tests.helpers import SCRIPTS
+from tests.helpers import SCRIPTS, run_script
 
 sys.path.insert(0, str(SCRIPTS))
 import analyze
@@ -196,3 +196,19 @@ def test_a_read_only_run_is_analysed_its_metrics_shown_and_the_directory_named(s
         assert result.returncode == 0, result.stderr
         assert json.loads((tmp_path / "out" / "archived" / analyze.METRICS).read_text())["status"] == "completed"
         assert not (run / analyze.METRICS).exists()
+
+
+def test_compare_puts_runs_of_different_laws_side_by_side_with_the_theory(tmp_path: Path) -> None:
+    common = ["--N", "6", "--spacing", "5", "--leader", "brake", "--duration", "20", "--out", str(tmp_path)]
+    for name, flags in (
+        ("acc", ["--law", "acc:h=0.8", "--dynamics", "lag:tau=0.5"]),
+        ("ploeg", ["--law", "ploeg", "--dynamics", "lag:tau=0.1"]),
+    ):
+        assert run_script("simulate.py", *common, *flags, "--name", name).returncode == 0
+    result = run_script("analyze.py", str(tmp_path / "acc"), str(tmp_path / "ploeg"), "--compare", "--out", str(tmp_path / "report"))
+    assert result.returncode == 0, result.stderr
+    text = (tmp_path / "report" / "compare.md").read_text()
+    assert "| acc | acc:h=0.8,lambda=0.5 |" in text and "| ploeg | ploeg:h=0.5,kp=0.2,kd=0.7 |" in text
+    metrics = json.loads((tmp_path / "report" / "acc" / "metrics.json").read_text())
+    assert metrics["propagation"]["max_l2_ratio"] <= metrics["propagation"]["gamma_hinf"] * 1.01
+    assert (tmp_path / "report" / "compare_l2.png").exists()

@@ -17,6 +17,7 @@ from platoon_core.model.params import FloatArray
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.run.config import RunConfig
 from platoon_core.study.metrics import summary
+from platoon_core.study.propagation import propagation
 
 #: |Delta_i| and |v_i - v0| below this [m, m/s] count as converged.
 DEFAULT_THRESHOLD = 0.01
@@ -115,5 +116,6 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "disturbance_energy": base["disturbance_energy"],
         "energy_bound": base["energy_bound"],
         "bound_held": base["bound_held"],
+        "propagation": propagation(config, t),
     }
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}

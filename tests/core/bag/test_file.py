@@ -25,6 +25,7 @@ def record(directory: Path) -> BagWriter:
     bag.add_topic("/noise", "std_msgs/msg/String", Qos())
     for i in range(PAYLOADS):
         bag.write("/noise", i + 1, os.urandom(600))
+    bag._writer.flush()  # every chunk on disk: the writer thread is idle and the file stands still while a test reads it
     return bag
 
 
