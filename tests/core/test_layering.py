@@ -6,6 +6,8 @@ above, or its function's docstring)."""
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -127,3 +129,13 @@ def test_the_layering_rule_finds_a_cycle_and_an_unexplained_import(tmp_path: Pat
     path = tmp_path / "made_up.py"
     path.write_text("def f():\n    import json\n    return json\n\n\ndef g():\n    import os  # here: a reason\n    return os\n")
     assert nested_imports(path) == [(2, ""), (7, " here: a reason")]
+
+
+@pytest.mark.parametrize("node", ["platoon_nodes.vehicle", "platoon_nodes.supervisor"])
+def test_a_node_process_imports_none_of_the_study_s_heavy_libraries(node: str) -> None:
+    """Every vehicle process pays its imports at start-up: the theory's and the figures' libraries (scipy.signal
+    alone is 0.25 s) stay out of what a node imports."""
+    heavy = ("scipy.signal", "scipy.optimize", "scipy.stats", "matplotlib", "platoon_core.study")
+    code = f"import sys, {node}; print(' '.join(m for m in {heavy!r} if m in sys.modules))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT).stdout.split()
+    assert loaded == [], f"{node} imports {loaded}"

@@ -6,7 +6,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal as signal
 from numpy.polynomial import Polynomial
 
 from platoon_core.model.dynamics import Dynamics
@@ -32,9 +31,14 @@ class Transfer:
 
 
 def vehicle_transfer(dynamics: Dynamics) -> tuple[Polynomial, Polynomial]:
-    """G(s) = X(s) / W(s) of one vehicle as (numerator, denominator), from its linear model."""
+    """G(s) = X(s) / W(s) of one vehicle as (numerator, denominator), from its linear model (A, B, C = e_1).
+
+    For one input and one output, C (sI - A)^-1 B = (det(sI - A + B C) - det(sI - A)) / det(sI - A); numpy's
+    characteristic polynomials give both, where scipy.signal would cost every vehicle process 0.25 s to import
+    (python -X importtime -c "import platoon_nodes.vehicle")."""
     a, b = dynamics.linear_model()
-    c = np.zeros((1, len(dynamics.states)))
-    c[0, 0] = 1.0
-    numerator, denominator = signal.ss2tf(a, b[:, None], c, np.zeros((1, 1)))
-    return Polynomial(np.trim_zeros(numerator[0], "f")[::-1]), Polynomial(denominator[::-1])
+    c = np.zeros(len(dynamics.states))
+    c[0] = 1.0
+    denominator = np.poly(a)
+    numerator = np.poly(a - np.outer(b, c)) - denominator
+    return Polynomial(np.trim_zeros(numerator, "f")[::-1]), Polynomial(denominator[::-1])
