@@ -35,10 +35,10 @@ from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import check_output_file  # noqa: E402
 from platoon_core.model import string_model, string_stability, theory  # noqa: E402
+from platoon_core.model.combination import combine  # noqa: E402
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, parse_dynamics  # noqa: E402
 from platoon_core.model.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.model.params import PlatoonParams  # noqa: E402
-from platoon_core.model.topologies import parse_topology  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
 from platoon_core.study import claims, exact, figures, validation  # noqa: E402
 from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
@@ -136,14 +136,10 @@ def claims_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
 
 def margin_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
     """The string's stability margin -max Re(lambda) at each N, for the chosen law, model and topology."""
-    law, model = parse_law(args.law), parse_dynamics(args.dynamics)
-    topology = law.default_topology() if args.topology is None else parse_topology(args.topology)
-    law.check_model(model, topology)
     rows = []
     for N in args.N:
         params = PlatoonParams.create(N, hp=args.hp[0], hd=args.hd[0], warn=False)
-        model.check(N)
-        rows.append({"N": N, "margin": string_model.stability_margin(params, law, model, topology)})
+        rows.append({"N": N, "margin": string_model.stability_margin(params, *combine(args.law, args.dynamics, args.topology, N))})
     return rows
 
 

@@ -28,10 +28,11 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import Mode
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
+from platoon_core.model.combination import combine
 from platoon_core.model.control import LocalGains
-from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
-from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, parse_law
-from platoon_core.model.topologies import BidirectionalTopology, Topology, parse_topology
+from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
+from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState
+from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.config import RunConfig
 
 #: The vehicle node's parameters and their defaults (a params file or ``-p`` sets them; types as here).
@@ -130,13 +131,7 @@ class VehicleSettings:
         if not 1 <= index <= num_vehicles:
             raise ParameterError("index", f"must be in 1..num_vehicles = {num_vehicles}, got {index}")
         last = index == num_vehicles  # no follower: its terms vanish
-        law = parse_law(str(values["law"]))
-        topology = parse_topology(str(values["topology"])) if values["topology"] else law.default_topology()
-        law.check_topology(topology)
-        topology.check(num_vehicles)
-        dynamics = parse_dynamics(str(values["dynamics"]))
-        dynamics.check(num_vehicles)  # a list of tau of the run's length, if a list
-        law.check_model(dynamics, topology)
+        law, dynamics, topology = combine(str(values["law"]), str(values["dynamics"]), str(values["topology"]), num_vehicles)
         gains = LocalGains(
             hp=values["hp"],
             hd=values["hd"],

@@ -21,10 +21,11 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.common.paths import check_name
 from platoon_core.common.run_rules import Mode
 from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
-from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics, parse_dynamics
-from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, parse_law
+from platoon_core.model.combination import combine
+from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
+from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law
 from platoon_core.model.params import FloatArray, PlatoonParams
-from platoon_core.model.topologies import BidirectionalTopology, Topology, parse_topology
+from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.simulate import initial_state
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 
@@ -94,12 +95,7 @@ class RunConfig:
             name = f"{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
-        chosen_law, model = parse_law(law), parse_dynamics(dynamics)
-        wiring = chosen_law.default_topology() if topology is None else parse_topology(topology)
-        chosen_law.check_topology(wiring)
-        wiring.check(params.N)
-        model.check(params.N)
-        chosen_law.check_model(model, wiring)
+        chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
         if profile.spec.kind == "gramian-worst" and not (isinstance(chosen_law, Bidirectional) and isinstance(model, DoubleIntegrator)):
             raise ParameterError(
                 "disturbance",

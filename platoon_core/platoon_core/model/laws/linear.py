@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import TypeVar, cast
 
 import numpy as np
 
@@ -78,7 +78,7 @@ class Linear(Law):
             gap = every_x[j] - x - (formation[j] - formation[1:])
             headways = np.where(j < index, index - j, 0) * self.h
             term = edge_term(self.kp, self.kv, gap, every_v[j] - v, headways, v, a)
-            total = term if slot == 0 else np.where(present, total + term, total).astype(float)
+            total = term if slot == 0 else cast(FloatArray, np.where(present, total + term, total))
         return params.m * total, predecessors(x0, x) - x - params.spacing - self.h * v
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
