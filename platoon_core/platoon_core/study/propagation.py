@@ -29,7 +29,7 @@ def theory_peak(config: RunConfig) -> float | None:
         return None
     try:
         model = config.dynamics.of_vehicle(1)
-        if model != config.dynamics.of_vehicle(config.params.N):
+        if any(config.dynamics.of_vehicle(i) != model for i in range(2, config.params.N + 1)):
             return None
         return peak(string_transfer(config.law, model)).gain
     except (ParameterError, ValueError):

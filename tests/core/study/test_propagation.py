@@ -50,6 +50,8 @@ def test_the_norms_are_each_vehicle_s_and_their_ratios_those_of_neighbours() -> 
         (["--law", "ploeg", "--dynamics", "lag:tau=0.1"], True),
         (["--law", "linear", "--topology", "bd"], False),  # not predecessor to vehicle
         (["--law", "acc", "--dynamics", "lag:tau=[0.4,0.5,0.4,0.5,0.4,0.5,0.4,0.5]"], False),  # not one vehicle model
+        (["--law", "acc", "--dynamics", "lag:tau=[0.4,0.5,0.5,0.5,0.5,0.5,0.5,0.4]"], False),  # its ends alike, not its middle
+        (["--law", "acc", "--dynamics", "lag:tau=[0.5,0.5,0.5,0.5,0.5,0.5,0.5,0.5]"], True),  # a list of one model
         ([], False),  # the paper's law runs on bd
     ],
 )
