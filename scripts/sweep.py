@@ -269,6 +269,9 @@ def sweep(argv: list[str] | None) -> int:
     parser.add_argument(
         "--topology", action="append", default=None, help="information topology (repeat for several; default: each law's own)"
     )
+    parser.add_argument(
+        "--delay-steps", type=numbers(int), default=[0], metavar="K", help="lockstep communication delays [steps] (comma list; default 0)"
+    )
     parser.add_argument("--leader", action="append", default=None, help="leader profile (repeat for several)")
     parser.add_argument("--disturbance", action="append", default=None, help="disturbance profile (repeat for several)")
     parser.add_argument("--dt", type=float, default=0.05)
@@ -298,7 +301,8 @@ def sweep(argv: list[str] | None) -> int:
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
         leaders, disturbances = args.leader or ["step:speed=1"], args.disturbance or ["none"]
-        points = grid(args.N, args.hp, args.hd, leaders, disturbances, common, Model(args.integrator), laws, models, topologies)
+        axes = (laws, models, topologies, args.delay_steps)
+        points = grid(args.N, args.hp, args.hd, leaders, disturbances, common, Model(args.integrator), *axes)
         out = Path(args.out or "runs/sweep")
     if args.engine == "ros":  # what every launcher would refuse, said once (this machine's; a Dask worker checks its own)
         from platoon_nodes import environment  # here: only the network engine reads the ROS environment

@@ -53,3 +53,8 @@ uint32 window
 # Realtime mode only: per-link delay [ms] and loss probability [0, 1).
 float64 delay_ms
 float64 loss
+# Lockstep only: the communication delay K [steps]. The inputs a vehicle's law
+# receives over the link at step k (accelerations, control forces, the state of
+# a vehicle it does not see) are those published for step max(k - K, 0); the
+# gap and speed of its predecessor and follower are sensed at step k.
+uint32 delay_steps

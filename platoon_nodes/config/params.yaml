@@ -49,6 +49,7 @@
     "window": 8
     "delay_ms": 0.0
     "loss": 0.0
+    "delay_steps": 0
     "bag": "runs/example"
     "liveness_timeout": 10.0
     "startup_timeout": 120.0
@@ -65,6 +66,7 @@
     "window": 8
     "delay_ms": 0.0
     "loss": 0.0
+    "delay_steps": 0
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -97,6 +99,7 @@
     "window": 8
     "delay_ms": 0.0
     "loss": 0.0
+    "delay_steps": 0
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -129,6 +132,7 @@
     "window": 8
     "delay_ms": 0.0
     "loss": 0.0
+    "delay_steps": 0
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -161,6 +165,7 @@
     "window": 8
     "delay_ms": 0.0
     "loss": 0.0
+    "delay_steps": 0
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -193,6 +198,7 @@
     "window": 8
     "delay_ms": 0.0
     "loss": 0.0
+    "delay_steps": 0
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"

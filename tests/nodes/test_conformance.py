@@ -119,12 +119,18 @@ TOPOLOGY_CASES = {
 }
 
 
+#: Lockstep: a link some steps late, for laws that receive the predecessor's input, the leader's state or a second
+#: predecessor's (realtime delays its link by --delay-ms instead).
+DELAYED_LINK = {"ploeg-pf": ["--delay-steps", "3"], "path-plf": ["--delay-steps", "1"], "linear-tpf-lag": ["--delay-steps", "2"]}
+
+
 @pytest.mark.parametrize("case", sorted(TOPOLOGY_CASES))
 def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path: Path, case: str) -> None:
-    flags = [*HETEROGENEOUS, *TOPOLOGY_CASES[case]]
+    flags = [*HETEROGENEOUS, *TOPOLOGY_CASES[case], *DELAYED_LINK.get(case, [])]
     ros, ref = network_and_reference(tmp_path, flags, "5")
     expected = flags[flags.index("--topology") + 1] if "--topology" in flags else "plf"  # PATH's own
     assert str(ros.config.topology.spec) == str(ref.config.topology.spec) == expected
+    assert ros.config.delay_steps == ref.config.delay_steps == int(DELAYED_LINK.get(case, ["", "0"])[1])
     assert_conforms(ros, ref)
 
 

@@ -68,6 +68,13 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     timing.add_argument("--mode", default=Mode.LOCKSTEP.value, help="lockstep (deterministic, default) or realtime")
     timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
     timing.add_argument("--duration", type=float, default=30.0, help="simulated time [s] (default 30)")
+    timing.add_argument(
+        "--delay-steps",
+        type=int,
+        default=0,
+        metavar="K",
+        help="lockstep: what a law receives over the link at step k is what was published for step k - K (default 0)",
+    )
     output = parser.add_argument_group("output")
     output.add_argument("--out", default="runs", help="directory that receives the run's bag (default runs/)")
     output.add_argument("--name", default=None, help="run name, the bag directory's name (default: a time stamp)")
@@ -125,6 +132,7 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             law=plugins["law"] or DEFAULT_LAW,
             dynamics=plugins["dynamics"] or DEFAULT_DYNAMICS,
             topology=plugins["topology"],
+            delay_steps=getattr(args, "delay_steps", 0),
             **{"window": DEFAULT_WINDOW, **fields},
         )
         config.check_runnable(getattr(args, "out", None))

@@ -76,6 +76,8 @@ SEED_LIMIT = 2**64
 MAX_DT = 10.0
 #: The largest flow-control window [steps].
 MAX_WINDOW = 10_000
+#: The longest lockstep communication delay [steps]: each vehicle keeps that many steps of its neighbours' states.
+MAX_DELAY_STEPS = 10_000
 #: A run ID: what every message of the run carries (``--run-id``; by default 12 hex digits of a UUID).
 RUN_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 #: The largest ROS domain ID: the RTPS port mapping puts domain d on UDP ports from 7400 + 250 d on, past 65535 above 232.
@@ -158,6 +160,14 @@ def dt(value: Any) -> float:
     if number > MAX_DT:
         raise ParameterError("dt", f"must be in (0, {MAX_DT:g}] s, got {value}")
     return number
+
+
+def delay_steps(value: Any, mode: Mode) -> int:
+    """The lockstep communication delay K (``--delay-steps``): realtime delays its emulated link by ``--delay-ms``."""
+    steps = integer("delay_steps", value, 0, MAX_DELAY_STEPS)
+    if steps and mode == Mode.REALTIME:
+        raise ParameterError("delay_steps", f"is lockstep's communication delay (got {steps}); in realtime the link's delay is --delay-ms")
+    return steps
 
 
 def loss(value: Any) -> float:

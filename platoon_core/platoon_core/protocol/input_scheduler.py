@@ -55,6 +55,7 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "window": DEFAULT_WINDOW,
     "delay_ms": 0.0,
     "loss": 0.0,
+    "delay_steps": 0,
     "bag": "",
     "liveness_timeout": 10.0,
     "startup_timeout": 120.0,

@@ -31,7 +31,7 @@ from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.combination import combine
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
-from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState
+from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, received, sees
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.config import RunConfig
 
@@ -62,6 +62,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "window": DEFAULT_WINDOW,
     "delay_ms": 0.0,
     "loss": 0.0,
+    "delay_steps": 0,
     "seed": 0,
 }
 
@@ -69,7 +70,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
 def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     """Every vehicle's node parameters for ``config`` (vehicle 1 first): what the launcher's params file holds."""
     p, fields = config.params, config.to_message_fields()
-    names = ("hp", "hd", "law", "topology", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "seed")
+    names = ("hp", "hd", "law", "topology", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "delay_steps", "seed")
     common = {k: fields[k] for k in names}
     positions, velocities = config.initial_state()
     parameters = []
@@ -109,6 +110,7 @@ class VehicleSettings:
     initial_velocity: float = 0.0
     delay: float = 0.0  # realtime: the emulated link's delay [s]
     loss: float = 0.0  # realtime: the emulated link's loss probability
+    delay_steps: int = 0  # lockstep: the link's delay K [steps] on what the law receives
     seed: int = 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
@@ -159,6 +161,7 @@ class VehicleSettings:
             initial_velocity=float(values["initial_velocity"]),
             delay=float(values["delay_ms"]) / 1000.0,
             loss=loss,
+            delay_steps=run_rules.delay_steps(values["delay_steps"], mode),
             seed=int(values["seed"]),
             law=law,
             dynamics=dynamics.of_vehicle(index),
@@ -258,6 +261,9 @@ class VehicleStepper:
         # read every step: plain attributes, not the settings' properties
         self._num_steps, self._lead, self._width = s.num_steps, self.contract.state_lead, len(self.neighbours)
         self._control = s.law.vehicle_form(s.gains, s.index, self.neighbours, s.dt)  # bound once
+        # a delayed link: the rows of steps k - K..k, the oldest first, and which neighbours it sees (senses)
+        self._past: deque[Sequence[NeighbourState]] | None = deque(maxlen=s.delay_steps + 1) if s.delay_steps else None
+        self._seen = tuple(sees(s.index, j) for j in self.neighbours)
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
 
     @property
@@ -369,8 +375,19 @@ class VehicleStepper:
             if disturbance is None:
                 break
             del rows[k]
-            out.append(self._integrate(states, disturbance))  # type: ignore[arg-type]  # no None in it
+            ready: Sequence[NeighbourState] = states  # type: ignore[assignment]  # no None in it
+            if self._past is not None:
+                ready = self._received(ready)
+            out.append(self._integrate(ready, disturbance))
         return out
+
+    def _received(self, states: Sequence[NeighbourState]) -> list[NeighbourState]:
+        """This step's neighbour states as the law reads them over a link K steps late: what it senses now, the
+        rest as published for step max(k - K, 0) (:mod:`platoon_core.model.laws.base`)."""
+        assert self._past is not None
+        self._past.append(states)
+        then = self._past[0]
+        return [received(*pair) for pair in zip(states, then, self._seen, strict=True)]
 
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
         force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)

@@ -47,6 +47,7 @@ class RunConfig:
     window: int = DEFAULT_WINDOW
     delay_ms: float = 0.0
     loss: float = 0.0
+    delay_steps: int = 0  # lockstep: the communicated inputs a vehicle uses at step k are those of step k - K
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
     topology: Topology = field(default_factory=BidirectionalTopology)
@@ -67,6 +68,7 @@ class RunConfig:
         window: int = DEFAULT_WINDOW,
         delay_ms: float = 0.0,
         loss: float = 0.0,
+        delay_steps: int = 0,
         law: str = DEFAULT_LAW,
         dynamics: str = DEFAULT_DYNAMICS,
         topology: str | None = None,
@@ -87,6 +89,7 @@ class RunConfig:
         run_rules.integer("window", window, 1, run_rules.MAX_WINDOW)
         run_rules.finite("delay_ms", delay_ms, 0.0)
         run_rules.loss(loss)
+        checked_delay = run_rules.delay_steps(delay_steps, checked_mode)
         if run_id is None:
             run_id = uuid.uuid4().hex[:12]
         elif not (isinstance(run_id, str) and run_rules.RUN_ID.fullmatch(run_id)):
@@ -115,6 +118,7 @@ class RunConfig:
             window=int(window),
             delay_ms=float(delay_ms),
             loss=float(loss),
+            delay_steps=checked_delay,
             law=chosen_law,
             dynamics=model,
             topology=wiring,
@@ -163,6 +167,7 @@ class RunConfig:
             "window": self.window,
             "delay_ms": self.delay_ms,
             "loss": self.loss,
+            "delay_steps": self.delay_steps,
         }
 
     @classmethod
@@ -193,6 +198,7 @@ class RunConfig:
             window=fields["window"],
             delay_ms=fields["delay_ms"],
             loss=fields["loss"],
+            delay_steps=fields.get("delay_steps", 0),  # a bag recorded before the field: no delay
             law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
             dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,
             topology=fields.get("topology") or None,  # a bag recorded before the field: the law's own

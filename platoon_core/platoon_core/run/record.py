@@ -130,6 +130,23 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
         bag.write_rows(np.full(int(posed.sum()), poses_channel), times[pose_at[posed]], rows(poses[posed]))
 
 
+def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) -> Trajectory:
+    """The sampled-data run ``config`` describes, every plug-in and the link's delay as recorded."""
+    c = config
+    return simulate_sampled(
+        c.params,
+        c.leader,
+        c.disturbance,
+        c.dt,
+        c.num_steps,
+        interrupt=interrupt,
+        law=c.law,
+        dynamics=c.dynamics,
+        topology=c.topology,
+        delay_steps=c.delay_steps,
+    )
+
+
 def reference_run(
     config: RunConfig, directory: str | Path, integrator: Model = Model.SAMPLED, interrupt: Callable[[], None] | None = None
 ) -> tuple[Trajectory, BagWriter, str, str]:
@@ -139,17 +156,7 @@ def reference_run(
     is written (:func:`write_trajectory_bag`): what it raises stops the run, before its bag or with it finished.
     """
     if integrator == Model.SAMPLED:
-        trajectory = simulate_sampled(
-            config.params,
-            config.leader,
-            config.disturbance,
-            config.dt,
-            config.num_steps,
-            interrupt=interrupt,
-            law=config.law,
-            dynamics=config.dynamics,
-            topology=config.topology,
-        )
+        trajectory = sampled_run(config, interrupt=interrupt)
     else:
         trajectory = simulate_continuous(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)
     bag = write_trajectory_bag(config, trajectory, directory, interrupt)

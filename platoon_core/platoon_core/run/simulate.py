@@ -11,6 +11,7 @@ define per step, are held over each output period).
 from __future__ import annotations
 
 import enum
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -56,12 +57,14 @@ def simulate_sampled(
     law: Law | None = None,
     dynamics: Dynamics | None = None,
     topology: Topology | None = None,
+    delay_steps: int = 0,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
     ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop). ``law``,
     ``dynamics`` and ``topology``: the plug-ins the run uses, by default the paper's law on the paper's double
-    integrator over the law's default topology.
+    integrator over the law's default topology. ``delay_steps`` K: what the laws receive over the link at step k
+    is the string's state at step max(k - K, 0), as a vehicle node keeps it (:mod:`platoon_core.model.laws.base`).
     """
     N = params.N
     law = law or Bidirectional()
@@ -83,11 +86,17 @@ def simulate_sampled(
     if record:
         out_x[0], out_v[0] = position, velocity
     executed = num_steps
+    force: FloatArray = np.zeros(N)  # what each vehicle published with its state: none before the first step
+    past: deque[StringState] = deque(maxlen=delay_steps + 1)  # the states of steps k - K..k, the oldest first
     for k in range(num_steps):
         if interrupt is not None:
             interrupt()
         x0, v0, a0 = leader_states[k]
-        force, spacing_error = control(StringState((x0, v0, a0), *state))
+        now = StringState((x0, v0, a0), *state, force)
+        if delay_steps:
+            past.append(now)
+            now = now._replace(delayed=past[0])
+        force, spacing_error = control(now)
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)
         position, velocity = state.position, state.velocity

@@ -66,18 +66,19 @@ def grid(
     laws: list[str] | None = None,
     models: list[str] | None = None,
     topologies: list[str] | None = None,
+    delays: list[int] | None = None,
 ) -> list[Point]:
     """Every combination; a point's name is readable, and unique to its full set of flags and model (a digest of them).
 
-    ``laws``, ``models`` and ``topologies`` (canonical spellings) are axes too; the paper's law and vehicle, and a
-    law's own topology (""), add no flag, so that a point of the paper's model keeps the name it had before the axes
-    existed, and a resumed sweep finds its runs.
+    ``laws``, ``models``, ``topologies`` (canonical spellings) and ``delays`` (steps) are axes too; the paper's law
+    and vehicle, a law's own topology ("") and no delay add no flag, so that a point of the paper's model keeps the
+    name it had before the axes existed, and a resumed sweep finds its runs.
     """
     points = []
-    axes = (Ns, hps, hds, laws or [DEFAULT_LAW], models or [DEFAULT_DYNAMICS], topologies or [""], leaders, disturbances)
-    for N, hp, hd, law, model, topology, leader, disturbance in itertools.product(*axes):
+    axes = (Ns, hps, hds, laws or [DEFAULT_LAW], models or [DEFAULT_DYNAMICS], topologies or [""], delays or [0], leaders, disturbances)
+    for N, hp, hd, law, model, topology, delay, leader, disturbance in itertools.product(*axes):
         chosen = [("--law", law)] * (law != DEFAULT_LAW) + [("--dynamics", model)] * (model != DEFAULT_DYNAMICS)
-        chosen += [("--topology", topology)] * bool(topology)
+        chosen += [("--topology", topology)] * bool(topology) + [("--delay-steps", str(delay))] * bool(delay)
         label = re.sub(r"[^A-Za-z0-9.]+", "-", "_".join([*(spec for _, spec in chosen), leader, disturbance])).strip("-")[:80]
         model_flags = tuple(item for pair in chosen for item in pair)
         flags = ("--N", str(N), "--hp", repr(hp), "--hd", repr(hd), *model_flags, "--leader", leader, "--disturbance", disturbance, *common)

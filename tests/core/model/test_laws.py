@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains, control_forces
 from platoon_core.model.dynamics import Lag, parse_dynamics
-from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Linear, NeighbourState, PathCacc, StringState, parse_law
+from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Linear, NeighbourState, PathCacc, StringState, parse_law, received, sees
 from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
@@ -89,12 +89,17 @@ LAWS_ON_TOPOLOGIES = [
     ),
     st.lists(st.tuples(FINITE, FINITE, FINITE), min_size=3, max_size=3),
     st.sampled_from(LAWS_ON_TOPOLOGIES),
+    st.integers(0, 2),
 )
 def test_every_law_s_vehicle_form_is_its_string_form_bit_for_bit(
-    steps: list[tuple[list[float], list[float], list[float]]], leaders: list[tuple[float, float, float]], law_on: tuple[str, str]
+    steps: list[tuple[list[float], list[float], list[float]]],
+    leaders: list[tuple[float, float, float]],
+    law_on: tuple[str, str],
+    delay: int,
 ) -> None:
     """What each vehicle node computes from its neighbours' states is what the reference engine computes for it, step
-    after step (a law's controller state included); each neighbour's state carries the control force it applied."""
+    after step (a law's controller state included); each neighbour's state carries the control force it applied. With
+    a link ``delay`` steps late, a vehicle receives the states of step k - delay and senses those next to it now."""
     N, dt = len(steps[0][0]), 0.05
     params = PlatoonParams.create(N, hp=0.4, hd=0.1, r=np.linspace(2, 1, N), m=np.linspace(0.8, 1.6, N), spacing=np.linspace(1, 3, N))
     law, topology = parse_law(law_on[0]), parse_topology(law_on[1])
@@ -105,19 +110,27 @@ def test_every_law_s_vehicle_form_is_its_string_form_bit_for_bit(
         neighbours = topology.neighbours(i, N)
         vehicles.append((neighbours, law.vehicle_form(LocalGains.of_vehicle(params, i, neighbours), i, neighbours, dt)))
     forces = np.zeros(N + 1)  # what each published as its control force, the leader's 0
+    strings: list[StringState] = []
+    motions: list[np.ndarray] = []
     for (position, velocity, acceleration), leader in zip(steps, leaders, strict=True):
-        u, e = string(StringState(leader, np.array(position), np.array(velocity), np.array(acceleration)))
-        motion = np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration], forces), axis=1)
+        now = StringState(leader, np.array(position), np.array(velocity), np.array(acceleration), forces[1:].copy())
+        strings.append(now)
+        motions.append(np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration], forces), axis=1))
+        then = max(len(strings) - 1 - delay, 0)
+        u, e = string(now._replace(delayed=strings[then]) if delay else now)
         for i, (neighbours, vehicle) in enumerate(vehicles, start=1):
-            states_read = [NeighbourState(0, *map(float, motion[j])) for j in neighbours]
-            assert vehicle(*map(float, motion[i, :3]), states_read) == (u[i - 1], e[i - 1])
+            states_read = [
+                received(NeighbourState(0, *map(float, motions[-1][j])), NeighbourState(0, *map(float, motions[then][j])), sees(i, j))
+                for j in neighbours
+            ]
+            assert vehicle(*map(float, motions[-1][i, :3]), states_read) == (u[i - 1], e[i - 1])
         forces[1:] = u
 
 
 def test_the_paper_s_law_through_the_registry_is_control_forces() -> None:
     params = PlatoonParams.create(4, hp=0.5, hd=0.1)
     x, v = np.array([-1.0, -2.5, -3.0, -4.2]), np.array([1.0, 0.9, 1.2, 1.1])
-    through = Bidirectional().string_control(params, BidirectionalTopology(), StringState((0.3, 1.0, 0.0), x, v, np.zeros(4)))
+    through = Bidirectional().string_control(params, BidirectionalTopology(), StringState((0.3, 1.0, 0.0), x, v, np.zeros(4), np.zeros(4)))
     direct = control_forces(params, 0.3, 1.0, x, v)
     assert all(np.array_equal(a, b) for a, b in zip(through, direct, strict=True))
 

@@ -21,8 +21,8 @@ from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.streams import MARGIN
 from platoon_core.protocol.input_scheduler import Channel, InputScheduler, StallClock, stall_diagnosis
 from platoon_core.run.config import RunConfig
-from platoon_core.run.record import reference_run
-from platoon_core.run.simulate import DIVERGENCE_LIMIT, simulate_sampled
+from platoon_core.run.record import reference_run, sampled_run
+from platoon_core.run.simulate import DIVERGENCE_LIMIT
 from tests.fuzzing import budget
 from tests.protocol_platoon import ProtocolPlatoon, Reader, config_of
 from tests.scenarios import HETEROGENEOUS, SCENARIOS, SOURCE_FLAGS, TIMING, heterogeneous, scenario_flags
@@ -56,7 +56,7 @@ def scenario(case: str, source: Path, *flags: str) -> RunConfig:
 
 def assert_equals_reference(platoon: ProtocolPlatoon) -> None:
     c = platoon.config
-    reference = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics, topology=c.topology)
+    reference = sampled_run(c)
     position, velocity = platoon.states()
     assert platoon.rejections == []
     assert platoon.scheduler.completed
@@ -102,6 +102,27 @@ def test_every_law_model_and_topology_equals_the_reference_on_every_scenario(
 ) -> None:
     config = scenario(case, source, "--law", law, "--dynamics", dynamics, "--topology", topology)
     platoon = ProtocolPlatoon(config, seed=13, starved=frozenset({(5, "disturbance")}))  # the last vehicle, the furthest behind
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+
+
+#: A communication delay over laws that receive the predecessor's input, its acceleration, the leader's state or a
+#: second predecessor's, and over the paper's law, which receives nothing (the delay must change nothing there).
+DELAYED = [*MODELS[-5:], MODELS[2]]
+
+
+@pytest.mark.parametrize("delay", ["1", "4"])
+@pytest.mark.parametrize(("law", "dynamics", "topology"), DELAYED)
+@pytest.mark.parametrize("case", ["ramp+step", "brake+sine-all"])
+def test_a_delayed_link_equals_the_reference_for_every_law_that_receives(
+    source: Path, case: str, law: str, dynamics: str, topology: str, delay: str
+) -> None:
+    """With ``--delay-steps K`` each vehicle's law receives what its neighbours published K steps before (and
+    senses its predecessor's and follower's gap and speed now), in the network's order as in the reference's."""
+    config = scenario(case, source, "--law", law, "--dynamics", dynamics, "--topology", topology, "--delay-steps", delay)
+    assert config.delay_steps == int(delay)
+    platoon = ProtocolPlatoon(config, seed=17, starved=frozenset({(5, "disturbance"), (0, "state")}))
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)

@@ -10,7 +10,7 @@ import pytest
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.run.config import RunConfig
-from platoon_core.run.simulate import simulate_sampled
+from platoon_core.run.record import sampled_run
 from platoon_core.study import compare
 from platoon_core.study.analysis import run_metrics
 from platoon_core.study.propagation import propagation, theory_peak
@@ -26,14 +26,14 @@ def config_of(*flags: str) -> RunConfig:
 
 def reference(config: RunConfig) -> dict[str, object]:
     c = config
-    trajectory = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics, topology=c.topology)
+    trajectory = sampled_run(c)
     return run_metrics(config, trajectory, "completed")
 
 
 def test_the_norms_are_each_vehicle_s_and_their_ratios_those_of_neighbours() -> None:
     config = config_of("--law", "acc:h=0.8", "--dynamics", "lag:tau=0.5")
     c = config
-    trajectory = simulate_sampled(c.params, c.leader, c.disturbance, c.dt, c.num_steps, law=c.law, dynamics=c.dynamics, topology=c.topology)
+    trajectory = sampled_run(c)
     measured = propagation(config, trajectory)
     l2 = np.sqrt((trajectory.spacing_error**2).sum(axis=0) * config.dt)
     assert np.allclose(measured["spacing_error_l2"], l2) and np.allclose(

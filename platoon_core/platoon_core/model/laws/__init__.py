@@ -6,7 +6,7 @@
 from __future__ import annotations
 
 from platoon_core.model.laws.acc import Acc
-from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl
+from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, received, sees
 from platoon_core.model.laws.bidirectional import Bidirectional
 from platoon_core.model.laws.linear import Linear
 from platoon_core.model.laws.path import PathCacc
@@ -21,11 +21,14 @@ __all__ = [
     "Law",
     "Linear",
     "NeighbourState",
-    "Path",
+    "PathCacc",
+    "Ploeg",
     "StringControl",
     "StringState",
     "VehicleControl",
     "parse_law",
+    "received",
+    "sees",
 ]
 
 #: Every law, by its kind.

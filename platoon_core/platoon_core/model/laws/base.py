@@ -6,6 +6,13 @@ topologies it runs on; whom each vehicle reads, and so the run's wiring, is the 
 input u_i [N] and its spacing error e_i [m] of every vehicle at once (:meth:`Law.string_control`, the reference
 engine's form) from one kernel over floats or arrays, so that a vehicle's own form evaluates the same expression
 in the same order and agrees to the last bit.
+
+What a law reads of a neighbour is sensed or communicated. A vehicle senses the gap to and the speed of the
+vehicles next to it, its predecessor (the leader, for vehicle 1) and its follower, as a radar does; everything
+else comes over the link: accelerations, control forces, and any state of a vehicle it does not see (the leader,
+for every vehicle but the first; a second predecessor). A run's communication delay of K steps (``--delay-steps``)
+gives a law at step k the communicated values published for step k - K and the sensed ones of step k
+(:func:`received`, :meth:`StringState.communicated`); so a law declares its inputs by the fields it reads.
 """
 
 from __future__ import annotations
@@ -53,6 +60,25 @@ class StringState(NamedTuple):
     position: FloatArray
     velocity: FloatArray
     acceleration: FloatArray  # the dynamics' state where it has one, else the last step's (u + d) / m
+    force: FloatArray  # the control force each applied over the period before (0 at step 0): what it published
+    delayed: StringState | None = None  # with a communication delay, the state the link delivers now
+
+    def communicated(self) -> StringState:
+        """The state whose values come over the link: K steps old with a delay of K steps, else this one."""
+        return self if self.delayed is None else self.delayed
+
+
+def sees(index: int, neighbour: int) -> bool:
+    """Whether vehicle ``index`` senses ``neighbour``'s position and speed: its predecessor or its follower."""
+    return abs(index - neighbour) == 1
+
+
+def received(now: NeighbourState, then: NeighbourState, seen: bool) -> NeighbourState:
+    """What a vehicle reads of a neighbour over a delayed link: ``then`` is what the link delivers, ``now`` what it
+    senses this step; of a neighbour it sees, the position and speed are sensed (``now``'s), the rest the link's."""
+    if not seen:
+        return then
+    return NeighbourState(now.step, now.position, now.velocity, then.acceleration, then.control_force, now.received)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -71,13 +71,19 @@ class Linear(Law):
         x0, v0, _ = state.leader
         x, v, a = state.position, state.velocity, state.acceleration
         every_x, every_v, formation = np.concatenate(([x0], x)), np.concatenate(([v0], v)), places(params)
+        link = state.communicated()
+        link_x, link_v = np.concatenate(([link.leader[0]], link.position)), np.concatenate(([link.leader[1]], link.velocity))
         table, index = topology.table(N), np.arange(1, N + 1)
         total: FloatArray = np.zeros(N)
         for slot in range(table.vehicle.shape[1]):
             j, present = table.vehicle[:, slot], table.present[:, slot]
-            gap = every_x[j] - x - (formation[j] - formation[1:])
+            seen = np.abs(j - index) == 1  # sensed; any other neighbour's state comes over the link
+            xj, vj = every_x[j], every_v[j]
+            if link is not state:
+                xj, vj = np.where(seen, xj, link_x[j]), np.where(seen, vj, link_v[j])
+            gap = xj - x - (formation[j] - formation[1:])
             headways = np.where(j < index, index - j, 0) * self.h
-            term = edge_term(self.kp, self.kv, gap, every_v[j] - v, headways, v, a)
+            term = edge_term(self.kp, self.kv, gap, vj - v, headways, v, a)
             total = term if slot == 0 else cast(FloatArray, np.where(present, total + term, total))
         return params.m * total, predecessors(x0, x) - x - params.spacing - self.h * v
 

@@ -16,6 +16,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TypeVar
 
+import numpy as np
+
 from platoon_core.model.control import LocalGains
 from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl, predecessors
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -30,7 +32,7 @@ def path_kernel(
     spacing: Number,
     own: tuple[Number, Number],
     predecessor: tuple[Number, Number, Number],
-    leader: tuple[float, float],
+    leader: tuple[Number, float],
 ) -> tuple[Number, Number]:
     """(u_i, e_i) from the vehicle's (x, v), its predecessor's (x, v, a) and the leader's (v, a): one expression for
     a vehicle and for the string. ``gains``: 1 - C1, C1, the speed-error, leader-speed and gap gains (positive)."""
@@ -69,10 +71,14 @@ class PathCacc(Law):
         return 1.0 - self.c1, self.c1, rate, root * self.wn * self.c1, self.wn * self.wn
 
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
-        x0, v0, a0 = state.leader
-        x, v, a = state.position, state.velocity, state.acceleration
-        predecessor = (predecessors(x0, x), predecessors(v0, v), predecessors(a0, a))
-        return path_kernel(self.gains, params.m, params.spacing, (x, v), predecessor, (v0, a0))
+        x0, v0, _ = state.leader
+        x, v = state.position, state.velocity
+        link = state.communicated()
+        link_v0, link_a0 = link.leader[1], link.leader[2]
+        predecessor = (predecessors(x0, x), predecessors(v0, v), predecessors(link_a0, link.acceleration))
+        leader_speed = np.full(params.N, link_v0)
+        leader_speed[0] = v0  # vehicle 1 senses the leader, its predecessor; the others hear of it over the link
+        return path_kernel(self.gains, params.m, params.spacing, (x, v), predecessor, (leader_speed, link_a0))
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         weights, m, spacing = self.gains, gains.m, gains.spacing

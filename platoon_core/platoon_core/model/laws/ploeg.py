@@ -95,17 +95,16 @@ class Ploeg(Law):
     def string_form(self, params: PlatoonParams, topology: Topology, dt: float) -> StringControl:
         filter_, m, N = self.filter(dt), params.m, params.N
         desired: FloatArray = np.zeros(N)  # u_i
-        forces: FloatArray = np.zeros(N)  # the control forces last published
 
         def control(state: StringState) -> tuple[FloatArray, FloatArray]:
-            nonlocal desired, forces
-            x0, v0, a0 = state.leader
+            nonlocal desired
+            x0, v0, _ = state.leader
             x, v = state.position, state.velocity
-            feedforward = np.concatenate(([a0], forces[:-1] / m[:-1]))
+            link = state.communicated()  # the predecessor's input and the leader's acceleration are received
+            feedforward = np.concatenate(([link.leader[2]], link.force[:-1] / m[:-1]))
             predecessor = (predecessors(x0, x), predecessors(v0, v))
             desired, e = ploeg_kernel(filter_, desired, (x, v, state.acceleration), predecessor, params.spacing, feedforward)
-            forces = m * desired
-            return forces, e
+            return m * desired, e
 
         return control
 
