@@ -10,7 +10,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", [package_name + "/fastdds_profiles.xml", "config/params.yaml"]),
+        ("share/" + package_name + "/config", [package_name + "/fastdds_profiles.xml", "config/params.yaml", "config/topology.yaml"]),
         ("share/" + package_name + "/launch", ["launch/platoon.launch.py"]),
     ],
     install_requires=["setuptools"],

@@ -11,6 +11,7 @@ python scripts/theory.py step --hp 0.5 --hd 0.2 --N 10 --model both --dt 0.2,0.1
 python scripts/theory.py claims --N 10,20,30,40,60,80,100,120,150     the paper's leader-step claims, judged
 python scripts/theory.py margin --law linear --topology bd --N 10,20,40,80 [--json]   any time-invariant law's margin
 python scripts/theory.py string --law acc --dynamics lag:tau=0.5 [--delay 0.1] [--h-min] [--json]   predecessor to vehicle
+python scripts/theory.py string --law linear --topology bdl --N 10,20 [--delay 0.1] [--json]   head to tail, any topology
 python scripts/theory.py validation [--write README.md]     the published string-stability results, reproduced
 """
 
@@ -39,6 +40,7 @@ from platoon_core.model.combination import combine  # noqa: E402
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, parse_dynamics  # noqa: E402
 from platoon_core.model.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.model.params import PlatoonParams  # noqa: E402
+from platoon_core.model.topologies import parse_topology  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
 from platoon_core.study import claims, exact, figures, validation  # noqa: E402
 from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
@@ -52,7 +54,10 @@ MAX_N = {
     "step": (300, "N^4 for hp = 0"),
     "claims": (300, "N^4"),
     "margin": (string_model.MAX_STRING, "N, and N^3 where the vehicles read each other, up to 1000 of them"),
+    "string": (1000, "N at each of 600 frequencies, head to tail"),
 }
+#: The lengths a command computes by default.
+DEFAULT_N = [5, 10, 20, 40, 80, 160]
 
 
 def floats(text: str) -> list[float]:
@@ -154,21 +159,42 @@ def margin_fit(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
 
 
 def string_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
-    """Gamma from predecessor to vehicle over pf: its peak gain and where, string stability, and the smallest headway."""
-    law, model = parse_law(args.law), parse_dynamics(args.dynamics)
-    transfer = string_stability.string_transfer(law, model, args.delay)
-    top = string_stability.peak(transfer)
-    row: dict[str, Any] = {
-        "law": str(law.spec),
-        "dynamics": str(model.spec),
-        "delay": args.delay,
-        "hinf": top.gain,
-        "peak_frequency": top.frequency if math.isfinite(top.frequency) else None,
-        "string_stable": string_stability.string_stable(transfer),
-    }
-    if args.h_min:
-        row["h_min"] = string_stability.smallest_headway(law, model, args.delay)
-    return [row]
+    """Over pf, Gamma from predecessor to vehicle: its peak gain and where, string stability, and the smallest headway.
+    At each --N (over any topology), the head-to-tail peaks: the last vehicle's position over the leader's, and its
+    spacing error over the first vehicle's, as a run's ratios measure it."""
+    law = parse_law(args.law)
+    wiring = parse_topology(args.topology) if args.topology else law.default_topology()
+    law.check_topology(wiring)
+    model = parse_dynamics(args.dynamics)
+    spec = {"law": str(law.spec), "dynamics": str(model.spec), "topology": str(wiring.spec), "delay": args.delay}
+    rows: list[dict[str, Any]] = []
+    if wiring.kind == "pf":
+        transfer = string_stability.string_transfer(law, model, args.delay)
+        top = string_stability.peak(transfer)
+        stable = string_stability.string_stable(transfer)
+        row = {**spec, "hinf": top.gain, "peak_frequency": finite_or_none(top.frequency), "string_stable": stable}
+        if args.h_min:
+            row["h_min"] = string_stability.smallest_headway(law, model, args.delay)
+        rows.append(row)
+    elif args.h_min:
+        raise ParameterError("h-min", f"the smallest headway is Gamma's, from predecessor to vehicle over pf, not over {wiring.spec}")
+    elif args.N is None:
+        raise ParameterError("N", f"give the string's length(s): over --topology {wiring.spec} the figure is head to tail")
+    for N in args.N or []:
+        law, model, topology = combine(args.law, args.dynamics, str(wiring.spec), N)
+        params = PlatoonParams.create(N, warn=False)
+        position = string_stability.head_to_tail(params, law, model, topology, args.delay)
+        row = {**spec, "N": N, "position_gain": position.gain, "position_frequency": finite_or_none(position.frequency)}
+        if N >= 2:
+            spacing = string_stability.head_to_tail(params, law, model, topology, args.delay, spacing=True)
+            row |= {"spacing_gain": spacing.gain, "spacing_frequency": finite_or_none(spacing.frequency)}
+        rows.append(row)
+    return rows
+
+
+def finite_or_none(value: float) -> float | None:
+    """A frequency as JSON holds it: None where a peak is approached as w grows."""
+    return value if math.isfinite(value) else None
 
 
 def write_validation(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -262,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         "command",
         choices=("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "claims", "margin", "string", "validation"),
     )
-    parser.add_argument("--N", type=ints, default=[5, 10, 20, 40, 80, 160])
+    parser.add_argument("--N", type=ints, default=None, help=f"string lengths (default {','.join(map(str, DEFAULT_N))}; string: none)")
     parser.add_argument("--hp", type=floats, default=[0.0, 0.5])
     parser.add_argument("--hd", type=floats, default=[0.0])
     parser.add_argument("--n-max", type=int, default=30, help="longest string scanned for N_stab")
@@ -272,17 +298,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="step, claims: convergence threshold [m, m/s]")
     parser.add_argument("--law", default=DEFAULT_LAW, help="margin: the control law (as spawn_platoon.py takes it; the first --hp --hd)")
     parser.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help="margin: the vehicle model")
-    parser.add_argument("--topology", default=None, help="margin: whom each vehicle reads (default: the law's own)")
+    parser.add_argument("--topology", default=None, help="margin, string: whom each vehicle reads (default: the law's own)")
     parser.add_argument("--delay", type=float, default=0.0, help="string: the communication delay on what a vehicle receives [s]")
     parser.add_argument("--h-min", action="store_true", help="string: also the smallest string-stable time headway h of the law")
     parser.add_argument("--write", default=None, metavar="README", help="validation: replace the table between its markers in this file")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
     args = parser.parse_args(argv)
-    if any(n < 1 for n in args.N):
+    if args.N is None and args.command != "string":  # string: Gamma alone, unless lengths are asked for
+        args.N = DEFAULT_N
+    if any(n < 1 for n in args.N or []):
         parser.error("argument --N: every N must be >= 1")
     limit, cost = MAX_N.get(args.command, (math.inf, ""))
-    if max(args.N) > limit:
+    if max(args.N or [0]) > limit:
         parser.error(f"argument --N: {args.command} is computed for N <= {limit} here (its cost grows as {cost}), got {max(args.N)}")
     if not all(math.isfinite(dt) and 0 < dt <= 10 for dt in args.dt):
         parser.error(f"argument --dt: every dt must be in (0, 10] s, got {args.dt}")
@@ -331,9 +359,11 @@ def main(argv: list[str] | None = None) -> int:
         for row in rows:
             print("| " + " | ".join("" if v is None else str(v) for v in row.values()) + " |")
     else:
-        keys = list(rows[0])
-        print("  ".join(f"{k:>16}" for k in keys))
+        keys: list[str] = []
         for row in rows:
+            if list(row) != keys:  # Gamma's row, then the head-to-tail ones: a header for each kind
+                keys = list(row)
+                print("  ".join(f"{k:>16}" for k in keys))
             print("  ".join(f"{v:>16.6g}" if isinstance(v, float) else f"{v!s:>16}" for v in row.values()))
         if args.command == "margin" and (fit := margin_fit(rows)) is not None:
             low, high = (f"{bound:.2f}" if bound is not None else "?" for bound in fit["interval"])

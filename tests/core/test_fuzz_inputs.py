@@ -69,7 +69,7 @@ model_texts = st.one_of(
     st.builds(
         lambda kind, options: kind + (":" + ",".join(f"{k}={v}" for k, v in options) if options else ""),
         st.sampled_from([*LAWS, *DYNAMICS, *TOPOLOGIES, "bag", "pid"]),
-        st.lists(st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "r", "x"]), option_values), max_size=3),
+        st.lists(st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "r", "x", "0", "1", "2"]), option_values), max_size=3),
     ),
 )
 RUN_FLAGS = {
@@ -80,6 +80,7 @@ RUN_FLAGS = {
     "--spacing": numbers,
     "--dt": numbers,
     "--duration": numbers,
+    "--delay-steps": numbers,
     "--seed": numbers,
     "--mode": st.sampled_from(["lockstep", "realtime", "fast", ""]),
     "--leader": scenario_texts,

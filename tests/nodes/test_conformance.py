@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 from platoon_core.graph.streams import DISTURBANCE_HORIZON
+from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
-from tests.helpers import relative_error, run_script
+from tests.helpers import ROOT, relative_error, run_script
 from tests.scenarios import HETEROGENEOUS, MOVING, SCENARIOS, SOURCE_FLAGS, STEPS, TIME_VARYING, TIMING, heterogeneous, scenario_flags
 
 assert STEPS > 2 * DISTURBANCE_HORIZON
@@ -108,6 +109,9 @@ def test_another_law_on_another_vehicle_model_equals_the_reference_over_any_layo
     assert_conforms(ros, acc_reference)
 
 
+#: The example topology file the package ships (N = 5).
+EXAMPLE_GRAPH = ROOT / "platoon_nodes" / "config" / "topology.yaml"
+
 #: Laws over the topologies that wire a vehicle to more than its neighbours: the leader's state reaches every vehicle
 #: that reads it (plf, bdl), a vehicle reads two or three predecessors (tpf, r-pf), over one process a vehicle.
 TOPOLOGY_CASES = {
@@ -116,20 +120,27 @@ TOPOLOGY_CASES = {
     "linear-headway-r-pf": ["--law", "linear:h=1", "--topology", "r-pf:r=3", "--dynamics", "lag:tau=0.3", "--leader", MOVING],
     "path-plf": ["--law", "path", "--dynamics", "lag:tau=0.5", "--leader", "brake:speed=2,decel=2,time=0.5"],
     "ploeg-pf": ["--law", "ploeg", "--dynamics", "lag:tau=0.1", "--topology", "pf", "--disturbance", "noise:vehicle=0,norm=1"],
+    # a file of each vehicle's neighbours (a follower and the leader for some): the graph is recorded inline
+    "linear-graph": ["--law", "linear:kp=0.8,kv=1.5", "--topology", str(EXAMPLE_GRAPH), "--disturbance", "step:vehicle=4,force=-1,start=1"],
 }
 
 
 #: Lockstep: a link some steps late, for laws that receive the predecessor's input, the leader's state or a second
 #: predecessor's (realtime delays its link by --delay-ms instead).
-DELAYED_LINK = {"ploeg-pf": ["--delay-steps", "3"], "path-plf": ["--delay-steps", "1"], "linear-tpf-lag": ["--delay-steps", "2"]}
+DELAYED_LINK = {
+    "ploeg-pf": ["--delay-steps", "3"],
+    "path-plf": ["--delay-steps", "1"],
+    "linear-tpf-lag": ["--delay-steps", "2"],
+    "linear-graph": ["--delay-steps", "2"],
+}
 
 
 @pytest.mark.parametrize("case", sorted(TOPOLOGY_CASES))
 def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path: Path, case: str) -> None:
     flags = [*HETEROGENEOUS, *TOPOLOGY_CASES[case], *DELAYED_LINK.get(case, [])]
     ros, ref = network_and_reference(tmp_path, flags, "5")
-    expected = flags[flags.index("--topology") + 1] if "--topology" in flags else "plf"  # PATH's own
-    assert str(ros.config.topology.spec) == str(ref.config.topology.spec) == expected
+    expected = parse_topology(flags[flags.index("--topology") + 1] if "--topology" in flags else "plf")  # PATH's own
+    assert str(ros.config.topology.spec) == str(ref.config.topology.spec) == str(expected.spec)
     assert ros.config.delay_steps == ref.config.delay_steps == int(DELAYED_LINK.get(case, ["", "0"])[1])
     assert_conforms(ros, ref)
 

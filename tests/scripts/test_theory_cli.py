@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from platoon_core.model import string_model, string_stability, theory
+from platoon_core.model.combination import combine
 from platoon_core.model.dynamics import parse_dynamics
 from platoon_core.model.laws import parse_law
 from platoon_core.model.params import PlatoonParams
@@ -126,13 +127,29 @@ def test_string_json_is_the_core_s_with_the_smallest_headway() -> None:
     assert row["h_min"] == pytest.approx(1.0, abs=2e-6), "twice the lag"
 
 
+def test_string_over_any_topology_gives_the_core_s_head_to_tail_gains_at_each_length() -> None:
+    flags = ["--law", "path", "--dynamics", "lag:tau=0.5", "--N", "4,8", "--delay", "0.1", "--json"]
+    result = run_script("theory.py", "string", *flags, timeout=60)
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout)
+    assert [row["N"] for row in rows] == [4, 8] and {row["topology"] for row in rows} == {"plf"}, "PATH's own topology"
+    for row in rows:
+        combination = combine("path", "lag:tau=0.5", "plf", row["N"])
+        params = PlatoonParams.create(row["N"])
+        assert row["position_gain"] == string_stability.head_to_tail(params, *combination, delay=0.1).gain
+        assert row["spacing_gain"] == string_stability.head_to_tail(params, *combination, delay=0.1, spacing=True).gain
+
+
 @pytest.mark.parametrize(
     ("flags", "said"),
     [
-        (["--law", "path", "--dynamics", "lag"], "argument --law: path does not run on --topology pf"),
+        (["--law", "path", "--dynamics", "lag"], "argument --N: give the string's length(s): over --topology plf the figure is head"),
+        (["--law", "acc", "--topology", "bd", "--N", "5"], "argument --topology: --law acc runs on --topology pf, not bd"),
+        (["--law", "linear", "--topology", "bdl", "--N", "1001"], "argument --N: string is computed for N <= 1000"),
+        (["--law", "linear", "--topology", "bdl", "--N", "5", "--h-min"], "argument --h-min: the smallest headway is Gamma's"),
         (["--law", "ploeg", "--dynamics", "lag", "--delay", "-1"], "argument --delay: must be >= 0 s"),
         (["--law", "ploeg"], "argument --dynamics: --law ploeg: it reads the vehicle's acceleration"),
-        (["--law", "bidirectional", "--h-min"], "argument --law: bidirectional does not run on --topology pf"),
+        (["--law", "bidirectional", "--h-min"], "argument --h-min: the smallest headway is Gamma's, from predecessor to vehicle over pf"),
         (["--law", "acc", "--dynamics", "lag", "--png", "x.png"], "argument --png: string has no figure"),
     ],
 )

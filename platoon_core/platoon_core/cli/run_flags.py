@@ -50,7 +50,8 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     model.add_argument(
         "--topology",
         default=None,
-        help=f"whom each vehicle reads: {', '.join(TOPOLOGIES)}, where the law runs on several (default: the law's own)",
+        help=f"whom each vehicle reads: {', '.join(TOPOLOGIES)} or FILE.yaml (each vehicle's neighbours), where the law runs on "
+        "several (default: the law's own)",
     )
     scenario = parser.add_argument_group("scenario")
     scenario.add_argument(

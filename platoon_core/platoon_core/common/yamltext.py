@@ -8,9 +8,13 @@ params file saying ``hp`` twice would run with whichever came last). What is wri
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import yaml
+
+from platoon_core.common.errors import ParameterError
 
 #: libyaml's parser where PyYAML has it: the metadata of a 100-vehicle bag took 2 s to read with the pure Python one.
 _LOADER: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -48,6 +52,24 @@ class _UniqueKeyLoader(_LOADER):  # type: ignore[misc,valid-type]
             if first is not key_node:
                 raise DuplicateKeyError(key, key_node, first)
         return super().construct_mapping(node, deep)
+
+
+def read_mapping(path: str | Path, argument: str, what: str) -> dict[Any, Any]:
+    """The mapping the YAML file ``path`` holds; what is wrong with it is a ParameterError naming ``argument`` and the
+    file. ``what`` says what the mapping maps, for the error."""
+    try:
+        data = load_yaml(Path(path).read_text())
+    except OSError as error:
+        raise ParameterError(argument, f"cannot read {path}: {error.strerror}") from error
+    except UnicodeDecodeError as error:
+        raise ParameterError(argument, f"{path} is not UTF-8 text (byte {error.start}): a YAML file is expected") from error
+    except DuplicateKeyError as error:
+        raise ParameterError(argument, f"{path}: {error}") from error
+    except yaml.YAMLError as error:
+        raise ParameterError(argument, f"{path} is not valid YAML: {error}") from error
+    if not isinstance(data, Mapping):
+        raise ParameterError(argument, f"{path} must hold a mapping of {what}")
+    return dict(data)
 
 
 def load_yaml(text: str) -> Any:

@@ -11,10 +11,9 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import yaml
 
 from platoon_core.common.errors import ParameterError
-from platoon_core.common.yamltext import DuplicateKeyError, load_yaml
+from platoon_core.common.yamltext import read_mapping
 
 FloatArray = npt.NDArray[np.floating[Any]]
 
@@ -161,16 +160,4 @@ class PlatoonParams:
 
 def read_params_file(path: str | Path) -> dict[str, Any]:
     """The mapping a ``--params`` YAML file holds (its errors name --params and the file)."""
-    try:
-        data = load_yaml(Path(path).read_text())
-    except OSError as error:
-        raise ParameterError("params", f"cannot read {path}: {error.strerror}") from error
-    except UnicodeDecodeError as error:
-        raise ParameterError("params", f"{path} is not UTF-8 text (byte {error.start}): a YAML file is expected") from error
-    except DuplicateKeyError as error:
-        raise ParameterError("params", f"{path}: {error}") from error
-    except yaml.YAMLError as error:
-        raise ParameterError("params", f"{path} is not valid YAML: {error}") from error
-    if not isinstance(data, Mapping):
-        raise ParameterError("params", f"{path} must hold a mapping of parameter names to values")
-    return dict(data)
+    return read_mapping(path, "params", "parameter names to values")

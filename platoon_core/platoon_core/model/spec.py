@@ -49,7 +49,7 @@ def written_value(value: float | tuple[float, ...]) -> str:
     return f"[{','.join(map(number, value))}]" if isinstance(value, tuple) else number(value)
 
 
-def _items(argument: str, rest: str) -> list[str]:
+def split_items(argument: str, rest: str) -> list[str]:
     """The ``key=value`` items of a spec: split at the commas outside brackets."""
     items, depth, start = [], 0, 0
     for at, char in enumerate(rest):
@@ -83,7 +83,7 @@ def parse_spec(
         raise ParameterError(argument, f"unknown {what} {kind!r}; choose one of {', '.join(kinds)}")
     options: dict[str, Any] = dict(kinds[kind])
     per_vehicle = (lists or {}).get(kind, frozenset())
-    for item in _items(argument, rest):
+    for item in split_items(argument, rest):
         key, sep, value = (part.strip() for part in item.partition("="))
         if not sep or key not in options:
             allowed = ", ".join(options) or "none"

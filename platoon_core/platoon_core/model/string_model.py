@@ -13,6 +13,8 @@ every vehicle reads the leader.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import numpy.typing as npt
 import scipy.sparse as sp
@@ -21,7 +23,7 @@ from scipy.sparse.csgraph import connected_components
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
-from platoon_core.model.laws import Law, NeighbourState
+from platoon_core.model.laws import Law, NeighbourState, sees
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
 
@@ -54,20 +56,33 @@ def feedback(law: Law, gains: LocalGains, index: int, neighbours: tuple[int, ...
     return own, each
 
 
-def closed_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> sp.csr_matrix:
-    """M of z' = M z (sparse): every vehicle's model state in deviation from the equilibrium, the leader's zero.
+class StringLoop(NamedTuple):
+    """The string's linear loop in deviations from its equilibrium, split into what the vehicles sense and what they
+    receive over the link (:mod:`platoon_core.model.laws.base`), so that a delay theta can act on the latter alone:
 
-    A law that reads what is not a state of the model (an acceleration on the double integrator, a control force)
-    has no such loop: a ParameterError names the flag."""
+        z' = (sensed + communicated e^(-theta s)) z + (leader_sensed + leader_communicated e^(-theta s)) [x0, v0, a0].
+    """
+
+    sensed: sp.csr_matrix
+    communicated: sp.csr_matrix
+    leader_sensed: FloatArray  # (N n, 3): on the leader's position, velocity and acceleration
+    leader_communicated: FloatArray
+
+
+def string_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> StringLoop:
+    """The loop of ``law`` on ``dynamics`` over ``topology``; a law that reads what is not a state of the model (an
+    acceleration on the double integrator, a control force) has none: a ParameterError names the flag."""
     law.check_topology(topology)
     N, n = params.N, len(dynamics.states)
-    rows: list[npt.NDArray[np.intp]] = []
-    columns: list[npt.NDArray[np.intp]] = []
-    values: list[FloatArray] = []
+    parts: dict[bool, tuple[list[npt.NDArray[np.intp]], list[npt.NDArray[np.intp]], list[FloatArray]]] = {
+        seen: ([], [], []) for seen in (True, False)
+    }
+    leader = {True: np.zeros((N * n, 3)), False: np.zeros((N * n, 3))}
 
-    def block(i: int, j: int, matrix: FloatArray) -> None:
+    def block(seen: bool, i: int, j: int, matrix: FloatArray) -> None:
         """Add an n x n block at vehicles (i, j), 1-based (duplicates are summed)."""
         r, c = np.meshgrid(np.arange(n) + (i - 1) * n, np.arange(n) + (j - 1) * n, indexing="ij")
+        rows, columns, values = parts[seen]
         rows.append(r.ravel())
         columns.append(c.ravel())
         values.append(np.asarray(matrix, dtype=float).ravel())
@@ -76,17 +91,44 @@ def closed_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: T
         neighbours = topology.neighbours(i, N)
         own, each = feedback(law, LocalGains.of_vehicle(params, i, neighbours), i, neighbours)
         a, b = dynamics.of_vehicle(i).linear_model()
-        block(i, i, a)
+        block(True, i, i, a)
         for j, coefficients in [(i, own), *zip(neighbours, each, strict=True)]:
-            if np.any(coefficients[n:] != 0):
-                read = ", ".join(name for name, c in zip(READ[n:], coefficients[n:], strict=True) if c != 0)
+            read = coefficients[n:] if j else coefficients[3:]  # the leader's acceleration is its input's, known
+            if np.any(read != 0):
+                names = ", ".join(name for name, c in zip(READ[len(coefficients) - len(read) :], read, strict=True) if c != 0)
                 raise ParameterError(
-                    "dynamics", f"--law {law.kind} reads the {read} of a vehicle, not a state of --dynamics {dynamics.spec}"
+                    "dynamics", f"--law {law.kind} reads the {names} of a vehicle, not a state of --dynamics {dynamics.spec}"
                 )
-            if j:  # the leader's deviation is zero: its terms drop out
-                block(i, j, np.outer(b, coefficients[:n]))
+            # the gap and speed of a vehicle next to it are sensed; its acceleration and any other vehicle's state received
+            seen = j == i or sees(i, j)
+            position_speed, rest = coefficients[:3].copy(), coefficients[:3].copy()
+            position_speed[2:] = 0.0
+            rest[:2] = 0.0
+            for kind, part in ((seen, position_speed), (j == i, rest)):
+                if not np.any(part):
+                    continue
+                if j:
+                    block(kind, i, j, np.outer(b, part[:n]))
+                else:
+                    leader[kind][(i - 1) * n : i * n] += np.outer(b, part)
     shape = (N * n, N * n)
-    return sp.coo_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(columns))), shape=shape).tocsr()
+
+    def matrix(seen: bool) -> sp.csr_matrix:
+        rows, columns, values = parts[seen]
+        if not values:
+            return sp.csr_matrix(shape)
+        return sp.coo_matrix((np.concatenate(values), (np.concatenate(rows), np.concatenate(columns))), shape=shape).tocsr()
+
+    return StringLoop(matrix(True), matrix(False), leader[True], leader[False])
+
+
+def closed_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> sp.csr_matrix:
+    """M of z' = M z (sparse): every vehicle's model state in deviation from the equilibrium, the leader's zero.
+
+    A law that reads what is not a state of the model (an acceleration on the double integrator, a control force)
+    has no such loop: a ParameterError names the flag."""
+    loop = string_loop(params, law, dynamics, topology)
+    return (loop.sensed + loop.communicated).tocsr()
 
 
 def stability_margin(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> float:

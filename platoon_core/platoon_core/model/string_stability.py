@@ -15,26 +15,33 @@ theta multiplies the communicated part by e^(-theta s) (Ploeg et al. 2011).
 Without a delay Gamma is rational, and its peak is found exactly: |Gamma(j w)|^2 is a ratio of polynomials in w,
 whose maximum over w >= 0 is at 0, at infinity or at a real root of the derivative's numerator. With a delay it
 is not, and the peak is searched on a logarithmic grid of 20 000 frequencies refined around its largest values.
+
+Over any other topology a vehicle's motion is not one transfer of its predecessor's, and the string's figure is
+head to tail: T_{N,0}(s) from the leader's position to the last vehicle's, through the whole loop
+(:class:`platoon_core.model.string_model.StringLoop`), its peak searched the same way; over ``pf`` it is Gamma^N.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 import scipy.optimize as opt
+import scipy.sparse as sp
 from numpy.polynomial import Polynomial
+from scipy.sparse.linalg import spsolve
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.laws import Law
 from platoon_core.model.params import PlatoonParams
-from platoon_core.model.string_model import feedback
-from platoon_core.model.topologies import PredecessorFollowing
+from platoon_core.model.string_model import feedback, string_loop
+from platoon_core.model.topologies import PredecessorFollowing, Topology
 from platoon_core.model.transfer import Transfer, vehicle_transfer
 
 #: The frequencies searched where Gamma is not rational [rad/s].
@@ -149,3 +156,56 @@ def smallest_headway(law: Law, dynamics: Dynamics, delay: float = 0.0, tolerance
         middle = (low + high) / 2
         low, high = (low, middle) if stable(middle) else (middle, high)
     return high
+
+
+#: The frequencies a head-to-tail peak is searched on [rad/s]: one sparse solve each.
+HEAD_TO_TAIL_GRID = np.logspace(-3, 2, 600)
+
+
+def head_to_tail_transfer(
+    params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology, delay: float = 0.0, spacing: bool = False
+) -> Callable[[float], complex]:
+    """w -> T_{N,0}(j w), the last vehicle's position over the leader's, what is received ``delay`` [s] late;
+    ``spacing``: the last vehicle's spacing error over the first's, e_N / e_1 (N >= 2), as a run's ratios measure it."""
+    if not (math.isfinite(delay) and delay >= 0):
+        raise ParameterError("delay", f"must be >= 0 s, got {delay}")
+    if spacing and params.N < 2:
+        raise ParameterError("N", "a spacing error's head-to-tail ratio needs N >= 2")
+    loop = string_loop(params, law, dynamics, topology)
+    size, n = loop.sensed.shape[0], len(dynamics.states)
+    identity = sp.identity(size, dtype=complex, format="csc")
+    last = size - n  # the last vehicle's position
+
+    def at(w: float) -> complex:
+        s, lag = 1j * w, np.exp(-1j * w * delay)
+        system = (s * identity - loop.sensed - loop.communicated * lag).tocsc()
+        drive = (loop.leader_sensed + loop.leader_communicated * lag) @ np.array([1.0, s, s * s])
+        z = np.atleast_1d(spsolve(system, drive))
+        if spacing:  # deviations: e_i = x_{i-1} - x_i (its equilibrium gap drops out), the leader's x_0 = 1
+            return complex((z[last - n] - z[last]) / (1.0 - z[0]))
+        return complex(z[last])
+
+    return at
+
+
+def head_to_tail(
+    params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology, delay: float = 0.0, spacing: bool = False
+) -> Peak:
+    """sup over w >= 0 of |T_{N,0}(j w)| (or of e_N / e_1, ``spacing``): at 0 and on :data:`HEAD_TO_TAIL_GRID`,
+    refined around its five largest values."""
+    transfer = head_to_tail_transfer(params, law, dynamics, topology, delay, spacing)
+
+    def gain(w: float) -> float:
+        return abs(transfer(w))
+
+    gains = np.array([gain(w) for w in HEAD_TO_TAIL_GRID])
+    best = Peak(float(gains.max()), float(HEAD_TO_TAIL_GRID[gains.argmax()]))
+    if not spacing and gain(0.0) >= best.gain:  # a string that tracks its leader: 1 at w = 0
+        best = Peak(gain(0.0), 0.0)
+    last = len(HEAD_TO_TAIL_GRID) - 1
+    for index in np.argsort(gains)[-5:]:
+        low, high = HEAD_TO_TAIL_GRID[max(index - 1, 0)], HEAD_TO_TAIL_GRID[min(index + 1, last)]
+        found = opt.minimize_scalar(lambda w: -gain(w), bounds=(low, high), method="bounded", options={"xatol": 1e-9 * high})
+        if -found.fun > best.gain:
+            best = Peak(float(-found.fun), float(found.x))
+    return best

@@ -16,14 +16,18 @@ from __future__ import annotations
 
 import abc
 import functools
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import ClassVar, NamedTuple
+from pathlib import Path
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from platoon_core.common.errors import ParameterError
-from platoon_core.model.spec import Written, parse_written
+from platoon_core.common.yamltext import read_mapping
+from platoon_core.model.spec import Spec, Written, parse_written, split_items
 
 
 class NeighbourTable(NamedTuple):
@@ -159,6 +163,77 @@ class MultiplePredecessorFollowing(Topology):
         return tuple(range(index - 1, max(index - 1 - int(self.r), -1), -1))
 
 
+@dataclass(frozen=True, kw_only=True)
+class Graph(Topology):
+    """``graph:1=[0],2=[1,0],...``: each vehicle's neighbours listed, as a YAML file gives them (``--topology FILE.yaml``).
+
+    The file maps every vehicle 1..N to the vehicles it reads, in the order its law reads them (0 is the leader)::
+
+        1: [0]
+        2: [1, 0]
+        3: [2, 1]
+
+    A run records the graph itself, written inline, so that its bag does not depend on the file.
+    """
+
+    kind = "graph"
+
+    rows: tuple[tuple[int, ...], ...] = ()  # row i - 1: vehicle i's neighbours
+
+    @property
+    def spec(self) -> Spec:
+        return Spec(self.kind, {str(i): tuple(map(float, row)) for i, row in enumerate(self.rows, start=1)})
+
+    @classmethod
+    def from_mapping(cls, source: str, data: Mapping[Any, Any]) -> Graph:
+        """Check a mapping of each vehicle to its neighbours (``source`` names it in errors) and build the graph."""
+        if not data:
+            raise ParameterError("topology", f"{source}: lists no vehicle; give each vehicle 1..N the vehicles it reads")
+        rows: dict[int, tuple[int, ...]] = {}
+        for key, value in data.items():
+            index = _whole(source, "a vehicle", key)
+            if index < 1:
+                raise ParameterError("topology", f"{source}: vehicles are numbered from 1 (0 is the leader), got {key!r}")
+            values = value if isinstance(value, list | tuple) else [value]
+            row = tuple(_whole(source, f"a neighbour of vehicle {index}", item) for item in values)
+            if not row:
+                raise ParameterError("topology", f"{source}: vehicle {index} reads no vehicle; list at least its predecessor")
+            if len(set(row)) < len(row) or index in row:
+                raise ParameterError("topology", f"{source}: vehicle {index} must read other vehicles, each once, got {list(row)}")
+            rows[index] = row
+        if sorted(rows) != list(range(1, len(rows) + 1)):
+            raise ParameterError("topology", f"{source}: must list vehicles 1..N with no gap, got {sorted(rows)}")
+        return cls(rows=tuple(rows[i] for i in range(1, len(rows) + 1)))
+
+    def neighbours(self, index: int, num_vehicles: int) -> tuple[int, ...]:
+        return self.rows[index - 1]
+
+    def check(self, num_vehicles: int) -> None:
+        if len(self.rows) != num_vehicles:
+            raise ParameterError("topology", f"{self.kind} lists {len(self.rows)} vehicles; the run has N = {num_vehicles}")
+        for index, row in enumerate(self.rows, start=1):
+            if max(row) > num_vehicles:
+                raise ParameterError("topology", f"{self.kind}: vehicle {index} reads vehicle {max(row)}, beyond N = {num_vehicles}")
+        super().check(num_vehicles)
+
+
+def _whole(source: str, what: str, value: Any) -> int:
+    """A vehicle index as a file or a spec writes it: a whole number (a YAML int, or a float such as 2.0)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | str):
+        raise ParameterError("topology", f"{source}: {what} must be a vehicle index (0 is the leader), got {value!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        number = math.nan
+    if not (number.is_integer() and 0 <= number <= MAX_INDEX):
+        raise ParameterError("topology", f"{source}: {what} must be a vehicle index in 0..{MAX_INDEX} (0 is the leader), got {value!r}")
+    return int(number)
+
+
+#: The largest vehicle index a graph may name (a run's largest N).
+MAX_INDEX = 100_000
+
+
 #: Every topology, by its kind.
 TOPOLOGIES: dict[str, type[Topology]] = {
     t.kind: t
@@ -169,10 +244,31 @@ TOPOLOGIES: dict[str, type[Topology]] = {
         BidirectionalLeader,
         TwoPredecessorFollowing,
         MultiplePredecessorFollowing,
+        Graph,
     )
 }
 
 
 def parse_topology(text: str) -> Topology:
-    """Check a ``--topology`` value such as ``bd`` and build the topology (a ParameterError names --topology)."""
+    """Check a ``--topology`` value such as ``bd``, ``graph:1=[0],2=[1,0]`` or a YAML file of each vehicle's neighbours
+    (``*.yaml``, ``*.yml``) and build the topology (a ParameterError names --topology)."""
+    stripped = text.strip()
+    if stripped.endswith((".yaml", ".yml")):
+        return Graph.from_mapping(stripped, read_mapping(Path(stripped).expanduser(), "topology", "each vehicle to the vehicles it reads"))
+    kind, _, rest = stripped.partition(":")
+    if kind == Graph.kind:
+        pairs = [item.partition("=") for item in split_items("topology", rest)]
+        if any(not sep for _, sep, _ in pairs):
+            raise ParameterError("topology", f"graph: write each vehicle's neighbours as vehicle=[j,k,...], got {rest!r}")
+        return Graph.from_mapping("graph", {key.strip(): _listed(value) for key, _, value in pairs})
     return parse_written("topology", text, TOPOLOGIES, what="topology")
+
+
+def _listed(value: str) -> list[str]:
+    """The items of ``[j,k,...]`` (or a single ``j``), unchecked."""
+    inner = value.strip()
+    if inner.startswith("["):
+        if not inner.endswith("]"):
+            raise ParameterError("topology", f"graph: a list of neighbours must end with ']', got {value!r}")
+        inner = inner[1:-1]
+    return [part.strip() for part in inner.split(",") if part.strip()]

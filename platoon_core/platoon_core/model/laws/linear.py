@@ -41,7 +41,7 @@ class Linear(Law):
     """``linear:kp=,kv=,h=``: the gains kp [1/s^2] > 0 and kv [1/s] >= 0, the time headway h [s] >= 0."""
 
     kind = "linear"
-    topologies = ("pf", "bd", "plf", "bdl", "tpf", "r-pf")
+    topologies = ("pf", "bd", "plf", "bdl", "tpf", "r-pf", "graph")
 
     kp: float = 1.0
     kv: float = 2.0
