@@ -4,6 +4,7 @@
 python scripts/theory.py sigma-min --hp 0,0.1,0.5 --N 10,100,1000 [--png sigma.png] [--json]
 python scripts/theory.py bound --hp 0.5 --N 5,10,20,40,80
 python scripts/theory.py critical-length --hp 0.2 --hd 0.5
+python scripts/theory.py critical-length --law linear:kp=1,kv=0.4 --dynamics lag:tau=0.5 --topology bd --n-max 40
 python scripts/theory.py stability-map --n-max 12 --png nstab.png
 python scripts/theory.py hinf --hp 0.5 --hd 0 --N 5,10,20
 python scripts/theory.py step --hp 0 --N 10,150 --model continuous     the leader step's metrics, exactly
@@ -35,8 +36,8 @@ from scipy.sparse.linalg import ArpackNoConvergence  # noqa: E402
 
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import check_output_file  # noqa: E402
-from platoon_core.model import string_model, string_stability, theory  # noqa: E402
-from platoon_core.model.combination import combine  # noqa: E402
+from platoon_core.model import characteristic, string_model, string_stability, theory  # noqa: E402
+from platoon_core.model.combination import Combination, combine  # noqa: E402
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, parse_dynamics  # noqa: E402
 from platoon_core.model.laws import DEFAULT_LAW, parse_law  # noqa: E402
 from platoon_core.model.params import PlatoonParams  # noqa: E402
@@ -215,15 +216,46 @@ def write_validation(parser: argparse.ArgumentParser, args: argparse.Namespace) 
 
 
 def critical_rows(args: argparse.Namespace) -> list[dict[str, Any]]:
+    """N_stab at each --hp and --hd of the paper's law, or of any time-invariant --law (on --dynamics, over
+    --topology), each length decided in exact arithmetic."""
+    law, model, topology = scanned(args)
+    if paper_model(args):
+        scans = {(hp, hd): theory.critical_length(hp, hd, args.n_max) for hp in args.hp for hd in args.hd}
+        return [{"hp": hp, "hd": hd, "n_stab": s.n_stab, "unstable": s.unstable, "n_max": s.n_max} for (hp, hd), s in scans.items()]
+    if args.n_max > MAX_GENERAL_N:
+        limit = f"at most {MAX_GENERAL_N} (its cost grows as N^3)"
+        raise ParameterError("n-max", f"another law, model or topology than the paper's is scanned to {limit}")
+    spec = {"law": str(law.spec), "dynamics": str(model.spec), "topology": str(topology.spec)}
+    pairs = [(hp, hd) for hp in args.hp for hd in args.hd] if law.kind == DEFAULT_LAW else [(0.0, 0.0)]  # the gains of the paper's law
     rows = []
-    for hp in args.hp:
-        for hd in args.hd:
-            scan = theory.critical_length(hp, hd, args.n_max)
-            rows.append({"hp": hp, "hd": hd, "n_stab": scan.n_stab, "unstable": scan.unstable, "n_max": scan.n_max})
+    for hp, hd in pairs:
+        scan = characteristic.critical_length(law, model, topology, args.n_max, hp, hd)
+        gains = {"hp": hp, "hd": hd} if law.kind == DEFAULT_LAW else {}
+        rows.append({**gains, **spec, "n_stab": scan.n_stab, "unstable": scan.unstable, "n_max": scan.n_max})
     return rows
 
 
+def scanned(args: argparse.Namespace) -> Combination:
+    """The law, model and topology a scan of lengths 1..n_max runs (a graph lists its vehicles: it has one length)."""
+    if args.topology and parse_topology(args.topology).kind == "graph":
+        raise ParameterError("topology", "a graph lists its vehicles, and N_stab scans lengths 1..n_max: use theory.py margin at its N")
+    return combine(args.law, args.dynamics, args.topology, 1)
+
+
+def paper_model(args: argparse.Namespace) -> bool:
+    """The paper's law on the double integrator over its own topology: its own, faster exact test."""
+    law, model, topology = scanned(args)
+    return law.kind == DEFAULT_LAW and model.kind == DEFAULT_DYNAMICS and topology.kind == "bd"
+
+
+#: The longest string another law, model or topology than the paper's is scanned to (n_max = 60: 4 s).
+MAX_GENERAL_N = 100
+
+
 def stability_map(args: argparse.Namespace) -> list[dict[str, Any]]:
+    if not paper_model(args):
+        why = "stability-map maps the paper's law's hp and hd on the double integrator; critical-length scans any law"
+        raise ParameterError("law", why)
     hps, hds = np.linspace(0, 2, args.grid), np.linspace(0, 4, args.grid)
     return [
         {"hp": float(hp), "hd": float(hd), "n_stab": theory.critical_length(float(hp), float(hd), args.n_max).n_stab}
@@ -296,9 +328,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model", choices=(*Model, "both"), default="both", help="step: the continuous-time or the sampled-data loop")
     parser.add_argument("--dt", type=floats, default=[0.1], help="step: the sampling period(s) [s], in (0, 10]; claims: the first")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="step, claims: convergence threshold [m, m/s]")
-    parser.add_argument("--law", default=DEFAULT_LAW, help="margin: the control law (as spawn_platoon.py takes it; the first --hp --hd)")
-    parser.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help="margin: the vehicle model")
-    parser.add_argument("--topology", default=None, help="margin, string: whom each vehicle reads (default: the law's own)")
+    parser.add_argument(
+        "--law",
+        default=DEFAULT_LAW,
+        help="margin, string, critical-length: the control law (as spawn_platoon.py takes it; margin: the first --hp --hd)",
+    )
+    parser.add_argument("--dynamics", default=DEFAULT_DYNAMICS, help="margin, string, critical-length: the vehicle model")
+    parser.add_argument(
+        "--topology", default=None, help="margin, string, critical-length: whom each vehicle reads (default: the law's own)"
+    )
     parser.add_argument("--delay", type=float, default=0.0, help="string: the communication delay on what a vehicle receives [s]")
     parser.add_argument("--h-min", action="store_true", help="string: also the smallest string-stable time headway h of the law")
     parser.add_argument("--write", default=None, metavar="README", help="validation: replace the table between its markers in this file")
@@ -322,6 +360,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("argument --grid: must be in 2..201 points per axis")
     if args.png is not None and args.command == "claims":
         parser.error("argument --png: claims has no figure (its verdicts are a table; the figures are sweep.py --preset paper's)")
+    if args.png is not None and args.command == "critical-length" and args.law != DEFAULT_LAW:
+        parser.error("argument --png: critical-length's figure is the paper's law's N_stab against hd; another law's is a table")
     if args.png is not None and args.command in ("string", "validation"):
         parser.error(f"argument --png: {args.command} has no figure (its result is a table)")
     if args.command == "validation":

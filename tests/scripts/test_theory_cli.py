@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from platoon_core.model import string_model, string_stability, theory
+from platoon_core.model import characteristic, string_model, string_stability, theory
 from platoon_core.model.combination import combine
 from platoon_core.model.dynamics import parse_dynamics
 from platoon_core.model.laws import parse_law
@@ -155,4 +155,31 @@ def test_string_over_any_topology_gives_the_core_s_head_to_tail_gains_at_each_le
 )
 def test_string_refuses_what_it_cannot_judge_naming_the_flag(flags: list[str], said: str) -> None:
     result = run_script("theory.py", "string", *flags, timeout=60)
+    assert result.returncode == 2 and said in result.stderr, result.stderr
+
+
+def test_critical_length_of_any_law_is_the_core_s_exact_scan() -> None:
+    flags = ["--law", "linear:kp=1,kv=0.6", "--dynamics", "lag:tau=0.5", "--topology", "bd", "--n-max", "8", "--json"]
+    result = run_script("theory.py", "critical-length", *flags, timeout=60)
+    assert result.returncode == 0, result.stderr
+    (row,) = json.loads(result.stdout)
+    assert row["law"] == "linear:kp=1,kv=0.6,h=0" and row["topology"] == "bd" and row["n_stab"] is None and row["unstable"] == []
+    paper = run_script("theory.py", "critical-length", "--hp", "0.2", "--hd", "0.5", "--dynamics", "lag:tau=0.2", "--n-max", "8", "--json")
+    (row,) = json.loads(paper.stdout)
+    scan = characteristic.critical_length(*combine("bidirectional", "lag:tau=0.2", "bd", 1), 8, 0.2, 0.5)
+    assert (row["hp"], row["hd"], row["n_stab"], row["unstable"]) == (0.2, 0.5, scan.n_stab, scan.unstable)
+
+
+@pytest.mark.parametrize(
+    ("command", "flags", "said"),
+    [
+        ("critical-length", ["--law", "linear", "--topology", "graph:1=[0],2=[1]"], "argument --topology: a graph lists its vehicles"),
+        ("critical-length", ["--law", "linear", "--n-max", "101"], "argument --n-max: another law, model or topology than the paper's"),
+        ("critical-length", ["--law", "ploeg", "--dynamics", "lag"], "argument --law: ploeg keeps a controller state of its own"),
+        ("critical-length", ["--law", "linear", "--png", "x.png"], "argument --png: critical-length's figure is the paper's law's"),
+        ("stability-map", ["--law", "acc"], "argument --law: stability-map maps the paper's law's hp and hd"),
+    ],
+)
+def test_n_stab_refuses_what_it_cannot_scan_naming_the_flag(command: str, flags: list[str], said: str) -> None:
+    result = run_script("theory.py", command, *flags, timeout=60)
     assert result.returncode == 2 and said in result.stderr, result.stderr

@@ -12,22 +12,26 @@ from __future__ import annotations
 import decimal
 import math
 from fractions import Fraction
+from typing import TypeVar
 
 #: A polynomial in s: its integer coefficients, lowest degree first.
 Polynomial = list[int]
+Number = TypeVar("Number", int, Fraction)
 
 
-def _times(a: Polynomial, b: Polynomial) -> Polynomial:
-    out = [0] * (len(a) + len(b) - 1)
+def multiply(a: list[Number], b: list[Number]) -> list[Number]:
+    """The product of two polynomials (lowest degree first), over the integers or the rationals."""
+    out = [a[0] - a[0]] * (len(a) + len(b) - 1)
     for i, x in enumerate(a):
         for j, y in enumerate(b):
             out[i + j] += x * y
     return out
 
 
-def _minus(a: Polynomial, b: Polynomial) -> Polynomial:
-    size = max(len(a), len(b))
-    return [x - y for x, y in zip(a + [0] * (size - len(a)), b + [0] * (size - len(b)), strict=True)]
+def subtract(a: list[Number], b: list[Number]) -> list[Number]:
+    """a - b, polynomials lowest degree first, the shorter one padded with zeros; not trimmed."""
+    size, zero = max(len(a), len(b)), a[0] - a[0]
+    return [x - y for x, y in zip(a + [zero] * (size - len(a)), b + [zero] * (size - len(b)), strict=True)]
 
 
 def exact(value: float) -> Fraction:
@@ -47,11 +51,11 @@ def characteristic_polynomial(N: int, hp: float, hd: float, r: float = 1.0, a: f
     hp_, hd_, r_, a_, m_ = (int(v * D) for v in values)  # each times D
     inner = [2 * a_ * D, 2 * r_ * D, m_ * D]
     last = [(D + hd_) * a_, (D + hp_) * r_, m_ * D]
-    coupling = _times([a_ * (D - hd_), r_ * (D - hp_)], [a_ * (D + hd_), r_ * (D + hp_)])
+    coupling = multiply([a_ * (D - hd_), r_ * (D - hp_)], [a_ * (D + hd_), r_ * (D + hp_)])
     previous, current = [1], last if N == 1 else inner
     for i in range(1, N):
         diagonal = last if i == N - 1 else inner
-        previous, current = current, _minus(_times(diagonal, current), _times(coupling, previous))
+        previous, current = current, subtract(multiply(diagonal, current), multiply(coupling, previous))
     return current
 
 

@@ -69,6 +69,15 @@ class StringLoop(NamedTuple):
     leader_communicated: FloatArray
 
 
+def check_reads(law: Law, dynamics: Dynamics, coefficients: FloatArray, first: int) -> None:
+    """Refuse a law whose input reads, of a vehicle, the fields of :data:`READ` from ``first`` on (what is not a
+    state of its model): its loop has no linear model here. A ParameterError names --dynamics."""
+    read = coefficients[first:]
+    if np.any(read != 0):
+        names = ", ".join(name for name, c in zip(READ[first:], read, strict=True) if c != 0)
+        raise ParameterError("dynamics", f"--law {law.kind} reads the {names} of a vehicle, not a state of --dynamics {dynamics.spec}")
+
+
 def string_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> StringLoop:
     """The loop of ``law`` on ``dynamics`` over ``topology``; a law that reads what is not a state of the model (an
     acceleration on the double integrator, a control force) has none: a ParameterError names the flag."""
@@ -93,12 +102,7 @@ def string_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: T
         a, b = dynamics.of_vehicle(i).linear_model()
         block(True, i, i, a)
         for j, coefficients in [(i, own), *zip(neighbours, each, strict=True)]:
-            read = coefficients[n:] if j else coefficients[3:]  # the leader's acceleration is its input's, known
-            if np.any(read != 0):
-                names = ", ".join(name for name, c in zip(READ[len(coefficients) - len(read) :], read, strict=True) if c != 0)
-                raise ParameterError(
-                    "dynamics", f"--law {law.kind} reads the {names} of a vehicle, not a state of --dynamics {dynamics.spec}"
-                )
+            check_reads(law, dynamics, coefficients, n if j else 3)  # the leader's acceleration is its input's, known
             # the gap and speed of a vehicle next to it are sensed; its acceleration and any other vehicle's state received
             seen = j == i or sees(i, j)
             position_speed, rest = coefficients[:3].copy(), coefficients[:3].copy()
