@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from platoon_core.model.combination import combine
 from platoon_core.model.dynamics import parse_dynamics
 from platoon_core.model.laws import parse_law
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.string_model import stability_margin
-from platoon_core.model.string_stability import peak, smallest_headway, string_transfer
+from platoon_core.model.string_stability import head_to_tail, peak, smallest_headway, string_transfer
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
@@ -47,7 +48,9 @@ def _gain(law: str, dynamics: str, delay: float = 0.0) -> float:
     return peak(string_transfer(parse_law(law), parse_dynamics(dynamics), delay)).gain
 
 
-def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 8000) -> FloatArray:
+def spacing_error_norms(
+    law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 8000, delay_steps: int = 0
+) -> FloatArray:
     """The L2 norm of each vehicle's spacing error behind a braking leader (5 m spacing), on the reference engine."""
     params = PlatoonParams.create(N, spacing=5.0)
     run = simulate_sampled(
@@ -59,6 +62,7 @@ def spacing_error_norms(law: str, dynamics: str, topology: str, N: int = 20, dt:
         law=parse_law(law),
         dynamics=parse_dynamics(dynamics),
         topology=parse_topology(topology),
+        delay_steps=delay_steps,
     )
     if run.diverged_at is not None:
         raise ValueError(f"{law} on {dynamics} diverged at step {run.diverged_at[0]}")
@@ -69,6 +73,36 @@ def _growth(law: str, dynamics: str) -> float:
     """The largest ratio of one vehicle's spacing-error L2 norm to its predecessor's over ``pf``, N = 20."""
     norms = spacing_error_norms(law, dynamics, "pf")
     return float((norms[1:] / norms[:-1]).max())
+
+
+#: One run a law (N = 20, dt = 0.01 s): law, model, topology, the link's delay [steps].
+HEAD_TO_TAIL_RUNS = [
+    ("bidirectional", "double-integrator", "bd", 0),
+    ("acc:h=0.8", "lag:tau=0.5", "pf", 0),
+    ("linear:kp=0.5,kv=1", "lag:tau=0.2", "tpf", 0),
+    ("path", "lag:tau=0.5", "plf", 0),
+    ("ploeg", "lag:tau=0.1", "pf", 0),
+    ("ploeg", "lag:tau=0.1", "pf", 10),
+]
+
+
+def head_to_tail_ratios(N: int = 20, dt: float = 0.01) -> list[tuple[str, float, float]]:
+    """For each of :data:`HEAD_TO_TAIL_RUNS`: (what ran, the run's ||e_N||_2 / ||e_1||_2, the theory's bound on it).
+
+    Both spacing errors answer the leader alone, so e_N = T e_1 with T = E_N / E_1 and the ratio is at most
+    sup |T(j w)|: the head-to-tail gain over the law's topology, Gamma^(N-1) over pf for a law with a state of its
+    own (Ploeg's), a delay of K steps being theta = K dt."""
+    out = []
+    for law, dynamics, topology, delay in HEAD_TO_TAIL_RUNS:
+        norms = spacing_error_norms(law, dynamics, topology, N, dt, delay_steps=delay)
+        chosen, model, wiring = combine(law, dynamics, topology, N)
+        if chosen.time_invariant:
+            bound = head_to_tail(PlatoonParams.create(N, spacing=5.0), chosen, model, wiring, delay * dt, spacing=True).gain
+        else:
+            bound = peak(string_transfer(chosen, model, delay * dt)).gain ** (N - 1)
+        label = f"{chosen.kind} {topology}" + (f", θ = {delay * dt:g} s" if delay else "")
+        out.append((label, float(norms[-1] / norms[0]), bound))
+    return out
 
 
 def rows() -> list[Row]:
@@ -87,6 +121,7 @@ def rows() -> list[Row]:
     plf = [stability_margin(PlatoonParams.create(int(N)), linear, model, parse_topology("plf")) for N in Ns]
     acc_gain, acc_growth = _gain("acc:h=0.8", "lag:tau=0.5"), _growth("acc:h=0.8", "lag:tau=0.5")
     ploeg_growth = _growth("ploeg", "lag:tau=0.1")
+    ratios = head_to_tail_ratios()
     return [
         Row(
             "Predecessor following with constant spacing on a double integrator is string unstable for every gain",
@@ -150,6 +185,15 @@ def rows() -> list[Row]:
             f"ACC h = 0.8: {acc_growth:.4f} ≤ {acc_gain:.4f}; Ploeg: {ploeg_growth:.4f} < 1",
             acc_growth <= acc_gain * 1.01 and ploeg_growth < 1,
             f"{law_tests}::test_a_run_s_spacing_error_grows_along_the_string_by_no_more_than_the_peak",
+        ),
+        Row(
+            "Every law's run (N = 20, braking leader) keeps its head-to-tail spacing-error ratio within the theory's gain",
+            "the L2 gain of e_N / e_1",
+            "theory.py string --law path --dynamics lag:tau=0.5 --N 20",
+            "‖e_N‖₂ / ‖e_1‖₂ ≤ ‖E_N / E_1‖∞",
+            "; ".join(f"{label}: {ratio:.3g} ≤ {bound:.3g}" for label, ratio, bound in ratios),
+            all(ratio <= bound * 1.01 for _, ratio, bound in ratios),
+            "tests/core/study/test_validation.py::test_every_law_s_head_to_tail_ratio_is_within_the_theory_s_gain",
         ),
     ]
 
