@@ -1,14 +1,15 @@
 #!/usr/bin/env python3
 """The Python work per message on the lockstep path, without DDS: what the nodes add to the middleware's cost.
 
-* vehicle: one vehicle's VehicleStepper fed its predecessor's and follower's states (and a disturbance segment
-  every 64 steps), per vehicle-step: two states decoded and checked, the law, one state encoded;
+* vehicle: one vehicle's VehicleStepper fed the states of the vehicles it reads (the paper's law: its predecessor
+  and its follower) and a disturbance segment every 64 steps, per vehicle-step: the states decoded and checked,
+  the law, one state encoded;
 * supervisor: InputScheduler.receive and accept and the bag's write, per state received (the leader's state,
   /clock and the poses it lets out are encoded too, and counted in);
 * floor: what bench/bare_rclpy.py does per vehicle-step in Python (two states decoded, one encoded), with the
   same codec.
 
-    .venv/bin/python bench/hot_path.py [--steps 20000]
+    .venv/bin/python bench/hot_path.py [--steps 20000] [--law L --dynamics D --topology T --delay-steps K]
 
 prints one JSON line of microseconds: {"vehicle_us": ..., "supervisor_us": ..., "floor_us": ...}.
 """
@@ -35,10 +36,11 @@ from platoon_core.run.config import RunConfig
 INDEX = 2
 
 
-def config(N: int, steps: int) -> RunConfig:
+def config(N: int, steps: int, model: list[str]) -> RunConfig:
+    """The run timed: ``model`` the flags of its law, vehicle model, topology and link delay."""
     parser = argparse.ArgumentParser()
     add_run_arguments(parser)
-    return config_from_args(parser.parse_args(["--N", str(N), "--hp", "0.5", "--duration", str(steps * 0.05)]))
+    return config_from_args(parser.parse_args(["--N", str(N), "--hp", "0.5", "--duration", str(steps * 0.05), *model]))
 
 
 def neighbour_states(c: RunConfig, index: int) -> list[bytes]:
@@ -52,19 +54,18 @@ def vehicle_us(c: RunConfig) -> float:
     """Microseconds of one vehicle-step of VehicleStepper."""
     settings = VehicleSettings.from_parameters(INDEX, vehicle_parameters(c)[INDEX - 1])
     stepper = VehicleStepper(settings, reject=lambda why: sys.exit(f"hot_path: the stepper rejected {why}"))
-    predecessor, follower = neighbour_states(c, INDEX - 1), neighbour_states(c, INDEX + 1)
     codec, K = DisturbanceCodec(c.run_id), c.num_steps
     segments = {first: codec.encode(0, INDEX, first, min(first + 63, K - 1), 0.0) for first in range(0, K, 64)}
-    # as the vehicle node feeds its subscriptions (vehicle 2 reads 1 and 3, in that order)
-    on_predecessor, on_follower = stepper.feeds
+    # as the vehicle node feeds its subscriptions, in the topology's order (the paper's: 1, then 3)
+    inputs = [(feed, neighbour_states(c, j)) for feed, j in zip(stepper.feeds, settings.neighbours, strict=True)]
     stepper.start()
     published = 0
     start = time.perf_counter()
     for k in range(K):
         if k in segments:
             stepper.on_disturbance(segments[k])
-        on_predecessor(predecessor[k])
-        published += len(on_follower(follower[k]))
+        for feed, states in inputs:
+            published += len(feed(states[k]))
     elapsed = time.perf_counter() - start
     assert published == K and stepper.finished, "every step computed"
     return elapsed / K * 1e6
@@ -112,11 +113,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--N", type=int, default=10, help="vehicles the supervisor's path is timed with")
+    for flag in ("--law", "--dynamics", "--topology", "--delay-steps"):
+        parser.add_argument(flag, default=None, help="the vehicle's (as spawn_platoon.py takes it)")
     args = parser.parse_args()
-    c = config(args.N, args.steps)
-    print(
-        json.dumps({"vehicle_us": vehicle_us(c), "supervisor_us": supervisor_us(config(args.N, args.steps // 4)), "floor_us": floor_us(c)})
-    )
+    flags = ("--law", "--dynamics", "--topology", "--delay-steps")
+    chosen = {flag: getattr(args, flag.removeprefix("--").replace("-", "_")) for flag in flags}
+    model = [item for flag, value in chosen.items() if value for item in (flag, value)]
+    c = config(args.N, args.steps, model)
+    timed = {"vehicle_us": vehicle_us(c), "supervisor_us": supervisor_us(config(args.N, args.steps // 4, model)), "floor_us": floor_us(c)}
+    print(json.dumps(timed))
     return 0
 
 

@@ -21,15 +21,13 @@ from fractions import Fraction
 from typing import TypeVar
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
-from platoon_core.model.control import LocalGains
+from platoon_core.model.control import LocalGains, places
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.hurwitz import Polynomial, exact, is_hurwitz, multiply, subtract
 from platoon_core.model.laws import Law
 from platoon_core.model.params import PlatoonParams
-from platoon_core.model.string_model import check_reads, feedback
+from platoon_core.model.string_model import check_reads, feedback, reading_groups
 from platoon_core.model.theory import StabilityScan
 from platoon_core.model.topologies import Topology
 
@@ -91,9 +89,10 @@ def loop_matrix(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: T
     N = params.N
     entries: dict[tuple[int, int], Polynomial] = {}
     models: dict[str, tuple[Rational, Rational]] = {}
+    formation = places(params)
     for i in range(1, N + 1):
         neighbours = topology.neighbours(i, N)
-        own, each = feedback(law, LocalGains.of_vehicle(params, i, neighbours), i, neighbours)
+        own, each = feedback(law, LocalGains.of_vehicle(params, i, neighbours, formation), i, neighbours)
         model = dynamics.of_vehicle(i)
         num, den = models.setdefault(str(model.spec), model_polynomials(model))
         n = len(den) - 1
@@ -116,11 +115,9 @@ def characteristic_polynomial(params: PlatoonParams, law: Law, dynamics: Dynamic
     """det P(s) times a positive integer: the string's closed-loop roots, integer coefficients lowest degree first."""
     N = params.N
     entries = loop_matrix(params, law, dynamics, topology)
-    pairs = [(i - 1, j - 1) for (i, j) in entries if i != j]
-    reads = sp.coo_matrix((np.ones(len(pairs)), ([p[0] for p in pairs], [p[1] for p in pairs])), shape=(N, N))
-    count, group = connected_components(reads, directed=True, connection="strong")
+    group = reading_groups(topology, N)
     total: Polynomial = [1]
-    for component in range(count):
+    for component in range(int(group.max()) + 1):
         members = [int(v) + 1 for v in np.flatnonzero(group == component)]
         total = multiply(total, _determinant(members, entries))
     return total

@@ -47,12 +47,15 @@ class LocalGains:
     neighbour_masses: tuple[float, ...] = ()
 
     @classmethod
-    def of_vehicle(cls, params: PlatoonParams, index: int, neighbours: tuple[int, ...] = ()) -> LocalGains:
+    def of_vehicle(
+        cls, params: PlatoonParams, index: int, neighbours: tuple[int, ...] = (), formation: FloatArray | None = None
+    ) -> LocalGains:
         """Gains of vehicle ``index`` (1-based) taken from the whole-string parameters, with the places of the
-        vehicles it reads (``neighbours``, 0 the leader)."""
+        vehicles it reads (``neighbours``, 0 the leader); ``formation``: :func:`places`, where the caller has it
+        (for every vehicle of a long string, O(N) each)."""
         i = index - 1
         last = index == params.N
-        formation = places(params)
+        formation = places(params) if formation is None else formation
         return cls(
             hp=params.hp,
             hd=params.hd,

@@ -21,7 +21,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from platoon_core.common.errors import ParameterError
-from platoon_core.model.control import LocalGains
+from platoon_core.model.control import LocalGains, places
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.laws import Law, NeighbourState, sees
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -87,18 +87,19 @@ def string_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: T
         seen: ([], [], []) for seen in (True, False)
     }
     leader = {True: np.zeros((N * n, 3)), False: np.zeros((N * n, 3))}
+    block_rows, block_columns = (index.ravel() for index in np.meshgrid(np.arange(n), np.arange(n), indexing="ij"))
+    formation = places(params)
 
     def block(seen: bool, i: int, j: int, matrix: FloatArray) -> None:
         """Add an n x n block at vehicles (i, j), 1-based (duplicates are summed)."""
-        r, c = np.meshgrid(np.arange(n) + (i - 1) * n, np.arange(n) + (j - 1) * n, indexing="ij")
         rows, columns, values = parts[seen]
-        rows.append(r.ravel())
-        columns.append(c.ravel())
+        rows.append(block_rows + (i - 1) * n)
+        columns.append(block_columns + (j - 1) * n)
         values.append(np.asarray(matrix, dtype=float).ravel())
 
     for i in range(1, N + 1):
         neighbours = topology.neighbours(i, N)
-        own, each = feedback(law, LocalGains.of_vehicle(params, i, neighbours), i, neighbours)
+        own, each = feedback(law, LocalGains.of_vehicle(params, i, neighbours, formation), i, neighbours)
         a, b = dynamics.of_vehicle(i).linear_model()
         block(True, i, i, a)
         for j, coefficients in [(i, own), *zip(neighbours, each, strict=True)]:
@@ -135,6 +136,16 @@ def closed_loop(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: T
     return (loop.sensed + loop.communicated).tocsr()
 
 
+def reading_groups(topology: Topology, num_vehicles: int) -> npt.NDArray[np.intp]:
+    """Each vehicle's group (0-based, vehicle 1 first) of vehicles that read each other, directly or through others:
+    the strongly connected components of who reads whom. The loop is block triangular over them."""
+    N = num_vehicles
+    pairs = np.array([(i - 1, j - 1) for i in range(1, N + 1) for j in topology.neighbours(i, N) if j], dtype=np.intp).reshape(-1, 2)
+    reads = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(N, N))  # vehicle i reads vehicle j
+    _, group = connected_components(reads, directed=True, connection="strong")
+    return np.asarray(group, dtype=np.intp)
+
+
 def stability_margin(params: PlatoonParams, law: Law, dynamics: Dynamics, topology: Topology) -> float:
     """-max Re(lambda) of the string's closed loop [1/s]: positive where it is stable.
 
@@ -144,16 +155,20 @@ def stability_margin(params: PlatoonParams, law: Law, dynamics: Dynamics, topolo
     N = 300 for ACC); one vehicle at a time they are exact to rounding."""
     N = params.N
     loop = closed_loop(params, law, dynamics, topology)
-    pairs = np.array([(i - 1, j - 1) for i in range(1, N + 1) for j in topology.neighbours(i, N) if j], dtype=np.intp).reshape(-1, 2)
-    reads = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(N, N))  # vehicle i reads vehicle j
-    count, group = connected_components(reads, directed=True, connection="strong")
+    group = reading_groups(topology, N)
     largest = int(np.bincount(group).max())
     if largest > MAX_MARGIN_VEHICLES:
         limit = f"at most {MAX_MARGIN_VEHICLES} vehicles that read each other (dense eigenvalues)"
         raise ParameterError("N", f"the margin is computed for groups of {limit}, got {largest}")
     n = len(dynamics.states)
+    sizes = np.bincount(group)
+    alone = np.flatnonzero(sizes[group] == 1)  # vehicles that read no vehicle that reads them: their own block
     worst = -np.inf
-    for component in range(count):
+    if len(alone):  # one batched eigensolve: 10^4 vehicles of a cascade one at a time took 1.3 s of sparse slicing
+        rows = (alone[:, None, None] * n + np.arange(n)[None, :, None]).repeat(n, axis=2)
+        blocks = np.asarray(loop[rows.ravel(), np.swapaxes(rows, 1, 2).ravel()]).reshape(len(alone), n, n)
+        worst = float(np.linalg.eigvals(blocks).real.max())
+    for component in np.flatnonzero(sizes > 1):
         states = (np.flatnonzero(group == component)[:, None] * n + np.arange(n)).ravel()
         worst = max(worst, float(np.linalg.eigvals(loop[states][:, states].toarray()).real.max()))
     return -worst

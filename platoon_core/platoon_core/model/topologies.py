@@ -60,15 +60,18 @@ class Topology(Written, abc.ABC):
 
     def check(self, num_vehicles: int) -> None:
         """Refuse a topology in which a vehicle does not reach the leader through the vehicles it reads."""
-        reached = {0}
-        pending = set(range(1, num_vehicles + 1))
-        while pending:
-            now = {i for i in pending if reached.intersection(self.neighbours(i, num_vehicles))}
-            if not now:
-                unreached = min(pending)
-                raise ParameterError("topology", f"{self.spec}: vehicle {unreached} reaches the leader through none of those it reads")
-            reached |= now
-            pending -= now
+        read_by: list[list[int]] = [[] for _ in range(num_vehicles + 1)]  # j -> the vehicles that read j
+        for i in range(1, num_vehicles + 1):
+            for j in self.neighbours(i, num_vehicles):
+                read_by[j].append(i)
+        reached, frontier = {0}, [0]  # a vehicle is reached once one it reads is: a search from the leader
+        while frontier:
+            found = {i for j in frontier for i in read_by[j]} - reached
+            reached |= found
+            frontier = list(found)
+        if len(reached) <= num_vehicles:
+            unreached = min(set(range(1, num_vehicles + 1)) - reached)
+            raise ParameterError("topology", f"{self.spec}: vehicle {unreached} reaches the leader through none of those it reads")
 
     def _refuse(self, message: str) -> None:
         raise ParameterError("topology", f"{self.kind}: {message}")
