@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from platoon_core.graph.streams import DISTURBANCE_HORIZON
+from platoon_core.model.laws import LAWS, parse_law
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import ROOT, relative_error, run_script
@@ -148,3 +149,32 @@ def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path:
 @pytest.mark.parametrize("case", sorted(TOPOLOGY_CASES))
 def test_each_topology_runs_in_realtime_with_every_step_recorded_once(tmp_path: Path, case: str) -> None:
     assert_runs_in_realtime(tmp_path, [*HETEROGENEOUS, *TOPOLOGY_CASES[case], "--processes", "2"])
+
+
+#: The laws and topologies no case above runs: over two processes each, lockstep and realtime.
+OTHER_PAIRS = {
+    "acc-pf": ["--law", "acc:h=1,lambda=0.8", "--leader", MOVING],
+    "linear-pf": ["--law", "linear:kp=0.6,kv=1.2", "--topology", "pf", "--dynamics", "lag:tau=0.2"],
+    "linear-bd": ["--law", "linear", "--topology", "bd", "--disturbance", "pulse:vehicle=2,force=1,start=0.5,width=1"],
+    "linear-plf": ["--law", "linear:kp=0.5,kv=1", "--topology", "plf", "--leader", "brake:speed=2,decel=2,time=0.5"],
+}
+
+
+def law_and_topology(flags: list[str]) -> tuple[str, str]:
+    law = parse_law(flags[flags.index("--law") + 1])
+    return law.kind, parse_topology(flags[flags.index("--topology") + 1]).kind if "--topology" in flags else law.topologies[0]
+
+
+def test_the_cases_run_every_law_over_every_topology_it_admits() -> None:
+    """On the network, lockstep and realtime: a law added, or a topology a law admits, needs a case here."""
+    admitted = {(law.kind, kind) for law in LAWS.values() for kind in law.topologies}
+    cases = [*TOPOLOGY_CASES.values(), *OTHER_PAIRS.values(), ["--law", "bidirectional"]]  # the scenarios' law
+    assert {law_and_topology(flags) for flags in cases} == admitted
+
+
+@pytest.mark.parametrize("case", sorted(OTHER_PAIRS))
+def test_every_other_law_and_topology_equals_the_reference_and_runs_in_realtime(tmp_path: Path, case: str) -> None:
+    ros, ref = network_and_reference(tmp_path, [*HETEROGENEOUS, *OTHER_PAIRS[case]], "2")
+    assert (ros.config.law.kind, ros.config.topology.kind) == law_and_topology(OTHER_PAIRS[case])
+    assert_conforms(ros, ref)
+    assert_runs_in_realtime(tmp_path, [*HETEROGENEOUS, *OTHER_PAIRS[case], "--processes", "2"])
