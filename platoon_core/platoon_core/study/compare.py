@@ -1,8 +1,8 @@
 """Several runs side by side (``analyze.py A B C --compare``): laws, models and topologies under the same inputs.
 
 One row a run: what ran, the largest spacing error, how the error's L2 norm grows from vehicle to vehicle and
-from head to tail, and the theory's ||Gamma||_inf beside the measured ratio where the theory has one
-(:mod:`platoon_core.study.propagation`); one figure of each run's L2 norm against the vehicle index.
+from head to tail, and the theory's ||Gamma||_inf and head-to-tail gain beside the measured ratios where the theory
+has them (:mod:`platoon_core.study.propagation`); one figure of each run's L2 norm against the vehicle index.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ COLUMNS = (
     ("max_l2_ratio", "max ‖e_i‖₂ / ‖e_i−1‖₂"),
     ("gamma_hinf", "theory ‖Γ‖∞"),
     ("head_to_tail_l2", "‖e_N‖₂ / ‖e_1‖₂"),
+    ("head_to_tail_theory", "theory ‖E_N / E_1‖∞"),
 )
 
 
@@ -62,7 +63,9 @@ def write_comparison(rows: Rows, out: Path) -> Path:
     figure = l2_along_the_string(rows, out / "compare_l2.png")
     notes = (
         "Each run's spacing error is its law's own. The measured ratio of a vehicle's L2 norm to its predecessor's "
-        "is at most the theory's ‖Γ‖∞ where the theory has one (a predecessor-following string of one vehicle model)."
+        "is at most the theory's ‖Γ‖∞ where the theory has one (a predecessor-following string of one vehicle model); "
+        "over any topology, the head-to-tail ratio of a run its leader alone drives is at most the theory's ‖E_N / E_1‖∞ "
+        "of the run's own string."
     )
     text = f"# Runs compared\n\n{table(rows)}\n\n{notes}\n\n![the spacing error along the string]({figure.name})\n"
     write_text_atomic(out / "compare.md", text)

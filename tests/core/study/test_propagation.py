@@ -74,3 +74,24 @@ def test_a_comparison_puts_each_run_in_a_row_beside_its_theory_and_draws_the_nor
     assert "| acc | acc:h=0.8,lambda=0.5 | lag:tau=0.5 | pf |" in text and "| bd | linear:kp=1,kv=2,h=0 | double-integrator | bd |" in text
     assert f"{rows[0]['propagation']['gamma_hinf']:.4g}" in text and "—" in text  # the theory's peak, and none for bd
     assert (tmp_path / "compare_l2.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "flags",
+    [
+        ["--law", "linear", "--topology", "bd", "--m", "1,1.2,0.8,1,1.1,0.9,1,1.3"],  # the run's own masses
+        ["--law", "linear:kp=0.5,kv=1", "--topology", "tpf", "--dynamics", "lag:tau=0.2", "--delay-steps", "5"],
+        ["--law", "path", "--dynamics", "lag:tau=0.5", "--delay-steps", "3"],
+        ["--law", "ploeg", "--dynamics", "lag:tau=0.1", "--delay-steps", "5"],
+        ["--law", "acc:h=0.8", "--dynamics", "lag:tau=0.5"],
+    ],
+)
+def test_the_theory_s_head_to_tail_gain_of_the_run_s_own_string_bounds_its_ratio(flags: list[str]) -> None:
+    measured = reference(config_of(*flags))["propagation"]
+    assert isinstance(measured, dict)
+    assert measured["head_to_tail_theory"] is not None
+    assert 0 < measured["head_to_tail_l2"] <= measured["head_to_tail_theory"] * 1.01
+
+
+def test_the_paper_s_own_string_has_its_own_theory_not_a_head_to_tail_gain() -> None:
+    assert reference(config_of())["propagation"]["head_to_tail_theory"] is None  # type: ignore[index]
