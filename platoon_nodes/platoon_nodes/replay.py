@@ -47,7 +47,7 @@ from platoon_core.bag.playback import (
     qos_override,
 )
 from platoon_core.cli.argtypes import positive, regex
-from platoon_core.common.yamltext import DuplicateKeyError, load_yaml
+from platoon_core.common.yamltext import DuplicateKeyError, read_yaml
 from platoon_nodes import foxglove_bridge, topics
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 from platoon_nodes.lean import lean_node
@@ -352,7 +352,7 @@ def qos_overrides(path: str | None) -> dict[str, dict[str, Any]]:
     if path is None:
         return {}
     try:
-        overrides = load_yaml(Path(path).read_text())
+        overrides = read_yaml(path)
     except DuplicateKeyError as error:
         raise ValueError(f"--qos-profile-overrides-path: {path}: {error}") from error
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:

@@ -2,7 +2,10 @@
 one writer of the YAML a bag holds.
 
 Safe types only, and a mapping that gives a key twice is refused (PyYAML keeps the last value silently, so a
-params file saying ``hp`` twice would run with whichever came last). What is written has no anchors and aliases
+params file saying ``hp`` twice would run with whichever came last). What is read is bounded in time and memory:
+text beyond :data:`MAX_YAML_BYTES` is refused unread, and so is text whose aliases stand for more than
+:data:`MAX_YAML_NODES` nodes once expanded (412 bytes of nested aliases stand for 10^10, and PyYAML would build
+them all), counted on the parser's events before anything is built. What is written has no anchors and aliases
 (``&id001``, ``*id001``): rosbag2 writes each value out, and a reader that is not PyYAML need not resolve them.
 """
 
@@ -21,6 +24,20 @@ _LOADER: type[yaml.SafeLoader] = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 #: libyaml's emitter where PyYAML has it: the supervisor rewrites metadata.yaml every second, and the pure
 #: Python emitter took a tenth of its time with 100 topics.
 _DUMPER: type[yaml.SafeDumper] = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
+#: The largest YAML text a tool reads [bytes]: the metadata.yaml of a bag of the longest run (10 000 vehicles,
+#: 20 005 topics) is about 14 MB (144 kB at N = 100).
+MAX_YAML_BYTES = 32 * 1024 * 1024
+#: The largest file of input a user gives (params, topology, QoS overrides) [bytes]: the params of 10 000 vehicles,
+#: four lists of them, take under 1 MB.
+MAX_INPUT_BYTES = 4 * 1024 * 1024
+#: The most nodes a YAML text may stand for with its aliases expanded (its scalars, sequences and mappings).
+MAX_YAML_NODES = 2_000_000
+
+
+class YamlTooLargeError(yaml.YAMLError):
+    """YAML text beyond what a tool reads: too many bytes, or aliases that stand for too many nodes."""
 
 
 class DuplicateKeyError(yaml.constructor.ConstructorError):
@@ -54,11 +71,22 @@ class _UniqueKeyLoader(_LOADER):  # type: ignore[misc,valid-type]
         return super().construct_mapping(node, deep)
 
 
+def read_yaml(path: str | Path, limit: int = MAX_INPUT_BYTES) -> Any:
+    """The data of the YAML file ``path``, no more than ``limit`` bytes of it read (else a YamlTooLargeError)."""
+    with open(path, "rb") as stream:
+        text = stream.read(limit + 1)
+    if len(text) > limit:
+        raise YamlTooLargeError(f"is larger than {limit // (1024 * 1024)} MiB, the most a tool reads of such a file")
+    return load_yaml(text.decode("utf-8"))
+
+
 def read_mapping(path: str | Path, argument: str, what: str) -> dict[Any, Any]:
     """The mapping the YAML file ``path`` holds; what is wrong with it is a ParameterError naming ``argument`` and the
     file. ``what`` says what the mapping maps, for the error."""
     try:
-        data = load_yaml(Path(path).read_text())
+        data = read_yaml(path)
+    except YamlTooLargeError as error:
+        raise ParameterError(argument, f"{path} {error}") from error
     except OSError as error:
         raise ParameterError(argument, f"cannot read {path}: {error.strerror}") from error
     except UnicodeDecodeError as error:
@@ -74,8 +102,35 @@ def read_mapping(path: str | Path, argument: str, what: str) -> dict[Any, Any]:
 
 def load_yaml(text: str) -> Any:
     """The data of YAML text (safe types only), a duplicate key refused (DuplicateKeyError, a YAMLError): the
-    one loader of every YAML file the tools read (metadata.yaml, params files, QoS override files)."""
+    one loader of every YAML file the tools read (metadata.yaml, params files, QoS override files). Text too long,
+    or whose aliases stand for too many nodes, is a YamlTooLargeError (a YAMLError) before anything is built."""
+    if len(text) > MAX_YAML_BYTES:
+        raise YamlTooLargeError(f"is larger than {MAX_YAML_BYTES // (1024 * 1024)} MiB, the most a tool reads")
+    if "*" in text:  # an alias may be there: count what it expands to
+        _check_expansion(text)
     return yaml.load(text, Loader=_UniqueKeyLoader)
+
+
+def _check_expansion(text: str) -> None:
+    """Refuse text whose nodes, each alias counted as the whole node it names, exceed :data:`MAX_YAML_NODES`."""
+    sizes: dict[str, int] = {}  # each anchor's expanded size
+    open_nodes: list[list[Any]] = [[0, None]]  # [size so far, anchor] of each collection being read
+    for event in yaml.parse(text, Loader=_LOADER):
+        if isinstance(event, yaml.AliasEvent):
+            open_nodes[-1][0] += sizes.get(event.anchor or "", 1)
+        elif isinstance(event, yaml.ScalarEvent):
+            open_nodes[-1][0] += 1
+            if event.anchor:
+                sizes[event.anchor] = 1
+        elif isinstance(event, yaml.CollectionStartEvent):
+            open_nodes.append([1, event.anchor])
+        elif isinstance(event, yaml.CollectionEndEvent):
+            size, anchor = open_nodes.pop()
+            if anchor:
+                sizes[anchor] = size
+            open_nodes[-1][0] += size
+        if open_nodes[-1][0] > MAX_YAML_NODES or sum(node[0] for node in open_nodes) > MAX_YAML_NODES:
+            raise YamlTooLargeError(f"stands for more than {MAX_YAML_NODES} values once its aliases are expanded (an alias bomb?)")
 
 
 class _PlainDumper(_DUMPER):  # type: ignore[misc,valid-type]

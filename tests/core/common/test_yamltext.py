@@ -1,4 +1,5 @@
-"""The tools' one YAML loader: safe types only, and a key given twice in a mapping is refused with its lines."""
+"""The tools' one YAML loader: safe types only, a key given twice in a mapping refused with its lines, and what
+would exhaust the machine (an alias bomb, a file too large) refused before it is built."""
 
 from __future__ import annotations
 
@@ -11,9 +12,11 @@ from hypothesis import strategies as st
 
 from platoon_core.bag.file import BagError, read_metadata
 from platoon_core.bag.writer import dump_yaml
+from platoon_core.common import yamltext
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.yamltext import DuplicateKeyError, load_yaml
-from platoon_core.model.params import PlatoonParams
+from platoon_core.model.params import PlatoonParams, read_params_file
+from platoon_core.model.topologies import parse_topology
 from tests.fuzzing import budget
 
 KEYS = ["N", "hp", "hd", "r", "a", "m", "spacing"]
@@ -70,3 +73,45 @@ def test_a_metadata_yaml_that_gives_a_key_twice_is_no_readable_metadata(tmp_path
     (tmp_path / "metadata.yaml").write_text(text)
     with pytest.raises(BagError, match=r"metadata\.yaml .*the key 'message_count' is given twice, at line 4 and at line 5"):
         read_metadata(tmp_path)
+
+
+def alias_bomb(levels: int, width: int = 10) -> str:
+    """Each level a list of ``width`` aliases of the one before: ``width ** levels`` scalars in a few hundred bytes."""
+    names = [f"l{k}" for k in range(levels + 1)]
+    lines = [f"{names[0]}: &{names[0]} [{', '.join(['x'] * width)}]"]
+    lines += [f"{names[k]}: &{names[k]} [{', '.join([f'*{names[k - 1]}'] * width)}]" for k in range(1, levels + 1)]
+    return "\n".join(lines) + "\n"
+
+
+def test_an_alias_bomb_is_refused_before_anything_is_built(tmp_path: Path) -> None:
+    path = tmp_path / "bomb.yaml"
+    path.write_text(alias_bomb(9))
+    assert len(path.read_bytes()) < 600  # for 10^10 scalars
+    with pytest.raises(ParameterError) as refused:
+        read_params_file(path)
+    assert refused.value.name == "params" and "once its aliases are expanded" in refused.value.reason and str(path) in refused.value.reason
+
+
+@budget(40)
+@given(st.integers(1, 4), st.integers(1, 6))
+def test_aliases_within_the_bound_load_as_pyyaml_loads_them(levels: int, width: int) -> None:
+    text = alias_bomb(levels, width)
+    assert load_yaml(text) == yaml.safe_load(text)
+
+
+def test_the_expansion_counts_every_value_an_alias_stands_for(monkeypatch: pytest.MonkeyPatch) -> None:
+    text = alias_bomb(3, 10)  # 10 + 100 + 1000 + 10000 scalars, and the lists holding them
+    monkeypatch.setattr(yamltext, "MAX_YAML_NODES", 11_000)
+    with pytest.raises(yamltext.YamlTooLargeError):
+        load_yaml(text)
+    monkeypatch.setattr(yamltext, "MAX_YAML_NODES", 13_000)
+    assert len(load_yaml(text)["l3"]) == 10
+
+
+@pytest.mark.parametrize("reader", ["params", "topology"])
+def test_an_input_file_beyond_the_size_limit_is_refused_unread(tmp_path: Path, reader: str) -> None:
+    path = tmp_path / "large.yaml"
+    path.write_text("spacing: [" + ",".join(["1.0"] * (yamltext.MAX_INPUT_BYTES // 4 + 1)) + "]\n")
+    with pytest.raises(ParameterError) as refused:
+        read_params_file(path) if reader == "params" else parse_topology(str(path))
+    assert refused.value.name == reader and "larger than 4 MiB" in refused.value.reason
