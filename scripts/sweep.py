@@ -17,26 +17,26 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
-import json
 import multiprocessing
 import os
-import subprocess
 import sys
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from contextlib import contextmanager
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _venv import ensure_venv, exit_with
 
 ensure_venv()
 
+from rich.console import Console  # noqa: E402
 from rich.progress import Progress  # noqa: E402
 
+from platoon_core.bag.file import BagError  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import check_output_directory  # noqa: E402
@@ -48,7 +48,17 @@ from platoon_core.model.trajectory import Trajectory  # noqa: E402
 from platoon_core.run.bagread import read_run  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
 from platoon_core.study import paper, paper_report  # noqa: E402
+from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
 from platoon_core.study.paper import configuration_of  # noqa: E402
+from platoon_core.study.runs import (  # noqa: E402
+    REFUSED,
+    Analysis,
+    NamedRunError,
+    analyze,
+    metrics_table,
+    run_directories,
+    scaling_report,
+)
 from platoon_core.study.sweeps import (  # noqa: E402
     DONE,
     STOP_GRACE,
@@ -72,18 +82,36 @@ ROOT = SCRIPTS.parent
 T = TypeVar("T")
 
 
-#: What a pool gives the grid: submit(function, *args) (None: run here, one after another), the StopCheck its
-#: points take, and stop(): end what still runs in it, quickly, leaving each partial point marked for redo.
-Pool = tuple[Callable[..., Any] | None, StopCheck, Callable[[], None]]
+#: A map (the builtin one, or a pool's): what draws figures and the paper study's exact computations.
+Mapper = Callable[..., Iterator[Any]]
+
+
+class Pool(NamedTuple):
+    """What a pool gives the sweep: submit(function, *args) (None: run here, one after another), the StopCheck its
+    points take, stop(): end what still runs in it, quickly, leaving each partial point marked for redo, and a map
+    that draws the report's figures (a pool's, or the builtin one)."""
+
+    submit: Callable[..., Any] | None
+    check: StopCheck
+    stop: Callable[[], None]
+    mapped: Mapper = map
+    cluster: bool = False  # a Dask cluster's futures, not concurrent.futures'
 
 
 @contextmanager
 def worker_processes(jobs: int) -> Iterator[ProcessPoolExecutor]:
-    """A pool of ``jobs`` spawned worker processes that stop with the sweep (:func:`worker_started`): what leaves
-    the block by an exception (a Ctrl-C) ends them first. Spawned, not forked: the parent holds threads."""
-    pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"), initializer=worker_started)
+    """A pool of ``jobs`` worker processes that stop with the sweep (:func:`worker_started`): what leaves the block by
+    an exception (a Ctrl-C) ends them first.
+
+    Forked, and all of them at once before the block begins, while this process has one thread (the progress bar's
+    comes later; a fork with a thread holding a lock could leave the child stuck on it): a forked worker has every
+    module the sweep imported, where a spawned one spent 0.7 s importing them, one worker after another on two
+    cores (BENCHMARKS.md)."""
+    pool = ProcessPoolExecutor(jobs, mp_context=get_context("fork"), initializer=worker_started)
     with pool:
         try:
+            with sigint_blocked():
+                pool.submit(int).result()  # a fork pool starts every worker with its first task: now
             yield pool
         except BaseException:
             stop_workers(pool)
@@ -128,18 +156,18 @@ def local_pool(engine: str, jobs: int) -> Iterator[Pool]:
     """A local pool: here (--jobs 1), processes (reference runs: CPU-bound Python) or threads (ROS runs: each waits
     for a launcher, a process of its own)."""
     if jobs == 1:
-        yield None, StopCheck(), lambda: None
+        yield Pool(None, StopCheck(), lambda: None)
     elif engine == "reference":
         with worker_processes(jobs) as processes:
-            yield submit_to(processes), StopCheck(), functools.partial(stop_workers, processes)
+            yield Pool(submit_to(processes), StopCheck(), functools.partial(stop_workers, processes), map_on(processes))
     else:
         threads = ThreadPoolExecutor(jobs)
 
         def stop_threads() -> None:  # each thread sees the sweep stopping within STOP_POLL and ends its launcher
             threads.shutdown(wait=True, cancel_futures=True)
 
-        with threads:
-            yield threads.submit, StopCheck(), stop_threads
+        with worker_processes(jobs) as figures, threads:  # the runs wait for launchers; the figures need the cores
+            yield Pool(threads.submit, StopCheck(), stop_threads, map_on(figures))
 
 
 @contextmanager
@@ -167,52 +195,58 @@ def dask_pool(address: str) -> Iterator[Pool]:
                 dask_wait(futures, timeout=STOP_GRACE + 2 * STOP_POLL)
             client.cancel(futures)
 
-        yield submit, StopCheck(stopping.name), stop
+        def mapped(function: Callable[..., Any], items: Iterable[Any]) -> Iterator[Any]:
+            """map on the cluster: the report's figures drawn by its workers, from the bags they wrote."""
+            work = list(items)
+            keys = [f"platoon-{sweep}-{function.__name__}-{index}" for index in range(len(work))]
+            return iter(client.gather(client.map(function, work, key=keys, pure=False)))
+
+        yield Pool(submit, StopCheck(stopping.name), stop, mapped, cluster=True)
 
 
-def run_grid(points: list[Point], out: Path, engine: str, processes: int | None, jobs: int, scheduler: str | None) -> dict[str, int]:
-    """Run every point, ``jobs`` at a time (or on the cluster), with progress over the whole grid; outcome counts.
+def run_grid(
+    points: list[Point], out: Path, engine: str, processes: int | None, pool: Pool, progress: Progress, where: str
+) -> dict[str, int]:
+    """Run every point on ``pool`` (``where`` says how many at a time, or on which cluster), with progress over the
+    whole grid; outcome counts.
 
     A KeyboardInterrupt (SIGINT or SIGTERM, see :func:`platoon_core.study.sweeps.stop_on_signals`) stops the sweep: points
     not started stay so, running ones end as interrupted runs, and it comes out once nothing of the sweep runs any more.
     """
     outcomes: dict[str, int] = {}
-    pool = dask_pool(scheduler) if scheduler else local_pool(engine, jobs)
-    where = f"on {scheduler}" if scheduler else f"{jobs} at a time"
-    with pool as (submit, check, stop), Progress() as progress:
-        task = progress.add_task(f"sweep ({engine}, {where})", total=len(points))
-        # the longest first (N x steps): the last point to start is a short one, so the cores finish together
-        ordered = sorted(points, key=lambda point: point_cost(point, out), reverse=True)
+    task = progress.add_task(f"sweep ({engine}, {where})", total=len(points))
+    # the longest first (N x steps): the last point to start is a short one, so the cores finish together
+    ordered = sorted(points, key=lambda point: point_cost(point, out), reverse=True)
 
-        def done(point: Point, result: Callable[[], str]) -> None:
-            try:
-                outcome = result()
-            except SweepStoppedError:
-                outcome = "interrupted"
-            except Exception as error:  # one failed point is reported; the grid goes on
-                outcome = "failed"
-                progress.console.print(f"sweep.py: {point.name} failed: {error}", style="red")
-            outcomes[outcome] = outcomes.get(outcome, 0) + 1
-            progress.advance(task)
-
+    def done(point: Point, result: Callable[[], str]) -> None:
         try:
-            if submit is None:  # --jobs 1: here, one after another
-                for point in ordered:
-                    done(point, functools.partial(run_point_on_a_free_domain, point, out, engine, processes, check))
-                return outcomes
-            futures = {submit(run_point_on_a_free_domain, point, out, engine, processes, check): point for point in ordered}
-            for future in completed(futures, scheduler):
-                done(futures[future], future.result)
-        except KeyboardInterrupt:
-            progress.console.print("sweep.py: stopping: the points running end as interrupted runs")
-            stop()
-            raise
+            outcome = result()
+        except SweepStoppedError:
+            outcome = "interrupted"
+        except Exception as error:  # one failed point is reported; the grid goes on
+            outcome = "failed"
+            progress.console.print(f"sweep.py: {point.name} failed: {error}", style="red")
+        outcomes[outcome] = outcomes.get(outcome, 0) + 1
+        progress.advance(task)
+
+    try:
+        if pool.submit is None:  # --jobs 1: here, one after another
+            for point in ordered:
+                done(point, functools.partial(run_point_on_a_free_domain, point, out, engine, processes, pool.check))
+            return outcomes
+        futures = {pool.submit(run_point_on_a_free_domain, point, out, engine, processes, pool.check): point for point in ordered}
+        for future in completed(futures, pool.cluster):
+            done(futures[future], future.result)
+    except KeyboardInterrupt:
+        progress.console.print("sweep.py: stopping: the points running end as interrupted runs")
+        pool.stop()
+        raise
     return outcomes
 
 
-def completed(futures: dict[Any, Point], scheduler: str | None) -> Iterator[Any]:
+def completed(futures: dict[Any, Point], on_dask: bool) -> Iterator[Any]:
     """The futures as they complete: concurrent.futures' or Dask's."""
-    if scheduler:
+    if on_dask:
         from distributed import as_completed as dask_completed  # only with --scheduler (see dask_pool)
 
         yield from dask_completed(list(futures))
@@ -328,36 +362,67 @@ def sweep(argv: list[str] | None) -> int:
         check_output_directory("out", out)
     except ParameterError as error:
         parser.error(f"argument --out: {error}")
+    where = f"on {args.scheduler}" if args.scheduler else f"{args.jobs} at a time"
     try:
-        outcomes = run_grid(points, out.resolve(), args.engine, args.processes, args.jobs, args.scheduler)
+        # one pool from the first run to the last figure: its workers are started once, before the progress bar
+        pool_context = dask_pool(args.scheduler) if args.scheduler else local_pool(args.engine, args.jobs)
+        console = Console(width=None if sys.stdout.isatty() else 200)  # a pipe reads whole lines and tables
+        with pool_context as pool, Progress(console=console) as progress:
+            outcomes = run_grid(points, out.resolve(), args.engine, args.processes, pool, progress, where)
+            summary = f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items()))
+            progress.console.print(summary, highlight=False, soft_wrap=True)
+            if outcomes.get("failed"):
+                return 1
+            if args.no_analysis:
+                return 0
+            if args.preset:
+                return paper_study(points, out, args.engine, pool.mapped, args.publish, progress)
+            return grid_analysis(points, out, pool.mapped, progress)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
     except KeyboardInterrupt:
         kept = sum(status_of(out / point.name) in DONE for point in points)
         print(f"sweep: interrupted: {kept} of {len(points)} runs in {out} are whole and kept; the next call runs the others")
         return Status.INTERRUPTED.exit_code
-    print(f"sweep: {len(points)} runs in {out}: " + ", ".join(f"{v} {k}" for k, v in sorted(outcomes.items())))
-    if outcomes.get("failed"):
-        return 1
-    if args.no_analysis:
-        return 0
-    if args.preset:
-        return paper_study(points, out, args.engine, args.jobs, args.publish)
-    analysis = out / "analysis"
-    runs = [str(out / p.name) for p in points]
-    result = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--scaling", "--reuse", "--out", str(analysis)])
-    return result.returncode
 
 
-def paper_study(points: list[Point], out: Path, engine: str, jobs: int, publish: bool) -> int:
-    """The preset's analysis: every run's metrics, then the paper study (platoon_core.study.paper) and its report."""
-    runs = [str(out / p.name) for p in points]
-    metrics = subprocess.run([sys.executable, str(SCRIPTS / "analyze.py"), *runs, "--reuse"], stdout=subprocess.DEVNULL)
-    if metrics.returncode:
-        return metrics.returncode
-    rows = [json.loads((out / p.name / "metrics.json").read_text()) for p in points]
-    with worker_processes(jobs) as pool:
-        results = paper.study(rows, map_on(pool))
+def analysed(points: list[Point], out: Path, metrics_out: Path | None, progress: Progress) -> Analysis | int:
+    """Every run's metrics, kept by the process that ran it (the rest computed here), as ``analyze.py RUNS --reuse
+    [--out METRICS_OUT]`` gives them; or the exit code of a run that cannot be analysed."""
+    try:
+        found = run_directories([str(out / p.name) for p in points])
+    except BagError as error:
+        progress.console.print(f"analyze: error: {error}", style="red")
+        return REFUSED
+    reading = progress.add_task("metrics", total=len(found))
+    try:
+        return analyze(found, DEFAULT_THRESHOLD, True, False, metrics_out, lambda: progress.advance(reading))
+    except NamedRunError as failed:
+        return failed.code
+
+
+def grid_analysis(points: list[Point], out: Path, mapped: Mapper, progress: Progress) -> int:
+    """The runs' metrics and the scaling report in OUT/analysis, its figures drawn by ``mapped``: what ``analyze.py
+    RUNS --scaling --reuse --out OUT/analysis`` writes. Its exit code."""
+    report_dir = out / "analysis"
+    analysis = analysed(points, out, report_dir, progress)
+    if isinstance(analysis, int):
+        return analysis
+    if analysis.rows:
+        report = scaling_report(analysis.rows, analysis.directories, report_dir, mapped, progress)
+        progress.console.print(metrics_table(analysis.rows))
+        progress.console.print(f"report: {report} (and report.html, figures)", highlight=False, soft_wrap=True)
+    return analysis.code
+
+
+def paper_study(points: list[Point], out: Path, engine: str, mapped: Mapper, publish: bool, progress: Progress) -> int:
+    """The preset's analysis: every run's metrics (beside its bag), then the paper study (platoon_core.study.paper,
+    its exact computations on ``mapped``) and its report."""
+    analysis = analysed(points, out, None, progress)
+    if isinstance(analysis, int) or analysis.code:
+        return analysis if isinstance(analysis, int) else analysis.code
+    rows = analysis.rows
+    results = paper.study(rows, mapped)
     recorded = {p.name: read_run(out / p.name) for p in points if engine == "ros" or _is_response(p)}
     if engine == "ros":
         results["network"] = paper.network_check([(run.config, run.trajectory()) for run in recorded.values()])
@@ -367,10 +432,10 @@ def paper_study(points: list[Point], out: Path, engine: str, jobs: int, publish:
         if name and row["name"] in recorded and row["scenario"].endswith("/ none"):
             responses[name] = recorded[row["name"]].trajectory()
     report = paper_report.write(results, responses, out / "analysis")
-    print(f"report: {report} (and report.html, scaling.json, figures)")
+    progress.console.print(f"report: {report} (and report.html, scaling.json, figures)", highlight=False, soft_wrap=True)
     if publish:
         paper_report.publish(out / "analysis", ROOT / "docs" / "figures", ROOT / "README.md")
-        print(f"published to {ROOT / 'docs' / 'figures'} and README.md's section")
+        progress.console.print(f"published to {ROOT / 'docs' / 'figures'} and README.md's section", highlight=False, soft_wrap=True)
     return 0
 
 

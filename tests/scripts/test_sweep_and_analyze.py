@@ -105,8 +105,8 @@ SMALL_GRID = ["--N", "3,4,5", "--hp", "0,0.5", "--disturbance", "noise:norm=0.5"
 
 def same_results(a: Path, b: Path) -> None:
     """Every point of two sweeps: the same names, and bags holding the same states."""
-    names = sorted(p.name for p in a.iterdir() if p.is_dir())
-    assert names and names == sorted(p.name for p in b.iterdir() if p.is_dir())
+    names = sorted(p.name for p in a.iterdir() if p.is_dir() and p.name != "analysis")
+    assert names and names == sorted(p.name for p in b.iterdir() if p.is_dir() and p.name != "analysis")
     for name in names:
         first, second = read_run(a / name), read_run(b / name)
         assert first.status == second.status == "completed"
@@ -115,13 +115,23 @@ def same_results(a: Path, b: Path) -> None:
 
 
 def test_points_in_parallel_give_what_they_give_one_after_another(tmp_path: Path) -> None:
-    one = run_script("sweep.py", "--out", str(tmp_path / "one"), *SMALL_GRID, "--jobs", "1")
-    two = run_script("sweep.py", "--out", str(tmp_path / "two"), *SMALL_GRID, "--jobs", "3")
+    """Runs, metrics, the report and its figures: the same bytes whether the sweep runs one thing at a time or
+    three; each run's metrics are kept beside its bag by the process that ran it, and a resumed sweep keeps them."""
+    analysed = [flag for flag in SMALL_GRID if flag != "--no-analysis"]
+    one = run_script("sweep.py", "--out", str(tmp_path / "one"), *analysed, "--jobs", "1")
+    two = run_script("sweep.py", "--out", str(tmp_path / "two"), *analysed, "--jobs", "3")
     assert one.returncode == two.returncode == 0, one.stderr + two.stderr
-    assert "6 completed" in two.stdout and "3 at a time" in two.stdout
+    assert "6 completed" in two.stdout and "3 at a time" in two.stdout and "report: " in two.stdout
     same_results(tmp_path / "one", tmp_path / "two")
+    report = sorted(p.name for p in (tmp_path / "one" / "analysis").iterdir() if p.is_file())
+    assert {"report.md", "report.html", "scaling.json", "h_max.png", "other_quantities.png", "sigma_min.png"} <= set(report)
+    for name in report:
+        assert (tmp_path / "one" / "analysis" / name).read_bytes() == (tmp_path / "two" / "analysis" / name).read_bytes(), name
+    kept = {run: (run / "metrics.json").stat().st_mtime_ns for run in (tmp_path / "two").glob("N*")}
+    assert len(kept) == 6
     again = run_script("sweep.py", "--out", str(tmp_path / "two"), *SMALL_GRID, "--jobs", "3")
     assert "6 skipped" in again.stdout, "resumable in parallel too"
+    assert {run: (run / "metrics.json").stat().st_mtime_ns for run in kept} == kept, "nothing analysed again"
 
 
 @contextlib.contextmanager
@@ -165,6 +175,10 @@ def test_a_dask_cluster_of_two_workers_runs_the_grid_as_a_local_sweep_does(tmp_p
         assert remote.returncode == 0, remote.stdout + remote.stderr
         assert "6 completed" in remote.stdout and f"on {address}" in remote.stdout
         same_results(tmp_path / "local", tmp_path / "cluster")
+        for run in (tmp_path / "cluster").glob("N*"):  # analysed on the worker that ran it, the client asked for none
+            assert json.loads((run / "metrics.json").read_text()) == json.loads(
+                (tmp_path / "local" / run.name / "metrics.json").read_text()
+            ) | {"run_id": read_run(run).config.run_id}
         again = run_script("sweep.py", "--out", str(tmp_path / "cluster"), *SMALL_GRID, "--scheduler", address)
         assert "6 skipped" in again.stdout
         stopped = tmp_path / "stopped"  # a point of half a minute on a worker, the sweep stopped as it runs

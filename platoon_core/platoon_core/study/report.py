@@ -5,7 +5,7 @@ from __future__ import annotations
 import html
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -94,16 +94,25 @@ def _verdict(group: GroupResult) -> tuple[str, str, str]:
     return region, claim, f"{SCALING_METRICS[metric].split(' (')[0]}: {observed} ({'agrees' if agrees else 'differs'})"
 
 
-def write_report(groups: list[GroupResult], out: Path, criterion_note: str, extra_figures: Mapping[str, Path] | None = None) -> Path:
-    """report.md and report.html with tables and figures (and ``extra_figures``, already drawn in ``out``)."""
-    out.mkdir(parents=True, exist_ok=True)
+def figure_jobs(groups: list[GroupResult], out: Path) -> list[tuple[str, Callable[..., Path], tuple[Any, ...]]]:
+    """The report's own figures as (title, function, arguments): each drawn by whoever maps over them."""
     by_label = {f"{g.label} ({g.scenario})": g.rows for g in groups}
-    pictures = {
-        "σ_min vs N": figures.metric_vs_n(by_label, "sigma_min", "σ_min((B + hp|B|) R Bᵀ)", out / "sigma_min.png"),
-        "H_max vs N, with the bound": figures.h_max_with_bound(by_label, out / "h_max.png"),
-        "Other quantities vs N": figures.other_quantities(by_label, out / "other_quantities.png"),
-        **(extra_figures or {}),
-    }
+    return [
+        ("H_max vs N, with the bound", figures.h_max_with_bound, (by_label, out / "h_max.png")),
+        ("Other quantities vs N", figures.other_quantities, (by_label, out / "other_quantities.png")),
+        ("σ_min vs N", figures.metric_vs_n, (by_label, "sigma_min", "σ_min((B + hp|B|) R Bᵀ)", out / "sigma_min.png")),
+    ]
+
+
+#: The order of the report's figures (its text is the same whoever drew them, in whatever order).
+FIGURE_ORDER = ("σ_min vs N", "H_max vs N, with the bound", "Other quantities vs N")
+
+
+def write_report(groups: list[GroupResult], out: Path, criterion_note: str, pictures: Mapping[str, Path]) -> Path:
+    """report.md and report.html with tables and the figures ``pictures`` (title -> file, drawn in ``out``), the
+    report's own first in :data:`FIGURE_ORDER`."""
+    out.mkdir(parents=True, exist_ok=True)
+    pictures = {**{t: pictures[t] for t in FIGURE_ORDER if t in pictures}, **{t: p for t, p in pictures.items() if t not in FIGURE_ORDER}}
     short = {"inverse_sigma_min": "1/σ_min", "h_max": "H_max", "max_spacing_error": "overshoot", "max_control_effort": "effort"}
     short |= {"convergence_time": "t_conv", "total_error": "total error"}
     summary_rows = [["configuration", "scenario", "runs (N)", "region", "paper claims", "verdict", *short.values()]]

@@ -40,6 +40,7 @@ from platoon_core.run.record import reference_run
 from platoon_core.run.simulate import Model
 from platoon_core.study import paper
 from platoon_core.study.claims import CONFIGURATIONS
+from platoon_core.study.runs import keep_metrics
 
 #: spawn_platoon.py's directory: the same path on every machine of a cluster (one set-up, a shared filesystem).
 SCRIPTS = Path(__file__).resolve().parents[3] / "scripts"
@@ -184,7 +185,8 @@ class StopCheck:
 def run_point(
     point: Point, out: Path, engine: str, processes: int | None = None, domain_id: int | None = None, stop: StopCheck = StopCheck()
 ) -> str:
-    """Run one point unless its bag is already there (completed or diverged, same configuration); its outcome.
+    """Run one point unless its bag is already there (completed or diverged, same configuration); its outcome. Its
+    metrics are computed here too, unless they are current (:func:`platoon_core.study.runs.keep_metrics`).
 
     A run directory that another process writes (this point of another sweep on the same --out) is waited for, then
     judged as any other; only a directory that nothing writes is removed to run again (platoon_core.common.paths).
@@ -197,6 +199,7 @@ def run_point(
         while True:
             stop()
             if finished_as_requested(directory, point, requested):
+                keep_metrics(directory)  # one run before this analysis existed, or another analysis's threshold
                 return "skipped"
             if not remove_run_directory(directory):  # held: another process runs this point now, its outcome decides
                 time.sleep(WAIT_POLL)
@@ -206,6 +209,8 @@ def run_point(
             else:
                 outcome = run_network(point, out, processes, domain_id, stop)
             if outcome is not None:
+                if outcome != "interrupted":
+                    keep_metrics(directory)  # here, where the run ran: only metrics.json goes back to the analysis
                 return outcome
             # another process claimed the directory first: judge what it does
     finally:
