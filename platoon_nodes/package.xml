@@ -21,12 +21,12 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
-  <!-- The ROS-free core, a plain Python package: pip install ./platoon_core (its own dependencies are in its pyproject.toml). -->
+  <!-- The ROS-free core: a package of this workspace (ros_ws/src/platoon_core), with its own dependencies. -->
   <exec_depend>platoon_core</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- Only for the live view (the foxglove option of spawn_platoon.py and replay_bag.py): pip install foxglove-sdk. -->
-  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <!-- Only for the live view (the foxglove option of spawn_platoon.py and replay_bag.py), which has no rosdep key:
+       pip install foxglove-sdk. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -64,9 +64,15 @@ pip_install -r requirements.txt
 # AMENT_PREFIX_PATH must name the venv at build time, or rosidl finds no
 # typesupport ("No 'rosidl_typesupport_c' found"); CMAKE_PREFIX_PATH and
 # Python3_EXECUTABLE make CMake pick the venv's packages and interpreter.
+# The build directories are the venv's own: one under ros_ws/build, with its
+# *_DIR entries and interpreter in .venv, would be reused by a later colcon
+# build of a real ROS install, which would silently build against the venv.
 for package in platoon_msgs rosbag2_interfaces; do
   echo "setup: building $package into $VENV"
-  BUILD=$ROOT/ros_ws/build/$package
+  BUILD=$VENV/build/$package
+  if [[ -f $ROOT/ros_ws/build/$package/CMakeCache.txt ]] && grep -q "$VENV" "$ROOT/ros_ws/build/$package/CMakeCache.txt"; then
+    rm -rf "${ROOT:?}/ros_ws/build/$package"  # an earlier set-up's, configured for the venv
+  fi
   mkdir -p "$BUILD"
   (
     cd "$BUILD"

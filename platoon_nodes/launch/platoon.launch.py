@@ -7,6 +7,7 @@ FILE holds every node's parameters, as ``spawn_platoon.py ... --write-params FIL
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from ament_index_python.packages import get_package_share_directory
@@ -16,6 +17,7 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from platoon_core.common.yamltext import load_yaml
+from platoon_nodes import middleware
 from platoon_nodes.plan import launch_plan
 
 
@@ -26,8 +28,16 @@ def nodes(context: LaunchContext) -> list[Node]:
     sections = load_yaml(params_file.read_text())  # a key given twice is refused, as by the other tools
     num_vehicles = int(sections[f"{namespace}/supervisor"]["ros__parameters"]["num_vehicles"])
     plan = launch_plan(namespace, list(range(1, num_vehicles + 1)), min(processes, num_vehicles))
+    middleware_env = middleware.added(os.environ)  # the platoon's Fast DDS profiles, unless the environment names some
     return [
-        Node(package="platoon_nodes", executable=executable, arguments=arguments, parameters=[str(params_file)], output="screen")
+        Node(
+            package="platoon_nodes",
+            executable=executable,
+            arguments=arguments,
+            parameters=[str(params_file)],
+            additional_env=middleware_env,
+            output="screen",
+        )
         for executable, arguments in plan
     ]
 

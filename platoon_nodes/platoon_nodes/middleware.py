@@ -30,6 +30,12 @@ def environment(base: Mapping[str, str], lease: tuple[int, Path] | None = None) 
     return env
 
 
+def added(base: Mapping[str, str]) -> dict[str, str]:
+    """What :func:`environment` adds to ``base``: what a launch file sets for the nodes it starts, so that a
+    launched platoon runs with the profiles a spawned one does."""
+    return {key: value for key, value in environment(base).items() if base.get(key) != value}
+
+
 def with_lease(seconds: int, target: Path) -> Path:
     """The platoon's profiles with a participant lease of ``seconds``, written to ``target``.
 

@@ -8,6 +8,7 @@ installed executables, from a params file that ``spawn_platoon.py --write-params
 from __future__ import annotations
 
 import ast
+import gzip
 import re
 import subprocess
 import sys
@@ -18,11 +19,28 @@ from pathlib import Path
 import yaml
 
 from platoon_core.run.bagread import read_run
+from platoon_nodes import middleware
 from tests.helpers import ROOT, relative_error, run_script
 
 NODES = ROOT / "platoon_nodes"
-#: Import name -> its key in package.xml (rosdep's: a ROS package's name, python3-* for system Python packages).
-KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "foxglove": "python3-foxglove-sdk-pip"}
+#: Import name -> its key in package.xml (rosdep's: a ROS package's name, python3-* for system Python packages);
+#: None: a module with no rosdep key, installed by pip (said in a comment of the package.xml).
+KEYS: dict[str, str | None] = {"numpy": "python3-numpy", "yaml": "python3-yaml", "foxglove": None}
+#: The core's dependencies on PyPI -> their rosdep keys; None: rosdistro has none (pip installs it).
+CORE_KEYS = {
+    "numpy": "python3-numpy",
+    "scipy": "python3-scipy",
+    "pyyaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
+    "rich": "python3-rich",
+    "rosbags": "python3-rosbags-pip",
+    "mcap": None,
+    "zstandard": None,
+    "lz4": None,
+    "distributed": None,
+}
+ROSDISTRO = ROOT / "tests" / "data" / "rosdistro"
+WORKSPACE = ROOT / "ros_ws" / "src"
 #: Import name -> its name on PyPI, for the core's pyproject.toml.
 PYPI = {"yaml": "pyyaml"}
 
@@ -42,7 +60,8 @@ def imports(paths: list[Path]) -> set[str]:
 def test_every_import_of_the_nodes_and_the_launch_file_is_an_exec_depend() -> None:
     declared = {e.text for e in ElementTree.parse(NODES / "package.xml").getroot().iter("exec_depend")}
     used = imports([*(NODES / "platoon_nodes").glob("*.py"), *(NODES / "launch").glob("*.py")]) - {"platoon_nodes"}
-    assert {KEYS.get(name, name) for name in used} <= declared, {KEYS.get(name, name) for name in used} - declared
+    keys = {KEYS.get(name, name) for name in used} - {None}
+    assert keys <= declared, keys - declared
     assert {"launch", "launch_ros", "rcl_interfaces", "platoon_msgs", "platoon_core"} <= used, "the check sees the imports"
 
 
@@ -103,3 +122,76 @@ def test_a_run_started_node_by_node_from_a_written_params_file_equals_the_refere
     assert installed.status == "completed" and (installed.counts == 1).all()
     for field in installed.states:
         assert relative_error(installed.states[field], reference.states[field]) <= 1e-9, field
+
+
+def depends(package_xml: Path) -> set[str]:
+    """Every key a package.xml names: build, exec, test and buildtool dependencies."""
+    tags = ("depend", "build_depend", "exec_depend", "test_depend", "buildtool_depend", "build_export_depend")
+    root = ElementTree.parse(package_xml).getroot()
+    return {element.text or "" for tag in tags for element in root.iter(tag)}
+
+
+def rosdistro_keys() -> tuple[set[str], set[str]]:
+    """(the packages released into kilted, the rosdep keys with a Debian rule) of the fetched rosdistro."""
+    distribution = yaml.safe_load(gzip.decompress((ROSDISTRO / "kilted-distribution.yaml.gz").read_bytes()))
+    released = {
+        package
+        for name, repository in distribution["repositories"].items()
+        if "release" in repository
+        for package in repository["release"].get("packages", [name])
+    }
+    keys = set()
+    for file in ("rosdep-base.yaml.gz", "rosdep-python.yaml.gz"):
+        for key, rules in yaml.safe_load(gzip.decompress((ROSDISTRO / file).read_bytes())).items():
+            if isinstance(rules, dict) and ("debian" in rules or "pip" in rules):
+                keys.add(key)
+    return released, keys
+
+
+def test_every_key_of_the_workspace_resolves_as_rosdep_would_on_debian() -> None:
+    """``rosdep install --from-paths ros_ws/src``: each key a package of the workspace, a package released into
+    kilted or a rosdep key with a Debian (or pip) rule, against a fetched copy of rosdistro."""
+    workspace = {ElementTree.parse(path / "package.xml").getroot().findtext("name"): path for path in WORKSPACE.iterdir()}
+    assert set(workspace) == {"platoon_core", "platoon_msgs", "platoon_nodes", "rosbag2_interfaces"}
+    released, keys = rosdistro_keys()
+    for name, path in workspace.items():
+        unresolved = depends(path / "package.xml") - set(workspace) - released - keys
+        assert not unresolved, f"{name}: {sorted(unresolved)}"
+
+
+def test_the_core_declares_every_dependency_rosdistro_has_a_key_for() -> None:
+    """What the core needs from PyPI is declared in its package.xml where rosdep knows it, and known to be missing
+    from rosdistro where it is not (once rosdistro adds one, this fails until it is declared)."""
+    dependencies = set(tomllib.loads((ROOT / "platoon_core" / "pyproject.toml").read_text())["project"]["dependencies"])
+    assert dependencies == set(CORE_KEYS)
+    _, keys = rosdistro_keys()
+    declared = depends(ROOT / "platoon_core" / "package.xml")
+    for dependency, key in CORE_KEYS.items():
+        if key is None:
+            assert not {f"python3-{dependency}", f"python3-{dependency}-pip"} & keys, f"{dependency} has a rosdep key now: declare it"
+        else:
+            assert key in keys and key in declared, dependency
+
+
+def test_set_up_leaves_no_build_that_a_colcon_build_of_the_workspace_would_reuse() -> None:
+    """make setup configures the interface packages for the venv in the venv's own build directory: a CMake cache
+    under ros_ws/build naming .venv would be taken up by a later colcon build on a real install."""
+    venv = ROOT / ".venv"
+    for package in ("platoon_msgs", "rosbag2_interfaces"):
+        cache = (venv / "build" / package / "CMakeCache.txt").read_text()
+        assert f"CMAKE_INSTALL_PREFIX:PATH={venv}" in cache, package
+    for cache in (ROOT / "ros_ws" / "build").glob("*/CMakeCache.txt"):
+        assert str(venv) not in cache.read_text(), cache
+
+
+def test_the_launch_file_starts_its_nodes_with_the_platoon_s_middleware_profiles() -> None:
+    """ros2 launch runs the nodes as spawn_platoon.py does: with the platoon's Fast DDS profiles (its lease and
+    repair timing), unless the environment names its own."""
+    assert middleware.added({}) == {middleware.PROFILES_VARIABLE: str(middleware.profiles_file())}
+    assert middleware.added({middleware.PROFILES_VARIABLE: "/etc/mine.xml"}) == {}
+    tree = ast.parse((NODES / "launch" / "platoon.launch.py").read_text())
+    (node,) = (call for call in ast.walk(tree) if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "Node")
+    (env,) = (keyword.value for keyword in node.keywords if keyword.arg == "additional_env")
+    assigned = {target.id: value for statement in ast.walk(tree) if isinstance(statement, ast.Assign) for target in statement.targets
+                if isinstance(target, ast.Name) for value in [statement.value]}  # fmt: skip
+    assert isinstance(env, ast.Name) and ast.unparse(assigned[env.id]) == "middleware.added(os.environ)"
