@@ -1,6 +1,10 @@
 """topic: inspect the live ROS 2 graph with the rclpy graph API, with output modelled on ros2cli.
 
-    topic list [-t]              topics (and their types)
+    topic list [-t] [-c] [-v]    topics (and their types; their number; publishers and subscribers)
+    topic type TOPIC             its type(s); exit 1 if it is not on the graph
+    topic find TYPE [-c]         the topics of a type
+    topic bw TOPIC [-w N]        the bandwidth it takes
+    topic delay TOPIC [-w N]     the age of its messages (now minus header.stamp)
     topic echo TOPIC [TYPE] [--field F] [--csv] [--once] [--filter EXPR] [--no-arr] [-l N | -f]
     topic hz TOPIC [TOPIC ...] [-w N] [--filter EXPR]
     topic info TOPIC [-v]        type, publishers and subscriptions (with QoS when -v)
@@ -13,16 +17,18 @@ For machines without ros2cli (it is not on PyPI); on a real ROS 2 install,
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
 from collections import Counter, deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from platoon_core.cli.argtypes import positive
 from platoon_core.graph.contract import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
@@ -82,10 +88,54 @@ def spin_for(executor: SingleThreadedExecutor, seconds: float) -> None:
         executor.spin_once(timeout_sec=0.05)
 
 
-def command_list(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
+def topics(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> list[tuple[str, list[str]]]:
+    """The graph's topics and their types, sorted, after ``--spin-time`` of discovery; hidden ones (a name part
+    with a leading underscore) only with ``--include-hidden-topics``, as ros2cli's."""
     spin_for(executor, args.spin_time)
-    for name, types in sorted(node.get_topic_names_and_types()):
-        print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+    found = sorted(node.get_topic_names_and_types())
+    return [(name, types) for name, types in found if args.include_hidden_topics or not topic_or_service_is_hidden(name)]
+
+
+def command_list(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
+    """ros2 topic list: the names (``-t`` with their types), ``-c`` their number, ``-v`` who publishes and subscribes."""
+    found = topics(node, executor, args)
+    if args.count_topics:
+        print(len(found))
+    elif args.verbose:
+        counted = [(name, types, node.count_publishers(name), node.count_subscribers(name)) for name, types in found]
+        print(endpoint_listing(counted, publishers=True))
+        print(endpoint_listing(counted, publishers=False))
+    else:
+        for name, types in found:
+            print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+
+
+def endpoint_listing(counted: list[tuple[str, list[str], int, int]], publishers: bool) -> str:
+    """ros2 topic list -v's section of published (or subscribed) topics: those with such endpoints, counted."""
+    kind = "publisher" if publishers else "subscriber"
+    lines = ["Published topics:" if publishers else "Subscribed topics:"]
+    for name, types, published, subscribed in counted:
+        if count := published if publishers else subscribed:
+            lines.append(f" * {name} [{', '.join(types)}] {count} {kind}{'s' if count > 1 else ''}")
+    return "\n".join(lines) + "\n"
+
+
+def command_type(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> int:
+    """ros2 topic type: the topic's types, one a line; exit 1, saying nothing, if the graph has no such topic."""
+    for name, types in topics(node, executor, args):
+        if name == args.topic:
+            print("\n".join(types))
+            return 0
+    return 1
+
+
+def command_find(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace) -> None:
+    """ros2 topic find: the topics of a type, one a line (``-c``: their number)."""
+    found = [name for name, types in topics(node, executor, args) if args.topic_type in types]
+    if args.count_topics:
+        print(len(found))
+    elif found:
+        print("\n".join(found))
 
 
 def node_list(names_and_namespaces: Iterable[tuple[str, str]], include_hidden: bool = False) -> list[str]:
@@ -218,6 +268,104 @@ class Rates:
         return (1 / mean if mean > 0 else 0.0, min(self.intervals), max(self.intervals), deviation, len(self.intervals))
 
 
+class Bandwidth:
+    """ros2 topic bw's statistics: the sizes and arrival times of the last ``window`` messages."""
+
+    def __init__(self, window: int) -> None:
+        self.sizes: deque[int] = deque(maxlen=window)
+        self.times: deque[float] = deque(maxlen=window)
+
+    def arrived(self, size: int, now: float) -> None:
+        self.sizes.append(size)
+        self.times.append(now)
+
+    def report(self, now: float) -> str | None:
+        """ros2 topic bw's lines: the bandwidth over the window up to ``now`` and the sizes, in B, KB or MB as the
+        rate is (its units for all four, as ros2cli); None before two messages have come."""
+        if len(self.times) < 2 or now <= self.times[0]:
+            return None
+        total = sum(self.sizes)
+        rate = total / (now - self.times[0])
+        scale, unit, digits = (1, "B", 0) if rate < 1000 else (1000, "KB", 2) if rate < 1_000_000 else (1_000_000, "MB", 2)
+        rate_text, mean, low, high = (
+            f"{x / scale:.{digits}f} {unit}" for x in (rate, total / len(self.sizes), min(self.sizes), max(self.sizes))
+        )
+        return f"{rate_text}/s from {len(self.sizes)} messages\n\tMessage size mean: {mean} min: {low} max: {high}"
+
+
+class Delays:
+    """ros2 topic delay's statistics: now minus each message's header.stamp over the last ``window`` messages [ns].
+
+    As in ros2cli, the first message only starts the count."""
+
+    def __init__(self, window: int) -> None:
+        self.delays: deque[int] = deque(maxlen=window)
+        self.started = False
+        self.received = 0
+        self.reported = 0
+
+    def arrived(self, stamp_ns: int, now_ns: int) -> None:
+        if self.started:
+            self.delays.append(now_ns - stamp_ns)
+        self.started = True
+        self.received += 1
+
+    def report(self) -> str | None:
+        """ros2 topic delay's lines, "no new messages" when none came since the last; None before any delay."""
+        if not self.delays:
+            return None
+        if self.received == self.reported:
+            return "no new messages"
+        self.reported = self.received
+        n, mean = len(self.delays), statistics.fmean(self.delays)
+        deviation = math.sqrt(sum((x - mean) ** 2 for x in self.delays) / n)
+        low, high, spread = min(self.delays) * 1e-9, max(self.delays) * 1e-9, deviation * 1e-9
+        return f"average delay: {mean * 1e-9:.3f}\n\tmin: {low:.3f}s max: {high:.3f}s std dev: {spread:.5f}s window: {n}"
+
+
+def command_bw(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> None:
+    """ros2 topic bw: the bandwidth of a topic's messages as they arrive (their serialized size), once a second."""
+    msgtype = wait_for_topic(node, executor, args.topic, args.timeout, stop)
+    bandwidth = Bandwidth(args.window)
+    node.create_subscription(
+        message_class(msgtype),
+        args.topic,
+        lambda data: bandwidth.arrived(len(data), time.monotonic()),
+        matching_qos(node, args.topic, history=False),
+        raw=True,
+    )
+    print(f"Subscribed to [{args.topic}]", flush=True)
+    each_second(executor, stop, args.duration, lambda: bandwidth.report(time.monotonic()))
+
+
+def command_delay(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> None:
+    """ros2 topic delay: how old a topic's messages are on arrival (the wall clock against header.stamp)."""
+    msgtype = wait_for_topic(node, executor, args.topic, args.timeout, stop)
+    kind = message_class(msgtype)
+    if "header" not in kind.get_fields_and_field_types():
+        raise SystemExit(f"topic.py: error: {args.topic} ({msgtype}) has no header.stamp to measure a delay by")
+    delays = Delays(args.window)
+
+    def arrived(message: Any) -> None:
+        stamp = message.header.stamp
+        delays.arrived(stamp.sec * 1_000_000_000 + stamp.nanosec, time.time_ns())
+
+    node.create_subscription(kind, args.topic, arrived, matching_qos(node, args.topic, history=False))
+    each_second(executor, stop, args.duration, delays.report)
+
+
+def each_second(executor: SingleThreadedExecutor, stop: Stop, duration: float | None, report: Callable[[], str | None]) -> None:
+    """Spin until a signal (or ``duration``), printing ``report()`` once a second where it has something to say."""
+    end = time.monotonic() + duration if duration else float("inf")
+    last_print = time.monotonic()
+    while not stop and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() - last_print >= 1.0:
+            last_print = time.monotonic()
+            if (text := report()) is not None:
+                print(text, flush=True)
+
+
 def hz_table(rows: dict[str, tuple[float, float, float, float, int]]) -> str:
     """ros2 topic hz's table for several topics."""
     header = ["topic", "rate", "min_delta", "max_delta", "std_dev", "window"]
@@ -243,34 +391,46 @@ def command_hz(node: Node, executor: SingleThreadedExecutor, args: argparse.Name
         node.create_subscription(message_class(msgtype), topic, arrived, matching_qos(node, topic, history=False), raw=accept is None)
         if len(args.topic) > 1:
             print(f"Subscribed to [{topic}]")
-    end = time.monotonic() + args.duration if args.duration else float("inf")
-    last_print = time.monotonic()
-    while not stop and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.05)
-        if time.monotonic() - last_print < 1.0:
-            continue
-        last_print = time.monotonic()
+
+    def report() -> str | None:
         current = {topic: stats for topic, rate in rates.items() if (stats := rate.statistics()) is not None}
         if len(args.topic) > 1:
-            if current:
-                print(hz_table(current), flush=True)
-        elif current:
+            return hz_table(current) if current else None
+        if current:
             rate, low, high, deviation, window = current[args.topic[0]]
-            print(f"average rate: {rate:.3f}\n\tmin: {low:.3f}s max: {high:.3f}s std dev: {deviation:.5f}s window: {window}", flush=True)
-        elif rates[args.topic[0]].last is not None:
-            print("no new messages", flush=True)
+            return f"average rate: {rate:.3f}\n\tmin: {low:.3f}s max: {high:.3f}s std dev: {deviation:.5f}s window: {window}"
+        return "no new messages" if rates[args.topic[0]].last is not None else None
+
+    each_second(executor, stop, args.duration, report)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="topic.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     commands = parser.add_subparsers(dest="command", required=True)
     listing = commands.add_parser("list", help="topics on the graph")
-    listing.add_argument("-t", "--show-types", action="store_true")
+    listing.add_argument("-t", "--show-types", action="store_true", help="additionally show the topic type")
+    listing.add_argument("-c", "--count-topics", action="store_true", help="only display the number of topics discovered")
+    listing.add_argument("-v", "--verbose", action="store_true", help="list full details about each topic")
+    kind = commands.add_parser("type", help="a topic's type")
+    kind.add_argument("topic")
+    find = commands.add_parser("find", help="the topics of a type")
+    find.add_argument("topic_type", help="a message type, such as platoon_msgs/msg/VehicleState")
+    find.add_argument("-c", "--count-topics", action="store_true", help="only display the number of topics discovered")
+    for sub in (listing, kind, find):
+        sub.add_argument("--include-hidden-topics", action="store_true", help="consider hidden topics as well")
+    bw = commands.add_parser("bw", help="the bandwidth a topic takes")
+    bw.add_argument("topic")
+    bw.add_argument("--window", "-w", type=positive(int), default=100, help="messages the rate is computed over (default 100)")
+    delay = commands.add_parser("delay", help="the age of a topic's messages on arrival (from header.stamp)")
+    delay.add_argument("topic")
+    delay.add_argument("--window", "-w", type=positive(int), default=10000, help="messages the delay is computed over (default 10000)")
+    for sub in (bw, delay):
+        sub.add_argument("--duration", type=positive(float), default=None, help="stop after this many seconds (not in ros2cli)")
     nodes = commands.add_parser("nodes", help="nodes on the graph")
     nodes.add_argument("-a", "--all", action="store_true", help="display all nodes, hidden ones (a leading underscore) too")
     nodes.add_argument("-c", "--count-nodes", "--count", action="store_true", help="only display the number of nodes discovered")
     info = commands.add_parser("info", help="a topic's type and endpoints")
-    for sub in (listing, nodes, info):
+    for sub in (listing, kind, find, nodes, info):
         sub.add_argument("--spin-time", type=positive(float), default=1.5, help="seconds to let discovery run (default 1.5)")
     echo = commands.add_parser("echo", help="print the messages of a topic")
     echo.add_argument("topic")
@@ -300,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
     hz.add_argument("--duration", type=positive(float), default=None, help="stop after this many seconds (not in ros2cli)")
     info.add_argument("topic")
     info.add_argument("-v", "--verbose", action="store_true", help="every endpoint, with its QoS")
-    for sub in (echo, hz, info):
+    for sub in (echo, hz, info, bw, delay):
         sub.add_argument("--timeout", type=positive(float), default=5.0, help="seconds to wait for a publisher (default 5)")
     return parser
 
@@ -316,8 +476,16 @@ def main(argv: list[str] | None = None) -> int:
                 command_nodes(node, executor, args)
             elif args.command == "info":
                 command_info(node, executor, args, stop)
+            elif args.command == "type":
+                return command_type(node, executor, args)
+            elif args.command == "find":
+                command_find(node, executor, args)
             elif args.command == "echo":
                 command_echo(node, executor, args, stop)
+            elif args.command == "bw":
+                command_bw(node, executor, args, stop)
+            elif args.command == "delay":
+                command_delay(node, executor, args, stop)
             else:
                 command_hz(node, executor, args, stop)
         except StoppedWaitingError:

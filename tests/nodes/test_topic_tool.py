@@ -14,8 +14,20 @@ import pytest
 import yaml
 
 from platoon_core.bag.writer import type_description_hash
+from platoon_core.graph.cdr import StateCodec
 from platoon_core.graph.contract import STATE_TYPE
-from platoon_nodes.graph import build_parser, command_nodes, node_list, shared_names
+from platoon_nodes.graph import (
+    Bandwidth,
+    Delays,
+    build_parser,
+    command_find,
+    command_list,
+    command_nodes,
+    command_type,
+    endpoint_listing,
+    node_list,
+    shared_names,
+)
 from tests.helpers import SCRIPTS, assert_ends_on_signal, live_platoon, run_script
 
 if TYPE_CHECKING:
@@ -268,3 +280,89 @@ def test_echo_given_the_type_before_the_run_prints_its_messages(tmp_path: Path) 
 def test_echo_names_a_type_that_is_not_installed() -> None:
     result = run_script("topic.py", "echo", "/t", "platoon_msgs/msg/NoSuchType", "--once")
     assert result.returncode == 2 and "argument message_type: no message type 'platoon_msgs/msg/NoSuchType'" in result.stderr
+
+
+def test_list_counts_and_details_the_topics_and_type_and_find_look_them_up(running_platoon: None) -> None:
+    """ros2 topic list -c / -v, type and find, on the live graph."""
+    count = run_script("topic.py", "list", "-c", "--spin-time", "4")
+    verbose = run_script("topic.py", "list", "-v", "--spin-time", "4").stdout
+    named = {line.split()[1] for line in verbose.splitlines() if line.startswith(" * ")}
+    assert int(count.stdout) >= 12 and abs(int(count.stdout) - len(named)) <= 1  # discovery may still add one
+    published, subscribed = verbose.split("Subscribed topics:")
+    assert published.startswith("Published topics:\n")
+    assert " * /platoon/vehicle_2/state [platoon_msgs/msg/VehicleState] 1 publisher\n" in published
+    assert " * /platoon/vehicle_2/state [platoon_msgs/msg/VehicleState] 3 subscribers\n" in subscribed  # recorder, 1 and 3
+    kind = run_script("topic.py", "type", "/platoon/config", "--spin-time", "4")
+    assert (kind.returncode, kind.stdout) == (0, "platoon_msgs/msg/PlatoonConfig\n")
+    found = run_script("topic.py", "find", "platoon_msgs/msg/Disturbance", "--spin-time", "4").stdout.split()
+    assert found == [f"/platoon/vehicle_{i}/disturbance" for i in (1, 2, 3)]
+
+
+class _Topics(_Graph):
+    """What the topic verbs ask of the graph: its topics and types (a hidden one among them)."""
+
+    def get_topic_names_and_types(self) -> list[tuple[str, list[str]]]:
+        return [("/b", ["pkg/msg/B"]), ("/a", ["pkg/msg/A"]), ("/_hidden/c", ["pkg/msg/A"]), ("/d", ["pkg/msg/A", "pkg/msg/D"])]
+
+
+@pytest.mark.parametrize(
+    ("argv", "printed", "code"),
+    [
+        (["type", "/d"], "pkg/msg/A\npkg/msg/D\n", 0),
+        (["type", "/nothing"], "", 1),
+        (["type", "/_hidden/c"], "", 1),
+        (["type", "/_hidden/c", "--include-hidden-topics"], "pkg/msg/A\n", 0),
+        (["find", "pkg/msg/A"], "/a\n/d\n", None),
+        (["find", "pkg/msg/A", "-c"], "2\n", None),
+        (["find", "pkg/msg/A", "-c", "--include-hidden-topics"], "3\n", None),
+        (["list", "-c"], "3\n", None),
+        (["list", "-t"], "/a [pkg/msg/A]\n/b [pkg/msg/B]\n/d [pkg/msg/A, pkg/msg/D]\n", None),
+    ],
+)
+def test_type_find_and_list_read_the_graph_as_ros2cli_does(
+    capsys: pytest.CaptureFixture[str], argv: list[str], printed: str, code: int | None
+) -> None:
+    args = build_parser().parse_args([*argv, "--spin-time", "0.01"])
+    graph: Any = _Topics()
+    command = {"type": command_type, "find": command_find, "list": command_list}[args.command]
+    assert command(graph, graph, args) == code
+    assert capsys.readouterr().out == printed
+
+
+def test_bw_and_delay_measure_a_live_topic(running_platoon: None) -> None:
+    bw = run_script("topic.py", "bw", "/platoon/vehicle_1/state", "--duration", "3.5")
+    assert bw.returncode == 0, bw.stderr
+    assert bw.stdout.startswith("Subscribed to [/platoon/vehicle_1/state]\n")
+    rate, sizes = bw.stdout.splitlines()[-2:]
+    size = len(StateCodec("x" * 12).encode(0, 1, 0, (0.0,) * 6))  # a state of this run's 12-character run ID
+    shown = f"{size / 1000:.2f} KB" if " KB/s" in rate else f"{size} B"  # the rate's unit for every figure
+    assert rate.endswith("messages") and f"Message size mean: {shown} min: {shown} max: {shown}" in sizes
+    per_second = float(rate.split()[0]) * (1000 if " KB/s" in rate else 1)
+    assert 0.8 * 20 * size < per_second < 1.25 * 20 * size, "20 states a second"
+    delay = run_script("topic.py", "delay", "/platoon/vehicle_1/state", "--duration", "3.5")
+    assert delay.returncode == 0, delay.stderr
+    average = float(delay.stdout.split("average delay:")[-1].split()[0])
+    assert 0 <= average < 0.5, "realtime states are stamped with the wall clock as they are sent"
+    poses = run_script("topic.py", "delay", "/clock", "--duration", "1")
+    assert poses.returncode == 2 and "has no header.stamp" in poses.stderr
+
+
+def test_bandwidth_and_delay_are_reported_as_ros2cli_reports_them() -> None:
+    bandwidth = Bandwidth(window=100)
+    assert bandwidth.report(1.0) is None
+    for k in range(11):
+        bandwidth.arrived(50, 0.1 * k)
+    assert bandwidth.report(1.0) == "550 B/s from 11 messages\n\tMessage size mean: 50 B min: 50 B max: 50 B"
+    bandwidth.arrived(1500, 1.0)  # 1000 B/s and more: every figure in KB
+    assert bandwidth.report(1.1) == "1.86 KB/s from 12 messages\n\tMessage size mean: 0.17 KB min: 0.05 KB max: 1.50 KB"
+    delays = Delays(window=3)
+    delays.arrived(0, 5_000_000)
+    assert delays.report() is None, "the first message only starts the count"
+    for stamp, now in ((0, 10_000_000), (0, 20_000_000), (0, 30_000_000), (0, 40_000_000)):
+        delays.arrived(stamp, now)
+    assert delays.report() == "average delay: 0.030\n\tmin: 0.020s max: 0.040s std dev: 0.00816s window: 3"
+    assert delays.report() == "no new messages"
+    counted = [("/a", ["pkg/msg/A"], 2, 0), ("/b", ["pkg/msg/B"], 1, 1)]
+    published = "Published topics:\n * /a [pkg/msg/A] 2 publishers\n * /b [pkg/msg/B] 1 publisher\n"
+    assert endpoint_listing(counted, publishers=True) == published
+    assert endpoint_listing(counted, publishers=False) == "Subscribed topics:\n * /b [pkg/msg/B] 1 subscriber\n"
