@@ -14,7 +14,7 @@ import time
 from collections.abc import Iterable
 from typing import Any
 
-from platoon_core.bag.writer import typestore
+from platoon_core.bag.writer import message_definition
 from platoon_nodes.topics import CLOCK_TOPIC
 
 DEFAULT_PORT = 8765
@@ -78,7 +78,7 @@ class FoxgloveBridge:
         self.channels: dict[str, Any] = {}
         for topic, msgtype in dict(topics).items():
             if msgtype not in schemas:
-                definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
+                definition = message_definition(msgtype)  # the bag's schema text: what Foxglove reads from a bag too
                 schemas[msgtype] = foxglove.Schema(name=msgtype, encoding="ros2msg", data=definition.encode())
             self.channels[topic] = foxglove.Channel(topic, schema=schemas[msgtype], message_encoding="cdr")
         capabilities = [Capability.Time] if sim_time else []

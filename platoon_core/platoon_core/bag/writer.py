@@ -11,6 +11,7 @@ self-describing even when its writer is interrupted.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import sys
 import time
@@ -63,6 +64,48 @@ def typestore() -> Typestore:
     return _TYPESTORE
 
 
+#: A field's type in a .msg file, at the start of a line (rosbag2's MSG_FIELD_TYPE_REGEX).
+_FIELD_TYPE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")
+_PRIMITIVES = frozenset(
+    ("bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string")
+)
+_DELIMITER = "=" * 80 + "\n"
+
+
+def msg_file(msgtype: str) -> Path | None:
+    """The .msg file of a type (``pkg/msg/Type`` or ``pkg/Type``) as installed: the platoon's, or the ROS prefix's."""
+    package, _, name = msgtype.replace("/msg/", "/").partition("/")
+    if package == "platoon_msgs":
+        return next((d / f"{name}.msg" for d in msg_directories() if (d / f"{name}.msg").is_file()), None)
+    prefixes = [Path(sys.prefix), *(Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p)]
+    return next((f for p in prefixes if (f := p / "share" / package / "msg" / f"{name}.msg").is_file()), None)
+
+
+def message_definition(msgtype: str) -> str:
+    """The schema text rosbag2's writer stores for a type (LocalMessageDefinitionSource::get_full_text): the .msg
+    file's own text, then each type it uses, once, after a line of 80 '=' and ``MSG: pkg/Type``, depth first in
+    the sorted order of each file's dependencies. Where a .msg file is not installed, rosbags' generated text."""
+    seen: set[str] = set()
+
+    def text_of(name: str) -> str:
+        path = msg_file(name)
+        if path is None:
+            raise FileNotFoundError(name)
+        text = path.read_text()
+        package = name.partition("/")[0]
+        found = (match if "/" in match else f"{package}/{match}" for match in _FIELD_TYPE.findall(text) if match not in _PRIMITIVES)
+        for dependency in sorted(set(found)):
+            if dependency not in seen:
+                seen.add(dependency)
+                text += "\n" + _DELIMITER + f"MSG: {dependency}\n" + text_of(dependency)
+        return text
+
+    try:
+        return text_of(msgtype)
+    except FileNotFoundError:
+        return str(typestore().generate_msgdef(msgtype, ros_version=2)[0])
+
+
 def type_description_hash(msgtype: str) -> str:
     """rosidl's RIHS01 hash of a type, as rosbag2 records it (``RIHS01_`` and 64 hex digits)."""
     return _TYPE_HASHES.get(msgtype) or _TYPE_HASHES.setdefault(msgtype, typestore().hash_rihs01(msgtype))
@@ -111,8 +154,8 @@ class BagWriter:
         if topic in self._channels:
             return
         if msgtype not in self._schemas:
-            definition, _ = typestore().generate_msgdef(msgtype, ros_version=2)
-            self._schemas[msgtype] = self._writer.register_schema(name=msgtype, encoding="ros2msg", data=definition.encode())
+            definition = message_definition(msgtype).encode()
+            self._schemas[msgtype] = self._writer.register_schema(name=msgtype, encoding="ros2msg", data=definition)
         type_hash = type_description_hash(msgtype)
         # the channel metadata rosbag2's MCAP plugin writes (MCAPStorage::create_topic)
         self._channels[topic] = self._writer.register_channel(

@@ -20,6 +20,7 @@ import pytest
 import yaml
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import get_types_from_msg
 
 from platoon_core.bag.file import BagContents, bag_file, offered_profiles
 from platoon_core.bag.playback import load
@@ -169,3 +170,26 @@ def test_profiles_of_either_form_read_the_same(tmp_path: Path) -> None:
     v8 = dict(as_list[0], history=1, reliability=1, durability=1, liveliness=1)
     assert as_list == as_text == offered_profiles({"offered_qos_profiles": yaml.safe_dump([v8])}) == topic["offered_qos_profiles"]
     assert offered_profiles({"offered_qos_profiles": "[: not yaml"}) == [] == offered_profiles({})
+
+
+def test_each_schema_is_the_msg_files_own_text_with_its_dependencies_as_rosbag2_stores_it(tmp_path: Path) -> None:
+    """rosbag2's LocalMessageDefinitionSource: the .msg file as written (comments and all), then each type it uses,
+    once, after 80 '=' and ``MSG: pkg/Type``; rosbags and our reader decode the messages with it."""
+    from mcap.reader import make_reader
+
+    directory = recorded(tmp_path, *FLAGS)
+    with open(bag_file(directory), "rb") as stream:
+        schemas = {schema.name: schema.data.decode() for schema in make_reader(stream).get_summary().schemas.values()}
+    share = Path(sys.prefix) / "share"
+    rule = "=" * 80 + "\n"
+    header = (share / "std_msgs" / "msg" / "Header.msg").read_text()
+    time = (share / "builtin_interfaces" / "msg" / "Time.msg").read_text()
+    state = (Path(__file__).resolve().parents[3] / "platoon_msgs" / "msg" / "VehicleState.msg").read_text()
+    stamp = "\n" + rule + "MSG: builtin_interfaces/Time\n" + time
+    assert schemas[STATE_TYPE] == state + "\n" + rule + "MSG: std_msgs/Header\n" + header + stamp
+    clock = (share / "rosgraph_msgs" / "msg" / "Clock.msg").read_text()
+    assert schemas["rosgraph_msgs/msg/Clock"] == clock + stamp
+    assert all(text.count("MSG: builtin_interfaces/Time") <= 1 for text in schemas.values()), "each type once"
+    for name, text in schemas.items():  # rosbags reads every schema back to the type the store holds
+        parsed = get_types_from_msg(text.split(rule)[0], name)
+        assert parsed[name] == typestore().fielddefs[name], name
