@@ -1,11 +1,12 @@
 #!/usr/bin/env python3
-"""Inspect the live graph like ros2cli: list, type, find, echo, hz, bw, delay, info, nodes.
+"""Inspect the live graph like ros2cli: list, type, find, echo, pub, hz, bw, delay, info, nodes.
 
 python scripts/topic.py list -t                  (-c: how many, -v: publishers and subscribers)
 python scripts/topic.py type /platoon/config
 python scripts/topic.py find platoon_msgs/msg/VehicleState
 python scripts/topic.py echo /platoon/vehicle_1/state --field position
 python scripts/topic.py hz /platoon/vehicle_1/state
+python scripts/topic.py pub /chatter std_msgs/msg/String '{data: hello}' -r 10
 python scripts/topic.py bw /platoon/vehicle_1/state
 python scripts/topic.py delay /platoon/vehicle_1/state
 """

@@ -3,6 +3,7 @@
     topic list [-t] [-c] [-v]    topics (and their types; their number; publishers and subscribers)
     topic type TOPIC             its type(s); exit 1 if it is not on the graph
     topic find TYPE [-c]         the topics of a type
+    topic pub TOPIC TYPE [YAML] [-r HZ] [-1 | -t N] [-w N]   publish a message (stamps: header auto, stamp now)
     topic bw TOPIC [-w N]        the bandwidth it takes
     topic delay TOPIC [-w N]     the age of its messages (now minus header.stamp)
     topic echo TOPIC [TYPE] [--field F] [--csv] [--once] [--filter EXPR] [--no-arr] [-l N | -f]
@@ -25,9 +26,10 @@ from collections import Counter, deque
 from collections.abc import Callable, Iterable
 from typing import Any
 
+import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from platoon_core.cli.argtypes import positive
@@ -35,6 +37,7 @@ from platoon_core.graph.contract import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYP
 from platoon_nodes.message_text import DEFAULT_TRUNCATE_LENGTH, is_message, message_to_csv, message_to_yaml
 from platoon_nodes.process import Stop, run_tool
 from platoon_nodes.replay import message_class
+from platoon_nodes.service import FieldError, fill
 
 #: A leading underscore hides the tool's own node from `ros2 node list`, as ros2cli's are.
 TOOL_NODE = "_platoon_topic"
@@ -354,6 +357,62 @@ def command_delay(node: Node, executor: SingleThreadedExecutor, args: argparse.N
     each_second(executor, stop, args.duration, delays.report)
 
 
+def command_pub(node: Node, executor: SingleThreadedExecutor, args: argparse.Namespace, stop: Stop) -> int:
+    """ros2 topic pub: the message the YAML values fill, published at ``--rate`` (``-1`` once, ``-t`` so many
+    times), after ``-w`` matching subscriptions if asked; every ``-p``-th printed as ros2cli prints it."""
+    kind = message_class(args.message_type)
+    try:
+        values = yaml.safe_load(args.values)
+    except yaml.YAMLError as error:
+        raise SystemExit(f"topic.py: error: argument values: not YAML ({error})") from None
+    if not isinstance(values, dict):
+        raise SystemExit("topic.py: error: The passed value needs to be a dictionary in YAML format")
+    message, stamps = kind(), list[Callable[[Any], None]]()
+    try:
+        fill(message, values, stamps=stamps)
+    except FieldError as error:
+        raise SystemExit(f"topic.py: error: Failed to populate field: {error}") from None
+    qos = QoSProfile(
+        depth=args.qos_depth,
+        history=HistoryPolicy.KEEP_ALL if args.qos_history == "keep_all" else HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.BEST_EFFORT if args.qos_reliability == "best_effort" else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if args.qos_durability == "transient_local" else DurabilityPolicy.VOLATILE,
+    )
+    publisher = node.create_publisher(kind, args.topic, qos)
+    times = 1 if args.once else args.times
+    wanted = args.wait_matching_subscriptions if args.wait_matching_subscriptions is not None else int(times != 0)  # ros2cli's
+    waited = 0.0
+    while publisher.get_subscription_count() < wanted:
+        if waited == 0.0 or waited % 1.0 < 0.1:
+            print(f"Waiting for at least {wanted} matching subscription(s)...", flush=True)
+        if args.max_wait_time_secs is not None and waited >= args.max_wait_time_secs:
+            count = publisher.get_subscription_count()
+            raise SystemExit(
+                f"topic.py: error: Timed out waiting for subscribers: Expected {wanted} subcribers but only got {count} subscribers"
+            )
+        if stop:
+            return 130
+        executor.spin_once(timeout_sec=0.1)
+        waited += 0.1
+    print("publisher: beginning loop", flush=True)
+    count, next_at = 0, time.monotonic()
+    while not stop and (times == 0 or count < times):
+        now = node.get_clock().now().to_msg()
+        for stamp in stamps:
+            stamp(now)
+        count += 1
+        if args.print and count % args.print == 0:
+            print(f"publishing #{count}: {message!r}\n", flush=True)
+        publisher.publish(message)
+        next_at += 1.0 / args.rate
+        while not stop and time.monotonic() < next_at and (times == 0 or count < times):
+            executor.spin_once(timeout_sec=min(max(next_at - time.monotonic(), 0.0), 0.05))
+    end = time.monotonic() + args.keep_alive  # for the last messages to reach the wire
+    while not stop and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+    return 130 if stop else 0
+
+
 def each_second(executor: SingleThreadedExecutor, stop: Stop, duration: float | None, report: Callable[[], str | None]) -> None:
     """Spin until a signal (or ``duration``), printing ``report()`` once a second where it has something to say."""
     end = time.monotonic() + duration if duration else float("inf")
@@ -418,6 +477,22 @@ def build_parser() -> argparse.ArgumentParser:
     find.add_argument("-c", "--count-topics", action="store_true", help="only display the number of topics discovered")
     for sub in (listing, kind, find):
         sub.add_argument("--include-hidden-topics", action="store_true", help="consider hidden topics as well")
+    pub = commands.add_parser("pub", help="publish a message on a topic")
+    pub.add_argument("topic")
+    pub.add_argument("message_type", help="its type, such as std_msgs/msg/String")
+    pub.add_argument("values", nargs="?", default="{}", help="the message's fields in YAML (header: auto, stamp: now for the time)")
+    pub.add_argument("-r", "--rate", type=positive(float), default=1.0, help="publishing rate [Hz] (default 1)")
+    pub.add_argument("-p", "--print", type=int, default=1, help="only print every N-th published message (0: none; default 1)")
+    how_often = pub.add_mutually_exclusive_group()
+    how_often.add_argument("-1", "--once", action="store_true", help="publish one message and exit")
+    how_often.add_argument("-t", "--times", type=int, default=0, help="publish this many messages and exit (0: until stopped)")
+    pub.add_argument("-w", "--wait-matching-subscriptions", type=int, default=None, help="wait for this many subscriptions first")
+    pub.add_argument("--max-wait-time-secs", type=positive(float), default=None, help="give up waiting after this long")
+    pub.add_argument("--keep-alive", type=positive(float), default=0.1, help="seconds to keep publishing after the last message (0.1)")
+    pub.add_argument("--qos-reliability", choices=("reliable", "best_effort"), default="reliable")
+    pub.add_argument("--qos-durability", choices=("volatile", "transient_local"), default="volatile")
+    pub.add_argument("--qos-history", choices=("keep_last", "keep_all"), default="keep_last")
+    pub.add_argument("--qos-depth", type=positive(int), default=10)
     bw = commands.add_parser("bw", help="the bandwidth a topic takes")
     bw.add_argument("topic")
     bw.add_argument("--window", "-w", type=positive(int), default=100, help="messages the rate is computed over (default 100)")
@@ -482,6 +557,8 @@ def main(argv: list[str] | None = None) -> int:
                 command_find(node, executor, args)
             elif args.command == "echo":
                 command_echo(node, executor, args, stop)
+            elif args.command == "pub":
+                return command_pub(node, executor, args, stop)
             elif args.command == "bw":
                 command_bw(node, executor, args, stop)
             elif args.command == "delay":

@@ -10,8 +10,10 @@ run here as they do on a real install.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import time
+from collections.abc import Callable
 from typing import Any
 
 import yaml
@@ -43,8 +45,11 @@ def service_class(text: str) -> Any:
     return kind
 
 
-def fill(message: Any, values: Any, where: str = "") -> None:
-    """Set ``message``'s fields from a YAML mapping, nested messages too, as rosidl_runtime_py's set_message_fields."""
+def fill(message: Any, values: Any, where: str = "", stamps: list[Callable[[Any], None]] | None = None) -> None:
+    """Set ``message``'s fields from a YAML mapping, nested messages too, as rosidl_runtime_py's set_message_fields.
+
+    With ``stamps`` (ros2 topic pub's expand_header_auto and expand_time_now), a Time field given as ``now`` or a
+    Header given as ``auto`` is stamped at each publication: a setter of it goes to ``stamps``."""
     if values is None:
         return
     if not isinstance(values, dict):
@@ -55,8 +60,11 @@ def fill(message: Any, values: Any, where: str = "") -> None:
         if not isinstance(name, str) or name not in types:
             raise FieldError(f"{path}: {type(message).__name__} has no such field")
         current = getattr(message, name)
+        if stamps is not None and (types[name], value) in (("builtin_interfaces/Time", "now"), ("std_msgs/Header", "auto")):
+            stamps.append(functools.partial(_stamp, current if types[name] == "builtin_interfaces/Time" else current.stamp))
+            continue
         if is_message(current):
-            fill(current, value, path)
+            fill(current, value, path, stamps)
             continue
         kind = types[name]
         element = kind.removeprefix("sequence<").removesuffix(">").split("[")[0]
@@ -70,6 +78,11 @@ def fill(message: Any, values: Any, where: str = "") -> None:
 #: The ROS field types of numbers, as get_fields_and_field_types names them.
 FLOATS = ("float", "double")
 INTEGERS = ("int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "byte", "octet", "char")
+
+
+def _stamp(stamp: Any, now: Any) -> None:
+    """Set a builtin_interfaces/Time field to ``now``."""
+    stamp.sec, stamp.nanosec = now.sec, now.nanosec
 
 
 def _scalar(kind: str, value: Any) -> Any:

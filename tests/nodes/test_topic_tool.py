@@ -366,3 +366,57 @@ def test_bandwidth_and_delay_are_reported_as_ros2cli_reports_them() -> None:
     published = "Published topics:\n * /a [pkg/msg/A] 2 publishers\n * /b [pkg/msg/B] 1 publisher\n"
     assert endpoint_listing(counted, publishers=True) == published
     assert endpoint_listing(counted, publishers=False) == "Subscribed topics:\n * /b [pkg/msg/B] 1 subscriber\n"
+
+
+def test_pub_publishes_what_echo_receives_between_processes() -> None:
+    """ros2 topic pub into ros2 topic echo: the YAML values filled in, the header stamped at each publication
+    (``header: auto``), waiting for the echo's subscription (as ros2cli does given ``-t``), as many times as asked, with
+    the QoS asked for (the platoon's state topics are transient local)."""
+    topic = "/pub_test/state"
+    command = [sys.executable, str(SCRIPTS / "topic.py"), "echo", topic, STATE_TYPE, "--count", "3", "--csv"]
+    echo = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        values = "{header: auto, run_id: forged, index: 3, step: 7, position: 12.5}"
+        pub = run_script(
+            "topic.py",
+            "pub",
+            topic,
+            STATE_TYPE,
+            values,
+            "-t",
+            "3",
+            "-r",
+            "20",
+            "--max-wait-time-secs",
+            "20",
+            "--qos-durability",
+            "transient_local",
+        )
+        out, err = echo.communicate(timeout=30)
+    finally:
+        if echo.poll() is None:
+            echo.kill()
+            echo.wait()
+    assert pub.returncode == 0, pub.stdout + pub.stderr
+    printed = pub.stdout.split("publisher: beginning loop\n")[1]
+    assert printed.count("publishing #") == 3 and "platoon_msgs.msg.VehicleState(" in printed and "position=12.5" in printed
+    rows = [line.split(",") for line in out.splitlines() if line != "---"]
+    assert echo.returncode == 0 and len(rows) == 3, out + err
+    assert {tuple(row[3:7]) for row in rows} == {("forged", "3", "7", "12.5")}
+    stamps = [int(row[0]) + int(row[1]) * 1e-9 for row in rows]
+    assert all(abs(stamp - time.time()) < 60 for stamp in stamps) and stamps == sorted(stamps) and len(set(stamps)) == 3, (
+        "stamped each time"
+    )
+
+
+@pytest.mark.parametrize(
+    ("values", "said"),
+    [
+        ("[1, 2]", "needs to be a dictionary"),
+        ("{speed: 1}", "Failed to populate field: speed: VehicleState has no such field"),
+        ("{a: [", "not YAML"),
+    ],
+)
+def test_pub_refuses_values_that_do_not_fill_the_message(values: str, said: str) -> None:
+    result = run_script("topic.py", "pub", "/pub_test/bad", STATE_TYPE, values, "-1")
+    assert result.returncode == 2 and said in result.stderr and "Traceback" not in result.stderr, result.stderr
