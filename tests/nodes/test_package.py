@@ -176,7 +176,7 @@ def test_the_core_declares_every_dependency_rosdistro_has_a_key_for() -> None:
 def test_set_up_leaves_no_build_that_a_colcon_build_of_the_workspace_would_reuse() -> None:
     """make setup configures the interface packages for the venv in the venv's own build directory: a CMake cache
     under ros_ws/build naming .venv would be taken up by a later colcon build on a real install."""
-    venv = ROOT / ".venv"
+    venv = (ROOT / ".venv").resolve()
     for package in ("platoon_msgs", "rosbag2_interfaces"):
         cache = (venv / "build" / package / "CMakeCache.txt").read_text()
         assert f"CMAKE_INSTALL_PREFIX:PATH={venv}" in cache, package

@@ -283,7 +283,7 @@ def test_echo_names_a_type_that_is_not_installed() -> None:
 
 
 def test_list_counts_and_details_the_topics_and_type_and_find_look_them_up(running_platoon: None) -> None:
-    """ros2 topic list -c / -v, type and find, on the live graph."""
+    """ros2 topic list -c / -v and type, on the live graph (find reads what list does: the unit test below)."""
     count = run_script("topic.py", "list", "-c", "--spin-time", "4")
     verbose = run_script("topic.py", "list", "-v", "--spin-time", "4").stdout
     named = {line.split()[1] for line in verbose.splitlines() if line.startswith(" * ")}
@@ -294,8 +294,6 @@ def test_list_counts_and_details_the_topics_and_type_and_find_look_them_up(runni
     assert " * /platoon/vehicle_2/state [platoon_msgs/msg/VehicleState] 3 subscribers\n" in subscribed  # recorder, 1 and 3
     kind = run_script("topic.py", "type", "/platoon/config", "--spin-time", "4")
     assert (kind.returncode, kind.stdout) == (0, "platoon_msgs/msg/PlatoonConfig\n")
-    found = run_script("topic.py", "find", "platoon_msgs/msg/Disturbance", "--spin-time", "4").stdout.split()
-    assert found == [f"/platoon/vehicle_{i}/disturbance" for i in (1, 2, 3)]
 
 
 class _Topics(_Graph):
