@@ -431,7 +431,7 @@ def paper_study(points: list[Point], out: Path, engine: str, mapped: Mapper, pub
         name = configuration_of(row)
         if name and row["name"] in recorded and row["scenario"].endswith("/ none"):
             responses[name] = recorded[row["name"]].trajectory()
-    report = paper_report.write(results, responses, out / "analysis")
+    report = paper_report.write(results, responses, out / "analysis", mapped)
     progress.console.print(f"report: {report} (and report.html, scaling.json, figures)", highlight=False, soft_wrap=True)
     if publish:
         paper_report.publish(out / "analysis", ROOT / "docs" / "figures", ROOT / "README.md")

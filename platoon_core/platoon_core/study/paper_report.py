@@ -10,7 +10,7 @@ import html
 import json
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,8 @@ from platoon_core.common.paths import write_bytes_atomic, write_text_atomic
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.study import figures
 from platoon_core.study.claims import CONFIGURATIONS, LEADER_STEP_CLAIMS
+from platoon_core.study.runs import Figure
+from platoon_core.study.runs import draw as draw_figure
 
 Json = dict[str, Any]
 Table = list[list[str]]
@@ -248,11 +250,12 @@ def html_page(results: Json, pictures: Sequence[str]) -> str:
     return "\n".join(parts)
 
 
-def write(results: Json, responses: Mapping[str, Trajectory], out: Path) -> Path:
-    """scaling.json, report.md, report.html and the figures in ``out``; the report's path."""
+def write(results: Json, responses: Mapping[str, Trajectory], out: Path, mapped: Callable[..., Iterator[Path]] = map) -> Path:
+    """scaling.json, report.md, report.html and the figures in ``out`` (drawn by ``mapped``, the builtin map or a
+    pool's: the same bytes either way); the report's path."""
     out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out / "scaling.json", json.dumps(results, indent=1, ensure_ascii=False) + "\n")
-    pictures = draw(results, responses, out)
+    pictures = draw(results, responses, out, mapped)
     write_text_atomic(out / "report.md", markdown(results, pictures))
     write_text_atomic(out / "report.html", html_page(results, pictures))
     return out / "report.md"
@@ -272,14 +275,19 @@ def publish(analysis: Path, figures_dir: Path, readme: Path) -> None:
 # --- figures ------------------------------------------------------------------------------------------------
 
 
-def draw(results: Json, responses: Mapping[str, Trajectory], out: Path) -> list[str]:
-    """The paper's figures, from the study (and the N = 150 step responses, where recorded); their file names."""
-    drawn = [sigma_figure(results["sigma_min"], out / "sigma_min.png"), h_max_figure(results["worst_case"], out / "h_max.png")]
-    drawn.append(step_figure(results["leader_step"], out / "other_quantities.png"))
-    if responses:
-        drawn.append(response_figure(responses, out / "time_response.png"))
-    drawn.append(stability_figure(results["stability"], out / "n_stab.png"))
-    return [path.name for path in drawn]
+def draw(results: Json, responses: Mapping[str, Trajectory], out: Path, mapped: Callable[..., Iterator[Path]] = map) -> list[str]:
+    """The paper's figures, from the study (and the N = 150 step responses, where recorded), each drawn by
+    ``mapped`` (the slowest first); their file names, in the report's order."""
+    wanted = [
+        Figure("responses", response_figure, (dict(responses), out / "time_response.png")) if responses else None,
+        Figure("N_stab", stability_figure, (results["stability"], out / "n_stab.png")),
+        Figure("step", step_figure, (results["leader_step"], out / "other_quantities.png")),
+        Figure("sigma", sigma_figure, (results["sigma_min"], out / "sigma_min.png")),
+        Figure("H_max", h_max_figure, (results["worst_case"], out / "h_max.png")),
+    ]
+    drawn = {path.name for path in mapped(draw_figure, [figure for figure in wanted if figure is not None])}
+    order = ("sigma_min.png", "h_max.png", "other_quantities.png", "time_response.png", "n_stab.png")
+    return [name for name in order if name in drawn]
 
 
 def sigma_figure(sigma: Json, path: Path) -> Path:

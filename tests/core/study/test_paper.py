@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -174,3 +176,7 @@ def test_the_figures_are_drawn_from_a_study(tmp_path: Path) -> None:
     assert sorted(drawn) == sorted(paper_report.FIGURES)
     assert all((tmp_path / name).stat().st_size > 10_000 for name in drawn)
     assert np.isfinite(response.position).all()
+    (tmp_path / "pool").mkdir()
+    with ProcessPoolExecutor(2, mp_context=get_context("spawn")) as pool:  # one a worker, as a sweep draws them
+        assert paper_report.draw(results, {"SPAV": response}, tmp_path / "pool", pool.map) == drawn
+    assert all((tmp_path / "pool" / name).read_bytes() == (tmp_path / name).read_bytes() for name in drawn), "the same bytes"
