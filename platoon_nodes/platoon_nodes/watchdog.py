@@ -13,7 +13,9 @@ from platoon_core.common.run_rules import Status
 from platoon_core.protocol.input_scheduler import InputScheduler, StallClock, stall_diagnosis
 from platoon_nodes.diagnostics import Reports
 
-#: A node's latest diagnostics: when they arrived (monotonic) and their values.
+#: How long the supervisor may go without its twice-a-second check before it counts itself as having been stopped
+#: (SIGSTOP, or a machine frozen that long) [s].
+FROZEN_GAP = 2.0
 
 
 class Watchdog:
@@ -37,6 +39,8 @@ class Watchdog:
         self.clock = StallClock(startup_timeout, liveness_timeout, time.monotonic())
         self.parent = os.getppid()
         self.seen_publishers = np.zeros(len(state_topics), dtype=bool)
+        self.last_check: float | None = None
+        self.frozen: tuple[float, float] | None = None  # (when it resumed, for how long it was stopped) [s], monotonic
 
     def launcher_gone(self, wait: float = 1.0) -> bool:
         """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""
@@ -54,16 +58,30 @@ class Watchdog:
         if self.launcher_gone(wait=0.0):
             return Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone"
         now = time.monotonic()
+        if self.last_check is not None and now - self.last_check > FROZEN_GAP:
+            self.frozen = (now, now - self.last_check)
+        self.last_check = now
         last_steps = self.scheduler.last_step
         for i, topic in enumerate(self.state_topics):
             if self.node.count_publishers(topic) > 0:
                 self.seen_publishers[i] = True
             elif self.seen_publishers[i] and last_steps[i] < self.scheduler.config.num_steps:
-                return Status.VEHICLE_LOST, f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
+                gone = f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
+                return self.lost(now) or (Status.VEHICLE_LOST, gone)
         limit = self.clock.expired(self.scheduler.inputs_started, self.scheduler.complete, now)
         if limit is not None:
-            return Status.VEHICLE_LOST, self.stall_message(limit, now)
+            return self.lost(now) or (Status.VEHICLE_LOST, self.stall_message(limit, now))
         return None
+
+    def lost(self, now: float) -> tuple[Status, str] | None:
+        """The verdict on a run that lost its vehicles just after the supervisor itself was stopped: the vehicles ran
+        on (realtime) while nothing recorded them, so it is the recorder that lost the run, not they that died."""
+        if self.frozen is None or now - self.frozen[0] > self.clock.liveness + FROZEN_GAP:
+            return None
+        whole, steps = int(self.scheduler.complete), self.scheduler.config.num_steps
+        held = f"the bag holds every vehicle's steps 0..{whole} of {steps}" if whole >= 0 else "the bag holds no whole step"
+        stopped = f"the recorder was stopped for {self.frozen[1]:.1f} s (SIGSTOP, or a machine frozen that long) while the vehicles ran on"
+        return Status.SUPERVISOR_LOST, f"{stopped}; {held}"
 
     def stall_message(self, limit: float, now: float) -> str:
         """Why the run stopped moving: discovery, or the lagging vehicle (see :func:`stall_diagnosis`)."""

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -157,3 +158,23 @@ def test_a_full_disk_stops_the_run_with_a_finished_bag(tmp_path: Path) -> None:
         assert_readable_by_rosbags_and_mcap(disk / "run")
     finally:
         subprocess.run(["umount", str(disk)], check=False)
+
+
+def test_a_recorder_stopped_while_realtime_vehicles_run_on_says_so(tmp_path: Path) -> None:
+    """SIGSTOP of the supervisor: realtime vehicles do not wait for it and finish meanwhile. After SIGCONT the
+    verdict is the recorder's (stopped for how long, which steps the bag holds), not a vehicle "not alive"."""
+    spawn = start_spawn(tmp_path, "run", "--N", "3", "--mode", "realtime", "--duration", "8")
+    wait_for_steps(tmp_path / "run", 40)
+    (supervisor,) = [pid for pid in children_of(spawn.pid) if "platoon_nodes.supervisor" in cmdline(pid)]
+    os.kill(supervisor, signal.SIGSTOP)
+    time.sleep(9)  # the vehicles finish their 8 s meanwhile
+    os.kill(supervisor, signal.SIGCONT)
+    out, err = finished(spawn)
+    assert spawn.returncode == 5, out + err
+    assert "run: supervisor_lost: the recorder was stopped for" in out and "while the vehicles ran on" in out, out
+    run = read_run(tmp_path / "run")
+    whole = assert_kept_up_to_the_fault(run)
+    said = re.search(r"the bag holds every vehicle's steps 0\.\.(\d+) of 160", run.metadata["custom_data"]["message"])
+    assert run.status == "supervisor_lost" and said is not None, run.metadata["custom_data"]
+    assert int(said[1]) <= whole < 160, "what it says the bag holds, it holds; and the run is not whole"
+    assert_readable_by_rosbags_and_mcap(tmp_path / "run")

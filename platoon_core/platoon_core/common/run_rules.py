@@ -33,7 +33,7 @@ class Status(enum.StrEnum):
     INTERRUPTED = "interrupted"
     DIVERGED = "diverged"
     VEHICLE_LOST = "vehicle_lost"
-    SUPERVISOR_LOST = "supervisor_lost"  # set by the launcher when it finds the supervisor dead (platoon_core.bag.salvage)
+    SUPERVISOR_LOST = "supervisor_lost"  # the launcher found it dead (platoon_core.bag.salvage), or it was stopped while the run went on
     LAUNCHER_LOST = "launcher_lost"
     DISK_FULL = "disk_full"
     REFUSED = "refused"  # another platoon already runs in this namespace and domain: nothing is kept
