@@ -173,8 +173,9 @@ def test_a_recorder_stopped_while_realtime_vehicles_run_on_says_so(tmp_path: Pat
     assert spawn.returncode == 5, out + err
     assert "run: supervisor_lost: the recorder was stopped for" in out and "while the vehicles ran on" in out, out
     run = read_run(tmp_path / "run")
-    whole = assert_kept_up_to_the_fault(run)
+    assert_kept_up_to_the_fault(run)
+    whole = int(np.flatnonzero((run.counts[1:] >= 1).all(axis=0)).max())  # every vehicle's (the leader's is the supervisor's)
     said = re.search(r"the bag holds every vehicle's steps 0\.\.(\d+) of 160", run.metadata["custom_data"]["message"])
     assert run.status == "supervisor_lost" and said is not None, run.metadata["custom_data"]
-    assert int(said[1]) <= whole < 160, "what it says the bag holds, it holds; and the run is not whole"
+    assert int(said[1]) <= whole < 160, "what it says the vehicles' states hold, the bag holds; and the run is not whole"
     assert_readable_by_rosbags_and_mcap(tmp_path / "run")
