@@ -132,7 +132,7 @@ def analyze(
     out: Path | None = None,
     advance: Callable[[], None] = lambda: None,
 ) -> Analysis:
-    """Each run's metrics, written to its metrics file (see metrics_file); ``advance`` is called after each run. A
+    """Each run's metrics, written to its metrics file (see metrics_file); ``advance`` is called as each run begins. A
     failing run is reported on stderr: one named itself raises NamedRunError, one found in a directory of runs is
     skipped."""
     analysis = Analysis()
