@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import warnings
 from collections.abc import Callable
@@ -44,10 +45,15 @@ def warn_in_one_line(program: str) -> None:
     warnings.showwarning = show
 
 
+def _interrupt(_signum: int, _frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def exit_with(main: Callable[[], int]) -> NoReturn:
     """``sys.exit(main())``, without a traceback when the reader of stdout has gone (``... | head``) or the user
     pressed Ctrl-C (a tool that has something to finish first catches KeyboardInterrupt itself); warnings on one line."""
     warn_in_one_line(Path(sys.argv[0]).name)
+    signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM as Ctrl-C; a tool with its own handler installs it in main
     try:
         code = main()
         sys.stdout.flush()
