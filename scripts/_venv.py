@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import warnings
 from collections.abc import Callable
@@ -45,17 +44,16 @@ def warn_in_one_line(program: str) -> None:
     warnings.showwarning = show
 
 
-def _interrupt(_signum: int, _frame: object) -> None:
-    raise KeyboardInterrupt
-
-
 def exit_with(main: Callable[[], int]) -> NoReturn:
     """``sys.exit(main())``, without a traceback when the reader of stdout has gone (``... | head``) or the user
     pressed Ctrl-C (a tool that has something to finish first catches KeyboardInterrupt itself); warnings on one line."""
+    # here, not at the top: this module runs before ensure_venv has made platoon_core importable
+    from platoon_core.common.children import terminate_as_interrupt
+
     warn_in_one_line(Path(sys.argv[0]).name)
-    signal.signal(signal.SIGTERM, _interrupt)  # SIGTERM as Ctrl-C; a tool with its own handler installs it in main
     try:
-        code = main()
+        with terminate_as_interrupt():  # SIGTERM as Ctrl-C; a tool with handlers of its own installs them in main
+            code = main()
         sys.stdout.flush()
     except KeyboardInterrupt:
         sys.stderr.write(f"{Path(sys.argv[0]).name}: interrupted\n")

@@ -22,9 +22,7 @@ import math
 import sys
 from collections import defaultdict
 from collections.abc import Callable, Iterator
-from concurrent.futures import ProcessPoolExecutor
 from contextlib import contextmanager
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +35,7 @@ from rich.console import Console  # noqa: E402
 from rich.progress import Progress  # noqa: E402
 
 from platoon_core.bag.file import BagError  # noqa: E402
+from platoon_core.common.children import forked_pool  # noqa: E402
 from platoon_core.study import compare  # noqa: E402
 from platoon_core.study.analysis import DEFAULT_THRESHOLD  # noqa: E402
 from platoon_core.study.runs import METRICS, PARTIAL, REFUSED, NamedRunError, analyze, metrics_table, run_directories  # noqa: E402
@@ -47,13 +46,12 @@ __all__ = ["METRICS", "PARTIAL", "REFUSED", "main"]
 
 @contextmanager
 def figure_map(jobs: int) -> Iterator[Callable[..., Iterator[Any]]]:
-    """A map that draws figures: here one after another (--jobs 1), else a figure a worker process. The workers are
-    forked at once, before the progress bar's thread exists, and have what this process imported."""
+    """A map that draws figures: here one after another (--jobs 1), else a figure a worker process, forked
+    (:func:`forked_pool`) before the progress bar's thread exists."""
     if jobs == 1:
         yield map
         return
-    with ProcessPoolExecutor(jobs, mp_context=get_context("fork")) as pool:
-        pool.submit(int).result()  # a fork pool starts every worker with its first task: now
+    with forked_pool(jobs) as pool:
         yield functools.partial(pool.map, chunksize=1)
 
 

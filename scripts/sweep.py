@@ -24,7 +24,6 @@ import uuid
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from contextlib import contextmanager
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, NamedTuple, TypeVar
 
@@ -38,6 +37,7 @@ from rich.progress import Progress  # noqa: E402
 
 from platoon_core.bag.file import BagError  # noqa: E402
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
+from platoon_core.common.children import forked_pool  # noqa: E402
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import check_output_directory  # noqa: E402
 from platoon_core.common.run_rules import Status  # noqa: E402
@@ -101,17 +101,12 @@ class Pool(NamedTuple):
 @contextmanager
 def worker_processes(jobs: int) -> Iterator[ProcessPoolExecutor]:
     """A pool of ``jobs`` worker processes that stop with the sweep (:func:`worker_started`): what leaves the block by
-    an exception (a Ctrl-C) ends them first.
-
-    Forked, and all of them at once before the block begins, while this process has one thread (the progress bar's
-    comes later; a fork with a thread holding a lock could leave the child stuck on it): a forked worker has every
-    module the sweep imported, where a spawned one spent 0.7 s importing them, one worker after another on two
-    cores (BENCHMARKS.md)."""
-    pool = ProcessPoolExecutor(jobs, mp_context=get_context("fork"), initializer=worker_started)
+    an exception (a Ctrl-C) ends them first. Forked before the block begins (:func:`forked_pool`), while this process
+    has one thread: the progress bar's comes later."""
+    with sigint_blocked():
+        pool = forked_pool(jobs, worker_started)
     with pool:
         try:
-            with sigint_blocked():
-                pool.submit(int).result()  # a fork pool starts every worker with its first task: now
             yield pool
         except BaseException:
             stop_workers(pool)

@@ -1,4 +1,5 @@
-"""How a tool's processes end: children with their parent, whichever way it ends; a tool on SIGTERM as on Ctrl-C."""
+"""How a tool's processes start and end: pools forked at once, children with their parent, whichever way it ends;
+a tool on SIGTERM as on Ctrl-C."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import contextlib
 import ctypes
 import signal
 from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 
 #: prctl's option for the signal a process gets when its parent dies (linux/prctl.h).
 PR_SET_PDEATHSIG = 1
@@ -15,6 +18,15 @@ def die_with_parent() -> None:
     """In a child (before exec, or a pool worker at its start): get SIGTERM when the parent dies, even by SIGKILL."""
     libc = ctypes.CDLL(None, use_errno=True)
     libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def forked_pool(jobs: int, initializer: Callable[[], None] | None = None) -> ProcessPoolExecutor:
+    """A pool of ``jobs`` worker processes, all forked now: call it while this process has one thread (a fork with
+    another thread holding a lock could leave the child stuck on it). A forked worker has every module its parent
+    imported, where a spawned one spends 0.7 s importing them (BENCHMARKS.md)."""
+    pool = ProcessPoolExecutor(jobs, mp_context=get_context("fork"), initializer=initializer)
+    pool.submit(int).result()  # a fork pool starts every worker with its first task
+    return pool
 
 
 @contextlib.contextmanager

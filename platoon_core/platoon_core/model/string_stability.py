@@ -200,8 +200,8 @@ def head_to_tail(
 
     gains = np.array([gain(w) for w in HEAD_TO_TAIL_GRID])
     best = Peak(float(gains.max()), float(HEAD_TO_TAIL_GRID[gains.argmax()]))
-    if not spacing and gain(0.0) >= best.gain:  # a string that tracks its leader: 1 at w = 0
-        best = Peak(gain(0.0), 0.0)
+    if not spacing and (steady := gain(0.0)) >= best.gain:  # a string that tracks its leader: 1 at w = 0
+        best = Peak(steady, 0.0)
     last = len(HEAD_TO_TAIL_GRID) - 1
     for index in np.argsort(gains)[-5:]:
         low, high = HEAD_TO_TAIL_GRID[max(index - 1, 0)], HEAD_TO_TAIL_GRID[min(index + 1, last)]

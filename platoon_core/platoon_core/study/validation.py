@@ -19,8 +19,7 @@ from platoon_core.model.string_model import stability_margin
 from platoon_core.model.string_stability import head_to_tail, peak, smallest_headway, string_transfer
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.config import RunConfig
-from platoon_core.run.simulate import simulate_sampled
-from platoon_core.scenarios import parse_disturbance, parse_leader
+from platoon_core.run.record import sampled_run
 from platoon_core.study.propagation import theory_head_to_tail
 from platoon_core.study.scaling import fit_power
 
@@ -53,21 +52,22 @@ def spacing_error_norms(
     law: str, dynamics: str, topology: str, N: int = 20, dt: float = 0.01, steps: int = 8000, delay_steps: int = 0
 ) -> FloatArray:
     """The L2 norm of each vehicle's spacing error behind a braking leader (5 m spacing), on the reference engine."""
+    return _norms(braking_run(law, dynamics, topology, N, dt, steps, delay_steps))
+
+
+def braking_run(law: str, dynamics: str, topology: str, N: int, dt: float, steps: int = 8000, delay_steps: int = 0) -> RunConfig:
+    """N vehicles 5 m apart behind a braking leader, nothing else disturbing them."""
     params = PlatoonParams.create(N, spacing=5.0)
-    run = simulate_sampled(
-        params,
-        parse_leader("brake"),
-        parse_disturbance("none", params, dt, steps),
-        dt,
-        steps,
-        law=parse_law(law),
-        dynamics=parse_dynamics(dynamics),
-        topology=parse_topology(topology),
-        delay_steps=delay_steps,
+    return RunConfig.create(
+        params, leader="brake", dt=dt, num_steps=steps, law=law, dynamics=dynamics, topology=topology, delay_steps=delay_steps
     )
+
+
+def _norms(config: RunConfig) -> FloatArray:
+    run = sampled_run(config)
     if run.diverged_at is not None:
-        raise ValueError(f"{law} on {dynamics} diverged at step {run.diverged_at[0]}")
-    return np.sqrt((run.spacing_error**2).sum(axis=0) * dt)
+        raise ValueError(f"{config.law.spec} on {config.dynamics.spec} diverged at step {run.diverged_at[0]}")
+    return np.sqrt((run.spacing_error**2).sum(axis=0) * config.dt)
 
 
 def _growth(law: str, dynamics: str) -> float:
@@ -95,9 +95,8 @@ def head_to_tail_ratios(N: int = 20, dt: float = 0.01) -> list[tuple[str, float,
     own (Ploeg's), a delay of K steps being theta = K dt."""
     out = []
     for law, dynamics, topology, delay in HEAD_TO_TAIL_RUNS:
-        norms = spacing_error_norms(law, dynamics, topology, N, dt, delay_steps=delay)
-        params = PlatoonParams.create(N, spacing=5.0)
-        config = RunConfig.create(params, dt=dt, law=law, dynamics=dynamics, topology=topology, delay_steps=delay)
+        config = braking_run(law, dynamics, topology, N, dt, delay_steps=delay)
+        norms = _norms(config)
         bound = theory_head_to_tail(config) if not config.paper_model else _paper_head_to_tail(config)
         assert bound is not None, law
         label = f"{config.law.kind} {topology}" + (f", θ = {delay * dt:g} s" if delay else "")

@@ -77,9 +77,9 @@ class Linear(Law):
         total: FloatArray = np.zeros(N)
         for slot in range(table.vehicle.shape[1]):
             j, present = table.vehicle[:, slot], table.present[:, slot]
-            seen = np.abs(j - index) == 1  # sensed; any other neighbour's state comes over the link
             xj, vj = every_x[j], every_v[j]
-            if link is not state:
+            if link is not state:  # a neighbour next to it is sensed; any other one's state comes over the link
+                seen = np.abs(j - index) == 1
                 xj, vj = np.where(seen, xj, link_x[j]), np.where(seen, vj, link_v[j])
             gap = xj - x - (formation[j] - formation[1:])
             headways = np.where(j < index, index - j, 0) * self.h
