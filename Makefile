@@ -2,7 +2,7 @@
 PY := .venv/bin/python
 SETUP := .venv/.platoon-setup
 
-.PHONY: setup demo test lint bench soak fuzz clean
+.PHONY: setup demo test lint docs docs-strict docs-check bench soak fuzz clean
 
 setup:
 	@bash scripts/setup.sh
@@ -10,11 +10,27 @@ setup:
 demo: setup
 	$(PY) scripts/spawn_platoon.py --N 30 --hp 0.5
 
-test: setup lint
+test: setup lint docs-strict
 	$(PY) -m pytest
 
+# The documentation site (Sphinx, Markdown pages, furo) into site/; the graph's picture redrawn from the contract first.
+docs: setup
+	@command -v dot >/dev/null || { echo "docs: installing graphviz (dot draws the graph's picture)"; apt-get update -qq && apt-get install -y -qq graphviz; }
+	$(PY) docs/_tools/graph_picture.py
+	$(PY) -m sphinx -q -b html docs site
+	@echo "docs: open site/index.html"
+
+# The strict build of make test: from scratch, and any warning (a broken link or reference) fails.
+docs-strict: setup
+	$(PY) -m sphinx -E -W --keep-going -q -b html docs site
+
+# The built site in a real headless browser (Debian's chromium): headings checked, screenshots in site/_check/.
+docs-check: docs
+	@command -v chromium >/dev/null || { echo "docs-check: installing chromium"; apt-get update -qq && apt-get install -y -qq chromium; }
+	$(PY) docs/_tools/check_site.py
+
 lint: setup
-	$(PY) -m ruff check platoon_core platoon_nodes scripts tests bench
+	$(PY) -m ruff check platoon_core platoon_nodes scripts tests bench docs
 	$(PY) -m mypy
 
 bench: setup
@@ -32,5 +48,5 @@ fuzz: setup
 	for seed in 1 2 3 4 5; do PLATOON_FORGER_SEED=$$seed $(PY) -m pytest -q -p no:cacheprovider tests/faults/test_hostile_graph.py || exit 1; done
 
 clean:
-	rm -rf ros_ws/build ros_ws/install ros_ws/log .pytest_cache .mypy_cache .ruff_cache
+	rm -rf ros_ws/build ros_ws/install ros_ws/log site .pytest_cache .mypy_cache .ruff_cache
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +

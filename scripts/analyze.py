@@ -55,7 +55,7 @@ def figure_map(jobs: int) -> Iterator[Callable[..., Iterator[Any]]]:
         yield functools.partial(pool.map, chunksize=1)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="analyze.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run directories, or directories of runs")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD, help="convergence threshold [m, m/s] (default 0.01)")
@@ -70,6 +70,11 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     parser.add_argument("--partial", action="store_true", help=f"analyse what a damaged or cut bag holds (else such a bag exits {PARTIAL})")
     parser.add_argument("--jobs", type=int, default=1, help="--scaling: figures drawn at once, one a process (default 1)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if not (math.isfinite(args.threshold) and args.threshold > 0):
         parser.error(f"argument --threshold: must be > 0, got {args.threshold}")

@@ -171,7 +171,7 @@ def render(info: dict[str, Any], verbose: bool = False, sort: str = "name") -> s
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bag_info.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("bag", metavar="BAG", help="a run directory, or a bare .mcap file")
     parser.add_argument("--json", action="store_true", help="print the description as JSON")
@@ -179,6 +179,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("-v", "--verbose", action="store_true", help="each topic's size contribution too")
     parser.add_argument("--sort", choices=tuple(SORT_KEYS), default="name", help="the order of the topics (default name)")
     parser.add_argument("--partial", action="store_true", help="exit 0 for a damaged or cut bag too (else 3)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.topic_name and args.verbose:  # as ros2 bag info warns of it
         print("bag_info.py: warning: both -t and -v are given; -t is ignored", file=sys.stderr)

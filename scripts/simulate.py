@@ -28,13 +28,18 @@ from platoon_core.run.simulate import Model  # noqa: E402
 from platoon_core.study.metrics import summary  # noqa: E402
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="simulate.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_run_arguments(parser)
     parser.add_argument(
         "--integrator", default=Model.SAMPLED.value, choices=tuple(Model), help="sampled-data (as the nodes) or continuous-time"
     )
     parser.add_argument("--window", type=int, default=DEFAULT_WINDOW, help="recorded flow-control window (as spawn_platoon.py)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         config = config_from_args(args, window=args.window)

@@ -280,7 +280,7 @@ def main(argv: list[str] | None = None) -> int:
         return sweep(argv)
 
 
-def sweep(argv: list[str] | None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="sweep.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--preset", choices=("paper",), default=None, help="a predefined grid (the paper's simulations)")
     parser.add_argument("--engine", choices=("reference", "ros"), default="reference")
@@ -311,8 +311,13 @@ def sweep(argv: list[str] | None) -> int:
     parser.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler (tcp://HOST:PORT) to run the points on")
     parser.add_argument("--no-analysis", action="store_true", help="only run the grid")
     parser.add_argument(
-        "--publish", action="store_true", help="--preset paper: copy the report to docs/figures/ and regenerate README.md's section from it"
+        "--publish", action="store_true", help="--preset paper: copy the report to docs/figures/ and regenerate docs/paper.md's section"
     )
+    return parser
+
+
+def sweep(argv: list[str] | None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.engine == "ros" and args.integrator != Model.SAMPLED:
         parser.error("argument --integrator: the network runs the sampled-data platoon only (--engine reference for the continuous one)")
@@ -429,8 +434,8 @@ def paper_study(points: list[Point], out: Path, engine: str, mapped: Mapper, pub
     report = paper_report.write(results, responses, out / "analysis", mapped)
     progress.console.print(f"report: {report} (and report.html, scaling.json, figures)", highlight=False, soft_wrap=True)
     if publish:
-        paper_report.publish(out / "analysis", ROOT / "docs" / "figures", ROOT / "README.md")
-        progress.console.print(f"published to {ROOT / 'docs' / 'figures'} and README.md's section", highlight=False, soft_wrap=True)
+        paper_report.publish(out / "analysis", ROOT / "docs" / "figures", ROOT / "docs" / "paper.md")
+        progress.console.print(f"published to {ROOT / 'docs' / 'figures'} and docs/paper.md's section", highlight=False, soft_wrap=True)
     return 0
 
 

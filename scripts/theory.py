@@ -13,7 +13,7 @@ python scripts/theory.py claims --N 10,20,30,40,60,80,100,120,150     the paper'
 python scripts/theory.py margin --law linear --topology bd --N 10,20,40,80 [--json]   any time-invariant law's margin
 python scripts/theory.py string --law acc --dynamics lag:tau=0.5 [--delay 0.1] [--h-min] [--json]   predecessor to vehicle
 python scripts/theory.py string --law linear --topology bdl --N 10,20 [--delay 0.1] [--json]   head to tail, any topology
-python scripts/theory.py validation [--write README.md]     the published string-stability results, reproduced
+python scripts/theory.py validation [--write docs/validation.md] the published string-stability results, reproduced
 """
 
 from __future__ import annotations
@@ -314,7 +314,7 @@ def figure(command: str, rows: list[dict[str, Any]], path: str, n_max: int) -> N
     fig.savefig(path, dpi=120)
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="theory.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument(
         "command",
@@ -339,9 +339,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--delay", type=float, default=0.0, help="string: the communication delay on what a vehicle receives [s]")
     parser.add_argument("--h-min", action="store_true", help="string: also the smallest string-stable time headway h of the law")
-    parser.add_argument("--write", default=None, metavar="README", help="validation: replace the table between its markers in this file")
+    parser.add_argument("--write", default=None, metavar="PAGE", help="validation: replace the table between its markers in this file")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
     parser.add_argument("--png", default=None, help="also write a figure")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.N is None and args.command != "string":  # string: Gamma alone, unless lengths are asked for
         args.N = DEFAULT_N

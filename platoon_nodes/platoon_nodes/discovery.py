@@ -34,7 +34,7 @@ SERVER_COMMAND = "42"
 #: they all started. A killed vehicle is then found by the liveness timeout rather than by its lease.
 SERVER_LEASE = 30
 #: How long a supervisor waits for its vehicles' first states by default [s], and over a server per vehicle
-#: process if that is longer: 100 processes took 325 s to their first step here (BENCHMARKS.md).
+#: process if that is longer: 100 processes took 55–125 s to their first step here (BENCHMARKS.md).
 STARTUP_TIMEOUT = 120.0
 SERVER_STARTUP_PER_PROCESS = 5.0
 #: How long the server may take to say it runs [s].

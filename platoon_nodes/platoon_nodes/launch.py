@@ -26,12 +26,19 @@ from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, check_thread_priority
 
 NAMESPACE = re.compile(r"(/[A-Za-z][A-Za-z0-9_]*)+")
 
+#: What ``spawn_platoon.py --help`` says it does.
+DESCRIPTION = (
+    "Start a distributed platoon: the supervisor and N vehicle nodes over K processes. It records the run as a bag "
+    "in --out/--name, shows progress, prints a summary and exits with the run's status; Ctrl-C stops every process "
+    "it started and keeps the bag."
+)
+
 #: Vehicle nodes one launcher starts: each costs ~0.3 s to create and ~2 MiB; 1000 already take minutes to start.
 MAX_NETWORK_VEHICLES = 1000
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="spawn_platoon.py", description=__doc__)
+    parser = argparse.ArgumentParser(prog="spawn_platoon.py", description=DESCRIPTION)
     add_run_arguments(parser)
     layout = parser.add_argument_group("processes")
     layout.add_argument("--processes", type=int, default=None, help="processes the vehicles are spread over (1..N; default min(N, 2))")

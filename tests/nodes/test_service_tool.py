@@ -1,4 +1,4 @@
-"""scripts/service.py calls and lists services as ros2cli's ros2 service does: the README's player commands run."""
+"""scripts/service.py calls and lists services as ros2cli's ros2 service does: the player commands of the replay how-to run."""
 
 from __future__ import annotations
 

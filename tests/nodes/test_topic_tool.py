@@ -15,7 +15,7 @@ import yaml
 
 from platoon_core.bag.writer import type_description_hash
 from platoon_core.graph.cdr import StateCodec
-from platoon_core.graph.contract import STATE_TYPE
+from platoon_core.graph.contract import STATE_TYPE, Endpoint, run_endpoints
 from platoon_nodes.graph import (
     Bandwidth,
     Delays,
@@ -56,6 +56,31 @@ def test_list_shows_the_platoon_topics_with_their_types(running_platoon: None) -
         assert f"/platoon/vehicle_{i}/disturbance [platoon_msgs/msg/Disturbance]" in lines
     assert {"/platoon/leader/state [platoon_msgs/msg/VehicleState]", "/platoon/poses [geometry_msgs/msg/PoseArray]"} <= lines
     assert "/clock [rosgraph_msgs/msg/Clock]" in lines and "/platoon/config [platoon_msgs/msg/PlatoonConfig]" in lines
+
+
+def test_the_live_graph_is_the_contract_s_picture(running_platoon: None) -> None:
+    """Every publisher and subscription of the running platoon is one the contract's endpoints (the picture) list."""
+    import rclpy
+
+    expected = set(run_endpoints([(0, 2), (1, 3), (2,)]))  # bidirectional over bd, N = 3
+    rclpy.init()
+    try:
+        node = rclpy.create_node("_graph_probe", enable_rosout=False, start_parameter_services=False)
+        found: set[Endpoint] = set()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not expected <= found:
+            rclpy.spin_once(node, timeout_sec=0.2)
+            found = set()
+            for topic in {endpoint.topic for endpoint in expected}:
+                writers, readers = node.get_publishers_info_by_topic(topic), node.get_subscriptions_info_by_topic(topic)
+                for publishes, infos in ((True, writers), (False, readers)):
+                    found |= {Endpoint(f"{info.node_namespace}/{info.node_name}", topic, publishes) for info in infos}
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+    config_watchers = {endpoint for endpoint in found - expected if endpoint.topic == "/platoon/config" and not endpoint.publishes}
+    assert found - config_watchers == expected
+    assert {endpoint.node for endpoint in config_watchers} <= {"/platoon/vehicle_1", "/platoon/vehicle_2", "/platoon/vehicle_3"}
 
 
 def test_nodes_are_named_after_what_they_are(running_platoon: None) -> None:

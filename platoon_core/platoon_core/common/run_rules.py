@@ -43,6 +43,11 @@ class Status(enum.StrEnum):
     def exit_code(self) -> int:
         return _EXIT_CODES[self]
 
+    @property
+    def meaning(self) -> str:
+        """What the status says of the run, for the reference pages."""
+        return _MEANINGS[self]
+
 
 _EXIT_CODES = {
     Status.COMPLETED: 0,
@@ -54,6 +59,18 @@ _EXIT_CODES = {
     Status.DISK_FULL: 7,
     Status.REFUSED: 2,
     Status.ERROR: 1,
+}
+
+_MEANINGS = {
+    Status.COMPLETED: "every vehicle reached the last step; the bag holds the whole run",
+    Status.INTERRUPTED: "Ctrl-C or SIGTERM stopped the run; the bag holds the steps recorded until then",
+    Status.DIVERGED: "a vehicle's position left the leader's by 10¹² m or became non-finite (unstable settings); the bag ends there",
+    Status.VEHICLE_LOST: "a vehicle published no step for --liveness-timeout, or its process ended",
+    Status.SUPERVISOR_LOST: "the supervisor (the recorder) died or was stopped; the launcher salvaged its bag",
+    Status.LAUNCHER_LOST: "the process that started the supervisor (spawn_platoon.py) is gone; the supervisor finished the bag",
+    Status.DISK_FULL: "the disk filled up; the recorder stopped the run while the bag could still be finished",
+    Status.REFUSED: "another platoon already runs in this namespace and domain; nothing was started or kept",
+    Status.ERROR: "an unexpected error; the message says which",
 }
 
 #: The status of a bag whose recorder has not closed it (a run in progress, or one that was killed).

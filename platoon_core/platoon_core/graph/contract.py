@@ -21,6 +21,7 @@ QoS, per topic:
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from typing import NamedTuple
 
 from platoon_core.common.errors import ParameterError
@@ -144,3 +145,33 @@ def check_namespace_length(namespace: str, N: int, services: bool) -> str:
             f"{longest} ({len(longest)} characters), and rmw takes names of at most {MAX_NAME_LENGTH}; got {len(namespace)} characters",
         )
     return namespace
+
+
+class Endpoint(NamedTuple):
+    """A node's publisher (``publishes``) or subscription of one of the run's topics."""
+
+    node: str
+    topic: str
+    publishes: bool
+
+
+def run_endpoints(neighbours: Sequence[Sequence[int]], namespace: str = DEFAULT_NAMESPACE) -> list[Endpoint]:
+    """Who publishes and who reads each topic of a run whose vehicle i reads ``neighbours[i - 1]`` (0: the leader).
+
+    The supervisor publishes the config, ``/clock``, the leader, every disturbance and the poses, and reads the
+    config (a rival platoon's), every state and ``/diagnostics``; a vehicle publishes its state and its diagnostics
+    and reads its disturbance and the states of the vehicles its topology names. The config is also read by the
+    first vehicle of each process, to end with the supervisor: that depends on the layout, so it is left out.
+    """
+    supervisor = f"{namespace}/{SUPERVISOR_NODE}"
+    N = len(neighbours)
+    published = [config_topic(namespace), CLOCK_TOPIC, state_topic(0, namespace)]
+    published += [disturbance_topic(i, namespace) for i in range(1, N + 1)] + [poses_topic(namespace)]
+    read = [config_topic(namespace), *(state_topic(i, namespace) for i in range(1, N + 1)), DIAGNOSTICS_TOPIC]
+    endpoints = [Endpoint(supervisor, topic, True) for topic in published] + [Endpoint(supervisor, topic, False) for topic in read]
+    for i, reads in enumerate(neighbours, start=1):
+        node = f"{namespace}/{vehicle_node(i)}"
+        endpoints += [Endpoint(node, state_topic(i, namespace), True), Endpoint(node, DIAGNOSTICS_TOPIC, True)]
+        endpoints += [Endpoint(node, disturbance_topic(i, namespace), False)]
+        endpoints += [Endpoint(node, state_topic(j, namespace), False) for j in reads]
+    return endpoints

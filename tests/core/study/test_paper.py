@@ -138,13 +138,13 @@ def test_a_network_run_is_checked_against_the_sampled_reference_of_its_own_confi
     assert check["outcome"] == "differs"
 
 
-def test_the_committed_report_and_the_readme_section_are_rendered_from_the_committed_json() -> None:
+def test_the_committed_report_and_the_paper_page_are_rendered_from_the_committed_json() -> None:
     results = json.loads(COMMITTED.read_text())
     pictures = [name for name in paper_report.FIGURES if (COMMITTED.parent / name).exists()]
     assert len(pictures) == len(paper_report.FIGURES)
     assert (COMMITTED.parent / "paper-report.md").read_text() == paper_report.markdown(results, pictures)
-    readme = (ROOT / "README.md").read_text()
-    assert paper_report.readme_section(results) in readme, "regenerate it: python scripts/sweep.py --preset paper --publish"
+    page = (ROOT / "docs" / "paper.md").read_text()
+    assert paper_report.page_section(results) in page, "regenerate it: python scripts/sweep.py --preset paper --publish"
 
 
 def test_every_claim_of_the_committed_study_has_a_verdict_with_evidence() -> None:
@@ -154,7 +154,7 @@ def test_every_claim_of_the_committed_study_has_a_verdict_with_evidence() -> Non
         assert verdict.strip("*") in ("agrees", "differs", "insufficient") and evidence, claim
 
 
-def test_the_readme_section_is_replaced_between_its_markers_only() -> None:
+def test_the_page_section_is_replaced_between_its_markers_only() -> None:
     text = f"before\n{paper_report.BEGIN}\nold\n{paper_report.END}\nafter\n"
     assert paper_report.replace_section(text, "NEW") == "before\nNEW\nafter\n"
     with pytest.raises(ValueError, match="no generated paper-study section"):

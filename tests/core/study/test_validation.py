@@ -1,4 +1,4 @@
-"""The validation table: every published result holds, and the README's table is what the code computes."""
+"""The validation table: every published result holds, and the documentation's table is what the code computes."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ def test_every_published_result_holds(table: list[validation.Row]) -> None:
     assert [row.result for row in table if not row.holds] == []
 
 
-def test_the_readme_s_table_is_the_one_computed(table: list[validation.Row]) -> None:
-    readme = (ROOT / "README.md").read_text()
-    assert validation.markdown(table) in readme, "regenerate it: python scripts/theory.py validation --write README.md"
+def test_the_documentation_s_table_is_the_one_computed(table: list[validation.Row]) -> None:
+    page = (ROOT / "docs" / "validation.md").read_text()
+    assert validation.markdown(table) in page, "regenerate it: python scripts/theory.py validation --write docs/validation.md"
 
 
 def test_each_row_names_a_test_that_exists(table: list[validation.Row]) -> None:
