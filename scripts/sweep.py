@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import math
 import multiprocessing
 import os
 import sys
@@ -166,13 +167,14 @@ def local_pool(engine: str, jobs: int) -> Iterator[Pool]:
 
 
 @contextmanager
-def dask_pool(address: str) -> Iterator[Pool]:
-    """submit() of a Dask distributed client; its points stop when the sweep sets its event on the scheduler."""
+def dask_pool(address: str, timeout: float) -> Iterator[Pool]:
+    """submit() of a Dask distributed client (connected within ``timeout`` seconds); its points stop when the sweep
+    sets its event on the scheduler."""
     from distributed import Client, Event  # here: only --scheduler needs Dask (0.53 s to import)
     from distributed import wait as dask_wait
 
     try:
-        client = Client(address, timeout="20s")
+        client = Client(address, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError) as error:
         raise ParameterError("scheduler", f"no Dask scheduler answers at {address!r} ({type(error).__name__}: {error})") from error
     with client:
@@ -275,6 +277,17 @@ def positive_int(text: str) -> int:
     return value
 
 
+def positive_seconds(text: str) -> float:
+    """A duration in seconds > 0, for argparse."""
+    try:
+        value = float(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(f"a number of seconds > 0, got {text!r}") from error
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"a number of seconds > 0, got {text!r}")
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     with stop_on_signals():  # SIGTERM as Ctrl-C: the grid stops, and so does the analysis after it
         return sweep(argv)
@@ -309,6 +322,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", default=None, help="directory of the runs (default runs/sweep, or runs/paper-<engine>)")
     parser.add_argument("--jobs", type=positive_int, default=os.cpu_count() or 1, help="points run at once (default: the number of cores)")
     parser.add_argument("--scheduler", default=None, help="address of a Dask distributed scheduler (tcp://HOST:PORT) to run the points on")
+    parser.add_argument(
+        "--scheduler-timeout",
+        type=positive_seconds,
+        default=20.0,
+        metavar="SECONDS",
+        help="--scheduler: how long to wait for the scheduler to answer (default 20)",
+    )
     parser.add_argument("--no-analysis", action="store_true", help="only run the grid")
     parser.add_argument(
         "--publish", action="store_true", help="--preset paper: copy the report to docs/figures/ and regenerate docs/paper.md's section"
@@ -365,7 +385,7 @@ def sweep(argv: list[str] | None) -> int:
     where = f"on {args.scheduler}" if args.scheduler else f"{args.jobs} at a time"
     try:
         # one pool from the first run to the last figure: its workers are started once, before the progress bar
-        pool_context = dask_pool(args.scheduler) if args.scheduler else local_pool(args.engine, args.jobs)
+        pool_context = dask_pool(args.scheduler, args.scheduler_timeout) if args.scheduler else local_pool(args.engine, args.jobs)
         console = Console(width=None if sys.stdout.isatty() else 200)  # a pipe reads whole lines and tables
         with pool_context as pool, Progress(console=console) as progress:
             outcomes = run_grid(points, out.resolve(), args.engine, args.processes, pool, progress, where)

@@ -377,6 +377,8 @@ def main(argv: list[str] | None = None) -> int:
         except ParameterError as error:
             parser.error(f"argument --png: {error}")
     try:
+        if parse_dynamics(args.dynamics).limited:  # the theory is of the linear loop; a limit is a run's nonlinearity
+            raise ParameterError("dynamics", "the theory is of the linear loop: leave accel_min and accel_max to the runs")
         command = {
             "sigma-min": sigma_rows,
             "bound": bound_rows,

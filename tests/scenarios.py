@@ -28,7 +28,7 @@ SCENARIOS = {
     "step+impulse": ("step:speed=1,initial=0.5,time=0.5", "impulse:vehicle=4,impulse=0.5,time=0.3"),
     "ramp+step": ("ramp:accel=0.5,initial=1,start=0.5,end=1.5", "step:vehicle=3,force=-1,start=1"),
     "sine+sine-one": (MOVING, "sine:vehicle=2,amplitude=1,frequency=1"),
-    "brake+sine-all": ("brake:speed=2,decel=2,time=0.5", "sine:vehicle=0,amplitude=0.5,frequency=2"),
+    "emergency+sine-all": ("emergency:speed=2,friction=0.2,time=0.5", "sine:vehicle=0,amplitude=0.5,frequency=2"),
     "bag+noise": (SOURCE, "noise:vehicle=0,norm=2"),
     "ramp+none": ("ramp:accel=1,initial=0,start=0,end=2", "none"),
     "sine+worst": (MOVING, "worst:tf=1.5,seeded=1"),  # the uniform start: test_platoon, test_bag_inputs
@@ -36,7 +36,7 @@ SCENARIOS = {
     "sine+bag": (MOVING, SOURCE),
 }
 #: Disturbances that change from step to step: these also run with one process per vehicle.
-TIME_VARYING = ["sine+sine-one", "brake+sine-all", "bag+noise", "sine+worst", "brake+gramian-worst", "sine+bag"]
+TIME_VARYING = ["sine+sine-one", "emergency+sine-all", "bag+noise", "sine+worst", "brake+gramian-worst", "sine+bag"]
 
 
 def scenario_flags(case: str, source: object) -> list[str]:

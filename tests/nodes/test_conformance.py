@@ -52,6 +52,14 @@ def assert_conforms(ros: RecordedRun, ref: RecordedRun) -> None:
         assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
 
 
+def assert_limits_bind(run: RecordedRun) -> None:
+    """A run whose vehicle model has actuator limits applied forces at them and none beyond them."""
+    dynamics, m = run.config.dynamics, run.config.params.m[:, None]
+    force = run.states["control_force"][1:, 1:]  # vehicles 1..N (rows), steps 1..K
+    low, high = m * np.reshape(dynamics.accel_min, (-1, 1)), m * np.reshape(dynamics.accel_max, (-1, 1))
+    assert (force >= low).all() and (force <= high).all() and ((force == low) | (force == high)).any()
+
+
 @pytest.mark.parametrize("case", SCENARIOS)
 def test_every_scenario_equals_the_reference_over_two_processes(tmp_path: Path, source: Path, case: str) -> None:
     assert_conforms(*network_and_reference(tmp_path, [*HETEROGENEOUS, *scenario_flags(case, source)], "2"))
@@ -119,7 +127,8 @@ TOPOLOGY_CASES = {
     "linear-bdl": ["--law", "linear", "--topology", "bdl", "--disturbance", "pulse:vehicle=3,force=2,start=1,width=1"],
     "linear-tpf-lag": ["--law", "linear:kp=0.5,kv=1", "--topology", "tpf", "--dynamics", "lag:tau=[0.2,0.3,0.4,0.3,0.2]"],
     "linear-headway-r-pf": ["--law", "linear:h=1", "--topology", "r-pf:r=3", "--dynamics", "lag:tau=0.3", "--leader", MOVING],
-    "path-plf": ["--law", "path", "--dynamics", "lag:tau=0.5", "--leader", "brake:speed=2,decel=2,time=0.5"],
+    # actuator limits that bind (the leader brakes harder than the vehicles can)
+    "path-plf": ["--law", "path", "--dynamics", "lag:tau=0.5,accel_min=-1.5,accel_max=1", "--leader", "brake:speed=2,decel=2,time=0.5"],
     "ploeg-pf": ["--law", "ploeg", "--dynamics", "lag:tau=0.1", "--topology", "pf", "--disturbance", "noise:vehicle=0,norm=1"],
     # a file of each vehicle's neighbours (a follower and the leader for some): the graph is recorded inline
     "linear-graph": ["--law", "linear:kp=0.8,kv=1.5", "--topology", str(EXAMPLE_GRAPH), "--disturbance", "step:vehicle=4,force=-1,start=1"],
@@ -144,6 +153,8 @@ def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path:
     assert str(ros.config.topology.spec) == str(ref.config.topology.spec) == str(expected.spec)
     assert ros.config.delay_steps == ref.config.delay_steps == int(DELAYED_LINK.get(case, ["", "0"])[1])
     assert_conforms(ros, ref)
+    if ros.config.dynamics.limited:
+        assert_limits_bind(ros)
 
 
 @pytest.mark.parametrize("case", sorted(TOPOLOGY_CASES))
@@ -156,7 +167,10 @@ OTHER_PAIRS = {
     "acc-pf": ["--law", "acc:h=1,lambda=0.8", "--leader", MOVING],
     "linear-pf": ["--law", "linear:kp=0.6,kv=1.2", "--topology", "pf", "--dynamics", "lag:tau=0.2"],
     "linear-bd": ["--law", "linear", "--topology", "bd", "--disturbance", "pulse:vehicle=2,force=1,start=0.5,width=1"],
-    "linear-plf": ["--law", "linear:kp=0.5,kv=1", "--topology", "plf", "--leader", "brake:speed=2,decel=2,time=0.5"],
+    "linear-plf": [
+        *("--law", "linear:kp=0.5,kv=1", "--topology", "plf", "--leader", "emergency:speed=2,friction=0.2,time=0.5"),
+        *("--dynamics", "double-integrator:accel_min=[-1,-1.5,-1,-1.5,-1],accel_max=0.4"),  # limits a vehicle, binding
+    ],
 }
 
 
@@ -177,4 +191,6 @@ def test_every_other_law_and_topology_equals_the_reference_and_runs_in_realtime(
     ros, ref = network_and_reference(tmp_path, [*HETEROGENEOUS, *OTHER_PAIRS[case]], "2")
     assert (ros.config.law.kind, ros.config.topology.kind) == law_and_topology(OTHER_PAIRS[case])
     assert_conforms(ros, ref)
+    if ros.config.dynamics.limited:
+        assert_limits_bind(ros)
     assert_runs_in_realtime(tmp_path, [*HETEROGENEOUS, *OTHER_PAIRS[case], "--processes", "2"])

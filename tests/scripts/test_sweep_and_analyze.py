@@ -211,10 +211,13 @@ def test_a_dask_cluster_of_two_workers_runs_the_grid_as_a_local_sweep_does(tmp_p
 
 
 def test_a_scheduler_that_does_not_answer_is_named(tmp_path: Path) -> None:
-    result = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--duration", "1", "--scheduler", "tcp://127.0.0.1:9")
+    unanswered = ["--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "2"]
+    result = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--duration", "1", *unanswered)
     assert result.returncode == 2 and "argument --scheduler" in result.stderr and "Traceback" not in result.stderr
     bad = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--jobs", "0")
     assert bad.returncode == 2 and "argument --jobs" in bad.stderr
+    never = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--scheduler-timeout", "-1")
+    assert never.returncode == 2 and "argument --scheduler-timeout" in never.stderr
 
 
 def test_a_continuous_point_is_its_own_run_and_never_resumed_from_a_sampled_bag(tmp_path: Path) -> None:

@@ -46,7 +46,11 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help=f"control law: {', '.join(LAWS)} (kind:key=value,...; default {DEFAULT_LAW}, whose gains are --hp --hd --r --a)",
     )
-    model.add_argument("--dynamics", default=None, help=f"vehicle model: {', '.join(DYNAMICS)} (default {DEFAULT_DYNAMICS})")
+    model.add_argument(
+        "--dynamics",
+        default=None,
+        help=f"vehicle model: {', '.join(DYNAMICS)} (default {DEFAULT_DYNAMICS}); each takes actuator limits accel_min, accel_max [m/s^2]",
+    )
     model.add_argument(
         "--topology",
         default=None,

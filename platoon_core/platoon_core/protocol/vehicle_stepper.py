@@ -265,6 +265,7 @@ class VehicleStepper:
         self._past: deque[Sequence[NeighbourState]] | None = deque(maxlen=s.delay_steps + 1) if s.delay_steps else None
         self._seen = tuple(sees(s.index, j) for j in self.neighbours)
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
+        self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
 
     @property
     def finished(self) -> bool:
@@ -391,6 +392,8 @@ class VehicleStepper:
 
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
         force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)
+        if self._clip is not None:
+            force = self._clip(force)
         return self._hold(force, disturbance, spacing_error)
 
     def _hold(self, force: float, disturbance: float, spacing_error: float) -> Outgoing:

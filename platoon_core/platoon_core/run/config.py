@@ -30,6 +30,12 @@ from platoon_core.run.simulate import initial_state
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
 
 
+def is_paper_model(law: Law, dynamics: Dynamics) -> bool:
+    """The paper's law on the paper's double integrator, without actuator limits: the linear system its theory,
+    the Gramian worst case and the continuous-time integrator are about."""
+    return isinstance(law, Bidirectional) and isinstance(dynamics, DoubleIntegrator) and not dynamics.limited
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a run is made of; ``to_message_fields`` is what gets recorded. Build it with :meth:`create`."""
@@ -99,7 +105,7 @@ class RunConfig:
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
         chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
-        if profile.spec.kind == "gramian-worst" and not (isinstance(chosen_law, Bidirectional) and isinstance(model, DoubleIntegrator)):
+        if profile.spec.kind == "gramian-worst" and not is_paper_model(chosen_law, model):
             raise ParameterError(
                 "disturbance",
                 f"gramian-worst is the exact worst case of the paper's law on the double integrator, not of {law} on {dynamics}",
@@ -126,8 +132,8 @@ class RunConfig:
 
     @property
     def paper_model(self) -> bool:
-        """The paper's law on the paper's vehicles: what the vehicle nodes run, and what its theory is about."""
-        return isinstance(self.law, Bidirectional) and isinstance(self.dynamics, DoubleIntegrator)
+        """The paper's law on the paper's vehicles (linear: no actuator limits), what its theory is about."""
+        return is_paper_model(self.law, self.dynamics)
 
     def check_runnable(self, out: str | Path | None = None) -> None:
         """What a run about to start needs beyond valid fields: its bag's directory name and disk space under

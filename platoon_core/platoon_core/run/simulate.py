@@ -97,6 +97,7 @@ def simulate_sampled(
             past.append(now)
             now = now._replace(delayed=past[0])
         force, spacing_error = control(now)
+        force = dynamics.clip(params, force)  # the actuators' limits, where the model has them
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)
         position, velocity = state.position, state.velocity

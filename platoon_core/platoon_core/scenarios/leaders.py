@@ -122,20 +122,50 @@ class Brake(LeaderProfile):
             self._refuse(f"decel must be > 0, got {self.decel}")
 
     def state(self, t: float) -> tuple[float, float, float]:
-        if t < self.time:
-            return self.speed * t, self.speed, 0.0
-        stop = self.speed / self.decel
-        tau = min(t - self.time, stop)
-        moving = t - self.time < stop
-        position = self.speed * self.time + self.speed * tau - 0.5 * self.decel * tau**2
-        return position, self.speed - self.decel * tau, -self.decel if moving else 0.0
+        return braking(self.speed, self.decel, self.time, t)
 
     def initial_velocity(self) -> float:
         return self.speed
 
 
+#: Standard gravity [m/s²]: a tyre's limit deceleration is its friction coefficient times g.
+GRAVITY = 9.80665
+
+
+@dataclass(frozen=True)
+class Emergency(LeaderProfile):
+    """Emergency braking at the tyre limit: ``speed`` [m/s] (90 km/h), then from ``time`` the full deceleration
+    ``friction`` × g (0.8: dry asphalt, 7.8 m/s²) to standstill."""
+
+    kind = "emergency"
+    speed: float = 25.0
+    friction: float = 0.8
+    time: float = 5.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.friction <= 1.5:
+            self._refuse(f"friction must be in (0, 1.5] (a tyre's peak coefficient), got {self.friction}")
+
+    def state(self, t: float) -> tuple[float, float, float]:
+        return braking(self.speed, self.friction * GRAVITY, self.time, t)
+
+    def initial_velocity(self) -> float:
+        return self.speed
+
+
+def braking(speed: float, decel: float, time: float, t: float) -> tuple[float, float, float]:
+    """(x, v, a) at ``t`` of a leader at ``speed`` that brakes from ``time`` on at ``decel`` to standstill."""
+    if t < time:
+        return speed * t, speed, 0.0
+    stop = speed / decel
+    tau = min(t - time, stop)
+    moving = t - time < stop
+    position = speed * time + speed * tau - 0.5 * decel * tau**2
+    return position, speed - decel * tau, -decel if moving else 0.0
+
+
 #: Every leader kind with options, by name (``bag:`` is :class:`platoon_core.scenarios.recorded.RecordedLeader`).
-LEADERS: dict[str, type[LeaderProfile]] = {c.kind: c for c in (Constant, Step, Ramp, Sine, Brake)}
+LEADERS: dict[str, type[LeaderProfile]] = {c.kind: c for c in (Constant, Step, Ramp, Sine, Brake, Emergency)}
 
 #: Each kind's options and their defaults, for the parser and ``--help``.
 LEADER_KINDS: dict[str, dict[str, Any]] = {kind: c.defaults() for kind, c in LEADERS.items()}

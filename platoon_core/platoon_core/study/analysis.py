@@ -18,6 +18,7 @@ from platoon_core.model.trajectory import Trajectory
 from platoon_core.run.config import RunConfig
 from platoon_core.study.metrics import summary
 from platoon_core.study.propagation import propagation
+from platoon_core.study.safety import safety
 
 #: |Delta_i| and |v_i - v0| below this [m, m/s] count as converged.
 DEFAULT_THRESHOLD = 0.01
@@ -118,4 +119,7 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "bound_held": base["bound_held"],
         "propagation": propagation(config, t),
     }
+    safe = safety(t)
+    metrics |= {"min_gap": safe["min_gap"], "min_time_to_collision": safe["min_time_to_collision"]}
+    metrics |= {"collisions": len(safe["collisions"]), "safety": safe}
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}

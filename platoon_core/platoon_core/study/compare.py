@@ -28,6 +28,9 @@ COLUMNS = (
     ("gamma_hinf", "theory ‖Γ‖∞"),
     ("head_to_tail_l2", "‖e_N‖₂ / ‖e_1‖₂"),
     ("head_to_tail_theory", "theory ‖E_N / E_1‖∞"),
+    ("min_gap", "min gap [m]"),
+    ("min_time_to_collision", "min TTC [s]"),
+    ("collisions", "collisions"),
 )
 
 
@@ -65,7 +68,9 @@ def write_comparison(rows: Rows, out: Path) -> Path:
         "Each run's spacing error is its law's own. The measured ratio of a vehicle's L2 norm to its predecessor's "
         "is at most the theory's ‖Γ‖∞ where the theory has one (a predecessor-following string of one vehicle model); "
         "over any topology, the head-to-tail ratio of a run its leader alone drives is at most the theory's ‖E_N / E_1‖∞ "
-        "of the run's own string."
+        "of the run's own string. The theory is of the linear loop: a run whose vehicle model has actuator limits has "
+        "none. The gap is x_i−1 − x_i (the leader's position for vehicle 1; vehicles are points), the time to collision "
+        "the gap over the closing speed, and a collision a gap at or below 0."
     )
     text = f"# Runs compared\n\n{table(rows)}\n\n{notes}\n\n![the spacing error along the string]({figure.name})\n"
     write_text_atomic(out / "compare.md", text)

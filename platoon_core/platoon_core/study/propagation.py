@@ -27,8 +27,8 @@ from platoon_core.run.config import RunConfig
 def theory_peak(config: RunConfig, delay: float = 0.0) -> float | None:
     """||Gamma||_inf of the run's law and vehicle model from predecessor to vehicle, what is received ``delay`` [s]
     late, where the theory has it: a ``pf`` run of one vehicle model (None otherwise, as for a per-vehicle list of
-    time constants)."""
-    if config.topology.kind != "pf":
+    time constants). The theory is of the linear loop: a model with actuator limits has none."""
+    if config.topology.kind != "pf" or config.dynamics.limited:
         return None
     try:
         model = config.dynamics.of_vehicle(1)
@@ -47,9 +47,10 @@ def theory_head_to_tail(config: RunConfig) -> float | None:
     """sup |E_N / E_1 (j w)| of the run's string, what it receives K dt late: over the run's topology for a law
     without a state of its own, Gamma^(N-1) over ``pf`` for one with it (Ploeg's). None where the theory has none
     (N < 2 or beyond :data:`MAX_HEAD_TO_TAIL`, a law that reads what its model has no state for) or where it is the
-    paper's own (its law on its vehicles: the analysis's energy and bound)."""
+    paper's own (its law on its vehicles: the analysis's energy and bound), or a model with actuator limits (the
+    theory is of the linear loop)."""
     N, delay = config.params.N, config.delay_steps * config.dt
-    if not 2 <= N <= MAX_HEAD_TO_TAIL or config.paper_model:
+    if not 2 <= N <= MAX_HEAD_TO_TAIL or config.paper_model or config.dynamics.limited:
         return None
     try:
         if config.law.time_invariant:

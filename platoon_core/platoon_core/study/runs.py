@@ -80,7 +80,7 @@ def cached_metrics(directory: Path, cached: Path, threshold: float) -> dict[str,
         metrics = json.loads(cached.read_text())
     except (OSError, ValueError):
         return None
-    current = isinstance(metrics, dict) and metrics.get("threshold") == threshold and "propagation" in metrics
+    current = isinstance(metrics, dict) and metrics.get("threshold") == threshold and "propagation" in metrics and "safety" in metrics
     return metrics if current else None
 
 
@@ -191,6 +191,8 @@ COLUMNS = (
     ("convergence_time", "t_conv [s]"),
     ("total_error", "total error"),
     ("sigma_min", "σ_min"),
+    ("min_gap", "min gap [m]"),
+    ("collisions", "collisions"),
 )
 
 

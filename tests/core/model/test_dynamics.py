@@ -30,6 +30,9 @@ def test_the_registry_holds_the_double_integrator_and_the_lag() -> None:
         ("lag:tau=[0.4,0.5", "unbalanced brackets"),
         ("lag:tau=[[0.4]]", "unbalanced brackets"),
         ("double-integrator:tau=[1]", "unknown option"),
+        ("double-integrator:accel_min=0", "accel_min must be < 0 m/s²"),
+        ("lag:accel_max=[3,-1]", "accel_max must be > 0 m/s²"),
+        ("lag:accel_max=inf", "option accel_max must be finite"),
     ],
 )
 def test_a_bad_model_is_refused_naming_the_flag(text: str, said: str) -> None:
@@ -97,3 +100,38 @@ def test_each_vehicle_s_own_lag_steps_as_the_string_s_step_does_for_it(taus: lis
     for i in range(N):
         one = model.of_vehicle(i + 1).vehicle_form(float(params.m[i]), dt)(*(float(s[i]) for s in state), float(force[i]))
         assert one == (stepped.position[i], stepped.velocity[i], stepped.acceleration[i])
+
+
+def test_every_model_takes_actuator_limits_spelt_after_its_own_options_and_only_when_it_has_them() -> None:
+    assert str(parse_dynamics("lag").spec) == "lag:tau=0.5" and str(parse_dynamics("double-integrator").spec) == "double-integrator"
+    limited = parse_dynamics("lag:accel_max=2,tau=[0.4,0.5],accel_min=[-8,-6]")
+    assert str(limited.spec) == "lag:tau=[0.4,0.5],accel_min=[-8,-6],accel_max=2" and parse_dynamics(str(limited.spec)) == limited
+    assert limited.limited and not parse_dynamics("lag").limited
+    assert limited.of_vehicle(2) == Lag(tau=0.5, accel_min=-6.0, accel_max=2.0)
+    with pytest.raises(ParameterError, match="accel_min must be one value or a list of N = 3 values, got 2"):
+        limited.check(3)
+
+
+@budget(100)
+@given(
+    st.lists(st.floats(-1e4, 1e4), min_size=4, max_size=4),
+    st.lists(st.floats(0.2, 5), min_size=4, max_size=4),
+    st.lists(st.floats(-10, -0.1), min_size=4, max_size=4),
+    st.floats(0.1, 10),
+    st.sampled_from(sorted(DYNAMICS)),
+)
+def test_a_vehicle_applies_its_law_s_force_clipped_to_its_limits_as_the_string_does(
+    forces: list[float], masses: list[float], lows: list[float], high: float, kind: str
+) -> None:
+    """The string's clip and each vehicle's own agree to the last bit, and a force within the limits passes unchanged."""
+    model = parse_dynamics(f"{kind}:accel_min=[{','.join(map(repr, lows))}],accel_max={high!r}")
+    params = PlatoonParams.create(4, m=masses)
+    applied = model.clip(params, np.array(forces))
+    for i in range(1, 5):
+        clip = model.of_vehicle(i).vehicle_clip(masses[i - 1])
+        assert clip is not None and clip(forces[i - 1]) == applied[i - 1]
+    low, top = params.m * np.array(lows), params.m * high
+    assert np.all(applied >= low) and np.all(applied <= top)
+    inside = (np.array(forces) >= low) & (np.array(forces) <= top)
+    assert np.array_equal(applied[inside], np.array(forces)[inside])
+    assert parse_dynamics(kind).vehicle_clip(1.0) is None and parse_dynamics(kind).clip(params, applied) is applied

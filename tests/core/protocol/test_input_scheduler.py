@@ -92,6 +92,9 @@ MODELS = [
     ("linear:h=1", "lag:tau=0.3", "r-pf:r=3"),
     ("path", "lag:tau=0.5", "plf"),
     ("ploeg", "lag:tau=0.1", "pf"),  # a controller state of its own, and the predecessor's input fed forward
+    # actuator limits, which bind in most scenarios: the same ones, and one a vehicle
+    ("ploeg", "lag:tau=0.1,accel_min=-1,accel_max=0.5", "pf"),
+    ("acc:h=0.8,lambda=1", "double-integrator:accel_min=[-0.5,-1,-0.5,-1,-0.5],accel_max=0.3", "pf"),
 ]
 
 
@@ -114,7 +117,7 @@ DELAYED = [*MODELS[-5:], MODELS[2]]
 
 @pytest.mark.parametrize("delay", ["1", "4"])
 @pytest.mark.parametrize(("law", "dynamics", "topology"), DELAYED)
-@pytest.mark.parametrize("case", ["ramp+step", "brake+sine-all"])
+@pytest.mark.parametrize("case", ["ramp+step", "emergency+sine-all"])
 def test_a_delayed_link_equals_the_reference_for_every_law_that_receives(
     source: Path, case: str, law: str, dynamics: str, topology: str, delay: str
 ) -> None:
@@ -129,7 +132,7 @@ def test_a_delayed_link_equals_the_reference_for_every_law_that_receives(
 
 
 @pytest.mark.parametrize("window", ["1", "3", "200"])
-@pytest.mark.parametrize("case", ["brake+sine-all", "sine+worst"])
+@pytest.mark.parametrize("case", ["emergency+sine-all", "sine+worst"])
 def test_any_window_keeps_the_backlog_within_the_history(source: Path, case: str, window: str) -> None:
     """A window longer than the run (200 > 150 steps), or a horizon longer than the window, loses nothing."""
     config = scenario(case, source)
@@ -149,7 +152,7 @@ def test_the_demo_size_equals_the_reference() -> None:
 
 
 def test_disturbances_go_out_in_the_blocks_the_reference_writer_cuts(source: Path) -> None:
-    config = scenario("brake+sine-all", source)
+    config = scenario("emergency+sine-all", source)
     platoon = ProtocolPlatoon(config, seed=5)
     platoon.run()
     codec = DisturbanceCodec(config.run_id)

@@ -34,7 +34,8 @@ def test_platoon_starts_in_equilibrium_and_follows_a_constant_leader() -> None:
 
 
 @pytest.mark.parametrize(
-    "text", ["constant:speed=3", "step:speed=1,time=2", "ramp:accel=1,end=3", "sine:amplitude=1", "brake:time=1,decel=2"]
+    "text",
+    ["constant:speed=3", "step:speed=1,time=2", "ramp:accel=1,end=3", "sine:amplitude=1", "brake:time=1,decel=2", "emergency:time=1"],
 )
 def test_leader_positions_integrate_their_velocities(text: str) -> None:
     leader = parse_leader(text)

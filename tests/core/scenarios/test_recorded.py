@@ -34,6 +34,7 @@ LEADERS = [
     "ramp:accel=1,initial=0.5,start=0,end=1",
     "sine:speed=1,amplitude=1,frequency=0.5",
     "brake:speed=2,decel=1,time=0",
+    "emergency:speed=2,friction=0.3,time=0.5",
 ]
 assert {text.partition(":")[0] for text in LEADERS} == set(LEADER_KINDS)
 

@@ -38,21 +38,15 @@ class Lag(Dynamics):
 
     kind = "lag"
     states = ("position", "velocity", "acceleration")
-    per_vehicle = frozenset({"tau"})
+    per_vehicle = Dynamics.per_vehicle | {"tau"}
 
     tau: float | tuple[float, ...] = 0.5
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         taus = self.tau if isinstance(self.tau, tuple) else (self.tau,)
         if not all(tau > 0 for tau in taus):
             self._refuse(f"tau must be > 0 s, got {self.tau}")
-
-    def check(self, num_vehicles: int) -> None:
-        if isinstance(self.tau, tuple) and len(self.tau) != num_vehicles:
-            self._refuse(f"tau must be one value or a list of N = {num_vehicles} values, got {len(self.tau)}")
-
-    def of_vehicle(self, index: int) -> Lag:
-        return Lag(tau=self.tau[index - 1]) if isinstance(self.tau, tuple) else self
 
     @functools.cache  # noqa: B019 - frozen and hashable: one entry per (model, dt)
     def coefficients(self, dt: float) -> tuple[Any, Any, Any]:

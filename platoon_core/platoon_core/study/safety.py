@@ -1,0 +1,47 @@
+"""Safety of a run, from its recorded states: the gaps between the vehicles, the time to collision, collisions.
+
+The vehicles are points on the lane (REP 103's x along it), so the gap of vehicle i is x_{i-1} − x_i, the leader's
+position for vehicle 1; a gap at or below 0 is a collision. The time to collision is the gap over the closing speed,
+g_i / (v_i − v_{i−1}), where vehicle i is closing in on the one ahead (and infinite where it is not). The minima are
+over every recorded state of every vehicle; a run its vehicles crash through goes on (the model has no contact), so
+the report says which vehicles collided and when each did first.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from platoon_core.model.trajectory import Trajectory
+
+
+def gaps_and_closing_speeds(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+    """(gap, closing speed) of every vehicle at every recorded state: arrays (samples, N)."""
+    ahead_x = np.hstack((trajectory.leader[:, :1], trajectory.position[:, :-1]))
+    ahead_v = np.hstack((trajectory.leader[:, 1:2], trajectory.velocity[:, :-1]))
+    return ahead_x - trajectory.position, trajectory.velocity - ahead_v
+
+
+def safety(trajectory: Trajectory) -> dict[str, Any]:
+    """The run's minimum gap and time to collision (with the vehicle and time of each) and its collisions."""
+    gap, closing = gaps_and_closing_speeds(trajectory)
+    time = trajectory.time
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ttc = np.where((closing > 0) & (gap > 0), gap / closing, math.inf)
+    result: dict[str, Any] = {"min_gap": None, "min_gap_vehicle": None, "min_gap_time": None}
+    if gap.size:
+        k, i = np.unravel_index(int(np.nanargmin(gap)), gap.shape)
+        result |= {"min_gap": float(gap[k, i]), "min_gap_vehicle": int(i) + 1, "min_gap_time": float(time[k])}
+    finite = np.isfinite(ttc)
+    result |= {"min_time_to_collision": None, "min_time_to_collision_vehicle": None, "min_time_to_collision_time": None}
+    if finite.any():
+        k, i = np.unravel_index(int(np.argmin(np.where(finite, ttc, math.inf))), ttc.shape)
+        result |= {"min_time_to_collision": float(ttc[k, i]), "min_time_to_collision_vehicle": int(i) + 1}
+        result["min_time_to_collision_time"] = float(time[k])
+    crashed = gap <= 0
+    collided = np.flatnonzero(crashed.any(axis=0))
+    first = crashed.argmax(axis=0)
+    result["collisions"] = [{"vehicle": int(i) + 1, "time": float(time[first[i]])} for i in collided]
+    return result
