@@ -22,6 +22,7 @@ from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # no
 from platoon_core.common.children import terminate_as_interrupt  # noqa: E402
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import claim_run_directory, release_run_directory  # noqa: E402
+from platoon_core.common.run_rules import Status  # noqa: E402
 from platoon_core.graph.streams import DEFAULT_WINDOW  # noqa: E402
 from platoon_core.run.record import reference_run  # noqa: E402
 from platoon_core.run.simulate import Model  # noqa: E402
@@ -69,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         errors = np.abs(trajectory.spacing_error)
         model = f"law {config.law.spec} over {config.topology.spec} on {config.dynamics.spec}"
         print(f"{model}: max |e| = {errors.max():.4g} m, max |u| = {s['max_abs_control_force']:.4g} N")
-    return 3 if trajectory.diverged_at else 0
+    return Status(status).exit_code  # as spawn_platoon.py exits: 0, or 3 (diverged), 8 (collided)
 
 
 if __name__ == "__main__":

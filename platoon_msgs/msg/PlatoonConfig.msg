@@ -58,3 +58,7 @@ float64 loss
 # a vehicle it does not see) are those published for step max(k - K, 0); the
 # gap and speed of its predecessor and follower are sensed at step k.
 uint32 delay_steps
+# What the run does when a vehicle's gap to the one ahead reaches 0:
+# "continue" (the vehicles are points and pass through each other; the
+# analysis names the collision) or "stop" (the run ends there: collided).
+string on_collision

@@ -50,6 +50,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "on_collision": "continue"
     "bag": "runs/example"
     "liveness_timeout": 10.0
     "startup_timeout": 120.0

@@ -168,6 +168,8 @@ class Supervisor:
         self.send(self.scheduler.accept(receipt))
         if self.scheduler.diverged is not None:
             return self.finish(Status.DIVERGED, self.scheduler.diverged)
+        if self.scheduler.collided is not None:
+            return self.finish(Status.COLLIDED, self.scheduler.collided)
         self.progress.reached(self.complete)
         self._check_completed()
 

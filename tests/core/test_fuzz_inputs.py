@@ -69,7 +69,10 @@ model_texts = st.one_of(
     st.builds(
         lambda kind, options: kind + (":" + ",".join(f"{k}={v}" for k, v in options) if options else ""),
         st.sampled_from([*LAWS, *DYNAMICS, *TOPOLOGIES, "bag", "pid"]),
-        st.lists(st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "r", "x", "0", "1", "2"]), option_values), max_size=3),
+        st.lists(
+            st.tuples(st.sampled_from(["h", "lambda", "tau", "kp", "r", "accel_min", "accel_max", "x", "0", "1", "2"]), option_values),
+            max_size=3,
+        ),
     ),
 )
 RUN_FLAGS = {
@@ -89,6 +92,7 @@ RUN_FLAGS = {
     "--dynamics": model_texts,
     "--topology": model_texts,
     "--name": texts,
+    "--on-collision": st.one_of(st.sampled_from(["continue", "stop", "halt"]), texts),
 }
 SPAWN_FLAGS = {
     **RUN_FLAGS,

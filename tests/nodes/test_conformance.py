@@ -194,3 +194,25 @@ def test_every_other_law_and_topology_equals_the_reference_and_runs_in_realtime(
     if ros.config.dynamics.limited:
         assert_limits_bind(ros)
     assert_runs_in_realtime(tmp_path, [*HETEROGENEOUS, *OTHER_PAIRS[case], "--processes", "2"])
+
+
+#: Vehicles whose brakes reach 4 m/s² behind a leader that stops from 25 m/s at the tyre limit: vehicle 1 reaches it.
+COLLIDING = ["--N", "5", "--law", "acc", "--dynamics", "lag:tau=0.5,accel_min=-4", "--spacing", "3", "--leader", "emergency:time=0.5"]
+
+
+def test_a_run_stopped_at_a_collision_stops_where_the_reference_does(tmp_path: Path) -> None:
+    """--on-collision stop: the supervisor judges each complete step as the reference engine does; both end at the
+    same step with the same message, every state up to it equal, and exit 8."""
+    common = [*COLLIDING, "--dt", "0.02", "--duration", "10", "--on-collision", "stop", "--out", str(tmp_path)]
+    network = run_script("spawn_platoon.py", *common, "--processes", "2", "--name", "ros", "--quiet")
+    reference = run_script("simulate.py", *common, "--name", "ref")
+    assert (network.returncode, reference.returncode) == (8, 8), network.stdout + network.stderr + reference.stderr
+    ros, ref = read_run(tmp_path / "ros"), read_run(tmp_path / "ref")
+    assert ros.status == ref.status == "collided"
+    message = ref.metadata["custom_data"]["message"]
+    assert message.startswith("vehicle 1 reached the leader") and ros.metadata["custom_data"]["message"] == message
+    step = int(message.split(" at step ")[1].split()[0])
+    assert 0 < step < ref.config.num_steps and (ref.counts[:, : step + 1] == 1).all() and not ref.counts[:, step + 1 :].any()
+    assert (ros.counts[:, : step + 1] == 1).all(), "the network's bag holds every state up to the collision"
+    for name in ref.states:
+        assert relative_error(ros.states[name][:, : step + 1], ref.states[name][:, : step + 1]) <= 1e-9, name

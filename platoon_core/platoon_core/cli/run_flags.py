@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import Mode, run_vehicles
 from platoon_core.graph.streams import DEFAULT_WINDOW
@@ -69,6 +70,12 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"{', '.join(DISTURBANCE_KINDS)}, or bag:RUN_DIR (a recorded run's disturbances; default none)",
     )
     scenario.add_argument("--seed", type=int, default=0, help="seed of every random choice (default 0)")
+    scenario.add_argument(
+        "--on-collision",
+        choices=run_rules.ON_COLLISION,
+        default="continue",
+        help="when a vehicle's gap to the one ahead reaches 0: go on (the default; the analysis names it) or stop there",
+    )
     timing = parser.add_argument_group("timing")
     timing.add_argument("--mode", default=Mode.LOCKSTEP.value, help="lockstep (deterministic, default) or realtime")
     timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
@@ -138,6 +145,7 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             dynamics=plugins["dynamics"] or DEFAULT_DYNAMICS,
             topology=plugins["topology"],
             delay_steps=getattr(args, "delay_steps", 0),
+            on_collision=getattr(args, "on_collision", "continue"),
             **{"window": DEFAULT_WINDOW, **fields},
         )
         config.check_runnable(getattr(args, "out", None))

@@ -32,6 +32,7 @@ class Status(enum.StrEnum):
     COMPLETED = "completed"
     INTERRUPTED = "interrupted"
     DIVERGED = "diverged"
+    COLLIDED = "collided"  # a vehicle reached the one ahead, and the run was asked to stop there (--on-collision stop)
     VEHICLE_LOST = "vehicle_lost"
     SUPERVISOR_LOST = "supervisor_lost"  # the launcher found it dead (platoon_core.bag.salvage), or it was stopped while the run went on
     LAUNCHER_LOST = "launcher_lost"
@@ -53,6 +54,7 @@ _EXIT_CODES = {
     Status.COMPLETED: 0,
     Status.INTERRUPTED: 130,  # 128 + SIGINT, as a shell reports a process a signal ended
     Status.DIVERGED: 3,
+    Status.COLLIDED: 8,
     Status.VEHICLE_LOST: 4,
     Status.SUPERVISOR_LOST: 5,
     Status.LAUNCHER_LOST: 6,
@@ -65,6 +67,7 @@ _MEANINGS = {
     Status.COMPLETED: "every vehicle reached the last step; the bag holds the whole run",
     Status.INTERRUPTED: "Ctrl-C or SIGTERM stopped the run; the bag holds the steps recorded until then",
     Status.DIVERGED: "a vehicle's position left the leader's by 10¹² m or became non-finite (unstable settings); the bag ends there",
+    Status.COLLIDED: "a vehicle's gap to the one ahead reached 0 in a run started with --on-collision stop; the bag ends at that step",
     Status.VEHICLE_LOST: "a vehicle published no step for --liveness-timeout, or its process ended",
     Status.SUPERVISOR_LOST: "the supervisor (the recorder) died or was stopped; the launcher salvaged its bag",
     Status.LAUNCHER_LOST: "the process that started the supervisor (spawn_platoon.py) is gone; the supervisor finished the bag",
@@ -185,6 +188,23 @@ def delay_steps(value: Any, mode: Mode) -> int:
     if steps and mode == Mode.REALTIME:
         raise ParameterError("delay_steps", f"is lockstep's communication delay (got {steps}); in realtime the link's delay is --delay-ms")
     return steps
+
+
+#: What a run does when a vehicle's gap to the one ahead reaches 0 (``--on-collision``): go on (the vehicles are points
+#: and pass through each other; the analysis names the collision) or stop there with the status ``collided``.
+ON_COLLISION = ("continue", "stop")
+
+
+def on_collision(value: Any) -> str:
+    if value not in ON_COLLISION:
+        raise ParameterError("on_collision", f"must be one of {', '.join(ON_COLLISION)}, got {value!r}")
+    return str(value)
+
+
+def collision_message(step: int, vehicle: int, dt: float) -> str:
+    """How a run stopped at a collision says so (the reference engine and the supervisor alike)."""
+    ahead = "the leader" if vehicle == 1 else f"vehicle {vehicle - 1}"
+    return f"vehicle {vehicle} reached {ahead} (gap at or below 0) at step {step} (t = {step * dt:g} s); --on-collision stop"
 
 
 def loss(value: Any) -> float:

@@ -30,6 +30,7 @@ class Trajectory:
     #: (K+1, N) where the vehicle model has the acceleration as a state (an actuator lag); else None, and the
     #: acceleration over [t_k, t_k+1) is (force + disturbance) / m.
     acceleration: FloatArray | None = None
+    collided_at: tuple[int, int] | None = None  # (step, vehicle) where a gap reached 0 in a run that stops there
 
     @property
     def num_steps(self) -> int:

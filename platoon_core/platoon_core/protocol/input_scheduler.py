@@ -23,14 +23,14 @@ from typing import Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from platoon_core.common.run_rules import Mode
+from platoon_core.common.run_rules import Mode, collision_message
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
 from platoon_core.graph.streams import DEFAULT_WINDOW, is_pose_step
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS
 from platoon_core.model.laws import DEFAULT_LAW
 from platoon_core.model.params import FloatArray
 from platoon_core.run.config import RunConfig, disturbance_segments
-from platoon_core.run.simulate import DIVERGENCE_LIMIT
+from platoon_core.run.simulate import DIVERGENCE_LIMIT, first_collision
 
 #: The supervisor node's parameters and their defaults: the run's recorded config, where to record, how long to wait.
 SUPERVISOR_PARAMETERS: dict[str, Any] = {
@@ -56,6 +56,7 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "delay_ms": 0.0,
     "loss": 0.0,
     "delay_steps": 0,
+    "on_collision": "continue",
     "bag": "",
     "liveness_timeout": 10.0,
     "startup_timeout": 120.0,
@@ -129,6 +130,9 @@ class InputScheduler:
         self.realtime_origin: float | None = None  # realtime: monotonic time of the leader's step 0
         self.clock_ns = 0  # lockstep: the simulation clock, as last sent on /clock
         self.diverged: str | None = None  # why the run diverged, once it has
+        self.collided: str | None = None  # --on-collision stop: where a vehicle reached the one ahead, once one has
+        # --on-collision stop: step -> the vehicles' positions, until the step is complete and judged
+        self._positions: dict[int, FloatArray] | None = {} if c.on_collision == "stop" else None
 
     # ------------------------------------------------------------------ states
 
@@ -169,6 +173,11 @@ class InputScheduler:
             return []
         self.latest_velocity[i] = velocity
         self.latest_position[i] = position
+        if self._positions is not None:
+            row = self._positions.get(k)
+            if row is None:
+                row = self._positions[k] = np.zeros(c.params.N)
+            row[i] = position
         if not self.realtime:
             if c.disturbance.state_dependent:
                 self.velocity_error.setdefault(step, np.zeros(c.params.N))[i] = velocity - self.leader_states[k, 1]
@@ -178,14 +187,24 @@ class InputScheduler:
                     row = self.pose_positions[k] = np.zeros(c.params.N)
                 row[i] = position
         self.step_counts[k] += 1
-        if k != self.complete + 1 or self.step_counts[k] < c.params.N:
+        if k != self.complete + 1 or self.step_counts[k] < c.params.N or self.collided is not None:
             return []
         before = self.complete
         while self.step_counts[self.complete + 1] >= c.params.N:
             self.complete += 1
+            if self._positions is not None and self._collision(self.complete):
+                return []
         if self.realtime:
             return []
         return self._completed_poses(before + 1, self.complete) + self.due()
+
+    def _collision(self, k: int) -> bool:
+        """--on-collision stop: judge complete step k as the reference engine does (:func:`first_collision`)."""
+        assert self._positions is not None
+        vehicle = first_collision(self._leader_positions[k], self._positions.pop(k))
+        if vehicle and k > 0:
+            self.collided = collision_message(k, vehicle, self.config.dt)
+        return self.collided is not None
 
     def _is_pose_step(self, k: int) -> bool:
         """:func:`is_pose_step` of step k, worked out once for the N states of that step."""

@@ -36,6 +36,20 @@ def is_paper_model(law: Law, dynamics: Dynamics) -> bool:
     return isinstance(law, Bidirectional) and isinstance(dynamics, DoubleIntegrator) and not dynamics.limited
 
 
+def check_formation_apart(params: PlatoonParams, leader: LeaderProfile, law: Law) -> None:
+    """Refuse ``--on-collision stop`` for a formation that starts with a gap at or below 0 (zero spacing under a
+    constant-spacing law: the paper's relative coordinates), where every run would stop at its first step."""
+    position, _ = initial_state(params, leader, law)
+    gaps = np.concatenate(([leader.state(0.0)[0]], position[:-1])) - position
+    if not (gaps > 0).all():
+        first = int(np.flatnonzero(gaps <= 0)[0]) + 1
+        raise ParameterError(
+            "on_collision",
+            f"stop needs a formation whose vehicles start apart; vehicle {first} starts {gaps[first - 1]:g} m behind the one ahead "
+            "(give --spacing, or a time-headway law)",
+        )
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a run is made of; ``to_message_fields`` is what gets recorded. Build it with :meth:`create`."""
@@ -54,6 +68,7 @@ class RunConfig:
     delay_ms: float = 0.0
     loss: float = 0.0
     delay_steps: int = 0  # lockstep: the communicated inputs a vehicle uses at step k are those of step k - K
+    on_collision: str = "continue"  # or "stop": the run ends (collided) at the first step a gap reaches 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
     topology: Topology = field(default_factory=BidirectionalTopology)
@@ -75,6 +90,7 @@ class RunConfig:
         delay_ms: float = 0.0,
         loss: float = 0.0,
         delay_steps: int = 0,
+        on_collision: str = "continue",
         law: str = DEFAULT_LAW,
         dynamics: str = DEFAULT_DYNAMICS,
         topology: str | None = None,
@@ -105,6 +121,9 @@ class RunConfig:
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
         chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
+        leader_profile = parse_leader(leader)
+        if run_rules.on_collision(on_collision) == "stop":
+            check_formation_apart(params, leader_profile, chosen_law)
         if profile.spec.kind == "gramian-worst" and not is_paper_model(chosen_law, model):
             raise ParameterError(
                 "disturbance",
@@ -112,7 +131,7 @@ class RunConfig:
             )
         return cls(
             params=params,
-            leader=parse_leader(leader),
+            leader=leader_profile,
             disturbance=profile,
             mode=checked_mode,
             dt=period,
@@ -125,6 +144,7 @@ class RunConfig:
             delay_ms=float(delay_ms),
             loss=float(loss),
             delay_steps=checked_delay,
+            on_collision=str(on_collision),
             law=chosen_law,
             dynamics=model,
             topology=wiring,
@@ -174,6 +194,7 @@ class RunConfig:
             "delay_ms": self.delay_ms,
             "loss": self.loss,
             "delay_steps": self.delay_steps,
+            "on_collision": self.on_collision,
         }
 
     @classmethod
@@ -205,6 +226,7 @@ class RunConfig:
             delay_ms=fields["delay_ms"],
             loss=fields["loss"],
             delay_steps=fields.get("delay_steps", 0),  # a bag recorded before the field: no delay
+            on_collision=fields.get("on_collision") or "continue",  # a bag recorded before the field: the run went on
             law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
             dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,
             topology=fields.get("topology") or None,  # a bag recorded before the field: the law's own

@@ -11,7 +11,7 @@ import numpy as np
 
 from platoon_core.bag.foxglove_layout import write_layout
 from platoon_core.bag.writer import BagWriter, typestore
-from platoon_core.common.run_rules import Status
+from platoon_core.common.run_rules import Status, collision_message
 from platoon_core.graph.cdr import CLOCK_DTYPE, FRAME_ID, disturbance_dtype, empty, encode_poses, set_stamp, vehicle_state_dtype
 from platoon_core.graph.contract import (
     CLOCK_TOPIC,
@@ -144,6 +144,7 @@ def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) 
         dynamics=c.dynamics,
         topology=c.topology,
         delay_steps=c.delay_steps,
+        stop_on_collision=c.on_collision == "stop",
     )
 
 
@@ -160,11 +161,11 @@ def reference_run(
     else:
         trajectory = simulate_continuous(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)
     bag = write_trajectory_bag(config, trajectory, directory, interrupt)
-    status = Status.DIVERGED if trajectory.diverged_at else Status.COMPLETED
-    message = (
-        f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
-        if trajectory.diverged_at
-        else "reference run completed"
-    )
+    if trajectory.diverged_at:
+        status, message = Status.DIVERGED, f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
+    elif trajectory.collided_at:
+        status, message = Status.COLLIDED, collision_message(*trajectory.collided_at, config.dt)
+    else:
+        status, message = Status.COMPLETED, "reference run completed"
     bag.close(status, {"message": message, "integrator": str(integrator), "engine": "reference"})
     return trajectory, bag, status, message

@@ -45,6 +45,14 @@ def initial_state(params: PlatoonParams, leader: LeaderProfile, law: Law | None 
     return x0 - np.cumsum((law or Bidirectional()).gaps(params, speed)), np.full(params.N, speed)
 
 
+def first_collision(leader_position: float, position: FloatArray) -> int:
+    """The first vehicle (1..N) whose gap to the one ahead, x_i-1 - x_i (the leader's position for vehicle 1), is at
+    or below 0 at a step; 0 if none is. The supervisor judges a step by this same function."""
+    gaps = np.concatenate(([leader_position], position[:-1])) - position
+    reached = np.flatnonzero(~(gaps > 0))
+    return int(reached[0]) + 1 if reached.size else 0
+
+
 def simulate_sampled(
     params: PlatoonParams,
     leader: LeaderProfile,
@@ -58,6 +66,7 @@ def simulate_sampled(
     dynamics: Dynamics | None = None,
     topology: Topology | None = None,
     delay_steps: int = 0,
+    stop_on_collision: bool = False,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
@@ -65,6 +74,8 @@ def simulate_sampled(
     ``dynamics`` and ``topology``: the plug-ins the run uses, by default the paper's law on the paper's double
     integrator over the law's default topology. ``delay_steps`` K: what the laws receive over the link at step k
     is the string's state at step max(k - K, 0), as a vehicle node keeps it (:mod:`platoon_core.model.laws.base`).
+    ``stop_on_collision``: the run ends at the first step at which a vehicle's gap to the one ahead is at or below 0
+    (:func:`first_collision`, as the supervisor judges it).
     """
     N = params.N
     law = law or Bidirectional()
@@ -83,6 +94,7 @@ def simulate_sampled(
     out_a = np.zeros((rows, N)) if lagged else None
     leader_states = np.array([leader.state(k * dt) for k in range(num_steps + 1)])
     diverged: tuple[int, int] | None = None
+    collided: tuple[int, int] | None = None
     if record:
         out_x[0], out_v[0] = position, velocity
     executed = num_steps
@@ -113,12 +125,16 @@ def simulate_sampled(
             diverged = (k + 1, int(bad[0]) + 1)
             executed = k + 1
             break
+        if stop_on_collision and (vehicle := first_collision(float(leader_states[k + 1, 0]), position)):
+            collided = (k + 1, vehicle)
+            executed = k + 1
+            break
     if not record:
         out_x[0], out_v[0] = position, velocity
         if out_a is not None:
             out_a[0] = state.acceleration
         times, leader_rows = np.array([executed * dt]), leader_states[executed : executed + 1]
-        return Trajectory(params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a)
+        return Trajectory(params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a, collided)
     end = executed + 1
     return Trajectory(
         params,
@@ -132,6 +148,7 @@ def simulate_sampled(
         out_e[: end - 1],
         diverged,
         None if out_a is None else out_a[:end],
+        collided,
     )
 
 

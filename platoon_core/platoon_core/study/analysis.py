@@ -119,7 +119,7 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "bound_held": base["bound_held"],
         "propagation": propagation(config, t),
     }
-    safe = safety(t)
-    metrics |= {"min_gap": safe["min_gap"], "min_time_to_collision": safe["min_time_to_collision"]}
-    metrics |= {"collisions": len(safe["collisions"]), "safety": safe}
+    safe = safety(t)  # None for a formation at zero gaps (the paper's relative coordinates)
+    metrics |= {"min_gap": safe and safe["min_gap"], "min_time_to_collision": safe and safe["min_time_to_collision"]}
+    metrics |= {"collisions": safe and len(safe["collisions"]), "safety": safe}
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}

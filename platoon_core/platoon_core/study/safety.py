@@ -3,8 +3,11 @@
 The vehicles are points on the lane (REP 103's x along it), so the gap of vehicle i is x_{i-1} − x_i, the leader's
 position for vehicle 1; a gap at or below 0 is a collision. The time to collision is the gap over the closing speed,
 g_i / (v_i − v_{i−1}), where vehicle i is closing in on the one ahead (and infinite where it is not). The minima are
-over every recorded state of every vehicle; a run its vehicles crash through goes on (the model has no contact), so
-the report says which vehicles collided and when each did first.
+over every recorded state of every vehicle; a run its vehicles crash through goes on (the model has no contact) unless
+it was started with ``--on-collision stop``, so the report says which vehicles collided and when each did first.
+
+A run whose formation starts with a gap at or below 0 has no safety figures: it places its vehicles on top of each
+other by design, as the paper's relative coordinates (zero spacing, zero initial state) do.
 """
 
 from __future__ import annotations
@@ -24,16 +27,17 @@ def gaps_and_closing_speeds(trajectory: Trajectory) -> tuple[np.ndarray, np.ndar
     return ahead_x - trajectory.position, trajectory.velocity - ahead_v
 
 
-def safety(trajectory: Trajectory) -> dict[str, Any]:
-    """The run's minimum gap and time to collision (with the vehicle and time of each) and its collisions."""
+def safety(trajectory: Trajectory) -> dict[str, Any] | None:
+    """The run's minimum gap and time to collision (with the vehicle and time of each) and its collisions; None for
+    a formation that starts with a gap at or below 0."""
     gap, closing = gaps_and_closing_speeds(trajectory)
+    if not gap.size or not (gap[0] > 0).all():
+        return None
     time = trajectory.time
     with np.errstate(divide="ignore", invalid="ignore"):
         ttc = np.where((closing > 0) & (gap > 0), gap / closing, math.inf)
-    result: dict[str, Any] = {"min_gap": None, "min_gap_vehicle": None, "min_gap_time": None}
-    if gap.size:
-        k, i = np.unravel_index(int(np.nanargmin(gap)), gap.shape)
-        result |= {"min_gap": float(gap[k, i]), "min_gap_vehicle": int(i) + 1, "min_gap_time": float(time[k])}
+    k, i = np.unravel_index(int(np.nanargmin(gap)), gap.shape)
+    result: dict[str, Any] = {"min_gap": float(gap[k, i]), "min_gap_vehicle": int(i) + 1, "min_gap_time": float(time[k])}
     finite = np.isfinite(ttc)
     result |= {"min_time_to_collision": None, "min_time_to_collision_vehicle": None, "min_time_to_collision_time": None}
     if finite.any():

@@ -44,7 +44,7 @@ from platoon_core.study.runs import keep_metrics
 
 #: spawn_platoon.py's directory: the same path on every machine of a cluster (one set-up, a shared filesystem).
 SCRIPTS = Path(__file__).resolve().parents[3] / "scripts"
-DONE = (Status.COMPLETED, Status.DIVERGED)
+DONE = (Status.COMPLETED, Status.DIVERGED, Status.COLLIDED)  # a run that ended as its configuration says
 
 
 @dataclass(frozen=True)
@@ -284,7 +284,7 @@ def run_network(point: Point, out: Path, processes: int | None, domain_id: int |
         text = output.read()
     if launcher.returncode == 2 and "exists already" in text and directory.exists():
         return None
-    if launcher.returncode not in (0, 3):
+    if launcher.returncode not in {status.exit_code for status in DONE}:
         raise RuntimeError(f"{point.name}: spawn_platoon.py exited {launcher.returncode}: {text}")
     return status_of(directory) or "unknown"
 

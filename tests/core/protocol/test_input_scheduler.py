@@ -17,6 +17,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from platoon_core.common.run_rules import collision_message
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.streams import MARGIN
 from platoon_core.protocol.input_scheduler import Channel, InputScheduler, StallClock, stall_diagnosis
@@ -108,6 +109,26 @@ def test_every_law_model_and_topology_equals_the_reference_on_every_scenario(
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)
+
+
+@pytest.mark.parametrize("seed", [3, 17])
+def test_a_run_stopped_at_a_collision_stops_at_the_reference_s_step_in_any_delivery_order(seed: int) -> None:
+    """--on-collision stop: the scheduler judges each complete step as the reference does, ends at the same step with
+    the same message, and lets nothing more out; every state up to that step equals the reference's."""
+    flags = ("--law", "acc", "--dynamics", "lag:tau=0.5,accel_min=-4", "--spacing", "3", "--leader", "emergency:time=0.5")
+    config = config_of("--N", "5", *flags, "--dt", "0.02", "--duration", "10", "--on-collision", "stop")
+    reference = sampled_run(config)
+    assert reference.collided_at is not None and reference.collided_at[1] == 1
+    platoon = ProtocolPlatoon(config, seed=seed)
+    platoon.run()
+    step = reference.collided_at[0]
+    assert platoon.scheduler.collided == collision_message(step, 1, config.dt) and not platoon.scheduler.completed
+    assert platoon.scheduler.next_input <= step + config.window + 1, "no leader state long after the collision"
+    position, velocity = platoon.states()
+    assert np.array_equal(position[: step + 1], reference.position) and np.array_equal(velocity[: step + 1], reference.velocity)
+    again = sampled_run(dataclasses.replace(config, on_collision="continue"))
+    gaps = np.concatenate((again.leader[:, :1], again.position[:, :-1]), axis=1) - again.position
+    assert int(np.flatnonzero((gaps <= 0).any(axis=1))[0]) == step, "the first step at which a gap reached 0"
 
 
 #: A communication delay over laws that receive the predecessor's input, its acceleration, the leader's state or a

@@ -152,3 +152,17 @@ def test_a_params_file_may_name_the_law_the_model_and_the_topology_and_the_flags
     with pytest.raises(ParameterError) as refused:
         config_of("--params", str(path))
     assert refused.value.name == "params" and "law must be written as its flag is" in refused.value.reason
+
+
+def test_a_run_that_stops_at_a_collision_needs_vehicles_that_start_apart_and_records_it() -> None:
+    with pytest.raises(ParameterError, match="stop needs a formation whose vehicles start apart; vehicle 1 starts 0 m"):
+        RunConfig.create(PlatoonParams.create(3), on_collision="stop")  # the paper's relative coordinates
+    with pytest.raises(ParameterError, match="on_collision: must be one of continue, stop"):
+        RunConfig.create(PlatoonParams.create(3), on_collision="halt")
+    config = RunConfig.create(PlatoonParams.create(3, spacing=2.0), on_collision="stop")
+    fields = config.to_message_fields()
+    assert fields["on_collision"] == "stop" and RunConfig.from_message_fields(fields).on_collision == "stop"
+    del fields["on_collision"]  # a bag recorded before the field: the run went on
+    assert RunConfig.from_message_fields(fields).on_collision == "continue"
+    moving = RunConfig.create(PlatoonParams.create(3), leader="constant:speed=10", law="acc", on_collision="stop")
+    assert moving.on_collision == "stop"  # a time headway apart at speed, with no spacing of its own

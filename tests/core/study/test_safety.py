@@ -75,3 +75,12 @@ def test_brakes_weaker_than_the_leader_s_end_in_a_collision_that_the_same_law_un
     collided = weak["safety"]["collisions"]
     assert collided and collided[0]["vehicle"] == 1 and weak["min_gap"] < 0
     assert weak["propagation"]["gamma_hinf"] is None and free["propagation"]["gamma_hinf"] is not None  # the linear loop's
+
+
+def test_a_formation_at_zero_gaps_has_no_safety_figures() -> None:
+    """The paper's relative coordinates put every vehicle at the leader's place: no gap to speak of."""
+    time = np.arange(3.0)
+    assert safety(two_vehicles(np.zeros(3), np.full(3, 5.0), np.full(3, 10.0), time)) is None
+    config = RunConfig.create(PlatoonParams.create(5, 0.5), duration=2.0)
+    metrics = run_metrics(config, sampled_run(config), "completed")
+    assert metrics["safety"] is None and metrics["min_gap"] is None and metrics["collisions"] is None
