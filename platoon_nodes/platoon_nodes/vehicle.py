@@ -137,6 +137,11 @@ class VehicleNode:
         text = f"step {stepper.step}/{self.settings.num_steps}, {self.rejected} messages rejected"
         if not realtime and not final:
             values["waiting_for"] = self.waiting_for()
+        if stepper.safety is not None:
+            values.update(stepper.safety.values())
+            if stepper.safety.collided_at is not None:
+                problems = True
+                text += f", reached the vehicle ahead at step {stepper.safety.collided_at}"
         if realtime:
             values.update(stepper.accounting.values())
             values["scheduler"] = self.control_loop.scheduler if self.control_loop is not None else "not started"

@@ -12,7 +12,7 @@ from tests.helpers import DEFAULT_SCHEDULER, assert_readable_by_rosbags_and_mcap
 def realtime_run(tmp_path: Path, name: str, *link: str, scheduler: str = DEFAULT_SCHEDULER) -> dict[str, float]:
     result = run_script(
         "spawn_platoon.py",
-        *("--N", "4", "--hp", "0.5", "--mode", "realtime", "--dt", "0.02", "--duration", "2", "--seed", "3"),
+        *("--N", "4", "--hp", "0.5", "--spacing", "2", "--mode", "realtime", "--dt", "0.02", "--duration", "2", "--seed", "3"),
         *link,
         *("--out", str(tmp_path), "--name", name, "--quiet"),
     )
@@ -22,6 +22,8 @@ def realtime_run(tmp_path: Path, name: str, *link: str, scheduler: str = DEFAULT
     assert_readable_by_rosbags_and_mcap(tmp_path / name)
     reports = run.diagnostics()
     assert {values["scheduler"] for values in reports.values()} == {scheduler}, "each vehicle says how its periods were scheduled"
+    # each vehicle's radar view of the one ahead: the gap starts at 2 m, stays positive, and no vehicle reaches another
+    assert all(0 < float(values["min_gap_m"]) <= 2 and values["first_collision_step"] == "none" for values in reports.values())
     totals = diagnostic_totals(reports)
     assert totals["vehicles"] == 4
     assert totals["periods"] >= 4 * 99, "a period per step at least (the first step starts the count)"

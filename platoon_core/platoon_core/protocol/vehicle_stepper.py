@@ -215,6 +215,34 @@ class PeriodAccounting:
         }
 
 
+@dataclass
+class SafetyWatch:
+    """The gap to the vehicle ahead as this vehicle's radar sees it, step by step: the smallest, the smallest time to
+    collision, and the first step at which the gap reached 0 (:mod:`platoon_core.study.safety` computes the same
+    from the bag). Only for a vehicle that reads the one ahead, in a formation that starts with it ahead."""
+
+    min_gap: float = math.inf
+    min_time_to_collision: float = math.inf
+    collided_at: int | None = None
+
+    def see(self, step: int, gap: float, closing: float) -> None:
+        if gap < self.min_gap:
+            self.min_gap = gap
+        if gap <= 0.0:
+            if self.collided_at is None:
+                self.collided_at = step
+        elif closing > 0.0 and gap / closing < self.min_time_to_collision:
+            self.min_time_to_collision = gap / closing
+
+    def values(self) -> dict[str, object]:
+        """As the vehicle's diagnostics report them."""
+        return {
+            "min_gap_m": round(self.min_gap, 6),
+            "min_time_to_collision_s": round(self.min_time_to_collision, 6) if math.isfinite(self.min_time_to_collision) else "none",
+            "first_collision_step": "none" if self.collided_at is None else self.collided_at,
+        }
+
+
 _new_tuple = tuple.__new__
 
 #: A state to publish: its step and its serialized VehicleState.
@@ -266,6 +294,9 @@ class VehicleStepper:
         self._seen = tuple(sees(s.index, j) for j in self.neighbours)
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
         self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
+        # the vehicle ahead, where this vehicle reads it: its gap and closing speed, watched from the first step on
+        self._ahead = self.neighbours.index(s.index - 1) if s.index - 1 in self.neighbours else None
+        self.safety: SafetyWatch | None = None
 
     @property
     def finished(self) -> bool:
@@ -391,10 +422,23 @@ class VehicleStepper:
         return [received(*pair) for pair in zip(states, then, self._seen, strict=True)]
 
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
+        if self._ahead is not None:
+            self._watch(states[self._ahead])
         force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)
         if self._clip is not None:
             force = self._clip(force)
         return self._hold(force, disturbance, spacing_error)
+
+    def _watch(self, ahead: NeighbourState) -> None:
+        """The gap to the vehicle ahead at this step (its sensed position and speed); the watch starts at the first
+        step, and only where the vehicles start apart (not in the paper's relative coordinates, all at one place)."""
+        gap = ahead.position - self.position
+        if self.safety is None:
+            if self.step or not gap > 0.0:
+                self._ahead = None  # a formation at zero gap: nothing to watch
+                return
+            self.safety = SafetyWatch()
+        self.safety.see(self.step, gap, self.velocity - ahead.velocity)
 
     def _hold(self, force: float, disturbance: float, spacing_error: float) -> Outgoing:
         """One period with the force and disturbance held (zero-order hold): the next state."""

@@ -34,7 +34,8 @@ def summary(trajectory: Trajectory) -> dict[str, Any]:
 
 
 def diagnostic_totals(reports: dict[str, dict[str, str]]) -> dict[str, float]:
-    """Sum (counts), maximum (``max_*``) and mean (``mean_*``) of the vehicles' last diagnostics."""
+    """Sum (counts), maximum (``max_*``), minimum (``min_*``, ``first_*``) and mean (``mean_*``) of the vehicles' last
+    diagnostics."""
     totals: dict[str, float] = {"vehicles": float(len(reports))}
     count = max(len(reports), 1)
     for values in reports.values():
@@ -45,6 +46,8 @@ def diagnostic_totals(reports: dict[str, dict[str, str]]) -> dict[str, float]:
                 continue
             if key.startswith("max_"):
                 totals[key] = max(totals.get(key, value), value)
+            elif key.startswith(("min_", "first_")):
+                totals[key] = min(totals.get(key, value), value)
             elif key.startswith("mean_"):
                 totals[key] = totals.get(key, 0.0) + value / count
             elif key not in ("step", "num_steps"):

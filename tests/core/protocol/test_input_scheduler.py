@@ -131,6 +131,31 @@ def test_a_run_stopped_at_a_collision_stops_at_the_reference_s_step_in_any_deliv
     assert int(np.flatnonzero((gaps <= 0).any(axis=1))[0]) == step, "the first step at which a gap reached 0"
 
 
+def test_each_vehicle_watches_its_gap_to_the_one_ahead_as_the_analysis_computes_it() -> None:
+    """The live figures a vehicle reports in /diagnostics: its smallest gap and time to collision, and the step its gap
+    first reached 0, from the states it reads, equal to the recorded run's (every step but the last, which no law reads)."""
+    flags = ("--law", "acc", "--dynamics", "lag:tau=0.5,accel_min=-4", "--spacing", "3", "--leader", "emergency:time=0.5")
+    config = config_of("--N", "5", *flags, "--dt", "0.02", "--duration", "10")
+    platoon = ProtocolPlatoon(config, seed=5)
+    platoon.run()
+    reference = sampled_run(config)
+    gaps = np.concatenate((reference.leader[:-1, :1], reference.position[:-1, :-1]), axis=1) - reference.position[:-1]
+    closing = reference.velocity[:-1] - np.concatenate((reference.leader[:-1, 1:2], reference.velocity[:-1, :-1]), axis=1)
+    for i, vehicle in enumerate(platoon.vehicles):
+        watch = vehicle.safety
+        assert watch is not None and watch.min_gap == gaps[:, i].min()
+        closing_in = (closing[:, i] > 0) & (gaps[:, i] > 0)
+        expected = (gaps[closing_in, i] / closing[closing_in, i]).min() if closing_in.any() else math.inf
+        assert watch.min_time_to_collision == expected
+        reached = np.flatnonzero(gaps[:, i] <= 0)
+        assert watch.collided_at == (int(reached[0]) if reached.size else None)
+        assert set(watch.values()) == {"min_gap_m", "min_time_to_collision_s", "first_collision_step"}
+    assert platoon.vehicles[0].safety is not None and platoon.vehicles[0].safety.collided_at is not None
+    paper = ProtocolPlatoon(config_of("--N", "3", "--hp", "0.5", "--duration", "1"), seed=5)
+    paper.run()
+    assert all(vehicle.safety is None for vehicle in paper.vehicles), "the paper's formation, all at one place: no gap"
+
+
 #: A communication delay over laws that receive the predecessor's input, its acceleration, the leader's state or a
 #: second predecessor's, and over the paper's law, which receives nothing (the delay must change nothing there).
 DELAYED = [*MODELS[-5:], MODELS[2]]

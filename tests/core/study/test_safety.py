@@ -15,6 +15,7 @@ from platoon_core.run.record import sampled_run
 from platoon_core.scenarios import parse_leader
 from platoon_core.scenarios.leaders import GRAVITY
 from platoon_core.study.analysis import run_metrics
+from platoon_core.study.metrics import diagnostic_totals
 from platoon_core.study.safety import safety
 
 
@@ -84,3 +85,13 @@ def test_a_formation_at_zero_gaps_has_no_safety_figures() -> None:
     config = RunConfig.create(PlatoonParams.create(5, 0.5), duration=2.0)
     metrics = run_metrics(config, sampled_run(config), "completed")
     assert metrics["safety"] is None and metrics["min_gap"] is None and metrics["collisions"] is None
+
+
+def test_the_vehicles_live_safety_figures_add_up_to_the_platoon_s_smallest() -> None:
+    reports = {
+        "/platoon/vehicle_1": {"min_gap_m": "1.5", "first_collision_step": "none", "rejected": "0"},
+        "/platoon/vehicle_2": {"min_gap_m": "-0.25", "first_collision_step": "812", "rejected": "2"},
+        "/platoon/vehicle_3": {"min_gap_m": "0.75", "first_collision_step": "640", "rejected": "1"},
+    }
+    totals = diagnostic_totals(reports)
+    assert (totals["min_gap_m"], totals["first_collision_step"], totals["rejected"]) == (-0.25, 640.0, 3.0)
