@@ -28,7 +28,7 @@ class Recorder:
         self.bag = BagWriter(directory)
         self.bag.custom.update(custom)
         for topic in topics:
-            self.bag.add_topic(topic.name, topic.msgtype, topic.qos)
+            self.bag.add_topic(topic.name, topic.msgtype, topic.qos, topic.publishers)
         write_layout(self.bag.directory, *layout)
         # in lockstep the live view runs on the simulation clock, as the bag does
         served = [(topic.name, topic.msgtype) for topic in topics]

@@ -29,9 +29,13 @@ from platoon_core.common.paths import claimed_here
 from platoon_core.graph.qos import Qos
 
 
-def recorded_qos(metadata: dict[str, Any]) -> dict[str, Qos]:
-    """Per topic, the QoS recorded in metadata.yaml."""
-    return {str(topic.get("name")): Qos.from_profile((offered_profiles(topic) or [{}])[0]) for topic in recorded_topics(metadata)}
+def recorded_qos(metadata: dict[str, Any]) -> dict[str, tuple[Qos, int]]:
+    """Per topic, the QoS recorded in metadata.yaml and how many publishers offered it."""
+    qos: dict[str, tuple[Qos, int]] = {}
+    for topic in recorded_topics(metadata):
+        profiles = offered_profiles(topic) or [{}]
+        qos[str(topic.get("name"))] = (Qos.from_profile(profiles[0]), len(profiles))
+    return qos
 
 
 def salvage(directory: str | Path, status: str, message: str) -> int:
@@ -52,7 +56,7 @@ def salvage(directory: str | Path, status: str, message: str) -> int:
     writer = BagWriter(work, file_name=original.name)  # named as the original: its metadata says so
     contents = BagContents(original)
     for topic, msgtype, log_time, data in contents.messages():
-        writer.add_topic(topic, msgtype, qos.get(topic, Qos()))
+        writer.add_topic(topic, msgtype, *qos.get(topic, (Qos(), 1)))
         writer.write(topic, log_time, data)
     custom = {k: str(v) for k, v in (metadata.get("custom_data") or {}).items() if k != "status"}
     custom.update(message=message, salvaged=contents.truncated or "the file was complete")

@@ -149,8 +149,8 @@ class BagWriter:
         self._metadata_cost = 0.0  # how long the last rewrite of metadata.yaml took [s]
         self.write_metadata()
 
-    def add_topic(self, topic: str, msgtype: str, qos: Qos) -> None:
-        """Declare a topic before writing to it."""
+    def add_topic(self, topic: str, msgtype: str, qos: Qos, publishers: int = 1) -> None:
+        """Declare a topic before writing to it; ``publishers`` offer it with ``qos`` (rosbag2 lists each one's)."""
         if topic in self._channels:
             return
         if msgtype not in self._schemas:
@@ -162,13 +162,13 @@ class BagWriter:
             topic=topic,
             message_encoding="cdr",
             schema_id=self._schemas[msgtype],
-            metadata={"offered_qos_profiles": qos.to_yaml(), "topic_type_hash": type_hash},
+            metadata={"offered_qos_profiles": qos.to_yaml(publishers), "topic_type_hash": type_hash},
         )
         self._topics[topic] = {
             "name": topic,
             "type": msgtype,
             "serialization_format": "cdr",
-            "offered_qos_profiles": [qos.profile()],
+            "offered_qos_profiles": [qos.profile()] * publishers,
             "type_description_hash": type_hash,
         }
         self._counts[topic] = 0

@@ -101,11 +101,13 @@ def vehicle_of_topic(topic: str, N: int) -> int:
 
 
 class Topic(NamedTuple):
-    """A topic of the graph: its name, its message type and the QoS it is offered with."""
+    """A topic of the graph: its name, its message type, the QoS it is offered with, and by how many publishers
+    (what a bag records: one offered profile per publisher)."""
 
     name: str
     msgtype: str
     qos: Qos
+    publishers: int = 1
 
 
 def run_topics(contract: StreamContract, namespace: str = DEFAULT_NAMESPACE) -> list[Topic]:
@@ -121,7 +123,8 @@ def run_topics(contract: StreamContract, namespace: str = DEFAULT_NAMESPACE) -> 
             Topic(state_topic(i, namespace), STATE_TYPE, states),
             Topic(disturbance_topic(i, namespace), DISTURBANCE_TYPE, disturbances),
         ]
-    return [*topics, Topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS), Topic(poses_topic(namespace), POSES_TYPE, POSES_QOS)]
+    diagnostics = Topic(DIAGNOSTICS_TOPIC, DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS, contract.num_vehicles)  # each vehicle's
+    return [*topics, diagnostics, Topic(poses_topic(namespace), POSES_TYPE, POSES_QOS)]
 
 
 def longest_name(N: int, services: bool, namespace: str = "") -> str:

@@ -45,6 +45,7 @@ class Qos:
             history=str(profile.get("history", "keep_last")),
         )
 
-    def to_yaml(self) -> str:
-        """The list of profiles as text, the form of an MCAP channel's ``offered_qos_profiles``."""
-        return dump_yaml([self.profile()])
+    def to_yaml(self, publishers: int = 1) -> str:
+        """The list of profiles as text, the form of an MCAP channel's ``offered_qos_profiles``: one per publisher,
+        as rosbag2's recorder lists each publisher it found."""
+        return dump_yaml([self.profile()] * publishers)

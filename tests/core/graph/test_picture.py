@@ -38,6 +38,8 @@ def test_every_topic_has_one_writer_and_the_readers_its_topology_names(spec: str
     names = {topic.name for topic in run_topics(StreamContract(num_vehicles=N))}
     assert {endpoint.topic for endpoint in endpoints} == names
     writers = Counter(endpoint.topic for endpoint in endpoints if endpoint.publishes)
+    # a bag records one offered profile per publisher, as rosbag2's recorder does: the contract says how many
+    assert {topic.name: topic.publishers for topic in run_topics(StreamContract(num_vehicles=N))} == writers
     assert writers.pop(DIAGNOSTICS_TOPIC) == N and set(writers.values()) == {1}
     readers = Counter(endpoint.topic for endpoint in endpoints if not endpoint.publishes and endpoint.node != "/platoon/supervisor")
     assert [readers[state_topic(j)] for j in range(N + 1)] == topology.readers(N)

@@ -70,3 +70,13 @@ def test_a_write_that_fails_still_finishes_the_bag_and_says_why(tmp_path: Path, 
     assert run.status == Status.ERROR and run.truncated is None
     assert "No space left on device" in run.metadata["custom_data"]["message"]
     assert math.isclose(float(run.metadata["custom_data"]["num_steps"]), config.num_steps)
+
+
+def test_a_topic_s_offered_qos_is_listed_once_per_publisher_as_rosbag2_records_it(tmp_path: Path) -> None:
+    """/diagnostics has a publisher in each vehicle: its QoS is listed N times in metadata.yaml, the others' once."""
+    config = config_of("--N", "4", "--duration", "0.5")
+    reference_run(config, tmp_path / "run")
+    run = read_run(tmp_path / "run")
+    topics = {entry["topic_metadata"]["name"]: entry["topic_metadata"] for entry in run.metadata["topics_with_message_count"]}
+    assert len(topics["/diagnostics"]["offered_qos_profiles"]) == 4
+    assert all(len(topics[name]["offered_qos_profiles"]) == 1 for name in topics if name != "/diagnostics")
