@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from platoon_core.common.paths import replaced_whole
+from platoon_core.model.params import FloatArray
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.study.scaling import Fit
 
@@ -122,17 +124,47 @@ def other_quantities(groups: Mapping[str, Rows], path: Path) -> Path:
     return save(fig, path)
 
 
-def time_response(trajectories: Mapping[str, Trajectory], path: Path) -> Path:
+#: Time bins of a response figure's curves: two points a bin (its extremes) draw every curve as its full series would
+#: at the figure's width (a panel is about 500 pixels wide), from a series of any length.
+RESPONSE_BINS = 1000
+
+
+class ResponseSeries(NamedTuple):
+    """What the response figure draws of a run: momentum m_i v_i and spacing error Δ_i over time, each vehicle's curve
+    reduced to the extremes of each of :data:`RESPONSE_BINS` time bins (small enough to keep beside the run)."""
+
+    time: FloatArray  # (P,)
+    momentum: FloatArray  # (P, N)
+    spacing: FloatArray  # (P, N)
+
+    @classmethod
+    def of(cls, trajectory: Trajectory) -> ResponseSeries:
+        time, momentum, spacing = trajectory.time, trajectory.velocity * trajectory.params.m, trajectory.spacing_errors_at_states()
+        if len(time) <= 2 * RESPONSE_BINS:
+            return cls(time, momentum, spacing)
+        edges = np.linspace(0, len(time), RESPONSE_BINS + 1).astype(int)
+        pairs = np.column_stack((time[edges[:-1]], time[edges[1:] - 1])).ravel()
+        return cls(pairs, _extremes(momentum, edges), _extremes(spacing, edges))
+
+
+def _extremes(values: FloatArray, edges: np.ndarray) -> FloatArray:
+    """Each column's smallest and largest value in each bin [edges[b], edges[b+1]), in the order they occur."""
+    low, high = np.minimum.reduceat(values, edges[:-1]), np.maximum.reduceat(values, edges[:-1])
+    first_low = np.stack([np.argmin(values[a:b], axis=0) < np.argmax(values[a:b], axis=0) for a, b in itertools.pairwise(edges)])
+    ordered = np.stack((np.where(first_low, low, high), np.where(first_low, high, low)), axis=1)  # (bins, 2, N)
+    return ordered.reshape(-1, values.shape[1])
+
+
+def time_response(runs: Mapping[str, ResponseSeries], path: Path) -> Path:
     """Momentum m_i v_i and spacing error Δ_i of every vehicle over time, a row per configuration."""
     plt = pyplot()
-    fig, axes = plt.subplots(len(trajectories), 2, figsize=(10, 3.2 * len(trajectories)), squeeze=False)
-    for (label, t), (ax_p, ax_d) in zip(trajectories.items(), axes):
-        colors = plt.cm.viridis(np.linspace(0, 1, t.params.N))
-        momentum = t.velocity * t.params.m
-        spacing = t.spacing_errors_at_states()
-        for i in range(t.params.N):
-            ax_p.plot(t.time, momentum[:, i], color=colors[i], lw=0.6)
-            ax_d.plot(t.time, spacing[:, i], color=colors[i], lw=0.6)
+    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 3.2 * len(runs)), squeeze=False)
+    for (label, series), (ax_p, ax_d) in zip(runs.items(), axes):
+        N = series.momentum.shape[1]
+        colors = plt.cm.viridis(np.linspace(0, 1, N))
+        for i in range(N):
+            ax_p.plot(series.time, series.momentum[:, i], color=colors[i], lw=0.6)
+            ax_d.plot(series.time, series.spacing[:, i], color=colors[i], lw=0.6)
         ax_p.set(xlabel="t [s]", ylabel="momentum p_i [kg m/s]", title=f"{label}: momentum")
         ax_d.set(xlabel="t [s]", ylabel="spacing error Δ_i [m]", title=f"{label}: spacing error")
     return save(fig, path)
