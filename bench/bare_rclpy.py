@@ -33,6 +33,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
+from platoon_core.common.children import die_with_parent
 from platoon_core.graph.cdr import StateCodec
 from platoon_msgs.msg import VehicleState
 from platoon_nodes import middleware
@@ -154,7 +155,8 @@ def main() -> int:
     for part in range(args.processes):
         end = start + size + (1 if part < extra else 0) - 1
         command = [sys.executable, __file__, "--N", str(args.N), "--steps", str(args.steps), "--window", str(args.window)]
-        children.append(subprocess.Popen([*command, "--relays", f"{start}-{end}"], env=env, start_new_session=True))
+        relay = [*command, "--relays", f"{start}-{end}"]  # gone with the driver, however it ends (even by SIGKILL)
+        children.append(subprocess.Popen(relay, env=env, start_new_session=True, preexec_fn=die_with_parent))
         start = end + 1
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     driver = Driver(args.N, args.steps, args.window, qos(args.N, args.window))

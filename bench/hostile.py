@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from platoon_core.common.children import die_with_parent
 from platoon_core.run.bagread import read_run
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +36,8 @@ def relative_error(a: np.ndarray, b: np.ndarray) -> float:
 
 def spawn(out: Path, name: str, flags: list[str]) -> subprocess.Popen[str]:
     command = [sys.executable, str(ROOT / "scripts" / "spawn_platoon.py"), *flags, "--out", str(out), "--name", name, "--quiet"]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the launcher ends its run when the benchmark ends, however it ends (Ctrl-C reaches it too: the same process group)
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=die_with_parent)
 
 
 def main() -> int:

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.common.children import die_with_parent, end_session
 from platoon_core.model.control import control_forces, hold_step
 from platoon_core.model.matrices import position_coupling, velocity_coupling
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -58,7 +59,10 @@ def run_command(
     A run past ``timeout`` seconds is ended with its whole group (by PID), so no vehicle outlives it; ``sample``
     is called every ``every`` seconds with the PID while it runs (memory sampling).
     """
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    # a session of its own (ended whole), and gone with this process however it ends (even by SIGKILL)
+    proc = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, start_new_session=True, preexec_fn=die_with_parent
+    )
     deadline = time.monotonic() + timeout
     try:
         while sample is not None and proc.poll() is None and time.monotonic() < deadline:
@@ -69,6 +73,9 @@ def run_command(
         os.killpg(proc.pid, signal.SIGKILL)
         stdout, stderr = proc.communicate()
         raise BenchError(f"{Path(command[1]).name} ran past {timeout:.0f} s and was killed; stderr: {tail(stderr)}") from None
+    except BaseException:  # Ctrl-C or SIGTERM of the benchmark: the command's whole session ends with it
+        end_session(proc, grace=5.0)
+        raise
     if proc.returncode != 0:
         how = f"was ended by signal {-proc.returncode}" if proc.returncode < 0 else f"exited {proc.returncode}"
         said = f"; stdout: {tail(stdout, 3)}" if stdout.strip() else ""  # the launcher says how a run ended on stdout

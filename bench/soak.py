@@ -29,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run_all import ROOT, descendants, pss_kib
 
+from platoon_core.common.children import die_with_parent
 from platoon_core.run.bagread import read_run
 from platoon_core.study.metrics import diagnostic_totals
 
@@ -39,7 +40,8 @@ def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[
         command += ["--dt", str(dt), "--duration", str(minutes * 60), "--processes", str(processes), "--out", out, "--name", "soak"]
         env = {**os.environ, "ROS_DOMAIN_ID": str(40 + N % 20), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
         started = time.monotonic()
-        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        # the launcher ends its run when the soak ends, however it ends (Ctrl-C reaches it too: the same process group)
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, preexec_fn=die_with_parent)
         samples: list[tuple[float, float, int]] = []  # (wall s, PSS MiB, step)
         progress = Path(out) / "progress.log"
         with open(progress, "w") as log:

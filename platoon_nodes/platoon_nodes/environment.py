@@ -39,7 +39,23 @@ MAX_PEER_LENGTH = 255
 PROFILES_ROOTS = ("dds", "profiles", "log", "types", "library_settings")
 LOG_DIR = "ROS_LOG_DIR"
 #: Every variable a ParameterError of this module (or ROS_DOMAIN_ID's rule) may name.
-VARIABLES = frozenset({"RMW_IMPLEMENTATION", "ROS_DOMAIN_ID", DISCOVERY_RANGE, STATIC_PEERS, PROFILES_VARIABLE, LOG_DIR, "ROS_HOME"})
+#: The environment variable that asks for full nodes (:mod:`platoon_nodes.lean`), and how it may be spelt.
+FULL_NODES = "PLATOON_FULL_NODES"
+FULL_NODES_ON = ("1", "true", "yes", "on")
+FULL_NODES_OFF = ("", "0", "false", "no", "off")
+VARIABLES = frozenset(
+    {"RMW_IMPLEMENTATION", "ROS_DOMAIN_ID", DISCOVERY_RANGE, STATIC_PEERS, PROFILES_VARIABLE, LOG_DIR, "ROS_HOME", FULL_NODES}
+)
+
+
+def full_nodes(environ: Mapping[str, str]) -> bool:
+    """Whether the nodes are to be full (``PLATOON_FULL_NODES``: 1, true, yes or on, in any case), lean if it is unset
+    or 0, false, no or off; any other value is refused rather than read as either."""
+    value = environ.get(FULL_NODES, "").strip().lower()
+    if value not in FULL_NODES_ON + FULL_NODES_OFF:
+        spelt = f"{', '.join(FULL_NODES_ON)} (full nodes) or {', '.join(FULL_NODES_OFF[1:])} or unset (lean)"
+        raise ParameterError(FULL_NODES, f"must be {spelt}, got {environ[FULL_NODES]!r}")
+    return value in FULL_NODES_ON
 
 
 def describe(error: ParameterError) -> str:
@@ -187,6 +203,7 @@ def ros_environment(environ: Mapping[str, str]) -> dict[str, str]:
     unasked. RMW_IMPLEMENTATION is :func:`check_rmw`'s: by the time a node runs, rclpy has loaded.
     """
     domain_id_from_environment(environ)
+    full_nodes(environ)
     check_static_peers(environ)  # checks the discovery range too
     check_profiles(environ)
     return {**environ, **log_directory(environ)}

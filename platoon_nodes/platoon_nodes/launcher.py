@@ -23,8 +23,8 @@ from platoon_core.common.run_rules import Status
 from platoon_core.run.config import RunConfig
 from platoon_nodes import discovery, middleware
 from platoon_nodes.discovery import Discovery, DiscoveryServer
+from platoon_nodes.environment import FULL_NODES
 from platoon_nodes.forked import ForkedProcess
-from platoon_nodes.lean import FULL_NODES
 from platoon_nodes.outcome import bag_status, run_outcome, salvage_bag
 from platoon_nodes.plan import launch_plan, params_yaml, realtime_priority, run_parameters
 

@@ -5,8 +5,9 @@ description service. Each of those adds endpoints to discover; measured here,
 they make the discovery of 60 processes ten times slower. Parameters still come
 from ``--ros-args -p`` and params files.
 
-``PLATOON_FULL_NODES=1`` in the environment (``spawn_platoon.py --full-nodes``)
-makes them full nodes, for ``ros2 param``, ``ros2 interface`` and rqt_console.
+``PLATOON_FULL_NODES=1`` (or true, yes, on) in the environment
+(``spawn_platoon.py --full-nodes``) makes them full nodes, for ``ros2 param``,
+``ros2 interface`` and rqt_console.
 """
 
 from __future__ import annotations
@@ -19,13 +20,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from platoon_core.common.errors import ParameterError
-
-#: The environment variable that asks for full nodes.
-FULL_NODES = "PLATOON_FULL_NODES"
+from platoon_nodes.environment import full_nodes
 
 
 def lean_node(name: str, namespace: str, **kwargs: Any) -> Node:
-    full = os.environ.get(FULL_NODES) == "1"
+    full = full_nodes(os.environ)  # checked before any node starts (environment.ros_environment)
     overrides = [Parameter("start_type_description_service", value=full)]
     return Node(
         name,

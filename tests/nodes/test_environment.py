@@ -234,6 +234,7 @@ BAD_VARIABLES = [
     ("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp"),
     (PROFILES, "{broken}"),
     (LOG_DIR, "/proc/platoon-logs"),
+    ("PLATOON_FULL_NODES", "maybe"),
 ]
 #: The tools that start ROS in their own process, with a variable for each way a bad one stopped them.
 TOOL_VARIABLES = [
@@ -266,3 +267,11 @@ def test_a_bad_environment_variable_is_named_before_anything_starts(tmp_path: Pa
     assert result.returncode == 2, result.stdout + result.stderr
     assert f"error: environment variable {variable}: " in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir()), "nothing written"
+
+
+@pytest.mark.parametrize(
+    ("value", "full"), [("1", True), ("TRUE", True), (" yes", True), ("On", True), ("0", False), ("false", False), ("", False)]
+)
+def test_full_nodes_are_asked_for_as_shells_spell_a_switch(value: str, full: bool) -> None:
+    assert environment.full_nodes({"PLATOON_FULL_NODES": value}) is full
+    assert environment.full_nodes({}) is False

@@ -10,7 +10,8 @@ from rclpy.exceptions import InvalidServiceNameException, InvalidTopicNameExcept
 
 from platoon_core.graph.contract import MAX_NAME_LENGTH, NODE_SERVICES, disturbance_topic, longest_name, vehicle_node
 from platoon_msgs.msg import Disturbance
-from platoon_nodes.lean import FULL_NODES, lean_node
+from platoon_nodes.environment import FULL_NODES
+from platoon_nodes.lean import lean_node
 
 
 @pytest.fixture

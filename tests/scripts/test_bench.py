@@ -55,6 +55,25 @@ def test_a_run_that_hangs_is_killed_with_every_process_it_started(tmp_path: Path
     assert not any(alive(int(pid)) for pid in pids.read_text().split()), "the run and its child are gone"
 
 
+def test_a_benchmark_stopped_by_ctrl_c_ends_the_run_it_was_timing_with_every_process_it_started(tmp_path: Path) -> None:
+    """Ctrl-C (KeyboardInterrupt) while a command runs: the command's whole session ends, then the interrupt goes on."""
+    pids = tmp_path / "pids"
+    started = (
+        "import os, subprocess, sys, time\n"
+        "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(600)'])\n"
+        f"open({str(pids)!r}, 'w').write(f'{{os.getpid()}} {{child.pid}}')\n"
+        "time.sleep(600)"
+    )
+
+    def interrupt_once_started(_pid: int) -> None:
+        if pids.exists() and len(pids.read_text().split()) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_all.run_command(python(started), timeout=60, sample=interrupt_once_started, every=0.05)
+    assert not any(alive(int(pid)) for pid in pids.read_text().split()), "the run and its child are gone"
+
+
 def test_a_failure_is_recorded_and_its_row_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(run_all, "FAILURES", [])
     fail = python("import sys; print('no discovery', file=sys.stderr); sys.exit(1)")

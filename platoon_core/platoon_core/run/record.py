@@ -111,12 +111,17 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
     disturbance_channels = np.array([bag.channel(disturbance_topic(i, DEFAULT_NAMESPACE)) for i in range(1, N + 1)])
 
     blocks = dict(config.disturbance_blocks())
+    starts = sorted(blocks)  # walked once, a chunk's blocks at a time (a scan of every block per chunk is O(K²))
+    next_block = 0
     dist_dtype = disturbance_dtype(len(config.run_id.encode()))
     steps_at_once = max(1, 2048 // (N + 1))  # about a chunk of states a time: the file stays in step order
     for k0 in range(0, K + 1, steps_at_once):
         interrupt()
         k1 = min(K + 1, k0 + steps_at_once)
-        for k in sorted(b for b in blocks if k0 <= b < min(k1, K)):
+        first = next_block
+        while next_block < len(starts) and starts[next_block] < min(k1, K):
+            next_block += 1
+        for k in starts[first:next_block]:
             segments = segment_array(trajectory.disturbance[k : blocks[k]], k)
             records = empty(dist_dtype, len(segments), config.run_id)
             for field in ("index", "step", "last_step", "force"):

@@ -27,7 +27,7 @@ import yaml
 from platoon_core.bag.file import BagError
 from platoon_core.bag.writer import load_yaml
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.common.children import die_with_parent, terminate_as_interrupt
+from platoon_core.common.children import die_with_parent, end_session, terminate_as_interrupt
 from platoon_core.common.domains import free_domain
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.paths import being_written, claim_run_directory, release_run_directory, remove_run_directory
@@ -309,15 +309,8 @@ STOP_GRACE = 20.0
 
 
 def end_process(process: subprocess.Popen[str]) -> None:
-    """SIGTERM to the process's session, SIGKILL after STOP_GRACE."""
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(process.pid, signal.SIGTERM)
-    try:
-        process.wait(timeout=STOP_GRACE)
-    except subprocess.TimeoutExpired:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(process.pid, signal.SIGKILL)
-        process.wait()
+    """SIGTERM to the launcher's session, SIGKILL after STOP_GRACE."""
+    end_session(process, STOP_GRACE)
 
 
 def run_point_on_a_free_domain(point: Point, out: Path, engine: str, processes: int | None, stop: StopCheck = StopCheck()) -> str:
