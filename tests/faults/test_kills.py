@@ -47,7 +47,7 @@ def test_kill_9_of_a_vehicle_process_at_a_random_step(tmp_path: Path, seed: int)
     rng = random.Random(seed)
     # a lost vehicle is named after --liveness-timeout (10 s by default): 4 s, enough for a step under load
     spawn = start_spawn(tmp_path, "run", "--N", "6", "--processes", "3", "--liveness-timeout", "4", *LONG_RUN)
-    wait_for_steps(tmp_path / "run", rng.randrange(200, 3000))
+    wait_for_steps(tmp_path / "run", rng.randrange(200, 1500))
     vehicles = [pid for pid in children_of(spawn.pid) if "platoon_nodes.vehicle" in cmdline(pid)]
     victim = rng.choice(vehicles)
     hosted = cmdline(victim).split("--indices ")[1].split()[0]

@@ -84,7 +84,7 @@ def test_the_live_graph_is_the_contract_s_picture(running_platoon: None) -> None
 
 
 def test_nodes_are_named_after_what_they_are(running_platoon: None) -> None:
-    result = run_script("topic.py", "nodes", "--spin-time", "8")
+    result = run_script("topic.py", "nodes", "--spin-time", "4")
     assert result.stdout.split() == ["/platoon/supervisor", "/platoon/vehicle_1", "/platoon/vehicle_2", "/platoon/vehicle_3"]
 
 
@@ -173,14 +173,14 @@ def test_hz_of_several_topics_is_a_table_and_a_filter_halves_the_rate(running_pl
 
 def test_info_counts_publishers_and_subscriptions(running_platoon: None) -> None:
     """-v prints each endpoint as rclpy's TopicEndpointInfo (what ros2cli prints): type hash, GID, every QoS policy."""
-    result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v", "--spin-time", "8")
+    result = run_script("topic.py", "info", "/platoon/vehicle_2/state", "-v", "--spin-time", "4")
     assert "Type: platoon_msgs/msg/VehicleState\n\nPublisher count: 1\n\n" in result.stdout
     assert "Subscription count: 3" in result.stdout, "vehicles 1 and 3 and the supervisor"
     assert "Reliability: RELIABLE" in result.stdout and "Durability: TRANSIENT_LOCAL" in result.stdout
     assert f"Topic type hash: {type_description_hash(STATE_TYPE)}" in result.stdout
     for line in ("GID: ", "Lifespan: ", "Deadline: ", "Liveliness: AUTOMATIC", "Liveliness lease duration: "):
         assert line in result.stdout, line
-    short = run_script("topic.py", "info", "/platoon/vehicle_2/state", "--spin-time", "8")
+    short = run_script("topic.py", "info", "/platoon/vehicle_2/state", "--spin-time", "4")
     assert short.stdout == "Type: platoon_msgs/msg/VehicleState\nPublisher count: 1\nSubscription count: 3\n"
 
 
@@ -309,15 +309,15 @@ def test_echo_names_a_type_that_is_not_installed() -> None:
 
 def test_list_counts_and_details_the_topics_and_type_and_find_look_them_up(running_platoon: None) -> None:
     """ros2 topic list -c / -v and type, on the live graph (find reads what list does: the unit test below)."""
-    count = run_script("topic.py", "list", "-c", "--spin-time", "4")
-    verbose = run_script("topic.py", "list", "-v", "--spin-time", "4").stdout
+    count = run_script("topic.py", "list", "-c", "--spin-time", "3")
+    verbose = run_script("topic.py", "list", "-v", "--spin-time", "3").stdout
     named = {line.split()[1] for line in verbose.splitlines() if line.startswith(" * ")}
     assert int(count.stdout) >= 12 and abs(int(count.stdout) - len(named)) <= 1  # discovery may still add one
     published, subscribed = verbose.split("Subscribed topics:")
     assert published.startswith("Published topics:\n")
     assert " * /platoon/vehicle_2/state [platoon_msgs/msg/VehicleState] 1 publisher\n" in published
     assert " * /platoon/vehicle_2/state [platoon_msgs/msg/VehicleState] 3 subscribers\n" in subscribed  # recorder, 1 and 3
-    kind = run_script("topic.py", "type", "/platoon/config", "--spin-time", "4")
+    kind = run_script("topic.py", "type", "/platoon/config", "--spin-time", "3")
     assert (kind.returncode, kind.stdout) == (0, "platoon_msgs/msg/PlatoonConfig\n")
 
 

@@ -48,6 +48,13 @@ class Outcome(enum.StrEnum):
     AGREES = "agrees"
     DIFFERS = "differs"
     INSUFFICIENT = "insufficient"
+    SENSITIVE = "sensitive"  # the verdict turns on the range: it differs without the shortest strings
+    INFORMATIONAL = "informational"  # something measured beside a claim, which the paper does not claim
+
+
+#: The shortest lengths a growth law is judged without as well (:func:`judge`): a verdict that changes without them
+#: rests on them, and is "sensitive".
+ROBUST_DROP = 2
 
 
 @dataclass(frozen=True)
@@ -102,6 +109,8 @@ class Verdict:
     fit: Fit | None = None
     line_ratio: tuple[float, float] | None = None  # min and max of value / dashed line over N
     line_outcome: Outcome | None = None
+    #: the verdict without the :data:`ROBUST_DROP` shortest lengths (from N = the first kept), where one is made
+    trimmed: tuple[float, Outcome, str] | None = None
 
 
 def _law_of(claim: Claim, N: np.ndarray, y: np.ndarray) -> tuple[Outcome, str, Fit | None]:
@@ -129,17 +138,28 @@ def _law_of(claim: Claim, N: np.ndarray, y: np.ndarray) -> tuple[Outcome, str, F
 
 
 def judge(claim: Claim, N: Sequence[float], values: Sequence[float]) -> Verdict:
-    """The verdict on ``claim`` from its metric's ``values`` at the lengths ``N`` (finite ones only)."""
-    lengths, y = np.asarray(N, dtype=float), np.asarray(values, dtype=float)
+    """The verdict on ``claim`` from its metric's ``values`` at the lengths ``N`` (finite ones only): on the whole
+    range, and again without the :data:`ROBUST_DROP` shortest lengths; where the two disagree, "sensitive" with both
+    fits in the evidence."""
+    order = np.argsort(np.asarray(N, dtype=float), kind="stable")
+    lengths, y = np.asarray(N, dtype=float)[order], np.asarray(values, dtype=float)[order]
     keep = np.isfinite(y) & (y > 0)
     lengths, y = lengths[keep], y[keep]
     outcome, evidence, fit = _law_of(claim, lengths, y)
+    trimmed = None
+    decided = (Outcome.AGREES, Outcome.DIFFERS)
+    if claim.law != Law.ONE and outcome in decided and len(lengths) - ROBUST_DROP >= MIN_POINTS:
+        shorter, said, _ = _law_of(claim, lengths[ROBUST_DROP:], y[ROBUST_DROP:])
+        trimmed = (float(lengths[ROBUST_DROP]), shorter, said)
+        if shorter in decided and shorter != outcome:
+            whole = f"N = {lengths[0]:g}–{lengths[-1]:g}: {evidence} ({outcome})"
+            evidence, outcome = f"{whole}; from N = {lengths[ROBUST_DROP]:g}: {said} ({shorter})", Outcome.SENSITIVE
     if claim.line_of is None or not len(lengths):
-        return Verdict(claim, outcome, evidence, fit)
+        return Verdict(claim, outcome, evidence, fit, trimmed=trimmed)
     ratio = y / np.array([claim.line_of(n) for n in lengths])
     bounds = (float(np.min(ratio)), float(np.max(ratio)))
     within = bounds[0] >= 1 / CONSTANT_FACTOR and bounds[1] <= CONSTANT_FACTOR
-    return Verdict(claim, outcome, evidence, fit, bounds, Outcome.AGREES if within else Outcome.DIFFERS)
+    return Verdict(claim, outcome, evidence, fit, bounds, Outcome.AGREES if within else Outcome.DIFFERS, trimmed)
 
 
 def judge_all(rows: Mapping[str, Sequence[Mapping[str, float]]], claims: Sequence[Claim] = LEADER_STEP_CLAIMS) -> list[Verdict]:

@@ -128,6 +128,9 @@ def _verdict_json(verdict: Verdict) -> Json:
         "line": verdict.claim.line or None,
         "line_ratio": None if verdict.line_ratio is None else list(verdict.line_ratio),
         "line_outcome": None if verdict.line_outcome is None else str(verdict.line_outcome),
+        "trimmed": None
+        if verdict.trimmed is None
+        else {"from_N": verdict.trimmed[0], "outcome": str(verdict.trimmed[1]), "evidence": verdict.trimmed[2]},
     }
 
 
@@ -154,7 +157,7 @@ def leader_step(run: Map, lengths: Sequence[int] = STEP_LENGTHS, threshold: floa
     rows = list(run(_step_row, sorted(jobs, key=lambda job: -job[1])))  # the longest first: the pool ends together
     rows.sort(key=lambda r: (list(CONFIGURATIONS).index(r["configuration"]), r["N"]))
     verdicts = claims.judge_all(_by_configuration(rows))
-    checks = [_spav_overshoot_below_spsv(rows), _apav_peak_states(rows), _apav_faster(rows)]
+    checks = [_spav_overshoot_below_spsv(rows), _apav_peak_states(rows), apav_faster(rows)]
     return {"threshold": threshold, "dt": STEP_DT, "rows": rows, "verdicts": [_verdict_json(v) for v in verdicts], "checks": checks}
 
 
@@ -184,13 +187,19 @@ def _apav_peak_states(rows: Sequence[Json]) -> Json:
     return _check(f"APAV states of the order of 10^6 at N = {largest['N']}", outcome, evidence)
 
 
-def _apav_faster(rows: Sequence[Json]) -> Json:
-    """ "APAV achieved about 4 times faster transient" (than SPAV: the one exception to SPAV being best)."""
+def apav_faster(rows: Sequence[Json]) -> Json:
+    """ "APAV achieved about 4 times faster transient" (than SPAV: the one exception to SPAV being best), judged at
+    each N: "about 4" is within the verdicts' factor 1.5 of 4; where it holds on part of the range only, "sensitive"
+    (the paper does not say at which N), with the range where it holds."""
     spav, apav = _at(rows, "SPAV", "convergence_time"), _at(rows, "APAV", "convergence_time")
-    ratios = [spav[N] / apav[N] for N in sorted(spav)]
-    within = all(4 / claims.CONSTANT_FACTOR <= r <= 4 * claims.CONSTANT_FACTOR for r in ratios)
-    evidence = f"SPAV / APAV convergence time {min(ratios):.3g} to {max(ratios):.3g} (N = {min(spav)} to {max(spav)})"
-    return _check("APAV converges about 4 times faster than SPAV", Outcome.AGREES if within else Outcome.DIFFERS, evidence)
+    lengths = sorted(spav)
+    ratios = [spav[N] / apav[N] for N in lengths]
+    holds = [N for N, r in zip(lengths, ratios, strict=True) if 4 / claims.CONSTANT_FACTOR <= r <= 4 * claims.CONSTANT_FACTOR]
+    per_N = ", ".join(f"{r:.3g} (N = {N})" for N, r in zip(lengths, ratios, strict=True))
+    where = f"; about 4 (within {4 / claims.CONSTANT_FACTOR:.3g}–{4 * claims.CONSTANT_FACTOR:.3g}) for N = " + ", ".join(map(str, holds))
+    evidence = f"SPAV / APAV convergence time {per_N}" + (where if holds else "; about 4 at no N")
+    outcome = Outcome.AGREES if len(holds) == len(lengths) else Outcome.SENSITIVE if holds else Outcome.DIFFERS
+    return _check("APAV converges about 4 times faster than SPAV", outcome, evidence)
 
 
 # --- the sampled-data platoon against the continuous model ------------------------------------------------
@@ -217,7 +226,8 @@ def sampled_gap(run: Map, N: int = GAP_LENGTH, periods: Sequence[float] = GAP_PE
 # --- the worst-case input ----------------------------------------------------------------------------------
 
 #: Fig. 4: "On the curve for each T_f, consider the point which is the closest to the bound ... [it] scales
-#: quadratically with N" (SPSV), linearly (SPAV). Also judged on the envelope, the largest H_max over T_f at each N.
+#: quadratically with N" (SPSV), linearly (SPAV). Beside it, informational (the paper claims nothing of it): the
+#: envelope, the largest H_max over T_f at each N.
 CLOSEST, ENVELOPE = "H_max where each T_f's curve comes closest to the bound", "H_max over all T_f (envelope)"
 WORST_CASE_CLAIMS = (
     Claim("SPSV", "h_max", Law.QUADRATIC, subject=CLOSEST),
@@ -268,7 +278,13 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
             rows = envelope[claim.configuration]
         else:  # one point per T_f, where the range of N resolves it (several T_f can share one)
             rows = [c for c in closest if c["configuration"] == claim.configuration and c["resolved"]]
-        verdicts.append(_verdict_json(claims.judge(claim, [r["N"] for r in rows], [r["h_max"] for r in rows])))
+        verdict = _verdict_json(claims.judge(claim, [r["N"] for r in rows], [r["h_max"] for r in rows]))
+        if claim.subject == ENVELOPE:
+            verdict |= {"outcome": str(Outcome.INFORMATIONAL), "evidence": f"{verdict['evidence']} (measured, not claimed)"}
+        else:  # near the bound, a fit repeats the bound's own growth: each point's ratio to it shows how near
+            near = ", ".join(f"{r['ratio']:.2f} (N = {r['N']})" for r in sorted(rows, key=lambda r: r["N"]))
+            verdict["evidence"] += f"; H_max / bound at the points fitted: {near}"
+        verdicts.append(verdict)
     # the exact worst case once for every length either use needs: the curves' and the bound's scan
     run_lengths = {(e["configuration"], e["N"]) for e in curves}
     exact_jobs = sorted(run_lengths | {(name, N) for name in names for N in BOUND_SCAN}, key=lambda job: -job[1])  # longest first

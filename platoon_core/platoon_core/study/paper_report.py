@@ -88,7 +88,8 @@ def verdicts(results: Json) -> Table:
 
 
 def _outcome(outcome: str) -> str:
-    return outcome if outcome == "agrees" else f"**{outcome}**"
+    """A verdict as the tables show it: what is not agreement stands out, an informational row does not."""
+    return outcome if outcome in ("agrees", "informational") else f"**{outcome}**"
 
 
 def step_table(results: Json) -> Table:
@@ -169,9 +170,12 @@ INTRO = (
     "(platoon_core/study/exact.py: Lyapunov equations and exact propagation, no run); the momentum-parallel input "
     "d = p/(‖p‖√T_f) is integrated by DOP853 and recorded; σ_min, the Gramian worst case and N_stab are computed "
     "(N_stab in exact arithmetic). A growth law agrees when the fitted exponent is within 0.15 of the claimed one "
-    "or its 95 % interval holds it, and is insufficient on fewer than 4 lengths or an interval wider than 0.5; a "
-    "dashed line agrees within a factor 1.5 at every N (platoon_core/study/claims.py). Convergence: every |Δ_i| and "
-    "|v_i − v₀| ≤ {threshold} from then on (the paper states no threshold)."
+    "or its 95 % interval holds it, and is insufficient on fewer than 4 lengths or an interval wider than 0.5; it is "
+    "judged again without the two shortest lengths, and where the two verdicts disagree it is sensitive, with both "
+    'fits shown. A dashed line agrees within a factor 1.5 at every N, and a ratio claim ("about 4 times") is judged '
+    "at each N, sensitive where it holds on part of the range only; an informational row is measured beside a claim, "
+    "not claimed (platoon_core/study/claims.py). Convergence: every |Δ_i| and |v_i − v₀| ≤ {threshold} from then on "
+    "(the paper states no threshold)."
 )
 
 

@@ -56,6 +56,22 @@ def test_the_dashed_line_agrees_only_within_its_factor() -> None:
     assert far.line_outcome == Outcome.DIFFERS and far.outcome == Outcome.AGREES  # the law holds, the constant not
 
 
+def test_a_verdict_that_rests_on_the_shortest_lengths_is_sensitive_and_shows_both_fits() -> None:
+    """N²/(1 + N/5) turns from quadratic to linear: fitted over N = 5..150 its exponent is 1.19, beyond the margin of
+    a linear law; without the two shortest lengths it is 1.09, within it. The claim "linear" is then sensitive,
+    while "quadratic" differs on both ranges and a straight line agrees on both."""
+    lengths = np.array([5, 10, 20, 40, 80, 150], dtype=float)
+    bending = lengths**2 / (1 + lengths / 5)
+    linear, quadratic = Claim("SPSV", "total_error", Law.LINEAR), Claim("SPSV", "total_error", Law.QUADRATIC)
+    verdict = judge(linear, lengths, bending)
+    assert verdict.outcome == Outcome.SENSITIVE
+    assert "N = 5–150: " in verdict.evidence and "(differs); from N = 20: " in verdict.evidence and verdict.evidence.endswith("(agrees)")
+    assert judge(quadratic, lengths, bending).outcome == Outcome.DIFFERS
+    steady = judge(linear, lengths, 10 * lengths)
+    assert steady.outcome == Outcome.AGREES and steady.trimmed is not None and steady.trimmed[:2] == (20.0, Outcome.AGREES)
+    assert judge(linear, lengths[:5], 10 * lengths[:5]).trimmed is None, "too few lengths to judge without two"
+
+
 def test_every_claim_of_the_leader_step_has_a_verdict_on_the_exact_metrics() -> None:
     """The configurations' step metrics at N = 10..40: SPAV's effort is 1 + hp = 1.5, not the paper's 1."""
     configurations = {"SPSV": (0.0, 0.0), "SPAV": (0.5, 0.0), "APAV": (0.5, 0.2)}

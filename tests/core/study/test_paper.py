@@ -17,6 +17,7 @@ from platoon_core.run.config import RunConfig
 from platoon_core.run.simulate import simulate_continuous, simulate_sampled
 from platoon_core.study import paper, paper_report
 from platoon_core.study.analysis import run_metrics
+from platoon_core.study.claims import Outcome
 from platoon_core.study.sweeps import paper_points
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -81,11 +82,30 @@ def worst_rows(durations: tuple[float, ...], lengths: tuple[int, ...], seeded: b
     return rows
 
 
+@pytest.mark.parametrize(
+    ("apav", "outcome", "holds"),
+    [
+        ((40.0, 40.0, 40.0), "agrees", "N = 10, 20, 40"),
+        ((10.0, 40.0, 40.0), "sensitive", "N = 20, 40"),
+        ((80, 80, 80), "differs", "at no N"),
+    ],
+)
+def test_about_four_times_faster_is_judged_at_each_length(apav: tuple[float, ...], outcome: str, holds: str) -> None:
+    """SPAV's convergence time over APAV's, at each N: where "about 4" holds on part of the range only, sensitive."""
+    rows = [{"configuration": "SPAV", "N": N, "convergence_time": 160.0} for N in (10, 20, 40)]
+    rows += [{"configuration": "APAV", "N": N, "convergence_time": t} for N, t in zip((10, 20, 40), apav, strict=True)]
+    check = paper.apav_faster(rows)
+    assert check["outcome"] == outcome and holds in check["evidence"]
+    assert f"{160 / apav[0]:.3g} (N = 10)" in check["evidence"]
+
+
 def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case() -> None:
     rows = worst_rows((20.0, 40.0), (4, 6, 8, 12))
     rows += worst_rows((20.0,), (6,), seeded=True, seed=1) + worst_rows((20.0,), (6,), seeded=True, seed=2)
     worst = paper.worst_case(rows, map)
     claims = {v["claim"]: v for v in worst["verdicts"]}
+    assert {v["outcome"] for v in worst["verdicts"] if paper.ENVELOPE in v["claim"]} == {"informational"}  # not claimed
+    assert all("H_max / bound at the points fitted" in v["evidence"] for v in worst["verdicts"] if paper.CLOSEST in v["claim"])
     assert set(claims) == {
         f"{name} {subject}: {law}"
         for name, law in (("SPSV", "quadratic"), ("SPAV", "linear"))
@@ -151,7 +171,7 @@ def test_every_claim_of_the_committed_study_has_a_verdict_with_evidence() -> Non
     table = paper_report.verdicts(json.loads(COMMITTED.read_text()))
     assert len(table) > 25
     for claim, verdict, evidence, _ in table[1:]:
-        assert verdict.strip("*") in ("agrees", "differs", "insufficient") and evidence, claim
+        assert verdict.strip("*") in tuple(Outcome) and evidence, claim
 
 
 def test_the_page_section_is_replaced_between_its_markers_only() -> None:
