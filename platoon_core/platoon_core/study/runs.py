@@ -64,6 +64,13 @@ PARTIAL = 3
 #: Exit code for a run that is not a readable platoon run, or whose metrics.json cannot be written.
 REFUSED = 2
 METRICS = "metrics.json"
+
+
+def _leader_step(metrics: dict[str, Any]) -> bool:
+    """Whether a run's leader steps (its scenario is "[law ... / ]leader / disturbance"): the response figure's runs."""
+    return str(metrics.get("scenario", "")).split(" / ")[-2:][0].startswith("step")
+
+
 #: The response figure's curves of a run (:class:`platoon_core.study.figures.ResponseSeries`), beside its bag.
 RESPONSE = "response.npz"
 
@@ -244,7 +251,8 @@ def keep_metrics(directory: Path) -> None:
     for a leader's step the curves the report's response figure draws (:data:`RESPONSE`): what the analysis after
     the sweep reads, rather than the bag. A run that cannot be analysed is left for that analysis to report."""
     cached = directory / METRICS
-    if cached_metrics(directory, cached, DEFAULT_THRESHOLD) is not None and response_of(directory) is not None:
+    current = cached_metrics(directory, cached, DEFAULT_THRESHOLD)
+    if current is not None and (not _leader_step(current) or response_of(directory) is not None):
         return
     try:
         run = read_run(directory)
@@ -252,7 +260,7 @@ def keep_metrics(directory: Path) -> None:
     except BagError:
         return
     write_metrics(cached, metrics, Analysis())
-    if run.config.leader.spec.kind == "step" and not run.partial:
+    if _leader_step(metrics) and not run.partial:
         series = figures.ResponseSeries.of(run.trajectory())
         write_bytes_atomic(directory / RESPONSE, _npz(series))
 

@@ -57,3 +57,12 @@ def test_the_worker_keeps_the_curves_and_the_figure_from_them_is_the_figure_from
     kept_png = runs.time_response_of_runs({"run": tmp_path / "run"}, tmp_path / "kept.png").read_bytes()
     (tmp_path / "run" / runs.RESPONSE).unlink()
     assert runs.time_response_of_runs({"run": tmp_path / "run"}, tmp_path / "bag.png").read_bytes() == kept_png
+
+
+def test_a_run_whose_leader_does_not_step_keeps_no_curves_and_is_not_analysed_again(tmp_path: Path) -> None:
+    config = config_of("--N", "3", "--hp", "0.5", "--leader", "sine:speed=1", "--duration", "2")
+    reference_run(config, tmp_path / "run")
+    runs.keep_metrics(tmp_path / "run")
+    kept = (tmp_path / "run" / runs.METRICS).stat().st_mtime_ns
+    runs.keep_metrics(tmp_path / "run")  # a resumed sweep: the metrics are current
+    assert (tmp_path / "run" / runs.METRICS).stat().st_mtime_ns == kept and not (tmp_path / "run" / runs.RESPONSE).exists()
