@@ -25,6 +25,7 @@ from pathlib import Path
 
 from platoon_core.bag.writer import BagWriter
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.graph.authentication import RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.contract import run_topics, state_topic
 from platoon_core.graph.streams import StreamContract
@@ -36,6 +37,10 @@ from platoon_core.run.config import RunConfig
 INDEX = 2
 
 
+#: The run key every message is tagged with, as on the graph.
+KEY = RunKey.generate()
+
+
 def config(N: int, steps: int, model: list[str]) -> RunConfig:
     """The run timed: ``model`` the flags of its law, vehicle model, topology and link delay."""
     parser = argparse.ArgumentParser()
@@ -45,7 +50,7 @@ def config(N: int, steps: int, model: list[str]) -> RunConfig:
 
 def neighbour_states(c: RunConfig, index: int) -> list[bytes]:
     """Vehicle ``index``'s states of every step, on the platoon's formation moving at 1 m/s."""
-    codec, (positions, _) = StateCodec(c.run_id), c.initial_state()
+    codec, (positions, _) = StateCodec(c.run_id, KEY), c.initial_state()
     start = 0.0 if index == 0 else float(positions[index - 1])
     return [codec.encode(round(k * c.dt * 1e9), index, k, (start + k * c.dt, 1.0, 0.0, 0.0, 0.0, 0.0)) for k in range(c.num_steps + 1)]
 
@@ -53,8 +58,8 @@ def neighbour_states(c: RunConfig, index: int) -> list[bytes]:
 def vehicle_us(c: RunConfig) -> float:
     """Microseconds of one vehicle-step of VehicleStepper."""
     settings = VehicleSettings.from_parameters(INDEX, vehicle_parameters(c)[INDEX - 1])
-    stepper = VehicleStepper(settings, reject=lambda why: sys.exit(f"hot_path: the stepper rejected {why}"))
-    codec, K = DisturbanceCodec(c.run_id), c.num_steps
+    stepper = VehicleStepper(settings, KEY, reject=lambda why: sys.exit(f"hot_path: the stepper rejected {why}"))
+    codec, K = DisturbanceCodec(c.run_id, KEY), c.num_steps
     segments = {first: codec.encode(0, INDEX, first, min(first + 63, K - 1), 0.0) for first in range(0, K, 64)}
     # as the vehicle node feeds its subscriptions, in the topology's order (the paper's: 1, then 3)
     inputs = [(feed, neighbour_states(c, j)) for feed, j in zip(stepper.feeds, settings.neighbours, strict=True)]
@@ -76,7 +81,7 @@ def supervisor_us(c: RunConfig) -> float:
     N, K = c.params.N, c.num_steps
     states = [neighbour_states(c, i) for i in range(1, N + 1)]
     topics = [state_topic(i) for i in range(1, N + 1)]
-    scheduler = InputScheduler(c)
+    scheduler = InputScheduler(c, KEY)
     with tempfile.TemporaryDirectory() as out:
         bag = BagWriter(Path(out) / "hot_path")
         for topic in run_topics(StreamContract(N, c.window)):

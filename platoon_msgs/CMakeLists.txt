@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/VehicleState.msg"
   "msg/Disturbance.msg"
   "msg/PlatoonConfig.msg"
+  "msg/RejectedMessage.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
+from platoon_core.graph.authentication import RunKey
 from platoon_core.graph.cdr import StateCodec
 from platoon_core.protocol.input_scheduler import Channel, InputScheduler, Send
 from platoon_core.protocol.vehicle_stepper import VehicleSettings, VehicleStepper, vehicle_parameters
@@ -47,12 +48,13 @@ class ProtocolPlatoon:
     #: the most samples ever waiting in one queue, by kind of topic ("state" or "disturbance")
     most_waiting: dict[str, int] = field(default_factory=lambda: defaultdict(int))
     sent: list[Send] = field(default_factory=list)  # what the scheduler sent, in order
+    key: RunKey = field(default_factory=RunKey.generate)  # the run's key, which every node holds
 
     def __post_init__(self) -> None:
         self.random = random.Random(self.seed)
-        self.scheduler = InputScheduler(self.config, wall_ns=lambda: 0)
+        self.scheduler = InputScheduler(self.config, self.key, wall_ns=lambda: 0)
         self.vehicles = [
-            VehicleStepper(VehicleSettings.from_parameters(i, p), self.rejections.append)
+            VehicleStepper(VehicleSettings.from_parameters(i, p), self.key, self.rejections.append)
             for i, p in enumerate(vehicle_parameters(self.config), start=1)
         ]
         N, K = self.config.params.N, self.config.num_steps

@@ -19,3 +19,9 @@ uint64 step
 uint64 last_step
 # Force d_i [N] along the lane.
 float64 force
+
+# HMAC-SHA256 of every byte before this field (the serialized message, CDR
+# encapsulation first), truncated to 16 bytes and keyed by the run's secret
+# key; all zero where no key exists (the reference engine's bags). A reader
+# believes only a message whose tag its key gives.
+uint8[16] tag

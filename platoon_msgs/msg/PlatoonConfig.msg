@@ -62,3 +62,9 @@ uint32 delay_steps
 # "continue" (the vehicles are points and pass through each other; the
 # analysis names the collision) or "stop" (the run ends there: collided).
 string on_collision
+
+# HMAC-SHA256 of every byte before this field (the serialized message, CDR
+# encapsulation first), truncated to 16 bytes and keyed by the run's secret
+# key; all zero where no key exists (the reference engine's bags). A reader
+# believes only a message whose tag its key gives.
+uint8[16] tag

@@ -30,3 +30,9 @@ float64 disturbance
 # used for that interval, i.e. evaluated at t_{k-1} (0 for the leader and at
 # step 0).
 float64 spacing_error
+
+# HMAC-SHA256 of every byte before this field (the serialized message, CDR
+# encapsulation first), truncated to 16 bytes and keyed by the run's secret
+# key; all zero where no key exists (the reference engine's bags). A reader
+# believes only a message whose tag its key gives.
+uint8[16] tag

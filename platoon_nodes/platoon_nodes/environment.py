@@ -25,6 +25,7 @@ from collections.abc import Mapping
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import domain_id_from_environment
+from platoon_core.graph.authentication import KEY_FILE_VARIABLE, RunKey, RunKeyError, read_key
 from platoon_nodes.middleware import PROFILES_VARIABLE
 
 #: The rmw the platoon runs on: the only one of the ros wheels, and the one its Fast DDS profiles and discovery server are for.
@@ -44,8 +45,32 @@ FULL_NODES = "PLATOON_FULL_NODES"
 FULL_NODES_ON = ("1", "true", "yes", "on")
 FULL_NODES_OFF = ("", "0", "false", "no", "off")
 VARIABLES = frozenset(
-    {"RMW_IMPLEMENTATION", "ROS_DOMAIN_ID", DISCOVERY_RANGE, STATIC_PEERS, PROFILES_VARIABLE, LOG_DIR, "ROS_HOME", FULL_NODES}
+    {
+        "RMW_IMPLEMENTATION",
+        "ROS_DOMAIN_ID",
+        DISCOVERY_RANGE,
+        STATIC_PEERS,
+        PROFILES_VARIABLE,
+        LOG_DIR,
+        "ROS_HOME",
+        FULL_NODES,
+        KEY_FILE_VARIABLE,
+    }
 )
+
+
+def run_key(environ: Mapping[str, str]) -> RunKey:
+    """The run's key, from the file ``PLATOON_RUN_KEY_FILE`` names (the launcher and the launch file set it)."""
+    path = environ.get(KEY_FILE_VARIABLE, "")
+    if not path:
+        raise ParameterError(
+            KEY_FILE_VARIABLE,
+            "is not set: a node of a run reads the run's key from that file (spawn_platoon.py and the launch file set it)",
+        )
+    try:
+        return read_key(path)
+    except RunKeyError as error:
+        raise ParameterError(KEY_FILE_VARIABLE, str(error)) from None
 
 
 def full_nodes(environ: Mapping[str, str]) -> bool:

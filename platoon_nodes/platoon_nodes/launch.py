@@ -16,6 +16,7 @@ from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.graph import contract as graph_contract
+from platoon_core.graph.authentication import RunKeyError, new_key_command, read_key
 from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.run.config import RunConfig
 from platoon_nodes import discovery, environment, foxglove_bridge, topics
@@ -61,6 +62,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     layout.add_argument("--namespace", default=topics.DEFAULT_NAMESPACE, help="namespace of every platoon topic (default /platoon)")
     layout.add_argument("--run-id", default=None, help="run ID shared by every host of one platoon (default: a random one)")
+    layout.add_argument(
+        "--run-key",
+        metavar="FILE",
+        default=None,
+        help="the run's secret key (64 hex digits in a file of mode 0600) shared by every host of one platoon; every "
+        "message is tagged with it and refused without its tag (default: a key drawn for this run; required with "
+        "--vehicles or --no-supervisor)",
+    )
     foxglove_bridge.add_argument(layout, "the run")
     layout.add_argument(
         "--liveness-timeout",
@@ -122,7 +131,24 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
     if not NAMESPACE.fullmatch(args.namespace):
         raise ParameterError("namespace", f"must be an absolute ROS namespace such as /platoon, got {args.namespace!r}")
     graph_contract.check_namespace_length(args.namespace, N, services=args.full_nodes)
+    check_run_key(args)
     return Layout(indices, processes, found_by)
+
+
+def check_run_key(args: argparse.Namespace) -> None:
+    """``--run-key`` a usable key file, and given wherever another host runs part of the run."""
+    if args.run_key is None:
+        if args.vehicles is not None or args.no_supervisor:
+            command = new_key_command("run.key")
+            raise ParameterError(
+                "run-key",
+                f"is needed with --vehicles or --no-supervisor: every host of one run shares its key (`{command}`, copied to each)",
+            )
+        return
+    try:
+        read_key(args.run_key)
+    except RunKeyError as error:
+        raise ParameterError("run-key", str(error)) from None
 
 
 def with_domain(environ: Mapping[str, str], domain_id: int | None) -> dict[str, str]:

@@ -20,6 +20,7 @@ from typing import IO, Any, NamedTuple, cast
 from platoon_core.bag import foxglove_layout
 from platoon_core.common.children import die_with_parent
 from platoon_core.common.run_rules import Status
+from platoon_core.graph.authentication import KEY_FILE_VARIABLE, RunKey
 from platoon_core.run.config import RunConfig
 from platoon_nodes import discovery, middleware
 from platoon_nodes.discovery import Discovery, DiscoveryServer
@@ -103,6 +104,15 @@ class ServerStartError(RuntimeError):
     """The discovery server did not start: the run ends before its supervisor starts."""
 
 
+def run_key_file(given: str | None, workdir: Path) -> Path:
+    """The run key's file: ``--run-key``'s, or a new key's in the run's private working directory (removed after)."""
+    if given is not None:
+        return Path(given).resolve()
+    path = workdir / "run.key"
+    RunKey.generate().write(path)
+    return path
+
+
 class RunProcesses:
     """The processes of one run on this host, and what a signal does to them.
 
@@ -120,6 +130,7 @@ class RunProcesses:
         env["PYTHONUNBUFFERED"] = "1"
         if args.full_nodes:
             env[FULL_NODES] = "1"
+        env[KEY_FILE_VARIABLE] = str(run_key_file(args.run_key, workdir))
         params_file = workdir / "params.yaml"
         params_file.write_text(params_yaml(run_parameters(args, config, bag.resolve())))
         self.ros_args = ["--ros-args", "--params-file", str(params_file)]

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import math
+import os
 import shutil
 import sys
 import time
@@ -20,13 +21,14 @@ from typing import Any
 from rclpy.serialization import deserialize_message, serialize_message
 
 from platoon_core.common.run_rules import Mode, Status
+from platoon_core.graph.authentication import TAG_SIZE
 from platoon_core.graph.cdr import FRAME_ID
 from platoon_core.graph.streams import POSES_RATE_HZ
 from platoon_core.protocol.input_scheduler import SUPERVISOR_PARAMETERS, InputScheduler, Send
 from platoon_core.protocol.progress import ProgressMeter
 from platoon_core.run.config import RunConfig
 from platoon_msgs.msg import PlatoonConfig
-from platoon_nodes import diagnostics, topics
+from platoon_nodes import diagnostics, environment, topics
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import MATCH_POLL, Hosted, poll_until, run_node_process
 from platoon_nodes.recorder import Recorder
@@ -45,7 +47,8 @@ class Supervisor:
         self.config = c = RunConfig.from_message_fields(p)
         N, K = c.params.N, c.num_steps
         self.realtime = c.mode == Mode.REALTIME
-        self.scheduler = InputScheduler(c)
+        self.key = environment.run_key(os.environ)
+        self.scheduler = InputScheduler(c, self.key)
         custom = {"engine": "ros", "run_id": c.run_id, "mode": str(c.mode), "num_vehicles": str(N), "num_steps": str(K)}
         # another supervisor's latched config says another platoon shares this namespace and domain
         self.rivals = Rivals(self.node, topics.config_topic(namespace))
@@ -58,7 +61,7 @@ class Supervisor:
         self.message = ""
         self.progress = ProgressMeter(K, c.dt)
         self.drain_until = math.inf  # after the run ends: wait this long for the vehicles' final diagnostics
-        self.reports = diagnostics.Reports(c.run_id)
+        self.reports = diagnostics.Reports(c.run_id, self.key)
         self.watchdog = Watchdog(
             self.node,
             self.scheduler,
@@ -99,7 +102,15 @@ class Supervisor:
         the time it stands for (its header stamp), so the bag's log times span the simulated duration.
         """
         stamp = self.scheduler.now_ns() if stamp_ns is None or self.realtime else stamp_ns
-        failure = self.recorder.write(topic, stamp, data)
+        self._recorded(self.recorder.write(topic, stamp, data))
+
+    def _quarantine(self, topic: str, data: bytes, reason: str, counted: bool = True) -> None:
+        """Keep a refused message in the bag's quarantine, logged now on the run's clock; ``counted``: a rejection."""
+        self._recorded(self.recorder.quarantine(topic, self.scheduler.now_ns(), data, reason))
+        if counted and self.status is None:
+            self._reject(f"{reason} on {topic}")
+
+    def _recorded(self, failure: str | None) -> None:
         if failure is not None:  # the space check in watch() should have stopped the run before this
             self.finish(Status.DISK_FULL, failure)
 
@@ -109,18 +120,21 @@ class Supervisor:
         msg.started.sec, msg.started.nanosec = divmod(time.time_ns(), 1_000_000_000)
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self.scheduler.now_ns(), 1_000_000_000)  # the run's start
         msg.header.frame_id = FRAME_ID
-        data = serialize_message(msg)
+        data = self.key.sign(serialize_message(msg)[:-TAG_SIZE])  # the tag is the message's last field
         self.rivals.claim(data, (msg.started.sec, msg.started.nanosec, self.config.run_id))
         self._send(self.endpoints.config_pub, self.endpoints.config_topic, data, self.scheduler.now_ns())
 
     def on_config(self, data: bytes) -> None:
         """Another supervisor in this namespace and domain: the platoon that started later is refused."""
-        if self.status is not None:
+        if data == self.rivals.own_config or self.recorder.closed:
             return
+        topic = self.endpoints.config_topic
         try:
-            refusal = self.rivals.on_config(data, self.scheduler.inputs_started)
+            refusal = None if self.status is not None else self.rivals.on_config(data, self.scheduler.inputs_started)
         except RuntimeError:  # rclpy's RMWError: bytes that are no PlatoonConfig
-            return self._reject(f"{len(data)} bytes on {self.endpoints.config_topic} that are not a PlatoonConfig")
+            return self._quarantine(topic, data, f"{len(data)} bytes that are not a PlatoonConfig")
+        # another platoon's, or a forgery: not this run's either way (another platoon's is not counted as refused)
+        self._quarantine(topic, data, "a config that is not this run's", counted=False)
         if refusal is not None:
             self.finish(Status.REFUSED, refusal)
 
@@ -159,12 +173,12 @@ class Supervisor:
         if self.recorder.closed:
             return
         receipt = self.scheduler.receive(index, data)
-        # an in-sequence state at the time of its step; anything else when it came, on the run's clock
+        if receipt.rejection is not None:
+            return self._quarantine(topic, data, receipt.rejection)
+        # an in-sequence state at the time of its step; a realtime state after a gap when it came, on the run's clock
         self._record(topic, data, receipt.stamp_ns)
         if self.status is not None:
             return
-        if receipt.rejection is not None:
-            return self._reject(f"{receipt.rejection} on {topic}")
         self.send(self.scheduler.accept(receipt))
         if self.scheduler.diverged is not None:
             return self.finish(Status.DIVERGED, self.scheduler.diverged)
@@ -184,9 +198,12 @@ class Supervisor:
         try:
             array = deserialize_message(data, diagnostics.DiagnosticArray)
         except RuntimeError:  # rclpy's RMWError: bytes that are no DiagnosticArray
-            return self._reject(f"{len(data)} bytes on {diagnostics.TOPIC} that are not a DiagnosticArray")
-        if self.reports.take(array):  # another node's or another run's diagnostics are not ours to record
+            return self._quarantine(diagnostics.TOPIC, data, f"{len(data)} bytes that are not a DiagnosticArray")
+        refusal = self.reports.take(array)
+        if refusal is None:
             self._record(diagnostics.TOPIC, data, array.header.stamp.sec * 1_000_000_000 + array.header.stamp.nanosec)
+        else:  # another node's or run's diagnostics are not refused, only not the run's to record
+            self._quarantine(diagnostics.TOPIC, data, refusal, counted=refusal != diagnostics.NOT_OURS)
 
     # ------------------------------------------------------------------ watching
 
@@ -225,6 +242,7 @@ class Supervisor:
         if self.bag.closed:
             return
         details = {"message": self.message, "last_steps": str(self.complete), "rejected_messages": str(self._reject.count)}
+        details["quarantined_messages"] = str(self.recorder.quarantined)
         self.recorder.close(self.status or Status.ERROR, details)
         if self.status == Status.REFUSED:  # a run that never ran leaves nothing behind
             shutil.rmtree(self.bag.directory, ignore_errors=True)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import sys
 import threading
 import time
@@ -24,7 +25,7 @@ from rclpy.node import Node
 
 from platoon_core.protocol.vehicle_stepper import DISTURBANCE, STATE, VEHICLE_PARAMETERS, Input, Outgoing, VehicleSettings, VehicleStepper
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
-from platoon_nodes import diagnostics, topics
+from platoon_nodes import diagnostics, environment, topics
 from platoon_nodes.control_loop import ControlLoop
 from platoon_nodes.lean import declare, lean_node
 from platoon_nodes.process import (
@@ -49,7 +50,7 @@ class VehicleNode:
         self.node: Node = lean_node(f"vehicle_{index}", namespace)
         self.settings = settings = VehicleSettings.from_parameters(index, declare(self.node, VEHICLE_PARAMETERS))
         self._reject = Rejections(self.node.get_logger())
-        self.stepper = VehicleStepper(settings, self._reject)
+        self.stepper = VehicleStepper(settings, environment.run_key(os.environ), self._reject)
         contract = self.stepper.contract
         qos = topics.stream_qos(contract.state_depth)
         self.publisher = self.node.create_publisher(VehicleState, topics.state_topic(index, namespace), qos)
@@ -70,6 +71,7 @@ class VehicleNode:
         self.diagnostics = self.node.create_publisher(diagnostics.DiagnosticArray, diagnostics.TOPIC, diagnostics.qos())
         self.node.create_timer(1.0, self.report)
         self.reported_final = False
+        self.reports_sent = 0
         self.control_loop: ControlLoop | None = None  # realtime: the loop that runs this vehicle's periods (main sets it)
         poll_until(self.node, self.start_when_matched)
 
@@ -150,8 +152,18 @@ class VehicleNode:
         sec, nanosec = divmod(stepper.stamp_ns(), 1_000_000_000)
         stamp = Time(sec=sec, nanosec=nanosec)
         self.diagnostics.publish(
-            diagnostics.status_array(self.node.get_fully_qualified_name(), self.settings.run_id, text, values, problems, stamp)
+            diagnostics.status_array(
+                self.node.get_fully_qualified_name(),
+                self.settings.run_id,
+                text,
+                values,
+                problems,
+                stamp,
+                self.stepper.key,
+                self.reports_sent,
+            )
         )
+        self.reports_sent += 1
 
     def waiting_for(self) -> str:
         """Lockstep: the inputs of the next step that have not arrived, and whether anyone is matched to send them.

@@ -31,6 +31,7 @@ from rosbags.typesys.store import Typestore
 from platoon_core.bag.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
 from platoon_core.bag.writer import ROSBAG2_METADATA, STORE, load_yaml, typestore
 from platoon_core.common.paths import being_written
+from platoon_core.graph.authentication import TAG_SIZE
 from platoon_core.graph.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
 from platoon_core.graph.contract import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, STATE_TYPE, vehicle_of_topic
 
@@ -286,21 +287,13 @@ def read_states(path: Path, N: int, K: int, run_id: str) -> StateTables:
     mcap = bag_file(path)
     states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
-    codec = StateCodec(run_id)
-    # the byte ranges every message of this run has in common (encapsulation; frame_id and run_id), as fields
-    parts = _common_parts(codec.fixed_bytes())
-    common = np.dtype({"names": [f"p{n}" for n in range(len(parts))], "formats": [f"V{b - a}" for a, b in parts],
-                       "offsets": [a for a, _ in parts], "itemsize": codec.size})  # fmt: skip
-    expected = np.frombuffer(codec.template, dtype=common)[0]
-    whole = np.dtype((np.void, codec.size))  # rows kept as plain bytes: concatenating structured records would repack them
-    dtype = vehicle_state_dtype(len(run_id.encode()))
+    layouts = [_StateLayout(run_id, tagged) for tagged in (True, False)]  # False: a bag from before tags
     raw: dict[str, list[bytes]] = defaultdict(list)
     per_channel = np.zeros(1 << 16, dtype=np.int64)  # messages per channel ID
     # per channel ID: the vehicle whose state it carries (-1: none), and whether its messages are kept as bytes
     vehicle_of = np.full(1 << 16, -1, dtype=np.int64)
     kept = np.zeros(1 << 16, dtype=bool)
     known = 0
-    pending: list[StateRows] = []
     held = 0
     contents = BagContents(mcap)
     for channels, batch in contents.batches():
@@ -312,18 +305,17 @@ def read_states(path: Path, N: int, K: int, run_id: str) -> StateTables:
         counted = np.bincount(batch.channels)
         per_channel[: counted.size] += counted
         vehicles = vehicle_of[batch.channels]
-        rows, carried = batch.fixed(vehicles >= 0, whole)
-        parts_of = rows.view(common)
-        ours = np.logical_and.reduce([parts_of[name] == expected[name] for name in common.names or ()])
-        pending.append((rows[ours], vehicles[carried][ours]))
-        held += len(pending[-1][1])
+        for layout in layouts:
+            held += layout.take(batch, vehicles)
         if held >= SCATTERED_AT_ONCE:  # in file order, a block of chunks at a time: numpy's per-call cost amortised
-            _scatter(pending, dtype, K, states, counts)
-            pending, held = [], 0
+            for layout in layouts:
+                layout.scatter(K, states, counts)
+            held = 0
         for i in np.flatnonzero(kept[batch.channels]).tolist():
             start, length = int(batch.starts[i]), int(batch.lengths[i])
             raw[channels[int(batch.channels[i])].topic].append(batch.buffer[start : start + length].tobytes())
-    _scatter(pending, dtype, K, states, counts)
+    for layout in layouts:
+        layout.scatter(K, states, counts)
     for topic, ty in contents.types.items():
         if ty != STATE_TYPE and vehicle_of_topic(topic, N) >= 0:
             raise BagError(f"{path}: {topic} holds {ty or 'an unknown type'}, not {STATE_TYPE}; not a bag this tool reads")
@@ -335,6 +327,36 @@ def read_states(path: Path, N: int, K: int, run_id: str) -> StateTables:
 
 #: Serialized states of this run (records of their common parts), and the vehicle whose topic each came on.
 StateRows = tuple[npt.NDArray[np.void], npt.NDArray[np.int64]]
+
+
+class _StateLayout:
+    """The states of one run in one layout (with tags, or from a bag written before messages had them)."""
+
+    def __init__(self, run_id: str, tagged: bool) -> None:
+        codec = StateCodec(run_id)
+        size = codec.size if tagged else codec.size - TAG_SIZE
+        # the byte ranges every message of this run has in common (encapsulation; frame_id and run_id), as fields
+        parts = _common_parts(codec.fixed_bytes()[:size])
+        self.common = np.dtype({"names": [f"p{n}" for n in range(len(parts))], "formats": [f"V{b - a}" for a, b in parts],
+                                "offsets": [a for a, _ in parts], "itemsize": size})  # fmt: skip
+        self.expected = np.frombuffer(codec.template[:size], dtype=self.common)[0]
+        self.whole = np.dtype((np.void, size))  # rows kept as plain bytes: concatenating structured records would repack them
+        self.dtype = vehicle_state_dtype(len(run_id.encode()), tagged)
+        self.pending: list[StateRows] = []
+
+    def take(self, batch: Messages, vehicles: npt.NDArray[np.int64]) -> int:
+        """Hold the batch's states of this run in this layout; how many."""
+        rows, carried = batch.fixed(vehicles >= 0, self.whole)
+        if not rows.size:
+            return 0
+        parts_of = rows.view(self.common)
+        ours = np.logical_and.reduce([parts_of[name] == self.expected[name] for name in self.common.names or ()])
+        self.pending.append((rows[ours], vehicles[carried][ours]))
+        return len(self.pending[-1][1])
+
+    def scatter(self, K: int, states: dict[str, np.ndarray], counts: np.ndarray) -> None:
+        _scatter(self.pending, self.dtype, K, states, counts)
+        self.pending = []
 
 
 def _common_parts(fixed: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:

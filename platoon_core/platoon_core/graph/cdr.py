@@ -5,7 +5,8 @@ header.frame_id is always FRAME_ID and run_id always the run's ID; a structured
 dtype then maps a whole array of messages at once, instead of one Python object
 per message.
 Byte layout: XCDR1 little-endian, 4-byte encapsulation header, natural
-alignment of each primitive relative to the end of that header.
+alignment of each primitive relative to the end of that header. Each message ends in its tag
+(:mod:`platoon_core.graph.authentication`); a bag written before messages had tags is read with ``tagged=False``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ import struct
 
 import numpy as np
 import numpy.typing as npt
+
+from platoon_core.graph.authentication import NO_TAG, TAG_SIZE, RunKey
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR_LE, no options
 
@@ -47,7 +50,7 @@ def _header_layout(run_id_length: int) -> tuple[list[tuple[str, str, int]], int]
     return fields, run_id_at + 4 + run_id_length + 1 - 4  # body offset (excluding the 4 encapsulation bytes)
 
 
-def _dtype(run_id_length: int, body: list[tuple[str, str, int]]) -> np.dtype:
+def _dtype(run_id_length: int, body: list[tuple[str, str, int]], tagged: bool) -> np.dtype:
     fields, offset = _header_layout(run_id_length)
     names, formats, offsets = [f[0] for f in fields], [f[1] for f in fields], [f[2] for f in fields]
     for name, fmt, size in body:
@@ -56,17 +59,23 @@ def _dtype(run_id_length: int, body: list[tuple[str, str, int]]) -> np.dtype:
         formats.append(fmt)
         offsets.append(4 + offset)
         offset += size
+    if tagged:  # uint8[16]: no alignment, no length
+        names.append("tag")
+        formats.append(f"V{TAG_SIZE}")
+        offsets.append(4 + offset)
+        offset += TAG_SIZE
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + offset})
 
 
-def vehicle_state_dtype(run_id_length: int) -> np.dtype:
-    """dtype of one serialized platoon_msgs/VehicleState."""
-    return _dtype(run_id_length, [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS])
+def vehicle_state_dtype(run_id_length: int, tagged: bool = True) -> np.dtype:
+    """dtype of one serialized platoon_msgs/VehicleState (``tagged``: with the tag it has had since it has one)."""
+    return _dtype(run_id_length, [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS], tagged)
 
 
-def disturbance_dtype(run_id_length: int) -> np.dtype:
+def disturbance_dtype(run_id_length: int, tagged: bool = True) -> np.dtype:
     """dtype of one serialized platoon_msgs/Disturbance."""
-    return _dtype(run_id_length, [("index", "<u4", 4), ("step", "<u8", 8), ("last_step", "<u8", 8), ("force", "<f8", 8)])
+    body = [("index", "<u4", 4), ("step", "<u8", 8), ("last_step", "<u8", 8), ("force", "<f8", 8)]
+    return _dtype(run_id_length, body, tagged)
 
 
 def run_id_length(message: bytes) -> int:
@@ -95,13 +104,16 @@ class RunCodec:
     itself; the nodes read and write the serialized bytes instead. A message is
     accepted only if its size, encapsulation, frame_id and run ID are this
     run's: anything else on the wire, garbage included, is rejected before a
-    field is read.
+    field is read. With the run's ``key`` it tags what it encodes, and
+    :meth:`authentic` tells a message of the run's own nodes from a forgery;
+    without one (a bag's reader, the reference engine's writer) tags are zero.
     """
 
-    def __init__(self, dtype: np.dtype, run_id: str, body: str, read: str) -> None:
+    def __init__(self, dtype: np.dtype, run_id: str, body: str, read: str, key: RunKey | None) -> None:
         """``body``: the struct format of the fields after ``index`` (step first), as the dtype lays them out;
         ``read``: the leading ones of those that ``decode`` returns."""
         self.size = dtype.itemsize
+        self.key = key
         self._prefix = ENCAPSULATION
         self._template = empty(dtype, 1, run_id).tobytes()
         # frame_id and run_id (with their lengths and NULs): the same bytes in every message of the run
@@ -114,7 +126,7 @@ class RunCodec:
         before_index = self._index_at - self._ids_at - len(self._ids)
         before_step = self._step_at - self._index_at - 4
         self._message = struct.Struct(f"<4siI{len(self._ids)}s{before_index}xI{before_step}x{body}")
-        assert self._message.size == self.size, "the struct and the dtype disagree on the layout"
+        assert self._message.size + TAG_SIZE == self.size, "the struct and the dtype disagree on the layout"
         assert body.startswith(read)
         self._fields = struct.Struct(f"<I{before_step}x{read}")
         self._before_step = before_step
@@ -131,20 +143,26 @@ class RunCodec:
         fixed[self._ids_at : self._ids_at + len(self._ids)] = True
         return fixed
 
+    def authentic(self, data: bytes) -> bool:
+        """True if ``data``, a message that :meth:`belongs`, carries the tag of the run's key."""
+        assert self.key is not None, "a codec without the run's key cannot tell"
+        return self.key.authentic(data)
+
     def belongs(self, data: bytes) -> bool:
         """True if ``data`` has this run's size, encapsulation, frame_id and run ID."""
         return len(data) == self.size and data[:4] == self._prefix and data[self._ids_at : self._ids_at + len(self._ids)] == self._ids
 
     def _encode(self, stamp_ns: int, index: int, values: tuple[int | float, ...]) -> bytes:
-        """A message of this run: its stamp, sender and the body fields in order."""
-        return self._message.pack(self._prefix, *divmod(stamp_ns, 1_000_000_000), self._ids, index, *values)
+        """A message of this run: its stamp, sender and the body fields in order, and its tag."""
+        payload = self._message.pack(self._prefix, *divmod(stamp_ns, 1_000_000_000), self._ids, index, *values)
+        return payload + (NO_TAG if self.key is None else self.key.tag(payload))
 
 
 class StateCodec(RunCodec):
     """platoon_msgs/VehicleState of one run."""
 
-    def __init__(self, run_id: str) -> None:
-        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id, "Q" + "d" * len(STATE_FIELDS), read="Qdd")
+    def __init__(self, run_id: str, key: RunKey | None = None) -> None:
+        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id, "Q" + "d" * len(STATE_FIELDS), "Qdd", key)
 
         self._motion = struct.Struct(f"<I{self._before_step}xQdddd")
 
@@ -165,8 +183,8 @@ class StateCodec(RunCodec):
 class DisturbanceCodec(RunCodec):
     """platoon_msgs/Disturbance of one run."""
 
-    def __init__(self, run_id: str) -> None:
-        super().__init__(disturbance_dtype(len(run_id.encode())), run_id, "QQd", read="QQd")  # step, last_step, force
+    def __init__(self, run_id: str, key: RunKey | None = None) -> None:
+        super().__init__(disturbance_dtype(len(run_id.encode())), run_id, "QQd", "QQd", key)  # step, last_step, force
 
     def decode(self, data: bytes) -> tuple[int, int, int, float]:
         """(index, first step, last step, force) of a message that ``belongs``."""
@@ -174,6 +192,20 @@ class DisturbanceCodec(RunCodec):
 
     def encode(self, stamp_ns: int, index: int, step: int, last_step: int, force: float) -> bytes:
         return self._encode(stamp_ns, index, (step, last_step, force))
+
+
+def _cdr_string(text: bytes, offset: int) -> bytes:
+    """A CDR string (length with its NUL, the bytes, the NUL) at ``offset`` of the body, aligned to 4 first."""
+    return bytes(_align(offset, 4) - offset) + struct.pack("<I", len(text) + 1) + text + b"\0"
+
+
+def encode_rejected(stamp_ns: int, topic: str, reason: str, data: bytes) -> bytes:
+    """One serialized platoon_msgs/RejectedMessage: ``data`` refused on ``topic`` at ``stamp_ns``, and why."""
+    body = _CLOCK.pack(*divmod(stamp_ns, 1_000_000_000)) + _FRAME
+    for text in (topic.encode(), reason.encode(errors="replace")):
+        body += _cdr_string(text, len(body))
+    body += bytes(_align(len(body), 4) - len(body)) + struct.pack("<I", len(data)) + data
+    return ENCAPSULATION + body
 
 
 #: rosgraph_msgs/Clock: encapsulation + builtin_interfaces/Time.
@@ -223,12 +255,15 @@ def encode_poses(stamp_ns: npt.NDArray[np.int64], positions: npt.NDArray[np.floa
 
 
 def decode(messages: list[bytes], kind: str = "state") -> npt.NDArray[np.void]:
-    """Decode equally sized serialized messages in one go."""
+    """Decode equally sized serialized messages in one go (with tags or, from an older bag, without)."""
     if not messages:
         return np.zeros(0, dtype=vehicle_state_dtype(0))
     if not 0 <= (length := run_id_length(messages[0])) <= len(messages[0]):
         raise ValueError(f"a {len(messages[0])}-byte message is no {kind} message (no platoon frame_id, or a run_id that does not fit)")
-    dtype = vehicle_state_dtype(length) if kind == "state" else disturbance_dtype(length)
+    layout = vehicle_state_dtype if kind == "state" else disturbance_dtype
+    dtype = layout(length)
+    if len(messages[0]) == dtype.itemsize - TAG_SIZE:  # a bag from before messages had tags
+        dtype = layout(length, tagged=False)
     blob = b"".join(messages)
     if len(blob) != dtype.itemsize * len(messages):
         raise ValueError(f"messages are not all {dtype.itemsize}-byte {kind} messages with one run_id length")

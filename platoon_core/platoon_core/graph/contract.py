@@ -34,6 +34,8 @@ DISTURBANCE_TYPE = "platoon_msgs/msg/Disturbance"
 CONFIG_TYPE = "platoon_msgs/msg/PlatoonConfig"
 DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 POSES_TYPE = "geometry_msgs/msg/PoseArray"
+#: The bag's quarantine: what the recorder refused on the run's topics (a topic of the bag, not of the graph).
+REJECTED_TYPE = "platoon_msgs/msg/RejectedMessage"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 #: keep_last depth of /diagnostics: what diagnostic_updater and its aggregators use.
 DIAGNOSTICS_DEPTH = 10
@@ -45,6 +47,8 @@ CONFIG_QOS = Qos(reliability="reliable", durability="transient_local", depth=1)
 CLOCK_QOS = Qos(reliability="reliable", durability="volatile", depth=10)
 POSES_QOS = Qos(reliability="reliable", durability="volatile", depth=1)
 DIAGNOSTICS_QOS = Qos(reliability="reliable", durability="volatile", depth=DIAGNOSTICS_DEPTH)
+#: No one offers the quarantine on the graph; what a reader of a replayed bag would need to keep every message.
+REJECTED_QOS = Qos(reliability="reliable", durability="volatile", depth=1000)
 
 _VEHICLE_STATE = re.compile(r"/vehicle_(\d+)/state$")
 
@@ -90,6 +94,11 @@ def config_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
 
 def poses_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
     return f"{namespace}/poses"
+
+
+def rejected_topic(namespace: str = DEFAULT_NAMESPACE) -> str:
+    """The bag's quarantine topic."""
+    return f"{namespace}/rejected"
 
 
 def vehicle_of_topic(topic: str, N: int) -> int:

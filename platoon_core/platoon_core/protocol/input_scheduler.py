@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from platoon_core.common.run_rules import Mode, collision_message
+from platoon_core.graph.authentication import UNTAGGED, RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
 from platoon_core.graph.streams import DEFAULT_WINDOW, is_pose_step
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS
@@ -101,6 +102,7 @@ class InputScheduler:
     """Leader, disturbances, poses and completion of one run, from the states its vehicles report."""
 
     config: RunConfig
+    key: RunKey
     wall_ns: Callable[[], int] = time.time_ns
     inputs_started: bool = field(init=False, default=False)
 
@@ -108,8 +110,8 @@ class InputScheduler:
         c = self.config
         N, K = c.params.N, c.num_steps
         self.realtime = c.mode == Mode.REALTIME
-        self.codec = StateCodec(c.run_id)
-        self.disturbance_codec = DisturbanceCodec(c.run_id)
+        self.codec = StateCodec(c.run_id, self.key)
+        self.disturbance_codec = DisturbanceCodec(c.run_id, self.key)
         self.leader_states = np.array([c.leader.state(k * c.dt) for k in range(K + 1)])
         # a table the disturbances need (the gramian worst case: seconds for N = 30) is built now, before the run,
         # not at the first block, where it would stop the run's callbacks (and the watchdog's clock) mid-run
@@ -148,17 +150,19 @@ class InputScheduler:
     def receive(self, index: int, data: bytes) -> Receipt:
         """Decode and judge a message on vehicle ``index``'s state topic (nothing changes yet: see :meth:`accept`)."""
         c = self.config
-        state = self.codec.decode(data) if self.codec.belongs(data) else None
-        if state is None:
+        if not self.codec.belongs(data):
             return Receipt(index, None, None, f"a {len(data)}-byte message that is not a state of run {c.run_id!r}")
+        if not self.codec.authentic(data):
+            return Receipt(index, None, None, f"a state of run {c.run_id!r} {UNTAGGED}")
+        state = self.codec.decode(data)
         sender, step, position, velocity = state
         last = self._last_steps[index - 1]
         in_sequence = step == last + 1 and step <= c.num_steps
         stamp = round(step * c.dt * 1e9) if in_sequence else None
         if sender != index or not (math.isfinite(position) and math.isfinite(velocity)):
             return Receipt(index, state, stamp, f"a state claiming vehicle {sender} step {step} (position {position}, velocity {velocity})")
-        if not self.realtime and not in_sequence:
-            return Receipt(index, state, stamp, f"step {step} of vehicle {index} after step {last} (duplicate or out of sequence)")
+        if not in_sequence and (not self.realtime or step <= last):  # realtime: steps may be skipped, never repeated
+            return Receipt(index, state, stamp, f"step {step} of vehicle {index} after step {last} (a duplicate, a replay or out of order)")
         return Receipt(index, state, stamp, None)
 
     def accept(self, receipt: Receipt) -> list[Send]:

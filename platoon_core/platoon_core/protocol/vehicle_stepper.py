@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import Mode
+from platoon_core.graph.authentication import UNTAGGED, RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.combination import combine
@@ -258,6 +259,7 @@ class VehicleStepper:
     """
 
     settings: VehicleSettings
+    key: RunKey
     reject: Callable[[str], None]
     monotonic: Callable[[], float] = time.monotonic
     wall_ns: Callable[[], int] = time.time_ns
@@ -270,8 +272,12 @@ class VehicleStepper:
         self.position, self.velocity = s.initial_position, s.initial_velocity
         self.acceleration = 0.0  # at rest in its equilibrium; the model's state where it has one
         self.contract = s.contract
-        self.codec = StateCodec(s.run_id)
-        self.disturbance_codec = DisturbanceCodec(s.run_id)
+        self.codec = StateCodec(s.run_id, self.key)
+        self.disturbance_codec = DisturbanceCodec(s.run_id, self.key)
+        # realtime: the last step taken from each neighbour, and the first step of the last disturbance; an older
+        # one is a replay (lockstep refuses it as stale)
+        self.latest_steps = [-1] * len(s.neighbours)
+        self.latest_disturbance = -1
         self.random = random.Random(s.seed * 1_000_003 + s.index)
         self.neighbours = s.neighbours
         # lockstep: by step, the states of each neighbour (in the topology's order) that have come for it; one
@@ -322,13 +328,20 @@ class VehicleStepper:
         if not self.disturbance_codec.belongs(data):
             self.reject(f"a {len(data)}-byte message on the disturbance topic that is not a disturbance of run {s.run_id!r}")
             return []
+        if not self.disturbance_codec.authentic(data):
+            self.reject(f"a disturbance of run {s.run_id!r} {UNTAGGED}")
+            return []
         index, first, last, force = self.disturbance_codec.decode(data)
         if index != s.index or not math.isfinite(force) or last < first:
             self.reject(f"a disturbance for vehicle {index} steps {first}..{last} (force {force})")
             return []
-        self.latest_force = force
         if s.realtime:
+            if first <= self.latest_disturbance:
+                self.reject(f"a disturbance from step {first} after one from step {self.latest_disturbance} (a replay)")
+                return []
+            self.latest_disturbance, self.latest_force = first, force
             return []
+        self.latest_force = force
         # lockstep segments come in order and cover every step once; any other is not of this run
         if first != self.disturbance_next or last >= s.num_steps:
             limit = f"starting at step {self.disturbance_next} and ending before step {s.num_steps}"
@@ -342,6 +355,9 @@ class VehicleStepper:
         """Reject what a run must never use: foreign runs, wrong senders, non-finite states."""
         if not self.codec.belongs(data):
             self.reject(f"a {len(data)}-byte state that is not of run {self.settings.run_id!r}")
+            return None
+        if not self.codec.authentic(data):
+            self.reject(f"a state of run {self.settings.run_id!r} {UNTAGGED}")
             return None
         index, step, position, velocity, acceleration, force = self.codec.decode_motion(data)
         isfinite = math.isfinite  # a chain of calls: all(map(...)) over a tuple costs 0.2 us more a state
@@ -359,6 +375,10 @@ class VehicleStepper:
             return []
         s = self.settings
         if s.realtime:
+            if state.step <= self.latest_steps[slot]:
+                self.reject(f"step {state.step} from vehicle {expected_index} after step {self.latest_steps[slot]} (a replay)")
+                return []
+            self.latest_steps[slot] = state.step
             # the emulated link loses live states only: the initial formation (step 0) is known before the
             # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
             if state.step > 0 and s.loss and self.random.random() < s.loss:

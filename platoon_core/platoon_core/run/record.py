@@ -12,6 +12,7 @@ import numpy as np
 from platoon_core.bag.foxglove_layout import write_layout
 from platoon_core.bag.writer import BagWriter, typestore
 from platoon_core.common.run_rules import Status, collision_message
+from platoon_core.graph.authentication import NO_TAG
 from platoon_core.graph.cdr import CLOCK_DTYPE, FRAME_ID, disturbance_dtype, empty, encode_poses, set_stamp, vehicle_state_dtype
 from platoon_core.graph.contract import (
     CLOCK_TOPIC,
@@ -40,7 +41,8 @@ def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes
         fields[key] = np.asarray(fields[key], dtype=np.float64)
     header = Header(stamp=Time(*divmod(stamp_ns, 1_000_000_000)), frame_id=FRAME_ID)
     started = Time(*divmod(started_ns, 1_000_000_000))
-    return bytes(store.serialize_cdr(Config(header=header, started=started, **fields), CONFIG_TYPE))
+    tag = np.frombuffer(NO_TAG, dtype=np.uint8)  # a reference run's config never crosses a network: no key
+    return bytes(store.serialize_cdr(Config(header=header, started=started, **fields, tag=tag), CONFIG_TYPE))
 
 
 def rows(records: np.ndarray) -> np.ndarray:

@@ -18,6 +18,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.common.run_rules import collision_message
+from platoon_core.graph.authentication import RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.graph.streams import MARGIN
 from platoon_core.protocol.input_scheduler import Channel, InputScheduler, StallClock, stall_diagnosis
@@ -34,6 +35,8 @@ READERS: list[Reader] = [
     *[(i, j) for i in range(1, 6) for j in (i - 1, "disturbance")],
     *[(i, i + 1) for i in range(1, 5)],
 ]
+
+KEY = RunKey.generate()
 
 
 @pytest.fixture(scope="module")
@@ -220,11 +223,14 @@ def test_disturbances_go_out_in_the_blocks_the_reference_writer_cuts(source: Pat
 
 @pytest.fixture
 def scheduler() -> InputScheduler:
-    return InputScheduler(config_of("--N", "3", "--duration", "1", "--dt", "0.1"), wall_ns=lambda: 123)
+    return InputScheduler(config_of("--N", "3", "--duration", "1", "--dt", "0.1"), KEY, wall_ns=lambda: 123)
 
 
-def state(scheduler: InputScheduler, index: int, step: int, position: float = 0.0, velocity: float = 0.0, run: str = "") -> bytes:
-    return StateCodec(run or scheduler.config.run_id).encode(0, index, step, (position, velocity, 0.0, 0.0, 0.0, 0.0))
+def state(
+    scheduler: InputScheduler, index: int, step: int, position: float = 0.0, velocity: float = 0.0, run: str = "", key: RunKey | None = None
+) -> bytes:
+    codec = StateCodec(run or scheduler.config.run_id, key or KEY)
+    return codec.encode(0, index, step, (position, velocity, 0.0, 0.0, 0.0, 0.0))
 
 
 def test_the_next_state_of_a_vehicle_is_logged_at_its_step(scheduler: InputScheduler) -> None:
@@ -240,7 +246,7 @@ def test_the_next_state_of_a_vehicle_is_logged_at_its_step(scheduler: InputSched
         (1, 0, 0.0, "another-run", "not a state of run"),
         (3, 0, 0.0, "", "claiming vehicle 3 step 0"),
         (2, 0, math.nan, "", "claiming vehicle 2 step 0 (position nan"),
-        (2, 1, 0.0, "", "step 1 of vehicle 2 after step -1 (duplicate or out of sequence)"),
+        (2, 1, 0.0, "", "step 1 of vehicle 2 after step -1 (a duplicate, a replay or out of order)"),
         (2, 11, 0.0, "", "step 11 of vehicle 2 after step -1"),
     ],
 )
@@ -250,6 +256,22 @@ def test_states_a_lockstep_run_must_not_use_are_rejected(
     receipt = scheduler.receive(2, state(scheduler, sender, step, position, run=run))
     assert receipt.rejection is not None and reason in receipt.rejection
     assert receipt.stamp_ns is None or step == 0, "only this vehicle's next step is logged at its step's time"
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_state_in_the_run_s_layout_without_the_run_key_s_tag_or_replayed_is_refused(mode: str) -> None:
+    scheduler = InputScheduler(config_of("--N", "3", "--duration", "1", "--dt", "0.1", "--mode", mode), KEY, wall_ns=lambda: 123)
+    forged = scheduler.receive(1, state(scheduler, 1, 0, key=RunKey.generate()))
+    assert (
+        forged.rejection
+        == f"a state of run {scheduler.config.run_id!r} without the run key's tag (forged, or from a host with another --run-key)"
+    )
+    assert forged.state is None, "nothing of a forgery is read"
+    for step in (0, 1, 2):
+        assert scheduler.receive(1, state(scheduler, 1, step)).rejection is None
+        scheduler.accept(scheduler.receive(1, state(scheduler, 1, step)))
+    replayed = scheduler.receive(1, state(scheduler, 1, 1))
+    assert replayed.rejection == "step 1 of vehicle 1 after step 2 (a duplicate, a replay or out of order)"
 
 
 def test_a_duplicate_is_rejected_and_logged_when_it_came(scheduler: InputScheduler) -> None:
@@ -279,7 +301,7 @@ def test_nothing_goes_out_before_start_and_the_window_limits_the_leader(schedule
 
 def test_realtime_catches_up_the_steps_a_late_tick_missed_and_sends_a_disturbance_only_when_it_changes() -> None:
     config = config_of("--N", "2", "--duration", "1", "--dt", "0.1", "--mode", "realtime", "--disturbance", "step:vehicle=1,start=0.3")
-    scheduler = InputScheduler(config, wall_ns=lambda: 5)
+    scheduler = InputScheduler(config, KEY, wall_ns=lambda: 5)
     scheduler.start()
     first = scheduler.realtime_due(100.0)
     assert [m.channel for m in first] == [Channel.DISTURBANCE, Channel.DISTURBANCE, Channel.CLOCK, Channel.LEADER]
@@ -338,5 +360,5 @@ def test_the_scheduler_builds_the_disturbance_s_table_before_the_run() -> None:
     stop the callbacks, and the watchdog's clock, for as long as it takes); reading its config alone builds nothing."""
     recorded = RunConfig.from_message_fields(config_of("--N", "4", "--disturbance", "gramian-worst", "--duration", "2").to_message_fields())
     assert "table" not in vars(recorded.disturbance)
-    InputScheduler(recorded)
+    InputScheduler(recorded, KEY)
     assert vars(recorded.disturbance)["table"].shape == (recorded.num_steps, 4)

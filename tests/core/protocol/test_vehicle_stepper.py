@@ -11,6 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from platoon_core.common.errors import ParameterError
+from platoon_core.graph.authentication import RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.model.control import hold_step, local_control_force
 from platoon_core.model.laws import NeighbourState
@@ -18,7 +19,8 @@ from platoon_core.protocol.vehicle_stepper import DISTURBANCE, STATE, VEHICLE_PA
 from tests.fuzzing import budget
 
 RUN = "run-1"
-STATES, DISTURBANCES = StateCodec(RUN), DisturbanceCodec(RUN)
+KEY = RunKey.generate()
+STATES, DISTURBANCES = StateCodec(RUN, KEY), DisturbanceCodec(RUN, KEY)
 
 
 class Clock:
@@ -38,11 +40,11 @@ def settings(index: int = 2, **values: Any) -> VehicleSettings:
 
 def stepper(index: int = 2, clock: Clock | None = None, **values: Any) -> tuple[VehicleStepper, list[str]]:
     rejected: list[str] = []
-    return VehicleStepper(settings(index, **values), rejected.append, monotonic=clock or Clock(), wall_ns=lambda: 42), rejected
+    return VehicleStepper(settings(index, **values), KEY, rejected.append, monotonic=clock or Clock(), wall_ns=lambda: 42), rejected
 
 
-def state(index: int, step: int, position: float = 0.0, velocity: float = 0.0, run: str = RUN) -> bytes:
-    return StateCodec(run).encode(0, index, step, (position, velocity, 0.0, 0.0, 0.0, 0.0))
+def state(index: int, step: int, position: float = 0.0, velocity: float = 0.0, run: str = RUN, key: RunKey | None = KEY) -> bytes:
+    return StateCodec(run, key).encode(0, index, step, (position, velocity, 0.0, 0.0, 0.0, 0.0))
 
 
 def disturbance(index: int, first: int, last: int, force: float = 0.0) -> bytes:
@@ -98,6 +100,8 @@ def test_a_segment_covers_its_steps_and_the_stepper_runs_as_far_as_its_inputs_go
         (state(1, 0, position=math.inf), "claiming vehicle 1 step 0 (position inf"),
         (state(1, 8), "step 8 from vehicle 1 at step 0 (duplicate, stale or too far ahead)"),  # lead: window 4 + N 3
         (b"\x00" * 7, "7-byte state"),
+        (state(1, 0, key=None), "state of run 'run-1' without the run key's tag"),
+        (state(1, 0, key=RunKey.generate()), "without the run key's tag (forged, or from a host with another --run-key)"),
     ],
 )
 def test_a_predecessor_state_a_lockstep_run_must_not_use_is_rejected(message: bytes, reason: str) -> None:
@@ -186,6 +190,39 @@ def realtime(clock: Clock, **values: Any) -> tuple[VehicleStepper, list[str]]:
     vehicle, rejected = stepper(3, clock, mode="realtime", **values)
     vehicle.start()
     return vehicle, rejected
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_forger_holding_the_run_id_and_the_layout_but_not_the_key_moves_nothing(mode: str) -> None:
+    """The attack of the issue: on each genuine state, a "next step" 100 m ahead, in the run's exact layout."""
+    forged_states = StateCodec(RUN, RunKey.generate())
+    vehicle, rejected = stepper(3, Clock(), mode=mode)
+    vehicle.start()
+    forgeries = 0
+    for k in range(3):
+        vehicle.on_neighbour(0, state(2, k, position=float(k)))
+        vehicle.on_neighbour(0, forged_states.encode(0, 2, k + 1, (k + 100.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+        vehicle.on_disturbance(DisturbanceCodec(RUN, RunKey.generate()).encode(0, 3, k, 19, 1e6))
+        forgeries += 2
+    assert len(rejected) == forgeries and all("without the run key's tag" in why for why in rejected)
+    if mode == "realtime":
+        assert [s.position for s in vehicle.inputs[0].values()] == [0.0, 1.0, 2.0] and vehicle.latest_force == 0.0
+    else:
+        assert vehicle.rows == {} or all(row[0] is None or row[0].position < 3 for row in vehicle.rows.values())
+
+
+def test_realtime_refuses_a_replayed_genuine_state_and_disturbance() -> None:
+    vehicle, rejected = realtime(Clock())
+    old_state, old_force = state(2, 1, position=1.0), disturbance(3, 1, 1, 5.0)
+    vehicle.on_neighbour(0, old_state)
+    vehicle.on_neighbour(0, state(2, 2, position=2.0))
+    vehicle.on_disturbance(old_force)
+    vehicle.on_disturbance(disturbance(3, 2, 2, 0.5))
+    assert rejected == []
+    vehicle.on_neighbour(0, old_state)
+    vehicle.on_disturbance(old_force)
+    assert rejected == ["step 1 from vehicle 2 after step 2 (a replay)", "a disturbance from step 1 after one from step 2 (a replay)"]
+    assert vehicle.latest_force == 0.5 and vehicle.inputs[0][1].position == 1.0, "what was taken before stays"
 
 
 def test_realtime_holds_until_a_neighbour_state_has_arrived_then_uses_the_latest() -> None:
