@@ -35,7 +35,7 @@ from platoon_core.bag.file import (  # noqa: E402
 )
 from platoon_core.bag.writer import typestore  # noqa: E402
 from platoon_core.common.run_rules import file_size  # noqa: E402
-from platoon_core.graph.contract import CONFIG_TYPE  # noqa: E402
+from platoon_core.graph.contract import CONFIG_TYPE, REJECTED_TYPE  # noqa: E402
 
 
 def describe(path: Path) -> dict[str, Any]:
@@ -51,11 +51,18 @@ def describe(path: Path) -> dict[str, Any]:
     sizes: dict[str, int] = {}
     first = last = None
     config: dict[str, Any] | None = None
+    quarantine: dict[str, int] = {}  # the topic each quarantined message was refused on -> how many
     for topic, msgtype, log_time, data in contents.messages():
         counts[topic] = counts.get(topic, 0) + 1
         sizes[topic] = sizes.get(topic, 0) + len(data)
         first = log_time if first is None else min(first, log_time)
         last = log_time if last is None else max(last, log_time)
+        if msgtype == REJECTED_TYPE:
+            try:
+                refused_on = str(getattr(typestore().deserialize_cdr(data, REJECTED_TYPE), "topic"))  # noqa: B009 - rosbags' dataclass
+            except CDR_ERRORS:
+                refused_on = "?"
+            quarantine[refused_on] = quarantine.get(refused_on, 0) + 1
         if config is None and msgtype == CONFIG_TYPE:
             try:
                 message: Any = typestore().deserialize_cdr(data, CONFIG_TYPE)
@@ -88,6 +95,8 @@ def describe(path: Path) -> dict[str, Any]:
         "truncated": contents.truncated,
         "partial": contents.damage(),
         "config": config,
+        "quarantine": quarantine,
+        "quarantined": int(custom.get("quarantined_messages", sum(quarantine.values()))),
     }
 
 
@@ -148,6 +157,11 @@ def render(info: dict[str, Any], verbose: bool = False, sort: str = "name") -> s
         ),
         f"Run ended:         {info['status']}: {info['message']}",
     ]
+    if info["quarantined"] or info["quarantine"]:
+        kept = sum(info["quarantine"].values())
+        where = ", ".join(f"{n} on {topic}" for topic, n in sorted(info["quarantine"].items(), key=lambda item: -item[1]))
+        beyond = f" ({info['quarantined'] - kept} more counted, not kept)" if info["quarantined"] > kept else ""
+        lines.append(f"Quarantine:        {info['quarantined']} messages in the quarantine, refused by the recorder: {where}{beyond}")
     if info["status"] == "recording":
         lines.append(f"                   ({RECORDER_STATES[info['being_recorded']]})")
     if info["partial"]:

@@ -22,6 +22,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 
 from platoon_core.bag.writer import typestore
+from platoon_core.graph.authentication import RunKey
 from platoon_core.run.bagread import RecordedRun, read_run
 from platoon_nodes import middleware
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY, fifo_scheduling_refused
@@ -211,6 +212,13 @@ def assert_one_time_base(directory: Path) -> None:
         assert max(log - stamp for stamp, log in pairs) < 5e9, "logged within seconds of being stamped"
 
 
+def key_file(directory: Path, name: str = "run.key") -> str:
+    """A new run key's file in ``directory``, as every host of one split run is given it (``--run-key``)."""
+    path = directory / name
+    RunKey.generate().write(path)
+    return str(path)
+
+
 def held_run(tmp_path: Path, flags: list[str], attacker: list[str], ready: Callable[[str], object]) -> tuple[RecordedRun, str]:
     """A run (run ID "victim", 5 vehicles) held at its start while ``attacker`` attacks it, then compared with the reference.
 
@@ -220,14 +228,15 @@ def held_run(tmp_path: Path, flags: list[str], attacker: list[str], ready: Calla
     run equals the reference to 1e-9 with every state recorded once; returns the recorded run and the
     launcher's output. The attacker is ended (its stdin closed) in every case.
     """
-    victim = start_spawn(tmp_path, "victim", *flags, "--run-id", "victim", "--vehicles", "1-4")
+    shared = [*flags, "--run-id", "victim", "--run-key", key_file(tmp_path)]
+    victim = start_spawn(tmp_path, "victim", *shared, "--vehicles", "1-4")
     attack = subprocess.Popen(
         attacker, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT, env=middleware.environment(os.environ)
     )
     try:
         assert attack.stdout is not None
         ready(attack.stdout.readline())
-        last = run_script("spawn_platoon.py", *flags, "--run-id", "victim", "--vehicles", "5-5", "--no-supervisor", "--quiet")
+        last = run_script("spawn_platoon.py", *shared, "--vehicles", "5-5", "--no-supervisor", "--quiet")
         out, err = victim.communicate(timeout=120)
     finally:
         attack.communicate("", timeout=30)

@@ -1,7 +1,9 @@
 # Parameters of every node of one platoon run, written by `spawn_platoon.py --N 5 --hp 0.5 --run-id example --out runs --name example --write-params platoon_nodes/config/params.yaml --quiet`.
 # On a ROS 2 install (platoon_msgs and platoon_nodes built in a colcon workspace):
 #   ros2 launch platoon_nodes platoon.launch.py params_file:=params.yaml
-# or, node by node (several vehicles share a process; any split of 1..5 works):
+# or, node by node (several vehicles share a process; any split of 1..5 works), every node given the run's
+# key file (mode 0600; `umask 077; python3 -c 'import secrets; print(secrets.token_hex(32))' > run.key`):
+#   export PLATOON_RUN_KEY_FILE=$PWD/run.key
 #   ros2 run platoon_nodes supervisor --ros-args --params-file params.yaml
 #   ros2 run platoon_nodes vehicle --indices 1-5 --ros-args --params-file params.yaml
 # The bag goes to the supervisor's `bag` parameter, relative to where the supervisor starts.

@@ -16,7 +16,7 @@ from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.paths import check_output_file, claim_run_directory, release_run_directory
 from platoon_core.graph import contract as graph_contract
-from platoon_core.graph.authentication import RunKeyError, new_key_command, read_key
+from platoon_core.graph.authentication import KEY_FILE_VARIABLE, RunKeyError, new_key_command, read_key
 from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.run.config import RunConfig
 from platoon_nodes import discovery, environment, foxglove_bridge, topics
@@ -160,7 +160,9 @@ PARAMS_HEADER = """\
 # Parameters of every node of one platoon run, written by `spawn_platoon.py {flags}`.
 # On a ROS 2 install (platoon_msgs and platoon_nodes built in a colcon workspace):
 #   ros2 launch platoon_nodes platoon.launch.py params_file:={file}
-# or, node by node (several vehicles share a process; any split of 1..{N} works):
+# or, node by node (several vehicles share a process; any split of 1..{N} works), every node given the run's
+# key file (mode 0600; `{key_command}`):
+#   export {key_variable}=$PWD/run.key
 #   ros2 run platoon_nodes supervisor --ros-args --params-file {file}
 #   ros2 run platoon_nodes vehicle --indices 1-{N} --ros-args --params-file {file}
 # The bag goes to the supervisor's `bag` parameter, relative to where the supervisor starts.
@@ -174,7 +176,8 @@ def write_params(parser: argparse.ArgumentParser, args: argparse.Namespace, conf
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
     flags = " ".join(sys.argv[1:]) if sys.argv[1:] else "..."
-    header = PARAMS_HEADER.format(flags=flags, file=target.name, N=config.params.N)
+    key = {"key_command": new_key_command("run.key"), "key_variable": KEY_FILE_VARIABLE}
+    header = PARAMS_HEADER.format(flags=flags, file=target.name, N=config.params.N, **key)
     try:
         target.write_text(header + params_yaml(run_parameters(args, config, bag)))
     except OSError as error:

@@ -267,7 +267,10 @@ def run_node_process(
         args = parser.parse_args(rclpy.utilities.remove_ros_args(args_in)[1:])
         try:
             hosted = host(args)
-        except (ParameterError, FileExistsError) as error:
+        except ParameterError as error:
+            print(f"{program}: error: {environment.describe(error) if error.name in environment.VARIABLES else error}", file=sys.stderr)
+            return 2
+        except FileExistsError as error:
             print(f"{program}: error: {error}", file=sys.stderr)
             return 2
         if hosted.start is not None:

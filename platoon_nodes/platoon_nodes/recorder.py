@@ -38,7 +38,7 @@ class Recorder:
         for topic in topics:
             self.bag.add_topic(topic.name, topic.msgtype, topic.qos, topic.publishers)
         self.quarantine_topic = rejected_topic(layout[1])
-        self.bag.add_topic(self.quarantine_topic, REJECTED_TYPE, REJECTED_QOS, publishers=0)
+        self.bag.add_topic(self.quarantine_topic, REJECTED_TYPE, REJECTED_QOS)  # the profile a player offers it with
         self.quarantined = 0  # refused messages, kept or not
         write_layout(self.bag.directory, *layout)
         # in lockstep the live view runs on the simulation clock, as the bag does

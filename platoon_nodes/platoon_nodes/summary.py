@@ -37,6 +37,8 @@ def print_summary(bag: Path, wall: float) -> None:
     print(f"wall time:    {wall:.1f} s  ({steps / wall:.0f} steps/s, {steps * run.config.params.N / wall:.0f} vehicle-steps/s)")
     d = diagnostic_totals(run.diagnostics())
     line = f"vehicles:     {d['vehicles']:.0f} reported, {d.get('rejected', 0):.0f} messages rejected"
+    quarantined = int(run.metadata.get("custom_data", {}).get("quarantined_messages", 0))
+    line += f" (the recorder kept {quarantined} in the bag's quarantine)" if quarantined else ""
     if "periods" in d:
         line += (
             f"; realtime: {d['missed_periods']:.0f} of {d['periods']:.0f} control periods missed, {d['held_periods']:.0f} held,"

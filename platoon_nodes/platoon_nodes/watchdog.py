@@ -10,7 +10,7 @@ import numpy as np
 from rclpy.node import Node
 
 from platoon_core.common.run_rules import Status
-from platoon_core.protocol.input_scheduler import InputScheduler, StallClock, stall_diagnosis
+from platoon_core.protocol.input_scheduler import InputScheduler, StallClock, another_key, stall_diagnosis
 from platoon_nodes.diagnostics import Reports
 
 #: How long the supervisor may go without its twice-a-second check before it counts itself as having been stopped
@@ -85,6 +85,9 @@ class Watchdog:
 
     def stall_message(self, limit: float, now: float) -> str:
         """Why the run stopped moving: discovery, or the lagging vehicle (see :func:`stall_diagnosis`)."""
+        other_key = another_key(self.scheduler.untagged, self.scheduler.last_step)
+        if other_key is not None:
+            return other_key
         if not self.scheduler.inputs_started:
             return f"the run could not start: in {limit:.0f} s discovery did not match {', '.join(self.unmatched())}"
         last_steps = self.scheduler.last_step

@@ -11,7 +11,10 @@ round robin and as fast as it can, waits until every reader has acknowledged eve
 for the whole run) and prints the counts and the rate. Its writers are reliable and transient_local (as the platoon's readers
 request) with a history that holds all it sends, so nothing it counts is lost on the way. Kinds, by topic type:
 
-* states: another run's, this run's with a step far ahead, with NaN, with another sender, random bytes;
+* states: another run's; this run's with a step far ahead, with NaN, with another sender (all of them without a tag);
+  this run's next step 100 m ahead, exactly in the run's layout with the tag of another key (a forger that holds the
+  run ID, the layout and the step sequence, but not the key); a genuine state heard on the topic, sent again (a
+  replay); random bytes;
 * disturbances: another run's, this run's with step 10^12, with a step out of sequence, random bytes;
 * anything else (/diagnostics, /clock, config, poses): random bytes and truncated CDR.
 """
@@ -34,11 +37,14 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
+from platoon_core.graph.authentication import RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import topics
 
 FAR = 10**12
+#: The run's states as a forger without the key makes them: the run's layout, tagged with a key of its own.
+OTHER_KEY = StateCodec("")
 
 
 def random_bytes(rng: random.Random) -> bytes:
@@ -51,9 +57,14 @@ def random_bytes(rng: random.Random) -> bytes:
     return (b"\x00\x01\x00\x00" + body) if rng.random() < 0.5 else body
 
 
-def state_forgery(rng: random.Random, run: StateCodec, foreign: StateCodec, index: int) -> bytes:
+def state_forgery(rng: random.Random, run: StateCodec, foreign: StateCodec, index: int, heard: list[bytes]) -> bytes:
     values = (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
-    kind = rng.randrange(5)
+    kind = rng.randrange(7)
+    if kind == 5:  # the next step after the last one heard, 100 m ahead
+        step, position = run.decode(heard[-1])[1:3] if heard and run.belongs(heard[-1]) else (0, 0.0)
+        return OTHER_KEY.encode(0, index, step + 1, (position + 100.0, *values[1:]))
+    if kind == 6 and heard:
+        return heard[-1]
     if kind == 0:
         return foreign.encode(0, index, rng.randrange(10), values)
     if kind == 1:
@@ -109,28 +120,44 @@ def main() -> int:
         return 1
     run_id = deserialize_message(configs[0], PlatoonConfig).run_id
     states, disturbances = (StateCodec(run_id), StateCodec("another")), (DisturbanceCodec(run_id), DisturbanceCodec("another"))
+    global OTHER_KEY
+    OTHER_KEY = StateCodec(run_id, RunKey.generate())
+    # what the run's own writers published on each state topic, to be sent again
+    heard: dict[str, list[bytes]] = {topic: [] for topic in spec["readers"] if topic.endswith("/state")}
+    forged: set[bytes] = set()  # what this process sent, which its own readers hear too
+
+    def listener(messages: list[bytes]) -> Any:
+        return lambda data: None if data in forged else messages.append(data)
+
+    for topic, messages in heard.items():
+        node.create_subscription(VehicleState, topic, listener(messages), profile(100), raw=True)
 
     depth = spec["budget"] + spec.get("burst", 0)
     qos = profile(depth)
     publishers = {}
     for topic in spec["readers"]:
         publishers[topic] = node.create_publisher(message_type(topic), topic, qos)
-    while any(pub.get_subscription_count() < spec["readers"][t] for t, pub in publishers.items()) and time.monotonic() < deadline:
+    # its own listeners are matched readers too
+    wanted = {topic: n + (topic in heard) for topic, n in spec["readers"].items()}
+    while any(pub.get_subscription_count() < wanted[t] for t, pub in publishers.items()) and time.monotonic() < deadline:
         time.sleep(0.05)
 
     def forgery(topic: str) -> bytes:
         vehicle = re.search(r"/vehicle_(\d+)/", topic)
         index = int(vehicle.group(1)) if vehicle else 0
         if topic.endswith("/state"):
-            return state_forgery(rng, *states, index)
+            rclpy.spin_once(node, timeout_sec=0)  # take what the run published meanwhile
+            return state_forgery(rng, *states, index, heard[topic])
         if topic.endswith("/disturbance"):
             return disturbance_forgery(rng, *disturbances, index)
         return random_bytes(rng)
 
     sent = dict.fromkeys(publishers, 0)
     first = next(iter(publishers))
+    foreign_state = states[1].encode(0, 3, 0, (0.0,) * 6)
+    forged.add(foreign_state)
     for _ in range(spec.get("burst", 0)):
-        publishers[first].publish(states[1].encode(0, 3, 0, (0.0,) * 6))
+        publishers[first].publish(foreign_state)
         sent[first] += 1
     target = {topic: spec["budget"] + (spec.get("burst", 0) if topic == first else 0) for topic in publishers}
     flood, started = spec.get("flood", False), time.monotonic()
@@ -141,8 +168,10 @@ def main() -> int:
         if flood and rounds % 100 == 0 and node.count_publishers(config_topic) == 0:
             break  # the run is over
         for topic in pending:
+            message = forgery(topic)
+            forged.add(message)
             try:
-                publishers[topic].publish(forgery(topic))
+                publishers[topic].publish(message)
             except RuntimeError:  # a full KEEP_ALL reader stops acknowledging: the writer is slowed to its pace
                 time.sleep(0.001)
                 continue

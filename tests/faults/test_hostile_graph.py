@@ -2,9 +2,10 @@
 
 A forger (``tests/faults/forger.py``) reads the run ID from the latched config, as any process on the domain can,
 and publishes forged, random and malformed messages on the platoon's topics: bursts of another run's states,
-this run's states from far ahead, with NaN or another sender, disturbances with step 10^12 or out of sequence,
-random bytes on /diagnostics, /clock, the config and the poses. Every one is rejected and counted, and the run
-equals the reference to 1e-9.
+this run's states from far ahead, with NaN or another sender, this run's next step 100 m ahead in the run's exact
+layout with another key's tag, genuine states sent again, disturbances with step 10^12 or out of sequence, random
+bytes on /diagnostics, /clock, the config and the poses. Every one is rejected and counted, the run equals the
+reference to 1e-9, and the bag's run topics hold the run's messages only: the rest is in its quarantine.
 """
 
 from __future__ import annotations
@@ -12,9 +13,13 @@ from __future__ import annotations
 import json
 import os
 import sys
+from collections import defaultdict
 from pathlib import Path
 
-from tests.helpers import HETEROGENEOUS, held_run
+from rosbags.highlevel import AnyReader
+
+from platoon_core.bag.writer import typestore
+from tests.helpers import HETEROGENEOUS, held_run, run_script
 
 NS = "/platoon"
 
@@ -61,4 +66,28 @@ def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(
     recorder = sum(sent[state(i)] for i in (1, 2, 3)) + sent["/diagnostics"] + sent[f"{NS}/config"]
     assert run.metadata["custom_data"]["rejected_messages"] == str(recorder)
     assert f"{sum(rejected.values())} messages rejected" in out
-    assert run.message_counts[state(3)] == 101 + sent[state(3)], "the bag keeps what was on the wire"
+    assert run.metadata["custom_data"]["quarantined_messages"] == str(recorder)
+    # what any reader of the bag sees: on every run topic the run's messages, once each; the rest in the quarantine
+    assert {topic: count for topic, count in run.message_counts.items() if topic.endswith("/state")} == {state(i): 101 for i in range(6)}
+    assert run.message_counts[f"{NS}/rejected"] == recorder
+    with AnyReader([tmp_path / "victim"], default_typestore=typestore()) as reader:
+        states: dict[str, list[tuple[str, int]]] = defaultdict(list)
+        reasons: dict[str, list[str]] = defaultdict(list)
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            if connection.topic.endswith("/state"):
+                states[connection.topic].append((message.run_id, message.step))
+            elif connection.topic == f"{NS}/rejected":
+                reasons[message.topic].append(message.reason)
+    assert all(steps == [("victim", k) for k in range(101)] for steps in states.values())
+    assert {topic: len(why) for topic, why in reasons.items()} == {
+        state(1): sent[state(1)], state(2): sent[state(2)], state(3): sent[state(3)], "/diagnostics": sent["/diagnostics"],
+        f"{NS}/config": sent[f"{NS}/config"],
+    }  # fmt: skip
+    assert sum(why.endswith("that is not a state of run 'victim'") for why in reasons[state(3)]) >= 3000, "the burst of another run's"
+    assert any("without the run key's tag" in why for why in reasons[state(3)]), "the forger holding the layout, not the key"
+    secret = (tmp_path / "run.key").read_text().strip()
+    for written in (tmp_path / "victim").iterdir():  # the key is in no file of the bag, hex or raw, nor in the output
+        assert secret.encode() not in written.read_bytes() and bytes.fromhex(secret) not in written.read_bytes(), written
+    assert secret not in out
+    assert run_script("bag_info.py", str(tmp_path / "victim")).stdout.count(f"{recorder} messages in the quarantine") == 1

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from platoon_core.run.bagread import RecordedRun, read_run
-from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, start_spawn, wait_for_steps
+from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, key_file, start_spawn, wait_for_steps
 
 LONG_RUN = ["--hp", "0.5", "--duration", "100000"]
 
@@ -119,7 +119,9 @@ def test_a_stalled_vehicle_is_named(tmp_path: Path) -> None:
 def test_a_run_whose_vehicle_never_comes_says_what_is_missing(tmp_path: Path) -> None:
     """Vehicle 3 of 3 never starts (a host that is not up): nothing is sent before every endpoint is matched,
     the vehicles report what they wait for, and the supervisor names the endpoints that never matched."""
-    spawn = start_spawn(tmp_path, "run", "--N", "3", "--vehicles", "1-2", "--duration", "100", "--startup-timeout", "4")
+    spawn = start_spawn(
+        tmp_path, "run", "--N", "3", "--vehicles", "1-2", "--run-key", key_file(tmp_path), "--duration", "100", "--startup-timeout", "4"
+    )
     out, err = finished(spawn)
     assert spawn.returncode == 4, out + err
     missing = "a reader of /platoon/vehicle_3/disturbance, a writer of /platoon/vehicle_3/state"

@@ -50,4 +50,5 @@ def test_injected_states_are_rejected_and_the_run_equals_the_reference(tmp_path:
     assert reports["/platoon/vehicle_2"]["rejected"] == "0"
     assert run.metadata["custom_data"]["rejected_messages"] == "5", "the recorder rejects them too"
     assert "10 messages rejected" in out
-    assert run.message_counts["/platoon/vehicle_2/state"] == 2001 + 5, "the bag keeps what was on the wire"
+    assert run.message_counts["/platoon/vehicle_2/state"] == 2001, "the run's states only"
+    assert run.message_counts["/platoon/rejected"] == 5, "the forgeries are in the quarantine"

@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, int32, uint32, uint64
+from cyclonedds.idl.types import array, float64, int32, uint8, uint32, uint64
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
@@ -25,7 +25,11 @@ from cyclonedds.topic import Topic
 CONFIG = (
     '<CycloneDDS><Domain id="any"><General><Interfaces><NetworkInterface name="lo"/></Interfaces>'
     '<AllowMulticast>false</AllowMulticast></General><Discovery><Peers><Peer address="127.0.0.1"/></Peers>'
-    "<ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex></Discovery></Domain></CycloneDDS>"
+    "<ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>40</MaxAutoParticipantIndex></Discovery>"
+    # Cyclone refuses Fast DDS's XTypes type object of a fixed-size array (VehicleState's tag: "ddsi_xt_type_init_impl
+    # with invalid type object", ros2/rmw_cyclonedds#535) and then never matches; its option for such peers matches by
+    # type name instead (1.15: eProsima's vendor ID)
+    "<Compatibility><IgnoreTypeInformation>1.15</IgnoreTypeInformation></Compatibility></Domain></CycloneDDS>"
 )
 
 
@@ -53,6 +57,7 @@ class VehicleState_(IdlStruct, typename="platoon_msgs::msg::dds_::VehicleState_"
     control_force: float64
     disturbance: float64
     spacing_error: float64
+    tag: array[uint8, 16]  # type: ignore[valid-type]
 
 
 def main() -> int:
@@ -67,7 +72,7 @@ def main() -> int:
     deadline = time.monotonic() + timeout
     while received < count and time.monotonic() < deadline:
         for sample in reader.take(N=count):
-            print(json.dumps(asdict(sample)), flush=True)
+            print(json.dumps(asdict(sample), default=list), flush=True)  # the tag: its 16 bytes as numbers
             received += 1
         time.sleep(0.02)
     return 0 if received >= count else 1

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from platoon_core.run.bagread import read_run
-from tests.helpers import HETEROGENEOUS, SCRIPTS, relative_error, run_script
+from tests.helpers import HETEROGENEOUS, SCRIPTS, key_file, relative_error, run_script
 
 
 def ip(*args: str) -> subprocess.CompletedProcess[str]:
@@ -56,7 +56,7 @@ def two_hosts() -> Iterator[tuple[str, str]]:
 def test_a_platoon_split_over_two_hosts_equals_the_single_host_run(two_hosts: tuple[str, str], tmp_path: Path) -> None:
     common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=4,force=1,start=0.2,width=0.3", "--duration", "2", "--run-id", "two-hosts"]
     env = {**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET", "FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
-    spawn = [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *common]
+    spawn = [sys.executable, str(SCRIPTS / "spawn_platoon.py"), *common, "--run-key", key_file(tmp_path)]
     first = subprocess.Popen(
         ["ip", "netns", "exec", two_hosts[0], *spawn, "--vehicles", "1-2", "--no-supervisor"],
         env=env,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import gzip
+import os
 import re
 import subprocess
 import sys
@@ -18,9 +19,10 @@ from pathlib import Path
 
 import yaml
 
+from platoon_core.graph.authentication import KEY_FILE_VARIABLE
 from platoon_core.run.bagread import read_run
 from platoon_nodes import middleware
-from tests.helpers import ROOT, relative_error, run_script
+from tests.helpers import ROOT, key_file, relative_error, run_script
 
 NODES = ROOT / "platoon_nodes"
 #: Import name -> its key in package.xml (rosdep's: a ROS package's name, python3-* for system Python packages);
@@ -104,8 +106,17 @@ def test_a_run_started_node_by_node_from_a_written_params_file_equals_the_refere
     from platoon_nodes.plan import launch_plan
 
     plan = launch_plan("/platoon", list(range(1, sections["/platoon/supervisor"]["ros__parameters"]["num_vehicles"] + 1)), 2)
+    # as the params file's header says: every node of the run reads the one key file
+    env = {**os.environ, KEY_FILE_VARIABLE: key_file(tmp_path)}
+    alone = [sys.executable, "-m", "platoon_nodes.supervisor", "--ros-args", "--params-file", str(params)]
+    refused = subprocess.run(
+        alone, capture_output=True, text=True, timeout=60, env={k: v for k, v in env.items() if k != KEY_FILE_VARIABLE}
+    )
+    assert refused.returncode == 2 and f"environment variable {KEY_FILE_VARIABLE}: is not set" in refused.stderr, refused.stderr
     processes = [
-        subprocess.Popen([sys.executable, "-m", f"platoon_nodes.{executable}", *arguments, "--ros-args", "--params-file", str(params)])
+        subprocess.Popen(
+            [sys.executable, "-m", f"platoon_nodes.{executable}", *arguments, "--ros-args", "--params-file", str(params)], env=env
+        )
         for executable, arguments in plan
     ]
     try:

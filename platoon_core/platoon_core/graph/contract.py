@@ -47,7 +47,7 @@ CONFIG_QOS = Qos(reliability="reliable", durability="transient_local", depth=1)
 CLOCK_QOS = Qos(reliability="reliable", durability="volatile", depth=10)
 POSES_QOS = Qos(reliability="reliable", durability="volatile", depth=1)
 DIAGNOSTICS_QOS = Qos(reliability="reliable", durability="volatile", depth=DIAGNOSTICS_DEPTH)
-#: No one offers the quarantine on the graph; what a reader of a replayed bag would need to keep every message.
+#: The quarantine is on no graph while the run runs; a player of the bag offers it with this profile.
 REJECTED_QOS = Qos(reliability="reliable", durability="volatile", depth=1000)
 
 _VEHICLE_STATE = re.compile(r"/vehicle_(\d+)/state$")

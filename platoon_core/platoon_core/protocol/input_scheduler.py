@@ -118,6 +118,7 @@ class InputScheduler:
         c.disturbance.prepare()
         self.blocks = dict(c.disturbance_blocks())  # lockstep: first step -> end (exclusive) of each block
         self._last_steps = [-1] * N  # last step received from each vehicle (a list: read and written for every state)
+        self.untagged = [0] * N  # states of the run's ID refused for their tag, by vehicle: another host's key?
         self._leader_positions = self.leader_states[:, 0].tolist()  # the divergence check's reference, as Python floats
         self._pose_step = (-1, False)  # the last step asked about, and whether it is a pose step (N states ask in turn)
         self.step_counts = [0] * (K + 2)  # vehicles that reported each step
@@ -153,6 +154,8 @@ class InputScheduler:
         if not self.codec.belongs(data):
             return Receipt(index, None, None, f"a {len(data)}-byte message that is not a state of run {c.run_id!r}")
         if not self.codec.authentic(data):
+            if 1 <= index <= len(self.untagged):
+                self.untagged[index - 1] += 1
             return Receipt(index, None, None, f"a state of run {c.run_id!r} {UNTAGGED}")
         state = self.codec.decode(data)
         sender, step, position, velocity = state
@@ -313,6 +316,16 @@ class InputScheduler:
             for k in range(max(first, 0), last + 1)  # mostly one step: plain Python beats building arrays
             if self._is_pose_step(k)
         ]
+
+
+def another_key(untagged: list[int], last_steps: list[int] | npt.NDArray[np.int64]) -> str | None:
+    """Why vehicles never reported, where each of their states was refused for its tag: another host's key."""
+    vehicles = [i + 1 for i, (n, last) in enumerate(zip(untagged, last_steps, strict=True)) if n and last < 0]
+    if not vehicles:
+        return None
+    named = f"vehicle {vehicles[0]}" if len(vehicles) == 1 else f"vehicles {vehicles[0]}..{vehicles[-1]}"
+    count = sum(untagged[i - 1] for i in vehicles)
+    return f"every state of {named} ({count}) has the tag of another key: give every host of the run the same --run-key"
 
 
 @dataclass

@@ -50,6 +50,6 @@ def diagnostic_totals(reports: dict[str, dict[str, str]]) -> dict[str, float]:
                 totals[key] = min(totals.get(key, value), value)
             elif key.startswith("mean_"):
                 totals[key] = totals.get(key, 0.0) + value / count
-            elif key not in ("step", "num_steps"):
+            elif key not in ("step", "num_steps", "sequence", "tag"):  # a report's number and tag are not counts
                 totals[key] = totals.get(key, 0.0) + value
     return totals

@@ -114,6 +114,8 @@ def recorded_metrics(
         raise PartialBagError(f"{directory}: partial: {run.partial}")
     metrics = run_metrics(run.config, run.trajectory(), run.status, threshold)
     metrics["partial"] = run.partial
+    # what the recorder refused on the run's topics and kept aside (a network run's bag; the reference's has none)
+    metrics["quarantined"] = int(run.metadata.get("custom_data", {}).get("quarantined_messages", 0))
     if run.partial:
         metrics["status"] = f"partial ({metrics['status']})"
     return metrics
@@ -210,6 +212,7 @@ COLUMNS = (
     ("sigma_min", "σ_min"),
     ("min_gap", "min gap [m]"),
     ("collisions", "collisions"),
+    ("quarantined", "quarantined"),
 )
 
 

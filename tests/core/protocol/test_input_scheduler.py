@@ -114,6 +114,32 @@ def test_every_law_model_and_topology_equals_the_reference_on_every_scenario(
     assert_within_the_contract(platoon)
 
 
+@pytest.mark.parametrize(("law", "topology"), [("linear", "bdl"), ("path", "plf"), ("linear:kp=0.5,kv=1", "tpf")])
+def test_forged_leader_samples_reaching_every_vehicle_that_reads_the_leader_move_nothing(source: Path, law: str, topology: str) -> None:
+    """Where every vehicle reads the leader, one believed forgery would move them all at once: each vehicle and the
+    recorder is sent, ahead of every genuine message, this run's leader state of every step, 100 m ahead, in the run's
+    layout with another key's tag, and genuine leader states of every step sent again after the run's."""
+    config = scenario("ramp+none", source, "--law", law, "--dynamics", "lag:tau=0.3", "--topology", topology)
+    platoon = ProtocolPlatoon(config, seed=7)
+    forger, genuine = StateCodec(config.run_id, RunKey.generate()), StateCodec(config.run_id, platoon.key)
+    readers = platoon.readers[0]
+    assert len(readers) >= (config.params.N if topology != "tpf" else 2), "the leader's state reaches these vehicles"
+    for reader in readers:
+        platoon.queues["s0", reader].extend(
+            forger.encode(0, 0, k, (100.0 + k, 1.0, 0.0, 0.0, 0.0, 0.0)) for k in range(config.num_steps + 1)
+        )
+    platoon.run()
+    injected = len(readers) * (config.num_steps + 1)
+    assert len(platoon.rejections) == injected and all("without the run key's tag" in why for why in platoon.rejections)
+    platoon.rejections.clear()
+    assert_equals_reference(platoon)
+    leader = [genuine.encode(0, 0, k, (*config.leader.state(k * config.dt), 0.0, 0.0, 0.0)) for k in range(3)]
+    for reader in readers:  # after the run: genuine, but old
+        for data in leader:
+            platoon._deliver("s0", reader, data)
+    assert len(platoon.rejections) == 3 * len(readers) and all("duplicate, stale" in why for why in platoon.rejections)
+
+
 @pytest.mark.parametrize("seed", [3, 17])
 def test_a_run_stopped_at_a_collision_stops_at_the_reference_s_step_in_any_delivery_order(seed: int) -> None:
     """--on-collision stop: the scheduler judges each complete step as the reference does, ends at the same step with
