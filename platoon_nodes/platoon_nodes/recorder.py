@@ -9,7 +9,7 @@ from typing import Any
 from platoon_core.bag.foxglove_layout import write_layout
 from platoon_core.bag.writer import BagWriter
 from platoon_core.graph.cdr import encode_rejected
-from platoon_core.graph.contract import REJECTED_QOS, REJECTED_TYPE, Topic, rejected_topic
+from platoon_core.graph.contract import Topic, rejected_topic
 from platoon_nodes.foxglove_bridge import FoxgloveBridge
 
 #: The most messages the quarantine keeps with their bytes; past it, a flood is only counted (the disk is the run's).
@@ -32,13 +32,13 @@ class Recorder:
         foxglove_port: int,
         sim_time: bool,
     ) -> None:
-        """A bag of ``topics`` in ``directory``; ``layout`` is the (N, namespace) the Foxglove layout file shows."""
+        """A bag of ``topics`` in ``directory`` (the quarantine's among them); ``layout`` is the (N, namespace) the
+        Foxglove layout file shows."""
         self.bag = BagWriter(directory)
         self.bag.custom.update(custom)
         for topic in topics:
             self.bag.add_topic(topic.name, topic.msgtype, topic.qos, topic.publishers)
         self.quarantine_topic = rejected_topic(layout[1])
-        self.bag.add_topic(self.quarantine_topic, REJECTED_TYPE, REJECTED_QOS)  # the profile a player offers it with
         self.quarantined = 0  # refused messages, kept or not
         write_layout(self.bag.directory, *layout)
         # in lockstep the live view runs on the simulation clock, as the bag does

@@ -23,6 +23,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from platoon_core.common.run_rules import Mode, Status
 from platoon_core.graph.authentication import TAG_SIZE
 from platoon_core.graph.cdr import FRAME_ID
+from platoon_core.graph.contract import bag_topics
 from platoon_core.graph.streams import POSES_RATE_HZ
 from platoon_core.protocol.input_scheduler import SUPERVISOR_PARAMETERS, InputScheduler, Send
 from platoon_core.protocol.progress import ProgressMeter
@@ -53,8 +54,9 @@ class Supervisor:
         # another supervisor's latched config says another platoon shares this namespace and domain
         self.rivals = Rivals(self.node, topics.config_topic(namespace))
         self.endpoints = SupervisorEndpoints(self.node, c, namespace, self.on_config, self.on_state, self.on_diagnostics)
-        topics_of_run = list(self.endpoints.graph.values())
-        self.recorder = Recorder(p["bag"], custom, topics_of_run, (N, namespace), int(p["foxglove_port"]), not self.realtime)
+        self.recorder = Recorder(
+            p["bag"], custom, bag_topics(c.contract, namespace), (N, namespace), int(p["foxglove_port"]), not self.realtime
+        )
         self.bag = self.recorder.bag
         self._reject = Rejections(self.node.get_logger())
         self.status: Status | None = None

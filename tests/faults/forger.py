@@ -2,14 +2,16 @@
 
     python -m tests.faults.forger SPEC.json
 
-SPEC.json: {"namespace": "/platoon", "readers": {topic: n}, "budget": n, "burst": n, "seed": k, "flood": false}.
+SPEC.json: {"namespace": "/platoon", "readers": {topic: n}, "budget": n, "burst": n, "seed": k, "flood": false,
+"interval": s}.
 It reads the run ID from the latched config, as an attacker could, and waits until every topic has its
 ``readers`` (so that everything it sends is live data to matched readers), then sends per topic ``budget``
 messages drawn at random from the kinds below (and ``burst`` more states of another run on the first topic),
 round robin and as fast as it can, waits until every reader has acknowledged every one, and prints
 {topic: count} as JSON on one line. With ``"flood": true`` it goes on until the run's supervisor is gone (a flood
-for the whole run) and prints the counts and the rate. Its writers are reliable and transient_local (as the platoon's readers
-request) with a history that holds all it sends, so nothing it counts is lost on the way. Kinds, by topic type:
+for the whole run) and prints the counts and the rate, pausing ``interval`` seconds (default 0) after each round.
+Its writers are reliable and transient_local (as the platoon's readers request) with a history that holds all it
+sends, so nothing it counts is lost on the way. Kinds, by topic type:
 
 * states: another run's; this run's with a step far ahead, with NaN, with another sender (all of them without a tag);
   this run's next step 100 m ahead, exactly in the run's layout with the tag of another key (a forger that holds the
@@ -160,13 +162,15 @@ def main() -> int:
         publishers[first].publish(foreign_state)
         sent[first] += 1
     target = {topic: spec["budget"] + (spec.get("burst", 0) if topic == first else 0) for topic in publishers}
-    flood, started = spec.get("flood", False), time.monotonic()
+    flood, started, interval = spec.get("flood", False), time.monotonic(), float(spec.get("interval", 0.0))
     config_topic = topics.config_topic(namespace)
     rounds = 0
     while pending := [topic for topic in publishers if flood or sent[topic] < target[topic]]:
         rounds += 1
         if flood and rounds % 100 == 0 and node.count_publishers(config_topic) == 0:
             break  # the run is over
+        if interval:
+            time.sleep(interval)
         for topic in pending:
             message = forgery(topic)
             forged.add(message)

@@ -12,14 +12,17 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
 import sys
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 from rosbags.highlevel import AnyReader
 
 from platoon_core.bag.writer import typestore
-from tests.helpers import HETEROGENEOUS, held_run, run_script
+from platoon_core.run.bagread import read_run
+from tests.helpers import HETEROGENEOUS, ROOT, held_run, run_script, start_spawn
 
 NS = "/platoon"
 
@@ -91,3 +94,36 @@ def test_every_forgery_is_rejected_and_counted_and_the_run_equals_the_reference(
         assert secret.encode() not in written.read_bytes() and bytes.fromhex(secret) not in written.read_bytes(), written
     assert secret not in out
     assert run_script("bag_info.py", str(tmp_path / "victim")).stdout.count(f"{recorder} messages in the quarantine") == 1
+
+
+def test_in_realtime_forgeries_in_the_run_s_layout_reaching_every_vehicle_move_no_force(tmp_path: Path) -> None:
+    """The attack that moved every vehicle of an unauthenticated realtime run (330-360 N against 1.5 N): on each
+    genuine state, this run's next step 100 m ahead in the run's exact layout (another key's tag), and genuine states
+    sent again, for the whole run, on the leader's topic (every vehicle reads it over ``bdl``) and vehicle 3's."""
+    flags = ["--N", "6", "--law", "linear", "--topology", "bdl", "--leader", "sine:speed=1,amplitude=0.5,frequency=0.3"]
+    flags += ["--dt", "0.05", "--duration", "5"]
+    spec = tmp_path / "forger.json"
+    readers = {state(0): 6, state(3): 3}
+    spec.write_text(json.dumps({"namespace": NS, "readers": readers, "budget": 1000, "flood": True, "seed": 3, "interval": 0.002}))
+    spawn = start_spawn(tmp_path, "attacked", *flags, "--mode", "realtime", "--run-id", "victim")
+    forger = subprocess.Popen([sys.executable, "-m", "tests.faults.forger", str(spec)], stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        out, err = spawn.communicate(timeout=120)
+        line, _ = forger.communicate(timeout=60)
+    finally:
+        for process in (spawn, forger):
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+    assert spawn.returncode == 0, out + err
+    sent = json.loads(line)["sent"]
+    assert min(sent.values()) >= 100, sent
+    run = read_run(tmp_path / "attacked")
+    rejected = {name: int(values["rejected"]) for name, values in run.diagnostics().items()}
+    assert all(rejected[f"{NS}/vehicle_{i}"] > 0 for i in range(1, 7)), rejected
+    assert (run.counts <= 1).all(), "each step once on the run's topics: forgeries and replays are in the quarantine"
+    assert run.message_counts[f"{NS}/rejected"] >= int(run.metadata["custom_data"]["rejected_messages"]) > 0
+    assert run_script("simulate.py", *flags, "--out", str(tmp_path), "--name", "unattacked").returncode == 0
+    unattacked = np.nanmax(np.abs(read_run(tmp_path / "unattacked").states["control_force"]))
+    attacked = np.nanmax(np.abs(run.states["control_force"]))
+    assert attacked <= 2 * unattacked + 0.5, f"max |F| {attacked:.3g} N under attack, {unattacked:.3g} N unattacked"

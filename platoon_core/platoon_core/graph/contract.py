@@ -136,6 +136,11 @@ def run_topics(contract: StreamContract, namespace: str = DEFAULT_NAMESPACE) -> 
     return [*topics, diagnostics, Topic(poses_topic(namespace), POSES_TYPE, POSES_QOS)]
 
 
+def bag_topics(contract: StreamContract, namespace: str = DEFAULT_NAMESPACE) -> list[Topic]:
+    """Every topic a run's bag has: the run's, then the quarantine (what the recorder refused, see RejectedMessage)."""
+    return [*run_topics(contract, namespace), Topic(rejected_topic(namespace), REJECTED_TYPE, REJECTED_QOS)]
+
+
 def longest_name(N: int, services: bool, namespace: str = "") -> str:
     """The longest topic or service name a run of N vehicles makes under ``namespace``; ``services``: its nodes are full."""
     names = [config_topic(namespace), poses_topic(namespace), state_topic(0, namespace), state_topic(N, namespace)]

@@ -18,10 +18,10 @@ from platoon_core.graph.contract import (
     CLOCK_TOPIC,
     CONFIG_TYPE,
     DEFAULT_NAMESPACE,
+    bag_topics,
     config_topic,
     disturbance_topic,
     poses_topic,
-    run_topics,
     state_topic,
 )
 from platoon_core.graph.streams import pose_steps
@@ -84,7 +84,7 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
     N, K = config.params.N, trajectory.num_steps
     bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
     write_layout(bag.directory, N, DEFAULT_NAMESPACE)
-    for topic in run_topics(config.contract, DEFAULT_NAMESPACE):  # /diagnostics too, though no node runs to report
+    for topic in bag_topics(config.contract, DEFAULT_NAMESPACE):  # /diagnostics and the quarantine too, though empty
         bag.add_topic(*topic)
     times = np.round(trajectory.time * 1e9).astype(np.int64)
     bag.write(config_topic(DEFAULT_NAMESPACE), 0, serialize_config(config, 0, time.time_ns()))
