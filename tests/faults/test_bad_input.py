@@ -46,6 +46,10 @@ def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> N
         (["--foxglove", "80"], "--foxglove"),
         (["--vehicles", "3-1"], "--vehicles"),
         (["--vehicles", "1-99"], "--vehicles"),
+        (["--vehicles", "1-2"], "--run-key"),  # another host runs the rest: it must share the key
+        (["--no-supervisor"], "--run-key"),
+        (["--run-key", "/nonexistent/run.key"], "--run-key"),
+        (["--run-key", "/etc/hostname"], "--run-key"),  # mode 0644: others may read it
         (["--domain-id", "300"], "--domain-id"),
         (["--thread-priority", "100"], "--thread-priority"),
         (["--thread-priority", "-1"], "--thread-priority"),
