@@ -73,7 +73,12 @@ class RunKey:
 
     def authentic(self, message: bytes) -> bool:
         """True if ``message`` ends in the tag of the bytes before it (compared in constant time)."""
-        return hmac.compare_digest(message[-TAG_SIZE:], self.tag(message[:-TAG_SIZE]))
+        # tag() written out: a frame less on every message a node reads (0.1 µs of 0.8, bench/hot_path.py)
+        inner = self._inner.copy()
+        inner.update(message[:-TAG_SIZE])
+        outer = self._outer.copy()
+        outer.update(inner.digest())
+        return hmac.compare_digest(message[-TAG_SIZE:], outer.digest()[:TAG_SIZE])
 
     def write(self, path: Path) -> None:
         """Save the key as hex text in a new file that only its owner may read (mode 0600)."""

@@ -114,6 +114,8 @@ class RunCodec:
         ``read``: the leading ones of those that ``decode`` returns."""
         self.size = dtype.itemsize
         self.key = key
+        if key is not None:
+            self.authentic = key.authentic  # type: ignore[method-assign]
         self._prefix = ENCAPSULATION
         self._template = empty(dtype, 1, run_id).tobytes()
         # frame_id and run_id (with their lengths and NULs): the same bytes in every message of the run
@@ -143,10 +145,10 @@ class RunCodec:
         fixed[self._ids_at : self._ids_at + len(self._ids)] = True
         return fixed
 
-    def authentic(self, data: bytes) -> bool:
-        """True if ``data``, a message that :meth:`belongs`, carries the tag of the run's key."""
-        assert self.key is not None, "a codec without the run's key cannot tell"
-        return self.key.authentic(data)
+    def authentic(self, message: bytes) -> bool:
+        """True if ``message``, a message that :meth:`belongs`, carries the tag of the run's key (a codec with a key
+        binds the key's own check in its place: a frame less on every message read)."""
+        raise TypeError("a codec without the run's key cannot tell a forgery")
 
     def belongs(self, data: bytes) -> bool:
         """True if ``data`` has this run's size, encapsulation, frame_id and run ID."""
