@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """Soak: long runs under load, checked for loss, leaks and drift (make soak).
 
-    .venv/bin/python bench/soak.py [--minutes 10]
+    .venv/bin/python bench/soak.py [--minutes 10] [--startups 10] [--only lockstep|realtime|startups]
 
 1. N = 100 lockstep for --minutes of sim time (dt = 0.05 s).
 2. N = 30 realtime at 50 Hz for --minutes of sim time (as long in wall time).
+3. N = 100 with one process per vehicle, started --startups times in a row (5 s of sim time each): how long each
+   took to its first step, and how each ended. A start that does not complete fails the soak.
 
 Memory (PSS of every process of the run) and progress are sampled every 5 s.
 A run fails the soak if it does not complete, if any step of any vehicle is
@@ -80,19 +82,46 @@ def soak(N: int, mode: str, dt: float, minutes: float, processes: int) -> tuple[
     return row, passed
 
 
+def startups(count: int) -> tuple[list[str], bool]:
+    """Rows of N = 100, one process per vehicle, started ``count`` times in a row; whether every one completed."""
+    rows, passed = [], True
+    for attempt in range(1, count + 1):
+        with tempfile.TemporaryDirectory() as out:
+            command = [sys.executable, str(ROOT / "scripts/spawn_platoon.py"), "--N", "100", "--processes", "100", "--hp", "0.5"]
+            command += ["--duration", "5", "--out", out, "--name", "start"]
+            env = {**os.environ, "ROS_DOMAIN_ID": "57", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+            started = time.monotonic()
+            result = subprocess.run(command, capture_output=True, text=True, env=env, preexec_fn=die_with_parent, timeout=900)
+            wall = time.monotonic() - started
+            first = re.search(r"start-up:\s+([\d.]+) s to the first step", result.stdout)
+            ended = re.search(r"^run: (.*)$", result.stdout, flags=re.M)
+        completed = result.returncode == 0
+        passed = passed and completed
+        startup = f"{float(first.group(1)):.1f} s" if first else "—"
+        rows.append(f"| {attempt} | {startup} | {wall:.0f} s | {ended.group(1) if ended else result.stderr.strip()[-200:]} |")
+    return rows, passed
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="sim time of each run [min] (default 10)")
-    parser.add_argument("--only", choices=("lockstep", "realtime"), default=None, help="run only one of the two soaks")
+    parser.add_argument("--startups", type=int, default=10, help="starts of N = 100 over 100 processes (default 10)")
+    parser.add_argument("--only", choices=("lockstep", "realtime", "startups"), default=None, help="run only one of the soaks")
     args = parser.parse_args()
-    print("| run | sim time | ended | bag | memory (10 % → end) | step rate (10 % → end) | realtime | wall | verdict |")
-    print("|---|---|---|---|---|---|---|---|---|")
     verdicts = []
-    for N, mode, dt, processes in ((100, "lockstep", 0.05, 2), (30, "realtime", 0.02, 2)):
-        if args.only and mode != args.only:
-            continue
-        row, passed = soak(N, mode, dt, args.minutes, processes)
-        print(row, flush=True)
+    if args.only != "startups":
+        print("| run | sim time | ended | bag | memory (10 % → end) | step rate (10 % → end) | realtime | wall | verdict |")
+        print("|---|---|---|---|---|---|---|---|---|")
+        for N, mode, dt, processes in ((100, "lockstep", 0.05, 2), (30, "realtime", 0.02, 2)):
+            if args.only and mode != args.only:
+                continue
+            row, passed = soak(N, mode, dt, args.minutes, processes)
+            print(row, flush=True)
+            verdicts.append(passed)
+    if args.only in (None, "startups"):
+        print("\n| start | to the first step | wall | how it ended |\n|---|---|---|---|", flush=True)
+        rows, passed = startups(args.startups)
+        print("\n".join(rows), flush=True)
         verdicts.append(passed)
     return 0 if all(verdicts) else 1
 
