@@ -73,6 +73,12 @@ def describe(path: Path) -> dict[str, Any]:
     qos = {topic.get("name"): _qos(offered_profiles(topic)) for topic in recorded_topics(metadata)}
     qos.update({t: _qos(offered_profiles({"offered_qos_profiles": text})) for t, text in contents.channel_qos.items() if t not in qos})
     custom = metadata.get("custom_data") or {}
+    # ros2 bag info lists every topic of the bag, those without a message too (Count: 0)
+    declared = {t["name"]: str(t.get("type") or "") for t in recorded_topics(metadata) if isinstance(t.get("name"), str)}
+    declared |= contents.types
+    for name in declared.keys() - counts.keys():
+        counts[name], sizes[name] = 0, 0
+        contents.types.setdefault(name, declared[name])
     topics = [
         {"name": t, "type": contents.types[t], "count": n, "size_bytes": sizes[t], "qos": qos.get(t, "")} for t, n in sorted(counts.items())
     ]

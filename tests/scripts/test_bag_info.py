@@ -26,7 +26,10 @@ def test_bag_info_counts_every_topic_and_shows_the_run(tmp_path: Path) -> None:
     assert text.returncode == 0, text.stderr
     info = json.loads(run_script("bag_info.py", str(tmp_path / "r"), "--json").stdout)
     run = read_run(tmp_path / "r")
-    assert {t["name"]: t["count"] for t in info["topics"]} == run.message_counts
+    counted = {t["name"]: t["count"] for t in info["topics"]}
+    assert {name: n for name, n in counted.items() if n} == run.message_counts
+    assert counted["/platoon/rejected"] == 0, "a topic without a message is listed too, as ros2 bag info lists it"
+    assert "Topic: /platoon/rejected" in text.stdout and "Count: 0 |" in text.stdout
     assert info["message_count"] == run.metadata["message_count"]
     assert info["status"] == "completed" and info["truncated"] is None
     assert info["config"]["num_vehicles"] == 3 and info["config"]["hp"] == 0.5
