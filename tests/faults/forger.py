@@ -45,8 +45,6 @@ from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import topics
 
 FAR = 10**12
-#: The run's states as a forger without the key makes them: the run's layout, tagged with a key of its own.
-OTHER_KEY = StateCodec("")
 
 
 def random_bytes(rng: random.Random) -> bytes:
@@ -59,12 +57,13 @@ def random_bytes(rng: random.Random) -> bytes:
     return (b"\x00\x01\x00\x00" + body) if rng.random() < 0.5 else body
 
 
-def state_forgery(rng: random.Random, run: StateCodec, foreign: StateCodec, index: int, heard: list[bytes]) -> bytes:
+def state_forgery(rng: random.Random, run: StateCodec, foreign: StateCodec, keyless: StateCodec, index: int, heard: list[bytes]) -> bytes:
+    """One forged state; ``keyless`` makes the run's states as a forger without the key does: tagged with a key of its own."""
     values = (1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
     kind = rng.randrange(7)
     if kind == 5:  # the next step after the last one heard, 100 m ahead
         step, position = run.decode(heard[-1])[1:3] if heard and run.belongs(heard[-1]) else (0, 0.0)
-        return OTHER_KEY.encode(0, index, step + 1, (position + 100.0, *values[1:]))
+        return keyless.encode(0, index, step + 1, (position + 100.0, *values[1:]))
     if kind == 6 and heard:
         return heard[-1]
     if kind == 0:
@@ -121,9 +120,8 @@ def main() -> int:
         print("no config", flush=True)
         return 1
     run_id = deserialize_message(configs[0], PlatoonConfig).run_id
-    states, disturbances = (StateCodec(run_id), StateCodec("another")), (DisturbanceCodec(run_id), DisturbanceCodec("another"))
-    global OTHER_KEY
-    OTHER_KEY = StateCodec(run_id, RunKey.generate())
+    states = (StateCodec(run_id), StateCodec("another"), StateCodec(run_id, RunKey.generate()))
+    disturbances = (DisturbanceCodec(run_id), DisturbanceCodec("another"))
     # what the run's own writers published on each state topic, to be sent again
     heard: dict[str, list[bytes]] = {topic: [] for topic in spec["readers"] if topic.endswith("/state")}
     forged: set[bytes] = set()  # what this process sent, which its own readers hear too
