@@ -99,7 +99,8 @@ def read_key(path: str | Path) -> RunKey:
     if mode & (stat.S_IRWXG | stat.S_IRWXO):
         raise RunKeyError(f"{path}: mode {stat.S_IMODE(mode):04o} lets others read it; a run key's file is 0600 (chmod 600 {path})")
     try:
-        text = path.read_bytes()[: 4 * KEY_SIZE].decode("ascii").strip()
+        with open(path, "rb") as stream:  # a key and its line end, never more: a file of any size is read in bounded memory
+            text = stream.read(4 * KEY_SIZE).decode("ascii").strip()
         key = bytes.fromhex(text)
     except (OSError, UnicodeDecodeError, ValueError):
         key = b""
