@@ -58,6 +58,11 @@ float64 loss
 # a vehicle it does not see) are those published for step max(k - K, 0); the
 # gap and speed of its predecessor and follower are sensed at step k.
 uint32 delay_steps
+# The links' loss models, as --link gives them, joined by ";" (e.g. "none",
+# "ge:p=0.01,r=0.2,loss_good=0,loss_bad=1;iid:p=0.5,from=0,to=3"); the last
+# that names a link is its model. Seeded by `seed`: lockstep loses the same
+# samples in every run of the same config. A bag recorded without it: none.
+string link
 # What the run does when a vehicle's gap to the one ahead reaches 0:
 # "continue" (the vehicles are points and pass through each other; the
 # analysis names the collision) or "stop" (the run ends there: collided).

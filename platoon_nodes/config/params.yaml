@@ -52,6 +52,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "link": "none"
     "on_collision": "continue"
     "bag": "runs/example"
     "liveness_timeout": 10.0
@@ -70,6 +71,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "link": "none"
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -103,6 +105,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "link": "none"
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -136,6 +139,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "link": "none"
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -169,6 +173,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "link": "none"
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -202,6 +207,7 @@
     "delay_ms": 0.0
     "loss": 0.0
     "delay_steps": 0
+    "link": "none"
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"

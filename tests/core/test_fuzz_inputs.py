@@ -30,6 +30,7 @@ from platoon_core.graph.cdr import DisturbanceCodec, StateCodec, decode
 from platoon_core.graph.contract import CONFIG_TYPE, DISTURBANCE_TYPE, STATE_TYPE
 from platoon_core.model.dynamics import DYNAMICS, parse_dynamics
 from platoon_core.model.laws import LAWS, parse_law
+from platoon_core.model.links import LINK_MODELS, LinkPlan
 from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import TOPOLOGIES, parse_topology
 from platoon_core.run.bagread import decode_config
@@ -75,6 +76,22 @@ model_texts = st.one_of(
         ),
     ),
 )
+#: Link models as they are written: every kind (and strangers), probabilities in and out of [0, 1], and the links
+#: they name, existing or not.
+link_texts = st.one_of(
+    texts,
+    st.builds(
+        lambda kind, options: kind + (":" + ",".join(f"{k}={v}" for k, v in options) if options else ""),
+        st.sampled_from([*LINK_MODELS, "gauss"]),
+        st.lists(
+            st.tuples(
+                st.sampled_from(["p", "r", "loss_good", "loss_bad", "from", "to", "x"]),
+                st.one_of(numbers, st.sampled_from(["0.5", "1", "0", "1.01", "-0.1", "3", "29", "31", "2.0"])),
+            ),
+            max_size=4,
+        ),
+    ),
+)
 RUN_FLAGS = {
     "--N": numbers,
     "--hp": numbers,
@@ -93,6 +110,7 @@ RUN_FLAGS = {
     "--topology": model_texts,
     "--name": texts,
     "--on-collision": st.one_of(st.sampled_from(["continue", "stop", "halt"]), texts),
+    "--link": link_texts,
 }
 SPAWN_FLAGS = {
     **RUN_FLAGS,
@@ -220,6 +238,17 @@ def test_any_law_vehicle_model_or_topology_is_refused_naming_its_flag_or_prints_
             assert error.name == flag, error
             continue
         assert parse(str(built.spec)) == built, "its canonical spelling is the same law or model"
+
+
+@budget(300)
+@given(st.lists(link_texts, max_size=3))
+def test_any_link_rule_is_refused_naming_link_or_prints_back_to_itself(texts: list[str]) -> None:
+    try:
+        plan = LinkPlan.parse(texts)
+    except ParameterError as error:
+        assert error.name == "link", error
+    else:
+        assert LinkPlan.parse(str(plan)) == plan, "its recorded spelling is the same plan"
 
 
 @budget(500)

@@ -16,6 +16,7 @@ import pytest
 
 from platoon_core.graph.streams import DISTURBANCE_HORIZON
 from platoon_core.model.laws import LAWS, parse_law
+from platoon_core.model.links import LinkPlan
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import ROOT, relative_error, run_script
@@ -136,11 +137,12 @@ TOPOLOGY_CASES = {
 
 
 #: Lockstep: a link some steps late, for laws that receive the predecessor's input, the leader's state or a second
-#: predecessor's (realtime delays its link by --delay-ms instead).
+#: predecessor's (realtime delays its link by --delay-ms instead); two of them lossy too, in bursts on every link
+#: and on the one link from a second predecessor.
 DELAYED_LINK = {
-    "ploeg-pf": ["--delay-steps", "3"],
+    "ploeg-pf": ["--delay-steps", "3", "--link", "ge:p=0.2,r=0.3,loss_good=0.05,loss_bad=0.9"],
     "path-plf": ["--delay-steps", "1"],
-    "linear-tpf-lag": ["--delay-steps", "2"],
+    "linear-tpf-lag": ["--delay-steps", "2", "--link", "iid:p=0.5,from=1,to=3"],
     "linear-graph": ["--delay-steps", "2"],
 }
 
@@ -152,6 +154,8 @@ def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path:
     expected = parse_topology(flags[flags.index("--topology") + 1] if "--topology" in flags else "plf")  # PATH's own
     assert str(ros.config.topology.spec) == str(ref.config.topology.spec) == str(expected.spec)
     assert ros.config.delay_steps == ref.config.delay_steps == int(DELAYED_LINK.get(case, ["", "0"])[1])
+    links = LinkPlan.parse(flags[flags.index("--link") + 1] if "--link" in flags else "none")
+    assert ros.config.links == ref.config.links == links
     assert_conforms(ros, ref)
     if ros.config.dynamics.limited:
         assert_limits_bind(ros)
@@ -166,7 +170,10 @@ def test_each_topology_runs_in_realtime_with_every_step_recorded_once(tmp_path: 
 OTHER_PAIRS = {
     "acc-pf": ["--law", "acc:h=1,lambda=0.8", "--leader", MOVING],
     "linear-pf": ["--law", "linear:kp=0.6,kv=1.2", "--topology", "pf", "--dynamics", "lag:tau=0.2"],
-    "linear-bd": ["--law", "linear", "--topology", "bd", "--disturbance", "pulse:vehicle=2,force=1,start=0.5,width=1"],
+    "linear-bd": [
+        *("--law", "linear", "--topology", "bd", "--disturbance", "pulse:vehicle=2,force=1,start=0.5,width=1"),
+        *("--link", "iid:p=0.3"),  # the emulated link of realtime too
+    ],
     "linear-plf": [
         *("--law", "linear:kp=0.5,kv=1", "--topology", "plf", "--leader", "emergency:speed=2,friction=0.2,time=0.5"),
         *("--dynamics", "double-integrator:accel_min=[-1,-1.5,-1,-1.5,-1],accel_max=0.4"),  # limits a vehicle, binding

@@ -16,6 +16,7 @@ from platoon_core.common.run_rules import Mode, run_vehicles
 from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DYNAMICS
 from platoon_core.model.laws import DEFAULT_LAW, LAWS
+from platoon_core.model.links import LINK_MODELS, PERFECT
 from platoon_core.model.params import PlatoonParams, read_params_file
 from platoon_core.model.topologies import TOPOLOGIES
 from platoon_core.run.config import RunConfig
@@ -87,6 +88,15 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="K",
         help="lockstep: what a law receives over the link at step k is what was published for step k - K (default 0)",
     )
+    timing.add_argument(
+        "--link",
+        action="append",
+        default=None,
+        metavar="MODEL",
+        help=f"loss on the links, seeded: {', '.join(LINK_MODELS)} (iid:p=0.1, ge:p=0.01,r=0.2,loss_good=0,loss_bad=1), for "
+        "every link or, with from=J and/or to=I, the links from vehicle J (0: the leader) to vehicle I; repeatable, the "
+        "last that names a link wins (default none)",
+    )
     output = parser.add_argument_group("output")
     output.add_argument("--out", default="runs", help="directory that receives the run's bag (default runs/)")
     output.add_argument("--name", default=None, help="run name, the bag directory's name (default: a time stamp)")
@@ -145,6 +155,7 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             dynamics=plugins["dynamics"] or DEFAULT_DYNAMICS,
             topology=plugins["topology"],
             delay_steps=getattr(args, "delay_steps", 0),
+            link=getattr(args, "link", None) or PERFECT,
             on_collision=getattr(args, "on_collision", "continue"),
             **{"window": DEFAULT_WINDOW, **fields},
         )

@@ -57,6 +57,7 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "delay_ms": 0.0,
     "loss": 0.0,
     "delay_steps": 0,
+    "link": "none",
     "on_collision": "continue",
     "bag": "",
     "liveness_timeout": 10.0,

@@ -33,6 +33,7 @@ from platoon_core.model.combination import combine
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, received, sees
+from platoon_core.model.links import PERFECT, LinkPlan, patterns
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.config import RunConfig
 
@@ -64,6 +65,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "delay_ms": 0.0,
     "loss": 0.0,
     "delay_steps": 0,
+    "link": PERFECT,
     "seed": 0,
 }
 
@@ -71,7 +73,22 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
 def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
     """Every vehicle's node parameters for ``config`` (vehicle 1 first): what the launcher's params file holds."""
     p, fields = config.params, config.to_message_fields()
-    names = ("hp", "hd", "law", "topology", "dt", "num_steps", "mode", "run_id", "window", "delay_ms", "loss", "delay_steps", "seed")
+    names = (
+        "hp",
+        "hd",
+        "law",
+        "topology",
+        "dt",
+        "num_steps",
+        "mode",
+        "run_id",
+        "window",
+        "delay_ms",
+        "loss",
+        "delay_steps",
+        "link",
+        "seed",
+    )
     common = {k: fields[k] for k in names}
     positions, velocities = config.initial_state()
     parameters = []
@@ -112,6 +129,7 @@ class VehicleSettings:
     delay: float = 0.0  # realtime: the emulated link's delay [s]
     loss: float = 0.0  # realtime: the emulated link's loss probability
     delay_steps: int = 0  # lockstep: the link's delay K [steps] on what the law receives
+    links: LinkPlan = field(default_factory=LinkPlan)  # which samples each link loses
     seed: int = 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
@@ -163,6 +181,7 @@ class VehicleSettings:
             delay=float(values["delay_ms"]) / 1000.0,
             loss=loss,
             delay_steps=run_rules.delay_steps(values["delay_steps"], mode),
+            links=LinkPlan.parse(str(values["link"])),
             seed=int(values["seed"]),
             law=law,
             dynamics=dynamics.of_vehicle(index),
@@ -295,8 +314,12 @@ class VehicleStepper:
         # read every step: plain attributes, not the settings' properties
         self._num_steps, self._lead, self._width = s.num_steps, self.contract.state_lead, len(self.neighbours)
         self._control = s.law.vehicle_form(s.gains, s.index, self.neighbours, s.dt)  # bound once
-        # a delayed link: the rows of steps k - K..k, the oldest first, and which neighbours it sees (senses)
-        self._past: deque[Sequence[NeighbourState]] | None = deque(maxlen=s.delay_steps + 1) if s.delay_steps else None
+        # a late or lossy link: the rows of steps k - K..k, the oldest first, what each link last delivered, and
+        # which neighbours it sees (senses)
+        self._patterns = patterns(s.links, s.seed, s.index, self.neighbours)
+        lossy = any(pattern is not None for pattern in self._patterns)
+        self._past: deque[Sequence[NeighbourState]] | None = deque(maxlen=s.delay_steps + 1) if s.delay_steps or lossy else None
+        self._held: list[NeighbourState] = []
         self._seen = tuple(sees(s.index, j) for j in self.neighbours)
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
         self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
@@ -383,6 +406,9 @@ class VehicleStepper:
             # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
             if state.step > 0 and s.loss and self.random.random() < s.loss:
                 return []
+            pattern = self._patterns[slot]
+            if pattern is not None and state.step > 0 and pattern.lost(state.step):
+                return []
             # when it "arrives" over the emulated link
             self.inputs[slot][state.step] = state._replace(received=self.monotonic() + s.delay)
             return []
@@ -434,12 +460,23 @@ class VehicleStepper:
         return out
 
     def _received(self, states: Sequence[NeighbourState]) -> list[NeighbourState]:
-        """This step's neighbour states as the law reads them over a link K steps late: what it senses now, the
-        rest as published for step max(k - K, 0) (:mod:`platoon_core.model.laws.base`)."""
+        """This step's neighbour states as the law reads them over a link K steps late and lossy: what it senses now,
+        the rest as published for step max(k - K, 0), or the last sample the link delivered where that one is lost
+        (:mod:`platoon_core.model.links`; the reference engine's :class:`~platoon_core.model.links.StringLink`)."""
         assert self._past is not None
         self._past.append(states)
-        then = self._past[0]
-        return [received(*pair) for pair in zip(states, then, self._seen, strict=True)]
+        then, held = self._past[0], self._held
+        if not held:
+            held.extend(then)
+        else:
+            for slot, (offered, pattern) in enumerate(zip(then, self._patterns, strict=True)):
+                if pattern is None or offered.step == 0 or not pattern.lost(offered.step):
+                    held[slot] = offered
+        return [received(*pair) for pair in zip(states, held, self._seen, strict=True)]
+
+    def link_age(self) -> int:
+        """Lockstep: the age [steps] of the oldest sample its law last read over a link."""
+        return max((self.step - 1 - state.step for state in self._held), default=0) if self.step else 0
 
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
         if self._ahead is not None:

@@ -8,6 +8,7 @@ only a run about to start needs (disk space, readable ``bag:`` sources, the wors
 from __future__ import annotations
 
 import uuid
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -24,6 +25,7 @@ from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.combination import combine
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law
+from platoon_core.model.links import PERFECT, LinkPlan
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.simulate import initial_state
@@ -68,6 +70,7 @@ class RunConfig:
     delay_ms: float = 0.0
     loss: float = 0.0
     delay_steps: int = 0  # lockstep: the communicated inputs a vehicle uses at step k are those of step k - K
+    links: LinkPlan = field(default_factory=LinkPlan)  # which samples each link loses (both modes)
     on_collision: str = "continue"  # or "stop": the run ends (collided) at the first step a gap reaches 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
@@ -90,6 +93,7 @@ class RunConfig:
         delay_ms: float = 0.0,
         loss: float = 0.0,
         delay_steps: int = 0,
+        link: str | Sequence[str] = PERFECT,
         on_collision: str = "continue",
         law: str = DEFAULT_LAW,
         dynamics: str = DEFAULT_DYNAMICS,
@@ -121,6 +125,8 @@ class RunConfig:
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
         run_rules.memory(params.N, steps, profile.memory())
         chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
+        links = LinkPlan.parse(link)
+        links.check({(j, i) for i in range(1, params.N + 1) for j in wiring.neighbours(i, params.N)})
         leader_profile = parse_leader(leader)
         if run_rules.on_collision(on_collision) == "stop":
             check_formation_apart(params, leader_profile, chosen_law)
@@ -144,6 +150,7 @@ class RunConfig:
             delay_ms=float(delay_ms),
             loss=float(loss),
             delay_steps=checked_delay,
+            links=links,
             on_collision=str(on_collision),
             law=chosen_law,
             dynamics=model,
@@ -194,6 +201,7 @@ class RunConfig:
             "delay_ms": self.delay_ms,
             "loss": self.loss,
             "delay_steps": self.delay_steps,
+            "link": str(self.links),
             "on_collision": self.on_collision,
         }
 
@@ -226,6 +234,7 @@ class RunConfig:
             delay_ms=fields["delay_ms"],
             loss=fields["loss"],
             delay_steps=fields.get("delay_steps", 0),  # a bag recorded before the field: no delay
+            link=fields.get("link") or PERFECT,  # a bag recorded before the field: perfect links
             on_collision=fields.get("on_collision") or "continue",  # a bag recorded before the field: the run went on
             law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
             dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,

@@ -152,6 +152,8 @@ def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) 
         topology=c.topology,
         delay_steps=c.delay_steps,
         stop_on_collision=c.on_collision == "stop",
+        links=c.links,
+        seed=c.seed,
     )
 
 

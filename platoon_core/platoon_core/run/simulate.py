@@ -11,7 +11,6 @@ define per step, are held over each output period).
 from __future__ import annotations
 
 import enum
-from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -19,6 +18,7 @@ import numpy as np
 from platoon_core.model.control import control_forces, spacing_errors
 from platoon_core.model.dynamics import DoubleIntegrator, Dynamics
 from platoon_core.model.laws import Bidirectional, Law, StringState
+from platoon_core.model.links import LinkPlan, StringLink
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
 from platoon_core.model.trajectory import Trajectory
@@ -67,13 +67,16 @@ def simulate_sampled(
     topology: Topology | None = None,
     delay_steps: int = 0,
     stop_on_collision: bool = False,
+    links: LinkPlan | None = None,
+    seed: int = 0,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
     ``interrupt`` is called before every step; what it raises ends the run (a sweep asked to stop). ``law``,
     ``dynamics`` and ``topology``: the plug-ins the run uses, by default the paper's law on the paper's double
     integrator over the law's default topology. ``delay_steps`` K: what the laws receive over the link at step k
-    is the string's state at step max(k - K, 0), as a vehicle node keeps it (:mod:`platoon_core.model.laws.base`).
+    is the string's state at step max(k - K, 0), as a vehicle node keeps it (:mod:`platoon_core.model.laws.base`);
+    ``links`` loses samples on them, seeded by ``seed`` (:mod:`platoon_core.model.links`).
     ``stop_on_collision``: the run ends at the first step at which a vehicle's gap to the one ahead is at or below 0
     (:func:`first_collision`, as the supervisor judges it).
     """
@@ -99,16 +102,12 @@ def simulate_sampled(
         out_x[0], out_v[0] = position, velocity
     executed = num_steps
     force: FloatArray = np.zeros(N)  # what each vehicle published with its state: none before the first step
-    past: deque[StringState] = deque(maxlen=delay_steps + 1)  # the states of steps k - K..k, the oldest first
+    link = StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps)
     for k in range(num_steps):
         if interrupt is not None:
             interrupt()
         x0, v0, a0 = leader_states[k]
-        now = StringState((x0, v0, a0), *state, force)
-        if delay_steps:
-            past.append(now)
-            now = now._replace(delayed=past[0])
-        force, spacing_error = control(now)
+        force, spacing_error = control(link.hear(StringState((x0, v0, a0), *state, force)))
         force = dynamics.clip(params, force)  # the actuators' limits, where the model has them
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)

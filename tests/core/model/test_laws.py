@@ -13,6 +13,7 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.model.control import LocalGains, control_forces
 from platoon_core.model.dynamics import Lag, parse_dynamics
 from platoon_core.model.laws import LAWS, Acc, Bidirectional, Law, Linear, NeighbourState, PathCacc, StringState, parse_law, received, sees
+from platoon_core.model.links import LinkPlan, StringLink
 from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import TOPOLOGIES, BidirectionalTopology, PredecessorFollowing, parse_topology
 from platoon_core.run.simulate import simulate_sampled
@@ -110,14 +111,13 @@ def test_every_law_s_vehicle_form_is_its_string_form_bit_for_bit(
         neighbours = topology.neighbours(i, N)
         vehicles.append((neighbours, law.vehicle_form(LocalGains.of_vehicle(params, i, neighbours), i, neighbours, dt)))
     forces = np.zeros(N + 1)  # what each published as its control force, the leader's 0
-    strings: list[StringState] = []
+    link = StringLink(LinkPlan(), 0, topology.table(N), delay)
     motions: list[np.ndarray] = []
     for (position, velocity, acceleration), leader in zip(steps, leaders, strict=True):
         now = StringState(leader, np.array(position), np.array(velocity), np.array(acceleration), forces[1:].copy())
-        strings.append(now)
         motions.append(np.stack((np.r_[leader[0], position], np.r_[leader[1], velocity], np.r_[leader[2], acceleration], forces), axis=1))
-        then = max(len(strings) - 1 - delay, 0)
-        u, e = string(now._replace(delayed=strings[then]) if delay else now)
+        then = max(len(motions) - 1 - delay, 0)
+        u, e = string(link.hear(now))
         for i, (neighbours, vehicle) in enumerate(vehicles, start=1):
             states_read = [
                 received(NeighbourState(0, *map(float, motions[-1][j])), NeighbourState(0, *map(float, motions[then][j])), sees(i, j))

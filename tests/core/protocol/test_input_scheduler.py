@@ -206,6 +206,36 @@ def test_a_delayed_link_equals_the_reference_for_every_law_that_receives(
     assert_within_the_contract(platoon)
 
 
+#: The laws that read only what a vehicle senses (its predecessor's and follower's gap and speed).
+SENSING_ONLY = ("acc", "bidirectional")
+
+#: Burst loss on every link, and every sample from vehicle 2 to vehicle 3 lost half the time.
+LOSSY = ["--link", "ge:p=0.2,r=0.3,loss_good=0.05,loss_bad=0.9", "--link", "iid:p=0.5,from=2,to=3"]
+
+
+@pytest.mark.parametrize("delay", ["0", "3"])
+@pytest.mark.parametrize(("law", "dynamics", "topology"), DELAYED)
+def test_a_lossy_link_equals_the_reference_for_every_law_that_receives(
+    source: Path, law: str, dynamics: str, topology: str, delay: str
+) -> None:
+    """Over links that lose samples (``--link``), each vehicle's law reads the last sample each link delivered, in
+    the network as in the reference: the loss pattern is the seed's, link by link and step by step."""
+    flags = ["--law", law, "--dynamics", dynamics, "--topology", topology, "--delay-steps", delay]
+    config = scenario("ramp+step", source, *flags, *LOSSY)
+    assert str(config.links) == "ge:p=0.2,r=0.3,loss_good=0.05,loss_bad=0.9;iid:p=0.5,from=2,to=3"
+    platoon = ProtocolPlatoon(config, seed=23, starved=frozenset({(5, "disturbance"), (0, "state")}))
+    platoon.run()
+    assert_equals_reference(platoon)
+    assert_within_the_contract(platoon)
+    ages = [vehicle.link_age() for vehicle in platoon.vehicles]
+    assert all(age >= int(delay) for age in ages)
+    perfect, lossy = sampled_run(scenario("ramp+step", source, *flags)).force, sampled_run(config).force
+    if law.partition(":")[0] in SENSING_ONLY:  # a lost sample changes nothing in what it reads
+        assert np.array_equal(lossy, perfect)
+    else:
+        assert not np.array_equal(lossy, perfect), "the losses change what the law reads"
+
+
 @pytest.mark.parametrize("window", ["1", "3", "200"])
 @pytest.mark.parametrize("case", ["emergency+sine-all", "sine+worst"])
 def test_any_window_keeps_the_backlog_within_the_history(source: Path, case: str, window: str) -> None:

@@ -15,6 +15,7 @@ from platoon_core.graph.authentication import RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
 from platoon_core.model.control import hold_step, local_control_force
 from platoon_core.model.laws import NeighbourState
+from platoon_core.model.links import LinkPlan, LossPattern
 from platoon_core.protocol.vehicle_stepper import DISTURBANCE, STATE, VEHICLE_PARAMETERS, Input, VehicleSettings, VehicleStepper
 from tests.fuzzing import budget
 
@@ -282,3 +283,17 @@ def test_the_age_of_live_states_is_measured_with_the_link_delay() -> None:
     vehicle.on_period()
     assert vehicle.accounting.max_age == pytest.approx(0.15)
     assert vehicle.accounting.values()["max_neighbour_age_ms"] == 150.0
+
+
+def test_the_emulated_link_loses_the_samples_its_model_loses_by_step() -> None:
+    """In realtime a link model (``--link``) drops a live state whose step its seeded pattern loses, skipping steps
+    the vehicle never saw; step 0 is never lost."""
+    rule = "ge:p=0.3,r=0.3,loss_good=0.1,loss_bad=0.9,from=2"
+    vehicle, _ = realtime(Clock(), link=rule, seed=4)
+    arriving = [0, *range(1, 200, 3)]  # every third step reaches it
+    for k in arriving:
+        vehicle.on_neighbour(0, state(2, k))
+    pattern = LossPattern(LinkPlan.parse(rule).rules[0].model, 4, 2, 3)
+    kept = [k for k in arriving if k == 0 or not pattern.lost(k)]
+    assert list(vehicle.inputs[0]) == kept and 0 < len(kept) < len(arriving)
+    assert [k for k in arriving if k not in kept], "the pattern loses some"

@@ -6,7 +6,7 @@
 from __future__ import annotations
 
 from platoon_core.model.laws.acc import Acc
-from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, received, sees
+from platoon_core.model.laws.base import Heard, Law, NeighbourState, StringControl, StringState, VehicleControl, gather, received, sees
 from platoon_core.model.laws.bidirectional import Bidirectional
 from platoon_core.model.laws.linear import Linear
 from platoon_core.model.laws.path import PathCacc
@@ -18,6 +18,7 @@ __all__ = [
     "LAWS",
     "Acc",
     "Bidirectional",
+    "Heard",
     "Law",
     "Linear",
     "NeighbourState",
@@ -26,6 +27,7 @@ __all__ = [
     "StringControl",
     "StringState",
     "VehicleControl",
+    "gather",
     "parse_law",
     "received",
     "sees",

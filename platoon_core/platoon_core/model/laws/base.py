@@ -11,8 +11,9 @@ What a law reads of a neighbour is sensed or communicated. A vehicle senses the 
 vehicles next to it, its predecessor (the leader, for vehicle 1) and its follower, as a radar does; everything
 else comes over the link: accelerations, control forces, and any state of a vehicle it does not see (the leader,
 for every vehicle but the first; a second predecessor). A run's communication delay of K steps (``--delay-steps``)
-gives a law at step k the communicated values published for step k - K and the sensed ones of step k
-(:func:`received`, :meth:`StringState.communicated`); so a law declares its inputs by the fields it reads.
+gives a law at step k the communicated values published for step k - K and the sensed ones of step k, and a lossy
+link (:mod:`platoon_core.model.links`) the last sample it delivered (:func:`received` for a vehicle,
+:meth:`StringState.hearing` for the string); so a law declares its inputs by the fields it reads.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.spec import Written
-from platoon_core.model.topologies import Topology, parse_topology
+from platoon_core.model.topologies import NeighbourTable, Topology, parse_topology
 from platoon_core.model.transfer import Transfer
 
 
@@ -53,6 +54,17 @@ StringControl = Callable[["StringState"], tuple[FloatArray, FloatArray]]
 VehicleControl = Callable[[float, float, float, Sequence[NeighbourState]], tuple[float, float]]
 
 
+class Heard(NamedTuple):
+    """What each vehicle reads of each vehicle it reads, as (N, slots) arrays in the topology table's order
+    (:class:`NeighbourTable`): of those next to it, the position and speed sensed at this step; the rest as the link
+    last delivered them (a padded slot holds the leader's, and is not read)."""
+
+    position: FloatArray
+    velocity: FloatArray
+    acceleration: FloatArray
+    force: FloatArray
+
+
 class StringState(NamedTuple):
     """The state of the whole string at one step, as a law reads it (arrays of N, vehicle 1 first)."""
 
@@ -61,11 +73,23 @@ class StringState(NamedTuple):
     velocity: FloatArray
     acceleration: FloatArray  # the dynamics' state where it has one, else the last step's (u + d) / m
     force: FloatArray  # the control force each applied over the period before (0 at step 0): what it published
-    delayed: StringState | None = None  # with a communication delay, the state the link delivers now
+    heard: Heard | None = None  # over a late or lossy link, what each vehicle holds; None: this step's, as published
 
-    def communicated(self) -> StringState:
-        """The state whose values come over the link: K steps old with a delay of K steps, else this one."""
-        return self if self.delayed is None else self.delayed
+    def hearing(self, table: NeighbourTable) -> Heard:
+        """What each vehicle reads of its neighbours in ``table``: what the link delivered, or this step's states."""
+        return self.heard if self.heard is not None else gather(self, table)
+
+
+def gather(state: StringState, table: NeighbourTable) -> Heard:
+    """Each vehicle's neighbours' states at ``state``, as published (the leader's control force is 0)."""
+    x0, v0, a0 = state.leader
+    j = table.vehicle
+    return Heard(
+        np.concatenate(([x0], state.position))[j],
+        np.concatenate(([v0], state.velocity))[j],
+        np.concatenate(([a0], state.acceleration))[j],
+        np.concatenate(([0.0], state.force))[j],
+    )
 
 
 def sees(index: int, neighbour: int) -> bool:
@@ -74,8 +98,9 @@ def sees(index: int, neighbour: int) -> bool:
 
 
 def received(now: NeighbourState, then: NeighbourState, seen: bool) -> NeighbourState:
-    """What a vehicle reads of a neighbour over a delayed link: ``then`` is what the link delivers, ``now`` what it
-    senses this step; of a neighbour it sees, the position and speed are sensed (``now``'s), the rest the link's."""
+    """What a vehicle reads of a neighbour over a late or lossy link: ``then`` is what the link last delivered,
+    ``now`` what it senses this step; of a neighbour it sees, the position and speed are sensed (``now``'s), the
+    rest the link's."""
     if not seen:
         return then
     return NeighbourState(now.step, now.position, now.velocity, then.acceleration, then.control_force, now.received)

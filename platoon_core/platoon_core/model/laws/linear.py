@@ -68,19 +68,14 @@ class Linear(Law):
 
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         N = params.N
-        x0, v0, _ = state.leader
+        x0 = state.leader[0]
         x, v, a = state.position, state.velocity, state.acceleration
-        every_x, every_v, formation = np.concatenate(([x0], x)), np.concatenate(([v0], v)), places(params)
-        link = state.communicated()
-        link_x, link_v = np.concatenate(([link.leader[0]], link.position)), np.concatenate(([link.leader[1]], link.velocity))
-        table, index = topology.table(N), np.arange(1, N + 1)
+        formation, table, index = places(params), topology.table(N), np.arange(1, N + 1)
+        heard = state.hearing(table)  # a neighbour next to it is sensed; any other one's state comes over the link
         total: FloatArray = np.zeros(N)
         for slot in range(table.vehicle.shape[1]):
             j, present = table.vehicle[:, slot], table.present[:, slot]
-            xj, vj = every_x[j], every_v[j]
-            if link is not state:  # a neighbour next to it is sensed; any other one's state comes over the link
-                seen = np.abs(j - index) == 1
-                xj, vj = np.where(seen, xj, link_x[j]), np.where(seen, vj, link_v[j])
+            xj, vj = heard.position[:, slot], heard.velocity[:, slot]
             gap = xj - x - (formation[j] - formation[1:])
             headways = np.where(j < index, index - j, 0) * self.h
             term = edge_term(self.kp, self.kv, gap, vj - v, headways, v, a)

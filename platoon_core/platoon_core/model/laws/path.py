@@ -32,7 +32,7 @@ def path_kernel(
     spacing: Number,
     own: tuple[Number, Number],
     predecessor: tuple[Number, Number, Number],
-    leader: tuple[Number, float],
+    leader: tuple[Number, Number],
 ) -> tuple[Number, Number]:
     """(u_i, e_i) from the vehicle's (x, v), its predecessor's (x, v, a) and the leader's (v, a): one expression for
     a vehicle and for the string. ``gains``: 1 - C1, C1, the speed-error, leader-speed and gap gains (positive)."""
@@ -73,12 +73,14 @@ class PathCacc(Law):
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         x0, v0, _ = state.leader
         x, v = state.position, state.velocity
-        link = state.communicated()
-        link_v0, link_a0 = link.leader[1], link.leader[2]
-        predecessor = (predecessors(x0, x), predecessors(v0, v), predecessors(link_a0, link.acceleration))
-        leader_speed = np.full(params.N, link_v0)
-        leader_speed[0] = v0  # vehicle 1 senses the leader, its predecessor; the others hear of it over the link
-        return path_kernel(self.gains, params.m, params.spacing, (x, v), predecessor, (leader_speed, link_a0))
+        table = topology.table(params.N)
+        heard, rows = state.hearing(table), np.arange(params.N)
+        leader = table.present.sum(axis=1) - 1  # the leader's slot: last; vehicle 1 reads it once, as its predecessor
+        predecessor = (predecessors(x0, x), predecessors(v0, v), heard.acceleration[:, 0])
+        # vehicle 1 senses the leader's speed; the others hear of it over the link
+        return path_kernel(
+            self.gains, params.m, params.spacing, (x, v), predecessor, (heard.velocity[rows, leader], heard.acceleration[rows, leader])
+        )
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         weights, m, spacing = self.gains, gains.m, gains.spacing

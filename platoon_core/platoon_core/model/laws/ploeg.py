@@ -94,14 +94,15 @@ class Ploeg(Law):
 
     def string_form(self, params: PlatoonParams, topology: Topology, dt: float) -> StringControl:
         filter_, m, N = self.filter(dt), params.m, params.N
+        table = topology.table(N)
         desired: FloatArray = np.zeros(N)  # u_i
 
         def control(state: StringState) -> tuple[FloatArray, FloatArray]:
             nonlocal desired
             x0, v0, _ = state.leader
             x, v = state.position, state.velocity
-            link = state.communicated()  # the predecessor's input and the leader's acceleration are received
-            feedforward = np.concatenate(([link.leader[2]], link.force[:-1] / m[:-1]))
+            heard = state.hearing(table)  # the predecessor's input and the leader's acceleration are received
+            feedforward = np.concatenate((heard.acceleration[:1, 0], heard.force[1:, 0] / m[:-1]))
             predecessor = (predecessors(x0, x), predecessors(v0, v))
             desired, e = ploeg_kernel(filter_, desired, (x, v, state.acceleration), predecessor, params.spacing, feedforward)
             return m * desired, e
