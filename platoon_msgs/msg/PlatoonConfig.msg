@@ -63,6 +63,12 @@ uint32 delay_steps
 # that names a link is its model. Seeded by `seed`: lockstep loses the same
 # samples in every run of the same config. A bag recorded without it: none.
 string link
+# The law a vehicle drives by while the oldest sample it holds over a link is
+# more than fallback_after [s] old ("" for none), as --fallback gives it: one
+# that reads only what a vehicle senses (e.g. "acc"). A bag recorded without
+# them had none.
+string fallback
+float64 fallback_after
 # What the run does when a vehicle's gap to the one ahead reaches 0:
 # "continue" (the vehicles are points and pass through each other; the
 # analysis names the collision) or "stop" (the run ends there: collided).

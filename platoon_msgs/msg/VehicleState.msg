@@ -31,6 +31,14 @@ float64 disturbance
 # step 0).
 float64 spacing_error
 
+# What the links gave the controller for that interval: the age [s] of the
+# oldest sample its law used over a link (0 over perfect links without delay,
+# and for the leader), and the law it drove by: 0 its own (PlatoonConfig.law),
+# 1 its fallback (PlatoonConfig.fallback), taken because that age exceeded
+# fallback_after.
+float64 link_age
+uint32 law_in_use
+
 # HMAC-SHA256 of every byte before this field (the serialized message, CDR
 # encapsulation first), truncated to 16 bytes and keyed by the run's secret
 # key; all zero where no key exists (the reference engine's bags). A reader

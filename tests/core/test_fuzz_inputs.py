@@ -111,6 +111,8 @@ RUN_FLAGS = {
     "--name": texts,
     "--on-collision": st.one_of(st.sampled_from(["continue", "stop", "halt"]), texts),
     "--link": link_texts,
+    "--fallback": model_texts,
+    "--fallback-after": numbers,
 }
 SPAWN_FLAGS = {
     **RUN_FLAGS,

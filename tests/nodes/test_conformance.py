@@ -138,9 +138,12 @@ TOPOLOGY_CASES = {
 
 #: Lockstep: a link some steps late, for laws that receive the predecessor's input, the leader's state or a second
 #: predecessor's (realtime delays its link by --delay-ms instead); two of them lossy too, in bursts on every link
-#: and on the one link from a second predecessor.
+#: (with a fallback) and on the one link from a second predecessor.
 DELAYED_LINK = {
-    "ploeg-pf": ["--delay-steps", "3", "--link", "ge:p=0.2,r=0.3,loss_good=0.05,loss_bad=0.9"],
+    "ploeg-pf": [
+        *("--delay-steps", "3", "--link", "ge:p=0.2,r=0.3,loss_good=0.05,loss_bad=0.9"),
+        *("--fallback", "acc:h=0.5", "--fallback-after", "0.1"),  # 5 steps: two samples lost in a row
+    ],
     "path-plf": ["--delay-steps", "1"],
     "linear-tpf-lag": ["--delay-steps", "2", "--link", "iid:p=0.5,from=1,to=3"],
     "linear-graph": ["--delay-steps", "2"],
@@ -156,6 +159,9 @@ def test_each_topology_equals_the_reference_with_a_process_per_vehicle(tmp_path:
     assert ros.config.delay_steps == ref.config.delay_steps == int(DELAYED_LINK.get(case, ["", "0"])[1])
     links = LinkPlan.parse(flags[flags.index("--link") + 1] if "--link" in flags else "none")
     assert ros.config.links == ref.config.links == links
+    if "--fallback" in flags:  # the states say when a vehicle drove by its fallback, as the reference's do
+        fallen = ros.states["law_in_use"][1:, 1:] == 1
+        assert fallen.any() and not fallen.all()
     assert_conforms(ros, ref)
     if ros.config.dynamics.limited:
         assert_limits_bind(ros)

@@ -31,8 +31,7 @@ from rosbags.typesys.store import Typestore
 from platoon_core.bag.mcapscan import Channel, McapScan, Messages, NotMcapError, Outline
 from platoon_core.bag.writer import ROSBAG2_METADATA, STORE, load_yaml, typestore
 from platoon_core.common.paths import being_written
-from platoon_core.graph.authentication import TAG_SIZE
-from platoon_core.graph.cdr import STATE_FIELDS, StateCodec, vehicle_state_dtype
+from platoon_core.graph.cdr import LINK_FIELDS, STATE_FIELDS, STATE_LAYOUTS, StateCodec, StateLayout, vehicle_state_dtype
 from platoon_core.graph.contract import CONFIG_TYPE, DIAGNOSTICS_TYPE, DISTURBANCE_TYPE, STATE_TYPE, vehicle_of_topic
 
 #: What reading a damaged or cut MCAP file raises: the record layer's errors, and for a flipped byte in a chunk's
@@ -285,9 +284,9 @@ def read_states(path: Path, N: int, K: int, run_id: str) -> StateTables:
     bytes.
     """
     mcap = bag_file(path)
-    states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
+    states = {f: np.full((N + 1, K + 1), np.nan) for f in (*STATE_FIELDS, *LINK_FIELDS)}  # the link's: NaN in older bags
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
-    layouts = [_StateLayout(run_id, tagged) for tagged in (True, False)]  # False: a bag from before tags
+    layouts = [_StateLayout(run_id, layout) for layout in STATE_LAYOUTS]
     raw: dict[str, list[bytes]] = defaultdict(list)
     per_channel = np.zeros(1 << 16, dtype=np.int64)  # messages per channel ID
     # per channel ID: the vehicle whose state it carries (-1: none), and whether its messages are kept as bytes
@@ -330,18 +329,18 @@ StateRows = tuple[npt.NDArray[np.void], npt.NDArray[np.int64]]
 
 
 class _StateLayout:
-    """The states of one run in one layout (with tags, or from a bag written before messages had them)."""
+    """The states of one run in one of the layouts VehicleState has had (:data:`STATE_LAYOUTS`)."""
 
-    def __init__(self, run_id: str, tagged: bool) -> None:
+    def __init__(self, run_id: str, layout: StateLayout) -> None:
         codec = StateCodec(run_id)
-        size = codec.size if tagged else codec.size - TAG_SIZE
+        self.dtype = vehicle_state_dtype(len(run_id.encode()), layout)
+        size = self.dtype.itemsize  # its fixed parts lead every layout
         # the byte ranges every message of this run has in common (encapsulation; frame_id and run_id), as fields
         parts = _common_parts(codec.fixed_bytes()[:size])
         self.common = np.dtype({"names": [f"p{n}" for n in range(len(parts))], "formats": [f"V{b - a}" for a, b in parts],
                                 "offsets": [a for a, _ in parts], "itemsize": size})  # fmt: skip
         self.expected = np.frombuffer(codec.template[:size], dtype=self.common)[0]
         self.whole = np.dtype((np.void, size))  # rows kept as plain bytes: concatenating structured records would repack them
-        self.dtype = vehicle_state_dtype(len(run_id.encode()), tagged)
         self.pending: list[StateRows] = []
 
     def take(self, batch: Messages, vehicles: npt.NDArray[np.int64]) -> int:
@@ -383,7 +382,7 @@ def _scatter(blocks: list[StateRows], dtype: np.dtype, K: int, states: dict[str,
     fresh = (counts[vehicle, step] == 0)[::-1]
     written = kept[::-1][fresh]
     where = (vehicle[::-1][fresh], step[::-1][fresh])
-    for f in STATE_FIELDS:
+    for f in STATE_FIELDS + (LINK_FIELDS if "link_age" in (dtype.names or ()) else ()):
         states[f][where] = records[f][written]
     np.add.at(counts, (vehicle, step), 1)
 
@@ -397,7 +396,7 @@ def read_states_generic(directory: str | Path, N: int, K: int, run_id: str) -> t
     """
     from rosbags.highlevel import AnyReader  # here: only this cross-check needs it (0.13 s to import)
 
-    states = {f: np.full((N + 1, K + 1), np.nan) for f in STATE_FIELDS}
+    states = {f: np.full((N + 1, K + 1), np.nan) for f in (*STATE_FIELDS, *LINK_FIELDS)}
     counts = np.zeros((N + 1, K + 1), dtype=np.int64)
     seen: set[tuple[int, int]] = set()
     with AnyReader([Path(directory)], default_typestore=typestore()) as reader:
@@ -411,6 +410,6 @@ def read_states_generic(directory: str | Path, N: int, K: int, run_id: str) -> t
             counts[i, k] += 1
             if (i, k) not in seen:  # the first of duplicates, as the nodes use it
                 seen.add((i, k))
-                for f in STATE_FIELDS:
-                    states[f][i, k] = getattr(msg, f)
+                for f in (*STATE_FIELDS, *LINK_FIELDS):
+                    states[f][i, k] = getattr(msg, f, np.nan)  # the link fields: not in a bag from before them
     return states, counts

@@ -15,6 +15,7 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import Mode, run_vehicles
 from platoon_core.graph.streams import DEFAULT_WINDOW
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DYNAMICS
+from platoon_core.model.fallback import DEFAULT_AFTER
 from platoon_core.model.laws import DEFAULT_LAW, LAWS
 from platoon_core.model.links import LINK_MODELS, PERFECT
 from platoon_core.model.params import PlatoonParams, read_params_file
@@ -97,6 +98,20 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         "every link or, with from=J and/or to=I, the links from vehicle J (0: the leader) to vehicle I; repeatable, the "
         "last that names a link wins (default none)",
     )
+    timing.add_argument(
+        "--fallback",
+        default="",
+        metavar="LAW",
+        help="a law that reads only what a vehicle senses (e.g. acc), which a vehicle drives by while the oldest sample "
+        "it holds over a link is older than --fallback-after (default none)",
+    )
+    timing.add_argument(
+        "--fallback-after",
+        type=float,
+        default=DEFAULT_AFTER,
+        metavar="SECONDS",
+        help=f"the age of a sample beyond which a vehicle falls back (default {DEFAULT_AFTER:g})",
+    )
     output = parser.add_argument_group("output")
     output.add_argument("--out", default="runs", help="directory that receives the run's bag (default runs/)")
     output.add_argument("--name", default=None, help="run name, the bag directory's name (default: a time stamp)")
@@ -156,6 +171,8 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             topology=plugins["topology"],
             delay_steps=getattr(args, "delay_steps", 0),
             link=getattr(args, "link", None) or PERFECT,
+            fallback=getattr(args, "fallback", ""),
+            fallback_after=getattr(args, "fallback_after", DEFAULT_AFTER),
             on_collision=getattr(args, "on_collision", "continue"),
             **{"window": DEFAULT_WINDOW, **fields},
         )

@@ -6,13 +6,15 @@ dtype then maps a whole array of messages at once, instead of one Python object
 per message.
 Byte layout: XCDR1 little-endian, 4-byte encapsulation header, natural
 alignment of each primitive relative to the end of that header. Each message ends in its tag
-(:mod:`platoon_core.graph.authentication`); a bag written before messages had tags is read with ``tagged=False``.
+(:mod:`platoon_core.graph.authentication`). A bag keeps the layout it was written in: a state without its link
+fields or its tag (:data:`STATE_LAYOUTS`) is read as such.
 """
 
 from __future__ import annotations
 
 import functools
 import struct
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -29,6 +31,20 @@ _RUN_ID_AT = 12 + len(_FRAME)
 assert (_RUN_ID_AT - 4) % 4 == 0, "a frame_id that needs padding before run_id"
 
 STATE_FIELDS = ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error")
+#: What a state says of the links its law used for the interval: the age [s] of the oldest sample, and the law it
+#: drove by (1: its fallback). A uint32, not a bool: DDS pads a payload to 4 bytes, which a fixed size must be.
+LINK_FIELDS = ("link_age", "law_in_use")
+
+
+class StateLayout(NamedTuple):
+    """A layout VehicleState has had: with the link fields, with the tag."""
+
+    linked: bool
+    tagged: bool
+
+
+#: Every layout of VehicleState, the current first.
+STATE_LAYOUTS = (StateLayout(True, True), StateLayout(False, True), StateLayout(False, False))
 
 
 def _align(offset: int, size: int) -> int:
@@ -67,9 +83,12 @@ def _dtype(run_id_length: int, body: list[tuple[str, str, int]], tagged: bool) -
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + offset})
 
 
-def vehicle_state_dtype(run_id_length: int, tagged: bool = True) -> np.dtype:
-    """dtype of one serialized platoon_msgs/VehicleState (``tagged``: with the tag it has had since it has one)."""
-    return _dtype(run_id_length, [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS], tagged)
+def vehicle_state_dtype(run_id_length: int, layout: StateLayout = STATE_LAYOUTS[0]) -> np.dtype:
+    """dtype of one serialized platoon_msgs/VehicleState in ``layout`` (by default the current one)."""
+    body = [("index", "<u4", 4), ("step", "<u8", 8)] + [(f, "<f8", 8) for f in STATE_FIELDS]
+    if layout.linked:
+        body += [("link_age", "<f8", 8), ("law_in_use", "<u4", 4)]
+    return _dtype(run_id_length, body, layout.tagged)
 
 
 def disturbance_dtype(run_id_length: int, tagged: bool = True) -> np.dtype:
@@ -164,7 +183,7 @@ class StateCodec(RunCodec):
     """platoon_msgs/VehicleState of one run."""
 
     def __init__(self, run_id: str, key: RunKey | None = None) -> None:
-        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id, "Q" + "d" * len(STATE_FIELDS), "Qdd", key)
+        super().__init__(vehicle_state_dtype(len(run_id.encode())), run_id, "Q" + "d" * len(STATE_FIELDS) + "dI", "Qdd", key)
 
         self._motion = struct.Struct(f"<I{self._before_step}xQdddd")
 
@@ -177,9 +196,11 @@ class StateCodec(RunCodec):
         may read."""
         return self._motion.unpack_from(data, self._index_at)
 
-    def encode(self, stamp_ns: int, index: int, step: int, values: tuple[float, ...]) -> bytes:
-        """Serialize a state; ``values`` follow STATE_FIELDS."""
-        return self._encode(stamp_ns, index, (step, *values))
+    def encode(
+        self, stamp_ns: int, index: int, step: int, values: tuple[float, ...], link_age: float = 0.0, fallback: bool = False
+    ) -> bytes:
+        """Serialize a state; ``values`` follow STATE_FIELDS, then what it says of its links (LINK_FIELDS)."""
+        return self._encode(stamp_ns, index, (step, *values, link_age, fallback))
 
 
 class DisturbanceCodec(RunCodec):
@@ -262,10 +283,13 @@ def decode(messages: list[bytes], kind: str = "state") -> npt.NDArray[np.void]:
         return np.zeros(0, dtype=vehicle_state_dtype(0))
     if not 0 <= (length := run_id_length(messages[0])) <= len(messages[0]):
         raise ValueError(f"a {len(messages[0])}-byte message is no {kind} message (no platoon frame_id, or a run_id that does not fit)")
-    layout = vehicle_state_dtype if kind == "state" else disturbance_dtype
-    dtype = layout(length)
-    if len(messages[0]) == dtype.itemsize - TAG_SIZE:  # a bag from before messages had tags
-        dtype = layout(length, tagged=False)
+    if kind == "state":  # the layout whose size it has
+        dtype = next((d for d in (vehicle_state_dtype(length, layout) for layout in STATE_LAYOUTS) if d.itemsize == len(messages[0])), None)
+        dtype = dtype or vehicle_state_dtype(length)
+    else:
+        dtype = disturbance_dtype(length)
+        if len(messages[0]) == dtype.itemsize - TAG_SIZE:  # a bag from before messages had tags
+            dtype = disturbance_dtype(length, tagged=False)
     blob = b"".join(messages)
     if len(blob) != dtype.itemsize * len(messages):
         raise ValueError(f"messages are not all {dtype.itemsize}-byte {kind} messages with one run_id length")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from platoon_core.model.params import FloatArray, PlatoonParams
 
@@ -31,6 +32,10 @@ class Trajectory:
     #: acceleration over [t_k, t_k+1) is (force + disturbance) / m.
     acceleration: FloatArray | None = None
     collided_at: tuple[int, int] | None = None  # (step, vehicle) where a gap reached 0 in a run that stops there
+    #: (K, N): the age [s] of the oldest sample each vehicle's law used over a link for the interval, and whether it
+    #: drove by its fallback law then (:mod:`platoon_core.model.fallback`); None where a run does not say.
+    link_age: FloatArray | None = None
+    fallback: npt.NDArray[np.bool_] | None = None
 
     @property
     def num_steps(self) -> int:

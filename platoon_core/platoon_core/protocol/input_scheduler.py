@@ -28,6 +28,7 @@ from platoon_core.graph.authentication import UNTAGGED, RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec, encode_clock, encode_poses
 from platoon_core.graph.streams import DEFAULT_WINDOW, is_pose_step
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS
+from platoon_core.model.fallback import DEFAULT_AFTER
 from platoon_core.model.laws import DEFAULT_LAW
 from platoon_core.model.params import FloatArray
 from platoon_core.run.config import RunConfig, disturbance_segments
@@ -58,6 +59,8 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "loss": 0.0,
     "delay_steps": 0,
     "link": "none",
+    "fallback": "",
+    "fallback_after": DEFAULT_AFTER,
     "on_collision": "continue",
     "bag": "",
     "liveness_timeout": 10.0,

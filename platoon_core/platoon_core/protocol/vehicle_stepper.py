@@ -32,7 +32,8 @@ from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.combination import combine
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
-from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, received, sees
+from platoon_core.model.fallback import DEFAULT_AFTER, Fallback
+from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, VehicleControl, received, sees
 from platoon_core.model.links import PERFECT, LinkPlan, patterns
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.config import RunConfig
@@ -66,6 +67,8 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "loss": 0.0,
     "delay_steps": 0,
     "link": PERFECT,
+    "fallback": "",  # none
+    "fallback_after": DEFAULT_AFTER,
     "seed": 0,
 }
 
@@ -87,6 +90,8 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
         "loss",
         "delay_steps",
         "link",
+        "fallback",
+        "fallback_after",
         "seed",
     )
     common = {k: fields[k] for k in names}
@@ -130,6 +135,7 @@ class VehicleSettings:
     loss: float = 0.0  # realtime: the emulated link's loss probability
     delay_steps: int = 0  # lockstep: the link's delay K [steps] on what the law receives
     links: LinkPlan = field(default_factory=LinkPlan)  # which samples each link loses
+    fallback: Fallback | None = None  # the law it drives by while its samples are too old
     seed: int = 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
@@ -182,6 +188,7 @@ class VehicleSettings:
             loss=loss,
             delay_steps=run_rules.delay_steps(values["delay_steps"], mode),
             links=LinkPlan.parse(str(values["link"])),
+            fallback=Fallback.parse(str(values["fallback"]), values["fallback_after"], num_vehicles, dynamics),
             seed=int(values["seed"]),
             law=law,
             dynamics=dynamics.of_vehicle(index),
@@ -320,6 +327,16 @@ class VehicleStepper:
         lossy = any(pattern is not None for pattern in self._patterns)
         self._past: deque[Sequence[NeighbourState]] | None = deque(maxlen=s.delay_steps + 1) if s.delay_steps or lossy else None
         self._held: list[NeighbourState] = []
+        self.link_age = 0.0  # [s]: of the oldest sample the law read over a link at the last step
+        self._age_steps = 0  # lockstep: the same, in steps
+        # its fallback law and the slots it reads, whether it drives by it, and how often it switched
+        self._fallback: VehicleControl | None = None
+        self._fallback_slots: tuple[int, ...] = ()
+        if s.fallback is not None:
+            self._fallback, self._fallback_slots = s.fallback.vehicle_form(s.gains, s.index, self.neighbours, s.num_vehicles, s.dt)
+        self._limit = 0 if s.fallback is None else s.fallback.limit(s.dt)
+        self.fallen = False
+        self.switches = 0
         self._seen = tuple(sees(s.index, j) for j in self.neighbours)
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
         self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
@@ -472,19 +489,30 @@ class VehicleStepper:
             for slot, (offered, pattern) in enumerate(zip(then, self._patterns, strict=True)):
                 if pattern is None or offered.step == 0 or not pattern.lost(offered.step):
                     held[slot] = offered
+        self._age_steps = age = self.step - min(state.step for state in held)
+        self.link_age = age * self.settings.dt
         return [received(*pair) for pair in zip(states, held, self._seen, strict=True)]
-
-    def link_age(self) -> int:
-        """Lockstep: the age [steps] of the oldest sample its law last read over a link."""
-        return max((self.step - 1 - state.step for state in self._held), default=0) if self.step else 0
 
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
         if self._ahead is not None:
             self._watch(states[self._ahead])
         force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)
+        if self._fallback is not None:
+            force, spacing_error = self._fall_back(states, force, spacing_error)
         if self._clip is not None:
             force = self._clip(force)
         return self._hold(force, disturbance, spacing_error)
+
+    def _fall_back(self, states: Sequence[NeighbourState], force: float, spacing_error: float) -> tuple[float, float]:
+        """The input of its own law, or of its fallback while the oldest sample it holds is too old; both computed,
+        so that a law's own controller state goes on."""
+        s = self.settings
+        assert self._fallback is not None and s.fallback is not None
+        fallback = self._fallback(self.position, self.velocity, self.acceleration, [states[slot] for slot in self._fallback_slots])
+        fallen = self.link_age > s.fallback.after if s.realtime else self._age_steps > self._limit
+        if fallen != self.fallen:
+            self.fallen, self.switches = fallen, self.switches + 1
+        return fallback if fallen else (force, spacing_error)
 
     def _watch(self, ahead: NeighbourState) -> None:
         """The gap to the vehicle ahead at this step (its sensed position and speed); the watch starts at the first
@@ -506,7 +534,7 @@ class VehicleStepper:
 
     def _state(self, acceleration: float, force: float, disturbance: float, spacing_error: float) -> Outgoing:
         values = (self.position, self.velocity, acceleration, force, disturbance, spacing_error)
-        return self.step, self.codec.encode(self.stamp_ns(), self.settings.index, self.step, values)
+        return self.step, self.codec.encode(self.stamp_ns(), self.settings.index, self.step, values, self.link_age, self.fallen)
 
     def stamp_ns(self) -> int:
         """The time of this vehicle's step on the run's clock: simulated (step * dt) in lockstep, the wall clock in realtime."""
@@ -550,7 +578,8 @@ class VehicleStepper:
             return out  # nothing (yet) from a neighbour: hold, do not guess
         # age of live data: a neighbour's initial state waits for the run to start, and is not counted
         ages = [now - state.received + s.delay for state in states if state.step > 0]
-        acc.max_age = max(acc.max_age, *ages, 0.0)
+        self.link_age = max(ages, default=0.0)
+        acc.max_age = max(acc.max_age, self.link_age)
         acc.age_sum += sum(ages)
         acc.age_count += len(ages)
         out.append(self._integrate(states, self.latest_force))

@@ -73,6 +73,9 @@ class RecordedRun:
             force=s["control_force"][1:, 1:].T,
             disturbance=s["disturbance"][1:, 1:].T,
             spacing_error=s["spacing_error"][1:, 1:].T,
+            # a bag from before the link fields (NaN) does not say; a run with perfect links and no fallback need not
+            link_age=None if not np.nanmax(s["link_age"][1:, 1:], initial=0.0) > 0 else np.nan_to_num(s["link_age"][1:, 1:].T),
+            fallback=None if self.config.fallback is None else s["law_in_use"][1:, 1:].T == 1,
         )
 
 

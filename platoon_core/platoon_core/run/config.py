@@ -24,6 +24,7 @@ from platoon_core.common.run_rules import Mode
 from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
 from platoon_core.model.combination import combine
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
+from platoon_core.model.fallback import DEFAULT_AFTER, Fallback
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law
 from platoon_core.model.links import PERFECT, LinkPlan
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -71,6 +72,7 @@ class RunConfig:
     loss: float = 0.0
     delay_steps: int = 0  # lockstep: the communicated inputs a vehicle uses at step k are those of step k - K
     links: LinkPlan = field(default_factory=LinkPlan)  # which samples each link loses (both modes)
+    fallback: Fallback | None = None  # the law a vehicle drives by while its samples are too old
     on_collision: str = "continue"  # or "stop": the run ends (collided) at the first step a gap reaches 0
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
@@ -94,6 +96,8 @@ class RunConfig:
         loss: float = 0.0,
         delay_steps: int = 0,
         link: str | Sequence[str] = PERFECT,
+        fallback: str = "",
+        fallback_after: float = DEFAULT_AFTER,
         on_collision: str = "continue",
         law: str = DEFAULT_LAW,
         dynamics: str = DEFAULT_DYNAMICS,
@@ -127,6 +131,9 @@ class RunConfig:
         chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
         links = LinkPlan.parse(link)
         links.check({(j, i) for i in range(1, params.N + 1) for j in wiring.neighbours(i, params.N)})
+        degraded = Fallback.parse(fallback, fallback_after, params.N, model)
+        if degraded is not None:
+            degraded.check(params, wiring, period)
         leader_profile = parse_leader(leader)
         if run_rules.on_collision(on_collision) == "stop":
             check_formation_apart(params, leader_profile, chosen_law)
@@ -151,6 +158,7 @@ class RunConfig:
             loss=float(loss),
             delay_steps=checked_delay,
             links=links,
+            fallback=degraded,
             on_collision=str(on_collision),
             law=chosen_law,
             dynamics=model,
@@ -202,6 +210,8 @@ class RunConfig:
             "loss": self.loss,
             "delay_steps": self.delay_steps,
             "link": str(self.links),
+            "fallback": "" if self.fallback is None else str(self.fallback),
+            "fallback_after": DEFAULT_AFTER if self.fallback is None else self.fallback.after,
             "on_collision": self.on_collision,
         }
 
@@ -235,6 +245,8 @@ class RunConfig:
             loss=fields["loss"],
             delay_steps=fields.get("delay_steps", 0),  # a bag recorded before the field: no delay
             link=fields.get("link") or PERFECT,  # a bag recorded before the field: perfect links
+            fallback=fields.get("fallback") or "",  # a bag recorded before the field: none
+            fallback_after=fields.get("fallback_after") or DEFAULT_AFTER,
             on_collision=fields.get("on_collision") or "continue",  # a bag recorded before the field: the run went on
             law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
             dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,

@@ -103,6 +103,10 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
     else:  # the double integrator's over [t_k, t_k+1), recorded with step k + 1 as the nodes publish it
         states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / config.params.m
     states["spacing_error"][1:, 1:] = trajectory.spacing_error
+    if trajectory.link_age is not None:
+        states["link_age"][1:, 1:] = trajectory.link_age
+    if trajectory.fallback is not None:
+        states["law_in_use"][1:, 1:] = trajectory.fallback
     clock = empty(CLOCK_DTYPE, K + 1, "")
     set_stamp(clock, times)
     pose_at = pose_steps(config.dt, 0, K)
@@ -154,6 +158,7 @@ def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) 
         stop_on_collision=c.on_collision == "stop",
         links=c.links,
         seed=c.seed,
+        fallback=c.fallback,
     )
 
 

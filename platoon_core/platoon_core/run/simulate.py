@@ -17,6 +17,7 @@ import numpy as np
 
 from platoon_core.model.control import control_forces, spacing_errors
 from platoon_core.model.dynamics import DoubleIntegrator, Dynamics
+from platoon_core.model.fallback import Fallback
 from platoon_core.model.laws import Bidirectional, Law, StringState
 from platoon_core.model.links import LinkPlan, StringLink
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -69,6 +70,7 @@ def simulate_sampled(
     stop_on_collision: bool = False,
     links: LinkPlan | None = None,
     seed: int = 0,
+    fallback: Fallback | None = None,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
@@ -76,7 +78,8 @@ def simulate_sampled(
     ``dynamics`` and ``topology``: the plug-ins the run uses, by default the paper's law on the paper's double
     integrator over the law's default topology. ``delay_steps`` K: what the laws receive over the link at step k
     is the string's state at step max(k - K, 0), as a vehicle node keeps it (:mod:`platoon_core.model.laws.base`);
-    ``links`` loses samples on them, seeded by ``seed`` (:mod:`platoon_core.model.links`).
+    ``links`` loses samples on them, seeded by ``seed`` (:mod:`platoon_core.model.links`); a vehicle whose oldest
+    sample is too old then drives by ``fallback`` (:mod:`platoon_core.model.fallback`).
     ``stop_on_collision``: the run ends at the first step at which a vehicle's gap to the one ahead is at or below 0
     (:func:`first_collision`, as the supervisor judges it).
     """
@@ -103,11 +106,22 @@ def simulate_sampled(
     executed = num_steps
     force: FloatArray = np.zeros(N)  # what each vehicle published with its state: none before the first step
     link = StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps)
+    out_age = np.zeros((max(rows - 1, 0), N))
+    out_fallen = np.zeros((max(rows - 1, 0), N), dtype=bool)
+    fallback_control = None if fallback is None else fallback.law.string_form(params, fallback.topology, dt)
+    limit = 0 if fallback is None else fallback.limit(dt)
+    fresh, fallen = np.zeros(N, dtype=np.int64), np.zeros(N, dtype=bool)  # perfect links; no fallback
     for k in range(num_steps):
         if interrupt is not None:
             interrupt()
         x0, v0, a0 = leader_states[k]
-        force, spacing_error = control(link.hear(StringState((x0, v0, a0), *state, force)))
+        now = StringState((x0, v0, a0), *state, force)
+        force, spacing_error = control(link.hear(now))
+        ages = link.ages() if link.active else fresh
+        if fallback_control is not None:
+            fallen = ages > limit
+            fallback_force, fallback_error = fallback_control(now)  # what it senses: the state of this step
+            force, spacing_error = np.where(fallen, fallback_force, force), np.where(fallen, fallback_error, spacing_error)
         force = dynamics.clip(params, force)  # the actuators' limits, where the model has them
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)
@@ -115,6 +129,7 @@ def simulate_sampled(
         if record:
             out_x[k + 1], out_v[k + 1] = position, velocity
             out_f[k], out_d[k], out_e[k] = force, d, spacing_error
+            out_age[k], out_fallen[k] = ages * dt, fallen
             if out_a is not None:
                 out_a[k + 1] = state.acceleration
         if on_step is not None:
@@ -148,6 +163,8 @@ def simulate_sampled(
         diverged,
         None if out_a is None else out_a[:end],
         collided,
+        out_age[: end - 1] if link.active else None,
+        out_fallen[: end - 1] if fallback_control is not None else None,
     )
 
 

@@ -7,6 +7,7 @@ import hmac
 import string
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -39,13 +40,21 @@ def tag(data: bytes) -> np.ndarray:
 
 
 @budget(300)
-@given(run_id=run_ids, stamp_ns=stamps, index=indices, step=steps, values=st.tuples(*[floats] * len(STATE_FIELDS)))
+@given(
+    run_id=run_ids,
+    stamp_ns=stamps,
+    index=indices,
+    step=steps,
+    values=st.tuples(*[floats] * len(STATE_FIELDS)),
+    link_age=floats,
+    fallback=st.booleans(),
+)
 def test_a_state_is_encoded_as_rosbags_serializes_it_and_decoded_back(
-    run_id: str, stamp_ns: int, index: int, step: int, values: tuple[float, ...]
+    run_id: str, stamp_ns: int, index: int, step: int, values: tuple[float, ...], link_age: float, fallback: bool
 ) -> None:
     store, codec = typestore(), StateCodec(run_id, RunKey(SECRET))
-    data = codec.encode(stamp_ns, index, step, values)
-    message = store.types[STATE_TYPE](header(store, stamp_ns), run_id, index, step, *values, tag(data))
+    data = codec.encode(stamp_ns, index, step, values, link_age, fallback)
+    message = store.types[STATE_TYPE](header(store, stamp_ns), run_id, index, step, *values, link_age, int(fallback), tag(data))
     assert data == bytes(store.serialize_cdr(message, STATE_TYPE))
     assert codec.authentic(data)
     assert len(data) == codec.size and codec.belongs(data)
@@ -79,9 +88,27 @@ def test_a_state_changed_in_any_byte_or_tagged_with_another_key_is_not_authentic
     assert not codec.authentic(StateCodec(run_id).encode(0, 3, step, (1.0, 2.0, 0.0, 0.0, 0.0, 0.0))), "a zero tag is no tag"
 
 
+@pytest.mark.parametrize("length", range(1, 65))
+def test_every_fixed_size_message_is_a_whole_number_of_4_bytes(length: int) -> None:
+    """DDS pads a serialized payload to 4 bytes (and says so in the encapsulation's options): a message the codecs
+    take by its exact size and encapsulation must need no padding, whatever the run ID's length."""
+    run_id = "r" * length
+    assert StateCodec(run_id).size % 4 == 0 and DisturbanceCodec(run_id).size % 4 == 0
+
+
+def test_a_state_says_what_its_links_gave_it_and_decodes_in_every_older_layout() -> None:
+    data = StateCodec("r").encode(7, 2, 9, (1.5,) * 6, link_age=0.25, fallback=True)
+    (record,) = decode([data])
+    assert (record["link_age"], record["law_in_use"]) == (0.25, 1)
+    before_links = data[: -16 - 12] + data[-16:]  # the tag right after the spacing error
+    for older in (decode([before_links]), decode([before_links[:-16]])):
+        assert "link_age" not in (older.dtype.names or ())
+        assert all(older[name].tobytes() == record[name].tobytes() for name in ("index", "step", *STATE_FIELDS))
+
+
 def test_states_and_disturbances_of_a_bag_from_before_tags_are_decoded_too() -> None:
     for kind, data in (
-        ("state", StateCodec("r").encode(7, 2, 9, (1.5,) * 6)),
+        ("state", StateCodec("r").encode(7, 2, 9, (1.5,) * 6)[: -16 - 12] + bytes(16)),  # before the link fields
         ("disturbance", DisturbanceCodec("r").encode(7, 2, 9, 11, 0.5)),
     ):
         tagged, untagged = decode([data], kind), decode([data[:-16]], kind)

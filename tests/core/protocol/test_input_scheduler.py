@@ -227,13 +227,45 @@ def test_a_lossy_link_equals_the_reference_for_every_law_that_receives(
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)
-    ages = [vehicle.link_age() for vehicle in platoon.vehicles]
-    assert all(age >= int(delay) for age in ages)
+    assert all(vehicle.link_age >= int(delay) * config.dt for vehicle in platoon.vehicles)
     perfect, lossy = sampled_run(scenario("ramp+step", source, *flags)).force, sampled_run(config).force
     if law.partition(":")[0] in SENSING_ONLY:  # a lost sample changes nothing in what it reads
         assert np.array_equal(lossy, perfect)
     else:
         assert not np.array_equal(lossy, perfect), "the losses change what the law reads"
+
+
+#: Bursts of loss long enough that vehicles fall back, and short enough that they come back.
+BURSTS = ["--link", "ge:p=0.01,r=0.03,loss_good=0,loss_bad=1", "--fallback", "acc:h=0.5", "--fallback-after", "0.35"]
+
+
+@pytest.mark.parametrize(
+    ("law", "dynamics", "topology"),
+    [("ploeg", "lag:tau=0.1", "pf"), ("path", "lag:tau=0.5", "plf"), ("linear:kp=0.5,kv=1", "lag:tau=0.2", "tpf")],
+)
+def test_a_vehicle_falls_back_while_its_samples_are_old_and_returns_as_the_reference_does(
+    source: Path, law: str, dynamics: str, topology: str
+) -> None:
+    """With ``--fallback``, a vehicle whose oldest sample is more than ``--fallback-after`` old drives by the fallback
+    law, and by its own again once fresh samples come: in the network at the reference's steps, to the bit."""
+    config = scenario("ramp+step", source, "--law", law, "--dynamics", dynamics, "--topology", topology, "--duration", "20", *BURSTS)
+    assert config.fallback is not None
+    limit = config.fallback.limit(config.dt)
+    assert limit == int(0.35 / config.dt)
+    platoon = ProtocolPlatoon(config, seed=29, starved=frozenset({(0, "state"), (3, "disturbance")}))
+    platoon.run()
+    assert_equals_reference(platoon)
+    reference = sampled_run(config)
+    assert reference.fallback is not None and reference.link_age is not None
+    assert np.array_equal(reference.fallback, reference.link_age > (limit + 0.5) * config.dt), "fallen exactly while too old"
+    switches = np.abs(np.diff(reference.fallback.astype(int), axis=0, prepend=0)).sum(axis=0)
+    assert [vehicle.switches for vehicle in platoon.vehicles] == switches.tolist()
+    assert (switches >= 2).any(), "some vehicle falls back and returns"
+    assert [vehicle.fallen for vehicle in platoon.vehicles] == reference.fallback[-1].tolist()
+    without = sampled_run(
+        scenario("ramp+step", source, "--law", law, "--dynamics", dynamics, "--topology", topology, "--duration", "20", *BURSTS[:2])
+    )
+    assert not np.array_equal(without.force, reference.force), "the fallback drives"
 
 
 @pytest.mark.parametrize("window", ["1", "3", "200"])

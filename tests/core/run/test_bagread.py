@@ -27,9 +27,16 @@ def recorded(tmp_path: Path, *flags: str) -> Path:
     return tmp_path / "run"
 
 
-def test_the_bulk_decoder_equals_the_rosbags_decoder(tmp_path: Path) -> None:
-    bag = recorded(tmp_path, "--N", "6", "--hp", "0.3", "--r", "1,2,1,2,1,2", "--disturbance", "noise:norm=2", "--duration", "4")
+@pytest.mark.parametrize(
+    "links",
+    [[], ["--law", "ploeg", "--dynamics", "lag:tau=0.2", "--link", "ge:p=0.3,r=0.2", "--fallback", "acc", "--fallback-after", "0.1"]],
+)
+def test_the_bulk_decoder_equals_the_rosbags_decoder(tmp_path: Path, links: list[str]) -> None:
+    flags = ["--N", "6", "--hp", "0.3", "--r", "1,2,1,2,1,2", "--disturbance", "noise:norm=2", "--duration", "4", *links]
+    bag = recorded(tmp_path, *flags)
     run = read_run(bag)
+    if links:  # what the links gave each vehicle: old samples, and the fallback law for a while
+        assert run.states["link_age"].max() > 0.1 and set(np.unique(run.states["law_in_use"])) == {0, 1}
     states, counts = read_states_generic(bag, run.config.params.N, run.config.num_steps, run.config.run_id)
     assert np.array_equal(counts, run.counts) and (counts == 1).all()
     for field, values in states.items():

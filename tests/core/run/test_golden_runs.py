@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from platoon_core.graph.cdr import LINK_FIELDS, STATE_FIELDS
 from platoon_core.run.bagread import read_config, read_run
 from platoon_core.run.record import reference_run
 from tests.helpers import ROOT
@@ -34,6 +35,8 @@ def test_a_golden_run_is_reproduced_bit_for_bit_from_its_recorded_configuration(
     assert again.config.to_message_fields().keys() == golden.config.to_message_fields().keys()
     assert str(again.config.leader) == str(golden.config.leader) and str(again.config.disturbance) == str(golden.config.disturbance)
     assert golden.states.keys() == again.states.keys()
-    for field, recorded in golden.states.items():
-        assert np.array_equal(again.states[field], recorded, equal_nan=True), field
+    for field in STATE_FIELDS:
+        assert np.array_equal(again.states[field], golden.states[field], equal_nan=True), field
+    for field in LINK_FIELDS:  # recorded before states said what their links gave them; perfect links say 0
+        assert np.isnan(golden.states[field]).all() and (again.states[field] == 0).all(), field
     assert (golden.counts == 1).all() and np.any(golden.states["disturbance"][1:] != 0), "every step, and a disturbance"
