@@ -144,6 +144,10 @@ class VehicleNode:
             if stepper.safety.collided_at is not None:
                 problems = True
                 text += f", reached the vehicle ahead at step {stepper.safety.collided_at}"
+        if stepper.links is not None:
+            values.update(stepper.links.values())
+            if stepper.fallen:
+                text += f", driving by its fallback law ({self.settings.fallback})"
         if realtime:
             values.update(stepper.accounting.values())
             values["scheduler"] = self.control_loop.scheduler if self.control_loop is not None else "not started"

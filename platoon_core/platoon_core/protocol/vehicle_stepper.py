@@ -270,6 +270,35 @@ class SafetyWatch:
         }
 
 
+@dataclass
+class LinkWatch:
+    """What its links gave a vehicle over the run: the oldest sample its law used, and its time on its fallback law
+    (the bag has both step by step; the vehicle's diagnostics report these)."""
+
+    max_age: float = 0.0  # [s]
+    fallback_steps: int = 0
+    switches: int = 0
+    fallen: bool = False
+
+    def see(self, age: float, fallen: bool | None) -> None:
+        """One step's age [s] and, where the vehicle has a fallback, whether it drove by it."""
+        if age > self.max_age:
+            self.max_age = age
+        if fallen is not None:
+            self.fallback_steps += fallen
+            if fallen != self.fallen:
+                self.fallen, self.switches = fallen, self.switches + 1
+
+    def values(self) -> dict[str, object]:
+        """As the vehicle's diagnostics report them."""
+        return {
+            "max_link_age_s": round(self.max_age, 6),
+            "on_fallback": self.fallen,
+            "fallback_steps": self.fallback_steps,
+            "fallback_switches": self.switches,
+        }
+
+
 _new_tuple = tuple.__new__
 
 #: A state to publish: its step and its serialized VehicleState.
@@ -336,7 +365,8 @@ class VehicleStepper:
             self._fallback, self._fallback_slots = s.fallback.vehicle_form(s.gains, s.index, self.neighbours, s.num_vehicles, s.dt)
         self._limit = 0 if s.fallback is None else s.fallback.limit(s.dt)
         self.fallen = False
-        self.switches = 0
+        #: what its links gave it, where they are late or lossy or it has a fallback; None: perfect links
+        self.links: LinkWatch | None = LinkWatch() if self._past is not None or s.fallback is not None else None
         self._seen = tuple(sees(s.index, j) for j in self.neighbours)
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
         self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
@@ -499,6 +529,8 @@ class VehicleStepper:
         force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)
         if self._fallback is not None:
             force, spacing_error = self._fall_back(states, force, spacing_error)
+        if self.links is not None:
+            self.links.see(self.link_age, self.fallen if self._fallback is not None else None)
         if self._clip is not None:
             force = self._clip(force)
         return self._hold(force, disturbance, spacing_error)
@@ -509,9 +541,7 @@ class VehicleStepper:
         s = self.settings
         assert self._fallback is not None and s.fallback is not None
         fallback = self._fallback(self.position, self.velocity, self.acceleration, [states[slot] for slot in self._fallback_slots])
-        fallen = self.link_age > s.fallback.after if s.realtime else self._age_steps > self._limit
-        if fallen != self.fallen:
-            self.fallen, self.switches = fallen, self.switches + 1
+        self.fallen = fallen = self.link_age > s.fallback.after if s.realtime else self._age_steps > self._limit
         return fallback if fallen else (force, spacing_error)
 
     def _watch(self, ahead: NeighbourState) -> None:

@@ -16,6 +16,7 @@ from scipy.integrate import trapezoid
 from platoon_core.model.params import FloatArray
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.run.config import RunConfig
+from platoon_core.study.links import link_metrics
 from platoon_core.study.metrics import summary
 from platoon_core.study.propagation import propagation
 from platoon_core.study.safety import safety
@@ -62,6 +63,8 @@ def complete_prefix(trajectory: Trajectory) -> Trajectory:
         disturbance=trajectory.disturbance[:steps],
         spacing_error=trajectory.spacing_error[:steps],
         diverged_at=trajectory.diverged_at,
+        link_age=None if trajectory.link_age is None else trajectory.link_age[:steps],
+        fallback=None if trajectory.fallback is None else trajectory.fallback[:steps],
     )
 
 
@@ -122,4 +125,5 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
     safe = safety(t)  # None for a formation at zero gaps (the paper's relative coordinates)
     metrics |= {"min_gap": safe and safe["min_gap"], "min_time_to_collision": safe and safe["min_time_to_collision"]}
     metrics |= {"collisions": safe and len(safe["collisions"]), "safety": safe}
+    metrics |= {"links": str(config.links), "fallback": None if config.fallback is None else str(config.fallback), **link_metrics(t)}
     return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in metrics.items()}

@@ -31,6 +31,8 @@ COLUMNS = (
     ("min_gap", "min gap [m]"),
     ("min_time_to_collision", "min TTC [s]"),
     ("collisions", "collisions"),
+    ("max_link_age", "max link age [s]"),
+    ("fallback_share", "on fallback"),
 )
 
 

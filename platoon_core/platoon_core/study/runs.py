@@ -95,7 +95,7 @@ def cached_metrics(directory: Path, cached: Path, threshold: float) -> dict[str,
         metrics = json.loads(cached.read_text())
     except (OSError, ValueError):
         return None
-    current = isinstance(metrics, dict) and metrics.get("threshold") == threshold and "propagation" in metrics and "safety" in metrics
+    current = isinstance(metrics, dict) and metrics.get("threshold") == threshold and "propagation" in metrics and "max_link_age" in metrics
     return metrics if current else None
 
 
@@ -212,6 +212,7 @@ COLUMNS = (
     ("sigma_min", "σ_min"),
     ("min_gap", "min gap [m]"),
     ("collisions", "collisions"),
+    ("fallback_share", "on fallback"),
     ("quarantined", "quarantined"),
 )
 

@@ -259,7 +259,10 @@ def test_a_vehicle_falls_back_while_its_samples_are_old_and_returns_as_the_refer
     assert reference.fallback is not None and reference.link_age is not None
     assert np.array_equal(reference.fallback, reference.link_age > (limit + 0.5) * config.dt), "fallen exactly while too old"
     switches = np.abs(np.diff(reference.fallback.astype(int), axis=0, prepend=0)).sum(axis=0)
-    assert [vehicle.switches for vehicle in platoon.vehicles] == switches.tolist()
+    watches = [vehicle.links for vehicle in platoon.vehicles]
+    assert [watch.switches for watch in watches if watch is not None] == switches.tolist()
+    assert [watch.fallback_steps for watch in watches if watch is not None] == reference.fallback.sum(axis=0).tolist()
+    assert [watch.max_age for watch in watches if watch is not None] == reference.link_age.max(axis=0).tolist()
     assert (switches >= 2).any(), "some vehicle falls back and returns"
     assert [vehicle.fallen for vehicle in platoon.vehicles] == reference.fallback[-1].tolist()
     without = sampled_run(
