@@ -63,6 +63,11 @@ uint32 delay_steps
 # that names a link is its model. Seeded by `seed`: lockstep loses the same
 # samples in every run of the same config. A bag recorded without it: none.
 string link
+# How a vehicle's radar errs on the position and speed of the vehicles next to
+# it, as --sensor-noise gives it: "none", or "gauss:position=,speed=" (standard
+# deviations [m, m/s]), seeded by `seed` as the links are. A bag recorded
+# without it: none.
+string sensor_noise
 # The law a vehicle drives by while the oldest sample it holds over a link is
 # more than fallback_after [s] old ("" for none), as --fallback gives it: one
 # that reads only what a vehicle senses (e.g. "acc"). A bag recorded without

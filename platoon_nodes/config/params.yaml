@@ -53,6 +53,9 @@
     "loss": 0.0
     "delay_steps": 0
     "link": "none"
+    "sensor_noise": "none:position=0,speed=0"
+    "fallback": ""
+    "fallback_after": 0.5
     "on_collision": "continue"
     "bag": "runs/example"
     "liveness_timeout": 10.0
@@ -72,6 +75,9 @@
     "loss": 0.0
     "delay_steps": 0
     "link": "none"
+    "sensor_noise": "none:position=0,speed=0"
+    "fallback": ""
+    "fallback_after": 0.5
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -106,6 +112,9 @@
     "loss": 0.0
     "delay_steps": 0
     "link": "none"
+    "sensor_noise": "none:position=0,speed=0"
+    "fallback": ""
+    "fallback_after": 0.5
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -140,6 +149,9 @@
     "loss": 0.0
     "delay_steps": 0
     "link": "none"
+    "sensor_noise": "none:position=0,speed=0"
+    "fallback": ""
+    "fallback_after": 0.5
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -174,6 +186,9 @@
     "loss": 0.0
     "delay_steps": 0
     "link": "none"
+    "sensor_noise": "none:position=0,speed=0"
+    "fallback": ""
+    "fallback_after": 0.5
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"
@@ -208,6 +223,9 @@
     "loss": 0.0
     "delay_steps": 0
     "link": "none"
+    "sensor_noise": "none:position=0,speed=0"
+    "fallback": ""
+    "fallback_after": 0.5
     "seed": 0
     "num_vehicles": 5
     "dynamics": "double-integrator"

@@ -32,6 +32,7 @@ from platoon_core.model.dynamics import DYNAMICS, parse_dynamics
 from platoon_core.model.laws import LAWS, parse_law
 from platoon_core.model.links import LINK_MODELS, LinkPlan
 from platoon_core.model.params import PlatoonParams
+from platoon_core.model.sensors import SENSOR_MODELS
 from platoon_core.model.topologies import TOPOLOGIES, parse_topology
 from platoon_core.run.bagread import decode_config
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_disturbance, parse_leader
@@ -113,6 +114,10 @@ RUN_FLAGS = {
     "--link": link_texts,
     "--fallback": model_texts,
     "--fallback-after": numbers,
+    "--sensor-noise": st.one_of(
+        texts,
+        st.builds(lambda kind, value: f"{kind}:position={value}", st.sampled_from([*SENSOR_MODELS, "lidar"]), numbers),
+    ),
 }
 SPAWN_FLAGS = {
     **RUN_FLAGS,

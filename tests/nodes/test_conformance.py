@@ -144,7 +144,7 @@ DELAYED_LINK = {
         *("--delay-steps", "3", "--link", "ge:p=0.2,r=0.3,loss_good=0.05,loss_bad=0.9"),
         *("--fallback", "acc:h=0.5", "--fallback-after", "0.1"),  # 5 steps: two samples lost in a row
     ],
-    "path-plf": ["--delay-steps", "1"],
+    "path-plf": ["--delay-steps", "1", "--sensor-noise", "gauss:position=0.05,speed=0.02"],  # and noisy radars
     "linear-tpf-lag": ["--delay-steps", "2", "--link", "iid:p=0.5,from=1,to=3"],
     "linear-graph": ["--delay-steps", "2"],
 }

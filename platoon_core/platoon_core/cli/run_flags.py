@@ -19,6 +19,7 @@ from platoon_core.model.fallback import DEFAULT_AFTER
 from platoon_core.model.laws import DEFAULT_LAW, LAWS
 from platoon_core.model.links import LINK_MODELS, PERFECT
 from platoon_core.model.params import PlatoonParams, read_params_file
+from platoon_core.model.sensors import EXACT
 from platoon_core.model.topologies import TOPOLOGIES
 from platoon_core.run.config import RunConfig
 from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS
@@ -99,6 +100,13 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         "last that names a link wins (default none)",
     )
     timing.add_argument(
+        "--sensor-noise",
+        default=EXACT,
+        metavar="MODEL",
+        help="how a radar errs on the position and speed of the vehicles next to it, seeded: none (the default) or "
+        "gauss:position=0.1,speed=0.05 (standard deviations [m, m/s])",
+    )
+    timing.add_argument(
         "--fallback",
         default="",
         metavar="LAW",
@@ -171,6 +179,7 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             topology=plugins["topology"],
             delay_steps=getattr(args, "delay_steps", 0),
             link=getattr(args, "link", None) or PERFECT,
+            sensor_noise=getattr(args, "sensor_noise", EXACT),
             fallback=getattr(args, "fallback", ""),
             fallback_after=getattr(args, "fallback_after", DEFAULT_AFTER),
             on_collision=getattr(args, "on_collision", "continue"),

@@ -14,6 +14,7 @@ from functools import cached_property
 from typing import Generic, NamedTuple, Protocol, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from platoon_core.model.params import FloatArray, PlatoonParams
 
@@ -165,6 +166,33 @@ def control_forces(
     relative_velocity = np.concatenate(([leader_velocity], velocities[:-1])) - velocities
     follower_relative_velocity = np.append(relative_velocity[1:], 0.0)
     follower_spacing_error = np.append(spacing_error[1:], 0.0)
+    force = _law(
+        law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a")),
+        relative_velocity,
+        follower_relative_velocity,
+        spacing_error,
+        follower_spacing_error,
+    )
+    return force, spacing_error
+
+
+def sensed_control_forces(
+    params: PlatoonParams,
+    positions: FloatArray,
+    velocities: FloatArray,
+    predecessor: tuple[FloatArray, FloatArray],
+    follower: tuple[FloatArray, FloatArray] | None,
+    has_follower: npt.NDArray[np.bool_] | None,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`control_forces` from the position and speed each vehicle's radars measure of its predecessor and its
+    follower (where ``has_follower``): the vehicle form's expression, vectorised."""
+    spacing_error = predecessor[0] - positions - params.spacing
+    relative_velocity = predecessor[1] - velocities
+    follower_relative_velocity, follower_spacing_error = np.zeros_like(positions), np.zeros_like(positions)
+    if follower is not None and has_follower is not None:
+        has = has_follower
+        follower_relative_velocity[has] = velocities[has] - follower[1][has]
+        follower_spacing_error[has] = positions[has] - follower[0][has] - params.follower("spacing")[has]
     force = _law(
         law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a")),
         relative_velocity,

@@ -13,6 +13,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
@@ -69,6 +70,15 @@ class Fallback:
                 f"(it reads {', '.join(map(str, neighbours))})",
             )
         return tuple(neighbours.index(j) for j in wanted)
+
+    def string_slots(self, topology: Topology, num_vehicles: int) -> npt.NDArray[np.intp]:
+        """:meth:`slots` of every vehicle over the run's ``topology``, (N, widest), padded with slot 0: what the
+        reference engine hands the fallback of what each vehicle hears."""
+        rows = [self.slots(i, topology.neighbours(i, num_vehicles), num_vehicles) for i in range(1, num_vehicles + 1)]
+        table = np.zeros((num_vehicles, max(map(len, rows))), dtype=np.intp)
+        for row, slots in enumerate(rows):
+            table[row, : len(slots)] = slots
+        return table
 
     def vehicle_form(
         self, gains: LocalGains, index: int, neighbours: tuple[int, ...], num_vehicles: int, dt: float

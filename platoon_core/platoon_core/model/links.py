@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.laws.base import Heard, StringState, gather
+from platoon_core.model.sensors import NoisePattern, SensorModel
 from platoon_core.model.spec import Written, parse_written, split_items
 from platoon_core.model.topologies import NeighbourTable
 
@@ -215,9 +216,10 @@ def mean_loss(model: LinkModel) -> float:
 class StringLink:
     """The reference engine's links: what every vehicle holds of each vehicle it reads, step by step, as the vehicle
     nodes keep it (:class:`platoon_core.protocol.vehicle_stepper.VehicleStepper`): over a link K steps late the sample
-    of step k - K is offered at step k, and a lost one leaves the last delivered in place."""
+    of step k - K is offered at step k, and a lost one leaves the last delivered in place; what a vehicle senses, with
+    its radar's errors (:mod:`platoon_core.model.sensors`)."""
 
-    def __init__(self, plan: LinkPlan, seed: int, table: NeighbourTable, delay_steps: int) -> None:
+    def __init__(self, plan: LinkPlan, seed: int, table: NeighbourTable, delay_steps: int, noise: SensorModel | None = None) -> None:
         self.table, self.delay_steps = table, delay_steps
         rows, slots = table.vehicle.shape
         index = np.arange(1, rows + 1)[:, None]
@@ -229,7 +231,14 @@ class StringLink:
             for slot, pattern in enumerate(patterns(plan, seed, row + 1, table.vehicle[row, : int(table.present[row].sum())].tolist()))
             if pattern is not None
         ]
-        self.active = bool(delay_steps or self.lossy)
+        sensed = [(int(row), int(slot)) for row, slot in zip(*np.nonzero(self.seen & table.present), strict=True)]
+        self.noisy = (
+            []
+            if noise is None or noise.exact
+            else [NoisePattern(noise, seed, row + 1, int(table.vehicle[row, slot])) for row, slot in sensed]
+        )
+        self.sensed = (np.array([row for row, _ in sensed], dtype=np.intp), np.array([slot for _, slot in sensed], dtype=np.intp))
+        self.active = bool(delay_steps or self.lossy or self.noisy)
         self.step = 0
         self.held: Heard | None = None
         self.held_step = np.zeros((rows, slots), dtype=np.int64)  # the step of the sample each slot holds
@@ -252,10 +261,12 @@ class StringLink:
             self.held_step = np.where(delivered, sample, self.held_step)
         self.held, self.step = held, self.step + 1
         sensed = gather(now, self.table)
-        heard = held._replace(
-            position=np.where(self.seen, sensed.position, held.position), velocity=np.where(self.seen, sensed.velocity, held.velocity)
-        )
-        return now._replace(heard=heard)
+        position, velocity = np.where(self.seen, sensed.position, held.position), np.where(self.seen, sensed.velocity, held.velocity)
+        if self.noisy:  # the radars' errors of this step, added as a vehicle node adds them
+            errors = np.array([pattern.errors(self.step - 1) for pattern in self.noisy])
+            position[self.sensed] += errors[:, 0]
+            velocity[self.sensed] += errors[:, 1]
+        return now._replace(heard=held._replace(position=position, velocity=velocity))
 
     def ages(self) -> npt.NDArray[np.int64]:
         """Each vehicle's age [steps] of the oldest sample it holds, at the step :meth:`hear` last gave."""

@@ -59,6 +59,7 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "loss": 0.0,
     "delay_steps": 0,
     "link": "none",
+    "sensor_noise": "none",
     "fallback": "",
     "fallback_after": DEFAULT_AFTER,
     "on_collision": "continue",

@@ -35,6 +35,7 @@ from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dyna
 from platoon_core.model.fallback import DEFAULT_AFTER, Fallback
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, VehicleControl, received, sees
 from platoon_core.model.links import PERFECT, LinkPlan, patterns
+from platoon_core.model.sensors import EXACT, Exact, NoisePattern, SensorModel, parse_sensor_noise
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.config import RunConfig
 
@@ -67,6 +68,7 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "loss": 0.0,
     "delay_steps": 0,
     "link": PERFECT,
+    "sensor_noise": EXACT,
     "fallback": "",  # none
     "fallback_after": DEFAULT_AFTER,
     "seed": 0,
@@ -90,6 +92,7 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
         "loss",
         "delay_steps",
         "link",
+        "sensor_noise",
         "fallback",
         "fallback_after",
         "seed",
@@ -135,6 +138,7 @@ class VehicleSettings:
     loss: float = 0.0  # realtime: the emulated link's loss probability
     delay_steps: int = 0  # lockstep: the link's delay K [steps] on what the law receives
     links: LinkPlan = field(default_factory=LinkPlan)  # which samples each link loses
+    sensor_noise: SensorModel = field(default_factory=Exact)  # how its radar errs
     fallback: Fallback | None = None  # the law it drives by while its samples are too old
     seed: int = 0
     law: Law = field(default_factory=Bidirectional)
@@ -188,6 +192,7 @@ class VehicleSettings:
             loss=loss,
             delay_steps=run_rules.delay_steps(values["delay_steps"], mode),
             links=LinkPlan.parse(str(values["link"])),
+            sensor_noise=parse_sensor_noise(str(values["sensor_noise"])),
             fallback=Fallback.parse(str(values["fallback"]), values["fallback_after"], num_vehicles, dynamics),
             seed=int(values["seed"]),
             law=law,
@@ -368,6 +373,11 @@ class VehicleStepper:
         #: what its links gave it, where they are late or lossy or it has a fallback; None: perfect links
         self.links: LinkWatch | None = LinkWatch() if self._past is not None or s.fallback is not None else None
         self._seen = tuple(sees(s.index, j) for j in self.neighbours)
+        # its radar's errors on each vehicle it senses, by slot
+        noisy = not s.sensor_noise.exact
+        self._noise = tuple(
+            (slot, NoisePattern(s.sensor_noise, s.seed, s.index, j)) for slot, j in enumerate(self.neighbours) if noisy and self._seen[slot]
+        )
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
         self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
         # the vehicle ahead, where this vehicle reads it: its gap and closing speed, watched from the first step on
@@ -526,6 +536,8 @@ class VehicleStepper:
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
         if self._ahead is not None:
             self._watch(states[self._ahead])
+        if self._noise:
+            states = self._sensed(states)
         force, spacing_error = self._control(self.position, self.velocity, self.acceleration, states)
         if self._fallback is not None:
             force, spacing_error = self._fall_back(states, force, spacing_error)
@@ -534,6 +546,15 @@ class VehicleStepper:
         if self._clip is not None:
             force = self._clip(force)
         return self._hold(force, disturbance, spacing_error)
+
+    def _sensed(self, states: Sequence[NeighbourState]) -> list[NeighbourState]:
+        """What its radar measures of the vehicles next to it this step: their position and speed with its errors (the
+        reference engine's :class:`~platoon_core.model.links.StringLink` adds the same)."""
+        measured = list(states)
+        for slot, pattern in self._noise:
+            state, (position_error, speed_error) = measured[slot], pattern.errors(self.step)
+            measured[slot] = state._replace(position=state.position + position_error, velocity=state.velocity + speed_error)
+        return measured
 
     def _fall_back(self, states: Sequence[NeighbourState], force: float, spacing_error: float) -> tuple[float, float]:
         """The input of its own law, or of its fallback while the oldest sample it holds is too old; both computed,

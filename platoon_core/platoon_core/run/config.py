@@ -28,6 +28,7 @@ from platoon_core.model.fallback import DEFAULT_AFTER, Fallback
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law
 from platoon_core.model.links import PERFECT, LinkPlan
 from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.sensors import EXACT, Exact, SensorModel, parse_sensor_noise
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.simulate import initial_state
 from platoon_core.scenarios import BAG, DisturbanceProfile, LeaderProfile, check_recorded, parse_disturbance, parse_leader
@@ -72,6 +73,7 @@ class RunConfig:
     loss: float = 0.0
     delay_steps: int = 0  # lockstep: the communicated inputs a vehicle uses at step k are those of step k - K
     links: LinkPlan = field(default_factory=LinkPlan)  # which samples each link loses (both modes)
+    sensor_noise: SensorModel = field(default_factory=Exact)  # how the radars err
     fallback: Fallback | None = None  # the law a vehicle drives by while its samples are too old
     on_collision: str = "continue"  # or "stop": the run ends (collided) at the first step a gap reaches 0
     law: Law = field(default_factory=Bidirectional)
@@ -96,6 +98,7 @@ class RunConfig:
         loss: float = 0.0,
         delay_steps: int = 0,
         link: str | Sequence[str] = PERFECT,
+        sensor_noise: str = EXACT,
         fallback: str = "",
         fallback_after: float = DEFAULT_AFTER,
         on_collision: str = "continue",
@@ -131,6 +134,7 @@ class RunConfig:
         chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
         links = LinkPlan.parse(link)
         links.check({(j, i) for i in range(1, params.N + 1) for j in wiring.neighbours(i, params.N)})
+        radars = parse_sensor_noise(sensor_noise)
         degraded = Fallback.parse(fallback, fallback_after, params.N, model)
         if degraded is not None:
             degraded.check(params, wiring, period)
@@ -158,6 +162,7 @@ class RunConfig:
             loss=float(loss),
             delay_steps=checked_delay,
             links=links,
+            sensor_noise=radars,
             fallback=degraded,
             on_collision=str(on_collision),
             law=chosen_law,
@@ -210,6 +215,7 @@ class RunConfig:
             "loss": self.loss,
             "delay_steps": self.delay_steps,
             "link": str(self.links),
+            "sensor_noise": str(self.sensor_noise.spec),
             "fallback": "" if self.fallback is None else str(self.fallback),
             "fallback_after": DEFAULT_AFTER if self.fallback is None else self.fallback.after,
             "on_collision": self.on_collision,
@@ -245,6 +251,7 @@ class RunConfig:
             loss=fields["loss"],
             delay_steps=fields.get("delay_steps", 0),  # a bag recorded before the field: no delay
             link=fields.get("link") or PERFECT,  # a bag recorded before the field: perfect links
+            sensor_noise=fields.get("sensor_noise") or EXACT,  # a bag recorded before the field: exact radars
             fallback=fields.get("fallback") or "",  # a bag recorded before the field: none
             fallback_after=fields.get("fallback_after") or DEFAULT_AFTER,
             on_collision=fields.get("on_collision") or "continue",  # a bag recorded before the field: the run went on

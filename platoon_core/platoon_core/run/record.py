@@ -159,6 +159,7 @@ def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) 
         links=c.links,
         seed=c.seed,
         fallback=c.fallback,
+        sensor_noise=c.sensor_noise,
     )
 
 

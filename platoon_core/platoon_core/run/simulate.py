@@ -18,9 +18,10 @@ import numpy as np
 from platoon_core.model.control import control_forces, spacing_errors
 from platoon_core.model.dynamics import DoubleIntegrator, Dynamics
 from platoon_core.model.fallback import Fallback
-from platoon_core.model.laws import Bidirectional, Law, StringState
+from platoon_core.model.laws import Bidirectional, Heard, Law, StringState
 from platoon_core.model.links import LinkPlan, StringLink
 from platoon_core.model.params import FloatArray, PlatoonParams
+from platoon_core.model.sensors import SensorModel
 from platoon_core.model.topologies import Topology
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
@@ -71,6 +72,7 @@ def simulate_sampled(
     links: LinkPlan | None = None,
     seed: int = 0,
     fallback: Fallback | None = None,
+    sensor_noise: SensorModel | None = None,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
@@ -79,7 +81,8 @@ def simulate_sampled(
     integrator over the law's default topology. ``delay_steps`` K: what the laws receive over the link at step k
     is the string's state at step max(k - K, 0), as a vehicle node keeps it (:mod:`platoon_core.model.laws.base`);
     ``links`` loses samples on them, seeded by ``seed`` (:mod:`platoon_core.model.links`); a vehicle whose oldest
-    sample is too old then drives by ``fallback`` (:mod:`platoon_core.model.fallback`).
+    sample is too old then drives by ``fallback`` (:mod:`platoon_core.model.fallback`); ``sensor_noise`` is how each
+    radar errs on what it senses (:mod:`platoon_core.model.sensors`).
     ``stop_on_collision``: the run ends at the first step at which a vehicle's gap to the one ahead is at or below 0
     (:func:`first_collision`, as the supervisor judges it).
     """
@@ -105,22 +108,25 @@ def simulate_sampled(
         out_x[0], out_v[0] = position, velocity
     executed = num_steps
     force: FloatArray = np.zeros(N)  # what each vehicle published with its state: none before the first step
-    link = StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps)
+    link = StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps, sensor_noise)
     out_age = np.zeros((max(rows - 1, 0), N))
     out_fallen = np.zeros((max(rows - 1, 0), N), dtype=bool)
     fallback_control = None if fallback is None else fallback.law.string_form(params, fallback.topology, dt)
+    fallback_slots = None if fallback is None else (np.arange(N)[:, None], fallback.string_slots(topology, N))
     limit = 0 if fallback is None else fallback.limit(dt)
     fresh, fallen = np.zeros(N, dtype=np.int64), np.zeros(N, dtype=bool)  # perfect links; no fallback
     for k in range(num_steps):
         if interrupt is not None:
             interrupt()
         x0, v0, a0 = leader_states[k]
-        now = StringState((x0, v0, a0), *state, force)
-        force, spacing_error = control(link.hear(now))
+        now = link.hear(StringState((x0, v0, a0), *state, force))
+        force, spacing_error = control(now)
         ages = link.ages() if link.active else fresh
-        if fallback_control is not None:
+        if fallback_control is not None and fallback_slots is not None:
             fallen = ages > limit
-            fallback_force, fallback_error = fallback_control(now)  # what it senses: the state of this step
+            # what it senses of the vehicles its fallback reads, from what it hears
+            heard = None if now.heard is None else Heard(*(values[fallback_slots] for values in now.heard))
+            fallback_force, fallback_error = fallback_control(now._replace(heard=heard))
             force, spacing_error = np.where(fallen, fallback_force, force), np.where(fallen, fallback_error, spacing_error)
         force = dynamics.clip(params, force)  # the actuators' limits, where the model has them
         d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here

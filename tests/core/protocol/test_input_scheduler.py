@@ -235,6 +235,19 @@ def test_a_lossy_link_equals_the_reference_for_every_law_that_receives(
         assert not np.array_equal(lossy, perfect), "the losses change what the law reads"
 
 
+@pytest.mark.parametrize(("law", "dynamics", "topology"), [*MODELS[:3], *MODELS[4:9]])
+def test_noisy_radars_equal_the_reference_for_every_law(source: Path, law: str, dynamics: str, topology: str) -> None:
+    """With ``--sensor-noise``, what each vehicle senses of the vehicles next to it carries its radar's own errors,
+    the same in the network as in the reference, step by step."""
+    flags = ["--law", law, "--dynamics", dynamics, "--topology", topology]
+    config = scenario("ramp+step", source, *flags, "--sensor-noise", "gauss:position=0.05,speed=0.02", "--link", "iid:p=0.3")
+    platoon = ProtocolPlatoon(config, seed=31, starved=frozenset({(0, "state"), (2, "disturbance")}))
+    platoon.run()
+    assert_equals_reference(platoon)
+    exact = sampled_run(scenario("ramp+step", source, *flags, "--link", "iid:p=0.3"))
+    assert not np.array_equal(sampled_run(config).force, exact.force), "the errors move the inputs"
+
+
 #: Bursts of loss long enough that vehicles fall back, and short enough that they come back.
 BURSTS = ["--link", "ge:p=0.01,r=0.03,loss_good=0,loss_bad=1", "--fallback", "acc:h=0.5", "--fallback-after", "0.35"]
 

@@ -16,7 +16,7 @@ from typing import TypeVar
 import numpy as np
 
 from platoon_core.model.control import LocalGains
-from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl, predecessors
+from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl, sensed_predecessor
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
 
@@ -53,8 +53,7 @@ class Acc(Law):
         return np.asarray(params.spacing + self.h * speed, dtype=float)
 
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
-        x0, v0, _ = state.leader
-        x_pred, v_pred = predecessors(x0, state.position), predecessors(v0, state.velocity)
+        x_pred, v_pred = sensed_predecessor(state)
         return acc_kernel(self.h, self.lambda_, params.m, params.spacing, state.position, state.velocity, x_pred, v_pred)
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:

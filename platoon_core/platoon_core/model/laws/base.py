@@ -162,3 +162,12 @@ class Law(Written, abc.ABC):
 def predecessors(leader_value: float, values: FloatArray) -> FloatArray:
     """Each vehicle's predecessor's value: the leader's for vehicle 1."""
     return np.concatenate(([leader_value], values[:-1]))
+
+
+def sensed_predecessor(state: StringState) -> tuple[FloatArray, FloatArray]:
+    """Each vehicle's predecessor's position and speed as its radar measures them: the first slot of what it hears
+    (every topology with a predecessor reads it first), or the string's own where radars are exact and links perfect."""
+    if state.heard is None:
+        x0, v0, _ = state.leader
+        return predecessors(x0, state.position), predecessors(v0, state.velocity)
+    return state.heard.position[:, 0], state.heard.velocity[:, 0]

@@ -19,7 +19,7 @@ from typing import TypeVar
 import numpy as np
 
 from platoon_core.model.control import LocalGains
-from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl, predecessors
+from platoon_core.model.laws.base import Law, NeighbourState, StringState, VehicleControl, sensed_predecessor
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
 
@@ -71,12 +71,11 @@ class PathCacc(Law):
         return 1.0 - self.c1, self.c1, rate, root * self.wn * self.c1, self.wn * self.wn
 
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
-        x0, v0, _ = state.leader
         x, v = state.position, state.velocity
         table = topology.table(params.N)
         heard, rows = state.hearing(table), np.arange(params.N)
         leader = table.present.sum(axis=1) - 1  # the leader's slot: last; vehicle 1 reads it once, as its predecessor
-        predecessor = (predecessors(x0, x), predecessors(v0, v), heard.acceleration[:, 0])
+        predecessor = (*sensed_predecessor(state), heard.acceleration[:, 0])
         # vehicle 1 senses the leader's speed; the others hear of it over the link
         return path_kernel(
             self.gains, params.m, params.spacing, (x, v), predecessor, (heard.velocity[rows, leader], heard.acceleration[rows, leader])

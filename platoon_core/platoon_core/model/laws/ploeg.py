@@ -23,7 +23,7 @@ from numpy.polynomial import Polynomial
 
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
-from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, predecessors
+from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, sensed_predecessor
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.topologies import Topology
 from platoon_core.model.transfer import Transfer, vehicle_transfer
@@ -99,11 +99,10 @@ class Ploeg(Law):
 
         def control(state: StringState) -> tuple[FloatArray, FloatArray]:
             nonlocal desired
-            x0, v0, _ = state.leader
             x, v = state.position, state.velocity
             heard = state.hearing(table)  # the predecessor's input and the leader's acceleration are received
             feedforward = np.concatenate((heard.acceleration[:1, 0], heard.force[1:, 0] / m[:-1]))
-            predecessor = (predecessors(x0, x), predecessors(v0, v))
+            predecessor = sensed_predecessor(state)
             desired, e = ploeg_kernel(filter_, desired, (x, v, state.acceleration), predecessor, params.spacing, feedforward)
             return m * desired, e
 
