@@ -166,14 +166,19 @@ def control_forces(
     relative_velocity = np.concatenate(([leader_velocity], velocities[:-1])) - velocities
     follower_relative_velocity = np.append(relative_velocity[1:], 0.0)
     follower_spacing_error = np.append(spacing_error[1:], 0.0)
-    force = _law(
-        law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a")),
-        relative_velocity,
-        follower_relative_velocity,
-        spacing_error,
-        follower_spacing_error,
-    )
-    return force, spacing_error
+    return _string_law(params, relative_velocity, follower_relative_velocity, spacing_error, follower_spacing_error), spacing_error
+
+
+def _string_law(
+    params: PlatoonParams,
+    relative_velocity: FloatArray,
+    follower_relative_velocity: FloatArray,
+    spacing_error: FloatArray,
+    follower_spacing_error: FloatArray,
+) -> FloatArray:
+    """The law's formula for every vehicle of the string, with the string's gains."""
+    coefficients = law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a"))
+    return _law(coefficients, relative_velocity, follower_relative_velocity, spacing_error, follower_spacing_error)
 
 
 def sensed_control_forces(
@@ -193,14 +198,7 @@ def sensed_control_forces(
         has = has_follower
         follower_relative_velocity[has] = velocities[has] - follower[1][has]
         follower_spacing_error[has] = positions[has] - follower[0][has] - params.follower("spacing")[has]
-    force = _law(
-        law_coefficients(params.hp, params.hd, params.r, params.follower("r"), params.a, params.follower("a")),
-        relative_velocity,
-        follower_relative_velocity,
-        spacing_error,
-        follower_spacing_error,
-    )
-    return force, spacing_error
+    return _string_law(params, relative_velocity, follower_relative_velocity, spacing_error, follower_spacing_error), spacing_error
 
 
 def hold_step(position: Number, velocity: Number, acceleration: Number, dt: float) -> tuple[Number, Number]:
