@@ -121,12 +121,14 @@ def start_spawn(out: Path, name: str, *flags: str) -> subprocess.Popen[str]:
     )
 
 
-def interrupt(spawn: subprocess.Popen[str], when_ready: Callable[[], object]) -> tuple[list[int], str, str]:
-    """Ctrl-C (SIGINT) to a spawn_platoon.py once ``when_ready()`` returns; its children then, and its output."""
+def interrupt(
+    spawn: subprocess.Popen[str], when_ready: Callable[[], object], how: signal.Signals = signal.SIGINT
+) -> tuple[list[int], str, str]:
+    """Ctrl-C (SIGINT), or ``how``, to a spawn_platoon.py once ``when_ready()`` returns; its children then, and its output."""
     try:
         when_ready()
         started = children_of(spawn.pid)
-        spawn.send_signal(signal.SIGINT)
+        spawn.send_signal(how)
         out, err = spawn.communicate(timeout=60)
     finally:
         if spawn.poll() is None:

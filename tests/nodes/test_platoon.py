@@ -136,15 +136,16 @@ def children_started(spawn: subprocess.Popen[str], timeout: float = 60) -> None:
         time.sleep(0.01)
 
 
-@pytest.mark.parametrize("after", [0.0, 0.3, 1.0])
-def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tmp_path: Path, after: float) -> None:
-    """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left.
+@pytest.mark.parametrize(("after", "how"), [(0.0, signal.SIGINT), (0.3, signal.SIGINT), (1.0, signal.SIGINT), (0.3, signal.SIGTERM)])
+def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tmp_path: Path, after: float, how: signal.Signals) -> None:
+    """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left;
+    and so does SIGTERM.
 
     ``after`` counts from the moment the launcher has started its children. (A Ctrl-C in the first tenths of a
     second, while the interpreter itself starts, is Python's to handle, not the launcher's: see RELIABILITY.md.)
     """
     spawn = start_spawn(tmp_path, "early", "--N", "3", "--duration", "100000", "--processes", "3")
-    started, out, err = interrupt(spawn, lambda: (children_started(spawn), time.sleep(after)))
+    started, out, err = interrupt(spawn, lambda: (children_started(spawn), time.sleep(after)), how)
     assert started, "the launcher had started its children"
     assert spawn.returncode == 130, out + err
     assert "Traceback" not in err, "a stop during start-up is quiet"

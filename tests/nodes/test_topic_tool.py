@@ -285,6 +285,16 @@ def test_echo_waiting_for_a_publisher_ends_on_a_signal(how: signal.Signals) -> N
     assert_ends_on_signal(command, how, lambda _: time.sleep(2))  # ROS has started, and it waits
 
 
+@pytest.mark.parametrize(("verb", "how"), [("echo", signal.SIGTERM), ("hz", signal.SIGINT)])
+def test_receiving_from_a_live_topic_ends_on_a_signal(running_platoon: None, verb: str, how: signal.Signals) -> None:
+    command = [sys.executable, str(SCRIPTS / "topic.py"), verb, "/platoon/vehicle_1/state", "--timeout", "60"]
+
+    def receiving(process: subprocess.Popen[str]) -> None:
+        assert process.stdout is not None and process.stdout.readline(), "it received nothing"
+
+    assert_ends_on_signal(command, how, receiving)
+
+
 def test_echo_given_the_type_before_the_run_prints_its_messages(tmp_path: Path) -> None:
     """As ``ros2 topic echo TOPIC TYPE``: subscribed before any publisher exists, it waits for the run (a realtime
     one: a lockstep run of a second can be over before discovery has matched a reader made before it)."""

@@ -3,6 +3,7 @@ and leaves no worker of its own behind."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -58,3 +59,24 @@ def test_analyze_ends_on_a_signal_while_it_analyses_leaving_no_worker(
     time.sleep(0.5)  # a worker the pool was ending
     left = subprocess.run(["pgrep", "-f", f"analyze.py {many_runs}"], capture_output=True, text=True).stdout.split()
     assert left == [], "no worker left behind"
+
+
+@pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
+def test_bag_info_ends_on_a_signal_while_it_reads_a_bag(tmp_path: Path, how: signal.Signals) -> None:
+    """A bag on storage that stops answering (a stalled network mount; here its MCAP file a FIFO that no one
+    writes): bag_info.py is blocked reading it when the signal comes."""
+    golden = ROOT / "tests" / "golden" / "noise"
+    bag = tmp_path / "noise"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_bytes((golden / "metadata.yaml").read_bytes())
+    os.mkfifo(bag / "noise_0.mcap")
+
+    def reading(process: subprocess.Popen[str]) -> None:
+        """Until the kernel says it waits in the open of the FIFO."""
+        deadline = time.monotonic() + 60
+        wchan = Path(f"/proc/{process.pid}/wchan")
+        while wchan.read_text() != "wait_for_partner" and time.monotonic() < deadline and process.poll() is None:
+            time.sleep(0.05)
+        assert wchan.read_text() == "wait_for_partner", "bag_info.py never reached the bag's file"
+
+    assert_ends_on_signal([sys.executable, str(SCRIPTS / "bag_info.py"), str(bag)], how, reading)

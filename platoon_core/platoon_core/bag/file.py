@@ -110,7 +110,7 @@ class BagContents:
         except NotMcapError as error:
             raise BagError(f"{self.path}: not an MCAP file ({error})") from error
         except OSError as error:
-            raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
+            raise BagError(f"{self.path}: cannot read ({error.strerror or error})") from error
         self._learn_channels()  # channels of no message (the summary repeats them)
 
     def outline(self) -> Outline:
@@ -120,7 +120,7 @@ class BagContents:
         except NotMcapError as error:
             raise BagError(f"{self.path}: not an MCAP file ({error})") from error
         except OSError as error:
-            raise BagError(f"{self.path}: cannot open ({error.strerror})") from error
+            raise BagError(f"{self.path}: cannot read ({error.strerror or error})") from error
         self._learn_channels()
         return outline
 
