@@ -236,12 +236,17 @@ class Player:
         """One pass over the playlist; False if stopped."""
         last_progress = 0.0
         last_clock = -math.inf
+        shown_paused = False  # the progress line says so once a pause begins (as rosbag2's progress bar does)
         while not (stop or self.stopped.is_set()):
             now = time.monotonic()
             if self.paused.is_set():
+                if not shown_paused:
+                    self._progress()
+                    shown_paused = True
                 time.sleep(0.01)
                 self.schedule.shift(time.monotonic() - now)
                 continue
+            shown_paused = False
             with self.lock:
                 message = self.reader.peek(timeout=0.01)
                 if message is None:

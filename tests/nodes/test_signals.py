@@ -20,16 +20,19 @@ from tests.helpers import ROOT, SCRIPTS, alive, assert_ends_on_signal, children_
 GOLDEN = ROOT / "tests" / "golden" / "noise"
 
 
-def first_line(process: subprocess.Popen[str]) -> None:
-    """Until the tool has written its first line of progress or data (it is then at work, its handlers in place)."""
-    stream = process.stderr if process.stderr is not None else process.stdout
-    assert stream is not None and stream.readline(), "it ended before it began"
-
-
+@pytest.mark.parametrize("paused", [False, True])
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
-def test_a_replay_ends_on_a_signal_while_it_plays(how: signal.Signals) -> None:
-    command = [sys.executable, str(SCRIPTS / "replay_bag.py"), str(GOLDEN), "--loop"]
-    assert_ends_on_signal(command, how, first_line)
+def test_a_replay_ends_on_a_signal_while_it_plays_or_is_paused(how: signal.Signals, paused: bool) -> None:
+    """Playing (looping, so that it never ends by itself), or paused from the start: its first progress line
+    ("[RUNNING]", "[PAUSED]") says which."""
+    command = [sys.executable, str(SCRIPTS / "replay_bag.py"), str(GOLDEN), "--loop", *(["--start-paused"] if paused else [])]
+
+    def started(process: subprocess.Popen[str]) -> None:
+        assert process.stderr is not None
+        line = process.stderr.readline()
+        assert line.startswith("[PAUSED]" if paused else "[RUNNING]"), line
+
+    assert_ends_on_signal(command, how, started)
 
 
 def test_sigterm_stops_a_running_platoon_as_ctrl_c_does(tmp_path: Path) -> None:

@@ -18,7 +18,10 @@ from tests.helpers import ROOT, SCRIPTS
 MATRIX = {
     "analyze.py": {"analysing": "tests/scripts/test_signals.py::test_analyze_ends_on_a_signal_while_it_analyses_leaving_no_worker"},
     "bag_info.py": {"reading": "tests/scripts/test_signals.py::test_bag_info_ends_on_a_signal_while_it_reads_a_bag"},
-    "replay_bag.py": {"playing": "tests/nodes/test_signals.py::test_a_replay_ends_on_a_signal_while_it_plays"},
+    "replay_bag.py": {
+        "playing": "tests/nodes/test_signals.py::test_a_replay_ends_on_a_signal_while_it_plays_or_is_paused",
+        "paused": "tests/nodes/test_signals.py::test_a_replay_ends_on_a_signal_while_it_plays_or_is_paused",
+    },
     "service.py": {"waiting": "tests/nodes/test_service_tool.py::test_waiting_for_a_service_ends_on_a_signal"},
     "simulate.py": {
         "simulating": "tests/scripts/test_simulate_stop.py::test_stopped_while_simulating_it_leaves_no_run_directory_and_the_name_is_free",
