@@ -114,14 +114,18 @@ def floor_us(c: RunConfig) -> float:
     return (time.perf_counter() - start) / K * 1e6
 
 
+#: The run's flags a vehicle's step depends on, passed through as spawn_platoon.py takes them.
+MODEL_FLAGS = ("--law", "--dynamics", "--topology", "--delay-steps", "--link", "--sensor-noise", "--fallback")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--N", type=int, default=10, help="vehicles the supervisor's path is timed with")
-    for flag in ("--law", "--dynamics", "--topology", "--delay-steps"):
+    for flag in MODEL_FLAGS:
         parser.add_argument(flag, default=None, help="the vehicle's (as spawn_platoon.py takes it)")
     args = parser.parse_args()
-    flags = ("--law", "--dynamics", "--topology", "--delay-steps")
+    flags = MODEL_FLAGS
     chosen = {flag: getattr(args, flag.removeprefix("--").replace("-", "_")) for flag in flags}
     model = [item for flag, value in chosen.items() if value for item in (flag, value)]
     c = config(args.N, args.steps, model)
