@@ -131,7 +131,7 @@ def parse_rule(text: str) -> LinkRule:
     for item in split_items("link", rest):
         key, _, value = (part.strip() for part in item.partition("="))
         if key in SELECTORS:
-            if not value.isdigit():
+            if not (value.isascii() and value.isdigit()):
                 raise ParameterError("link", f"{key}= takes a vehicle's index (0 for the leader), got {value!r}")
             chosen[key] = int(value)
         else:
@@ -148,10 +148,17 @@ class LinkPlan:
 
     @classmethod
     def parse(cls, text: str | Sequence[str]) -> LinkPlan:
-        """From the recorded ``;``-joined form or a list of ``--link`` values; ``none`` or nothing: perfect links."""
+        """From the recorded ``;``-joined form or a list of ``--link`` values; ``none`` or nothing: perfect links. A
+        rule for every link replaces the rules before it (it names every link they name)."""
         items = text.split(";") if isinstance(text, str) else [part for value in text for part in value.split(";")]
-        rules = tuple(parse_rule(item) for item in items if item.strip())
-        return cls(tuple(rule for rule in rules if not (rule.model.kind == PERFECT and rule.writer is rule.reader is None)) or ())
+        rules: list[LinkRule] = []
+        for rule in (parse_rule(item) for item in items if item.strip()):
+            if rule.writer is rule.reader is None:
+                rules.clear()
+                if rule.model.kind == PERFECT:
+                    continue
+            rules.append(rule)
+        return cls(tuple(rules))
 
     def __str__(self) -> str:
         return ";".join(map(str, self.rules)) or PERFECT

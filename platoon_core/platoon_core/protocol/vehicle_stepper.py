@@ -249,9 +249,10 @@ class PeriodAccounting:
 
 @dataclass
 class SafetyWatch:
-    """The gap to the vehicle ahead as this vehicle's radar sees it, step by step: the smallest, the smallest time to
-    collision, and the first step at which the gap reached 0 (:mod:`platoon_core.study.safety` computes the same
-    from the bag). Only for a vehicle that reads the one ahead, in a formation that starts with it ahead."""
+    """The gap to the vehicle ahead, step by step: the smallest, the smallest time to collision, and the first step at
+    which the gap reached 0 (:mod:`platoon_core.study.safety` computes the same from the bag). The true gap, before any
+    radar error (``--sensor-noise``): what happened, not what the law believed. Only for a vehicle that reads the one
+    ahead, in a formation that starts with it ahead."""
 
     min_gap: float = math.inf
     min_time_to_collision: float = math.inf

@@ -74,6 +74,9 @@ def test_the_last_rule_that_names_a_link_is_its_model() -> None:
     assert str(plan) == "ge:p=0.1,r=0.2,loss_good=0,loss_bad=1;iid:p=0.5,from=0;none:from=0,to=2"
     assert LinkPlan.parse(str(plan)) == plan
     assert LinkPlan.parse("none").perfect and str(LinkPlan.parse("none")) == "none" == str(LinkPlan())
+    # a rule for every link replaces those before it
+    assert LinkPlan.parse(["iid:p=0.5,from=0", "ge:p=0.1", "iid:p=0.2,to=2"]) == LinkPlan.parse(["ge:p=0.1", "iid:p=0.2,to=2"])
+    assert LinkPlan.parse(["ge:p=0.1", "iid:p=0.5,to=2", "none"]).model(1, 2) is None
 
 
 @pytest.mark.parametrize(
@@ -86,6 +89,7 @@ def test_the_last_rule_that_names_a_link_is_its_model() -> None:
         ("iid:q=0.1", "unknown option"),
         ("iid:p=0.1,from=one", "from= takes a vehicle's index"),
         ("iid:p=0.1,to=-1", "to= takes a vehicle's index"),
+        ("iid:p=0.1,to=²", "to= takes a vehicle's index"),  # a digit to str.isdigit, not to int()
     ],
 )
 def test_a_bad_rule_is_refused_naming_link(text: str, reason: str) -> None:
