@@ -57,6 +57,8 @@ class VehicleState_(IdlStruct, typename="platoon_msgs::msg::dds_::VehicleState_"
     control_force: float64
     disturbance: float64
     spacing_error: float64
+    link_age: float64
+    law_in_use: uint32
     tag: array[uint8, 16]  # type: ignore[valid-type]
 
 

@@ -41,5 +41,5 @@ def test_a_cyclone_dds_participant_decodes_vehicle_states(tmp_path: Path) -> Non
     for s in samples:
         assert s["index"] == 1 and s["run_id"] == run.config.run_id and s["header"]["frame_id"] == "platoon"
         k = s["step"]
-        for field in ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error"):
+        for field in ("position", "velocity", "acceleration", "control_force", "disturbance", "spacing_error", "link_age", "law_in_use"):
             assert s[field] == run.states[field][1, k], f"{field} at step {k}: what Cyclone decoded is what was recorded"

@@ -146,9 +146,9 @@ def test_echo_filters_and_prints_csv(running_platoon: None) -> None:
     result = run_script("topic.py", "echo", "/platoon/vehicle_2/state", "--csv", "--filter", "m.step % 2 == 0", "--count", "4")
     assert result.returncode == 0, result.stderr
     rows = [line.split(",") for line in result.stdout.splitlines()]
-    # header: sec, nanosec, frame_id; then run_id, index, step, the six float fields and the tag's 16 bytes (ros2topic
-    # flattens an array into a column an element)
-    assert len(rows) == 4 and all(len(row) == 28 and row[2] == "platoon" and row[4] == "2" for row in rows)
+    # header: sec, nanosec, frame_id; then run_id, index, step, the six float fields, link_age, law_in_use and the
+    # tag's 16 bytes (ros2topic flattens an array into a column an element)
+    assert len(rows) == 4 and all(len(row) == 30 and row[2] == "platoon" and row[4] == "2" for row in rows)
     assert all(int(row[5]) % 2 == 0 for row in rows)
     bad = run_script("topic.py", "echo", "/platoon/vehicle_2/state", "--filter", "m.(", "--count", "1")
     assert bad.returncode == 2 and "--filter" in bad.stderr and "Traceback" not in bad.stderr
