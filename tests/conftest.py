@@ -13,8 +13,19 @@ import pytest
 from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parents[1]
-# Domain IDs 1..100, from the pid, so that concurrent test runs do not meet.
-os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+
+
+def _domain_id() -> int:
+    """A domain in 1..100 of this test run's own, from the pid, so that concurrent runs do not meet; the workers of
+    one ``pytest -n`` run (pytest-xdist) take theirs from their parent's pid, spread over the 100, so that they never
+    meet each other."""
+    worker, workers = os.environ.get("PYTEST_XDIST_WORKER", ""), os.environ.get("PYTEST_XDIST_WORKER_COUNT", "")
+    if worker.startswith("gw") and worker[2:].isdigit() and workers.isdigit():
+        return 1 + (os.getppid() + int(worker[2:]) * 100 // int(workers)) % 100
+    return 1 + os.getpid() % 100
+
+
+os.environ["ROS_DOMAIN_ID"] = str(_domain_id())
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.pop("ROS_LOCALHOST_ONLY", None)
 PYTHON = sys.executable
@@ -30,6 +41,9 @@ END_TO_END = ("nodes", "faults", "scripts")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Marks the end-to-end suites slow and runs them first: under ``pytest -n`` (``make test``) a worker takes a
+    file at a time in this order, so the long files start early and the many short ones fill in at the end."""
     for item in items:
         if Path(item.path).relative_to(ROOT / "tests").parts[0] in END_TO_END:
             item.add_marker(pytest.mark.slow)
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
