@@ -313,29 +313,36 @@ def sigma_figure(sigma: Json, path: Path) -> Path:
     return figures.save(fig, path)
 
 
+#: The markers that tell the H_max figure's T_f curves apart beside their colours (tab10: ten distinct hues).
+TF_MARKERS = "osD^v<>ph*"
+
+
 def h_max_figure(worst: Json, path: Path) -> Path:
+    """One panel per configuration; each T_f a colour and a marker of its own, and one legend, beside the last panel,
+    so that no curve is hidden under it (the entries are the same in every panel)."""
     plt = figures.pyplot()
     names = [n for n in CONFIGURATIONS if any(e["configuration"] == n for e in worst["curves"])]
-    fig, axes = plt.subplots(1, max(1, len(names)), figsize=(5.5 * max(1, len(names)), 4.5), squeeze=False)
+    fig, axes = plt.subplots(1, max(1, len(names)), figsize=(5.5 * max(1, len(names)) + 2.5, 4.5), squeeze=False)
     for ax, name in zip(axes[0], names):
         mine = [e for e in worst["curves"] if e["configuration"] == name]
         durations = sorted({e["tf"] for e in mine})
-        colours = plt.cm.viridis(np.linspace(0, 0.9, len(durations)))
-        for tf, colour in zip(durations, colours):
+        for k, tf in enumerate(durations):
             curve = sorted((e for e in mine if e["tf"] == tf), key=lambda e: e["N"])
-            ax.loglog([e["N"] for e in curve], [e["h_max"] for e in curve], "o-", ms=3, color=colour, label=f"T_f = {tf:g} s")
+            style = {"color": plt.cm.tab10(k % 10), "marker": TF_MARKERS[k % len(TF_MARKERS)], "ms": 4}
+            ax.loglog([e["N"] for e in curve], [e["h_max"] for e in curve], "-", lw=1, **style, label=f"T_f = {tf:g} s")
         bound = sorted({(e["N"], e["bound"]) for e in mine})
         ax.loglog(*zip(*bound), "k--", label="bound H(0) + ‖d‖²/(2σ_min)")
         exact = sorted((e["N"], e["gain"]) for e in worst["exact"] if e["configuration"] == name)
         ax.loglog(*zip(*exact), "ks-", ms=4, label="exact worst case (Gramian)")
         for resolved, colour, label in ((True, "k", "closest to the bound, each T_f"), (False, "0.6", "closest, at an end of the range")):
             near = [c for c in worst["closest"] if c["configuration"] == name and c["resolved"] == resolved]
-            ax.loglog([c["N"] for c in near], [c["h_max"] for c in near], "o", mfc="none", mec=colour, ms=9, label=label)
+            ax.loglog([c["N"] for c in near], [c["h_max"] for c in near], "o", mfc="none", mec=colour, ms=10, label=label)
         lengths = sorted({e["N"] for e in mine})
         ax.set_xticks(lengths, [str(N) for N in lengths], rotation=45)
         ax.minorticks_off()
         ax.set(xlabel="N (vehicles)", ylabel="max_t H(t) [J]", title=name)
-        ax.legend(fontsize=7)
+    if names:
+        axes[0][len(names) - 1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1), borderaxespad=0)
     return figures.save(fig, path)
 
 
