@@ -14,6 +14,7 @@ JSON-ready dict (``docs/figures/scaling.json``); :mod:`platoon_core.study.paper_
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -157,7 +158,14 @@ def leader_step(run: Map, lengths: Sequence[int] = STEP_LENGTHS, threshold: floa
     rows = list(run(_step_row, sorted(jobs, key=lambda job: -job[1])))  # the longest first: the pool ends together
     rows.sort(key=lambda r: (list(CONFIGURATIONS).index(r["configuration"]), r["N"]))
     verdicts = claims.judge_all(_by_configuration(rows))
-    checks = [_spav_overshoot_below_spsv(rows), _apav_peak_states(rows), apav_faster(rows)]
+    checks = [
+        _spav_overshoot_below_spsv(rows),
+        _spav_faster_than_spsv(rows),
+        _apav_peak_states(rows),
+        apav_faster(rows),
+        spav_similar_to_apav(rows),
+        spav_best(rows),
+    ]
     return {"threshold": threshold, "dt": STEP_DT, "rows": rows, "verdicts": [_verdict_json(v) for v in verdicts], "checks": checks}
 
 
@@ -167,6 +175,61 @@ def _check(claim: str, outcome: Outcome, evidence: str) -> Json:
 
 def _at(rows: Sequence[Json], configuration: str, key: str) -> dict[int, float]:
     return {r["N"]: r[key] for r in rows if r["configuration"] == configuration}
+
+
+def at_each(claim: str, where: Sequence[str], holds: Sequence[bool], values: str) -> Json:
+    """A claim judged at each of ``where`` (lengths, durations): it agrees where it holds at all, differs where at
+    none, and is "sensitive" in between, with the places where it holds (the paper does not say where it means)."""
+    kept = [w for w, ok in zip(where, holds, strict=True) if ok]
+    outcome = Outcome.AGREES if len(kept) == len(where) else Outcome.SENSITIVE if kept else Outcome.DIFFERS
+    said = "at all of them" if outcome == Outcome.AGREES else "at none of them" if not kept else "for " + ", ".join(kept) + " only"
+    return _check(claim, outcome, f"{values}; holds {said}")
+
+
+def _ratios(over: Mapping[int, float], under: Mapping[int, float]) -> tuple[list[int], list[float], str]:
+    lengths = sorted(over)
+    ratios = [over[N] / under[N] for N in lengths]
+    return lengths, ratios, ", ".join(f"{r:.3g} (N = {N})" for N, r in zip(lengths, ratios, strict=True))
+
+
+def _spav_faster_than_spsv(rows: Sequence[Json]) -> Json:
+    """ "SPAV has shorter convergence time ... than SPSV" (said of N = 150's responses; judged at each N)."""
+    lengths, ratios, per_N = _ratios(_at(rows, "SPSV", "convergence_time"), _at(rows, "SPAV", "convergence_time"))
+    return at_each(
+        "SPAV converges faster than SPSV", [f"N = {N}" for N in lengths], [r > 1 for r in ratios], f"SPSV / SPAV convergence time {per_N}"
+    )
+
+
+def spav_similar_to_apav(rows: Sequence[Json]) -> Json:
+    """ "SPAV has similar convergence time as APAV", within the verdicts' factor 1.5 at each N. The same paragraph's
+    "about 4 times faster" cannot hold at an N where this does."""
+    lengths, ratios, per_N = _ratios(_at(rows, "SPAV", "convergence_time"), _at(rows, "APAV", "convergence_time"))
+    similar = [1 / claims.CONSTANT_FACTOR <= r <= claims.CONSTANT_FACTOR for r in ratios]
+    values = f"SPAV / APAV convergence time {per_N} (similar: within a factor {claims.CONSTANT_FACTOR:g})"
+    return at_each("SPAV has a similar convergence time as APAV", [f"N = {N}" for N in lengths], similar, values)
+
+
+#: "SPAV performs the best in all cases. The only exception is the convergence time": the step's other metrics.
+BEST_METRICS = ("max_spacing_error", "max_control_effort", "total_error")
+#: A tie within this relative margin counts as best (SPSV's and SPAV's control effort are "the same value").
+TIE = 1e-9
+
+
+def spav_best(rows: Sequence[Json]) -> Json:
+    """SPAV at most the others' value of every metric but the convergence time, at every N: "all cases" differs where
+    a metric is not SPAV's best at any N, and is "sensitive" where a metric fails at some lengths only."""
+    lengths = sorted(_at(rows, "SPAV", "total_error"))
+    failing, nowhere = [], False
+    for metric in BEST_METRICS:
+        spav = _at(rows, "SPAV", metric)
+        others = [_at(rows, name, metric) for name in CONFIGURATIONS if name != "SPAV"]
+        worse = [N for N in lengths if spav[N] > min(o[N] for o in others) * (1 + TIE)]
+        if worse:
+            failing.append(f"{claims.METRIC_NAMES[metric]} not at N = " + ", ".join(map(str, worse)))
+            nowhere |= len(worse) == len(lengths)
+    outcome = Outcome.AGREES if not failing else Outcome.DIFFERS if nowhere else Outcome.SENSITIVE
+    evidence = "SPAV's value at most SPSV's and APAV's at every N" + (f" but: {'; '.join(failing)}" if failing else "")
+    return _check("SPAV performs the best in all cases except convergence time", outcome, evidence)
 
 
 def _spav_overshoot_below_spsv(rows: Sequence[Json]) -> Json:
@@ -191,11 +254,8 @@ def apav_faster(rows: Sequence[Json]) -> Json:
     """ "APAV achieved about 4 times faster transient" (than SPAV: the one exception to SPAV being best), judged at
     each N: "about 4" is within the verdicts' factor 1.5 of 4; where it holds on part of the range only, "sensitive"
     (the paper does not say at which N), with the range where it holds."""
-    spav, apav = _at(rows, "SPAV", "convergence_time"), _at(rows, "APAV", "convergence_time")
-    lengths = sorted(spav)
-    ratios = [spav[N] / apav[N] for N in lengths]
+    lengths, ratios, per_N = _ratios(_at(rows, "SPAV", "convergence_time"), _at(rows, "APAV", "convergence_time"))
     holds = [N for N, r in zip(lengths, ratios, strict=True) if 4 / claims.CONSTANT_FACTOR <= r <= 4 * claims.CONSTANT_FACTOR]
-    per_N = ", ".join(f"{r:.3g} (N = {N})" for N, r in zip(lengths, ratios, strict=True))
     where = f"; about 4 (within {4 / claims.CONSTANT_FACTOR:.3g}–{4 * claims.CONSTANT_FACTOR:.3g}) for N = " + ", ".join(map(str, holds))
     evidence = f"SPAV / APAV convergence time {per_N}" + (where if holds else "; about 4 at no N")
     outcome = Outcome.AGREES if len(holds) == len(lengths) else Outcome.SENSITIVE if holds else Outcome.DIFFERS
@@ -298,7 +358,9 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
             f"{len(held)} of {len(curves)} runs below it; H_max / bound at most {max(e['h_max'] / e['bound'] for e in curves):.3g}",
         ),
         _spav_far_lower(curves),
+        *longer_input(curves),
         *(_bound_for_every_input(name, {N: gains[(name, N)] for N in BOUND_SCAN}) for name in names),
+        *(worst_case_growth(name, [e for e in exact_rows if e["configuration"] == name]) for name in names),
     ]
     spread = _seed_spread(seeded, curves)
     return {
@@ -334,6 +396,56 @@ def _spav_far_lower(curves: Sequence[Json]) -> Json:
     return _check(
         "H_max much smaller for SPAV than for SPSV", outcome, f"SPAV / SPSV {min(ratios):.3g} to {max(ratios):.3g} at equal N and T_f"
     )
+
+
+def longer_input(curves: Sequence[Json], name: str = "SPSV") -> list[Json]:
+    """Fig. 4a (SPSV): "the longer the duration T_f is chosen, the lower the value for low N and the higher the
+    maximal value of H become", judged for each T_f against the next shorter one (at the shortest N; over N)."""
+    mine = [e for e in curves if e["configuration"] == name]
+    durations = sorted({e["tf"] for e in mine})
+    if len(durations) < 2:
+        return []
+    shortest = min(e["N"] for e in mine)
+    low = {e["tf"]: e["h_max"] for e in mine if e["N"] == shortest}
+    peak = {tf: max(e["h_max"] for e in mine if e["tf"] == tf) for tf in durations}
+    pairs = list(itertools.pairwise(durations))
+    where = [f"T_f = {shorter:g} → {longer:g} s" for shorter, longer in pairs]
+
+    def values(of: Mapping[float, float]) -> str:
+        return ", ".join(f"{of[tf]:.4g} (T_f = {tf:g} s)" for tf in durations)
+
+    return [
+        at_each(
+            f"{name}: a longer T_f gives a lower H_max at low N",
+            where,
+            [low[b] < low[a] for a, b in pairs],
+            f"H_max at N = {shortest}: {values(low)}",
+        ),
+        at_each(
+            f"{name}: a longer T_f gives a higher maximum of H",
+            where,
+            [peak[b] > peak[a] for a, b in pairs],
+            f"largest H_max over N: {values(peak)}",
+        ),
+    ]
+
+
+#: Theorem 5's growth of the worst-case energy: SPSV at most N², SPAV at most N.
+THEOREM_5_EXPONENTS = {"SPSV": 2, "SPAV": 1}
+
+
+def worst_case_growth(name: str, exact_rows: Sequence[Json]) -> Json:
+    """Theorem 5: H(t) ≤ H(0) + ‖d‖² N^k / c, judged on the exact worst case of a unit-energy input (the Gramian) by
+    its local exponent between each two lengths: at most k (within the verdicts' margin) where the theorem holds."""
+    bound = THEOREM_5_EXPONENTS[name]
+    ordered = sorted((e["N"], e["gain"]) for e in exact_rows)
+    pairs = list(itertools.pairwise(ordered))
+    slopes = [math.log(g2 / g1) / math.log(n2 / n1) for (n1, g1), (n2, g2) in pairs]
+    where = [f"N = {n1}–{n2}" for (n1, _), (n2, _) in pairs]
+    values = "local exponents of the exact worst case " + ", ".join(f"{k:.3g} ({w})" for k, w in zip(slopes, where, strict=True))
+    holds = [k <= bound + claims.EXPONENT_MARGIN for k in slopes]
+    law = {1: "linearly", 2: "quadratically"}[bound]
+    return at_each(f"{name}: the worst-case energy grows at most {law} in N (Theorem 5)", where, holds, values)
 
 
 #: The lengths at which the exact worst case is compared with the bound: every N to 100, then every 10 to 200.
@@ -420,8 +532,32 @@ def sigma_study(run: Map) -> Json:
         "scaled": {"N": list(SCALED_LENGTHS), "sigma_min": scaled},
         "verdicts": verdicts,
         "onset": onset,
-        "checks": [onset_check],
+        "checks": [onset_check, sigma_grows_with_hp(curves), lemma_lower_bound(curves)],
     }
+
+
+def sigma_grows_with_hp(curves: Sequence[Json]) -> Json:
+    """The remark after Lemma 2: σ_min increases with hp ("mathematically true"), at every N of the curves."""
+    ordered = sorted(curves, key=lambda c: c["hp"])
+    lengths = ordered[0]["N"]
+    holds = [all(a["sigma_min"][k] < b["sigma_min"][k] for a, b in itertools.pairwise(ordered)) for k in range(len(lengths))]
+    hps = ", ".join(f"{c['hp']:g}" for c in ordered)
+    values = f"σ_min at hp = {hps}, N = {lengths[0]} to {lengths[-1]}"
+    return at_each("σ_min increases with hp", [f"N = {N}" for N in lengths], holds, values)
+
+
+def lemma_lower_bound(curves: Sequence[Json]) -> Json:
+    """Lemma 1: σ_min ≥ r √(1/(16N⁴) + hp² γ/N²), γ = min(1, 1/hp), here with r = 1, at every hp and N of the curves."""
+    ratios = []
+    for curve in curves:
+        hp, gamma = curve["hp"], min(1.0, 1 / curve["hp"]) if curve["hp"] > 0 else 1.0
+        for N, sigma in zip(curve["N"], curve["sigma_min"], strict=True):
+            ratios.append((sigma / math.sqrt(1 / (16 * N**4) + hp**2 * gamma / N**2), hp, N))
+    low, hp, N = min(ratios)
+    below = sum(r < 1 for r, _, _ in ratios)
+    outcome = Outcome.AGREES if not below else Outcome.DIFFERS
+    evidence = f"σ_min / the bound at least {low:.3g} (hp = {hp:g}, N = {N}); {below} of {len(ratios)} points below it"
+    return _check("Lemma 1: σ_min ≥ √(1/(16N⁴) + hp²γ/N²)", outcome, evidence)
 
 
 def _doubling(start: int) -> Iterable[int]:

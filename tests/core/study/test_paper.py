@@ -58,6 +58,11 @@ def test_the_leader_step_judges_every_claim_and_the_checks_beside_them() -> None
     checks = {c["claim"]: c for c in step["checks"]}
     assert checks["SPAV overshoot lower than SPSV's"]["outcome"] == "agrees"
     assert "SPAV / APAV convergence time" in checks["APAV converges about 4 times faster than SPAV"]["evidence"]
+    assert checks["SPAV converges faster than SPSV"]["outcome"] == "agrees"
+    # SPAV's first vehicle pushes 1 + hp at the step, SPSV's 1: SPAV is not the best in control effort
+    best = checks["SPAV performs the best in all cases except convergence time"]
+    assert best["outcome"] == "differs" and "control effort not at N = 10, 20, 30, 40" in best["evidence"]
+    assert checks["SPAV has a similar convergence time as APAV"]["outcome"] in {"agrees", "sensitive", "differs"}
     assert {r["N"] for r in step["rows"]} == {10, 20, 30, 40} and all(math.isfinite(r["convergence_time"]) for r in step["rows"])
 
 
@@ -99,6 +104,57 @@ def test_about_four_times_faster_is_judged_at_each_length(apav: tuple[float, ...
     assert f"{160 / apav[0]:.3g} (N = 10)" in check["evidence"]
 
 
+@pytest.mark.parametrize(
+    ("where", "holds", "outcome", "said"),
+    [
+        (["N = 10", "N = 20"], [True, True], "agrees", "holds at all of them"),
+        (["N = 10", "N = 20"], [False, True], "sensitive", "holds for N = 20 only"),
+        (["N = 10", "N = 20"], [False, False], "differs", "holds at none of them"),
+    ],
+)
+def test_a_claim_judged_at_each_length_says_where_it_holds(where: list[str], holds: list[bool], outcome: str, said: str) -> None:
+    check = paper.at_each("a claim", where, holds, "the values")
+    assert check == {"claim": "a claim", "outcome": outcome, "evidence": f"the values; {said}"}
+
+
+@pytest.mark.parametrize(("apav", "outcome"), [((150.0, 150.0), "agrees"), ((40.0, 150.0), "sensitive"), ((40.0, 40.0), "differs")])
+def test_similar_convergence_times_are_within_the_verdicts_factor_at_each_length(apav: tuple[float, ...], outcome: str) -> None:
+    rows = [{"configuration": "SPAV", "N": N, "convergence_time": 160.0} for N in (10, 20)]
+    rows += [{"configuration": "APAV", "N": N, "convergence_time": t} for N, t in zip((10, 20), apav, strict=True)]
+    assert paper.spav_similar_to_apav(rows)["outcome"] == outcome
+
+
+def test_spav_is_best_where_its_value_is_at_most_the_others_in_every_metric_but_the_convergence_time() -> None:
+    def rows(spav_total: float) -> list[dict[str, object]]:
+        values = {"SPSV": (2.0, 1.0, 3.0), "SPAV": (1.0, 1.0, spav_total), "APAV": (5.0, 9.0, 9.0)}
+        return [
+            {"configuration": name, "N": N, **dict(zip(paper.BEST_METRICS, v, strict=True)), "convergence_time": 1.0}
+            for name, v in values.items()
+            for N in (10, 20)
+        ]
+
+    assert paper.spav_best(rows(2.0))["outcome"] == "agrees"  # a tie in control effort is best
+    worse = paper.spav_best(rows(4.0))
+    assert worse["outcome"] == "differs" and "total error not at N = 10, 20" in worse["evidence"]
+    shorter = [r if (r["configuration"], r["N"]) != ("SPAV", 20) else {**r, "total_error": 2.0} for r in rows(4.0)]
+    assert paper.spav_best(shorter)["outcome"] == "sensitive"  # worse at N = 10 only
+
+
+@pytest.mark.parametrize(("exponent", "outcome"), [(1.0, "agrees"), (1.1, "agrees"), (1.5, "differs")])
+def test_theorem_5_is_judged_on_the_local_exponents_of_the_exact_worst_case(exponent: float, outcome: str) -> None:
+    rows = [{"configuration": "SPAV", "N": N, "gain": 3.0 * N**exponent} for N in (25, 50, 100)]
+    check = paper.worst_case_growth("SPAV", rows)
+    assert check["outcome"] == outcome and f"{exponent:.3g} (N = 25–50)" in check["evidence"]
+
+
+def test_a_longer_input_is_judged_against_the_next_shorter_at_the_shortest_length_and_at_its_peak() -> None:
+    h_max = {(100, 10): 5.0, (100, 20): 8.0, (200, 10): 6.0, (200, 20): 9.0, (400, 10): 2.0, (400, 20): 12.0}
+    curves = [{"configuration": "SPSV", "tf": tf, "N": N, "h_max": h} for (tf, N), h in h_max.items()]
+    low, peak = paper.longer_input(curves)
+    assert low["outcome"] == "sensitive" and low["evidence"].endswith("holds for T_f = 200 → 400 s only")
+    assert peak["outcome"] == "agrees"
+
+
 def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case() -> None:
     rows = worst_rows((20.0, 40.0), (4, 6, 8, 12))
     rows += worst_rows((20.0,), (6,), seeded=True, seed=1) + worst_rows((20.0,), (6,), seeded=True, seed=2)
@@ -126,6 +182,9 @@ def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case(
     assert checks["SPAV: the energy bound holds for every unit-energy input"]["outcome"] == "differs"
     assert "from N = 68" in checks["SPAV: the energy bound holds for every unit-energy input"]["evidence"]
     assert checks["SPSV: the energy bound holds for every unit-energy input"]["outcome"] == "agrees"
+    growth = checks["SPSV: the worst-case energy grows at most quadratically in N (Theorem 5)"]
+    assert "(N = 4–6)" in growth["evidence"] and growth["outcome"] in {"agrees", "sensitive", "differs"}
+    assert all(f"(T_f = {tf} s)" in checks["SPSV: a longer T_f gives a higher maximum of H"]["evidence"] for tf in (20, 40))
     (spsv_seeds, _) = worst["seeds"]
     assert spsv_seeds["seeds"] == 2 and spsv_seeds["uniform"] is not None and spsv_seeds["min"] <= spsv_seeds["max"]
 
@@ -133,8 +192,13 @@ def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case(
 def test_sigma_min_is_judged_and_its_linear_regime_starts_later_than_the_paper_says() -> None:
     sigma = paper.sigma_study(map)
     assert [v["outcome"] for v in sigma["verdicts"]] == ["agrees", "agrees", "agrees"]
-    (onset,) = sigma["checks"]
+    onset, grows, lemma = sigma["checks"]
     assert onset["outcome"] == "differs"
+    assert (
+        grows["outcome"] == "agrees"
+        and lemma["outcome"] == "agrees"
+        and f"0 of {len(paper.SIGMA_HP) * len(paper.SIGMA_LENGTHS)} points" in lemma["evidence"]
+    )
     small = next(o for o in sigma["onset"] if o["hp"] == 0.001)
     assert small["slope_there"] < -1.5 and 3 <= small["linear_from_times_hp"] <= 6  # from about 4/hp, not 1/(4hp)
     assert max(sigma["curves"][0]["N"]) == 10_000
