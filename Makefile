@@ -11,7 +11,7 @@ demo: setup
 	$(PY) scripts/spawn_platoon.py --N 30 --hp 0.5
 
 test: setup lint docs-strict
-	$(PY) -m pytest -n auto
+	$(PY) -m pytest
 
 # The documentation site (Sphinx, Markdown pages, furo) into site/; the graph's picture redrawn from the contract first.
 docs: setup

@@ -41,9 +41,6 @@ END_TO_END = ("nodes", "faults", "scripts")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Marks the end-to-end suites slow and runs them first: under ``pytest -n`` (``make test``) a worker takes a
-    file at a time in this order, so the long files start early and the many short ones fill in at the end."""
     for item in items:
         if Path(item.path).relative_to(ROOT / "tests").parts[0] in END_TO_END:
             item.add_marker(pytest.mark.slow)
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

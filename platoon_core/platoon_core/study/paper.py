@@ -499,8 +499,16 @@ def _local_slope(hp: float, N: int) -> float:
     return math.log(_sigma((hp, M)) / _sigma((hp, N))) / math.log(M / N)
 
 
-def sigma_study(run: Map) -> Json:
-    """σ_min((B + hp|B|) R Bᵀ) for the paper's hp up to N = 10^4, APAV's σ_min(E ...), and the claims on them."""
+#: The discussion: "the case hp = hd = 1 corresponds to the predecessor following (PF) case, for which Seiler et al.
+#: proved that the H∞ norm grows exponentially ... generalised to 0 ≤ hp = hd ≤ 1. However, these popular choices are
+#: clearly outperformed by case A" (hp > 0, hd = 0). Judged on the H∞ norm from d to Δ (theory.hinf_norm), at:
+HINF_LENGTHS = (5, 10, 15, 20, 25, 30, 40)
+HINF_EQUAL = (0.5, 1.0)  # hp = hd
+
+
+def sigma_study(run: Map, hinf_lengths: Sequence[int] = HINF_LENGTHS) -> Json:
+    """σ_min((B + hp|B|) R Bᵀ) for the paper's hp up to N = 10^4, APAV's σ_min(E ...), the claims on them, and the
+    discussion's on the H∞ norm at ``hinf_lengths``."""
     jobs = [(hp, N) for hp in SIGMA_HP for N in SIGMA_LENGTHS]
     values = dict(zip(jobs, run(_sigma, jobs)))
     curves = [{"hp": hp, "N": list(SIGMA_LENGTHS), "sigma_min": [values[(hp, N)] for N in SIGMA_LENGTHS]} for hp in SIGMA_HP]
@@ -532,8 +540,38 @@ def sigma_study(run: Map) -> Json:
         "scaled": {"N": list(SCALED_LENGTHS), "sigma_min": scaled},
         "verdicts": verdicts,
         "onset": onset,
-        "checks": [onset_check, sigma_grows_with_hp(curves), lemma_lower_bound(curves)],
+        "checks": [
+            onset_check,
+            sigma_grows_with_hp(curves),
+            lemma_lower_bound(curves),
+            passivity(),
+            *predecessor_following(run, hinf_lengths),
+        ],
     }
+
+
+def _hinf(job: tuple[float, float, int]) -> float:
+    hp, hd, N = job
+    return theory.hinf_norm(PlatoonParams.create(N, hp, hd, warn=False))[0]
+
+
+def predecessor_following(run: Map, lengths: Sequence[int] = HINF_LENGTHS) -> list[Json]:
+    """The discussion's hp = hd claims: exponential growth of the H∞ norm, and SPAV (hp = 0.5, hd = 0) below it."""
+    gains = [(h, h) for h in HINF_EQUAL] + [CONFIGURATIONS["SPAV"]]
+    jobs = sorted(((hp, hd, N) for hp, hd in gains for N in lengths), key=lambda job: -job[2])  # the longest first
+    norms = dict(zip(jobs, run(_hinf, jobs), strict=True))
+    checks = []
+    for h in HINF_EQUAL:
+        claim = Claim(f"hp = hd = {h:g}", "hinf", Law.EXPONENTIAL, subject="H∞ norm from d to Δ")
+        verdict = claims.judge(claim, lengths, [norms[(h, h, N)] for N in lengths])
+        checks.append(_check(claim.text, verdict.outcome, verdict.evidence))
+    spav = [norms[(*CONFIGURATIONS["SPAV"], N)] for N in lengths]
+    lowest = [min(norms[(h, h, N)] for h in HINF_EQUAL) for N in lengths]
+    values = "H∞ norm SPAV / the lowest of hp = hd = " + ", ".join(f"{h:g}" for h in HINF_EQUAL) + ": "
+    values += ", ".join(f"{a / b:.3g} (N = {N})" for a, b, N in zip(spav, lowest, lengths, strict=True))
+    below = [a < b for a, b in zip(spav, lowest, strict=True)]
+    checks.append(at_each("hp > 0, hd = 0 (SPAV) outperforms hp = hd", [f"N = {N}" for N in lengths], below, values))
+    return checks
 
 
 def sigma_grows_with_hp(curves: Sequence[Json]) -> Json:
@@ -547,17 +585,37 @@ def sigma_grows_with_hp(curves: Sequence[Json]) -> Json:
 
 
 def lemma_lower_bound(curves: Sequence[Json]) -> Json:
-    """Lemma 1: σ_min ≥ r √(1/(16N⁴) + hp² γ/N²), γ = min(1, 1/hp), here with r = 1, at every hp and N of the curves."""
-    ratios = []
-    for curve in curves:
-        hp, gamma = curve["hp"], min(1.0, 1 / curve["hp"]) if curve["hp"] > 0 else 1.0
-        for N, sigma in zip(curve["N"], curve["sigma_min"], strict=True):
-            ratios.append((sigma / math.sqrt(1 / (16 * N**4) + hp**2 * gamma / N**2), hp, N))
+    """Lemma 1: σ_min ≥ r √(1/(16N⁴) + hp² γ/N²), γ = min(1, 1/hp) (theory.sigma_min_lower_bound), at every hp and
+    N of the curves."""
+    ratios = [
+        (sigma / theory.sigma_min_lower_bound(PlatoonParams.create(N, curve["hp"], 0.0, warn=False)), curve["hp"], N)
+        for curve in curves
+        for N, sigma in zip(curve["N"], curve["sigma_min"], strict=True)
+    ]
     low, hp, N = min(ratios)
     below = sum(r < 1 for r, _, _ in ratios)
     outcome = Outcome.AGREES if not below else Outcome.DIFFERS
     evidence = f"σ_min / the bound at least {low:.3g} (hp = {hp:g}, N = {N}); {below} of {len(ratios)} points below it"
     return _check("Lemma 1: σ_min ≥ √(1/(16N⁴) + hp²γ/N²)", outcome, evidence)
+
+
+#: The lengths at which Theorem 1's condition is checked.
+PASSIVITY_LENGTHS = tuple(N for N in SIGMA_LENGTHS if N <= 1000)
+
+
+def passivity(lengths: Sequence[int] = PASSIVITY_LENGTHS) -> Json:
+    """Theorem 1 (i) and (ii) for SPSV and SPAV rest on dH/dt = −yᵀ L_v y + yᵀ d with the velocity coupling's
+    symmetric part positive definite: then the string is passive from d to y = ∇_p H with storage H, and without d
+    asymptotically stable. Its smallest eigenvalue (theory.dissipation_rate), at every length."""
+    rates = [
+        (theory.dissipation_rate(PlatoonParams.create(N, CONFIGURATIONS[name][0], 0.0, warn=False)), name, N)
+        for name in ("SPSV", "SPAV")
+        for N in lengths
+    ]
+    low, name, N = min(rates)
+    outcome = Outcome.AGREES if low > 0 else Outcome.DIFFERS
+    evidence = f"λ_min of the symmetric part of L_v at least {low:.3g} ({name}, N = {N}) over N = {lengths[0]} to {lengths[-1]}"
+    return _check("Theorem 1: SPSV and SPAV are passive and, without d, asymptotically stable", outcome, evidence)
 
 
 def _doubling(start: int) -> Iterable[int]:

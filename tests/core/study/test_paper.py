@@ -190,9 +190,13 @@ def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case(
 
 
 def test_sigma_min_is_judged_and_its_linear_regime_starts_later_than_the_paper_says() -> None:
-    sigma = paper.sigma_study(map)
+    sigma = paper.sigma_study(map, hinf_lengths=(5, 10, 15, 20))
     assert [v["outcome"] for v in sigma["verdicts"]] == ["agrees", "agrees", "agrees"]
-    onset, grows, lemma = sigma["checks"]
+    onset, grows, lemma, passive, *hinf = sigma["checks"]
+    assert passive["outcome"] == "agrees" and f"over N = 2 to {paper.PASSIVITY_LENGTHS[-1]}" in passive["evidence"]
+    half, one, spav_lower = hinf
+    assert half["outcome"] == one["outcome"] == "agrees" and "e^(" in half["evidence"]  # exponential, as Seiler et al.
+    assert spav_lower["outcome"] == "sensitive" and spav_lower["evidence"].endswith("holds for N = 20 only")
     assert onset["outcome"] == "differs"
     assert (
         grows["outcome"] == "agrees"
