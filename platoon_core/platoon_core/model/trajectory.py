@@ -48,3 +48,7 @@ class Trajectory:
 
     def velocity_errors(self) -> FloatArray:
         return self.velocity - self.leader[:, 1:2]
+
+    def position_errors(self) -> FloatArray:
+        """x_i(t_k) - (x0(t_k) - delta_1 - ... - delta_i): how far each vehicle is from where the leader puts it."""
+        return self.position - (self.leader[:, :1] - np.cumsum(self.params.spacing))

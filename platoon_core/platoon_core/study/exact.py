@@ -47,6 +47,9 @@ class StepMetrics:
 
     max_spacing_error: float  # max over samples and vehicles of Delta_i [m]
     max_speed_error: float  # max over samples and vehicles of |v_i - v0| [m/s]
+    #: max over samples and vehicles of |x_i - (x0 - delta_1 - ... - delta_i)| = |Delta_1 + ... + Delta_i| [m]: how
+    #: far a vehicle is from where the leader's position puts it (the paper's Fig. 5d plots it as "Pos. error")
+    max_position_error: float
     max_control_effort: float  # max over samples and vehicles of |F_i| [N]
     convergence_time: float  # first sample after the last one with any |Delta_i| or |v_i - v0| > threshold [s]
     total_error: float  # to t = inf (see the module's docstring for each model's definition)
@@ -83,6 +86,7 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
     if not stable:
         raise UnstableError(f"N = {N}, hp = {params.hp}, hd = {params.hd}: the closed loop is unstable ({model}, dt = {dt} s)")
     force_map = np.hstack((-velocity_coupling(params).toarray(), position_coupling(params).toarray()))
+    position_map = np.hstack((np.zeros((N, N)), np.tril(np.ones((N, N)))))  # row i: Delta_1 + ... + Delta_i
     w_v, w_d = hamiltonian_weights(params)
     weights = 0.5 * np.concatenate((w_v, w_d))
     z0 = np.concatenate((np.full(N, -float(speed)), np.zeros(N)))
@@ -98,6 +102,7 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
     Yinv = np.linalg.inv(Y)
     state_reach = math.sqrt(float(np.max(np.diag(Yinv))))
     force_reach = math.sqrt(float(np.max(np.einsum("ij,jk,ik->i", force_map, Yinv, force_map))))
+    position_reach = math.sqrt(float(np.max(np.einsum("ij,jk,ik->i", position_map, Yinv, position_map))))
     energy_reach = float(weights @ np.diag(Yinv))  # H = sum_i w_i z_i^2 / 2 <= V sum_i w_i Yinv_ii / 2
     # a window of BLOCK consecutive samples (columns) moves on by BLOCK steps in one matrix-matrix product: the
     # same samples as one step at a time, at BLAS-3 speed (bench/exact_propagation.py, SPSV at N = 80 over
@@ -107,13 +112,14 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
     for j in range(1, BLOCK):
         window[:, j] = one_period @ window[:, j - 1]
     leap = np.linalg.matrix_power(one_period, BLOCK)
-    spacing, speed_error, effort, h_max, last_above = -math.inf, 0.0, 0.0, 0.0, -1
+    spacing, speed_error, position, effort, h_max, last_above = -math.inf, 0.0, 0.0, 0.0, 0.0, -1
     floor = TOLERANCE * abs(speed)
     k = 0  # the step of the window's first column
     while True:
         samples = window.T
         spacing = max(spacing, float(np.max(samples[:, N:])))
         speed_error = max(speed_error, float(np.max(np.abs(samples[:, :N]))))
+        position = max(position, float(np.max(np.abs(np.cumsum(samples[:, N:], axis=1)))))
         effort = max(effort, float(np.max(np.abs(samples @ force_map.T))))
         h_max = max(h_max, float(np.max(samples**2 @ weights)))
         above = np.flatnonzero(np.max(np.abs(samples), axis=1) > threshold)
@@ -124,11 +130,11 @@ def step_metrics(params: PlatoonParams, model: Model, dt: float, speed: float = 
         reach = math.sqrt(V) * state_reach
         # no later sample exceeds the threshold, nor (within TOLERANCE of the step) a maximum found so far
         if reach <= threshold and reach <= max(min(spacing, speed_error), floor) and math.sqrt(V) * force_reach <= max(effort, floor):
-            if V * energy_reach <= max(h_max, floor**2):
+            if V * energy_reach <= max(h_max, floor**2) and math.sqrt(V) * position_reach <= max(position, floor):
                 break
-        if k + BLOCK >= MAX_STEPS:
-            return StepMetrics(spacing, speed_error, effort, math.inf, total, h_max, k + BLOCK)
+        if k + BLOCK >= MAX_STEPS:  # not converged: no convergence time
+            return StepMetrics(spacing, speed_error, position, effort, math.inf, total, h_max, k + BLOCK)
         window = leap @ window
         k += BLOCK
     converged_at = 0.0 if last_above < 0 else (last_above + 1) * dt
-    return StepMetrics(spacing, speed_error, effort, converged_at, total, h_max, k + BLOCK)
+    return StepMetrics(spacing, speed_error, position, effort, converged_at, total, h_max, k + BLOCK)

@@ -161,7 +161,7 @@ def leader_step(run: Map, lengths: Sequence[int] = STEP_LENGTHS, threshold: floa
     checks = [
         _spav_overshoot_below_spsv(rows),
         _spav_faster_than_spsv(rows),
-        _apav_peak_states(rows),
+        apav_peak_states(rows),
         apav_faster(rows),
         spav_similar_to_apav(rows),
         spav_best(rows),
@@ -239,14 +239,26 @@ def _spav_overshoot_below_spsv(rows: Sequence[Json]) -> Json:
     return _check("SPAV overshoot lower than SPSV's", Outcome.AGREES if lower else Outcome.DIFFERS, f"SPAV / SPSV at most {ratio:.3g}")
 
 
-def _apav_peak_states(rows: Sequence[Json]) -> Json:
-    """ "during the transient the states of some vehicles reached up to the order of 10^6" (APAV, N = 150)."""
-    apav = [r for r in rows if r["configuration"] == "APAV"]
-    largest = max(apav, key=lambda r: r["N"])
-    peak = max(largest["max_spacing_error"], largest["max_speed_error"])
-    order = round(math.log10(peak))
-    outcome = Outcome.AGREES if order == 6 else Outcome.DIFFERS
-    evidence = f"max Δ = {largest['max_spacing_error']:.3g} m, max |v − v₀| = {largest['max_speed_error']:.3g} m/s (order 10^{order})"
+def apav_peak_states(rows: Sequence[Json]) -> Json:
+    """ "during the transient the states of some vehicles reached up to the order of 10^6" (APAV, N = 150).
+
+    "States" reads two ways: the errors the law acts on (Δ and v − v₀), or what the paper's Fig. 5d plots, each
+    vehicle's position error from where the leader puts it ("Pos. error") beside its speed error. Both are judged
+    (the order: log10 rounded); the verdict is theirs where they agree, and "sensitive" where they do not.
+    """
+    largest = max((r for r in rows if r["configuration"] == "APAV"), key=lambda r: r["N"])
+    readings = {
+        "Δ and v − v₀": max(largest["max_spacing_error"], largest["max_speed_error"]),
+        "position error and v − v₀ (Fig. 5d)": max(largest["max_position_error"], largest["max_speed_error"]),
+    }
+    orders = {reading: round(math.log10(peak)) for reading, peak in readings.items()}
+    judged = {Outcome.AGREES if order == 6 else Outcome.DIFFERS for order in orders.values()}
+    outcome = judged.pop() if len(judged) == 1 else Outcome.SENSITIVE
+    evidence = (
+        f"max Δ = {largest['max_spacing_error']:.3g} m, max |v − v₀| = {largest['max_speed_error']:.3g} m/s, "
+        f"max position error = {largest['max_position_error']:.3g} m; "
+        + "; ".join(f"{reading}: order 10^{order}" for reading, order in orders.items())
+    )
     return _check(f"APAV states of the order of 10^6 at N = {largest['N']}", outcome, evidence)
 
 

@@ -17,6 +17,8 @@ from platoon_core.study.metrics import summary
 
 #: The paper's three set-ups (SPSV, SPAV, APAV), with gains that are not all 1 to be sure nothing assumes it.
 CASES = {"SPSV": {"hp": 0.0, "hd": 0.0}, "SPAV": {"hp": 0.5, "hd": 0.0}, "APAV": {"hp": 0.5, "hd": 0.2}}
+#: What a run's samples show, and the exact propagation must equal.
+FIELDS = ("max_spacing_error", "max_speed_error", "max_position_error", "max_control_effort", "convergence_time", "h_max")
 
 
 def run_metrics(params: PlatoonParams, model: Model, dt: float, steps: int, speed: float) -> StepMetrics:
@@ -28,6 +30,7 @@ def run_metrics(params: PlatoonParams, model: Model, dt: float, steps: int, spee
     return StepMetrics(
         max_spacing_error=float(np.max(spacing)),
         max_speed_error=float(np.max(np.abs(velocity))),
+        max_position_error=float(np.max(np.abs(run.position_errors()))),
         max_control_effort=float(np.nanmax(np.abs(force))),
         convergence_time=convergence_time(run.time, np.hstack((spacing, velocity))),
         total_error=total_error(run.time, spacing, velocity),
@@ -38,10 +41,12 @@ def run_metrics(params: PlatoonParams, model: Model, dt: float, steps: int, spee
 
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_the_sampled_data_step_equals_the_reference_run_that_the_network_matches(case: str) -> None:
-    params = PlatoonParams.create(5, r=[1.0, 1.2, 0.9, 1.1, 1.0], m=[1.0, 2.0, 1.5, 1.0, 0.8], warn=False, **CASES[case])
+    params = PlatoonParams.create(
+        5, r=[1.0, 1.2, 0.9, 1.1, 1.0], m=[1.0, 2.0, 1.5, 1.0, 0.8], spacing=[5.0, 6.0, 4.0, 8.0, 7.0], warn=False, **CASES[case]
+    )
     exact = step_metrics(params, Model.SAMPLED, 0.1, speed=2.0)
     run = run_metrics(params, Model.SAMPLED, 0.1, exact.steps + 100, speed=2.0)  # past the proof: nothing left to see
-    for field in ("max_spacing_error", "max_speed_error", "max_control_effort", "convergence_time", "h_max"):
+    for field in FIELDS:
         assert getattr(exact, field) == pytest.approx(getattr(run, field), rel=1e-9), field
     assert exact.total_error == pytest.approx(run.total_error, rel=1e-6)  # the run's trapezoid stops; the sum does not
 
@@ -51,7 +56,7 @@ def test_the_continuous_step_equals_the_integrated_run_to_a_thousandth(case: str
     params = PlatoonParams.create(6, warn=False, **CASES[case])
     exact = step_metrics(params, Model.CONTINUOUS, 0.1)
     run = run_metrics(params, Model.CONTINUOUS, 0.1, exact.steps + 100, speed=1.0)
-    for field in ("max_spacing_error", "max_speed_error", "max_control_effort", "convergence_time", "h_max"):
+    for field in FIELDS:
         assert getattr(exact, field) == pytest.approx(getattr(run, field), rel=1e-6), field
     # the integral itself against the run's trapezoid of it: equal to the trapezoid's error, O(dt^2)
     assert exact.total_error == pytest.approx(run.total_error, rel=1e-3)

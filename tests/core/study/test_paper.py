@@ -140,6 +140,26 @@ def test_spav_is_best_where_its_value_is_at_most_the_others_in_every_metric_but_
     assert paper.spav_best(shorter)["outcome"] == "sensitive"  # worse at N = 10 only
 
 
+@pytest.mark.parametrize(
+    ("spacing", "position", "outcome"),
+    [(2e6, 3e6, "agrees"), (1e3, 2e6, "sensitive"), (2e6, 1e8, "sensitive"), (1e3, 2e3, "differs")],
+)
+def test_apav_s_order_of_its_states_is_judged_on_both_readings_of_states(spacing: float, position: float, outcome: str) -> None:
+    rows = [
+        {
+            "configuration": "APAV",
+            "N": N,
+            "max_spacing_error": spacing / k,
+            "max_speed_error": spacing / 2 / k,
+            "max_position_error": position / k,
+        }
+        for N, k in ((150, 1), (10, 1e3))
+    ]
+    check = paper.apav_peak_states(rows)
+    assert check["outcome"] == outcome and check["claim"].endswith("at N = 150")
+    assert "Δ and v − v₀: order 10^" in check["evidence"] and "position error and v − v₀ (Fig. 5d): order 10^" in check["evidence"]
+
+
 @pytest.mark.parametrize(("exponent", "outcome"), [(1.0, "agrees"), (1.1, "agrees"), (1.5, "differs")])
 def test_theorem_5_is_judged_on_the_local_exponents_of_the_exact_worst_case(exponent: float, outcome: str) -> None:
     rows = [{"configuration": "SPAV", "N": N, "gain": 3.0 * N**exponent} for N in (25, 50, 100)]
