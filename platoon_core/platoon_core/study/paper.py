@@ -50,8 +50,9 @@ SPAV_LENGTHS = (*WORST_LENGTHS, 280, 400, 560, 800)
 #: Samples of H over a worst-case run (1.2 T_f): H is smooth there; sampling every 2 s instead of 0.25 s moves
 #: H_max by 3e-8 (SPSV, N = 25, T_f = 10000), so each run keeps 1200 samples whatever its T_f.
 WORST_SAMPLES_PER_TF = 1000
-#: The greedy input's start from rest, drawn from these seeds (seeded=1), against the uniform 1/sqrt(N).
-SEED_LENGTH, SEED_DURATION, SEEDS = 50, 1000, (1, 2, 3, 4, 5)
+#: The greedy input's start from rest, drawn from these seeds (seeded=1), against the uniform 1/sqrt(N), at every
+#: (N, T_f) of the grid above.
+SEEDS = (1, 2, 3)
 #: The time-response figure: N = 150, as the paper's Fig. 5.
 RESPONSE_LENGTH, RESPONSE_DURATION, RESPONSE_DT = 150, 600.0, 0.1
 #: σ_min's figure: the paper's values of hp, up to N = 10^4.
@@ -103,7 +104,7 @@ def worst_case_runs() -> list[WorstRun]:
     runs = []
     for name, lengths in (("SPSV", WORST_LENGTHS), ("SPAV", SPAV_LENGTHS)):
         runs += [WorstRun(name, N, tf) for tf in WORST_DURATIONS for N in lengths]
-        runs += [WorstRun(name, SEED_LENGTH, SEED_DURATION, True, seed) for seed in SEEDS]
+        runs += [WorstRun(name, N, tf, True, seed) for tf in WORST_DURATIONS for N in WORST_LENGTHS for seed in SEEDS]
     return runs
 
 
@@ -359,7 +360,8 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
         verdicts.append(verdict)
     # the exact worst case once for every length either use needs: the curves' and the bound's scan
     run_lengths = {(e["configuration"], e["N"]) for e in curves}
-    exact_jobs = sorted(run_lengths | {(name, N) for name in names for N in BOUND_SCAN}, key=lambda job: -job[1])  # longest first
+    scans = {**{name: BOUND_SCAN for name in names}, "APAV": APAV_BOUND_SCAN}
+    exact_jobs = sorted(run_lengths | {(name, N) for name, scan in scans.items() for N in scan}, key=lambda job: -job[1])  # longest first
     gains = {(e["configuration"], e["N"]): e for e in run(_exact_worst, exact_jobs)}
     exact_rows = [gains[job] for job in sorted(run_lengths)]
     held = [e for e in curves if e["h_max"] <= e["bound"]]
@@ -371,7 +373,7 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
         ),
         _spav_far_lower(curves),
         *longer_input(curves),
-        *(_bound_for_every_input(name, {N: gains[(name, N)] for N in BOUND_SCAN}) for name in names),
+        *(_bound_for_every_input(name, {N: gains[(name, N)] for N in scan}) for name, scan in scans.items()),
         *(worst_case_growth(name, [e for e in exact_rows if e["configuration"] == name]) for name in names),
     ]
     spread = _seed_spread(seeded, curves)
@@ -383,6 +385,7 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
         "verdicts": verdicts,
         "checks": checks,
         "seeds": spread,
+        "seed_range": seed_range(spread),
     }
 
 
@@ -462,33 +465,77 @@ def worst_case_growth(name: str, exact_rows: Sequence[Json]) -> Json:
 
 #: The lengths at which the exact worst case is compared with the bound: every N to 100, then every 10 to 200.
 BOUND_SCAN = (*range(1, 101), *range(110, 201, 10))
+#: APAV's bound (Theorem 3(ii), on H_Δ with σ_min(E (B + hp|B|) R Bᵀ)) as far as SCALED_LENGTHS: beyond, E's
+#: smallest entries, ((1 − hd)/(1 + hd))^(N−1), take σ_min below what a dense SVD resolves.
+APAV_BOUND_SCAN = tuple(range(1, SCALED_LENGTHS[-1] + 1))
 
 
 def _bound_for_every_input(name: str, gains: Mapping[int, Json]) -> Json:
-    """Theorem: H ≤ H(0) + ‖d‖²/(2σ_min) for every input; the exact worst case (Gramian, by N) is the test."""
-    ratios = {N: row["gain"] / row["bound"] for N, row in gains.items()}
-    failing = [N for N, ratio in ratios.items() if ratio > 1]
+    """Theorem: H ≤ H(0) + ‖d‖²/(2σ_min) for every input (H_Δ and σ_min(E ...) where hd > 0, Theorem 3(ii)); the
+    exact worst case (Gramian, by N) is the test."""
+    lengths = sorted(gains)
+    ratios = {N: gains[N]["gain"] / gains[N]["bound"] for N in lengths}
+    claim = f"{name}: the energy bound holds for every unit-energy input" + (" (on H_Δ, Theorem 3(ii))" if CONFIGURATIONS[name][1] else "")
+    failing = [k for k, N in enumerate(lengths) if ratios[N] > 1]
     if not failing:
-        evidence = f"exact worst case / bound at most {max(ratios.values()):.3g} for N = 1 to {BOUND_SCAN[-1]}"
-        return _check(f"{name}: the energy bound holds for every unit-energy input", Outcome.AGREES, evidence)
-    first = failing[0]
-    evidence = (
-        f"the exact worst case exceeds it from N = {first} ({ratios[first]:.4f} × the bound; {ratios[first - 1]:.4f} at N = {first - 1})"
-    )
-    return _check(f"{name}: the energy bound holds for every unit-energy input", Outcome.DIFFERS, evidence)
+        last = gains[lengths[-1]]
+        evidence = (
+            f"exact worst case / bound at most {max(ratios.values()):.3g} for N = {lengths[0]} to {lengths[-1]} "
+            f"(at N = {lengths[-1]}: {last['gain']:.4g} against {last['bound']:.4g})"
+        )
+        return _check(claim, Outcome.AGREES, evidence)
+    first = lengths[failing[0]]
+    before = f"; {ratios[lengths[failing[0] - 1]]:.4f} at N = {lengths[failing[0] - 1]}" if failing[0] else ""
+    evidence = f"the exact worst case exceeds it from N = {first} ({ratios[first]:.4f} × the bound{before})"
+    return _check(claim, Outcome.DIFFERS, evidence)
 
 
 def _seed_spread(seeded: Sequence[Json], curves: Sequence[Json]) -> list[Json]:
+    """At each (configuration, N, T_f) run from seeded starts: their H_max against the uniform start's."""
+    uniform = {(e["configuration"], e["N"], e["tf"]): e["h_max"] for e in curves}
+    points = sorted({(e["configuration"], e["N"], e["tf"]) for e in seeded}, key=lambda p: (list(CONFIGURATIONS).index(p[0]), p[2], p[1]))
     spread = []
-    for name in sorted({e["configuration"] for e in seeded}, key=list(CONFIGURATIONS).index):
-        mine = [e for e in seeded if e["configuration"] == name]
-        N, tf = mine[0]["N"], mine[0]["tf"]
-        uniform = next((e["h_max"] for e in curves if (e["configuration"], e["N"], e["tf"]) == (name, N, tf)), None)
-        values = [e["h_max"] for e in mine]
+    for point in points:
+        values = [e["h_max"] for e in seeded if (e["configuration"], e["N"], e["tf"]) == point]
+        name, N, tf = point
         spread.append(
-            {"configuration": name, "N": N, "tf": tf, "uniform": uniform, "seeds": len(values), "min": min(values), "max": max(values)}
+            {
+                "configuration": name,
+                "N": N,
+                "tf": tf,
+                "uniform": uniform.get(point),
+                "seeds": len(values),
+                "min": min(values),
+                "max": max(values),
+            }
         )
     return spread
+
+
+def seed_range(spread: Sequence[Json]) -> list[Json]:
+    """For each configuration, how far a seeded start moves H_max from the uniform start's over the grid: at each
+    point the largest |H_max / uniform − 1| of its seeds, the points where that is least and most, and at how many
+    points no seeded start reaches the uniform start's H_max (there the uniform start is the more adverse)."""
+    ranges = []
+    for name in sorted({s["configuration"] for s in spread}, key=list(CONFIGURATIONS).index):
+        mine = [s for s in spread if s["configuration"] == name and s["uniform"]]
+        if not mine:
+            continue
+        moves = [(max(abs(s["min"] / s["uniform"] - 1), abs(s["max"] / s["uniform"] - 1)), s["N"], s["tf"]) for s in mine]
+        (least, *least_at), (most, *most_at) = min(moves), max(moves)
+        ranges.append(
+            {
+                "configuration": name,
+                "points": len(moves),
+                "least": least,
+                "least_at": least_at,
+                "most": most,
+                "most_at": most_at,
+                "median": float(np.median([m[0] for m in moves])),
+                "uniform_higher": sum(s["max"] < s["uniform"] for s in mine),
+            }
+        )
+    return ranges
 
 
 # --- the theory --------------------------------------------------------------------------------------------

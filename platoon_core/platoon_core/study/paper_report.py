@@ -132,18 +132,34 @@ def worst_table(results: Json) -> Table:
     return table
 
 
+def seed_table(results: Json) -> Table:
+    """H_max from the seeded starts at each (N, T_f), relative to the uniform start's: the least and the most."""
+    spread = results["worst_case"]["seeds"]
+    lengths = sorted({s["N"] for s in spread})
+    table = [["seeded start against uniform", *(f"N = {N}" for N in lengths)]]
+    for name in (n for n in CONFIGURATIONS if any(s["configuration"] == n for s in spread)):
+        mine = [s for s in spread if s["configuration"] == name]
+        for tf in sorted({s["tf"] for s in mine}):
+            at = {s["N"]: s for s in mine if s["tf"] == tf}
+            cells = [
+                "—"
+                if not at.get(N) or not at[N]["uniform"]
+                else f"{percent(at[N]['min'] / at[N]['uniform'] - 1)} to {percent(at[N]['max'] / at[N]['uniform'] - 1)}"
+                for N in lengths
+            ]
+            table.append([f"{name}, T_f = {tf:g} s", *cells])
+    return table
+
+
 def seed_lines(results: Json) -> list[str]:
     lines = []
-    for s in results["worst_case"]["seeds"]:
-        uniform = s["uniform"]
-        relative = (
-            ""
-            if not uniform
-            else f" ({percent(s['min'] / uniform - 1)} to {percent(s['max'] / uniform - 1)} of the uniform start's {number(uniform)})"
-        )
+    for r in results["worst_case"]["seed_range"]:
+        (least_N, least_tf), (most_N, most_tf) = r["least_at"], r["most_at"]
         lines.append(
-            f"{s['configuration']}, N = {s['N']}, T_f = {s['tf']:g} s: H_max from {s['seeds']} seeded starts "
-            f"{number(s['min'])} to {number(s['max'])}{relative}"
+            f"{r['configuration']}: over {r['points']} (N, T_f), a seeded start moves H_max from the uniform start's by "
+            f"{100 * r['least']:.3g} % (N = {least_N}, T_f = {least_tf:g} s) to {100 * r['most']:.3g} % "
+            f"(N = {most_N}, T_f = {most_tf:g} s), {100 * r['median']:.3g} % at the median point; at {r['uniform_higher']} "
+            "of them every seeded start stays below the uniform start's H_max"
         )
     return lines
 
@@ -193,7 +209,16 @@ def _sections(results: Json) -> list[tuple[str, list[Block]]]:
             f"The sampled-data platoon (what the network runs) against the continuous model, N = {gap['N']}",
             ["Each metric of the sampled-data platoon (forces held over dt) relative to the continuous model's:", gap_table(results)],
         ),
-        ("The paper's worst-case input", [worst_table(results), "\n".join(f"* {line}" for line in seed_lines(results))]),
+        ("The paper's worst-case input", [worst_table(results)]),
+        (
+            f"The paper's input from seeded starts ({max(s['seeds'] for s in results['worst_case']['seeds'])} seeds at each point)",
+            [
+                "Where the momentum is zero the paper gives the input no direction: the runs above start along the uniform "
+                "1/√N, these along a unit vector drawn from each seed.",
+                seed_table(results),
+                "\n".join(f"* {line}" for line in seed_lines(results)),
+            ],
+        ),
         *([("The network against the sampled reference", network)] if network else []),
     ]
 

@@ -202,11 +202,25 @@ def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case(
     assert checks["SPAV: the energy bound holds for every unit-energy input"]["outcome"] == "differs"
     assert "from N = 68" in checks["SPAV: the energy bound holds for every unit-energy input"]["evidence"]
     assert checks["SPSV: the energy bound holds for every unit-energy input"]["outcome"] == "agrees"
+    apav = checks["APAV: the energy bound holds for every unit-energy input (on H_Δ, Theorem 3(ii))"]
+    assert apav["outcome"] == "agrees" and "for N = 1 to 60" in apav["evidence"]  # Theorem 3(ii), on H_Δ
     growth = checks["SPSV: the worst-case energy grows at most quadratically in N (Theorem 5)"]
     assert "(N = 4–6)" in growth["evidence"] and growth["outcome"] in {"agrees", "sensitive", "differs"}
     assert all(f"(T_f = {tf} s)" in checks["SPSV: a longer T_f gives a higher maximum of H"]["evidence"] for tf in (20, 40))
-    (spsv_seeds, _) = worst["seeds"]
-    assert spsv_seeds["seeds"] == 2 and spsv_seeds["uniform"] is not None and spsv_seeds["min"] <= spsv_seeds["max"]
+    assert [(s["configuration"], s["N"], s["tf"], s["seeds"]) for s in worst["seeds"]] == [("SPSV", 6, 20.0, 2), ("SPAV", 6, 20.0, 2)]
+    assert all(s["uniform"] is not None and s["min"] <= s["max"] for s in worst["seeds"])
+    assert [r["least_at"] for r in worst["seed_range"]] == [[6, 20.0], [6, 20.0]]
+
+
+def test_the_seeded_starts_range_names_the_points_that_move_h_max_least_and_most() -> None:
+    spread = [
+        {"configuration": "SPSV", "N": N, "tf": tf, "uniform": 10.0, "seeds": 3, "min": 10.0 - low, "max": 10.0 + high}
+        for N, tf, low, high in ((25, 200.0, 0.1, 0.2), (50, 200.0, 0.5, -0.1), (25, 1000.0, 0.0, 3.0))
+    ]
+    (spsv,) = paper.seed_range(spread)
+    assert spsv["points"] == 3 and spsv["least"] == pytest.approx(0.02) and spsv["least_at"] == [25, 200.0]
+    assert spsv["most"] == pytest.approx(0.3) and spsv["most_at"] == [25, 1000.0] and spsv["median"] == pytest.approx(0.05)
+    assert spsv["uniform_higher"] == 1  # at N = 50, T_f = 200 s every seeded start stays below the uniform one
 
 
 def test_sigma_min_is_judged_and_its_linear_regime_starts_later_than_the_paper_says() -> None:
