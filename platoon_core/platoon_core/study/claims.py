@@ -50,6 +50,7 @@ class Outcome(enum.StrEnum):
     INSUFFICIENT = "insufficient"
     SENSITIVE = "sensitive"  # the verdict turns on the range: it differs without the shortest strings
     INFORMATIONAL = "informational"  # something measured beside a claim, which the paper does not claim
+    NOT_TESTABLE = "not testable here"  # a sentence of the paper that no run or computation can judge (its reason given)
 
 
 #: The shortest lengths a growth law is judged without as well (:func:`judge`): a verdict that changes without them

@@ -562,6 +562,8 @@ def _local_slope(hp: float, N: int) -> float:
 #: proved that the H∞ norm grows exponentially ... generalised to 0 ≤ hp = hd ≤ 1. However, these popular choices are
 #: clearly outperformed by case A" (hp > 0, hd = 0). Judged on the H∞ norm from d to Δ (theory.hinf_norm), at:
 HINF_LENGTHS = (5, 10, 15, 20, 25, 30, 40)
+#: Region D of the paper's Fig. 1 (hd ≥ 1, hd ≤ hp, inside the map's hp ≤ 2): on its edges and inside it.
+REGION_D_PROBES = ((1.2, 1.1), (1.5, 1.0), (2.0, 1.5), (2.0, 2.0))
 HINF_EQUAL = (0.5, 1.0)  # hp = hd
 
 
@@ -615,8 +617,9 @@ def _hinf(job: tuple[float, float, int]) -> float:
 
 
 def predecessor_following(run: Map, lengths: Sequence[int] = HINF_LENGTHS) -> list[Json]:
-    """The discussion's hp = hd claims: exponential growth of the H∞ norm, and SPAV (hp = 0.5, hd = 0) below it."""
-    gains = [(h, h) for h in HINF_EQUAL] + [CONFIGURATIONS["SPAV"]]
+    """The discussion's hp = hd claims: exponential growth of the H∞ norm, and SPAV (hp = 0.5, hd = 0) below it;
+    and the conjecture for region D (hd ≥ 1, hd ≤ hp), on the same norm at :data:`REGION_D_PROBES`."""
+    gains = [(h, h) for h in HINF_EQUAL] + [CONFIGURATIONS["SPAV"], *REGION_D_PROBES]
     jobs = sorted(((hp, hd, N) for hp, hd in gains for N in lengths), key=lambda job: -job[2])  # the longest first
     norms = dict(zip(jobs, run(_hinf, jobs), strict=True))
     checks = []
@@ -630,7 +633,23 @@ def predecessor_following(run: Map, lengths: Sequence[int] = HINF_LENGTHS) -> li
     values += ", ".join(f"{a / b:.3g} (N = {N})" for a, b, N in zip(spav, lowest, lengths, strict=True))
     below = [a < b for a, b in zip(spav, lowest, strict=True)]
     checks.append(at_each("hp > 0, hd = 0 (SPAV) outperforms hp = hd", [f"N = {N}" for N in lengths], below, values))
+    checks.append(region_d({probe: [norms[(*probe, N)] for N in lengths] for probe in REGION_D_PROBES}, lengths))
     return checks
+
+
+def region_d(norms: Mapping[tuple[float, float], Sequence[float]], lengths: Sequence[int]) -> Json:
+    """ "We conjecture, based on numerical simulations, that the same exponential scaling occurs also in the region
+    D": each probe's H∞ norm from d to Δ judged as exponential in N; agrees where every probe does."""
+    verdicts = {
+        probe: claims.judge(Claim(f"hp = {probe[0]:g}, hd = {probe[1]:g}", "hinf", Law.EXPONENTIAL), lengths, values)
+        for probe, values in norms.items()
+    }
+    outcomes = {v.outcome for v in verdicts.values()}
+    outcome = outcomes.pop() if len(outcomes) == 1 else Outcome.DIFFERS if Outcome.DIFFERS in outcomes else Outcome.SENSITIVE
+    evidence = f"H∞ norm from d to Δ over N = {lengths[0]}–{lengths[-1]}: " + "; ".join(
+        f"(hp, hd) = ({hp:g}, {hd:g}): {v.evidence} ({v.outcome})" for (hp, hd), v in verdicts.items()
+    )
+    return _check("conjecture: exponential scaling in region D (hd ≥ 1, hd ≤ hp)", outcome, evidence)
 
 
 def sigma_grows_with_hp(curves: Sequence[Json]) -> Json:
@@ -772,6 +791,28 @@ def network_check(recorded: Sequence[tuple[RunConfig, Trajectory]]) -> Json:
     return {"rows": rows, "checks": [check]}
 
 
+#: The paper's sentences that claim something no run or computation here can judge, each with the reason.
+NOT_TESTABLE = (
+    (
+        "the first paper to prove analytically that symmetric position and asymmetric velocity coupling scale better",
+        "a claim about the literature, not about platoons",
+    ),
+    (
+        "the results should lead to a new standard: hp > 0 and hd = 0",
+        "a recommendation; its grounds, SPAV against hp = hd and against SPSV, are judged in the rows above",
+    ),
+    (
+        "claims similar to Theorem 5 can be made for more realistic vehicle models and more general topologies",
+        "a future direction that names no model, topology or law to judge it on (the testbed runs others: --dynamics, "
+        "--topology, theory.py string)",
+    ),
+)
+
+
+def not_testable() -> list[Json]:
+    return [_check(claim, Outcome.NOT_TESTABLE, reason) for claim, reason in NOT_TESTABLE]
+
+
 def study(runs: Sequence[Mapping[str, Any]], run: Map = map) -> Json:
     """Every part, timed; ``runs`` are the metrics of the preset's bags (analysis.run_metrics), ``run`` a map."""
     results: Json = {"model": str(Model.CONTINUOUS), "timings": {}}
@@ -786,4 +827,5 @@ def study(runs: Sequence[Mapping[str, Any]], run: Map = map) -> Json:
         start = time.monotonic()
         results[name] = part()
         results["timings"][name] = round(time.monotonic() - start, 1)
+    results["not_testable"] = {"checks": not_testable()}
     return results

@@ -82,14 +82,14 @@ def verdicts(results: Json) -> Table:
                 line = f"{v['line']}: {low:.3g}–{high:.3g} × ({v['line_outcome']})"
             table.append([v["claim"], _outcome(v["outcome"]), v["evidence"], line])
         table += [[c["claim"], _outcome(c["outcome"]), c["evidence"], ""] for c in results[part]["checks"]]
-    for part in ("stability", "network"):
+    for part in ("stability", "network", "not_testable"):
         table += [[c["claim"], _outcome(c["outcome"]), c["evidence"], ""] for c in results.get(part, {}).get("checks", [])]
     return table
 
 
 def _outcome(outcome: str) -> str:
     """A verdict as the tables show it: what is not agreement stands out, an informational row does not."""
-    return outcome if outcome in ("agrees", "informational") else f"**{outcome}**"
+    return outcome if outcome in ("agrees", "informational", "not testable here") else f"**{outcome}**"
 
 
 def step_table(results: Json) -> Table:

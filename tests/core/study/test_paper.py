@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
@@ -167,6 +168,14 @@ def test_theorem_5_is_judged_on_the_local_exponents_of_the_exact_worst_case(expo
     assert check["outcome"] == outcome and f"{exponent:.3g} (N = 25–50)" in check["evidence"]
 
 
+@pytest.mark.parametrize(("second", "outcome"), [(lambda N: 0.3 * math.exp(0.2 * N), "agrees"), (lambda N: 0.1 * N, "differs")])
+def test_region_d_s_conjecture_holds_where_every_probe_grows_exponentially(second: Callable[[int], float], outcome: str) -> None:
+    lengths = (5, 10, 20, 40)
+    norms = {(1.5, 1.0): [0.5 * math.exp(0.14 * N) for N in lengths], (2.0, 2.0): [second(N) for N in lengths]}
+    check = paper.region_d(norms, lengths)
+    assert check["outcome"] == outcome and "(hp, hd) = (2, 2)" in check["evidence"] and "N = 5–40" in check["evidence"]
+
+
 def test_a_longer_input_is_judged_against_the_next_shorter_at_the_shortest_length_and_at_its_peak() -> None:
     h_max = {(100, 10): 5.0, (100, 20): 8.0, (200, 10): 6.0, (200, 20): 9.0, (400, 10): 2.0, (400, 20): 12.0}
     curves = [{"configuration": "SPSV", "tf": tf, "N": N, "h_max": h} for (tf, N), h in h_max.items()]
@@ -228,8 +237,9 @@ def test_sigma_min_is_judged_and_its_linear_regime_starts_later_than_the_paper_s
     assert [v["outcome"] for v in sigma["verdicts"]] == ["agrees", "agrees", "agrees"]
     onset, grows, lemma, passive, *hinf = sigma["checks"]
     assert passive["outcome"] == "agrees" and f"over N = 2 to {paper.PASSIVITY_LENGTHS[-1]}" in passive["evidence"]
-    half, one, spav_lower = hinf
+    half, one, spav_lower, region_d = hinf
     assert half["outcome"] == one["outcome"] == "agrees" and "e^(" in half["evidence"]  # exponential, as Seiler et al.
+    assert region_d["outcome"] == "agrees" and region_d["evidence"].count("e^(") == len(paper.REGION_D_PROBES)
     assert spav_lower["outcome"] == "sensitive" and spav_lower["evidence"].endswith("holds for N = 20 only")
     assert onset["outcome"] == "differs"
     assert (
@@ -274,6 +284,8 @@ def test_every_claim_of_the_committed_study_has_a_verdict_with_evidence() -> Non
     assert len(table) > 25
     for claim, verdict, evidence, _ in table[1:]:
         assert verdict.strip("*") in tuple(Outcome) and evidence, claim
+    untestable = [claim for claim, verdict, _, _ in table[1:] if verdict == Outcome.NOT_TESTABLE]
+    assert untestable == [claim for claim, _ in paper.NOT_TESTABLE]  # each with its reason, unmarked: not a finding
 
 
 def test_the_page_section_is_replaced_between_its_markers_only() -> None:
