@@ -150,32 +150,40 @@ def h2_norm(params: PlatoonParams) -> float:
     return float(math.sqrt(max(np.trace(spacing), 0.0)))
 
 
-def _transfer_gain(params: PlatoonParams, omega: float) -> float:
-    """sigma_max of G(j omega) = -B^T (s^2 M + s Lv + P B^T)^-1, by sparse solves."""
-    N = params.N
-    s = 1j * omega
-    B = incidence(N)
-    K = (s * s * sp.diags(params.m) + s * velocity_coupling(params) + position_coupling(params) @ B.T).tocsc()
+class _Transfer:
+    """G(s) = -B^T (s^2 M + s Lv + P B^T)^-1 of one string, its matrices built once for every frequency (building
+    them took 80 % of an H-infinity sweep's time at N = 20: 2.5 ms a frequency against 0.4 ms for the rest)."""
 
-    def dense() -> float:
-        G = -(B.T @ np.linalg.inv(K.toarray()))
-        return float(np.linalg.svd(G, compute_uv=False)[0])
+    def __init__(self, params: PlatoonParams) -> None:
+        B = incidence(params.N)
+        self.N = params.N
+        self.mass, self.damping, self.stiffness = sp.diags(params.m), velocity_coupling(params), position_coupling(params) @ B.T
+        self.BT = B.T.tocsr()
 
-    if N <= 256:  # measured: faster than the iterative solve, which also fails to converge for hp = 0 at N = 160
-        return dense()
-    lu = spla.splu(K)
-    BT = B.T.tocsr()
+    def gain(self, omega: float) -> float:
+        """sigma_max of G(j omega), by sparse solves."""
+        N, BT = self.N, self.BT
+        s = 1j * omega
+        K = (s * s * self.mass + s * self.damping + self.stiffness).tocsc()
 
-    def gram(x: FloatArray) -> FloatArray:
-        y = BT @ lu.solve(x.astype(complex))
-        return np.asarray(lu.solve(np.asarray(BT.T @ y), trans="H"))
+        def dense() -> float:
+            G = -(BT @ np.linalg.inv(K.toarray()))
+            return float(np.linalg.svd(G, compute_uv=False)[0])
 
-    operator = spla.LinearOperator((N, N), matvec=gram, dtype=complex)
-    try:
-        value = spla.eigsh(operator, k=1, which="LM", tol=1e-10, ncv=min(N, 32), return_eigenvectors=False)
-    except spla.ArpackNoConvergence:  # clustered top singular values (hp = 0, low frequencies): exact instead
-        return dense()
-    return float(math.sqrt(abs(value[0])))
+        if N <= 256:  # measured: faster than the iterative solve, which also fails to converge for hp = 0 at N = 160
+            return dense()
+        lu = spla.splu(K)
+
+        def gram(x: FloatArray) -> FloatArray:
+            y = BT @ lu.solve(x.astype(complex))
+            return np.asarray(lu.solve(np.asarray(BT.T @ y), trans="H"))
+
+        operator = spla.LinearOperator((N, N), matvec=gram, dtype=complex)
+        try:
+            value = spla.eigsh(operator, k=1, which="LM", tol=1e-10, ncv=min(N, 32), return_eigenvectors=False)
+        except spla.ArpackNoConvergence:  # clustered top singular values (hp = 0, low frequencies): exact instead
+            return dense()
+        return float(math.sqrt(abs(value[0])))
 
 
 def hinf_norm(params: PlatoonParams, points: int = 400) -> tuple[float, float]:
@@ -192,14 +200,15 @@ def hinf_norm(params: PlatoonParams, points: int = 400) -> tuple[float, float]:
         return math.inf, math.nan
     rate = float(np.max(params.r / params.m) + np.sqrt(np.max(params.a / params.m)))
     omegas = np.logspace(-4, 1, points) * rate
-    gains = np.array([_transfer_gain(params, w) for w in omegas])
+    transfer = _Transfer(params)
+    gains = np.array([transfer.gain(w) for w in omegas])
     best = int(np.argmax(gains))
     lo = omegas[max(best - 1, 0)]
     hi = omegas[min(best + 1, points - 1)]
     result = minimize_scalar(
-        lambda lw: -_transfer_gain(params, float(np.exp(lw))), bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 1e-6}
+        lambda lw: -transfer.gain(float(np.exp(lw))), bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 1e-6}
     )
-    peak = max(-float(result.fun), float(gains[best]), _transfer_gain(params, 0.0))
+    peak = max(-float(result.fun), float(gains[best]), transfer.gain(0.0))
     where = float(np.exp(result.x)) if -float(result.fun) >= gains[best] else float(omegas[best])
     return peak, where
 

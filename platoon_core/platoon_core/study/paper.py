@@ -322,8 +322,12 @@ def configuration_of(row: Mapping[str, Any]) -> str | None:
     return next((name for name, gains in CONFIGURATIONS.items() if gains == (row["hp"], row["hd"])), None)
 
 
-def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
-    """The paper's input run for every T_f and N: its H_max, the bound, the exact worst case, and the verdicts."""
+def worst_case(
+    runs: Sequence[Mapping[str, Any]], run: Map, bound_scan: Sequence[int] | None = None, apav_bound_scan: Sequence[int] | None = None
+) -> Json:
+    """The paper's input run for every T_f and N: its H_max, the bound, the exact worst case, and the verdicts; the
+    bound checked against the exact worst case at ``bound_scan`` (:data:`BOUND_SCAN`) and, for APAV's,
+    ``apav_bound_scan`` (:data:`APAV_BOUND_SCAN`)."""
     curves: list[Json] = []
     seeded: list[Json] = []
     for row in runs:
@@ -360,7 +364,7 @@ def worst_case(runs: Sequence[Mapping[str, Any]], run: Map) -> Json:
         verdicts.append(verdict)
     # the exact worst case once for every length either use needs: the curves' and the bound's scan
     run_lengths = {(e["configuration"], e["N"]) for e in curves}
-    scans = {**{name: BOUND_SCAN for name in names}, "APAV": APAV_BOUND_SCAN}
+    scans = {**{name: bound_scan or BOUND_SCAN for name in names}, "APAV": apav_bound_scan or APAV_BOUND_SCAN}
     exact_jobs = sorted(run_lengths | {(name, N) for name, scan in scans.items() for N in scan}, key=lambda job: -job[1])  # longest first
     gains = {(e["configuration"], e["N"]): e for e in run(_exact_worst, exact_jobs)}
     exact_rows = [gains[job] for job in sorted(run_lengths)]

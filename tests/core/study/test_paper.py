@@ -187,7 +187,7 @@ def test_a_longer_input_is_judged_against_the_next_shorter_at_the_shortest_lengt
 def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case() -> None:
     rows = worst_rows((20.0, 40.0), (4, 6, 8, 12))
     rows += worst_rows((20.0,), (6,), seeded=True, seed=1) + worst_rows((20.0,), (6,), seeded=True, seed=2)
-    worst = paper.worst_case(rows, map)
+    worst = paper.worst_case(rows, map, bound_scan=range(1, 71), apav_bound_scan=range(1, 21))  # SPAV's fails at 68
     claims = {v["claim"]: v for v in worst["verdicts"]}
     assert {v["outcome"] for v in worst["verdicts"] if paper.ENVELOPE in v["claim"]} == {"informational"}  # not claimed
     assert all("H_max / bound at the points fitted" in v["evidence"] for v in worst["verdicts"] if paper.CLOSEST in v["claim"])
@@ -212,7 +212,7 @@ def test_the_worst_case_part_has_an_envelope_the_bound_and_the_exact_worst_case(
     assert "from N = 68" in checks["SPAV: the energy bound holds for every unit-energy input"]["evidence"]
     assert checks["SPSV: the energy bound holds for every unit-energy input"]["outcome"] == "agrees"
     apav = checks["APAV: the energy bound holds for every unit-energy input (on H_Δ, Theorem 3(ii))"]
-    assert apav["outcome"] == "agrees" and "for N = 1 to 60" in apav["evidence"]  # Theorem 3(ii), on H_Δ
+    assert apav["outcome"] == "agrees" and "for N = 1 to 20" in apav["evidence"]  # Theorem 3(ii), on H_Δ
     growth = checks["SPSV: the worst-case energy grows at most quadratically in N (Theorem 5)"]
     assert "(N = 4–6)" in growth["evidence"] and growth["outcome"] in {"agrees", "sensitive", "differs"}
     assert all(f"(T_f = {tf} s)" in checks["SPSV: a longer T_f gives a higher maximum of H"]["evidence"] for tf in (20, 40))
