@@ -302,7 +302,8 @@ def test_echo_given_the_type_before_the_run_prints_its_messages(tmp_path: Path) 
     echo = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         time.sleep(2)  # subscribed, with nothing to match yet
-        flags = ["--N", "2", "--mode", "realtime", "--duration", "4", "--namespace", "/early", "--out", str(tmp_path), "--quiet"]
+        # 8 s of states: a loaded machine may take seconds to match the waiting reader with the run's writer
+        flags = ["--N", "2", "--mode", "realtime", "--duration", "8", "--namespace", "/early", "--out", str(tmp_path), "--quiet"]
         run = run_script("spawn_platoon.py", *flags)
         out, err = echo.communicate(timeout=30)
     finally:

@@ -37,6 +37,15 @@ def test_a_failed_or_ended_run_is_a_bench_error_naming_how(code: str, said: str)
         run_all.run_command(python(code), timeout=60)
 
 
+def assert_gone(pids: Path) -> None:
+    """The processes named in ``pids`` end within 10 s: the grandchild, killed with its session, is reaped by init
+    in its own time, which on a loaded machine is not at once."""
+    deadline = time.monotonic() + 10
+    while any(alive(int(pid)) for pid in pids.read_text().split()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(alive(int(pid)) for pid in pids.read_text().split()), "the run and its child are gone"
+
+
 def test_a_run_that_hangs_is_killed_with_every_process_it_started(tmp_path: Path) -> None:
     pids = tmp_path / "pids"
     hang = (
@@ -49,10 +58,7 @@ def test_a_run_that_hangs_is_killed_with_every_process_it_started(tmp_path: Path
     with pytest.raises(run_all.BenchError, match="ran past 3 s and was killed"):
         run_all.run_command(python(hang), timeout=3)
     assert time.monotonic() - start < 30
-    deadline = time.monotonic() + 10
-    while any(alive(int(pid)) for pid in pids.read_text().split()) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not any(alive(int(pid)) for pid in pids.read_text().split()), "the run and its child are gone"
+    assert_gone(pids)
 
 
 def test_a_benchmark_stopped_by_ctrl_c_ends_the_run_it_was_timing_with_every_process_it_started(tmp_path: Path) -> None:
@@ -71,7 +77,7 @@ def test_a_benchmark_stopped_by_ctrl_c_ends_the_run_it_was_timing_with_every_pro
 
     with pytest.raises(KeyboardInterrupt):
         run_all.run_command(python(started), timeout=60, sample=interrupt_once_started, every=0.05)
-    assert not any(alive(int(pid)) for pid in pids.read_text().split()), "the run and its child are gone"
+    assert_gone(pids)
 
 
 def test_a_failure_is_recorded_and_its_row_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
