@@ -10,8 +10,10 @@ setup:
 demo: setup
 	$(PY) scripts/spawn_platoon.py --N 30 --hp 0.5
 
+# Two workers for the tests that tolerate a loaded machine, then the ones that time something on their own.
 test: setup lint docs-strict
-	$(PY) -m pytest
+	$(PY) -m pytest -n 2 -m "not alone"
+	$(PY) -m pytest -m alone
 
 # The documentation site (Sphinx, Markdown pages, furo) into site/; the graph's picture redrawn from the contract first.
 docs: setup

@@ -21,6 +21,8 @@ import pytest
 from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import alive, assert_readable_by_rosbags_and_mcap, children_of, cmdline, key_file, start_spawn, wait_for_steps
 
+pytestmark = pytest.mark.alone  # see pyproject.toml's markers
+
 LONG_RUN = ["--hp", "0.5", "--duration", "100000"]
 
 

@@ -11,6 +11,8 @@ import pytest
 from platoon_core.run.bagread import read_run
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn, wait_for_steps
 
+pytestmark = pytest.mark.alone  # see pyproject.toml's markers
+
 
 @pytest.mark.timeout(600)
 def test_a_second_platoon_in_the_same_namespace_and_domain_is_refused_or_both_run_apart(tmp_path: Path) -> None:

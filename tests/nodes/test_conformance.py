@@ -71,6 +71,7 @@ def test_time_varying_scenarios_equal_the_reference_with_a_process_per_vehicle(t
     assert_conforms(*network_and_reference(tmp_path, [*HETEROGENEOUS, *scenario_flags(case, source)], "5"))
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("disturbance", ["noise:vehicle=0,norm=3", "gramian-worst:tf=2"])
 def test_the_demo_size_equals_the_reference(tmp_path: Path, disturbance: str) -> None:
     flags = [*heterogeneous(30), "--leader", MOVING, "--disturbance", disturbance]

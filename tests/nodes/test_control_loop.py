@@ -10,9 +10,13 @@ import threading
 import time
 from collections.abc import Callable
 
+import pytest
+
 from platoon_nodes.control_loop import ControlLoop
 from platoon_nodes.process import DEFAULT_THREAD_PRIORITY
 from tests.helpers import FIFO_PERMITTED, without_realtime_permission
+
+pytestmark = pytest.mark.alone  # see pyproject.toml's markers
 
 PERIOD = 0.1
 #: How far from its deadline a call may come on a loaded 2-core CI machine, in periods.

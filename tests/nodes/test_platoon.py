@@ -89,6 +89,7 @@ def test_realtime_bag_has_every_step_of_every_vehicle_once(tmp_path: Path) -> No
     assert_one_time_base(tmp_path / "rt")
 
 
+@pytest.mark.alone
 def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> None:
     spawn = start_spawn(tmp_path, "run", "--N", "4", "--hp", "0.5", "--duration", "100000", "--processes", "4")
     try:
@@ -108,6 +109,7 @@ def test_a_killed_vehicle_is_named_and_the_bag_stays_valid(tmp_path: Path) -> No
     assert (run.counts[3, : last + 1] == 1).all(), "everything vehicle 3 sent before the fault is kept, once"
 
 
+@pytest.mark.alone
 def test_sigint_stops_every_process_and_keeps_the_bag(tmp_path: Path) -> None:
     spawn = start_spawn(tmp_path, "run", "--N", "3", "--hp", "0.5", "--duration", "100000", "--processes", "3")
     started, out, err = interrupt(spawn, lambda: wait_for_steps(tmp_path / "run", 300))
@@ -136,6 +138,7 @@ def children_started(spawn: subprocess.Popen[str], timeout: float = 60) -> None:
         time.sleep(0.01)
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize(("after", "how"), [(0.0, signal.SIGINT), (0.3, signal.SIGINT), (1.0, signal.SIGINT), (0.3, signal.SIGTERM)])
 def test_sigint_while_the_run_starts_is_an_interruption_not_a_lost_supervisor(tmp_path: Path, after: float, how: signal.Signals) -> None:
     """Ctrl-C can come before the supervisor handles signals (it is still importing): still exit 130, no process left;
@@ -174,6 +177,7 @@ sys.exit(launch.main(sys.argv[2:]))
 """
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize(
     ("starting", "said"),
     [

@@ -75,6 +75,7 @@ def test_a_bad_type_or_value_is_named(arguments: list[str], said: str) -> None:
     assert result.returncode == 2 and said in result.stderr and "Traceback" not in result.stderr, result.stderr
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
 def test_waiting_for_a_service_ends_on_a_signal(how: signal.Signals) -> None:
     command = [sys.executable, str(SCRIPTS / "service.py"), "call", "/nobody/serves", "rosbag2_interfaces/srv/Pause"]

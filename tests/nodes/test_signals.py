@@ -17,6 +17,8 @@ import pytest
 from platoon_core.run.bagread import read_run
 from tests.helpers import ROOT, SCRIPTS, alive, assert_ends_on_signal, children_of, start_spawn, wait_for_steps
 
+pytestmark = pytest.mark.alone  # see pyproject.toml's markers
+
 GOLDEN = ROOT / "tests" / "golden" / "noise"
 
 

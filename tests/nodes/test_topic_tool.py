@@ -154,6 +154,7 @@ def test_echo_filters_and_prints_csv(running_platoon: None) -> None:
     assert bad.returncode == 2 and "--filter" in bad.stderr and "Traceback" not in bad.stderr
 
 
+@pytest.mark.alone
 def test_hz_measures_the_control_rate(running_platoon: None) -> None:
     result = run_script("topic.py", "hz", "/platoon/vehicle_2/state", "--duration", "6", "-w", "40")
     rates = [float(line.split(":")[1]) for line in result.stdout.splitlines() if line.startswith("average rate")]
@@ -161,6 +162,7 @@ def test_hz_measures_the_control_rate(running_platoon: None) -> None:
     assert "\tmin: " in result.stdout and "window: 40" in result.stdout
 
 
+@pytest.mark.alone
 def test_hz_of_several_topics_is_a_table_and_a_filter_halves_the_rate(running_platoon: None) -> None:
     topics = ["/platoon/vehicle_1/state", "/platoon/vehicle_3/state"]
     result = run_script("topic.py", "hz", *topics, "--duration", "5", "--filter", "m.step % 2 == 0")
@@ -251,6 +253,7 @@ def discover(node: Node, full: bool) -> tuple[set[str], set[str]]:
     return names, seen
 
 
+@pytest.mark.alone
 def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path) -> None:
     """A 6 s realtime run: rates while it runs, then "no new messages" (its vehicles have ended)."""
     import subprocess
@@ -279,12 +282,14 @@ def test_hz_says_no_new_messages_once_the_publisher_falls_silent(tmp_path: Path)
     assert rates and silent and min(silent) > max(rates), lines
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize("how", [signal.SIGTERM, signal.SIGINT])
 def test_echo_waiting_for_a_publisher_ends_on_a_signal(how: signal.Signals) -> None:
     command = [sys.executable, str(SCRIPTS / "topic.py"), "echo", "/nobody/publishes/this", "--timeout", "120"]
     assert_ends_on_signal(command, how, lambda _: time.sleep(2))  # ROS has started, and it waits
 
 
+@pytest.mark.alone
 @pytest.mark.parametrize(("verb", "how"), [("echo", signal.SIGTERM), ("hz", signal.SIGINT)])
 def test_receiving_from_a_live_topic_ends_on_a_signal(running_platoon: None, verb: str, how: signal.Signals) -> None:
     command = [sys.executable, str(SCRIPTS / "topic.py"), verb, "/platoon/vehicle_1/state", "--timeout", "60"]
@@ -364,6 +369,7 @@ def test_type_find_and_list_read_the_graph_as_ros2cli_does(
     assert capsys.readouterr().out == printed
 
 
+@pytest.mark.alone
 def test_bw_and_delay_measure_a_live_topic(running_platoon: None) -> None:
     bw = run_script("topic.py", "bw", "/platoon/vehicle_1/state", "--duration", "3.5")
     assert bw.returncode == 0, bw.stderr

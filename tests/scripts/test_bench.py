@@ -16,6 +16,8 @@ from tests.helpers import ROOT, alive
 sys.path.insert(0, str(ROOT / "bench"))
 import run_all
 
+pytestmark = pytest.mark.alone  # see pyproject.toml's markers
+
 
 def python(code: str) -> list[str]:
     return [sys.executable, "-c", code]

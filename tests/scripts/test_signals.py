@@ -14,6 +14,8 @@ import pytest
 
 from tests.helpers import ROOT, SCRIPTS, assert_ends_on_signal
 
+pytestmark = pytest.mark.alone  # see pyproject.toml's markers
+
 
 @pytest.mark.parametrize("how", [signal.SIGINT, signal.SIGTERM])
 def test_theory_ends_on_a_signal_in_the_middle_of_its_computation(how: signal.Signals) -> None:

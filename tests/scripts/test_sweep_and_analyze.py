@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from platoon_core.common.paths import being_written
 from platoon_core.run.bagread import read_run
@@ -167,6 +168,7 @@ def dask_cluster(tmp_path: Path, workers: int) -> Iterator[str]:
                 process.wait()
 
 
+@pytest.mark.alone
 def test_a_dask_cluster_of_two_workers_runs_the_grid_as_a_local_sweep_does(tmp_path: Path) -> None:
     local = run_script("sweep.py", "--out", str(tmp_path / "local"), *SMALL_GRID, "--jobs", "1")
     assert local.returncode == 0, local.stderr
