@@ -182,6 +182,7 @@ def render(info: dict[str, Any], verbose: bool = False, sort: str = "name") -> s
             f"                   law {c.get('law') or 'bidirectional'} on {c.get('dynamics') or 'double-integrator'}"
             + (f", topology {c['topology']}" if c.get("topology") else ""),
             f"                   leader {c['leader']}, disturbance {c['disturbance']}, seed {c['seed']}, run ID {c['run_id']}",
+            *([f"                   manoeuvres {c['manoeuvres']}"] if c.get("manoeuvres") else []),
             f"                   {c['software_version']}",
         ]
     elif info["being_recorded"]:

@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     s = summary(trajectory)
     print(f"run: {status}: {message}")
     print(f"bag: {directory}  ({bag.message_count} messages, {time.monotonic() - started:.1f} s)")
-    if config.paper_model:
+    if config.paper_model and config.roster is None:
         print(
             f"max |Delta| = {s['max_abs_spacing_error']:.4g} m, max |F| = {s['max_abs_control_force']:.4g} N, H_max = {s['h_max']:.4g} J, "
             f"bound = {s['energy_bound']:.4g} ({'held' if s['bound_held'] else 'VIOLATED'}), sigma_min = {s['sigma_min']:.4g}"
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     else:  # the paper's energy and bound are about its law on its vehicles
         errors = np.abs(trajectory.spacing_error)
         model = f"law {config.law.spec} over {config.topology.spec} on {config.dynamics.spec}"
-        print(f"{model}: max |e| = {errors.max():.4g} m, max |u| = {s['max_abs_control_force']:.4g} N")
+        print(f"{model}: max |e| = {np.nanmax(errors):.4g} m, max |u| = {s['max_abs_control_force']:.4g} N")
     return Status(status).exit_code  # as spawn_platoon.py exits: 0, or 3 (diverged), 8 (collided)
 
 

@@ -78,6 +78,12 @@ float64 fallback_after
 # "continue" (the vehicles are points and pass through each other; the
 # analysis names the collision) or "stop" (the run ends there: collided).
 string on_collision
+# Who cuts in, leaves or joins, and when, as --manoeuvre gives each, in time
+# order, joined by ";" (e.g. "cut-in:at=10,ahead-of=3,gap=4;leave:at=20,vehicle=5");
+# "" for none. Vehicles that enter are numbered N + 1, N + 2, ... in that order;
+# a vehicle's states are recorded from the step it enters to the step it leaves.
+# A bag recorded without it: none.
+string manoeuvres
 
 # HMAC-SHA256 of every byte before this field (the serialized message, CDR
 # encapsulation first), truncated to 16 bytes and keyed by the run's secret

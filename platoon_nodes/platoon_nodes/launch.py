@@ -104,7 +104,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run_config(args: argparse.Namespace) -> RunConfig:
     """The run the flags describe, with the fields only the launcher has flags for (the link, the run ID)."""
-    return config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss, run_id=args.run_id)
+    config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss, run_id=args.run_id)
+    if config.roster is not None:
+        raise ParameterError(
+            "manoeuvre", "the distributed platoon does not change its vehicles while it runs yet; simulate.py runs manoeuvres"
+        )
+    return config
 
 
 def check_layout(args: argparse.Namespace, N: int) -> Layout:

@@ -39,7 +39,7 @@ from platoon_core.scenarios import DISTURBANCE_KINDS, LEADER_KINDS, parse_distur
 from platoon_nodes import launch
 from platoon_nodes.discovery import Discovery
 from platoon_nodes.launcher import Layout
-from tests.fuzzing import budget
+from tests.fuzzing import budget, manoeuvre_texts
 
 numbers = st.one_of(
     st.integers(-(2**70), 2**70).map(str),
@@ -114,6 +114,7 @@ RUN_FLAGS = {
     "--link": link_texts,
     "--fallback": model_texts,
     "--fallback-after": numbers,
+    "--manoeuvre": manoeuvre_texts,
     "--sensor-noise": st.one_of(
         texts,
         st.builds(lambda kind, value: f"{kind}:position={value}", st.sampled_from([*SENSOR_MODELS, "lidar"]), numbers),
@@ -168,6 +169,7 @@ def test_any_command_line_of_a_run_is_refused_clearly_or_valid(tmp_path_factory:
         assert config.params.N >= 1 and config.num_steps >= 1 and 0 < config.dt <= 10 and math.isfinite(config.duration)
         assert 0 <= config.seed < 2**64
         assert np.isfinite(config.params.r).all() and (config.params.m > 0).all()
+        assert config.vehicles >= config.params.N and (config.roster is None or config.roster.recorded().any(axis=1).all())
 
 
 @budget(300)

@@ -79,6 +79,15 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         default="continue",
         help="when a vehicle's gap to the one ahead reaches 0: go on (the default; the analysis names it) or stop there",
     )
+    scenario.add_argument(
+        "--manoeuvre",
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="a change of the platoon while it runs, repeatable: cut-in:at=T,ahead-of=I,gap=G (a vehicle enters G m ahead of "
+        "vehicle I), leave:vehicle=I,at=T, join:at=T,gap=G (a vehicle enters G m behind the last); entering vehicles are "
+        "numbered N+1, N+2, ... (reference engine)",
+    )
     timing = parser.add_argument_group("timing")
     timing.add_argument("--mode", default=Mode.LOCKSTEP.value, help="lockstep (deterministic, default) or realtime")
     timing.add_argument("--dt", type=float, default=0.05, help="control period [s] (default 0.05)")
@@ -183,6 +192,7 @@ def config_from_args(args: argparse.Namespace, **fields: Any) -> RunConfig:
             fallback=getattr(args, "fallback", ""),
             fallback_after=getattr(args, "fallback_after", DEFAULT_AFTER),
             on_collision=getattr(args, "on_collision", "continue"),
+            manoeuvres=getattr(args, "manoeuvre", None) or (),
             **{"window": DEFAULT_WINDOW, **fields},
         )
         config.check_runnable(getattr(args, "out", None))

@@ -116,31 +116,34 @@ def _number(argument: str, kind: str, key: str, value: str) -> float:
 class Written:
     """A kind whose options are its dataclass fields, written ``kind:key=value,...``: leaders, laws, vehicle models.
 
-    A field named after a Python keyword (``lambda_``) is written without its underscore (``lambda``).
+    A field named after a Python keyword (``lambda_``) is written without its underscore (``lambda``), and one in
+    :attr:`spelled` as it says (``ahead_of`` as ``ahead-of``).
     """
 
     kind: ClassVar[str]
     #: The options that may be a per-vehicle list (their field holds a float or a tuple of N).
     per_vehicle: ClassVar[frozenset[str]] = frozenset()
+    #: Fields whose written name is not the field's own: field name -> written name.
+    spelled: ClassVar[Mapping[str, str]] = {}
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:
         """The kind's options and their defaults, in the order the canonical spelling lists them."""
-        return {_written(f.name): f.default for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        return {cls._written(f.name): f.default for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
 
     @classmethod
     def from_spec(cls, spec: Spec) -> Self:
-        names = {_written(f.name): f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        names = {cls._written(f.name): f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         return cls(**{names[name]: value for name, value in spec.options.items()})
 
     @property
     def spec(self) -> Spec:
         """What a run records (``str(spec)``), and parses back to an equal object."""
-        return Spec(self.kind, {_written(f.name): getattr(self, f.name) for f in dataclasses.fields(self)})  # type: ignore[arg-type]
+        return Spec(self.kind, {self._written(f.name): getattr(self, f.name) for f in dataclasses.fields(self)})  # type: ignore[arg-type]
 
-
-def _written(field_name: str) -> str:
-    return field_name.removesuffix("_")
+    @classmethod
+    def _written(cls, field_name: str) -> str:
+        return cls.spelled.get(field_name, field_name.removesuffix("_"))
 
 
 W = TypeVar("W", bound=Written)

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from platoon_core.model.params import FloatArray, PlatoonParams
+
+if TYPE_CHECKING:
+    from platoon_core.model.manoeuvres import Roster
 
 
 @dataclass
@@ -36,19 +40,43 @@ class Trajectory:
     #: drove by its fallback law then (:mod:`platoon_core.model.fallback`); None where a run does not say.
     link_age: FloatArray | None = None
     fallback: npt.NDArray[np.bool_] | None = None
+    #: A run whose platoon changes: a column per vehicle of the roster, NaN where one is not in the platoon, and
+    #: who is ahead of whom at each step (:mod:`platoon_core.model.manoeuvres`); None: vehicles 1..N throughout.
+    roster: Roster | None = None
 
     @property
     def num_steps(self) -> int:
         return len(self.time) - 1
 
+    def present(self) -> npt.NDArray[np.bool_]:
+        """(K+1, N): whether each vehicle is in the platoon at each recorded step."""
+        if self.roster is None:
+            return np.ones(self.position.shape, dtype=bool)
+        return self.roster.recorded()[: len(self.time)]
+
+    def ahead(self) -> tuple[FloatArray, FloatArray]:
+        """The position and speed of the vehicle ahead of each (the leader for the first) at every recorded step;
+        NaN where a vehicle is not in the platoon."""
+        if self.roster is None:
+            return np.hstack((self.leader[:, :1], self.position[:, :-1])), np.hstack((self.leader[:, 1:2], self.velocity[:, :-1]))
+        x, v = np.full_like(self.position, np.nan), np.full_like(self.velocity, np.nan)
+        for rows, order in self.roster.state_rows(len(self.time)):
+            x[rows, order] = np.hstack((self.leader[rows, :1], self.position[rows][:, order[:-1]]))
+            v[rows, order] = np.hstack((self.leader[rows, 1:2], self.velocity[rows][:, order[:-1]]))
+        return x, v
+
     def spacing_errors_at_states(self) -> FloatArray:
         """Delta_i(t_k) for every recorded step k (K+1 rows)."""
-        predecessors = np.concatenate((self.leader[:, :1], self.position[:, :-1]), axis=1)
-        return predecessors - self.position - self.params.spacing
+        return self.ahead()[0] - self.position - self.params.spacing
 
     def velocity_errors(self) -> FloatArray:
         return self.velocity - self.leader[:, 1:2]
 
     def position_errors(self) -> FloatArray:
         """x_i(t_k) - (x0(t_k) - delta_1 - ... - delta_i): how far each vehicle is from where the leader puts it."""
-        return self.position - (self.leader[:, :1] - np.cumsum(self.params.spacing))
+        if self.roster is None:
+            return self.position - (self.leader[:, :1] - np.cumsum(self.params.spacing))
+        errors = np.full_like(self.position, np.nan)
+        for rows, order in self.roster.state_rows(len(self.time)):
+            errors[rows, order] = self.position[rows][:, order] - (self.leader[rows, :1] - np.cumsum(self.params.spacing[order]))
+        return errors

@@ -40,10 +40,19 @@ class RecordedRun:
         """Why the bag holds less than its run recorded (a damaged or cut file), with the steps it does hold; None if whole."""
         if self.truncated is None:
             return None
-        whole = self.counts.min(axis=0) > 0  # every vehicle and the leader at that step
+        whole = (self.counts > 0).all(axis=0) if self.config.roster is None else ((self.counts > 0) | ~self.expected).all(axis=0)
         steps = int(np.argmin(whole)) - 1 if not whole.all() else whole.size - 1
         held = f"steps 0..{steps} of {self.config.num_steps} are whole" if steps >= 0 else "no step is whole"
         return f"{self.damage or self.truncated}; {held}"
+
+    @property
+    def expected(self) -> np.ndarray:
+        """(N + 1, K + 1): the states a whole bag holds, one each: every vehicle at every step, or, where
+        manoeuvres change the platoon, each from the step it enters to the step it leaves (row 0: the leader)."""
+        K, shape = self.config.num_steps, self.counts.shape
+        if self.config.roster is None:
+            return np.ones(shape, dtype=bool)
+        return np.vstack((np.ones((1, K + 1), dtype=bool), self.config.roster.recorded().T))
 
     def diagnostics(self) -> dict[str, dict[str, str]]:
         """The last diagnostics each node of this run reported: node name -> key -> value."""
@@ -63,8 +72,9 @@ class RecordedRun:
         """The recorded run as a :class:`Trajectory` (inputs shifted back to their interval)."""
         s = self.states
         x, v = s["position"].T, s["velocity"].T
+        roster = self.config.roster
         return Trajectory(
-            params=self.config.params,
+            params=self.config.params if roster is None else roster.params(self.config.params),
             dt=self.config.dt,
             time=np.arange(x.shape[0]) * self.config.dt,
             leader=np.stack((x[:, 0], v[:, 0], s["acceleration"][0]), axis=1),
@@ -76,6 +86,7 @@ class RecordedRun:
             # a bag from before the link fields (NaN) does not say; a run with perfect links and no fallback need not
             link_age=None if not np.nanmax(s["link_age"][1:, 1:], initial=0.0) > 0 else np.nan_to_num(s["link_age"][1:, 1:].T),
             fallback=None if self.config.fallback is None else s["law_in_use"][1:, 1:].T == 1,
+            roster=roster,
         )
 
 
@@ -99,5 +110,5 @@ def read_run(directory: str | Path) -> RecordedRun:
     path = Path(directory)
     metadata = read_metadata(path)
     config = decode_config(path, config_fields(path, BagContents(bag_file(path))))
-    t = read_states(path, config.params.N, config.num_steps, config.run_id)
+    t = read_states(path, config.vehicles, config.num_steps, config.run_id)
     return RecordedRun(path, metadata, config, t.states, t.counts, t.raw, t.types, t.message_counts, t.truncated, t.damage)

@@ -27,6 +27,8 @@ from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dyna
 from platoon_core.model.fallback import DEFAULT_AFTER, Fallback
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law
 from platoon_core.model.links import PERFECT, LinkPlan
+from platoon_core.model.manoeuvres import FLAG as MANOEUVRE
+from platoon_core.model.manoeuvres import Roster, parse_roster
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.sensors import EXACT, Exact, SensorModel, parse_sensor_noise
 from platoon_core.model.topologies import BidirectionalTopology, Topology
@@ -54,6 +56,42 @@ def check_formation_apart(params: PlatoonParams, leader: LeaderProfile, law: Law
         )
 
 
+def check_manoeuvrable(
+    roster: Roster,
+    disturbance: DisturbanceProfile,
+    law: Law,
+    topology: Topology,
+    links: LinkPlan,
+    radars: SensorModel,
+    fallback: Fallback | None,
+    delay_steps: int,
+) -> None:
+    """Refuse what a run whose platoon changes cannot carry over a change: a state of a law's own, a disturbance
+    computed from the string's state, a topology drawn for fixed vehicles, and the links' memory of samples."""
+    if not law.time_invariant:
+        raise ParameterError(MANOEUVRE, f"--law {law.kind} keeps a controller state of its own, which a change of the platoon would reset")
+    if disturbance.state_dependent:
+        raise ParameterError(MANOEUVRE, f"--disturbance {disturbance.kind} is computed from the string's state, which a manoeuvre changes")
+    if topology.kind == "graph":
+        raise ParameterError(MANOEUVRE, "--topology FILE.yaml names the neighbours of fixed vehicles; give a topology kind")
+    kept = [
+        flag
+        for flag, used in (
+            ("--link", not links.perfect),
+            ("--sensor-noise", not isinstance(radars, Exact)),
+            ("--fallback", fallback),
+            ("--delay-steps", delay_steps),
+        )
+        if used
+    ]
+    if kept:
+        raise ParameterError(
+            MANOEUVRE, f"runs with perfect links and exact radars: {', '.join(kept)} cannot be carried over a change of the platoon yet"
+        )
+    for stage in roster.stages:
+        topology.check(len(stage.order))
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """Everything a run is made of; ``to_message_fields`` is what gets recorded. Build it with :meth:`create`."""
@@ -79,6 +117,7 @@ class RunConfig:
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
     topology: Topology = field(default_factory=BidirectionalTopology)
+    roster: Roster | None = None  # who is in the platoon at each step, where manoeuvres change it
 
     @classmethod
     def create(
@@ -105,11 +144,13 @@ class RunConfig:
         law: str = DEFAULT_LAW,
         dynamics: str = DEFAULT_DYNAMICS,
         topology: str | None = None,
+        manoeuvres: str | Sequence[str] = (),
     ) -> RunConfig:
         """Check every field; raise :class:`ParameterError` naming the first bad one.
 
         ``num_steps`` is derived from ``duration`` and ``dt`` unless given (a recorded run says it); ``name``
         defaults to a time stamp and the parameters, ``run_id`` to a fresh one; ``topology`` to the law's default.
+        ``manoeuvres``: the ``--manoeuvre`` values, or a recorded run's ";"-joined field.
         """
         run_rules.run_vehicles(params.N)
         checked_mode = run_rules.mode(mode)
@@ -130,7 +171,8 @@ class RunConfig:
         if name is None:
             name = f"{datetime.now(UTC).strftime('%Y%m%d-%H%M%S')}-N{params.N}-hp{params.hp:g}-hd{params.hd:g}"
         profile = parse_disturbance(disturbance, params, period, steps, checked_seed)
-        run_rules.memory(params.N, steps, profile.memory())
+        roster = parse_roster(manoeuvres, params.N, period, steps)
+        run_rules.memory(roster.size, steps, profile.memory())
         chosen_law, model, wiring = combine(law, dynamics, topology, params.N)
         links = LinkPlan.parse(link)
         links.check({(j, i) for i in range(1, params.N + 1) for j in wiring.neighbours(i, params.N)})
@@ -146,6 +188,8 @@ class RunConfig:
                 "disturbance",
                 f"gramian-worst is the exact worst case of the paper's law on the double integrator, not of {law} on {dynamics}",
             )
+        if roster.changes:
+            check_manoeuvrable(roster, profile, chosen_law, wiring, links, radars, degraded, checked_delay)
         return cls(
             params=params,
             leader=leader_profile,
@@ -168,7 +212,13 @@ class RunConfig:
             law=chosen_law,
             dynamics=model,
             topology=wiring,
+            roster=roster if roster.changes else None,
         )
+
+    @property
+    def vehicles(self) -> int:
+        """How many vehicles the run has: N, and one more for each that cuts in or joins."""
+        return self.params.N if self.roster is None else self.roster.size
 
     @property
     def paper_model(self) -> bool:
@@ -180,7 +230,7 @@ class RunConfig:
         ``out``, ``bag:`` sources that can drive it, and the worst case's table (built now, kept)."""
         check_name(self.name)
         if out is not None:
-            run_rules.disk(self.params.N, self.num_steps, out)
+            run_rules.disk(self.vehicles, self.num_steps, out)
         if self.leader.spec.kind == BAG:
             check_recorded("leader", self.leader.spec.source, self.dt, self.num_steps)
         if self.disturbance.spec.kind == BAG:
@@ -219,6 +269,7 @@ class RunConfig:
             "fallback": "" if self.fallback is None else str(self.fallback),
             "fallback_after": DEFAULT_AFTER if self.fallback is None else self.fallback.after,
             "on_collision": self.on_collision,
+            "manoeuvres": "" if self.roster is None else str(self.roster),
         }
 
     @classmethod
@@ -258,12 +309,13 @@ class RunConfig:
             law=fields.get("law") or DEFAULT_LAW,  # a bag recorded before the field: the paper's law
             dynamics=fields.get("dynamics") or DEFAULT_DYNAMICS,
             topology=fields.get("topology") or None,  # a bag recorded before the field: the law's own
+            manoeuvres=fields.get("manoeuvres") or "",  # a bag recorded before the field: none
         )
 
     @property
     def contract(self) -> StreamContract:
         """Flow-control window, disturbance horizon and history depths of this run's stream topics."""
-        return StreamContract(self.params.N, self.window, realtime_dt=self.dt if self.mode == Mode.REALTIME else None)
+        return StreamContract(self.vehicles, self.window, realtime_dt=self.dt if self.mode == Mode.REALTIME else None)
 
     def disturbance_blocks(self) -> list[tuple[int, int]]:
         """The (first, end) blocks of steps whose disturbances the supervisor publishes together (lockstep)."""

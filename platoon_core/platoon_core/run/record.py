@@ -27,7 +27,7 @@ from platoon_core.graph.contract import (
 from platoon_core.graph.streams import pose_steps
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.run.config import RunConfig, segment_array
-from platoon_core.run.simulate import Model, simulate_continuous, simulate_sampled
+from platoon_core.run.simulate import Model, simulate_continuous, simulate_roster, simulate_sampled
 
 
 def serialize_config(config: RunConfig, stamp_ns: int, started_ns: int) -> bytes:
@@ -81,8 +81,10 @@ def write_trajectory_bag(
 
 
 def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory, interrupt: Callable[[], None]) -> None:
-    N, K = config.params.N, trajectory.num_steps
-    bag.custom.update({"run_id": config.run_id, "mode": "reference", "num_vehicles": str(N), "num_steps": str(config.num_steps)})
+    N, K = config.vehicles, trajectory.num_steps
+    bag.custom.update(
+        {"run_id": config.run_id, "mode": "reference", "num_vehicles": str(config.params.N), "num_steps": str(config.num_steps)}
+    )
     write_layout(bag.directory, N, DEFAULT_NAMESPACE)
     for topic in bag_topics(config.contract, DEFAULT_NAMESPACE):  # /diagnostics and the quarantine too, though empty
         bag.add_topic(*topic)
@@ -101,7 +103,7 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
     if trajectory.acceleration is not None:  # a state of the vehicle model (an actuator lag)
         states["acceleration"][:, 1:] = trajectory.acceleration
     else:  # the double integrator's over [t_k, t_k+1), recorded with step k + 1 as the nodes publish it
-        states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / config.params.m
+        states["acceleration"][1:, 1:] = (trajectory.force + trajectory.disturbance) / trajectory.params.m
     states["spacing_error"][1:, 1:] = trajectory.spacing_error
     if trajectory.link_age is not None:
         states["link_age"][1:, 1:] = trajectory.link_age
@@ -116,6 +118,9 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
     clock_channel, poses_channel = bag.channel(CLOCK_TOPIC), bag.channel(poses_topic(DEFAULT_NAMESPACE))
     disturbance_channels = np.array([bag.channel(disturbance_topic(i, DEFAULT_NAMESPACE)) for i in range(1, N + 1)])
 
+    # a vehicle's states from the step it enters to the step it leaves; what it feels outside the platoon is none
+    recorded = None if config.roster is None else np.hstack((np.ones((K + 1, 1), dtype=bool), config.roster.recorded()[: K + 1]))
+    disturbances = trajectory.disturbance if config.roster is None else np.nan_to_num(trajectory.disturbance)
     blocks = dict(config.disturbance_blocks())
     starts = sorted(blocks)  # walked once, a chunk's blocks at a time (a scan of every block per chunk is O(K²))
     next_block = 0
@@ -128,7 +133,7 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
         while next_block < len(starts) and starts[next_block] < min(k1, K):
             next_block += 1
         for k in starts[first:next_block]:
-            segments = segment_array(trajectory.disturbance[k : blocks[k]], k)
+            segments = segment_array(disturbances[k : blocks[k]], k)
             records = empty(dist_dtype, len(segments), config.run_id)
             for field in ("index", "step", "last_step", "force"):
                 records[field] = segments[field]
@@ -136,7 +141,11 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
             bag.write_rows(disturbance_channels[records["index"] - 1], times[records["step"]], rows(records))
         steps = k1 - k0
         bag.write_rows(np.full(steps, clock_channel), times[k0:k1], rows(clock[k0:k1]))
-        bag.write_rows(np.tile(state_channels, steps), np.repeat(times[k0:k1], N + 1), rows(states[k0:k1].ravel()))
+        channels, stamps, chunk = np.tile(state_channels, steps), np.repeat(times[k0:k1], N + 1), states[k0:k1].ravel()
+        if recorded is not None:
+            kept = recorded[k0:k1].ravel()
+            channels, stamps, chunk = channels[kept], stamps[kept], chunk[kept]
+        bag.write_rows(channels, stamps, rows(chunk))
         posed = (pose_at >= k0) & (pose_at < k1)
         bag.write_rows(np.full(int(posed.sum()), poses_channel), times[pose_at[posed]], rows(poses[posed]))
 
@@ -144,6 +153,9 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
 def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) -> Trajectory:
     """The sampled-data run ``config`` describes, every plug-in and the link's delay as recorded."""
     c = config
+    if c.roster is not None:
+        stop = c.on_collision == "stop"
+        return simulate_roster(c.params, c.leader, c.disturbance, c.dt, c.roster, c.law, c.dynamics, c.topology, stop, interrupt)
     return simulate_sampled(
         c.params,
         c.leader,

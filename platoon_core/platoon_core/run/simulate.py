@@ -12,19 +12,21 @@ from __future__ import annotations
 
 import enum
 from collections.abc import Callable
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from platoon_core.model.control import control_forces, spacing_errors
-from platoon_core.model.dynamics import DoubleIntegrator, Dynamics
+from platoon_core.model.dynamics import DoubleIntegrator, Dynamics, VehicleStates
 from platoon_core.model.fallback import Fallback
 from platoon_core.model.laws import Bidirectional, Heard, Law, StringState
 from platoon_core.model.links import LinkPlan, StringLink
+from platoon_core.model.manoeuvres import Roster
 from platoon_core.model.params import FloatArray, PlatoonParams
 from platoon_core.model.sensors import SensorModel
 from platoon_core.model.topologies import Topology
 from platoon_core.model.trajectory import Trajectory
-from platoon_core.scenarios import DisturbanceProfile, LeaderProfile
+from platoon_core.scenarios import DisturbanceProfile, LeaderProfile, StateFn
 
 CONTINUOUS_TOLERANCE = 1e-10
 
@@ -55,10 +57,24 @@ def first_collision(leader_position: float, position: FloatArray) -> int:
     return int(reached[0]) + 1 if reached.size else 0
 
 
+class Forces(Protocol):
+    """What the sampled engine asks of a disturbance: d at step k (a profile, or one stage's part of it)."""
+
+    def forces(self, step: int, velocity_error: StateFn | None = None) -> FloatArray: ...
+
+
+class Start(NamedTuple):
+    """Where a run picks up: at step ``step``, in ``state``, each vehicle having published ``force`` with it."""
+
+    step: int
+    state: VehicleStates
+    force: FloatArray
+
+
 def simulate_sampled(
     params: PlatoonParams,
     leader: LeaderProfile,
-    disturbance: DisturbanceProfile,
+    disturbance: Forces,
     dt: float,
     num_steps: int,
     on_step: Callable[[int, FloatArray, FloatArray], None] | None = None,
@@ -73,6 +89,7 @@ def simulate_sampled(
     seed: int = 0,
     fallback: Fallback | None = None,
     sensor_noise: SensorModel | None = None,
+    start: Start | None = None,
 ) -> Trajectory:
     """Sampled-data run of ``num_steps`` periods; ``record=False`` keeps only the last state.
 
@@ -84,15 +101,20 @@ def simulate_sampled(
     sample is too old then drives by ``fallback`` (:mod:`platoon_core.model.fallback`); ``sensor_noise`` is how each
     radar errs on what it senses (:mod:`platoon_core.model.sensors`).
     ``stop_on_collision``: the run ends at the first step at which a vehicle's gap to the one ahead is at or below 0
-    (:func:`first_collision`, as the supervisor judges it).
+    (:func:`first_collision`, as the supervisor judges it). ``start``: the run goes on from there (its steps
+    numbered on, the leader's and the disturbances' too), not from the law's equilibrium at step 0.
     """
     N = params.N
     law = law or Bidirectional()
     dynamics = dynamics or DoubleIntegrator()
     topology = topology or law.default_topology()
     control = law.string_form(params, topology, dt)
-    position, velocity = initial_state(params, leader, law)
-    state = dynamics.at_rest(position, velocity)
+    first = 0 if start is None else start.step
+    if start is None:
+        state = dynamics.at_rest(*initial_state(params, leader, law))
+    else:
+        state = start.state
+    position, velocity = state.position, state.velocity
     lagged = "acceleration" in dynamics.states  # its acceleration is a state: recorded as such
     rows = num_steps + 1 if record else 1
     out_x = np.empty((rows, N))
@@ -101,13 +123,15 @@ def simulate_sampled(
     out_d = np.empty((max(rows - 1, 0), N))
     out_e = np.empty((max(rows - 1, 0), N))
     out_a = np.zeros((rows, N)) if lagged else None
-    leader_states = np.array([leader.state(k * dt) for k in range(num_steps + 1)])
+    leader_states = np.array([leader.state(k * dt) for k in range(first, first + num_steps + 1)])
     diverged: tuple[int, int] | None = None
     collided: tuple[int, int] | None = None
     if record:
         out_x[0], out_v[0] = position, velocity
+        if out_a is not None:
+            out_a[0] = state.acceleration
     executed = num_steps
-    force: FloatArray = np.zeros(N)  # what each vehicle published with its state: none before the first step
+    force: FloatArray = np.zeros(N) if start is None else start.force  # what each published with its state
     link = StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps, sensor_noise)
     out_age = np.zeros((max(rows - 1, 0), N))
     out_fallen = np.zeros((max(rows - 1, 0), N), dtype=bool)
@@ -129,7 +153,7 @@ def simulate_sampled(
             fallback_force, fallback_error = fallback_control(now._replace(heard=heard))
             force, spacing_error = np.where(fallen, fallback_force, force), np.where(fallen, fallback_error, spacing_error)
         force = dynamics.clip(params, force)  # the actuators' limits, where the model has them
-        d = disturbance.forces(k, lambda: state.velocity - v0)  # noqa: B023 - called right here
+        d = disturbance.forces(first + k, lambda: state.velocity - v0)  # noqa: B023 - called right here
         state = dynamics.step(params, state, force + d, dt)
         position, velocity = state.position, state.velocity
         if record:
@@ -139,27 +163,27 @@ def simulate_sampled(
             if out_a is not None:
                 out_a[k + 1] = state.acceleration
         if on_step is not None:
-            on_step(k + 1, position, velocity)
+            on_step(first + k + 1, position, velocity)
         bad = np.flatnonzero(~(np.abs(position - leader_states[k + 1, 0]) < DIVERGENCE_LIMIT))
         if bad.size:
-            diverged = (k + 1, int(bad[0]) + 1)
+            diverged = (first + k + 1, int(bad[0]) + 1)
             executed = k + 1
             break
         if stop_on_collision and (vehicle := first_collision(float(leader_states[k + 1, 0]), position)):
-            collided = (k + 1, vehicle)
+            collided = (first + k + 1, vehicle)
             executed = k + 1
             break
     if not record:
         out_x[0], out_v[0] = position, velocity
         if out_a is not None:
             out_a[0] = state.acceleration
-        times, leader_rows = np.array([executed * dt]), leader_states[executed : executed + 1]
+        times, leader_rows = np.array([(first + executed) * dt]), leader_states[executed : executed + 1]
         return Trajectory(params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a, collided)
     end = executed + 1
     return Trajectory(
         params,
         dt,
-        np.arange(end) * dt,
+        np.arange(first, first + end) * dt,
         leader_states[:end],
         out_x[:end],
         out_v[:end],
@@ -171,6 +195,108 @@ def simulate_sampled(
         collided,
         out_age[: end - 1] if link.active else None,
         out_fallen[: end - 1] if fallback_control is not None else None,
+    )
+
+
+class _StageForces:
+    """One stage's part of a run's disturbances: those of its vehicles among 1..N, none on a vehicle that entered."""
+
+    def __init__(self, disturbance: Forces, order: tuple[int, ...], num_vehicles: int, size: int) -> None:
+        self.disturbance, self.num_vehicles = disturbance, num_vehicles
+        self.picked = np.asarray(order) - 1
+        self.velocity = np.zeros(size)  # every vehicle's last speed error, for a disturbance that reads the state
+
+    def forces(self, step: int, velocity_error: StateFn | None = None) -> FloatArray:
+        def every_velocity_error() -> FloatArray:
+            if velocity_error is not None:
+                self.velocity[self.picked] = velocity_error()
+            return self.velocity[: self.num_vehicles]
+
+        d = np.zeros(self.velocity.size)
+        d[: self.num_vehicles] = self.disturbance.forces(step, every_velocity_error)
+        return d[self.picked]
+
+
+def simulate_roster(
+    params: PlatoonParams,
+    leader: LeaderProfile,
+    disturbance: Forces,
+    dt: float,
+    roster: Roster,
+    law: Law | None = None,
+    dynamics: Dynamics | None = None,
+    topology: Topology | None = None,
+    stop_on_collision: bool = False,
+    interrupt: Callable[[], None] | None = None,
+) -> Trajectory:
+    """A sampled-data run whose platoon changes (:mod:`platoon_core.model.manoeuvres`): each stage's platoon
+    is a string run by :func:`simulate_sampled` from the state the stage before left, so a stage is bit for bit
+    the run of that string from that state. The trajectory has a column for every vehicle of the roster, NaN
+    where a vehicle is not in the platoon."""
+    law = law or Bidirectional()
+    dynamics = dynamics or DoubleIntegrator()
+    topology = topology or law.default_topology()
+    size, num_steps, N = roster.size, roster.stages[-1].end, params.N
+    everyone = roster.params(params)
+    start = dynamics.at_rest(*initial_state(params, leader, law))
+    x, v, a = (np.full(size, np.nan) for _ in range(3))
+    x[:N], v[:N], a[:N] = start.position, start.velocity, start.acceleration
+    published = np.zeros(size)
+    lagged = "acceleration" in dynamics.states
+    rows = [np.full((num_steps + 1, size), np.nan) for _ in ("x", "v", "a")]
+    inputs = [np.full((num_steps, size), np.nan) for _ in ("force", "disturbance", "spacing_error")]
+    leader_rows, last, diverged, collided = np.empty((num_steps + 1, 3)), 0, None, None
+    for stage in roster.stages:
+        if stage.entry is not None:  # beside the vehicle it is modelled on, at its speed
+            entering, beside = stage.entry.vehicle - 1, stage.entry.beside - 1
+            x[entering], v[entering], a[entering] = x[beside] + stage.entry.offset, v[beside], a[beside]
+            published[entering] = published[beside]
+        at = np.asarray(stage.order) - 1
+        part = simulate_sampled(
+            roster.stage_params(params, stage),
+            leader,
+            _StageForces(disturbance, stage.order, N, size),
+            dt,
+            stage.end - stage.first,
+            interrupt=interrupt,
+            law=law,
+            dynamics=roster.stage_dynamics(dynamics, stage),
+            topology=topology,
+            stop_on_collision=stop_on_collision,
+            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at]),
+        )
+        done = part.num_steps
+        span = slice(stage.first, stage.first + done + 1)
+        leader_rows[span] = part.leader
+        rows[0][span, at], rows[1][span, at] = part.position, part.velocity
+        if part.acceleration is not None:
+            rows[2][span, at] = part.acceleration
+        for out, values in zip(inputs, (part.force, part.disturbance, part.spacing_error), strict=True):
+            out[stage.first : stage.first + done, at] = values
+        x[at], v[at] = part.position[-1], part.velocity[-1]
+        if done:  # the state a stage ends in: its model's acceleration, or the last step's (u + d) / m
+            a[at] = part.acceleration[-1] if part.acceleration is not None else (part.force[-1] + part.disturbance[-1]) / part.params.m
+            published[at] = part.force[-1]
+        last = stage.first + done
+        diverged = None if part.diverged_at is None else (part.diverged_at[0], stage.order[part.diverged_at[1] - 1])
+        collided = None if part.collided_at is None else (part.collided_at[0], stage.order[part.collided_at[1] - 1])
+        if diverged or collided:
+            break
+    end = last + 1
+    return Trajectory(
+        everyone,
+        dt,
+        np.arange(end) * dt,
+        leader_rows[:end],
+        rows[0][:end],
+        rows[1][:end],
+        inputs[0][:last],
+        inputs[1][:last],
+        inputs[2][:last],
+        diverged,
+        rows[2][:end] if lagged else None,
+        collided,
+        roster=roster,
     )
 
 

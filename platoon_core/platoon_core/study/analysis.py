@@ -40,13 +40,14 @@ def convergence_time(time: FloatArray, errors: FloatArray, threshold: float = DE
 
 def total_error(time: FloatArray, spacing_error: FloatArray, velocity_error: FloatArray) -> float:
     """sum_i int (Delta_i^2 + (v_i - v0)^2) dt, by the trapezoidal rule over the recorded samples."""
-    integrand = (spacing_error**2).sum(axis=1) + (velocity_error**2).sum(axis=1)
+    integrand = np.nansum(spacing_error**2, axis=1) + np.nansum(velocity_error**2, axis=1)  # NaN: not in the platoon
     return float(trapezoid(integrand, time))
 
 
 def complete_prefix(trajectory: Trajectory) -> Trajectory:
-    """The trajectory up to its last step at which every state is finite (a run stopped early)."""
-    finite = np.asarray(np.isfinite(trajectory.position).all(axis=1) & np.isfinite(trajectory.velocity).all(axis=1))
+    """The trajectory up to its last step at which every state of the platoon is finite (a run stopped early)."""
+    outside = ~trajectory.present()
+    finite = np.asarray((np.isfinite(trajectory.position) | outside).all(axis=1) & (np.isfinite(trajectory.velocity) | outside).all(axis=1))
     bad = np.flatnonzero(~finite)
     end = finite.size if bad.size == 0 else int(bad[0])
     if end == finite.size:
@@ -65,6 +66,7 @@ def complete_prefix(trajectory: Trajectory) -> Trajectory:
         diverged_at=trajectory.diverged_at,
         link_age=None if trajectory.link_age is None else trajectory.link_age[:steps],
         fallback=None if trajectory.fallback is None else trajectory.fallback[:steps],
+        roster=trajectory.roster,
     )
 
 
@@ -92,7 +94,7 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
     else:  # the law's errors at t_k, k < K, as the run recorded them
         time, spacing, velocity = t.time[:-1], t.spacing_error, t.velocity_errors()[:-1]
         base |= dict.fromkeys(("h_max", "sigma_min", "energy_bound", "bound_held"))
-        base["max_abs_spacing_error"] = float(np.max(np.abs(spacing))) if spacing.size else None
+        base["max_abs_spacing_error"] = float(np.nanmax(np.abs(spacing))) if spacing.size else None
     metrics: dict[str, Any] = {
         "name": config.name,
         "run_id": config.run_id,
@@ -110,7 +112,8 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
         "threshold": threshold,
         "h_max": base["h_max"],
         "h_kind": "H_Delta" if p.hd != 0.0 else "H",
-        "max_spacing_error": float(np.max(spacing)) if spacing.size else None,
+        "max_spacing_error": float(np.nanmax(spacing)) if spacing.size else None,
+        "manoeuvres": None if config.roster is None else str(config.roster),
         "max_abs_spacing_error": base["max_abs_spacing_error"],
         "max_control_effort": base["max_abs_control_force"],
         "convergence_time": convergence_time(time, np.hstack((spacing, velocity)), threshold),

@@ -15,6 +15,14 @@ def summary(trajectory: Trajectory) -> dict[str, Any]:
     """max |Delta|, max |F|, H_max (H_Delta where hd != 0) and the theory's sigma_min and bound."""
     p = trajectory.params
     spacing = trajectory.spacing_errors_at_states()
+    if trajectory.roster is not None:  # the energy, sigma_min and the bound are a fixed string's: none of them applies
+        return {
+            "max_abs_spacing_error": float(np.nanmax(np.abs(spacing))),
+            "max_abs_control_force": float(np.nanmax(np.abs(trajectory.force))) if trajectory.force.size else 0.0,
+            **dict.fromkeys(("h_max", "sigma_min", "energy_bound"), float("nan")),
+            "disturbance_energy": float(np.nansum(trajectory.disturbance**2) * trajectory.dt),
+            "bound_held": None,
+        }
     valid = np.isfinite(spacing).all(axis=1) & np.isfinite(trajectory.velocity).all(axis=1)
     h = hamiltonian(p, trajectory.velocity_errors()[valid], spacing[valid])
     disturbance_energy = float(np.nansum(trajectory.disturbance**2) * trajectory.dt)

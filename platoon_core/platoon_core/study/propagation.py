@@ -73,9 +73,14 @@ def _ratios(norms: FloatArray) -> list[float | None]:
 def propagation(config: RunConfig, trajectory: Trajectory) -> dict[str, Any]:
     """The run's spacing-error norms per vehicle, their ratios along the string, and the theory's peak (JSON-ready)."""
     errors, dt = trajectory.spacing_error, trajectory.dt
-    with np.errstate(all="ignore"):
-        l2 = np.sqrt((errors**2).sum(axis=0) * dt) if errors.size else np.zeros(config.params.N)
-        linf = np.abs(errors).max(axis=0) if errors.size else np.zeros(config.params.N)
+    with np.errstate(all="ignore"):  # NaN: a vehicle outside the platoon, which adds nothing
+        l2 = np.sqrt(np.nansum(errors**2, axis=0) * dt) if errors.size else np.zeros(config.vehicles)
+        linf = np.nanmax(np.abs(errors), axis=0, initial=0.0) if errors.size else np.zeros(config.vehicles)
+    if config.roster is not None:  # the string has no fixed order to propagate along, nor a theory of its own
+        none = dict.fromkeys(
+            ("l2_ratios", "linf_ratios", "max_l2_ratio", "head_to_tail_l2", "head_to_tail_linf", "gamma_hinf", "head_to_tail_theory")
+        )
+        return {"spacing_error_l2": [_finite(x) for x in l2], "spacing_error_linf": [_finite(x) for x in linf], **none}
     l2_ratios = _ratios(l2)
     finite = [r for r in l2_ratios if r is not None]
     with np.errstate(all="ignore"):  # a diverged run's norms overflow: None, not a warning

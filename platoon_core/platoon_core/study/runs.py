@@ -107,7 +107,7 @@ def recorded_metrics(
     run = run or read_run(directory)
     if not run.counts.any():
         raise BagError(f"{directory}: no state of run {run.config.run_id!r} in it (it stopped before its first step?)")
-    if not (started := run.counts[:, 0] > 0).all():  # the metrics start from step 0: the initial state of every vehicle
+    if not (started := (run.counts[:, 0] > 0) | ~run.expected[:, 0]).all():  # the metrics start from every vehicle's step 0
         missing = ", ".join(str(i) for i in np.flatnonzero(~started))
         raise BagError(f"{directory}: step 0 of vehicle {missing} is not in it, so no step of the run is whole (0 is the leader)")
     if run.partial and not partial_ok:

@@ -21,9 +21,9 @@ from platoon_core.model.trajectory import Trajectory
 
 
 def gaps_and_closing_speeds(trajectory: Trajectory) -> tuple[np.ndarray, np.ndarray]:
-    """(gap, closing speed) of every vehicle at every recorded state: arrays (samples, N)."""
-    ahead_x = np.hstack((trajectory.leader[:, :1], trajectory.position[:, :-1]))
-    ahead_v = np.hstack((trajectory.leader[:, 1:2], trajectory.velocity[:, :-1]))
+    """(gap, closing speed) of every vehicle at every recorded state: arrays (samples, N), NaN where a vehicle is not
+    in the platoon."""
+    ahead_x, ahead_v = trajectory.ahead()
     return ahead_x - trajectory.position, trajectory.velocity - ahead_v
 
 
@@ -31,7 +31,7 @@ def safety(trajectory: Trajectory) -> dict[str, Any] | None:
     """The run's minimum gap and time to collision (with the vehicle and time of each) and its collisions; None for
     a formation that starts with a gap at or below 0."""
     gap, closing = gaps_and_closing_speeds(trajectory)
-    if not gap.size or not (gap[0] > 0).all():
+    if not gap.size or not ((gap[0] > 0) | np.isnan(gap[0])).all():
         return None
     time = trajectory.time
     with np.errstate(divide="ignore", invalid="ignore"):
