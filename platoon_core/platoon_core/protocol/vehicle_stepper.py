@@ -28,7 +28,7 @@ from platoon_core.common.errors import ParameterError
 from platoon_core.common.run_rules import Mode
 from platoon_core.graph.authentication import UNTAGGED, RunKey
 from platoon_core.graph.cdr import DisturbanceCodec, StateCodec
-from platoon_core.graph.streams import DEFAULT_WINDOW, StreamContract
+from platoon_core.graph.streams import DEFAULT_WINDOW, REALTIME_BACKLOG, StreamContract
 from platoon_core.model.combination import combine
 from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dynamics
@@ -339,6 +339,11 @@ class VehicleStepper:
         # one is a replay (lockstep refuses it as stale)
         self.latest_steps = [-1] * len(s.neighbours)
         self.latest_disturbance = -1
+        # realtime: the first state taken from each neighbour, (step, when); a neighbour steps once a period, so a
+        # later state is at most the periods since then ahead of it, plus a history's worth (the first may come from
+        # the topic's history, the newest with it) and the backlog's periods (jitter, bursts of held periods)
+        self.first_heard: list[tuple[int, float] | None] = [None] * len(s.neighbours)
+        self._realtime_lead = self.contract.state_depth + math.ceil(REALTIME_BACKLOG / s.dt)
         self.random = random.Random(s.seed * 1_000_003 + s.index)
         self.neighbours = s.neighbours
         # lockstep: by step, the states of each neighbour (in the topology's order) that have come for it; one
@@ -459,6 +464,13 @@ class VehicleStepper:
             if state.step <= self.latest_steps[slot]:
                 self.reject(f"step {state.step} from vehicle {expected_index} after step {self.latest_steps[slot]} (a replay)")
                 return []
+            now, first = self.monotonic(), self.first_heard[slot]
+            if first is None:
+                self.first_heard[slot] = (state.step, now)
+            elif state.step > (bound := first[0] + math.floor((now - first[1]) / s.dt) + self._realtime_lead):
+                since = f"{now - first[1]:.1f} s after its step {first[0]}"
+                self.reject(f"step {state.step} from vehicle {expected_index} {since}: at most step {bound} (too far ahead)")
+                return []
             self.latest_steps[slot] = state.step
             # the emulated link loses live states only: the initial formation (step 0) is known before the
             # run starts, and a lost step 0 would leave both neighbours waiting for each other for ever
@@ -468,7 +480,7 @@ class VehicleStepper:
             if pattern is not None and state.step > 0 and pattern.lost(state.step):
                 return []
             # when it "arrives" over the emulated link
-            self.inputs[slot][state.step] = state._replace(received=self.monotonic() + s.delay)
+            self.inputs[slot][state.step] = state._replace(received=now + s.delay)
             return []
         step = state.step
         row = self.rows.get(step)

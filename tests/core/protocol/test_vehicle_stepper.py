@@ -226,6 +226,25 @@ def test_realtime_refuses_a_replayed_genuine_state_and_disturbance() -> None:
     assert vehicle.latest_force == 0.5 and vehicle.inputs[0][1].position == 1.0, "what was taken before stays"
 
 
+def test_realtime_refuses_a_state_further_ahead_than_the_periods_since_the_neighbour_s_first() -> None:
+    """A neighbour steps once a period: beyond the wall clock's count since its first state, a history's worth of
+    states and 5 s of periods (the backlog) is a forgery or a broken node, and taking it would make every genuine
+    state after it look like a replay."""
+    clock = Clock()
+    vehicle, rejected = realtime(clock)  # dt = 0.1 s: a history of 50 states and a backlog of 50 periods
+    vehicle.on_neighbour(0, state(2, 3))
+    vehicle.on_neighbour(0, state(2, 103))  # the newest of a history delivered at once
+    clock.now = 2.0  # 20 periods on
+    vehicle.on_neighbour(0, state(2, 124))
+    vehicle.on_neighbour(0, state(2, 1123))
+    vehicle.on_neighbour(0, state(2, 110))
+    assert rejected == [
+        "step 124 from vehicle 2 2.0 s after its step 3: at most step 123 (too far ahead)",
+        "step 1123 from vehicle 2 2.0 s after its step 3: at most step 123 (too far ahead)",
+    ]
+    assert list(vehicle.inputs[0]) == [3, 103, 110] and vehicle.latest_steps[0] == 110, "the genuine state after them is taken"
+
+
 def test_realtime_holds_until_a_neighbour_state_has_arrived_then_uses_the_latest() -> None:
     clock = Clock()
     vehicle, _ = realtime(clock)
@@ -289,9 +308,11 @@ def test_the_emulated_link_loses_the_samples_its_model_loses_by_step() -> None:
     """In realtime a link model (``--link``) drops a live state whose step its seeded pattern loses, skipping steps
     the vehicle never saw; step 0 is never lost."""
     rule = "ge:p=0.3,r=0.3,loss_good=0.1,loss_bad=0.9,from=2"
-    vehicle, _ = realtime(Clock(), link=rule, seed=4)
-    arriving = [0, *range(1, 200, 3)]  # every third step reaches it
+    clock = Clock()
+    vehicle, _ = realtime(clock, link=rule, seed=4)
+    arriving = [0, *range(1, 200, 3)]  # every third step reaches it, as its periods pass (dt = 0.1 s)
     for k in arriving:
+        clock.now = k * 0.1
         vehicle.on_neighbour(0, state(2, k))
     pattern = LossPattern(LinkPlan.parse(rule).rules[0].model, 4, 2, 3)
     kept = [k for k in arriving if k == 0 or not pattern.lost(k)]
