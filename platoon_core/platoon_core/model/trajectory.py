@@ -43,6 +43,9 @@ class Trajectory:
     #: A run whose platoon changes: a column per vehicle of the roster, NaN where one is not in the platoon, and
     #: who is ahead of whom at each step (:mod:`platoon_core.model.manoeuvres`); None: vehicles 1..N throughout.
     roster: Roster | None = None
+    #: The controller state of the run's law after its last step, each vehicle's (a law with one: Ploeg's), from
+    #: which a run would go on; None for a law without one.
+    memory: FloatArray | None = None
 
     @property
     def num_steps(self) -> int:

@@ -59,17 +59,14 @@ def check_formation_apart(params: PlatoonParams, leader: LeaderProfile, law: Law
 def check_manoeuvrable(
     roster: Roster,
     disturbance: DisturbanceProfile,
-    law: Law,
     topology: Topology,
     links: LinkPlan,
     radars: SensorModel,
     fallback: Fallback | None,
     delay_steps: int,
 ) -> None:
-    """Refuse what a run whose platoon changes cannot carry over a change: a state of a law's own, a disturbance
-    computed from the string's state, a topology drawn for fixed vehicles, and the links' memory of samples."""
-    if not law.time_invariant:
-        raise ParameterError(MANOEUVRE, f"--law {law.kind} keeps a controller state of its own, which a change of the platoon would reset")
+    """Refuse what a run whose platoon changes cannot carry over a change: a disturbance computed from the string's
+    state, a topology drawn for fixed vehicles, and the links' memory of samples."""
     if disturbance.state_dependent:
         raise ParameterError(MANOEUVRE, f"--disturbance {disturbance.kind} is computed from the string's state, which a manoeuvre changes")
     if topology.kind == "graph":
@@ -189,7 +186,7 @@ class RunConfig:
                 f"gramian-worst is the exact worst case of the paper's law on the double integrator, not of {law} on {dynamics}",
             )
         if roster.changes:
-            check_manoeuvrable(roster, profile, chosen_law, wiring, links, radars, degraded, checked_delay)
+            check_manoeuvrable(roster, profile, wiring, links, radars, degraded, checked_delay)
         return cls(
             params=params,
             leader=leader_profile,

@@ -64,11 +64,13 @@ class Forces(Protocol):
 
 
 class Start(NamedTuple):
-    """Where a run picks up: at step ``step``, in ``state``, each vehicle having published ``force`` with it."""
+    """Where a run picks up: at step ``step``, in ``state``, each vehicle having published ``force`` with it, its
+    law's controller state ``memory`` (a law with one)."""
 
     step: int
     state: VehicleStates
     force: FloatArray
+    memory: FloatArray | None = None
 
 
 def simulate_sampled(
@@ -108,7 +110,7 @@ def simulate_sampled(
     law = law or Bidirectional()
     dynamics = dynamics or DoubleIntegrator()
     topology = topology or law.default_topology()
-    control = law.string_form(params, topology, dt)
+    control = law.string_form(params, topology, dt, None if start is None else start.memory)
     first = 0 if start is None else start.step
     if start is None:
         state = dynamics.at_rest(*initial_state(params, leader, law))
@@ -178,7 +180,9 @@ def simulate_sampled(
         if out_a is not None:
             out_a[0] = state.acceleration
         times, leader_rows = np.array([(first + executed) * dt]), leader_states[executed : executed + 1]
-        return Trajectory(params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a, collided)
+        return Trajectory(
+            params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a, collided, memory=law.memory_of(control)
+        )
     end = executed + 1
     return Trajectory(
         params,
@@ -195,6 +199,7 @@ def simulate_sampled(
         collided,
         out_age[: end - 1] if link.active else None,
         out_fallen[: end - 1] if fallback_control is not None else None,
+        memory=law.memory_of(control),
     )
 
 
@@ -241,16 +246,16 @@ def simulate_roster(
     start = dynamics.at_rest(*initial_state(params, leader, law))
     x, v, a = (np.full(size, np.nan) for _ in range(3))
     x[:N], v[:N], a[:N] = start.position, start.velocity, start.acceleration
-    published = np.zeros(size)
+    published, memory = np.zeros(size), np.zeros(size)  # what each published last; its law's controller state
     lagged = "acceleration" in dynamics.states
     rows = [np.full((num_steps + 1, size), np.nan) for _ in ("x", "v", "a")]
     inputs = [np.full((num_steps, size), np.nan) for _ in ("force", "disturbance", "spacing_error")]
-    leader_rows, last, diverged, collided = np.empty((num_steps + 1, 3)), 0, None, None
+    leader_rows, last, diverged, collided, kept = np.empty((num_steps + 1, 3)), 0, None, None, False
     for stage in roster.stages:
         if stage.entry is not None:  # beside the vehicle it is modelled on, at its speed
             entering, beside = stage.entry.vehicle - 1, stage.entry.beside - 1
             x[entering], v[entering], a[entering] = x[beside] + stage.entry.offset, v[beside], a[beside]
-            published[entering] = published[beside]
+            published[entering], memory[entering] = published[beside], memory[beside]
         at = np.asarray(stage.order) - 1
         part = simulate_sampled(
             roster.stage_params(params, stage),
@@ -263,7 +268,7 @@ def simulate_roster(
             dynamics=roster.stage_dynamics(dynamics, stage),
             topology=topology,
             stop_on_collision=stop_on_collision,
-            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at]),
+            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at], memory[at]),
         )
         done = part.num_steps
         span = slice(stage.first, stage.first + done + 1)
@@ -274,6 +279,9 @@ def simulate_roster(
         for out, values in zip(inputs, (part.force, part.disturbance, part.spacing_error), strict=True):
             out[stage.first : stage.first + done, at] = values
         x[at], v[at] = part.position[-1], part.velocity[-1]
+        kept = part.memory is not None
+        if part.memory is not None:
+            memory[at] = part.memory
         if done:  # the state a stage ends in: its model's acceleration, or the last step's (u + d) / m
             a[at] = part.acceleration[-1] if part.acceleration is not None else (part.force[-1] + part.disturbance[-1]) / part.params.m
             published[at] = part.force[-1]
@@ -297,6 +305,7 @@ def simulate_roster(
         rows[2][:end] if lagged else None,
         collided,
         roster=roster,
+        memory=memory if kept else None,
     )
 
 

@@ -98,7 +98,6 @@ def test_any_manoeuvre_text_is_a_roster_or_an_error_naming_the_flag(texts: list[
 @pytest.mark.parametrize(
     ("flags", "said"),
     [
-        (["--law", "ploeg", "--dynamics", "lag:tau=0.5"], "--law ploeg keeps a controller state of its own"),
         (["--disturbance", "worst:tf=1"], "--disturbance worst is computed from the string's state"),
         (["--link", "iid:p=0.1"], "--link cannot be carried over"),
         (["--fallback", "acc", "--law", "path"], "--fallback cannot be carried over"),
@@ -113,11 +112,13 @@ def test_what_a_change_of_the_platoon_cannot_carry_over_is_refused_naming_the_fl
 
 
 #: Laws that read only vehicles ahead (and the leader): a vehicle that leaves or joins at the back changes nothing
-#: ahead of it. Each reads what a vehicle publishes with its state (PATH the accelerations, over the lag's state).
+#: ahead of it. Each reads what a vehicle publishes with its state (PATH the accelerations, over the lag's state;
+#: Ploeg's the predecessor's input, from a controller state of its own, with brakes the sine reaches).
 AHEAD_ONLY = [
     ["--law", "acc", "--spacing", "5"],
     ["--law", "linear", "--topology", "tpf"],
     ["--law", "path", "--dynamics", "lag:tau=0.4"],
+    ["--law", "ploeg", "--dynamics", "lag:tau=0.4,accel_min=-0.4", "--spacing", "5"],  # its controller state carried
 ]
 
 

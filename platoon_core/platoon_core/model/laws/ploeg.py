@@ -25,7 +25,7 @@ from platoon_core.model.control import LocalGains
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.laws.base import Law, NeighbourState, StringControl, StringState, VehicleControl, sensed_predecessor
 from platoon_core.model.params import FloatArray, PlatoonParams
-from platoon_core.model.topologies import Topology
+from platoon_core.model.topologies import NeighbourTable, Topology
 from platoon_core.model.transfer import Transfer, vehicle_transfer
 
 Number = TypeVar("Number", float, FloatArray)
@@ -92,21 +92,11 @@ class Ploeg(Law):
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         raise TypeError("ploeg keeps a controller state: take string_form(params, topology, dt), once a run")
 
-    def string_form(self, params: PlatoonParams, topology: Topology, dt: float) -> StringControl:
-        filter_, m, N = self.filter(dt), params.m, params.N
-        table = topology.table(N)
-        desired: FloatArray = np.zeros(N)  # u_i
+    def string_form(self, params: PlatoonParams, topology: Topology, dt: float, memory: FloatArray | None = None) -> StringControl:
+        return _PloegString(self.filter(dt), params, topology.table(params.N), np.zeros(params.N) if memory is None else memory.copy())
 
-        def control(state: StringState) -> tuple[FloatArray, FloatArray]:
-            nonlocal desired
-            x, v = state.position, state.velocity
-            heard = state.hearing(table)  # the predecessor's input and the leader's acceleration are received
-            feedforward = np.concatenate((heard.acceleration[:1, 0], heard.force[1:, 0] / m[:-1]))
-            predecessor = sensed_predecessor(state)
-            desired, e = ploeg_kernel(filter_, desired, (x, v, state.acceleration), predecessor, params.spacing, feedforward)
-            return m * desired, e
-
-        return control
+    def memory_of(self, control: StringControl) -> FloatArray | None:
+        return control.desired.copy() if isinstance(control, _PloegString) else None
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
         filter_, m, spacing = self.filter(dt), gains.m, gains.spacing
@@ -121,3 +111,20 @@ class Ploeg(Law):
             return m * desired, e
 
         return control
+
+
+class _PloegString:
+    """Ploeg's law over the whole string: its controller state u_i (``desired``) advanced at every call."""
+
+    def __init__(
+        self, filter_: tuple[float, float, float, float, float], params: PlatoonParams, table: NeighbourTable, desired: FloatArray
+    ) -> None:
+        self.filter, self.params, self.table, self.desired = filter_, params, table, desired
+
+    def __call__(self, state: StringState) -> tuple[FloatArray, FloatArray]:
+        p = self.params
+        heard = state.hearing(self.table)  # the predecessor's input and the leader's acceleration are received
+        feedforward = np.concatenate((heard.acceleration[:1, 0], heard.force[1:, 0] / p.m[:-1]))
+        own = (state.position, state.velocity, state.acceleration)
+        self.desired, e = ploeg_kernel(self.filter, self.desired, own, sensed_predecessor(state), p.spacing, feedforward)
+        return p.m * self.desired, e
