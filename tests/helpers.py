@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import importlib
 import os
 import resource
 import signal
@@ -60,6 +61,16 @@ def run_script(name: str, *args: str, timeout: float = 240) -> subprocess.Comple
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], capture_output=True, text=True, timeout=timeout)
 
 
+def simulate_here(*args: str) -> int:
+    """``simulate.py ARGS`` in this process: the script's own ``main`` (its parser, the reference engine, its bag and
+    its exit code), without an interpreter's start and imports (about 1 s a run); ``run_script`` tests the script
+    as a process."""
+    if str(SCRIPTS) not in sys.path:
+        sys.path.insert(0, str(SCRIPTS))
+    code: int = importlib.import_module("simulate").main(list(args))
+    return code
+
+
 def default_receive_buffer() -> int:
     """The kernel's default socket receive buffer (net.core.rmem_default) [bytes]."""
     return int(Path("/proc/sys/net/core/rmem_default").read_text())
@@ -102,8 +113,7 @@ def relative_error(a: np.ndarray, b: np.ndarray) -> float:
 
 def assert_equals_reference(bag: Path, *flags: str) -> RecordedRun:
     """The network's run in ``bag`` recorded every step once and equals simulate.py's run of the same ``flags``."""
-    reference = run_script("simulate.py", *flags, "--out", str(bag.parent), "--name", f"{bag.name}-reference")
-    assert reference.returncode == 0, reference.stderr
+    assert simulate_here(*flags, "--out", str(bag.parent), "--name", f"{bag.name}-reference") == 0
     run, ref = read_run(bag), read_run(bag.parent / f"{bag.name}-reference")
     assert (run.counts == 1).all(), "every step of every vehicle (and of the leader) exactly once"
     for name in run.states:

@@ -19,7 +19,7 @@ from platoon_core.model.laws import LAWS, parse_law
 from platoon_core.model.links import LinkPlan
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
-from tests.helpers import ROOT, relative_error, run_script
+from tests.helpers import ROOT, relative_error, run_script, simulate_here
 from tests.scenarios import HETEROGENEOUS, MOVING, SCENARIOS, SOURCE_FLAGS, STEPS, TIME_VARYING, TIMING, heterogeneous, scenario_flags
 
 assert STEPS > 2 * DISTURBANCE_HORIZON
@@ -39,8 +39,7 @@ def network_and_reference(tmp_path: Path, flags: list[str], processes: str) -> t
     common = [*flags, *TIMING, "--seed", "11", "--out", str(tmp_path)]
     network = run_script("spawn_platoon.py", *common, "--processes", processes, "--name", "ros", "--quiet")
     assert network.returncode == 0, network.stdout + network.stderr
-    reference = run_script("simulate.py", *common, "--name", "ref")
-    assert reference.returncode == 0, reference.stderr
+    assert simulate_here(*common, "--name", "ref") == 0
     return read_run(tmp_path / "ros"), read_run(tmp_path / "ref")
 
 
@@ -219,8 +218,7 @@ def test_a_run_stopped_at_a_collision_stops_where_the_reference_does(tmp_path: P
     same step with the same message, every state up to it equal, and exit 8."""
     common = [*COLLIDING, "--dt", "0.02", "--duration", "10", "--on-collision", "stop", "--out", str(tmp_path)]
     network = run_script("spawn_platoon.py", *common, "--processes", "2", "--name", "ros", "--quiet")
-    reference = run_script("simulate.py", *common, "--name", "ref")
-    assert (network.returncode, reference.returncode) == (8, 8), network.stdout + network.stderr + reference.stderr
+    assert (network.returncode, simulate_here(*common, "--name", "ref")) == (8, 8), network.stdout + network.stderr
     ros, ref = read_run(tmp_path / "ros"), read_run(tmp_path / "ref")
     assert ros.status == ref.status == "collided"
     message = ref.metadata["custom_data"]["message"]
