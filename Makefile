@@ -10,10 +10,13 @@ setup:
 demo: setup
 	$(PY) scripts/spawn_platoon.py --N 30 --hp 0.5
 
-# Two workers for the tests that tolerate a loaded machine, then the ones that time something on their own.
+# Two workers for the tests that tolerate a loaded machine, then the ones that time something on their own; the
+# second part ends with the slowest tests of both (tests/conftest.py).
+DURATIONS := .pytest-durations.json
 test: setup lint docs-strict
-	$(PY) -m pytest -n 2 -m "not alone"
-	$(PY) -m pytest -m alone
+	@rm -f $(DURATIONS)
+	PLATOON_DURATIONS=$(DURATIONS) $(PY) -m pytest -n 2 -m "not alone"
+	PLATOON_DURATIONS=$(DURATIONS) PLATOON_DURATIONS_LAST=1 $(PY) -m pytest -m alone
 
 # The documentation site (Sphinx, Markdown pages, furo) into site/; the graph's picture redrawn from the contract first.
 docs: setup
@@ -50,5 +53,5 @@ fuzz: setup
 	for seed in 1 2 3 4 5; do PLATOON_FORGER_SEED=$$seed $(PY) -m pytest -q -p no:cacheprovider tests/faults/test_hostile_graph.py || exit 1; done
 
 clean:
-	rm -rf ros_ws/build ros_ws/install ros_ws/log site .pytest_cache .mypy_cache .ruff_cache
+	rm -rf ros_ws/build ros_ws/install ros_ws/log site .pytest_cache .mypy_cache .ruff_cache .pytest-durations.json
 	find . -name __pycache__ -type d -prune -exec rm -rf {} +
