@@ -226,29 +226,69 @@ class StringLink:
     of step k - K is offered at step k, and a lost one leaves the last delivered in place; what a vehicle senses, with
     its radar's errors (:mod:`platoon_core.model.sensors`)."""
 
-    def __init__(self, plan: LinkPlan, seed: int, table: NeighbourTable, delay_steps: int, noise: SensorModel | None = None) -> None:
+    def __init__(
+        self,
+        plan: LinkPlan,
+        seed: int,
+        table: NeighbourTable,
+        delay_steps: int,
+        noise: SensorModel | None = None,
+        numbers: Sequence[int] | None = None,
+        first_step: int = 0,
+    ) -> None:
+        """``numbers``: each row's vehicle number, where a platoon's vehicles are not 1..N front to back (a stage of
+        a run whose platoon changes, from ``first_step``): a link's losses and a radar's errors are those of the
+        vehicles' numbers, whatever their places."""
         self.table, self.delay_steps = table, delay_steps
         rows, slots = table.vehicle.shape
         index = np.arange(1, rows + 1)[:, None]
-        self.seen = np.abs(table.vehicle - index) == 1
+        self.seen = np.abs(table.vehicle - index) == 1  # next to it in the platoon as it stands
+        self.ids = np.arange(rows + 1) if numbers is None else np.concatenate(([0], np.asarray(numbers, dtype=np.intp)))
+        ids = self.ids
         self.past: deque[StringState] = deque(maxlen=delay_steps + 1)  # the states of steps k - K..k, the oldest first
         self.lossy = [
             (row, slot, pattern)
             for row in range(rows)
-            for slot, pattern in enumerate(patterns(plan, seed, row + 1, table.vehicle[row, : int(table.present[row].sum())].tolist()))
+            for slot, pattern in enumerate(
+                patterns(plan, seed, int(ids[row + 1]), ids[table.vehicle[row, : int(table.present[row].sum())]].tolist())
+            )
             if pattern is not None
         ]
         sensed = [(int(row), int(slot)) for row, slot in zip(*np.nonzero(self.seen & table.present), strict=True)]
         self.noisy = (
             []
             if noise is None or noise.exact
-            else [NoisePattern(noise, seed, row + 1, int(table.vehicle[row, slot])) for row, slot in sensed]
+            else [NoisePattern(noise, seed, int(ids[row + 1]), int(ids[table.vehicle[row, slot]])) for row, slot in sensed]
         )
         self.sensed = (np.array([row for row, _ in sensed], dtype=np.intp), np.array([slot for _, slot in sensed], dtype=np.intp))
         self.active = bool(delay_steps or self.lossy or self.noisy)
-        self.step = 0
+        self.step = first_step
         self.held: Heard | None = None
         self.held_step = np.zeros((rows, slots), dtype=np.int64)  # the step of the sample each slot holds
+        self.before: StringLink | None = None  # the links of the platoon before a change, which this one goes on from
+
+    def carry(self, before: StringLink) -> None:
+        """Go on from the links of the platoon before a change: a link between the same two vehicles keeps what it
+        held (and its age); a new one delivers its first sample, as every link delivers step 0."""
+        self.before, self.active = before, self.active or before.active
+
+    def _carried(self, offered: Heard, sample: int) -> tuple[Heard, npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+        """What each slot holds at the first step after a change, the step of it, and which links are new."""
+        before = self.before
+        assert before is not None
+        held, step, new = [np.array(values) for values in offered], np.full(self.held_step.shape, sample), self.table.present.copy()
+        if before.held is not None:
+            had = {
+                (int(before.ids[row + 1]), int(before.ids[before.table.vehicle[row, slot]])): (row, slot)
+                for row, slot in zip(*np.nonzero(before.table.present), strict=True)
+            }
+            for row, slot in zip(*np.nonzero(self.table.present), strict=True):
+                pair = had.get((int(self.ids[row + 1]), int(self.ids[self.table.vehicle[row, slot]])))
+                if pair is not None:
+                    for values, old in zip(held, before.held, strict=True):
+                        values[row, slot] = old[pair]
+                    step[row, slot], new[row, slot] = before.held_step[pair], False
+        return Heard(*held), step, new
 
     def hear(self, now: StringState) -> StringState:
         """``now`` (the state of step ``self.step``) with what each vehicle holds over its links; then the next step."""
@@ -257,12 +297,15 @@ class StringLink:
         self.past.append(now)
         sample = max(self.step - self.delay_steps, 0)
         offered = gather(self.past[0], self.table)
+        fresh = None
+        if self.held is None and self.before is not None and sample > 0:  # the first step after a change
+            self.held, self.held_step, fresh = self._carried(offered, sample)
         if self.held is None or sample == 0:
             held = offered
         else:
             delivered = np.ones(self.held_step.shape, dtype=bool)
-            for row, slot, pattern in self.lossy:
-                if pattern.lost(sample):
+            for row, slot, pattern in self.lossy:  # a link new after a change delivers its first sample
+                if (fresh is None or not fresh[row, slot]) and pattern.lost(sample):
                     delivered[row, slot] = False
             held = Heard(*(np.where(delivered, new, old) for new, old in zip(offered, self.held, strict=True)))
             self.held_step = np.where(delivered, sample, self.held_step)

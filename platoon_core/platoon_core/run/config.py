@@ -56,34 +56,16 @@ def check_formation_apart(params: PlatoonParams, leader: LeaderProfile, law: Law
         )
 
 
-def check_manoeuvrable(
-    roster: Roster,
-    disturbance: DisturbanceProfile,
-    topology: Topology,
-    links: LinkPlan,
-    radars: SensorModel,
-    fallback: Fallback | None,
-    delay_steps: int,
-) -> None:
+def check_manoeuvrable(roster: Roster, disturbance: DisturbanceProfile, topology: Topology, delay_steps: int) -> None:
     """Refuse what a run whose platoon changes cannot carry over a change: a disturbance computed from the string's
-    state, a topology drawn for fixed vehicles, and the links' memory of samples."""
+    state, a topology drawn for fixed vehicles, and the samples a delayed link has in flight."""
     if disturbance.state_dependent:
         raise ParameterError(MANOEUVRE, f"--disturbance {disturbance.kind} is computed from the string's state, which a manoeuvre changes")
     if topology.kind == "graph":
         raise ParameterError(MANOEUVRE, "--topology FILE.yaml names the neighbours of fixed vehicles; give a topology kind")
-    kept = [
-        flag
-        for flag, used in (
-            ("--link", not links.perfect),
-            ("--sensor-noise", not isinstance(radars, Exact)),
-            ("--fallback", fallback),
-            ("--delay-steps", delay_steps),
-        )
-        if used
-    ]
-    if kept:
+    if delay_steps:
         raise ParameterError(
-            MANOEUVRE, f"runs with perfect links and exact radars: {', '.join(kept)} cannot be carried over a change of the platoon yet"
+            MANOEUVRE, "--delay-steps: the samples a delayed link has in flight cannot be carried over a change of the platoon yet"
         )
     for stage in roster.stages:
         topology.check(len(stage.order))
@@ -186,7 +168,7 @@ class RunConfig:
                 f"gramian-worst is the exact worst case of the paper's law on the double integrator, not of {law} on {dynamics}",
             )
         if roster.changes:
-            check_manoeuvrable(roster, profile, wiring, links, radars, degraded, checked_delay)
+            check_manoeuvrable(roster, profile, wiring, checked_delay)
         return cls(
             params=params,
             leader=leader_profile,

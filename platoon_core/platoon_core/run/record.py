@@ -155,7 +155,22 @@ def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) 
     c = config
     if c.roster is not None:
         stop = c.on_collision == "stop"
-        return simulate_roster(c.params, c.leader, c.disturbance, c.dt, c.roster, c.law, c.dynamics, c.topology, stop, interrupt)
+        return simulate_roster(
+            c.params,
+            c.leader,
+            c.disturbance,
+            c.dt,
+            c.roster,
+            c.law,
+            c.dynamics,
+            c.topology,
+            stop,
+            interrupt,
+            c.links,
+            c.seed,
+            c.fallback,
+            c.sensor_noise,
+        )
     return simulate_sampled(
         c.params,
         c.leader,

@@ -71,6 +71,7 @@ class Start(NamedTuple):
     state: VehicleStates
     force: FloatArray
     memory: FloatArray | None = None
+    link: StringLink | None = None  # the links it goes on over (a stage of a run whose platoon changes)
 
 
 def simulate_sampled(
@@ -134,7 +135,11 @@ def simulate_sampled(
             out_a[0] = state.acceleration
     executed = num_steps
     force: FloatArray = np.zeros(N) if start is None else start.force  # what each published with its state
-    link = StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps, sensor_noise)
+    link = (
+        start.link
+        if start is not None and start.link is not None
+        else StringLink(links or LinkPlan(), seed, topology.table(N), delay_steps, sensor_noise)
+    )
     out_age = np.zeros((max(rows - 1, 0), N))
     out_fallen = np.zeros((max(rows - 1, 0), N), dtype=bool)
     fallback_control = None if fallback is None else fallback.law.string_form(params, fallback.topology, dt)
@@ -233,11 +238,16 @@ def simulate_roster(
     topology: Topology | None = None,
     stop_on_collision: bool = False,
     interrupt: Callable[[], None] | None = None,
+    links: LinkPlan | None = None,
+    seed: int = 0,
+    fallback: Fallback | None = None,
+    sensor_noise: SensorModel | None = None,
 ) -> Trajectory:
     """A sampled-data run whose platoon changes (:mod:`platoon_core.model.manoeuvres`): each stage's platoon
     is a string run by :func:`simulate_sampled` from the state the stage before left, so a stage is bit for bit
     the run of that string from that state. The trajectory has a column for every vehicle of the roster, NaN
-    where a vehicle is not in the platoon."""
+    where a vehicle is not in the platoon. Over a change, the links between the same two vehicles keep what they
+    held (:meth:`StringLink.carry`)."""
     law = law or Bidirectional()
     dynamics = dynamics or DoubleIntegrator()
     topology = topology or law.default_topology()
@@ -249,7 +259,9 @@ def simulate_roster(
     published, memory = np.zeros(size), np.zeros(size)  # what each published last; its law's controller state
     lagged = "acceleration" in dynamics.states
     rows = [np.full((num_steps + 1, size), np.nan) for _ in ("x", "v", "a")]
-    inputs = [np.full((num_steps, size), np.nan) for _ in ("force", "disturbance", "spacing_error")]
+    inputs = [np.full((num_steps, size), np.nan) for _ in ("force", "disturbance", "spacing_error", "link_age")]
+    fallen = np.zeros((num_steps, size), dtype=bool)
+    link: StringLink | None = None
     leader_rows, last, diverged, collided, kept = np.empty((num_steps + 1, 3)), 0, None, None, False
     for stage in roster.stages:
         if stage.entry is not None:  # beside the vehicle it is modelled on, at its speed
@@ -257,6 +269,10 @@ def simulate_roster(
             x[entering], v[entering], a[entering] = x[beside] + stage.entry.offset, v[beside], a[beside]
             published[entering], memory[entering] = published[beside], memory[beside]
         at = np.asarray(stage.order) - 1
+        stage_link = StringLink(links or LinkPlan(), seed, topology.table(len(stage.order)), 0, sensor_noise, stage.order, stage.first)
+        if link is not None:
+            stage_link.carry(link)
+        link = stage_link
         part = simulate_sampled(
             roster.stage_params(params, stage),
             leader,
@@ -268,7 +284,8 @@ def simulate_roster(
             dynamics=roster.stage_dynamics(dynamics, stage),
             topology=topology,
             stop_on_collision=stop_on_collision,
-            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at], memory[at]),
+            fallback=fallback,
+            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at], memory[at], link),
         )
         done = part.num_steps
         span = slice(stage.first, stage.first + done + 1)
@@ -276,8 +293,11 @@ def simulate_roster(
         rows[0][span, at], rows[1][span, at] = part.position, part.velocity
         if part.acceleration is not None:
             rows[2][span, at] = part.acceleration
-        for out, values in zip(inputs, (part.force, part.disturbance, part.spacing_error), strict=True):
-            out[stage.first : stage.first + done, at] = values
+        for out, values in zip(inputs, (part.force, part.disturbance, part.spacing_error, part.link_age), strict=True):
+            if values is not None:
+                out[stage.first : stage.first + done, at] = values
+        if part.fallback is not None:
+            fallen[stage.first : stage.first + done, at] = part.fallback
         x[at], v[at] = part.position[-1], part.velocity[-1]
         kept = part.memory is not None
         if part.memory is not None:
@@ -304,6 +324,8 @@ def simulate_roster(
         diverged,
         rows[2][:end] if lagged else None,
         collided,
+        inputs[3][:last] if link is not None and link.active else None,
+        fallen[:last] if fallback is not None else None,
         roster=roster,
         memory=memory if kept else None,
     )

@@ -99,10 +99,7 @@ def test_any_manoeuvre_text_is_a_roster_or_an_error_naming_the_flag(texts: list[
     ("flags", "said"),
     [
         (["--disturbance", "worst:tf=1"], "--disturbance worst is computed from the string's state"),
-        (["--link", "iid:p=0.1"], "--link cannot be carried over"),
-        (["--fallback", "acc", "--law", "path"], "--fallback cannot be carried over"),
-        (["--delay-steps", "2"], "--delay-steps cannot be carried over"),
-        (["--sensor-noise", "gauss:position=0.1"], "--sensor-noise cannot be carried over"),
+        (["--delay-steps", "2"], "--delay-steps: the samples a delayed link has in flight cannot be carried over"),
     ],
 )
 def test_what_a_change_of_the_platoon_cannot_carry_over_is_refused_naming_the_flag(flags: list[str], said: str) -> None:
@@ -111,6 +108,7 @@ def test_what_a_change_of_the_platoon_cannot_carry_over_is_refused_naming_the_fl
     assert said in str(refused.value)
 
 
+FALLBACK = ["--fallback", "acc", "--fallback-after", "0.15"]
 #: Laws that read only vehicles ahead (and the leader): a vehicle that leaves or joins at the back changes nothing
 #: ahead of it. Each reads what a vehicle publishes with its state (PATH the accelerations, over the lag's state;
 #: Ploeg's the predecessor's input, from a controller state of its own, with brakes the sine reaches).
@@ -119,6 +117,9 @@ AHEAD_ONLY = [
     ["--law", "linear", "--topology", "tpf"],
     ["--law", "path", "--dynamics", "lag:tau=0.4"],
     ["--law", "ploeg", "--dynamics", "lag:tau=0.4,accel_min=-0.4", "--spacing", "5"],  # its controller state carried
+    # links that lose samples in bursts, noisy radars and a fallback: each link's pattern is its two vehicles'
+    [*("--law", "path", "--dynamics", "lag:tau=0.4", "--link", "ge:p=0.2,r=0.3", "--sensor-noise", "gauss:position=0.05"), *FALLBACK],
+    ["--law", "ploeg", "--dynamics", "lag:tau=0.4", "--spacing", "5", "--link", "iid:p=0.4", *FALLBACK],
 ]
 
 
@@ -134,8 +135,26 @@ def test_a_change_at_the_back_leaves_every_vehicle_ahead_as_the_run_without_it(f
         assert np.array_equal(getattr(changed, name)[:, ahead], getattr(plain, name)[:, ahead]), name
     for name in ("force", "disturbance", "spacing_error"):
         assert np.array_equal(getattr(changed, name)[:, ahead], getattr(plain, name)[:, ahead]), name
-    if changed.acceleration is not None and plain.acceleration is not None:
-        assert np.array_equal(changed.acceleration[:, ahead], plain.acceleration[:, ahead])
+    for name in ("acceleration", "link_age", "fallback"):
+        if getattr(plain, name) is not None:
+            assert np.array_equal(getattr(changed, name)[:, ahead], getattr(plain, name)[:, ahead]), name
+    if plain.fallback is not None:
+        assert plain.fallback[:, ahead].any(), "the fallback was used ahead"
+
+
+def test_a_link_a_cut_in_makes_delivers_its_first_sample_and_the_links_it_keeps_go_on() -> None:
+    """Over links that lose nearly every sample, vehicle 3's link from the vehicle that cut in ahead of it is new at
+    step 20: its first sample is delivered (age 0); the others keep their ages."""
+    flags = [*RUN, "--law", "path", "--dynamics", "lag:tau=0.4", "--link", "iid:p=0.95", "--seed", "3"]
+    plain = sampled_run(config_of(*flags))
+    run = sampled_run(config_of(*flags, "--manoeuvre", "cut-in:at=2,ahead-of=3,gap=2.5"))
+    assert run.link_age is not None and plain.link_age is not None
+    assert np.array_equal(run.link_age[:, :2], plain.link_age[:, :2]), "vehicles 1 and 2 read as before"
+    leader_link = plain.link_age[20, 2]  # vehicle 3 reads the leader and its predecessor over plf
+    assert leader_link > 0 and run.link_age[19, 2] == plain.link_age[19, 2]
+    # its new link is fresh, so its oldest sample is the leader's, kept (with seed 3, the older of its two before too)
+    assert run.link_age[20, 2] == leader_link
+    assert run.link_age[20, 4] == 0 and run.link_age[21:, 4].max() > 0, "the new vehicle's links start fresh, then lose"
 
 
 def test_a_cut_in_makes_its_follower_s_spacing_error_jump_and_a_leave_retargets_the_follower() -> None:
@@ -152,7 +171,9 @@ def test_a_cut_in_makes_its_follower_s_spacing_error_jump_and_a_leave_retargets_
 
 
 def test_a_manoeuvred_run_s_bag_holds_each_vehicle_while_it_is_in_the_platoon(tmp_path: Path) -> None:
-    config = config_of(*RUN, *manoeuvre_flags(EVERY_KIND), window=DEFAULT_WINDOW)
+    config = config_of(
+        *RUN, *manoeuvre_flags(EVERY_KIND), "--link", "iid:p=0.3", "--law", "path", "--fallback", "acc", window=DEFAULT_WINDOW
+    )
     trajectory, _, status, _ = reference_run(config, tmp_path / "run")
     assert status == "completed"
     assert_readable_by_rosbags_and_mcap(tmp_path / "run")
@@ -162,6 +183,11 @@ def test_a_manoeuvred_run_s_bag_holds_each_vehicle_while_it_is_in_the_platoon(tm
     recorded = run.trajectory()
     for name in ("position", "velocity", "force", "spacing_error"):
         assert np.array_equal(getattr(recorded, name), getattr(trajectory, name), equal_nan=True), name
+    assert config.roster is not None
+    inside = config.roster.members()
+    assert recorded.link_age is not None and trajectory.link_age is not None and trajectory.fallback is not None
+    assert np.array_equal(recorded.link_age[inside], trajectory.link_age[inside]) and trajectory.link_age[inside].max() > 0
+    assert recorded.fallback is not None and np.array_equal(recorded.fallback[inside], trajectory.fallback[inside])
     metrics = recorded_metrics(tmp_path / "run")
     assert metrics["manoeuvres"] == str(config.roster) and metrics["h_max"] is None
     assert metrics["min_gap"] == pytest.approx(2.5, rel=0.2), "the cut-in's gap, the closest any vehicle came"
