@@ -24,6 +24,7 @@ import numpy.typing as npt
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.laws.base import Heard, StringState, gather
+from platoon_core.model.params import FloatArray
 from platoon_core.model.sensors import NoisePattern, SensorModel
 from platoon_core.model.spec import Written, parse_written, split_items
 from platoon_core.model.topologies import NeighbourTable
@@ -269,8 +270,25 @@ class StringLink:
 
     def carry(self, before: StringLink) -> None:
         """Go on from the links of the platoon before a change: a link between the same two vehicles keeps what it
-        held (and its age); a new one delivers its first sample, as every link delivers step 0."""
+        held (and its age), and the samples in flight over a delayed one; a new one delivers its first sample, as
+        every link delivers step 0."""
         self.before, self.active = before, self.active or before.active
+
+    def _reordered(self, state: StringState, now: StringState) -> StringState:
+        """A state of the platoon before a change, in this platoon's order; a vehicle that was not in it yet is
+        taken as it entered (``now``): over a delayed link, it is heard from its first state until it has older ones."""
+        place = {int(number): i for i, number in enumerate(self.before.ids[1:])} if self.before is not None else {}
+        picked = [place.get(int(number), -1) for number in self.ids[1:]]
+
+        def reordered(before: FloatArray, current: FloatArray) -> FloatArray:
+            return np.array([before[i] if i >= 0 else current[j] for j, i in enumerate(picked)])
+
+        return state._replace(
+            position=reordered(state.position, now.position),
+            velocity=reordered(state.velocity, now.velocity),
+            acceleration=reordered(state.acceleration, now.acceleration),
+            force=reordered(state.force, now.force),
+        )
 
     def _carried(self, offered: Heard, sample: int) -> tuple[Heard, npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
         """What each slot holds at the first step after a change, the step of it, and which links are new."""
@@ -294,6 +312,9 @@ class StringLink:
         """``now`` (the state of step ``self.step``) with what each vehicle holds over its links; then the next step."""
         if not self.active:
             return now
+        if self.before is not None and not self.past:  # the first step after a change: the samples in flight go on
+            for state in self.before.past:
+                self.past.append(self._reordered(state, now))
         self.past.append(now)
         sample = max(self.step - self.delay_steps, 0)
         offered = gather(self.past[0], self.table)

@@ -56,17 +56,13 @@ def check_formation_apart(params: PlatoonParams, leader: LeaderProfile, law: Law
         )
 
 
-def check_manoeuvrable(roster: Roster, disturbance: DisturbanceProfile, topology: Topology, delay_steps: int) -> None:
+def check_manoeuvrable(roster: Roster, disturbance: DisturbanceProfile, topology: Topology) -> None:
     """Refuse what a run whose platoon changes cannot carry over a change: a disturbance computed from the string's
-    state, a topology drawn for fixed vehicles, and the samples a delayed link has in flight."""
+    state, and a topology drawn for fixed vehicles."""
     if disturbance.state_dependent:
         raise ParameterError(MANOEUVRE, f"--disturbance {disturbance.kind} is computed from the string's state, which a manoeuvre changes")
     if topology.kind == "graph":
-        raise ParameterError(MANOEUVRE, "--topology FILE.yaml names the neighbours of fixed vehicles; give a topology kind")
-    if delay_steps:
-        raise ParameterError(
-            MANOEUVRE, "--delay-steps: the samples a delayed link has in flight cannot be carried over a change of the platoon yet"
-        )
+        raise ParameterError(MANOEUVRE, "--topology graph (or FILE.yaml) names the neighbours of fixed vehicles; give a kind such as pf")
     for stage in roster.stages:
         topology.check(len(stage.order))
 
@@ -168,7 +164,7 @@ class RunConfig:
                 f"gramian-worst is the exact worst case of the paper's law on the double integrator, not of {law} on {dynamics}",
             )
         if roster.changes:
-            check_manoeuvrable(roster, profile, wiring, checked_delay)
+            check_manoeuvrable(roster, profile, wiring)
         return cls(
             params=params,
             leader=leader_profile,

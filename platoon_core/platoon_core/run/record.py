@@ -170,6 +170,7 @@ def sampled_run(config: RunConfig, interrupt: Callable[[], None] | None = None) 
             c.seed,
             c.fallback,
             c.sensor_noise,
+            c.delay_steps,
         )
     return simulate_sampled(
         c.params,

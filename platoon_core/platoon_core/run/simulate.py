@@ -242,6 +242,7 @@ def simulate_roster(
     seed: int = 0,
     fallback: Fallback | None = None,
     sensor_noise: SensorModel | None = None,
+    delay_steps: int = 0,
 ) -> Trajectory:
     """A sampled-data run whose platoon changes (:mod:`platoon_core.model.manoeuvres`): each stage's platoon
     is a string run by :func:`simulate_sampled` from the state the stage before left, so a stage is bit for bit
@@ -269,7 +270,8 @@ def simulate_roster(
             x[entering], v[entering], a[entering] = x[beside] + stage.entry.offset, v[beside], a[beside]
             published[entering], memory[entering] = published[beside], memory[beside]
         at = np.asarray(stage.order) - 1
-        stage_link = StringLink(links or LinkPlan(), seed, topology.table(len(stage.order)), 0, sensor_noise, stage.order, stage.first)
+        table = topology.table(len(stage.order))
+        stage_link = StringLink(links or LinkPlan(), seed, table, delay_steps, sensor_noise, stage.order, stage.first)
         if link is not None:
             stage_link.carry(link)
         link = stage_link
@@ -285,6 +287,7 @@ def simulate_roster(
             topology=topology,
             stop_on_collision=stop_on_collision,
             fallback=fallback,
+            delay_steps=delay_steps,
             start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at], memory[at], link),
         )
         done = part.num_steps

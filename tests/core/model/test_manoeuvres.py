@@ -99,7 +99,10 @@ def test_any_manoeuvre_text_is_a_roster_or_an_error_naming_the_flag(texts: list[
     ("flags", "said"),
     [
         (["--disturbance", "worst:tf=1"], "--disturbance worst is computed from the string's state"),
-        (["--delay-steps", "2"], "--delay-steps: the samples a delayed link has in flight cannot be carried over"),
+        (
+            ["--law", "linear", "--topology", "graph:1=[0],2=[1],3=[2],4=[3]"],
+            "--topology graph (or FILE.yaml) names the neighbours of fixed vehicles",
+        ),
     ],
 )
 def test_what_a_change_of_the_platoon_cannot_carry_over_is_refused_naming_the_flag(flags: list[str], said: str) -> None:
@@ -120,6 +123,7 @@ AHEAD_ONLY = [
     # links that lose samples in bursts, noisy radars and a fallback: each link's pattern is its two vehicles'
     [*("--law", "path", "--dynamics", "lag:tau=0.4", "--link", "ge:p=0.2,r=0.3", "--sensor-noise", "gauss:position=0.05"), *FALLBACK],
     ["--law", "ploeg", "--dynamics", "lag:tau=0.4", "--spacing", "5", "--link", "iid:p=0.4", *FALLBACK],
+    ["--law", "path", "--dynamics", "lag:tau=0.4", "--delay-steps", "3", "--link", "iid:p=0.2", *FALLBACK],  # samples in flight
 ]
 
 
