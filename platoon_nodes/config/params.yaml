@@ -57,6 +57,7 @@
     "fallback": ""
     "fallback_after": 0.5
     "on_collision": "continue"
+    "manoeuvres": ""
     "bag": "runs/example"
     "liveness_timeout": 10.0
     "startup_timeout": 120.0
