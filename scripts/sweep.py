@@ -44,6 +44,7 @@ from platoon_core.common.paths import check_output_directory  # noqa: E402
 from platoon_core.common.run_rules import Status  # noqa: E402
 from platoon_core.model.dynamics import parse_dynamics  # noqa: E402
 from platoon_core.model.laws import parse_law  # noqa: E402
+from platoon_core.model.manoeuvres import parse_manoeuvre  # noqa: E402
 from platoon_core.model.topologies import parse_topology  # noqa: E402
 from platoon_core.model.trajectory import Trajectory  # noqa: E402
 from platoon_core.run.bagread import read_run  # noqa: E402
@@ -316,6 +317,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--leader", action="append", default=None, help="leader profile (repeat for several)")
     parser.add_argument("--disturbance", action="append", default=None, help="disturbance profile (repeat for several)")
+    parser.add_argument(
+        "--manoeuvre",
+        action="append",
+        default=None,
+        metavar="SPEC",
+        help="a change of the platoon in every run, as simulate.py takes it (repeatable; --engine reference)",
+    )
     parser.add_argument("--dt", type=float, default=0.05)
     parser.add_argument("--duration", type=float, default=60.0)
     parser.add_argument("--processes", type=int, default=None, help="--engine ros: vehicle processes per run")
@@ -348,7 +356,12 @@ def sweep(argv: list[str] | None) -> int:
         out = Path(args.out or f"runs/paper-{args.engine}")
     else:
         common = ["--dt", str(args.dt), "--duration", str(args.duration)]
+        if args.manoeuvre and args.engine == "ros":
+            parser.error(
+                "argument --manoeuvre: the distributed platoon does not change its vehicles while it runs yet; use --engine reference"
+            )
         try:  # canonical spellings: "acc" and "acc:h=1.2,lambda=0.5" are one law, and one run
+            common += [flag for text in args.manoeuvre or [] for flag in ("--manoeuvre", str(parse_manoeuvre(text).spec))]
             laws = list(dict.fromkeys(str(parse_law(text).spec) for text in args.law or []))
             models = list(dict.fromkeys(str(parse_dynamics(text).spec) for text in args.dynamics or []))
             topologies = list(dict.fromkeys(str(parse_topology(text).spec) for text in args.topology or []))

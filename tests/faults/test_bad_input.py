@@ -83,6 +83,8 @@ def test_spawn_platoon_names_the_bad_argument(tmp_path: Path, flags: list[str], 
         ("theory.py", ["sigma-min", "--N", "0"], "--N"),
         ("topic.py", ["echo"], "topic"),
         ("simulate.py", ["--N", "3", "--manoeuvre", "leave:at=1,vehicle=4"], "argument --manoeuvre: leave: vehicle=4: no such vehicle"),
+        ("sweep.py", ["--engine", "ros", "--manoeuvre", "leave:at=1,vehicle=2"], "argument --manoeuvre: the distributed platoon"),
+        ("sweep.py", ["--manoeuvre", "leave:at=1"], "argument --manoeuvre: leave: give vehicle=I"),
     ],
 )
 def test_the_other_scripts_name_the_bad_argument(tmp_path: Path, script: str, flags: list[str], name: str) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from platoon_core.common.paths import being_written
-from platoon_core.run.bagread import read_run
+from platoon_core.run.bagread import read_config, read_run
 from platoon_core.study.paper import network_check
 from platoon_core.study.sweeps import STOP_GRACE, status_of
 from tests.helpers import run_script, start_sweep, stop_and_wait, wait_for
@@ -40,6 +40,17 @@ def test_a_small_reference_sweep_classifies_spsv_as_quadratic_and_spav_as_linear
 
     again = run_script("sweep.py", *grid, "--no-analysis")
     assert again.returncode == 0 and "8 skipped" in again.stdout, "a second call resumes: nothing is run twice"
+
+
+def test_a_sweep_of_other_laws_under_manoeuvres_gives_every_run_its_manoeuvres_and_a_report(tmp_path: Path) -> None:
+    flags = ["--N", "4,6", "--hp", "0", "--law", "acc", "--law", "linear", "--duration", "8", "--jobs", "2"]
+    manoeuvres = ["--manoeuvre", "cut-in:at=2,ahead-of=3,gap=3", "--manoeuvre", "leave:vehicle=2,at=5"]
+    result = run_script("sweep.py", *flags, *manoeuvres, "--out", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    runs = sorted(p for p in tmp_path.iterdir() if p.name.startswith("N"))
+    assert len(runs) == 4 and all(read_config(run).roster is not None for run in runs)
+    assert {str(read_config(run).roster) for run in runs} == {"cut-in:at=2,ahead-of=3,gap=3;leave:at=5,vehicle=2"}
+    assert (tmp_path / "analysis" / "report.md").stat().st_size > 0 and (tmp_path / "analysis" / "h_max.png").exists()
 
 
 def test_a_partial_run_is_run_again(tmp_path: Path) -> None:

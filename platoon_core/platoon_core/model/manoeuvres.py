@@ -56,10 +56,13 @@ class Manoeuvre(Written, abc.ABC):
         """The platoon after it, from ``order`` (the vehicles front to back), and the vehicle it brings in (numbered
         ``entering``), if any; a ParameterError names the flag where it does not fit that platoon."""
 
-    def _vehicle(self, value: float, order: tuple[int, ...], option: str) -> int:
-        """Option ``option``, a vehicle that must be in the platoon at this manoeuvre's time."""
+    def _given(self, option: str, value: float) -> None:
+        """Refuse a vehicle option left out (NaN: its default)."""
         if math.isnan(value):
             self._refuse(f"give {option}=I, the vehicle it is about")
+
+    def _vehicle(self, value: float, order: tuple[int, ...], option: str) -> int:
+        """Option ``option``, a vehicle that must be in the platoon at this manoeuvre's time."""
         if not (float(value).is_integer() and int(value) in order):
             in_it = ", ".join(map(str, order))
             self._refuse(f"{option}={number(value)}: no such vehicle in the platoon at t = {number(self.at)} s (it holds {in_it})")
@@ -90,6 +93,7 @@ class CutIn(Manoeuvre):
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        self._given("ahead-of", self.ahead_of)
         self._positive("gap", self.gap, "m")
 
     def change(self, order: tuple[int, ...], entering: int) -> tuple[tuple[int, ...], Entry | None]:
@@ -105,6 +109,10 @@ class Leave(Manoeuvre):
     kind = "leave"
 
     vehicle: float = math.nan
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self._given("vehicle", self.vehicle)
 
     def change(self, order: tuple[int, ...], entering: int) -> tuple[tuple[int, ...], Entry | None]:
         leaving = self._vehicle(self.vehicle, order, "vehicle")

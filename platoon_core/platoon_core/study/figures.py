@@ -50,17 +50,24 @@ def metric_vs_n(
     """One metric against N, a line per configuration, with the chosen fit dashed."""
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 4))
+    drawn = False
     for label, rows in groups.items():
         N, y = _series(rows, key)
+        if not N.size:  # no run of it has the metric (another law's energy) or a value > 0
+            continue
+        drawn = True
         (line,) = ax.plot(N, y, "o-", label=label)
         if fits and label in fits:
             grid = np.linspace(N.min(), N.max(), 100)
             ax.plot(grid, fits[label](grid), "--", color=line.get_color(), alpha=0.7)
-    ax.set_yscale("log")
-    if logx:
-        ax.set_xscale("log")
+    if drawn:
+        ax.set_yscale("log")
+        if logx:
+            ax.set_xscale("log")
+        ax.legend(fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no run has a value > 0", transform=ax.transAxes, ha="center", va="center")
     ax.set(xlabel="N (vehicles)", ylabel=ylabel)
-    ax.legend(fontsize=8)
     return save(fig, path)
 
 

@@ -66,3 +66,14 @@ def test_a_run_whose_leader_does_not_step_keeps_no_curves_and_is_not_analysed_ag
     kept = (tmp_path / "run" / runs.METRICS).stat().st_mtime_ns
     runs.keep_metrics(tmp_path / "run")  # a resumed sweep: the metrics are current
     assert (tmp_path / "run" / runs.METRICS).stat().st_mtime_ns == kept and not (tmp_path / "run" / runs.RESPONSE).exists()
+
+
+def test_a_metric_no_run_has_is_drawn_as_an_empty_panel_that_says_so(tmp_path: Path) -> None:
+    """Another law's runs have no energy (None), and a log axis with no value > 0 cannot be drawn: the figure says so."""
+    groups = {"acc": [{"N": 5, "h_max": None}, {"N": 10, "h_max": 0.0}], "linear": [{"N": 5, "h_max": None}]}
+    path = figures.metric_vs_n(groups, "h_max", "H_max [J]", tmp_path / "h_max.png")
+    assert path.read_bytes().startswith(b"\x89PNG")
+    drawn = figures.metric_vs_n(
+        {**groups, "bidirectional": [{"N": 5, "h_max": 2.0}, {"N": 10, "h_max": 3.0}]}, "h_max", "H", tmp_path / "b.png"
+    )
+    assert drawn.stat().st_size > path.stat().st_size, "a panel with a line holds more than one with a sentence"
