@@ -46,8 +46,8 @@ def main(argv: list[str] | None = None) -> int:
         config = config_from_args(args, window=args.window)
     except ParameterError as error:
         parser.error(f"argument --{error.name}: {error.reason}")
-    if args.integrator == Model.CONTINUOUS and not config.paper_model:
-        parser.error("argument --integrator: the continuous-time platoon is the paper's law on the double integrator; use sampled")
+    if args.integrator == Model.CONTINUOUS and (refused := config.continuous_refusal()):
+        parser.error(f"argument --integrator: {refused}")
     try:
         directory = claim_run_directory(args.out, config.name)
     except ParameterError as error:

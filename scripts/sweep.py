@@ -387,8 +387,8 @@ def sweep(argv: list[str] | None) -> int:
             config = config_from_args(check.parse_args(list(point.flags)))
         except ParameterError as error:
             parser.error(f"argument --{error.name}: {error.reason}")
-        if args.integrator == Model.CONTINUOUS and not config.paper_model:
-            parser.error("argument --integrator: the continuous-time platoon is the paper's law on the double integrator")
+        if args.integrator == Model.CONTINUOUS and (refused := config.continuous_refusal()):
+            parser.error(f"argument --integrator: {refused}")
         if args.engine == "ros" and args.processes is not None and not 1 <= args.processes <= config.params.N:
             parser.error(f"argument --processes: must be in 1..N for every run of the grid, and one has N = {config.params.N}")
     try:

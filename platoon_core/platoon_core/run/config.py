@@ -200,6 +200,15 @@ class RunConfig:
         """The paper's law on the paper's vehicles (linear: no actuator limits), what its theory is about."""
         return is_paper_model(self.law, self.dynamics)
 
+    def continuous_refusal(self) -> str | None:
+        """Why the continuous-time integrator cannot run this (None: it can): it integrates the paper's law on the
+        double integrator, over a fixed string."""
+        if not self.paper_model:
+            return "the continuous-time platoon is the paper's law on the double integrator; use sampled"
+        if self.roster is not None:
+            return "the continuous-time platoon is a fixed string; a run with --manoeuvre is sampled"
+        return None
+
     def check_runnable(self, out: str | Path | None = None) -> None:
         """What a run about to start needs beyond valid fields: its bag's directory name and disk space under
         ``out``, ``bag:`` sources that can drive it, and the worst case's table (built now, kept)."""

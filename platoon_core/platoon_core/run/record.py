@@ -201,6 +201,8 @@ def reference_run(
     """
     if integrator == Model.SAMPLED:
         trajectory = sampled_run(config, interrupt=interrupt)
+    elif (refused := config.continuous_refusal()) is not None:
+        raise ValueError(refused)
     else:
         trajectory = simulate_continuous(config.params, config.leader, config.disturbance, config.dt, config.num_steps, interrupt=interrupt)
     bag = write_trajectory_bag(config, trajectory, directory, interrupt)
