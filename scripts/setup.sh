@@ -32,7 +32,14 @@ rclpy.shutdown()
 PY
 }
 
+# The project's own modules, byte-compiled: with PYTHONDONTWRITEBYTECODE set, every process (a test run starts
+# thousands) would compile them again, 0.15-0.3 s of CPU each (BENCHMARKS.md). Only changed files are recompiled.
+compile_sources() {
+  "$VENV/bin/python" -m compileall -q -j 0 platoon_core/platoon_core platoon_nodes/platoon_nodes scripts bench > /dev/null
+}
+
 if [[ -f $STAMP && "$(cat "$STAMP")" == "$(fingerprint)" ]] && verify 2>/dev/null; then
+  compile_sources
   echo "setup: up to date ($VENV)"
   exit 0
 fi
@@ -90,5 +97,6 @@ echo "setup: installing platoon_core and platoon_nodes (editable)"
 pip_install --no-deps --no-build-isolation --config-settings editable_mode=compat -e platoon_core -e platoon_nodes
 
 verify
+compile_sources
 fingerprint > "$STAMP"
 echo "setup: ready ($VENV)"

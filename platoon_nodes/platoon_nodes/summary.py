@@ -7,7 +7,6 @@ from pathlib import Path
 
 from platoon_core.bag.file import BagError
 from platoon_core.run.bagread import read_run
-from platoon_core.study.analysis import complete_prefix
 from platoon_core.study.metrics import diagnostic_totals, summary
 
 
@@ -22,7 +21,7 @@ def print_summary(bag: Path, wall: float) -> None:
         print(f"bag: {error}")
         return
     print(f"bag:          {bag}  ({run.status}, {sum(run.message_counts.values())} messages)")
-    trajectory = complete_prefix(run.trajectory())  # a run stopped early: up to its last step every vehicle reached
+    trajectory = run.trajectory().complete_prefix()  # a run stopped early: up to its last step every vehicle reached
     steps = trajectory.num_steps
     if steps < 1:  # stopped before every vehicle had made one step: there is nothing to summarise
         print(f"steps:        0 of {run.config.num_steps} (no step completed)")

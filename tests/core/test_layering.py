@@ -131,11 +131,21 @@ def test_the_layering_rule_finds_a_cycle_and_an_unexplained_import(tmp_path: Pat
     assert nested_imports(path) == [(2, ""), (7, " here: a reason")]
 
 
-@pytest.mark.parametrize("node", ["platoon_nodes.vehicle", "platoon_nodes.supervisor"])
-def test_a_node_process_imports_none_of_the_study_s_heavy_libraries(node: str) -> None:
-    """Every vehicle process pays its imports at start-up: the theory's and the figures' libraries (scipy.signal
-    alone is 0.25 s) stay out of what a node imports."""
-    heavy = ("scipy.signal", "scipy.optimize", "scipy.stats", "matplotlib", "platoon_core.study")
+#: What each module a run's processes start from leaves out: every vehicle process pays its imports at start-up, and
+#: the launcher its summary's after the run. The theory's and the figures' libraries (scipy.signal alone is 0.25 s,
+#: scipy.optimize 0.2 s) stay out of all of them, and the bag layer (rosbags, mcap: 0.07 s) out of a vehicle's.
+STUDY = ("scipy.signal", "scipy.optimize", "scipy.stats", "scipy.integrate", "matplotlib", "platoon_core.study")
+LEFT_OUT = {
+    "platoon_nodes.vehicle": (*STUDY, "rosbags", "mcap"),
+    "platoon_nodes.supervisor": STUDY,
+    "platoon_nodes.launch": STUDY,
+    "platoon_nodes.summary": STUDY[:-1],  # the run's metrics, not the study's fits and figures
+}
+
+
+@pytest.mark.parametrize("node", sorted(LEFT_OUT))
+def test_a_run_s_processes_import_none_of_the_study_s_heavy_libraries(node: str) -> None:
+    heavy = LEFT_OUT[node]
     code = f"import sys, {node}; print(' '.join(m for m in {heavy!r} if m in sys.modules))"
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT).stdout.split()
     assert loaded == [], f"{node} imports {loaded}"

@@ -18,6 +18,7 @@ from platoon_core.run.bagread import read_run
 from tests.helpers import HETEROGENEOUS, relative_error, run_script, start_spawn
 
 
+@pytest.mark.alone  # two platoons at once: a load of its own
 def test_two_namespaced_platoons_on_one_domain_run_side_by_side_untouched(tmp_path: Path) -> None:
     common = [*HETEROGENEOUS, "--disturbance", "pulse:vehicle=1,force=1,start=0.2,width=0.3", "--duration", "3"]
     other = start_spawn(tmp_path, "other", *common, "--hp", "0", "--namespace", "/other_platoon")

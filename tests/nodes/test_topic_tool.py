@@ -432,6 +432,10 @@ def test_pub_publishes_what_echo_receives_between_processes() -> None:
             "20",
             "--qos-durability",
             "transient_local",
+            # pub has matched echo's reader when it starts, but echo may not have matched pub's writer yet: on a loaded
+            # machine 0.1 s (the default) is too short for the history to reach it before the writer is gone
+            "--keep-alive",
+            "2",
         )
         out, err = echo.communicate(timeout=30)
     finally:

@@ -57,6 +57,31 @@ class Trajectory:
             return np.ones(self.position.shape, dtype=bool)
         return self.roster.recorded()[: len(self.time)]
 
+    def complete_prefix(self) -> Trajectory:
+        """The trajectory up to its last step at which every state of the platoon is finite (a run stopped early)."""
+        outside = ~self.present()
+        finite = np.asarray((np.isfinite(self.position) | outside).all(axis=1) & (np.isfinite(self.velocity) | outside).all(axis=1))
+        bad = np.flatnonzero(~finite)
+        end = finite.size if bad.size == 0 else int(bad[0])
+        if end == finite.size:
+            return self
+        steps = max(end - 1, 0)
+        return Trajectory(
+            params=self.params,
+            dt=self.dt,
+            time=self.time[:end],
+            leader=self.leader[:end],
+            position=self.position[:end],
+            velocity=self.velocity[:end],
+            force=self.force[:steps],
+            disturbance=self.disturbance[:steps],
+            spacing_error=self.spacing_error[:steps],
+            diverged_at=self.diverged_at,
+            link_age=None if self.link_age is None else self.link_age[:steps],
+            fallback=None if self.fallback is None else self.fallback[:steps],
+            roster=self.roster,
+        )
+
     def ahead(self) -> tuple[FloatArray, FloatArray]:
         """The position and speed of the vehicle ahead of each (the leader for the first) at every recorded step;
         NaN where a vehicle is not in the platoon."""

@@ -14,7 +14,6 @@ from typing import Any, ClassVar, Self
 
 import numpy as np
 
-from platoon_core.bag.file import BagContents, BagError, bag_file, config_fields, read_metadata, read_states
 from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.params import FloatArray, PlatoonParams
@@ -72,6 +71,9 @@ def _run_fields(fields: dict[str, Any]) -> tuple[int, int, float, str]:
 @functools.lru_cache(maxsize=8)
 def recorded_inputs(source: str) -> RecordedInputs:
     """Read (once) the leader states and applied disturbances of a recorded run; BagError if it is not one."""
+    # here: the bag layer (rosbags, mcap) costs every node process 0.07 s to import, and only a "bag:" input reads it
+    from platoon_core.bag.file import BagContents, BagError, bag_file, config_fields, read_metadata, read_states
+
     path = Path(source)
     read_metadata(path)
     try:
@@ -145,6 +147,8 @@ def check_recorded(argument: str, source: str, dt: float, num_steps: int, N: int
     """Fail fast if a recorded run cannot drive this one: another dt, another N, or a step of the prefix this
     run needs not recorded. The leader (``N`` None) needs its steps 0..K and vehicle 1's step 0 (the initial
     speed); the disturbances (``N`` given) need every vehicle's steps 1..K."""
+    from platoon_core.bag.file import BagError  # here: see recorded_inputs
+
     try:
         inputs = recorded_inputs(source)
     except BagError as error:

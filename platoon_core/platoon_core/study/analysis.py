@@ -11,7 +11,6 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.integrate import trapezoid
 
 from platoon_core.model.params import FloatArray
 from platoon_core.model.trajectory import Trajectory
@@ -41,33 +40,7 @@ def convergence_time(time: FloatArray, errors: FloatArray, threshold: float = DE
 def total_error(time: FloatArray, spacing_error: FloatArray, velocity_error: FloatArray) -> float:
     """sum_i int (Delta_i^2 + (v_i - v0)^2) dt, by the trapezoidal rule over the recorded samples."""
     integrand = np.nansum(spacing_error**2, axis=1) + np.nansum(velocity_error**2, axis=1)  # NaN: not in the platoon
-    return float(trapezoid(integrand, time))
-
-
-def complete_prefix(trajectory: Trajectory) -> Trajectory:
-    """The trajectory up to its last step at which every state of the platoon is finite (a run stopped early)."""
-    outside = ~trajectory.present()
-    finite = np.asarray((np.isfinite(trajectory.position) | outside).all(axis=1) & (np.isfinite(trajectory.velocity) | outside).all(axis=1))
-    bad = np.flatnonzero(~finite)
-    end = finite.size if bad.size == 0 else int(bad[0])
-    if end == finite.size:
-        return trajectory
-    steps = max(end - 1, 0)
-    return Trajectory(
-        params=trajectory.params,
-        dt=trajectory.dt,
-        time=trajectory.time[:end],
-        leader=trajectory.leader[:end],
-        position=trajectory.position[:end],
-        velocity=trajectory.velocity[:end],
-        force=trajectory.force[:steps],
-        disturbance=trajectory.disturbance[:steps],
-        spacing_error=trajectory.spacing_error[:steps],
-        diverged_at=trajectory.diverged_at,
-        link_age=None if trajectory.link_age is None else trajectory.link_age[:steps],
-        fallback=None if trajectory.fallback is None else trajectory.fallback[:steps],
-        roster=trajectory.roster,
-    )
+    return float(np.trapezoid(integrand, time))  # numpy's: scipy.integrate costs every launcher 0.5 s to import
 
 
 def scenario(config: RunConfig) -> str:
@@ -87,7 +60,7 @@ def run_metrics(config: RunConfig, trajectory: Trajectory, status: str, threshol
     energy, its bound and sigma_min are about the paper's law on its vehicles: for any other, they are None.
     """
     p = config.params
-    t = complete_prefix(trajectory)
+    t = trajectory.complete_prefix()
     base = summary(t)
     if config.paper_model:
         time, spacing, velocity = t.time, t.spacing_errors_at_states(), t.velocity_errors()

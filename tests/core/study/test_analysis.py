@@ -10,7 +10,7 @@ import pytest
 from platoon_core.model.params import PlatoonParams
 from platoon_core.run.simulate import simulate_sampled
 from platoon_core.scenarios import parse_disturbance, parse_leader
-from platoon_core.study.analysis import complete_prefix, convergence_time, total_error
+from platoon_core.study.analysis import convergence_time, total_error
 
 
 def test_convergence_time_is_the_first_sample_after_the_last_excursion() -> None:
@@ -43,7 +43,7 @@ def test_a_run_stopped_early_is_measured_up_to_its_last_complete_step() -> None:
     # what a bag of a run interrupted after step 60 reads back as: NaN where nothing was recorded
     trajectory.position[61:, 2] = np.nan
     trajectory.velocity[61:, 2] = np.nan
-    prefix = complete_prefix(trajectory)
+    prefix = trajectory.complete_prefix()
     assert prefix.num_steps == 60
     assert np.isfinite(prefix.position).all() and np.isfinite(prefix.velocity).all()
     assert prefix.force.shape == (60, 4) and prefix.leader.shape == (61, 3)
