@@ -2,7 +2,7 @@
 PY := .venv/bin/python
 SETUP := .venv/.platoon-setup
 
-.PHONY: setup demo test test-parallel lint docs docs-strict docs-check bench soak fuzz clean
+.PHONY: setup demo test test-serial lint docs docs-strict docs-check bench soak fuzz clean
 
 setup:
 	@bash scripts/setup.sh
@@ -10,17 +10,17 @@ setup:
 demo: setup
 	$(PY) scripts/spawn_platoon.py --N 30 --hp 0.5
 
-# One process: on two workers (`test-parallel`) two discovery tests timed out once in three runs.
-test: setup lint docs-strict
-	$(PY) -m pytest
-
-# Two workers for the tests that tolerate a loaded machine, then the ones that time something on their own; the
-# second part ends with the slowest tests of both (tests/conftest.py).
+# Two workers for the tests that tolerate a loaded machine, then the ones marked `alone` (they time something, or judge
+# a killed or stopped process), one at a time; the second part ends with the slowest tests of both (tests/conftest.py).
 DURATIONS := .pytest-durations.json
-test-parallel: setup lint docs-strict
+test: setup lint docs-strict
 	@rm -f $(DURATIONS)
 	PLATOON_DURATIONS=$(DURATIONS) $(PY) -m pytest -n 2 -m "not alone"
 	PLATOON_DURATIONS=$(DURATIONS) PLATOON_DURATIONS_LAST=1 $(PY) -m pytest -m alone
+
+# The whole suite in one process, in file order: slower, for a failure that depends on what ran before it.
+test-serial: setup lint docs-strict
+	$(PY) -m pytest
 
 # The documentation site (Sphinx, Markdown pages, furo) into site/; the graph's picture redrawn from the contract first.
 docs: setup
