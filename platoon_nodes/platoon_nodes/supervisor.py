@@ -36,7 +36,7 @@ from platoon_nodes.recorder import Recorder
 from platoon_nodes.rejections import Rejections
 from platoon_nodes.rivals import Rivals
 from platoon_nodes.supervisor_endpoints import SupervisorEndpoints
-from platoon_nodes.watchdog import Watchdog
+from platoon_nodes.watchdog import CHECK_PERIOD, Watchdog
 
 
 class Supervisor:
@@ -73,7 +73,7 @@ class Supervisor:
             float(p["startup_timeout"]),
             float(p["liveness_timeout"]),
         )
-        self.node.create_timer(0.5, self.watch)
+        self.node.create_timer(CHECK_PERIOD, self.watch)
         poll_until(self.node, self.start_inputs_when_matched, longest=MATCH_POLL)  # one process: no back-off
         if self.realtime:  # lockstep poses go out as steps complete, at POSES_RATE_HZ of simulated time
             self.node.create_timer(1.0 / POSES_RATE_HZ, self.publish_latest_poses)

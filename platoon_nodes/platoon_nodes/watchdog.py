@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable
 
@@ -13,9 +15,13 @@ from platoon_core.common.run_rules import Status
 from platoon_core.protocol.input_scheduler import InputScheduler, StallClock, another_key, stall_diagnosis
 from platoon_nodes.diagnostics import Reports
 
-#: How long the supervisor may go without its twice-a-second check before it counts itself as having been stopped
-#: (SIGSTOP, or a machine frozen that long) [s].
+#: How long the supervisor may go without its twice-a-second check before it counts itself as having been stopped,
+#: where a SIGCONT says it was (SIGSTOP, SIGTSTP) [s]. Without one the gap was its executor held up (a call that
+#: blocked, a starved machine: seen after kill -9 of a vehicle), and a vehicle lost after it is lost, not the
+#: recorder's doing.
 FROZEN_GAP = 2.0
+#: How often the supervisor runs :meth:`Watchdog.check` [s].
+CHECK_PERIOD = 0.5
 
 
 class Watchdog:
@@ -41,6 +47,13 @@ class Watchdog:
         self.seen_publishers = np.zeros(len(state_topics), dtype=bool)
         self.last_check: float | None = None
         self.frozen: tuple[float, float] | None = None  # (when it resumed, for how long it was stopped) [s], monotonic
+        self.gap: tuple[float, float] | None = None  # the last check more than FROZEN_GAP late: (when, how late) [s]
+        self.continued = self.continued_seen = 0  # SIGCONTs received, and those the checks have seen
+        if threading.current_thread() is threading.main_thread():  # where Python runs signal handlers
+            signal.signal(signal.SIGCONT, self.on_continue)
+
+    def on_continue(self, _number: int, _frame: object) -> None:
+        self.continued += 1
 
     def launcher_gone(self, wait: float = 1.0) -> bool:
         """True if the process that started this one has died (it is reparented), polling up to ``wait`` s."""
@@ -59,7 +72,13 @@ class Watchdog:
             return Status.LAUNCHER_LOST, "the process that started the supervisor (spawn_platoon.py) is gone"
         now = time.monotonic()
         if self.last_check is not None and now - self.last_check > FROZEN_GAP:
-            self.frozen = (now, now - self.last_check)
+            self.gap = (now, now - self.last_check)
+        if self.continued != self.continued_seen:  # resumed: a long gap at this check or the one before was the stop
+            self.continued_seen = self.continued
+            if self.gap is not None and now - self.gap[0] <= 2 * CHECK_PERIOD:
+                self.frozen = self.gap
+        elif self.gap is not None and self.gap[0] == now:
+            self.node.get_logger().warning(f"the supervisor's checks were {self.gap[1]:.1f} s apart: its executor was held up")
         self.last_check = now
         last_steps = self.scheduler.last_step
         for i, topic in enumerate(self.state_topics):
@@ -80,7 +99,7 @@ class Watchdog:
             return None
         whole, steps = int(self.scheduler.complete), self.scheduler.config.num_steps
         held = f"the bag holds every vehicle's steps 0..{whole} of {steps}" if whole >= 0 else "the bag holds no whole step"
-        stopped = f"the recorder was stopped for {self.frozen[1]:.1f} s (SIGSTOP, or a machine frozen that long) while the vehicles ran on"
+        stopped = f"the recorder was stopped for {self.frozen[1]:.1f} s (SIGSTOP) while the vehicles ran on"
         return Status.SUPERVISOR_LOST, f"{stopped}; {held}"
 
     def stall_message(self, limit: float, now: float) -> str:
