@@ -20,6 +20,8 @@ source_suffix = {".md": "markdown"}
 exclude_patterns = ["_build", "_ext", "_tools", "figures/paper-report.md"]
 myst_enable_extensions = ["colon_fence", "dollarmath", "deflist"]
 myst_heading_anchors = 4
+#: Flags stay as typed: smartquotes would print the help's "--out/--name" as "–out/–name", which no shell takes
+smartquotes = False
 suppress_warnings = ["myst.header"]  # BENCHMARKS.md and RELIABILITY.md, included whole, start at their own level
 
 html_theme = "furo"

@@ -21,8 +21,14 @@ PAGES = {
 }
 
 
-#: Flags each page must show: one of each tool whose parser the CLI reference reads (argparse's output, rendered).
-FLAGS = {"reference/cli.html": ["--hp", "--preset", "--scaling", "--delay-steps", "--read-ahead-queue-size", "--spin-time", "--partial"]}
+#: Flags each page must show: one of each tool whose parser the CLI reference reads (argparse's output, rendered), and
+#: one in a tool's prose, where smartquotes would make its two hyphens a dash (docs/conf.py).
+FLAGS = {
+    "reference/cli.html": [
+        *("--hp", "--preset", "--scaling", "--delay-steps", "--read-ahead-queue-size", "--spin-time", "--partial"),
+        "a bag in --out/--name",
+    ]
+}
 
 
 class Headings(HTMLParser):
