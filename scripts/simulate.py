@@ -19,7 +19,7 @@ ensure_venv()
 import numpy as np  # noqa: E402
 
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args  # noqa: E402
-from platoon_core.common.children import terminate_as_interrupt  # noqa: E402
+from platoon_core.common.children import interrupt_at_checks  # noqa: E402
 from platoon_core.common.errors import ParameterError  # noqa: E402
 from platoon_core.common.paths import claim_run_directory, release_run_directory  # noqa: E402
 from platoon_core.common.run_rules import Status  # noqa: E402
@@ -54,8 +54,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"argument --{error.name}: {error.reason}")
     started = time.monotonic()
     try:
-        with terminate_as_interrupt():  # SIGTERM as Ctrl-C: the bag is finished as interrupted
-            trajectory, bag, status, message = reference_run(config, directory, Model(args.integrator))
+        with interrupt_at_checks() as check:  # SIGTERM as Ctrl-C, at the run's next step or chunk: the bag is finished as interrupted
+            trajectory, bag, status, message = reference_run(config, directory, Model(args.integrator), interrupt=check)
+            check()  # a stop after the last check: the bag is whole, and the tool still ends as stopped
     finally:  # stopped (Ctrl-C) or failed before its bag existed: no empty directory left to refuse the next run's --name
         release_run_directory(directory)
     s = summary(trajectory)

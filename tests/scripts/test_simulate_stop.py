@@ -12,6 +12,8 @@ import pytest
 from platoon_core.run.bagread import read_run
 from tests.helpers import SCRIPTS, run_script, stop_and_wait, wait_for
 
+pytestmark = pytest.mark.alone  # each judges a signalled process within a time limit (pyproject.toml's markers)
+
 #: About a second of simulation, then several seconds of writing 8e6 states.
 LONG = ["--N", "400", "--hp", "0.5", "--dt", "0.002", "--duration", "40"]
 

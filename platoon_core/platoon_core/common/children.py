@@ -46,6 +46,32 @@ def forked_pool(jobs: int, initializer: Callable[[], None] | None = None) -> Pro
 
 
 @contextlib.contextmanager
+def interrupt_at_checks() -> Iterator[Callable[[], None]]:
+    """SIGINT and SIGTERM are noted, and the check this yields raises KeyboardInterrupt once one came (the handlers
+    before are back after).
+
+    For work that checks between its parts (a reference run: every step, every chunk of its bag): the stop then never
+    lands inside a lock that a writer's thread shares: a KeyboardInterrupt raised between a lock's acquire and the
+    block that releases it leaves it held, and the bag's close would wait on it for good.
+    """
+    came: list[int] = []
+
+    def note(signum: int, _frame: object) -> None:
+        came.append(signum)
+
+    def check() -> None:
+        if came:
+            raise KeyboardInterrupt
+
+    previous = {number: signal.signal(number, note) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield check
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+@contextlib.contextmanager
 def terminate_as_interrupt(on_signal: Callable[[], None] = lambda: None) -> Iterator[None]:
     """SIGINT and SIGTERM alike raise KeyboardInterrupt here (after ``on_signal()``), the handlers before are back after.
 

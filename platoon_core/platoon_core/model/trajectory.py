@@ -45,7 +45,7 @@ class Trajectory:
     roster: Roster | None = None
     #: The controller state of the run's law after its last step, each vehicle's (a law with one: Ploeg's), from
     #: which a run would go on; None for a law without one.
-    memory: FloatArray | None = None
+    controller_state: FloatArray | None = None
 
     @property
     def num_steps(self) -> int:

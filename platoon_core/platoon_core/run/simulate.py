@@ -65,12 +65,12 @@ class Forces(Protocol):
 
 class Start(NamedTuple):
     """Where a run picks up: at step ``step``, in ``state``, each vehicle having published ``force`` with it, its
-    law's controller state ``memory`` (a law with one)."""
+    law's controller state ``controller_state`` (a law with one)."""
 
     step: int
     state: VehicleStates
     force: FloatArray
-    memory: FloatArray | None = None
+    controller_state: FloatArray | None = None
     link: StringLink | None = None  # the links it goes on over (a stage of a run whose platoon changes)
 
 
@@ -111,7 +111,7 @@ def simulate_sampled(
     law = law or Bidirectional()
     dynamics = dynamics or DoubleIntegrator()
     topology = topology or law.default_topology()
-    control = law.string_form(params, topology, dt, None if start is None else start.memory)
+    control = law.string_form(params, topology, dt, None if start is None else start.controller_state)
     first = 0 if start is None else start.step
     if start is None:
         state = dynamics.at_rest(*initial_state(params, leader, law))
@@ -186,7 +186,19 @@ def simulate_sampled(
             out_a[0] = state.acceleration
         times, leader_rows = np.array([(first + executed) * dt]), leader_states[executed : executed + 1]
         return Trajectory(
-            params, dt, times, leader_rows, out_x, out_v, out_f, out_d, out_e, diverged, out_a, collided, memory=law.memory_of(control)
+            params,
+            dt,
+            times,
+            leader_rows,
+            out_x,
+            out_v,
+            out_f,
+            out_d,
+            out_e,
+            diverged,
+            out_a,
+            collided,
+            controller_state=law.controller_state_of(control),
         )
     end = executed + 1
     return Trajectory(
@@ -204,26 +216,21 @@ def simulate_sampled(
         collided,
         out_age[: end - 1] if link.active else None,
         out_fallen[: end - 1] if fallback_control is not None else None,
-        memory=law.memory_of(control),
+        controller_state=law.controller_state_of(control),
     )
 
 
 class _StageForces:
-    """One stage's part of a run's disturbances: those of its vehicles among 1..N, none on a vehicle that entered."""
+    """One stage's part of a run's disturbances: those of its vehicles among 1..N, none on a vehicle that entered. Only
+    disturbances that read no state: a run whose platoon changes refuses the others (``check_manoeuvrable``)."""
 
     def __init__(self, disturbance: Forces, order: tuple[int, ...], num_vehicles: int, size: int) -> None:
-        self.disturbance, self.num_vehicles = disturbance, num_vehicles
+        self.disturbance, self.num_vehicles, self.size = disturbance, num_vehicles, size
         self.picked = np.asarray(order) - 1
-        self.velocity = np.zeros(size)  # every vehicle's last speed error, for a disturbance that reads the state
 
     def forces(self, step: int, velocity_error: StateFn | None = None) -> FloatArray:
-        def every_velocity_error() -> FloatArray:
-            if velocity_error is not None:
-                self.velocity[self.picked] = velocity_error()
-            return self.velocity[: self.num_vehicles]
-
-        d = np.zeros(self.velocity.size)
-        d[: self.num_vehicles] = self.disturbance.forces(step, every_velocity_error)
+        d = np.zeros(self.size)
+        d[: self.num_vehicles] = self.disturbance.forces(step)
         return d[self.picked]
 
 
@@ -257,7 +264,7 @@ def simulate_roster(
     start = dynamics.at_rest(*initial_state(params, leader, law))
     x, v, a = (np.full(size, np.nan) for _ in range(3))
     x[:N], v[:N], a[:N] = start.position, start.velocity, start.acceleration
-    published, memory = np.zeros(size), np.zeros(size)  # what each published last; its law's controller state
+    published, controller_state = np.zeros(size), np.zeros(size)  # what each published last; its law's controller state
     lagged = "acceleration" in dynamics.states
     rows = [np.full((num_steps + 1, size), np.nan) for _ in ("x", "v", "a")]
     inputs = [np.full((num_steps, size), np.nan) for _ in ("force", "disturbance", "spacing_error", "link_age")]
@@ -268,7 +275,7 @@ def simulate_roster(
         if stage.entry is not None:  # beside the vehicle it is modelled on, at its speed
             entering, beside = stage.entry.vehicle - 1, stage.entry.beside - 1
             x[entering], v[entering], a[entering] = x[beside] + stage.entry.offset, v[beside], a[beside]
-            published[entering], memory[entering] = published[beside], memory[beside]
+            published[entering], controller_state[entering] = published[beside], controller_state[beside]
         at = np.asarray(stage.order) - 1
         table = topology.table(len(stage.order))
         stage_link = StringLink(links or LinkPlan(), seed, table, delay_steps, sensor_noise, stage.order, stage.first)
@@ -288,7 +295,7 @@ def simulate_roster(
             stop_on_collision=stop_on_collision,
             fallback=fallback,
             delay_steps=delay_steps,
-            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at], memory[at], link),
+            start=Start(stage.first, VehicleStates(x[at], v[at], a[at]), published[at], controller_state[at], link),
         )
         done = part.num_steps
         span = slice(stage.first, stage.first + done + 1)
@@ -302,9 +309,9 @@ def simulate_roster(
         if part.fallback is not None:
             fallen[stage.first : stage.first + done, at] = part.fallback
         x[at], v[at] = part.position[-1], part.velocity[-1]
-        kept = part.memory is not None
-        if part.memory is not None:
-            memory[at] = part.memory
+        kept = part.controller_state is not None
+        if part.controller_state is not None:
+            controller_state[at] = part.controller_state
         if done:  # the state a stage ends in: its model's acceleration, or the last step's (u + d) / m
             a[at] = part.acceleration[-1] if part.acceleration is not None else (part.force[-1] + part.disturbance[-1]) / part.params.m
             published[at] = part.force[-1]
@@ -330,7 +337,7 @@ def simulate_roster(
         inputs[3][:last] if link is not None and link.active else None,
         fallen[:last] if fallback is not None else None,
         roster=roster,
-        memory=memory if kept else None,
+        controller_state=controller_state if kept else None,
     )
 
 

@@ -134,13 +134,15 @@ class Law(Written, abc.ABC):
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         """(u, e): every vehicle's input [N] and spacing error [m] at ``state``, each reading its neighbours in ``topology``."""
 
-    def string_form(self, params: PlatoonParams, topology: Topology, dt: float, memory: FloatArray | None = None) -> StringControl:
+    def string_form(
+        self, params: PlatoonParams, topology: Topology, dt: float, controller_state: FloatArray | None = None
+    ) -> StringControl:
         """The law of the whole string for one run, bound once: called every step in order, as the reference engine
-        steps. A law with a controller state of its own keeps it in here (and in its vehicle form), from ``memory``
-        (each vehicle's, front to back) where a run goes on from one (:meth:`memory_of`), else from rest."""
+        steps. A law with a controller state of its own keeps it in here (and in its vehicle form), from ``controller_state``
+        (each vehicle's, front to back) where a run goes on from one (:meth:`controller_state_of`), else from rest."""
         return functools.partial(self.string_control, params, topology)
 
-    def memory_of(self, control: StringControl) -> FloatArray | None:
+    def controller_state_of(self, control: StringControl) -> FloatArray | None:
         """The controller state ``control`` (of :meth:`string_form`) holds now, each vehicle's; None for a law
         without one."""
         return None

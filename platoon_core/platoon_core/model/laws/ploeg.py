@@ -92,10 +92,14 @@ class Ploeg(Law):
     def string_control(self, params: PlatoonParams, topology: Topology, state: StringState) -> tuple[FloatArray, FloatArray]:
         raise TypeError("ploeg keeps a controller state: take string_form(params, topology, dt), once a run")
 
-    def string_form(self, params: PlatoonParams, topology: Topology, dt: float, memory: FloatArray | None = None) -> StringControl:
-        return _PloegString(self.filter(dt), params, topology.table(params.N), np.zeros(params.N) if memory is None else memory.copy())
+    def string_form(
+        self, params: PlatoonParams, topology: Topology, dt: float, controller_state: FloatArray | None = None
+    ) -> StringControl:
+        return _PloegString(
+            self.filter(dt), params, topology.table(params.N), np.zeros(params.N) if controller_state is None else controller_state.copy()
+        )
 
-    def memory_of(self, control: StringControl) -> FloatArray | None:
+    def controller_state_of(self, control: StringControl) -> FloatArray | None:
         return control.desired.copy() if isinstance(control, _PloegString) else None
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
