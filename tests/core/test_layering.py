@@ -134,12 +134,13 @@ def test_the_layering_rule_finds_a_cycle_and_an_unexplained_import(tmp_path: Pat
 #: What each module a run's processes start from leaves out: every vehicle process pays its imports at start-up, and
 #: the launcher its summary's after the run. The theory's and the figures' libraries (scipy.signal alone is 0.25 s,
 #: scipy.optimize 0.2 s) stay out of all of them, and the bag layer (rosbags, mcap: 0.07 s) out of a vehicle's.
-STUDY = ("scipy.signal", "scipy.optimize", "scipy.stats", "scipy.integrate", "matplotlib", "platoon_core.study")
+HEAVY = ("scipy.signal", "scipy.optimize", "scipy.stats", "scipy.integrate", "matplotlib")
+STUDY = (*HEAVY, "platoon_core.study")
 LEFT_OUT = {
     "platoon_nodes.vehicle": (*STUDY, "rosbags", "mcap"),
     "platoon_nodes.supervisor": STUDY,
     "platoon_nodes.launch": STUDY,
-    "platoon_nodes.summary": STUDY[:-1],  # the run's metrics, not the study's fits and figures
+    "platoon_nodes.summary": HEAVY,  # the run's metrics (platoon_core.study.metrics), not the study's fits and figures
 }
 
 

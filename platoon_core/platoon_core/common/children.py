@@ -46,6 +46,17 @@ def forked_pool(jobs: int, initializer: Callable[[], None] | None = None) -> Pro
 
 
 @contextlib.contextmanager
+def _stop_signals_to(handler: Callable[[int, Any], None]) -> Iterator[None]:
+    """SIGINT and SIGTERM handled by ``handler`` here, the handlers before back after."""
+    previous = {number: signal.signal(number, handler) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, before in previous.items():
+            signal.signal(number, before)
+
+
+@contextlib.contextmanager
 def interrupt_at_checks() -> Iterator[Callable[[], None]]:
     """SIGINT and SIGTERM are noted, and the check this yields raises KeyboardInterrupt once one came (the handlers
     before are back after).
@@ -63,12 +74,8 @@ def interrupt_at_checks() -> Iterator[Callable[[], None]]:
         if came:
             raise KeyboardInterrupt
 
-    previous = {number: signal.signal(number, note) for number in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with _stop_signals_to(note):
         yield check
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
 
 
 @contextlib.contextmanager
@@ -83,9 +90,5 @@ def terminate_as_interrupt(on_signal: Callable[[], None] = lambda: None) -> Iter
         on_signal()
         raise KeyboardInterrupt
 
-    previous = {number: signal.signal(number, stop) for number in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with _stop_signals_to(stop):
         yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)

@@ -270,7 +270,7 @@ def simulate_roster(
     inputs = [np.full((num_steps, size), np.nan) for _ in ("force", "disturbance", "spacing_error", "link_age")]
     fallen = np.zeros((num_steps, size), dtype=bool)
     link: StringLink | None = None
-    leader_rows, last, diverged, collided, kept = np.empty((num_steps + 1, 3)), 0, None, None, False
+    leader_rows, last, diverged, collided = np.empty((num_steps + 1, 3)), 0, None, None
     for stage in roster.stages:
         if stage.entry is not None:  # beside the vehicle it is modelled on, at its speed
             entering, beside = stage.entry.vehicle - 1, stage.entry.beside - 1
@@ -309,7 +309,6 @@ def simulate_roster(
         if part.fallback is not None:
             fallen[stage.first : stage.first + done, at] = part.fallback
         x[at], v[at] = part.position[-1], part.velocity[-1]
-        kept = part.controller_state is not None
         if part.controller_state is not None:
             controller_state[at] = part.controller_state
         if done:  # the state a stage ends in: its model's acceleration, or the last step's (u + d) / m
@@ -337,7 +336,7 @@ def simulate_roster(
         inputs[3][:last] if link is not None and link.active else None,
         fallen[:last] if fallback is not None else None,
         roster=roster,
-        controller_state=controller_state if kept else None,
+        controller_state=None if part.controller_state is None else controller_state,  # a law's, the same every stage
     )
 
 
