@@ -66,7 +66,18 @@ pip_install() {
   local log=$VENV/.pip.log
   "$VENV/bin/pip" install --disable-pip-version-check "$@" > "$log" 2>&1 || { cat "$log" >&2; exit 1; }
 }
-pip_install -r requirements.txt
+# uv installs the lock in under a third of pip's time (755 MB of wheels, byte-compiled both ways; BENCHMARKS.md).
+# pip, which also reads this machine's pip.conf, is the fallback.
+UV_VERSION=0.13.15
+uv_install() {
+  local log=$VENV/.uv.log
+  "$VENV/bin/pip" install --disable-pip-version-check --quiet "uv==$UV_VERSION" > "$log" 2>&1 \
+    && "$VENV/bin/uv" pip install --python "$VENV/bin/python" --compile-bytecode --quiet "$@" >> "$log" 2>&1
+}
+uv_install -r requirements.txt || {
+  echo "setup: uv could not install the lock (see $VENV/.uv.log); installing it with pip"
+  pip_install -r requirements.txt
+}
 
 # AMENT_PREFIX_PATH must name the venv at build time, or rosidl finds no
 # typesupport ("No 'rosidl_typesupport_c' found"); CMAKE_PREFIX_PATH and

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import importlib
+import io
 import os
 import resource
 import signal
@@ -61,14 +62,43 @@ def run_script(name: str, *args: str, timeout: float = 240) -> subprocess.Comple
     return subprocess.run([sys.executable, str(SCRIPTS / name), *args], capture_output=True, text=True, timeout=timeout)
 
 
-def simulate_here(*args: str) -> int:
-    """``simulate.py ARGS`` in this process: the script's own ``main`` (its parser, the reference engine, its bag and
-    its exit code), without an interpreter's start and imports (about 1 s a run); ``run_script`` tests the script
-    as a process."""
+#: The scripts whose ``main`` lives in a package module: they import it only when run, after their checks of the
+#: machine (``spawn_platoon.py`` also times its own start).
+SCRIPT_MAINS = {"spawn_platoon.py": "platoon_nodes.launch"}
+
+
+def script_main(name: str) -> Callable[[list[str]], int]:
+    """The ``main(argv)`` that ``scripts/<name>`` runs."""
     if str(SCRIPTS) not in sys.path:
         sys.path.insert(0, str(SCRIPTS))
-    code: int = importlib.import_module("simulate").main(list(args))
-    return code
+    main: Callable[[list[str]], int] = importlib.import_module(SCRIPT_MAINS.get(name, name.removesuffix(".py"))).main
+    return main
+
+
+def script_here(name: str, *args: str) -> subprocess.CompletedProcess[str]:
+    """``scripts/<name> ARGS`` in this process, as ``run_script`` gives it: the script's own ``main`` (its parser,
+    its checks, its work), its exit status and what it wrote to stdout and stderr, without an interpreter's start
+    and imports (about 1 s a case). An exception ``main`` lets out, the traceback a user would see, fails the test
+    here. ``run_script`` tests the script as a process: one case of each script's refusals stays one."""
+    out, err = io.StringIO(), io.StringIO()
+    argv = sys.argv
+    sys.argv = [str(SCRIPTS / name), *args]  # argparse names the program after it
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = script_main(name)(list(args))
+            except SystemExit as exit:  # argparse's error, or a script's own sys.exit
+                if isinstance(exit.code, str):
+                    err.write(exit.code + "\n")  # as the interpreter prints it
+                code = exit.code if isinstance(exit.code, int) else 0 if exit.code is None else 1
+    finally:
+        sys.argv = argv
+    return subprocess.CompletedProcess([name, *args], code, out.getvalue(), err.getvalue())
+
+
+def simulate_here(*args: str) -> int:
+    """``simulate.py ARGS`` in this process (see ``script_here``), its output where the test's goes."""
+    return script_main("simulate.py")(list(args))
 
 
 def default_receive_buffer() -> int:

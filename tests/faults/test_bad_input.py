@@ -1,4 +1,8 @@
-"""Every script refuses malformed input with exit 2, a message naming the argument, and nothing written."""
+"""Every script refuses malformed input with exit 2, a message naming the argument, and nothing written.
+
+The cases run each script's ``main`` in this process (``script_here``); that each script, as a process, turns a
+refusal into exit 2 and a message without a traceback is ``test_every_script_as_a_process_refuses_in_one_message``.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.helpers import run_script
+from tests.helpers import run_script, script_here
 
 PARAMS_FILES = {
     "unknown-key": "N: 3\nspeed: 2\n",
@@ -22,13 +26,37 @@ PARAMS_FILES = {
 BINARY_PARAMS_FILES = {"binary": b"\x00\xff\xfe\x00 binary", "latin-1": b"N: 5\nhp: \xe9\n"}
 
 
+@pytest.mark.parametrize(
+    ("script", "flags", "name"),
+    [
+        ("spawn_platoon.py", ["--N", "5", "--loss", "1"], "--loss"),
+        ("simulate.py", ["--N", "3", "--manoeuvre", "leave:at=1,vehicle=4"], "--manoeuvre"),
+        ("sweep.py", ["--hp", "x"], "--hp"),
+        ("analyze.py", ["--threshold", "0"], "--threshold"),
+        ("bag_info.py", ["{tmp}/no-such-bag"], "bag"),
+        ("replay_bag.py", ["--clock", "0"], "--clock"),
+        ("theory.py", ["sigma-min", "--N", "0"], "--N"),
+        ("topic.py", ["echo"], "topic"),
+        ("service.py", ["call"], "service"),
+    ],
+)
+def test_every_script_as_a_process_refuses_in_one_message(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
+    positional = [str(tmp_path)] if script in ("analyze.py", "replay_bag.py") else []
+    out = ["--out", str(tmp_path / "out")] if script in ("spawn_platoon.py", "simulate.py", "sweep.py") else []
+    result = run_script(script, *positional, *(flag.format(tmp=tmp_path) for flag in flags), *out, timeout=60)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert ": error: " in result.stderr and name in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr, result.stderr
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("case", sorted(PARAMS_FILES) + sorted(BINARY_PARAMS_FILES))
 @pytest.mark.parametrize("script", ["spawn_platoon.py", "simulate.py"])
 def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> None:
     params = tmp_path / f"{case}.yaml"
     params.write_bytes(PARAMS_FILES[case].encode() if case in PARAMS_FILES else BINARY_PARAMS_FILES[case])
     out = tmp_path / "runs"
-    result = run_script(script, "--params", str(params), "--out", str(out), timeout=60)
+    result = script_here(script, "--params", str(params), "--out", str(out))
     assert result.returncode == 2, result.stdout + result.stderr
     assert "argument --params" in result.stderr and str(params) in result.stderr
     assert "Traceback" not in result.stderr
@@ -66,7 +94,7 @@ def test_a_bad_params_file_is_named(tmp_path: Path, case: str, script: str) -> N
     ],
 )
 def test_spawn_platoon_names_the_bad_argument(tmp_path: Path, flags: list[str], name: str) -> None:
-    result = run_script("spawn_platoon.py", "--N", "5", *flags, "--out", str(tmp_path), timeout=60)
+    result = script_here("spawn_platoon.py", "--N", "5", *flags, "--out", str(tmp_path))
     assert result.returncode == 2, result.stdout + result.stderr
     assert f"argument {name}" in result.stderr, result.stderr
     assert not any(tmp_path.iterdir())
@@ -95,7 +123,7 @@ def test_spawn_platoon_names_the_bad_argument(tmp_path: Path, flags: list[str], 
 def test_the_other_scripts_name_the_bad_argument(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
     positional = [str(tmp_path)] if script in ("analyze.py", "replay_bag.py") else []
     out = ["--out", str(tmp_path / "out")] if script == "sweep.py" else []
-    result = run_script(script, *positional, *flags, *out, timeout=60)
+    result = script_here(script, *positional, *flags, *out)
     assert result.returncode == 2, result.stdout + result.stderr
     assert name in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "out").exists()
@@ -122,7 +150,7 @@ def test_runs_too_large_or_unwritable_are_refused_before_any_work(tmp_path: Path
     a_file.write_text("")
     flags = [flag.format(file=a_file) for flag in flags]
     out = [] if "--out" in flags else ["--out", str(tmp_path / "runs")]
-    result = run_script(script, *flags, *out, timeout=60)
+    result = script_here(script, *flags, *out)
     assert result.returncode == 2, result.stdout + result.stderr
     assert f"argument {name}" in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"], "nothing written"
@@ -145,7 +173,7 @@ def test_runs_too_large_or_unwritable_are_refused_before_any_work(tmp_path: Path
 def test_bad_sizes_and_paths_of_the_other_scripts_are_named(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
     a_file = tmp_path / "a-file"
     a_file.write_text("")
-    result = run_script(script, *(flag.format(file=a_file, tmp=tmp_path) for flag in flags), timeout=60)
+    result = script_here(script, *(flag.format(file=a_file, tmp=tmp_path) for flag in flags))
     assert result.returncode == 2, result.stdout + result.stderr
     assert f"argument {name}" in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"], "nothing written"
@@ -164,18 +192,18 @@ def test_a_live_view_port_another_program_holds_is_refused_before_anything_start
         holder.listen()
         port = holder.getsockname()[1]
         arguments = ["--N", "2", "--out", str(tmp_path / "out")] if script == "spawn_platoon.py" else [str(tmp_path)]
-        result = run_script(script, *arguments, "--foxglove", str(port), timeout=60)
+        result = script_here(script, *arguments, "--foxglove", str(port))
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stdout + result.stderr
     assert f"argument --foxglove: port {port} on 127.0.0.1 cannot be used" in result.stderr, result.stderr
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir()), "nothing recorded"
 
 
 def test_the_paper_s_exact_worst_case_is_refused_for_another_law_naming_the_disturbance(tmp_path: Path) -> None:
-    result = run_script("simulate.py", "--N", "3", "--law", "acc", "--disturbance", "gramian-worst", "--out", str(tmp_path), timeout=60)
+    result = script_here("simulate.py", "--N", "3", "--law", "acc", "--disturbance", "gramian-worst", "--out", str(tmp_path))
     assert result.returncode == 2 and "argument --disturbance: gramian-worst is the exact worst case of the paper's law" in result.stderr
     assert not any(tmp_path.iterdir())
 
 
 def test_the_continuous_platoon_is_the_paper_s_only(tmp_path: Path) -> None:
-    result = run_script("simulate.py", "--N", "3", "--law", "acc", "--integrator", "continuous", "--out", str(tmp_path), timeout=60)
+    result = script_here("simulate.py", "--N", "3", "--law", "acc", "--integrator", "continuous", "--out", str(tmp_path))
     assert result.returncode == 2 and "argument --integrator" in result.stderr and not any(tmp_path.iterdir())

@@ -20,7 +20,7 @@ from platoon_core.bag.playback import Selection, load
 from platoon_core.bag.writer import BagWriter
 from platoon_core.graph.qos import Qos
 from platoon_nodes import replay
-from tests.helpers import ROOT, run_script
+from tests.helpers import ROOT, run_script, script_here
 
 
 def recorded_run(out: Path, mode: str) -> Path:
@@ -101,12 +101,12 @@ def test_rate_one_takes_the_run_time_and_rate_two_half(recorded: str, tmp_path: 
 
 
 def test_replay_names_what_is_wrong_with_its_input(tmp_path: Path, realtime_bag: Path) -> None:
-    missing = run_script("replay_bag.py", str(tmp_path / "none"))
+    missing = script_here("replay_bag.py", str(tmp_path / "none"))
     assert missing.returncode == 2 and "no such bag directory or .mcap file" in missing.stderr
-    nothing = run_script("replay_bag.py", str(realtime_bag), "-e", "^/nothing$")
+    nothing = script_here("replay_bag.py", str(realtime_bag), "-e", "^/nothing$")
     assert nothing.returncode == 2 and "no message to replay" in nothing.stderr
     for flags, name in ((["--rate", "0"], "--rate"), (["--remap", "a=b"], "--remap"), (["--start-offset", "-1"], "--start-offset")):
-        bad = run_script("replay_bag.py", str(realtime_bag), *flags)
+        bad = script_here("replay_bag.py", str(realtime_bag), *flags)
         assert bad.returncode == 2 and name in bad.stderr, bad.stderr
 
 

@@ -13,7 +13,7 @@ from platoon_core.bag.file import STILL_RECORDING
 from platoon_core.common.run_rules import file_size
 from platoon_core.run.bagread import read_run
 from tests.core.bag.test_file import record, write_bag_and_die
-from tests.helpers import SCRIPTS, run_script
+from tests.helpers import SCRIPTS, run_script, script_here
 
 sys.path.insert(0, str(SCRIPTS))
 import bag_info
@@ -21,10 +21,10 @@ import bag_info
 
 def test_bag_info_counts_every_topic_and_shows_the_run(tmp_path: Path) -> None:
     flags = ["--N", "3", "--hp", "0.5", "--disturbance", "pulse:vehicle=2", "--duration", "2", "--out", str(tmp_path), "--name", "r"]
-    assert run_script("simulate.py", *flags).returncode == 0
+    assert script_here("simulate.py", *flags).returncode == 0
     text = run_script("bag_info.py", str(tmp_path / "r"))
     assert text.returncode == 0, text.stderr
-    info = json.loads(run_script("bag_info.py", str(tmp_path / "r"), "--json").stdout)
+    info = json.loads(script_here("bag_info.py", str(tmp_path / "r"), "--json").stdout)
     run = read_run(tmp_path / "r")
     counted = {t["name"]: t["count"] for t in info["topics"]}
     assert {name: n for name, n in counted.items() if n} == run.message_counts
@@ -69,15 +69,15 @@ def test_a_bare_mcap_file_is_described_as_its_bag_from_the_metadata_it_carries()
 
 def test_the_options_of_ros2_bag_info_list_sort_and_size_the_topics() -> None:
     info = bag_info.describe(GOLDEN)
-    names = run_script("bag_info.py", str(GOLDEN), "-t").stdout.splitlines()
+    names = script_here("bag_info.py", str(GOLDEN), "-t").stdout.splitlines()
     assert names == sorted(t["name"] for t in info["topics"])
-    verbose = run_script("bag_info.py", str(GOLDEN), "-v", "--sort", "count").stdout
+    verbose = script_here("bag_info.py", str(GOLDEN), "-v", "--sort", "count").stdout
     listed = [line.split("Topic: ")[1].split(" ")[0] for line in verbose.splitlines() if "Topic: " in line]
     assert listed == [t["name"] for t in sorted(info["topics"], key=lambda t: (t["count"], t["name"]))]
     assert verbose.count("Size Contribution: ") == len(info["topics"])
-    both = run_script("bag_info.py", str(GOLDEN), "-t", "-v")
+    both = script_here("bag_info.py", str(GOLDEN), "-t", "-v")
     assert "-t is ignored" in both.stderr and "Size Contribution" in both.stdout
-    assert run_script("bag_info.py", str(GOLDEN / "missing")).returncode == 2
+    assert script_here("bag_info.py", str(GOLDEN / "missing")).returncode == 2
 
 
 def test_sizes_and_times_are_printed_as_rosbag2_prints_them(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -20,7 +20,7 @@ from platoon_core.common.paths import being_written
 from platoon_core.run.bagread import read_config, read_run
 from platoon_core.study.paper import network_check
 from platoon_core.study.sweeps import STOP_GRACE, status_of
-from tests.helpers import run_script, start_sweep, stop_and_wait, wait_for
+from tests.helpers import run_script, script_here, start_sweep, stop_and_wait, wait_for
 
 
 def test_a_small_reference_sweep_classifies_spsv_as_quadratic_and_spav_as_linear(tmp_path: Path) -> None:
@@ -76,13 +76,13 @@ def test_a_ros_engine_sweep_records_bags_the_analysis_reads(tmp_path: Path) -> N
 
 
 def test_analyze_rejects_what_is_not_a_run(tmp_path: Path) -> None:
-    missing = run_script("analyze.py", str(tmp_path / "nothing"))
+    missing = script_here("analyze.py", str(tmp_path / "nothing"))
     assert missing.returncode == 2 and "no such directory" in missing.stderr
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "metadata.yaml").write_text("not: a bag\n")
-    foreign = run_script("analyze.py", str(tmp_path / "run"))
+    foreign = script_here("analyze.py", str(tmp_path / "run"))
     assert foreign.returncode == 2 and "metadata.yaml" in foreign.stderr
-    bad = run_script("sweep.py", "--out", str(tmp_path / "s"), "--N", "0")
+    bad = script_here("sweep.py", "--out", str(tmp_path / "s"), "--N", "0")
     assert bad.returncode == 2 and "argument --N" in bad.stderr and not (tmp_path / "s").exists()
 
 
@@ -227,9 +227,9 @@ def test_a_scheduler_that_does_not_answer_is_named(tmp_path: Path) -> None:
     unanswered = ["--scheduler", "tcp://127.0.0.1:9", "--scheduler-timeout", "2"]
     result = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--duration", "1", *unanswered)
     assert result.returncode == 2 and "argument --scheduler" in result.stderr and "Traceback" not in result.stderr
-    bad = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--jobs", "0")
+    bad = script_here("sweep.py", "--out", str(tmp_path), "--N", "3", "--jobs", "0")
     assert bad.returncode == 2 and "argument --jobs" in bad.stderr
-    never = run_script("sweep.py", "--out", str(tmp_path), "--N", "3", "--scheduler-timeout", "-1")
+    never = script_here("sweep.py", "--out", str(tmp_path), "--N", "3", "--scheduler-timeout", "-1")
     assert never.returncode == 2 and "argument --scheduler-timeout" in never.stderr
 
 
@@ -253,6 +253,6 @@ def test_a_continuous_point_is_its_own_run_and_never_resumed_from_a_sampled_bag(
 def test_flags_that_do_not_go_together_are_refused_before_any_run(tmp_path: Path) -> None:
     out = ["--out", str(tmp_path / "s"), "--N", "3", "--no-analysis"]
     for flags, name in ((["--engine", "ros", "--integrator", "continuous"], "--integrator"), (["--publish"], "--publish")):
-        refused = run_script("sweep.py", *out, *flags)
+        refused = script_here("sweep.py", *out, *flags)
         assert refused.returncode == 2 and f"argument {name}" in refused.stderr and "Traceback" not in refused.stderr, refused.stderr
     assert not (tmp_path / "s").exists()

@@ -1,4 +1,8 @@
-"""scripts/theory.py: JSON output that matches the core, figures, and argument errors."""
+"""scripts/theory.py: JSON output that matches the core, figures, and argument errors.
+
+The commands run the script's ``main`` in this process (``script_here``); ``test_bad_n_exits_2_naming_it`` runs it
+as a process.
+"""
 
 from __future__ import annotations
 
@@ -17,12 +21,12 @@ from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.simulate import Model
 from platoon_core.study import claims, exact
-from tests.helpers import run_script
+from tests.helpers import run_script, script_here
 
 
 def test_sigma_min_json_matches_the_core_and_writes_a_figure(tmp_path: Path) -> None:
     png = tmp_path / "sigma.png"
-    result = run_script("theory.py", "sigma-min", "--hp", "0,0.5", "--N", "10,100", "--json", "--png", str(png), timeout=120)
+    result = script_here("theory.py", "sigma-min", "--hp", "0,0.5", "--N", "10,100", "--json", "--png", str(png))
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert len(rows) == 4
@@ -33,13 +37,13 @@ def test_sigma_min_json_matches_the_core_and_writes_a_figure(tmp_path: Path) -> 
 
 
 def test_bound_reports_where_the_paper_bound_fails() -> None:
-    result = run_script("theory.py", "bound", "--hp", "0.5", "--N", "10,80", timeout=120)
+    result = script_here("theory.py", "bound", "--hp", "0.5", "--N", "10,80")
     assert result.returncode == 0
     assert "does NOT hold" in result.stdout
 
 
 def test_step_json_is_the_core_s_exact_metrics_for_each_model_and_dt() -> None:
-    result = run_script("theory.py", "step", "--hp", "0.5", "--hd", "0,3", "--N", "4", "--dt", "0.1,0.05", "--json", timeout=120)
+    result = script_here("theory.py", "step", "--hp", "0.5", "--hd", "0,3", "--N", "4", "--dt", "0.1,0.05", "--json")
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert len(rows) == 8 and {r["model"] for r in rows} == {"sampled", "continuous"}
@@ -53,13 +57,13 @@ def test_step_json_is_the_core_s_exact_metrics_for_each_model_and_dt() -> None:
 
 
 def test_claims_judges_every_leader_step_claim_and_has_no_figure(tmp_path: Path) -> None:
-    result = run_script("theory.py", "claims", "--N", "10,15,20,30", "--json", timeout=120)
+    result = script_here("theory.py", "claims", "--N", "10,15,20,30", "--json")
     assert result.returncode == 0, result.stderr
     verdicts = {row["claim"]: row for row in json.loads(result.stdout)}
     assert len(verdicts) == len(claims.LEADER_STEP_CLAIMS)
     assert verdicts["SPAV control effort: equal to 1"]["verdict"] == "differs"
     assert verdicts["SPSV total error: cubic (0.1N³)"]["line_verdict"] == "differs"
-    refused = run_script("theory.py", "claims", "--png", str(tmp_path / "c.png"), timeout=60)
+    refused = script_here("theory.py", "claims", "--png", str(tmp_path / "c.png"))
     assert refused.returncode == 2 and "argument --png" in refused.stderr and not (tmp_path / "c.png").exists()
 
 
@@ -74,19 +78,14 @@ def test_every_command_writes_its_figure(tmp_path: Path) -> None:
     for command in ("sigma-min", "bound", "stability-map", "critical-length", "hinf", "step", "margin"):
         png = tmp_path / f"{command}.png"
         flags = sizes.get(command, ["--N", "5,10"])
-        result = run_script("theory.py", command, *flags, "--png", str(png), timeout=120)
+        result = script_here("theory.py", command, *flags, "--png", str(png))
         assert result.returncode == 0, f"{command}: {result.stderr}"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", command
 
 
-@pytest.mark.timeout(1200)
 def test_hinf_at_the_default_lengths_converges() -> None:
-    """At N = 160 and hp = 0 the iterative eigensolver did not converge (the default --N ends at 160).
-
-    The dense computation takes about 250 s on the CI machine (4 min 10 s idle), so this test has a limit of its
-    own, beyond the suite's 300 s.
-    """
-    result = run_script("theory.py", "hinf", "--hp", "0", "--N", "160", "--json", timeout=1100)
+    """At N = 160 and hp = 0 the iterative eigensolver did not converge (the default --N ends at 160)."""
+    result = script_here("theory.py", "hinf", "--hp", "0", "--N", "160", "--json")
     assert result.returncode == 0, result.stderr
     (row,) = json.loads(result.stdout)
     assert row["N"] == 160 and row["hinf"] > 0 and math.isfinite(row["hinf"])
@@ -94,7 +93,7 @@ def test_hinf_at_the_default_lengths_converges() -> None:
 
 def test_margin_json_is_the_core_s_for_any_law_model_and_topology_with_its_fit() -> None:
     flags = ["--law", "linear:kp=1,kv=2", "--dynamics", "double-integrator", "--topology", "bd", "--N", "10,20,40"]
-    result = run_script("theory.py", "margin", *flags, "--json", timeout=120)
+    result = script_here("theory.py", "margin", *flags, "--json")
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout)
     law, model, topology = parse_law("linear:kp=1,kv=2"), parse_dynamics("double-integrator"), parse_topology("bd")
@@ -114,12 +113,12 @@ def test_margin_json_is_the_core_s_for_any_law_model_and_topology_with_its_fit()
     ],
 )
 def test_margin_refuses_what_has_no_closed_loop_naming_the_flag(flags: list[str], said: str) -> None:
-    result = run_script("theory.py", "margin", *flags, timeout=60)
+    result = script_here("theory.py", "margin", *flags)
     assert result.returncode == 2 and said in result.stderr, result.stderr
 
 
 def test_string_json_is_the_core_s_with_the_smallest_headway() -> None:
-    result = run_script("theory.py", "string", "--law", "acc", "--dynamics", "lag:tau=0.5", "--h-min", "--json", timeout=60)
+    result = script_here("theory.py", "string", "--law", "acc", "--dynamics", "lag:tau=0.5", "--h-min", "--json")
     assert result.returncode == 0, result.stderr
     (row,) = json.loads(result.stdout)
     transfer = string_stability.string_transfer(parse_law("acc"), parse_dynamics("lag:tau=0.5"))
@@ -129,7 +128,7 @@ def test_string_json_is_the_core_s_with_the_smallest_headway() -> None:
 
 def test_string_over_any_topology_gives_the_core_s_head_to_tail_gains_at_each_length() -> None:
     flags = ["--law", "path", "--dynamics", "lag:tau=0.5", "--N", "4,8", "--delay", "0.1", "--json"]
-    result = run_script("theory.py", "string", *flags, timeout=60)
+    result = script_here("theory.py", "string", *flags)
     assert result.returncode == 0, result.stderr
     rows = json.loads(result.stdout)
     assert [row["N"] for row in rows] == [4, 8] and {row["topology"] for row in rows} == {"plf"}, "PATH's own topology"
@@ -154,17 +153,17 @@ def test_string_over_any_topology_gives_the_core_s_head_to_tail_gains_at_each_le
     ],
 )
 def test_string_refuses_what_it_cannot_judge_naming_the_flag(flags: list[str], said: str) -> None:
-    result = run_script("theory.py", "string", *flags, timeout=60)
+    result = script_here("theory.py", "string", *flags)
     assert result.returncode == 2 and said in result.stderr, result.stderr
 
 
 def test_critical_length_of_any_law_is_the_core_s_exact_scan() -> None:
     flags = ["--law", "linear:kp=1,kv=0.6", "--dynamics", "lag:tau=0.5", "--topology", "bd", "--n-max", "8", "--json"]
-    result = run_script("theory.py", "critical-length", *flags, timeout=60)
+    result = script_here("theory.py", "critical-length", *flags)
     assert result.returncode == 0, result.stderr
     (row,) = json.loads(result.stdout)
     assert row["law"] == "linear:kp=1,kv=0.6,h=0" and row["topology"] == "bd" and row["n_stab"] is None and row["unstable"] == []
-    paper = run_script("theory.py", "critical-length", "--hp", "0.2", "--hd", "0.5", "--dynamics", "lag:tau=0.2", "--n-max", "8", "--json")
+    paper = script_here("theory.py", "critical-length", "--hp", "0.2", "--hd", "0.5", "--dynamics", "lag:tau=0.2", "--n-max", "8", "--json")
     (row,) = json.loads(paper.stdout)
     scan = characteristic.critical_length(*combine("bidirectional", "lag:tau=0.2", "bd", 1), 8, 0.2, 0.5)
     assert (row["hp"], row["hd"], row["n_stab"], row["unstable"]) == (0.2, 0.5, scan.n_stab, scan.unstable)
@@ -181,5 +180,5 @@ def test_critical_length_of_any_law_is_the_core_s_exact_scan() -> None:
     ],
 )
 def test_n_stab_refuses_what_it_cannot_scan_naming_the_flag(command: str, flags: list[str], said: str) -> None:
-    result = run_script("theory.py", command, *flags, timeout=60)
+    result = script_here("theory.py", command, *flags)
     assert result.returncode == 2 and said in result.stderr, result.stderr
