@@ -76,6 +76,7 @@ from platoon_core.study.sweeps import (  # noqa: E402
     sigint_blocked,
     status_of,
     stop_on_signals,
+    stopping,
     worker_started,
 )
 
@@ -228,9 +229,11 @@ def run_grid(
         progress.advance(task)
 
     try:
-        if pool.submit is None:  # --jobs 1: here, one after another
+        if pool.submit is None:  # --jobs 1: here, one after another; a stop ends the point running, then the grid
             for point in ordered:
                 done(point, functools.partial(run_point_on_a_free_domain, point, out, engine, processes, pool.check))
+                if stopping():
+                    raise KeyboardInterrupt
             return outcomes
         futures = {pool.submit(run_point_on_a_free_domain, point, out, engine, processes, pool.check): point for point in ordered}
         for future in completed(futures, pool.cluster):

@@ -37,14 +37,16 @@ def test_two_sweeps_on_one_out_leave_every_run_whole(tmp_path: Path) -> None:
     assert run.status == "completed" and run.truncated is None and (run.counts == 1).all()
 
 
-@pytest.mark.parametrize("how", ["sigterm", "ctrl-c"])
-def test_a_stopped_reference_sweep_keeps_its_finished_runs_and_leaves_no_process(tmp_path: Path, how: str) -> None:
+@pytest.mark.parametrize(("how", "jobs"), [("sigterm", "2"), ("ctrl-c", "2"), ("ctrl-c", "1")])
+def test_a_stopped_reference_sweep_keeps_its_finished_runs_and_leaves_no_process(tmp_path: Path, how: str, jobs: str) -> None:
+    """With two jobs the pool's workers stop their points; with one the point runs in the sweep's own process and
+    stops at its next step (the signal never lands inside the bag's writing)."""
     assert run_script("sweep.py", *SHORT, *GRID, "--out", str(tmp_path), "--jobs", "1").returncode == 0
     finished = {d.name for d in tmp_path.iterdir()}
-    sweep = start_sweep(*LONG, *GRID, "--out", str(tmp_path))
+    sweep = start_sweep(*LONG, *GRID, "--jobs", jobs, "--out", str(tmp_path))
     wait_for(lambda: len(list(tmp_path.iterdir())) == 3)  # the long point has begun
     started = descendants(sweep.pid)
-    assert started, "the pool's workers"
+    assert started or jobs == "1", "the pool's workers"
     out, err = stop_and_wait(sweep, how, within=10)  # a worker left waiting would hold it STOP_GRACE (20 s)
     assert sweep.returncode == 130, out + err
     assert "Traceback" not in err, err

@@ -46,7 +46,7 @@ def forked_pool(jobs: int, initializer: Callable[[], None] | None = None) -> Pro
 
 
 @contextlib.contextmanager
-def _stop_signals_to(handler: Callable[[int, Any], None]) -> Iterator[None]:
+def stop_signals_to(handler: Callable[[int, Any], None]) -> Iterator[None]:
     """SIGINT and SIGTERM handled by ``handler`` here, the handlers before back after."""
     previous = {number: signal.signal(number, handler) for number in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -74,21 +74,20 @@ def interrupt_at_checks() -> Iterator[Callable[[], None]]:
         if came:
             raise KeyboardInterrupt
 
-    with _stop_signals_to(note):
+    with stop_signals_to(note):
         yield check
 
 
 @contextlib.contextmanager
-def terminate_as_interrupt(on_signal: Callable[[], None] = lambda: None) -> Iterator[None]:
-    """SIGINT and SIGTERM alike raise KeyboardInterrupt here (after ``on_signal()``), the handlers before are back after.
+def terminate_as_interrupt() -> Iterator[None]:
+    """SIGINT and SIGTERM alike raise KeyboardInterrupt here, the handlers before are back after.
 
     A service manager or a shell's ``kill`` stops a tool with SIGTERM; ending it as Ctrl-C does lets it finish what
     it writes (a bag says ``interrupted``) and exit 130, instead of dying in the middle of a file.
     """
 
     def stop(_signum: int, _frame: object) -> None:
-        on_signal()
         raise KeyboardInterrupt
 
-    with _stop_signals_to(stop):
+    with stop_signals_to(stop):
         yield

@@ -27,7 +27,7 @@ import yaml
 from platoon_core.bag.file import BagError
 from platoon_core.bag.writer import load_yaml
 from platoon_core.cli.run_flags import add_run_arguments, config_from_args
-from platoon_core.common.children import die_with_parent, end_session, terminate_as_interrupt
+from platoon_core.common.children import die_with_parent, end_session, stop_signals_to
 from platoon_core.common.domains import free_domain
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.paths import being_written, claim_run_directory, release_run_directory, remove_run_directory
@@ -358,14 +358,26 @@ def sigint_blocked() -> Iterator[None]:
 
 
 def stop_on_signals() -> contextlib.AbstractContextManager[None]:
-    """In the sweep's own process: SIGINT and SIGTERM alike stop the sweep (KeyboardInterrupt, and every point of
-    this process stops at its next step)."""
+    """In the sweep's own process: SIGINT and SIGTERM alike stop the sweep.
 
-    def stopping() -> None:
+    A point running in this process (``--jobs 1``) stops at its next step or chunk of states (:class:`StopCheck`),
+    and the grid after it (:func:`stopping`): a KeyboardInterrupt raised inside the point could land inside a lock
+    that its bag's writer thread shares (see :func:`platoon_core.common.children.interrupt_at_checks`). Otherwise
+    (waiting on a pool, analysing) the signal raises KeyboardInterrupt at once.
+    """
+
+    def stop(_signum: int, _frame: object) -> None:
         global _stopping
         _stopping = True
+        if not _running[0]:
+            raise KeyboardInterrupt
 
-    return terminate_as_interrupt(stopping)
+    return stop_signals_to(stop)
+
+
+def stopping() -> bool:
+    """True once this process's sweep has been asked to stop."""
+    return _stopping
 
 
 def point_cost(point: Point, out: Path) -> int:
