@@ -26,6 +26,13 @@ PARAMS_FILES = {
 BINARY_PARAMS_FILES = {"binary": b"\x00\xff\xfe\x00 binary", "latin-1": b"N: 5\nhp: \xe9\n"}
 
 
+def command_line(script: str, flags: list[str], tmp_path: Path) -> list[str]:
+    """``flags`` with what the script takes besides: a run or bag directory first, an --out that must stay absent."""
+    positional = [str(tmp_path)] if script in ("analyze.py", "replay_bag.py") else []
+    out = ["--out", str(tmp_path / "out")] if script in ("spawn_platoon.py", "simulate.py", "sweep.py") else []
+    return [*positional, *(flag.format(tmp=tmp_path) for flag in flags), *out]
+
+
 @pytest.mark.parametrize(
     ("script", "flags", "name"),
     [
@@ -35,15 +42,13 @@ BINARY_PARAMS_FILES = {"binary": b"\x00\xff\xfe\x00 binary", "latin-1": b"N: 5\n
         ("analyze.py", ["--threshold", "0"], "--threshold"),
         ("bag_info.py", ["{tmp}/no-such-bag"], "bag"),
         ("replay_bag.py", ["--clock", "0"], "--clock"),
-        ("theory.py", ["sigma-min", "--N", "0"], "--N"),
+        ("theory.py", ["sigma-min", "--N", "0"], "argument --N"),
         ("topic.py", ["echo"], "topic"),
         ("service.py", ["call"], "service"),
     ],
 )
 def test_every_script_as_a_process_refuses_in_one_message(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
-    positional = [str(tmp_path)] if script in ("analyze.py", "replay_bag.py") else []
-    out = ["--out", str(tmp_path / "out")] if script in ("spawn_platoon.py", "simulate.py", "sweep.py") else []
-    result = run_script(script, *positional, *(flag.format(tmp=tmp_path) for flag in flags), *out, timeout=60)
+    result = run_script(script, *command_line(script, flags, tmp_path), timeout=60)
     assert result.returncode == 2, result.stdout + result.stderr
     assert ": error: " in result.stderr and name in result.stderr, result.stderr
     assert "Traceback" not in result.stderr, result.stderr
@@ -121,9 +126,7 @@ def test_spawn_platoon_names_the_bad_argument(tmp_path: Path, flags: list[str], 
     ],
 )
 def test_the_other_scripts_name_the_bad_argument(tmp_path: Path, script: str, flags: list[str], name: str) -> None:
-    positional = [str(tmp_path)] if script in ("analyze.py", "replay_bag.py") else []
-    out = ["--out", str(tmp_path / "out")] if script == "sweep.py" else []
-    result = script_here(script, *positional, *flags, *out)
+    result = script_here(script, *command_line(script, flags, tmp_path))
     assert result.returncode == 2, result.stdout + result.stderr
     assert name in result.stderr and "Traceback" not in result.stderr, result.stderr
     assert not (tmp_path / "out").exists()

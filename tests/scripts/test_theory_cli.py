@@ -1,7 +1,7 @@
 """scripts/theory.py: JSON output that matches the core, figures, and argument errors.
 
-The commands run the script's ``main`` in this process (``script_here``); ``test_bad_n_exits_2_naming_it`` runs it
-as a process.
+The commands run the script's ``main`` in this process (``script_here``); a refusal of it as a process is
+``tests/faults/test_bad_input.py``'s.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from platoon_core.model.params import PlatoonParams
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.simulate import Model
 from platoon_core.study import claims, exact
-from tests.helpers import run_script, script_here
+from tests.helpers import script_here
 
 
 def test_sigma_min_json_matches_the_core_and_writes_a_figure(tmp_path: Path) -> None:
@@ -65,11 +65,6 @@ def test_claims_judges_every_leader_step_claim_and_has_no_figure(tmp_path: Path)
     assert verdicts["SPSV total error: cubic (0.1N³)"]["line_verdict"] == "differs"
     refused = script_here("theory.py", "claims", "--png", str(tmp_path / "c.png"))
     assert refused.returncode == 2 and "argument --png" in refused.stderr and not (tmp_path / "c.png").exists()
-
-
-def test_bad_n_exits_2_naming_it() -> None:
-    result = run_script("theory.py", "sigma-min", "--N", "0", timeout=60)
-    assert result.returncode == 2 and "argument --N" in result.stderr
 
 
 def test_every_command_writes_its_figure(tmp_path: Path) -> None:
