@@ -57,7 +57,7 @@ class ProtocolPlatoon:
             VehicleStepper(VehicleSettings.from_parameters(i, p), self.key, self.rejections.append)
             for i, p in enumerate(vehicle_parameters(self.config), start=1)
         ]
-        N, K = self.config.params.N, self.config.num_steps
+        N, K = self.config.vehicles, self.config.num_steps  # every vehicle of the run, those that enter too
         self.codec = StateCodec(self.config.run_id)
         # whom each state goes to, as the topology wires the vehicles' subscriptions (the leader's is index 0)
         self.readers: list[list[Reader]] = [[(0, "state")] if j else [] for j in range(N + 1)]
@@ -88,7 +88,8 @@ class ProtocolPlatoon:
             if message.channel is Channel.LEADER:
                 step = self.codec.decode(message.data)[1]
                 assert step <= self.scheduler.complete + self.config.window, "the leader leads the slowest vehicle by at most window"
-                assert len(self.readers[0]) == self.config.topology.readers(self.config.params.N)[0], "the supervisor waits for as many"
+                if self.config.roster is None:
+                    assert len(self.readers[0]) == self.config.topology.readers(self.config.params.N)[0], "the supervisor waits for as many"
                 self._write("s0", self.readers[0], message.data)
             elif message.channel is Channel.DISTURBANCE:
                 self._write(f"d{message.vehicle}", [(message.vehicle, "disturbance")], message.data)
@@ -131,5 +132,6 @@ class ProtocolPlatoon:
         raise AssertionError(f"still delivering after {max_deliveries} messages")
 
     def states(self) -> tuple[np.ndarray, np.ndarray]:
-        """The followers' positions and velocities the recorder took, (K + 1, N) each."""
+        """The followers' positions and velocities the recorder took, (K + 1, N) each (NaN where a vehicle is not in
+        the platoon)."""
         return self.recorded[:, 1:, 0], self.recorded[:, 1:, 1]

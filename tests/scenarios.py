@@ -57,3 +57,13 @@ def heterogeneous(N: int) -> list[str]:
         *("--r", listed(2.0 - i / N), "--a", listed(1.0 + 0.5 * np.sin(i))),
         *("--m", listed(1.0 + 0.5 * np.cos(i)), "--spacing", listed(5.0 + (i % 3))),
     ]
+
+
+#: Every kind of manoeuvre, for a run of at least four vehicles 5 m apart of 60 steps of 0.1 s: a cut-in ahead of
+#: vehicle 3 at step 20, vehicle 2 leaving at step 30 and a vehicle joining at step 40.
+EVERY_KIND = ["cut-in:at=2,ahead-of=3,gap=2.5", "leave:at=3,vehicle=2", "join:at=4,gap=8"]
+
+
+def manoeuvre_flags(texts: list[str]) -> list[str]:
+    """The ``--manoeuvre`` flags of these specs."""
+    return [flag for text in texts for flag in ("--manoeuvre", text)]

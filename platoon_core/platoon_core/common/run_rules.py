@@ -201,10 +201,12 @@ def on_collision(value: Any) -> str:
     return str(value)
 
 
-def collision_message(step: int, vehicle: int, dt: float) -> str:
-    """How a run stopped at a collision says so (the reference engine and the supervisor alike)."""
-    ahead = "the leader" if vehicle == 1 else f"vehicle {vehicle - 1}"
-    return f"vehicle {vehicle} reached {ahead} (gap at or below 0) at step {step} (t = {step * dt:g} s); --on-collision stop"
+def collision_message(step: int, vehicle: int, dt: float, ahead: int | None = None) -> str:
+    """How a run stopped at a collision says so (the reference engine and the supervisor alike); ``ahead``: the
+    vehicle it reached (0: the leader), where a manoeuvre has changed who is ahead of whom (else vehicle - 1)."""
+    ahead = vehicle - 1 if ahead is None else ahead
+    reached = "the leader" if ahead == 0 else f"vehicle {ahead}"
+    return f"vehicle {vehicle} reached {reached} (gap at or below 0) at step {step} (t = {step * dt:g} s); --on-collision stop"
 
 
 def loss(value: Any) -> float:

@@ -24,7 +24,6 @@ import numpy.typing as npt
 
 from platoon_core.common.errors import ParameterError
 from platoon_core.model.laws.base import Heard, StringState, gather
-from platoon_core.model.params import FloatArray
 from platoon_core.model.sensors import NoisePattern, SensorModel
 from platoon_core.model.spec import Written, parse_written, split_items
 from platoon_core.model.topologies import NeighbourTable
@@ -246,7 +245,8 @@ class StringLink:
         self.seen = np.abs(table.vehicle - index) == 1  # next to it in the platoon as it stands
         self.ids = np.arange(rows + 1) if numbers is None else np.concatenate(([0], np.asarray(numbers, dtype=np.intp)))
         ids = self.ids
-        self.past: deque[StringState] = deque(maxlen=delay_steps + 1)  # the states of steps k - K..k, the oldest first
+        # what each link offered at steps k - K..k, the oldest first: the samples, and the step each is of
+        self.past: deque[tuple[Heard, npt.NDArray[np.int64]]] = deque(maxlen=delay_steps + 1)
         self.lossy = [
             (row, slot, pattern)
             for row in range(rows)
@@ -270,66 +270,59 @@ class StringLink:
 
     def carry(self, before: StringLink) -> None:
         """Go on from the links of the platoon before a change: a link between the same two vehicles keeps what it
-        held (and its age), and the samples in flight over a delayed one; a new one delivers its first sample, as
-        every link delivers step 0."""
+        held (and its age), and the samples in flight over a delayed one; a new one delivers its first sample, its
+        writer's state at the change, and is heard from it until it has older ones (as every link delivers step 0)."""
         self.before, self.active = before, self.active or before.active
 
-    def _reordered(self, state: StringState, now: StringState) -> StringState:
-        """A state of the platoon before a change, in this platoon's order; a vehicle that was not in it yet is
-        taken as it entered (``now``): over a delayed link, it is heard from its first state until it has older ones."""
-        place = {int(number): i for i, number in enumerate(self.before.ids[1:])} if self.before is not None else {}
-        picked = [place.get(int(number), -1) for number in self.ids[1:]]
-
-        def reordered(before: FloatArray, current: FloatArray) -> FloatArray:
-            return np.array([before[i] if i >= 0 else current[j] for j, i in enumerate(picked)])
-
-        return state._replace(
-            position=reordered(state.position, now.position),
-            velocity=reordered(state.velocity, now.velocity),
-            acceleration=reordered(state.acceleration, now.acceleration),
-            force=reordered(state.force, now.force),
-        )
-
-    def _carried(self, offered: Heard, sample: int) -> tuple[Heard, npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
-        """What each slot holds at the first step after a change, the step of it, and which links are new."""
+    def _kept(self) -> dict[tuple[int, int], tuple[int, int]]:
+        """The links of the platoon before the change, by their (reader, writer) numbers: (row, slot) there."""
         before = self.before
         assert before is not None
-        held, step, new = [np.array(values) for values in offered], np.full(self.held_step.shape, sample), self.table.present.copy()
-        if before.held is not None:
-            had = {
-                (int(before.ids[row + 1]), int(before.ids[before.table.vehicle[row, slot]])): (row, slot)
-                for row, slot in zip(*np.nonzero(before.table.present), strict=True)
-            }
-            for row, slot in zip(*np.nonzero(self.table.present), strict=True):
-                pair = had.get((int(self.ids[row + 1]), int(self.ids[self.table.vehicle[row, slot]])))
-                if pair is not None:
-                    for values, old in zip(held, before.held, strict=True):
-                        values[row, slot] = old[pair]
-                    step[row, slot], new[row, slot] = before.held_step[pair], False
-        return Heard(*held), step, new
+        return {
+            (int(before.ids[row + 1]), int(before.ids[before.table.vehicle[row, slot]])): (int(row), int(slot))
+            for row, slot in zip(*np.nonzero(before.table.present), strict=True)
+        }
+
+    def _relinked(
+        self, kept: dict[tuple[int, int], tuple[int, int]], values: Heard, steps: npt.NDArray[np.int64], new: Heard, new_step: int
+    ) -> tuple[Heard, npt.NDArray[np.int64]]:
+        """Samples of the links before the change (``values``, of ``steps``), in this platoon's layout: a kept link's,
+        and a new link's ``new`` (of ``new_step``)."""
+        out, out_steps = [np.array(field) for field in new], np.full(self.held_step.shape, new_step, dtype=np.int64)
+        for row, slot in zip(*np.nonzero(self.table.present), strict=True):
+            pair = kept.get((int(self.ids[row + 1]), int(self.ids[self.table.vehicle[row, slot]])))
+            if pair is not None:
+                for field, old in zip(out, values, strict=True):
+                    field[row, slot] = old[pair]
+                out_steps[row, slot] = steps[pair]
+        return Heard(*out), out_steps
 
     def hear(self, now: StringState) -> StringState:
         """``now`` (the state of step ``self.step``) with what each vehicle holds over its links; then the next step."""
         if not self.active:
             return now
-        if self.before is not None and not self.past:  # the first step after a change: the samples in flight go on
-            for state in self.before.past:
-                self.past.append(self._reordered(state, now))
-        self.past.append(now)
-        sample = max(self.step - self.delay_steps, 0)
-        offered = gather(self.past[0], self.table)
+        current = gather(now, self.table)
         fresh = None
-        if self.held is None and self.before is not None and sample > 0:  # the first step after a change
-            self.held, self.held_step, fresh = self._carried(offered, sample)
-        if self.held is None or sample == 0:
-            held = offered
+        if self.before is not None and self.held is None:  # the first step after a change
+            kept = self._kept()
+            for values, steps in self.before.past:  # the samples in flight go on
+                self.past.append(self._relinked(kept, values, steps, current, self.step))
+        self.past.append((current, np.full(self.held_step.shape, self.step, dtype=np.int64)))
+        offered, offered_step = self.past[0]
+        if self.held is None and self.before is not None and self.before.held is not None:
+            self.held, self.held_step = self._relinked(self._kept(), self.before.held, self.before.held_step, offered, -1)
+            fresh = self.held_step < 0  # a new link: it delivers what it is offered
+            self.held_step = np.where(fresh, offered_step, self.held_step)
+        if self.held is None:
+            held, self.held_step = offered, offered_step
         else:
             delivered = np.ones(self.held_step.shape, dtype=bool)
             for row, slot, pattern in self.lossy:  # a link new after a change delivers its first sample
-                if (fresh is None or not fresh[row, slot]) and pattern.lost(sample):
+                sample = int(offered_step[row, slot])
+                if sample > 0 and (fresh is None or not fresh[row, slot]) and pattern.lost(sample):
                     delivered[row, slot] = False
             held = Heard(*(np.where(delivered, new, old) for new, old in zip(offered, self.held, strict=True)))
-            self.held_step = np.where(delivered, sample, self.held_step)
+            self.held_step = np.where(delivered, offered_step, self.held_step)
         self.held, self.step = held, self.step + 1
         sensed = gather(now, self.table)
         position, velocity = np.where(self.seen, sensed.position, held.position), np.where(self.seen, sensed.velocity, held.velocity)

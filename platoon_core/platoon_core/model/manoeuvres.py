@@ -10,7 +10,9 @@ previous one left, and a vehicle is in the bag from the step it enters to the st
 
 A vehicle that enters is modelled on the vehicle next to it (cut-in: the one it cuts in ahead of; join: the last):
 it takes that vehicle's parameters (r, a, m, spacing, its own vehicle-model options) and its speed and
-acceleration, ``gap`` metres ahead of it (cut-in) or behind the last (join). Disturbances act on vehicles
+acceleration, ``gap`` metres ahead of it (cut-in) or behind the last (join); it publishes that vehicle's force with
+its first state, and a law's controller state starts from what that force commands
+(:meth:`~platoon_core.model.laws.base.Law.entering_controller_state`), as a vehicle node can (it reads that state). Disturbances act on vehicles
 1..N by their numbers; a vehicle that has left feels none, and one that entered feels none.
 """
 
@@ -27,9 +29,11 @@ from typing import ClassVar, NamedTuple
 import numpy as np
 
 from platoon_core.common.errors import ParameterError
+from platoon_core.model.control import LocalGains, places
 from platoon_core.model.dynamics import Dynamics
 from platoon_core.model.params import PlatoonParams
 from platoon_core.model.spec import Written, number, parse_written
+from platoon_core.model.topologies import Topology
 
 #: The flag every manoeuvre error names.
 FLAG = "manoeuvre"
@@ -154,6 +158,20 @@ class Stage(NamedTuple):
     entry: Entry | None
 
 
+class VehicleStage(NamedTuple):
+    """One vehicle over the inputs of steps first..end-1: its place in the platoon as it stands (1 the front) and
+    that platoon's length, whom it reads in its law's order (their numbers, 0 the leader, and their places), and its
+    gains there (its own parameters, and those of the vehicles it reads and of its follower as they stand)."""
+
+    first: int
+    end: int
+    place: int
+    size: int
+    neighbours: tuple[int, ...]
+    places: tuple[int, ...]
+    gains: LocalGains
+
+
 @dataclass(frozen=True)
 class Roster:
     """Every vehicle of a run and the platoon at every step: what the reference engine steps and the bag records.
@@ -233,6 +251,32 @@ class Roster:
             name: tuple(value[i] for i in picked) for name in dynamics.per_vehicle if isinstance(value := getattr(dynamics, name), tuple)
         }
         return dataclasses.replace(dynamics, **own) if own else dynamics
+
+    def ahead_of(self, vehicle: int, step: int) -> int:
+        """The vehicle ahead of ``vehicle`` at the state of step ``step`` >= 1 (0: the leader): in the platoon as it
+        stood over the step that led to it, as the reference engine and the supervisor judge a collision."""
+        order = next(stage.order for stage in self.stages if stage.first < step <= stage.end)
+        place = order.index(vehicle)
+        return order[place - 1] if place else 0
+
+    def vehicle_stages(self, number: int, params: PlatoonParams, topology: Topology) -> tuple[VehicleStage, ...]:
+        """Vehicle ``number``'s stages, from the one it enters in (or the first) to the one it leaves after (or the
+        last): what its node steps by (:class:`~platoon_core.protocol.vehicle_stepper.VehicleStepper`)."""
+        out = []
+        for stage in self.stages:
+            if number not in stage.order:
+                continue
+            place, size = stage.order.index(number) + 1, len(stage.order)
+            read = topology.neighbours(place, size)
+            string = self.stage_params(params, stage)
+            gains = LocalGains.of_vehicle(string, place, read, places(string))
+            numbers = tuple(stage.order[j - 1] if j else 0 for j in read)
+            out.append(VehicleStage(stage.first, stage.end, place, size, numbers, read, gains))
+        return tuple(out)
+
+    def entry_of(self, number: int) -> Entry | None:
+        """How vehicle ``number`` enters, if it is one that enters: beside whom, and where."""
+        return next((stage.entry for stage in self.stages if stage.entry is not None and stage.entry.vehicle == number), None)
 
     def __str__(self) -> str:
         """What a run records: the manoeuvres in time order, joined by ";" ("" for none)."""

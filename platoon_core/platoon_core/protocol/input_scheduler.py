@@ -113,7 +113,7 @@ class InputScheduler:
 
     def __post_init__(self) -> None:
         c = self.config
-        N, K = c.params.N, c.num_steps
+        N, K = c.vehicles, c.num_steps  # every vehicle of the run, those that enter too
         self.realtime = c.mode == Mode.REALTIME
         self.codec = StateCodec(c.run_id, self.key)
         self.disturbance_codec = DisturbanceCodec(c.run_id, self.key)
@@ -122,7 +122,16 @@ class InputScheduler:
         # not at the first block, where it would stop the run's callbacks (and the watchdog's clock) mid-run
         c.disturbance.prepare()
         self.blocks = dict(c.disturbance_blocks())  # lockstep: first step -> end (exclusive) of each block
-        self._last_steps = [-1] * N  # last step received from each vehicle (a list: read and written for every state)
+        # which vehicles have a state at each step (where manoeuvres change the platoon, from the step a vehicle
+        # enters to the step it leaves), how many that is, and in which order they stand at each state's step
+        roster = c.roster
+        self._members = None if roster is None else roster.members()
+        self._present = None if roster is None else roster.recorded()
+        self.expected = [N] * (K + 1) if self._present is None else self._present.sum(axis=1).tolist()
+        self.expected.append(N + 1)  # after the last step: never complete
+        # last step received from each vehicle (a list: read and written for every state); its last step
+        self._last_steps = [-1] * N if self._present is None else (self._present.argmax(axis=0) - 1).tolist()
+        self._final_steps = [K] * N if self._present is None else (K - self._present[::-1].argmax(axis=0)).tolist()
         self.untagged = [0] * N  # states of the run's ID refused for their tag, by vehicle: another host's key?
         self._leader_positions = self.leader_states[:, 0].tolist()  # the divergence check's reference, as Python floats
         self._pose_step = (-1, False)  # the last step asked about, and whether it is a pose step (N states ask in turn)
@@ -133,7 +142,8 @@ class InputScheduler:
         self.velocity_error: dict[int, FloatArray] = {}  # lockstep: step -> v - v0, for state-dependent disturbances
         self.pose_positions: dict[int, FloatArray] = {}  # lockstep: step -> the vehicles' positions at a pose step
         self.latest_velocity = np.zeros(N)
-        self.latest_position = np.array(c.initial_state()[0], dtype=float)
+        self.latest_position = np.full(N, np.nan)  # those outside the platoon: none
+        self.latest_position[: c.params.N] = c.initial_state()[0]
         self.last_forces: FloatArray | None = None  # realtime: the disturbance last sent
         self.realtime_origin: float | None = None  # realtime: monotonic time of the leader's step 0
         self.clock_ns = 0  # lockstep: the simulation clock, as last sent on /clock
@@ -165,7 +175,7 @@ class InputScheduler:
         state = self.codec.decode(data)
         sender, step, position, velocity = state
         last = self._last_steps[index - 1]
-        in_sequence = step == last + 1 and step <= c.num_steps
+        in_sequence = step == last + 1 and step <= self._final_steps[index - 1]
         stamp = round(step * c.dt * 1e9) if in_sequence else None
         if sender != index or not (math.isfinite(position) and math.isfinite(velocity)):
             return Receipt(index, state, stamp, f"a state claiming vehicle {sender} step {step} (position {position}, velocity {velocity})")
@@ -188,7 +198,7 @@ class InputScheduler:
         if self._positions is not None:
             row = self._positions.get(k)
             if row is None:
-                row = self._positions[k] = np.zeros(c.params.N)
+                row = self._positions[k] = np.full(c.vehicles, np.nan)
             row[i] = position
         if not self.realtime:
             if c.disturbance.state_dependent:
@@ -196,13 +206,14 @@ class InputScheduler:
             if self._is_pose_step(k):
                 row = self.pose_positions.get(k)
                 if row is None:
-                    row = self.pose_positions[k] = np.zeros(c.params.N)
+                    row = self.pose_positions[k] = np.full(c.vehicles, np.nan)  # those outside the platoon: none
                 row[i] = position
         self.step_counts[k] += 1
-        if k != self.complete + 1 or self.step_counts[k] < c.params.N or self.collided is not None:
+        expected = self.expected
+        if k != self.complete + 1 or self.step_counts[k] < expected[k] or self.collided is not None:
             return []
         before = self.complete
-        while self.step_counts[self.complete + 1] >= c.params.N:
+        while self.step_counts[self.complete + 1] >= expected[self.complete + 1]:
             self.complete += 1
             if self._positions is not None and self._collision(self.complete):
                 return []
@@ -213,9 +224,15 @@ class InputScheduler:
     def _collision(self, k: int) -> bool:
         """--on-collision stop: judge complete step k as the reference engine does (:func:`first_collision`)."""
         assert self._positions is not None
-        vehicle = first_collision(self._leader_positions[k], self._positions.pop(k))
+        positions, roster = self._positions.pop(k), self.config.roster
+        if roster is None or k == 0:
+            vehicle = first_collision(self._leader_positions[k], positions[: self.config.params.N])
+        else:  # the platoon as it stood over the step that led to this state
+            order = next(stage.order for stage in roster.stages if stage.first < k <= stage.end)
+            place = first_collision(self._leader_positions[k], positions[np.asarray(order) - 1])
+            vehicle = order[place - 1] if place else 0
         if vehicle and k > 0:
-            self.collided = collision_message(k, vehicle, self.config.dt)
+            self.collided = collision_message(k, vehicle, self.config.dt, None if roster is None else roster.ahead_of(vehicle, k))
         return self.collided is not None
 
     def _is_pose_step(self, k: int) -> bool:
@@ -227,7 +244,7 @@ class InputScheduler:
     @property
     def all_reported_start(self) -> bool:
         """Every vehicle has sent its step 0 (the inputs may start once the graph is matched too)."""
-        return self.step_counts[0] >= self.config.params.N
+        return self.step_counts[0] >= self.expected[0]
 
     @property
     def completed(self) -> bool:
@@ -258,10 +275,21 @@ class InputScheduler:
                     errors = self.velocity_error.pop(k)
                     out += self._disturbances(k, profile.forces(k, lambda: errors)[None, :])  # noqa: B023 - called right here
                 else:
-                    out += self._disturbances(k, np.array([profile.forces(j) for j in range(k, self.blocks[k])]))
+                    out += self._disturbances(k, self._block(k, self.blocks[k]))
             out += self._leader(k)
             self.next_input += 1
         return out
+
+    def _block(self, first: int, end: int) -> FloatArray:
+        """The disturbances of steps first..end-1, (steps, vehicles): on vehicles 1..N while they are in the platoon,
+        none on any other (as the reference engine applies them, and its bag records them)."""
+        forces = np.array([self.config.disturbance.forces(j) for j in range(first, end)])
+        if self._members is None:
+            return forces
+        inside = self._members[first:end]
+        block = np.zeros(inside.shape)
+        block[:, : forces.shape[1]] = forces
+        return np.where(inside, block, 0.0)
 
     def realtime_due(self, now: float) -> list[Send]:
         """Realtime: the inputs of every step the wall clock (monotonic ``now``) has reached."""

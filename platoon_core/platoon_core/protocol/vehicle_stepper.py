@@ -35,6 +35,8 @@ from platoon_core.model.dynamics import DEFAULT_DYNAMICS, DoubleIntegrator, Dyna
 from platoon_core.model.fallback import DEFAULT_AFTER, Fallback
 from platoon_core.model.laws import DEFAULT_LAW, Bidirectional, Law, NeighbourState, VehicleControl, received, sees
 from platoon_core.model.links import PERFECT, LinkPlan, patterns
+from platoon_core.model.manoeuvres import Entry, Roster, VehicleStage, parse_roster
+from platoon_core.model.params import PlatoonParams
 from platoon_core.model.sensors import EXACT, Exact, NoisePattern, SensorModel, parse_sensor_noise
 from platoon_core.model.topologies import BidirectionalTopology, Topology
 from platoon_core.run.config import RunConfig
@@ -72,6 +74,13 @@ VEHICLE_PARAMETERS: dict[str, Any] = {
     "fallback": "",  # none
     "fallback_after": DEFAULT_AFTER,
     "seed": 0,
+    # where manoeuvres change the platoon: the recorded manoeuvres, and the parameters of the platoon it starts as, from
+    # which every vehicle plans the same stages (:class:`~platoon_core.model.manoeuvres.Roster`)
+    "manoeuvres": "",
+    "platoon_r": [1.0],
+    "platoon_a": [1.0],
+    "platoon_m": [1.0],
+    "platoon_spacing": [0.0],
 }
 
 
@@ -96,17 +105,30 @@ def vehicle_parameters(config: RunConfig) -> list[dict[str, Any]]:
         "fallback",
         "fallback_after",
         "seed",
+        "manoeuvres",
     )
     common = {k: fields[k] for k in names}
+    roster = config.roster
+    if roster is not None:
+        for name in ("r", "a", "m", "spacing"):
+            common[f"platoon_{name}"] = [float(value) for value in getattr(p, name)]
     positions, velocities = config.initial_state()
     parameters = []
-    for index in range(1, p.N + 1):
-        neighbours = config.topology.neighbours(index, p.N)
-        gains = dataclasses.asdict(LocalGains.of_vehicle(p, index, neighbours))  # hp and hd as in common, the rest its own
-        gains["neighbour_places"], gains["neighbour_masses"] = list(gains["neighbour_places"]), list(gains["neighbour_masses"])
-        initial = {"initial_position": float(positions[index - 1]), "initial_velocity": float(velocities[index - 1])}
-        model = str(config.dynamics.of_vehicle(index).spec)  # its own entry of a per-vehicle list
-        parameters.append({**common, "num_vehicles": p.N, "dynamics": model, **gains, **initial})
+    for index in range(1, p.N + 1 if roster is None else roster.size + 1):
+        if roster is None:
+            gains = LocalGains.of_vehicle(p, index, config.topology.neighbours(index, p.N))
+        else:  # its gains as it enters, from the vehicle it is modelled on (the stepper plans the rest)
+            gains = roster.vehicle_stages(index, p, config.topology)[0].gains
+        own = dataclasses.asdict(gains)  # hp and hd as in common, the rest its own
+        own["neighbour_places"], own["neighbour_masses"] = list(own["neighbour_places"]), list(own["neighbour_masses"])
+        starts = index <= p.N  # one that enters starts where it enters
+        initial = {
+            "initial_position": float(positions[index - 1]) if starts else 0.0,
+            "initial_velocity": float(velocities[index - 1]) if starts else 0.0,
+        }
+        model = index if roster is None else roster.model[index - 1]
+        dynamics = str(config.dynamics.of_vehicle(model).spec)  # its own entry of a per-vehicle list
+        parameters.append({**common, "num_vehicles": p.N, "dynamics": dynamics, **own, **initial})
     return parameters
 
 
@@ -144,6 +166,8 @@ class VehicleSettings:
     law: Law = field(default_factory=Bidirectional)
     dynamics: Dynamics = field(default_factory=DoubleIntegrator)
     topology: Topology = field(default_factory=BidirectionalTopology)
+    roster: Roster | None = None  # where manoeuvres change the platoon: who is in it at each step
+    platoon: PlatoonParams | None = None  # with a roster: the parameters of the platoon the run starts as
 
     @classmethod
     def from_parameters(cls, index: int, values: dict[str, Any]) -> VehicleSettings:
@@ -159,10 +183,17 @@ class VehicleSettings:
         run_rules.seed(values["seed"])
         num_vehicles = run_rules.run_vehicles(values["num_vehicles"])
         run_rules.integer("num_steps", values["num_steps"], 1, run_rules.MAX_STEPS)
-        if not 1 <= index <= num_vehicles:
-            raise ParameterError("index", f"must be in 1..num_vehicles = {num_vehicles}, got {index}")
-        last = index == num_vehicles  # no follower: its terms vanish
         law, dynamics, topology = combine(str(values["law"]), str(values["dynamics"]), str(values["topology"]), num_vehicles)
+        roster, platoon = None, None
+        if str(values["manoeuvres"]):
+            if mode == Mode.REALTIME:
+                raise ParameterError("manoeuvres", "a platoon changes at a step boundary: lockstep mode only")
+            platoon = _platoon(values, num_vehicles)
+            roster = parse_roster(str(values["manoeuvres"]), num_vehicles, period, int(values["num_steps"]))
+        size = num_vehicles if roster is None else roster.size
+        if not 1 <= index <= size:
+            raise ParameterError("index", f"must be in 1..{size} (the run's vehicles), got {index}")
+        last = index == num_vehicles and roster is None  # no follower: its terms vanish
         gains = LocalGains(
             hp=values["hp"],
             hd=values["hd"],
@@ -196,27 +227,64 @@ class VehicleSettings:
             fallback=Fallback.parse(str(values["fallback"]), values["fallback_after"], num_vehicles, dynamics),
             seed=int(values["seed"]),
             law=law,
-            dynamics=dynamics.of_vehicle(index),
+            dynamics=dynamics if roster is not None else dynamics.of_vehicle(index),  # a roster's: its own already
             topology=topology,
+            roster=roster,
+            platoon=platoon,
         )
 
+    @functools.cached_property
+    def stages(self) -> tuple[VehicleStage, ...]:
+        """Where it is in the platoon, stage by stage (one stage where no manoeuvre changes the platoon)."""
+        if self.roster is None or self.platoon is None:
+            read = self.topology.neighbours(self.index, self.num_vehicles)
+            return (VehicleStage(0, self.num_steps, self.index, self.num_vehicles, read, read, self.gains),)
+        return self.roster.vehicle_stages(self.index, self.platoon, self.topology)
+
     @property
-    def is_last(self) -> bool:
-        return self.index == self.num_vehicles
+    def entry(self) -> Entry | None:
+        """How it enters the platoon, if it is a vehicle that enters: beside whom, and where."""
+        return None if self.roster is None else self.roster.entry_of(self.index)
 
     @property
     def neighbours(self) -> tuple[int, ...]:
-        """The vehicles whose states this vehicle's law reads, in its order (0: the leader)."""
-        return self.topology.neighbours(self.index, self.num_vehicles)
+        """The vehicles whose states it subscribes to: those its law reads, in its order (0: the leader), then those
+        it reads only in later stages and the one it enters beside."""
+        return _read_by(self.stages, self.entry)
 
     @property
     def readers(self) -> int:
-        """The vehicles that read this vehicle's state."""
-        return self.topology.readers(self.num_vehicles)[self.index]
+        """The vehicles that read this vehicle's state (subscribe to it)."""
+        if self.roster is None or self.platoon is None:
+            return self.topology.readers(self.num_vehicles)[self.index]
+        roster, platoon = self.roster, self.platoon
+        return sum(
+            self.index in _read_by(roster.vehicle_stages(j, platoon, self.topology), roster.entry_of(j))
+            for j in range(1, roster.size + 1)
+            if j != self.index
+        )
 
     @property
     def contract(self) -> StreamContract:
-        return StreamContract(self.num_vehicles, self.window, realtime_dt=self.dt if self.realtime else None)
+        size = self.num_vehicles if self.roster is None else self.roster.size  # how long a chain of readers may be
+        return StreamContract(size, self.window, realtime_dt=self.dt if self.realtime else None)
+
+
+def _platoon(values: dict[str, Any], num_vehicles: int) -> PlatoonParams:
+    """The ``platoon_*`` parameters: those of the platoon a run whose platoon changes starts as."""
+    lists = {name: values[f"platoon_{name}"] for name in ("r", "a", "m", "spacing")}
+    try:
+        return PlatoonParams.create(num_vehicles, values["hp"], values["hd"], **lists, warn=False)
+    except ParameterError as error:
+        raise ParameterError(f"platoon_{error.name}", error.reason) from None
+
+
+def _read_by(stages: Sequence[VehicleStage], entry: Entry | None) -> tuple[int, ...]:
+    """The vehicles a vehicle of these stages reads, in the order they come to it (the first stage's in its order)."""
+    read = dict.fromkeys(j for stage in stages for j in stage.neighbours)
+    if entry is not None:
+        read.setdefault(entry.beside)
+    return tuple(read)
 
 
 @dataclass
@@ -346,7 +414,7 @@ class VehicleStepper:
         self._realtime_lead = self.contract.state_depth + math.ceil(REALTIME_BACKLOG / s.dt)
         self.random = random.Random(s.seed * 1_000_003 + s.index)
         self.neighbours = s.neighbours
-        # lockstep: by step, the states of each neighbour (in the topology's order) that have come for it; one
+        # lockstep: by step, the states of each neighbour (in the order of ``neighbours``) that have come for it; one
         # row a step, so that a step's readiness is one lookup (bench/hot_path.py)
         self.rows: dict[int, list[NeighbourState | None]] = {}
         # realtime: each neighbour's states by step, the latest of which a period uses
@@ -354,53 +422,85 @@ class VehicleStepper:
         #: what each of the vehicle's state subscriptions is fed to, in the order of ``neighbours``
         self.feeds = tuple(functools.partial(self._store, slot) for slot in range(len(self.neighbours)))
         self.disturbances: deque[tuple[int, int, float]] = deque()  # (first, last, force), in order
-        self.disturbance_next = 0  # lockstep: the segments received cover every step before this one
+        # its stages: from the one it enters in to the one it leaves after (one where the platoon does not change)
+        self._stages, self._stage = s.stages, 0
+        self.step, self._end, self._entry = self._stages[0].first, self._stages[-1].end, s.entry
+        self.disturbance_next = 0  # lockstep: the segments received cover every step before this one (from step 0)
+        # where the platoon changes: the steps at which each subscription is read (a state of another is not needed)
+        whole = len(self._stages) == 1 and (self.step, self._end) == (0, s.num_steps)
+        self._read_at = None if whole else tuple(self._read_steps(j) for j in self.neighbours)
         self.latest_force = 0.0  # realtime: the disturbance last received
         self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
         # read every step: plain attributes, not the settings' properties
-        self._num_steps, self._lead, self._width = s.num_steps, self.contract.state_lead, len(self.neighbours)
-        self._control = s.law.vehicle_form(s.gains, s.index, self.neighbours, s.dt)  # bound once
-        # a late or lossy link: the rows of steps k - K..k, the oldest first, what each link last delivered, and
-        # which neighbours it sees (senses)
-        self._patterns = patterns(s.links, s.seed, s.index, self.neighbours)
-        lossy = any(pattern is not None for pattern in self._patterns)
+        self._lead, self._width = self.contract.state_lead, len(self.neighbours)
+        # a late or lossy link: the rows of steps k - K..k, the oldest first, and what each link last delivered
+        lossy = any(pattern is not None for stage in self._stages for pattern in patterns(s.links, s.seed, s.index, stage.neighbours))
         self._past: deque[Sequence[NeighbourState]] | None = deque(maxlen=s.delay_steps + 1) if s.delay_steps or lossy else None
         self._held: list[NeighbourState] = []
+        self._fresh: tuple[int, ...] = ()  # the slots of links new at this step (the platoon changed)
+        self._carried_from: tuple[int, ...] | None = None  # the vehicles it read before the platoon changed, once it has
         self.link_age = 0.0  # [s]: of the oldest sample the law read over a link at the last step
         self._age_steps = 0  # lockstep: the same, in steps
-        # its fallback law and the slots it reads, whether it drives by it, and how often it switched
         self._fallback: VehicleControl | None = None
         self._fallback_slots: tuple[int, ...] = ()
-        if s.fallback is not None:
-            self._fallback, self._fallback_slots = s.fallback.vehicle_form(s.gains, s.index, self.neighbours, s.num_vehicles, s.dt)
         self._limit = 0 if s.fallback is None else s.fallback.limit(s.dt)
         self.fallen = False
         #: what its links gave it, where they are late or lossy or it has a fallback; None: perfect links
         self.links: LinkWatch | None = LinkWatch() if self._past is not None or s.fallback is not None else None
-        self._seen = tuple(sees(s.index, j) for j in self.neighbours)
-        # its radar's errors on each vehicle it senses, by slot
-        noisy = not s.sensor_noise.exact
-        self._noise = tuple(
-            (slot, NoisePattern(s.sensor_noise, s.seed, s.index, j)) for slot, j in enumerate(self.neighbours) if noisy and self._seen[slot]
-        )
         self._move = s.dynamics.vehicle_form(s.gains.m, s.dt)
         self._clip = s.dynamics.vehicle_clip(s.gains.m)  # the actuator's limits, where the model has them
-        # the vehicle ahead, where this vehicle reads it: its gap and closing speed, watched from the first step on
-        self._ahead = self.neighbours.index(s.index - 1) if s.index - 1 in self.neighbours else None
         self.safety: SafetyWatch | None = None
+        self._bind(self._stages[0], None)
+
+    def _read_steps(self, neighbour: int) -> tuple[tuple[int, int], ...]:
+        """The steps (first, end) at which it reads ``neighbour``'s state: as a neighbour, or to enter beside it."""
+        steps = tuple((stage.first, stage.end) for stage in self._stages if neighbour in stage.neighbours)
+        entry = self._entry
+        return (*steps, (self.step, self.step + 1)) if entry is not None and entry.beside == neighbour else steps
+
+    def _bind(self, stage: VehicleStage, controller_state: float | None) -> None:
+        """Its law, fallback, links and radar for its place in ``stage``'s platoon (its whole run where that does not change)."""
+        s = self.settings
+        self._stage_end, self._stage_neighbours = stage.end, stage.neighbours
+        # the slots of ``neighbours`` this stage reads, in its law's order; None: all of them, in order
+        self._slots = None if stage.neighbours == self.neighbours else tuple(self.neighbours.index(j) for j in stage.neighbours)
+        self._control = s.law.resumed_vehicle_form(stage.gains, stage.place, stage.places, s.dt, controller_state)
+        if s.fallback is not None:  # its fallback law and the slots it reads
+            self._fallback, self._fallback_slots = s.fallback.vehicle_form(stage.gains, stage.place, stage.places, stage.size, s.dt)
+        self._patterns = patterns(s.links, s.seed, s.index, stage.neighbours)  # a link's losses: of its two vehicles' numbers
+        self._seen = tuple(sees(stage.place, j) for j in stage.places)  # next to it in the platoon: sensed
+        noisy = not s.sensor_noise.exact  # its radar's errors on each vehicle it senses, by slot
+        self._noise = tuple(
+            (slot, NoisePattern(s.sensor_noise, s.seed, s.index, j))
+            for slot, j in enumerate(stage.neighbours)
+            if noisy and self._seen[slot]
+        )
+        # the vehicle ahead, where this vehicle reads it: its gap and closing speed, watched from the first step on
+        self._ahead = stage.places.index(stage.place - 1) if stage.place - 1 in stage.places else None
+
+    def _next_stage(self) -> None:
+        """The platoon changes at this step: its law goes on from its controller state at its new place, its links
+        from what they hold."""
+        before = self._stage_neighbours
+        controller_state = self.settings.law.vehicle_controller_state(self._control)
+        self._stage += 1
+        self._bind(self._stages[self._stage], controller_state)
+        if self._past is not None:
+            self._carried_from = before
 
     @property
     def finished(self) -> bool:
-        """The last state has been returned for publication."""
-        return self.step >= self.settings.num_steps
+        """The last state has been returned for publication (where the vehicle leaves: that of the step it leaves at)."""
+        return self.step >= self._end
 
     # ------------------------------------------------------------------ input
 
     def start(self) -> list[Outgoing]:
-        """The initial state (step 0), once the vehicle's endpoints are matched; in lockstep, any step now due."""
+        """The initial state (step 0), once the vehicle's endpoints are matched; in lockstep, any step now due. A
+        vehicle that enters publishes its first state once it has that of the vehicle it enters beside."""
         self.started = True
-        out = [self._state(0.0, 0.0, 0.0, 0.0)]
+        out = [] if self._entry is not None else [self._state(0.0, 0.0, 0.0, 0.0)]
         if not self.settings.realtime:
             out += self.advance()  # inputs that came while discovery was still matching
         return out
@@ -428,6 +528,8 @@ class VehicleStepper:
             self.latest_disturbance, self.latest_force = first, force
             return []
         self.latest_force = force
+        if first >= self._end:
+            return []  # for the steps after it has left
         # lockstep segments come in order and cover every step once; any other is not of this run
         if first != self.disturbance_next or last >= s.num_steps:
             limit = f"starting at step {self.disturbance_next} and ending before step {s.num_steps}"
@@ -483,6 +585,8 @@ class VehicleStepper:
             self.inputs[slot][state.step] = state._replace(received=now + s.delay)
             return []
         step = state.step
+        if self._read_at is not None and not any(first <= step < end for first, end in self._read_at[slot]):
+            return []  # a step at which it does not read that vehicle (the platoon has changed, or not yet)
         row = self.rows.get(step)
         if step < self.step or step > self.step + self._lead or (row is not None and row[slot] is not None):
             self.reject(f"step {step} from vehicle {expected_index} at step {self.step} (duplicate, stale or too far ahead)")
@@ -498,7 +602,10 @@ class VehicleStepper:
         """Lockstep: the inputs of the next step that have not arrived."""
         k = self.step
         row = self.rows.get(k) or [None] * self._width
-        missing = [Input(STATE, index) for index, state in zip(self.neighbours, row, strict=True) if state is None]
+        read = self._stage_neighbours  # advance() has moved on to the stage of step k
+        if self._entry is not None and self._entry.beside not in read:
+            read = (*read, self._entry.beside)
+        missing = [Input(STATE, index) for index, state in zip(self.neighbours, row, strict=True) if state is None and index in read]
         if self._disturbance_at(k) is None:
             missing.append(Input(DISTURBANCE, self.settings.index))
         return missing
@@ -514,10 +621,21 @@ class VehicleStepper:
         """Lockstep: compute every step whose inputs are all here."""
         out: list[Outgoing] = []
         rows = self.rows
-        while self.started and self.step < self._num_steps:
+        while self.started and self.step < self._end:
             k = self.step
+            if k == self._stage_end:
+                self._next_stage()
             states = rows.get(k)
-            if states is None or None in states:
+            if states is None:
+                break
+            if self._entry is not None:
+                beside = states[self.neighbours.index(self._entry.beside)]
+                if beside is None:
+                    break
+                out.append(self._enter(beside))
+            if self._slots is not None:
+                states = [states[slot] for slot in self._slots]
+            if None in states:
                 break
             disturbance = self._disturbance_at(k)
             if disturbance is None:
@@ -529,22 +647,51 @@ class VehicleStepper:
             out.append(self._integrate(ready, disturbance))
         return out
 
+    def _enter(self, beside: NeighbourState) -> Outgoing:
+        """Enter the platoon beside that vehicle: at its offset, speed and acceleration, publishing its force, the law
+        picking up what that force commands (:mod:`platoon_core.model.manoeuvres`). Its first state."""
+        s, entry = self.settings, self._entry
+        assert entry is not None
+        self._entry = None
+        self.position, self.velocity, self.acceleration = beside.position + entry.offset, beside.velocity, beside.acceleration
+        controller_state = s.law.entering_controller_state(beside.control_force, s.gains.m)
+        self._bind(self._stages[self._stage], controller_state)
+        return self._state(beside.acceleration, beside.control_force, 0.0, 0.0)
+
     def _received(self, states: Sequence[NeighbourState]) -> list[NeighbourState]:
         """This step's neighbour states as the law reads them over a link K steps late and lossy: what it senses now,
         the rest as published for step max(k - K, 0), or the last sample the link delivered where that one is lost
         (:mod:`platoon_core.model.links`; the reference engine's :class:`~platoon_core.model.links.StringLink`)."""
         assert self._past is not None
+        if self._carried_from is not None:
+            self._carry(states)
         self._past.append(states)
-        then, held = self._past[0], self._held
+        then, held, fresh = self._past[0], self._held, self._fresh
         if not held:
             held.extend(then)
         else:
+            self._fresh = ()
             for slot, (offered, pattern) in enumerate(zip(then, self._patterns, strict=True)):
-                if pattern is None or offered.step == 0 or not pattern.lost(offered.step):
+                if pattern is None or offered.step == 0 or slot in fresh or not pattern.lost(offered.step):
                     held[slot] = offered
         self._age_steps = age = self.step - min(state.step for state in held)
         self.link_age = age * self.settings.dt
         return [received(*pair) for pair in zip(states, held, self._seen, strict=True)]
+
+    def _carry(self, states: Sequence[NeighbourState]) -> None:
+        """The first step after the platoon changed: a link from a vehicle it read before keeps what it held and its
+        samples in flight; a new one delivers its first sample, this step's, and is heard from it until it has older
+        ones (the reference engine's :meth:`~platoon_core.model.links.StringLink.carry`)."""
+        assert self._past is not None and self._carried_from is not None
+        slot_before = {j: slot for slot, j in enumerate(self._carried_from)}
+        self._carried_from = None
+        now = self._stage_neighbours
+        past = [[row[slot_before[j]] if j in slot_before else states[slot] for slot, j in enumerate(now)] for row in self._past]
+        self._past.clear()
+        self._past.extend(past)
+        if self._held:  # a new link holds nothing yet: it delivers what it is offered
+            self._held = [self._held[slot_before[j]] if j in slot_before else states[slot] for slot, j in enumerate(now)]
+            self._fresh = tuple(slot for slot, j in enumerate(now) if j not in slot_before)
 
     def _integrate(self, states: Sequence[NeighbourState], disturbance: float) -> Outgoing:
         if self._ahead is not None:
@@ -583,7 +730,7 @@ class VehicleStepper:
         step, and only where the vehicles start apart (not in the paper's relative coordinates, all at one place)."""
         gap = ahead.position - self.position
         if self.safety is None:
-            if self.step or not gap > 0.0:
+            if self.step != self._stages[0].first or not gap > 0.0:
                 self._ahead = None  # a formation at zero gap: nothing to watch
                 return
             self.safety = SafetyWatch()

@@ -209,7 +209,9 @@ def reference_run(
     if trajectory.diverged_at:
         status, message = Status.DIVERGED, f"diverged at step {trajectory.diverged_at[0]}, vehicle {trajectory.diverged_at[1]}"
     elif trajectory.collided_at:
-        status, message = Status.COLLIDED, collision_message(*trajectory.collided_at, config.dt)
+        step, vehicle = trajectory.collided_at
+        ahead = None if config.roster is None else config.roster.ahead_of(vehicle, step)
+        status, message = Status.COLLIDED, collision_message(step, vehicle, config.dt, ahead)
     else:
         status, message = Status.COMPLETED, "reference run completed"
     bag.close(status, {"message": message, "integrator": str(integrator), "engine": "reference"})

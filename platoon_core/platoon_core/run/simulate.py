@@ -275,7 +275,9 @@ def simulate_roster(
         if stage.entry is not None:  # beside the vehicle it is modelled on, at its speed
             entering, beside = stage.entry.vehicle - 1, stage.entry.beside - 1
             x[entering], v[entering], a[entering] = x[beside] + stage.entry.offset, v[beside], a[beside]
-            published[entering], controller_state[entering] = published[beside], controller_state[beside]
+            # it publishes the force of the vehicle beside it, and its controller picks up what that force commands
+            published[entering] = published[beside]
+            controller_state[entering] = law.entering_controller_state(float(published[beside]), float(everyone.m[beside]))
         at = np.asarray(stage.order) - 1
         table = topology.table(len(stage.order))
         stage_link = StringLink(links or LinkPlan(), seed, table, delay_steps, sensor_noise, stage.order, stage.first)

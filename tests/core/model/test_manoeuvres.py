@@ -18,14 +18,10 @@ from platoon_core.study.runs import recorded_metrics
 from tests.fuzzing import budget, manoeuvre_texts, well_formed_manoeuvres
 from tests.helpers import assert_readable_by_rosbags_and_mcap
 from tests.protocol_platoon import config_of
+from tests.scenarios import EVERY_KIND, manoeuvre_flags
 
-EVERY_KIND = ["cut-in:at=2,ahead-of=3,gap=2.5", "leave:at=3,vehicle=2", "join:at=4,gap=8"]
 #: A run of four vehicles 5 m apart that every kind changes: dt 0.1 s, 60 steps.
 RUN = ["--N", "4", "--hp", "0.5", "--spacing", "5", "--dt", "0.1", "--duration", "6"]
-
-
-def manoeuvre_flags(texts: list[str]) -> list[str]:
-    return [flag for text in texts for flag in ("--manoeuvre", text)]
 
 
 @pytest.mark.parametrize("text", EVERY_KIND)
@@ -159,6 +155,18 @@ def test_a_link_a_cut_in_makes_delivers_its_first_sample_and_the_links_it_keeps_
     # its new link is fresh, so its oldest sample is the leader's, kept (with seed 3, the older of its two before too)
     assert run.link_age[20, 2] == leader_link
     assert run.link_age[20, 4] == 0 and run.link_age[21:, 4].max() > 0, "the new vehicle's links start fresh, then lose"
+
+
+def test_over_a_delayed_link_a_new_link_is_heard_from_its_writer_s_state_at_the_change_until_it_has_older_ones() -> None:
+    """Vehicle 3 reads vehicle 1 once vehicle 2 has left at step 30, over links 3 steps late: the first sample of that
+    new link is vehicle 1's state at step 30 (age 0), held while the samples in flight catch up (ages 1, 2, 3), and
+    from then on 3 steps late, as every link; vehicle 4's link from vehicle 3 goes on 3 steps late throughout."""
+    flags = ["--law", "ploeg", "--dynamics", "lag:tau=0.4", "--delay-steps", "3", "--manoeuvre", "leave:at=3,vehicle=2"]
+    run = sampled_run(config_of(*RUN, *flags))
+    assert run.link_age is not None
+    ages = np.rint(run.link_age / 0.1).astype(int)
+    assert ages[30:36, 2].tolist() == [0, 1, 2, 3, 3, 3]
+    assert ages[3:, 3].tolist() == [3] * (ages.shape[0] - 3)
 
 
 def test_a_cut_in_makes_its_follower_s_spacing_error_jump_and_a_leave_retargets_the_follower() -> None:

@@ -27,7 +27,7 @@ from platoon_core.run.record import reference_run, sampled_run
 from platoon_core.run.simulate import DIVERGENCE_LIMIT
 from tests.fuzzing import budget
 from tests.protocol_platoon import ProtocolPlatoon, Reader, config_of
-from tests.scenarios import HETEROGENEOUS, SCENARIOS, SOURCE_FLAGS, TIMING, heterogeneous, scenario_flags
+from tests.scenarios import EVERY_KIND, HETEROGENEOUS, SCENARIOS, SOURCE_FLAGS, TIMING, heterogeneous, manoeuvre_flags, scenario_flags
 
 #: Every reader of a five-vehicle platoon: the recorder, and each vehicle's inputs.
 READERS: list[Reader] = [
@@ -302,6 +302,84 @@ def test_the_demo_size_equals_the_reference() -> None:
     platoon.run()
     assert_equals_reference(platoon)
     assert_within_the_contract(platoon)
+
+
+# ---------------------------------------------------------------------------------------------------- manoeuvres
+
+#: Five different vehicles that every kind of manoeuvre changes (60 steps of 0.1 s), under a moving leader and a
+#: disturbance on every vehicle: the one that leaves feels it until it leaves, the ones that enter never.
+MANOEUVRED = [
+    *HETEROGENEOUS,
+    *("--dt", "0.1", "--duration", "6", "--leader", "sine:speed=1,amplitude=0.5,frequency=0.3"),
+    *("--disturbance", "sine:vehicle=0,amplitude=0.3", *manoeuvre_flags(EVERY_KIND)),
+]
+#: How the links may err over a change: each carries what it holds, a new one delivers its first sample.
+LINKS = {
+    "perfect": [],
+    "bursts-fallback": ["--link", "ge:p=0.2,r=0.3,loss_good=0,loss_bad=0.8", "--fallback", "acc", "--fallback-after", "0.2"],
+    "noisy-radars": ["--sensor-noise", "gauss:position=0.1,speed=0.05"],
+    "late-lossy": ["--delay-steps", "3", "--link", "iid:p=0.3"],
+}
+
+
+def assert_equals_reference_with_nan(platoon: ProtocolPlatoon) -> RunConfig:
+    """Bit for bit as the reference, NaN where and only where a vehicle is not in the platoon; every state taken."""
+    c = platoon.config
+    reference = sampled_run(c)
+    assert reference.diverged_at is None and reference.roster is not None
+    position, velocity = platoon.states()
+    assert platoon.rejections == [] and platoon.scheduler.completed
+    assert np.array_equal(np.isfinite(position), reference.roster.recorded())
+    assert np.array_equal(position, reference.position, equal_nan=True)
+    assert np.array_equal(velocity, reference.velocity, equal_nan=True)
+    return c
+
+
+#: The models of the matrix; at dt = 0.1 s, linear:h=1 over r-pf:r=3 is unstable as a sampled loop, changed or not.
+MANOEUVRED_MODELS = [("linear:h=1,kp=0.2,kv=0.7", *model[1:]) if model[2] == "r-pf:r=3" else model for model in MODELS]
+
+
+@pytest.mark.parametrize("links", LINKS.values(), ids=list(LINKS))
+@pytest.mark.parametrize(("law", "dynamics", "topology"), MANOEUVRED_MODELS)
+def test_every_manoeuvre_equals_the_reference_for_every_law_model_topology_and_link(
+    law: str, dynamics: str, topology: str, links: list[str]
+) -> None:
+    """A cut-in, a leave and a join: each vehicle's stepper follows its own stages (its place, whom it reads, its
+    gains), carries its law's controller state and its links over each change, and enters beside its neighbour."""
+    config = config_of(*MANOEUVRED, "--law", law, "--dynamics", dynamics, "--topology", topology, *links)
+    platoon = ProtocolPlatoon(config, seed=7)
+    platoon.run()
+    assert_equals_reference_with_nan(platoon)
+    assert_within_the_contract(platoon)
+
+
+@budget(4)
+@given(seed=st.integers(0, 2**32 - 1), starved=st.sets(st.sampled_from(READERS), max_size=3))
+def test_every_manoeuvre_equals_the_reference_in_any_delivery_order(seed: int, starved: set[Reader]) -> None:
+    config = config_of(*MANOEUVRED, *LINKS["late-lossy"], "--law", "ploeg", "--dynamics", "lag:tau=0.3")
+    platoon = ProtocolPlatoon(config, seed, frozenset(starved))
+    platoon.run()
+    assert_equals_reference_with_nan(platoon)
+    assert_within_the_contract(platoon)
+
+
+def test_a_collision_with_the_vehicle_that_cut_in_is_judged_in_the_platoon_as_it_stands() -> None:
+    """--on-collision stop: vehicle 5, which cut in ahead of vehicle 3, reaches vehicle 2, now ahead of it; the run
+    stops at the reference's step with the reference's message."""
+    config = config_of(
+        *("--N", "4", "--spacing", "5", "--a", "3,3,0.05,1", "--r", "3,3,0.1,1", "--dt", "0.1", "--duration", "6"),
+        *("--leader", "emergency:speed=20,friction=0.9,time=2.5", "--on-collision", "stop"),
+        *("--manoeuvre", "cut-in:at=2,ahead-of=3,gap=1"),
+    )
+    reference = sampled_run(config)
+    assert reference.collided_at is not None
+    step, vehicle = reference.collided_at
+    assert vehicle == 5
+    platoon = ProtocolPlatoon(config, seed=5)
+    platoon.run()
+    assert platoon.scheduler.collided == collision_message(step, 5, config.dt, 2) and not platoon.scheduler.completed
+    position, _ = platoon.states()
+    assert np.array_equal(position[: step + 1], reference.position, equal_nan=True)
 
 
 def test_disturbances_go_out_in_the_blocks_the_reference_writer_cuts(source: Path) -> None:

@@ -184,6 +184,61 @@ def test_bad_parameters_name_the_parameter(values: dict[str, Any], name: str) ->
     assert error.value.name == name
 
 
+# ---------------------------------------------------------------------------------------------------- manoeuvres
+
+#: Three vehicles whose platoon changes at step 10 (dt 0.1 s, 20 steps): the parameters every vehicle plans it from.
+PLATOON = {"platoon_r": [1.0, 1.5, 2.0], "platoon_a": [1.0, 1.0, 1.0], "platoon_m": [1.0, 2.0, 1.0], "platoon_spacing": [5.0, 5.0, 5.0]}
+
+
+def test_a_vehicle_that_leaves_publishes_up_to_the_step_it_leaves_at_and_takes_nothing_after_it() -> None:
+    vehicle, rejected = stepper(2, manoeuvres="leave:at=1,vehicle=2", **PLATOON)
+    assert vehicle.neighbours == (1, 3)
+    out = steps(vehicle.start()) + steps(vehicle.on_disturbance(disturbance(2, 0, 19)))
+    for k in range(15):
+        out += steps(vehicle.on_neighbour(0, state(1, k))) + steps(vehicle.on_neighbour(1, state(3, k)))
+    assert out == list(range(11)) and vehicle.finished
+    assert rejected == [], "the states of the steps after it left are not its inputs, nor forgeries"
+
+
+def test_its_follower_reads_the_vehicle_ahead_of_the_one_that_left_from_the_step_it_left_at() -> None:
+    vehicle, rejected = stepper(3, manoeuvres="leave:at=1,vehicle=2", **PLATOON)
+    assert vehicle.neighbours == (2, 1), "its predecessor, then the one it reads after the change"
+    vehicle.start()
+    vehicle.on_disturbance(disturbance(3, 0, 19))
+    out = [step for k in range(11) for step in steps(vehicle.on_neighbour(0, state(2, k, position=-5.0 * k)))]
+    assert out == list(range(1, 11)) and vehicle.missing() == [Input(STATE, 1)]
+    out = [step for k in range(20) for step in steps(vehicle.on_neighbour(1, state(1, k)))]
+    assert out == list(range(11, 21)) and vehicle.finished and rejected == []
+    assert vehicle.settings.stages[1].gains.spacing == 5.0 and vehicle.settings.stages[1].place == 2
+
+
+def test_a_vehicle_that_joins_enters_behind_the_last_once_it_has_that_vehicle_s_state_at_its_step() -> None:
+    vehicle, rejected = stepper(4, manoeuvres="join:at=1,gap=8", **PLATOON)
+    assert vehicle.step == 10 and vehicle.neighbours == (3,) and vehicle.start() == []
+    assert vehicle.missing() == [Input(STATE, 3), Input(DISTURBANCE, 4)]
+    assert vehicle.on_neighbour(0, STATES.encode(0, 3, 9, (-10.0, 1.0, 0.2, 0.5, 0.0, 0.0))) == [], "before its step: not its input"
+    out = vehicle.on_neighbour(0, STATES.encode(0, 3, 10, (-10.0, 1.0, 0.2, 0.5, 0.0, 0.0)))
+    assert STATES.decode_motion(out[0][1]) == (4, 10, -18.0, 1.0, 0.2, 0.5), "8 m behind, at its speed, publishing its force"
+    assert vehicle.settings.gains.m == 1.0, "modelled on vehicle 3"
+    out = vehicle.on_disturbance(disturbance(4, 0, 19))
+    assert steps(out) == [11] and rejected == []
+
+
+def test_a_platoon_that_changes_is_refused_in_realtime_and_its_parameters_are_named() -> None:
+    for values, name in (
+        ({"mode": "realtime", "manoeuvres": "join:at=1,gap=8", **PLATOON}, "manoeuvres"),
+        ({"manoeuvres": "join:at=1,gap=8", **PLATOON, "platoon_m": [1.0, 0.0, 1.0]}, "platoon_m"),
+        ({"manoeuvres": "join:at=1,gap=8", **PLATOON, "platoon_r": [1.0]}, "platoon_r"),
+        ({"manoeuvres": "leave:at=1,vehicle=7", **PLATOON}, "manoeuvre"),
+    ):
+        with pytest.raises(ParameterError) as error:
+            settings(2, **values)
+        assert error.value.name == name, values
+    with pytest.raises(ParameterError) as error:
+        settings(5, manoeuvres="join:at=1,gap=8", **PLATOON)
+    assert error.value.name == "index" and "1..4" in str(error.value)
+
+
 # ---------------------------------------------------------------------------------------------------- realtime
 
 

@@ -153,6 +153,21 @@ class Law(Written, abc.ABC):
         for bit the string form's value for that vehicle; a vehicle node calls it every step, so it binds what it can
         once. A law that cannot run with what ``gains`` holds raises a ParameterError naming the parameter."""
 
+    def vehicle_controller_state(self, control: VehicleControl) -> float | None:
+        """The controller state vehicle form ``control`` holds now; None for a law without one."""
+        return None
+
+    def resumed_vehicle_form(
+        self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float, controller_state: float | None
+    ) -> VehicleControl:
+        """:meth:`vehicle_form` going on from ``controller_state`` (a vehicle whose platoon changed; None: from rest)."""
+        return self.vehicle_form(gains, index, neighbours, dt)
+
+    def entering_controller_state(self, force: float, mass: float) -> float:
+        """The controller state of a vehicle that enters beside one that published ``force`` and has mass ``mass``:
+        what that force commands (a law without a controller state ignores it)."""
+        return 0.0
+
     def string_transfer(self, dynamics: Dynamics, delay: float) -> Transfer | None:
         """Gamma(s) from predecessor to vehicle over ``pf`` where the law gives it itself (one with a state of its
         own); None: read off its linear model (:func:`platoon_core.model.string_stability.string_transfer`)."""

@@ -103,18 +103,35 @@ class Ploeg(Law):
         return control.desired.copy() if isinstance(control, _PloegString) else None
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
-        filter_, m, spacing = self.filter(dt), gains.m, gains.spacing
-        predecessor_mass = gains.neighbour_masses[0] if gains.neighbour_masses else 1.0
-        desired = 0.0
+        return _PloegVehicle(self.filter(dt), gains, index == 1, 0.0)
 
-        def control(x: float, v: float, a: float, states: Sequence[NeighbourState]) -> tuple[float, float]:
-            nonlocal desired
-            (predecessor,) = states
-            feedforward = predecessor.acceleration if index == 1 else predecessor.control_force / predecessor_mass
-            desired, e = ploeg_kernel(filter_, desired, (x, v, a), (predecessor.position, predecessor.velocity), spacing, feedforward)
-            return m * desired, e
+    def resumed_vehicle_form(
+        self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float, controller_state: float | None
+    ) -> VehicleControl:
+        return _PloegVehicle(self.filter(dt), gains, index == 1, 0.0 if controller_state is None else controller_state)
 
-        return control
+    def vehicle_controller_state(self, control: VehicleControl) -> float | None:
+        return control.desired if isinstance(control, _PloegVehicle) else None
+
+    def entering_controller_state(self, force: float, mass: float) -> float:
+        """The desired acceleration u = F / m that the force of the vehicle it enters beside commands."""
+        return force / mass
+
+
+class _PloegVehicle:
+    """Ploeg's law of one vehicle: its controller state u_i (``desired``) advanced at every call."""
+
+    def __init__(self, filter_: tuple[float, float, float, float, float], gains: LocalGains, first: bool, desired: float) -> None:
+        self.filter, self.mass, self.spacing, self.first, self.desired = filter_, gains.m, gains.spacing, first, desired
+        self.predecessor_mass = gains.neighbour_masses[0] if gains.neighbour_masses else 1.0
+
+    def __call__(self, x: float, v: float, a: float, states: Sequence[NeighbourState]) -> tuple[float, float]:
+        (predecessor,) = states
+        feedforward = predecessor.acceleration if self.first else predecessor.control_force / self.predecessor_mass
+        self.desired, e = ploeg_kernel(
+            self.filter, self.desired, (x, v, a), (predecessor.position, predecessor.velocity), self.spacing, feedforward
+        )
+        return self.mass * self.desired, e
 
 
 class _PloegString:
