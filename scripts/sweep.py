@@ -359,10 +359,6 @@ def sweep(argv: list[str] | None) -> int:
         out = Path(args.out or f"runs/paper-{args.engine}")
     else:
         common = ["--dt", str(args.dt), "--duration", str(args.duration)]
-        if args.manoeuvre and args.engine == "ros":
-            parser.error(
-                "argument --manoeuvre: the distributed platoon does not change its vehicles while it runs yet; use --engine reference"
-            )
         try:  # canonical spellings: "acc" and "acc:h=1.2,lambda=0.5" are one law, and one run
             common += [flag for text in args.manoeuvre or [] for flag in ("--manoeuvre", str(parse_manoeuvre(text).spec))]
             laws = list(dict.fromkeys(str(parse_law(text).spec) for text in args.law or []))

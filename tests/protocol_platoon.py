@@ -70,6 +70,8 @@ class ProtocolPlatoon:
 
     def _write(self, topic: str, readers: list[Reader], data: bytes) -> None:
         for reader in readers:
+            if reader[0] and (vehicle := self.vehicles[reader[0] - 1]).leaves and vehicle.finished:
+                continue  # a vehicle that has left the platoon reads nothing more: its node goes
             queue = self.queues[topic, reader]
             queue.append(data)
             kind = "disturbance" if topic.startswith("d") else "state"

@@ -15,6 +15,7 @@ from platoon_core.cli.run_flags import add_run_arguments, config_from_args
 from platoon_core.common import run_rules
 from platoon_core.common.errors import ParameterError
 from platoon_core.common.paths import check_output_file, claim_run_directory, release_run_directory
+from platoon_core.common.run_rules import Mode
 from platoon_core.graph import contract as graph_contract
 from platoon_core.graph.authentication import KEY_FILE_VARIABLE, RunKeyError, new_key_command, read_key
 from platoon_core.graph.streams import DEFAULT_WINDOW
@@ -105,10 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
 def run_config(args: argparse.Namespace) -> RunConfig:
     """The run the flags describe, with the fields only the launcher has flags for (the link, the run ID)."""
     config = config_from_args(args, window=args.window, delay_ms=args.delay_ms, loss=args.loss, run_id=args.run_id)
-    if config.roster is not None:
-        raise ParameterError(
-            "manoeuvre", "the distributed platoon does not change its vehicles while it runs yet; simulate.py runs manoeuvres"
-        )
+    if config.roster is not None and config.mode == Mode.REALTIME:
+        raise ParameterError("manoeuvre", "a platoon changes at a step boundary: --mode lockstep (the default) runs manoeuvres")
     return config
 
 
@@ -117,7 +116,7 @@ def check_layout(args: argparse.Namespace, N: int) -> Layout:
         raise ParameterError("N", f"the distributed platoon starts at most {MAX_NETWORK_VEHICLES} vehicle nodes; simulate.py runs larger N")
     indices = parse_indices(args.vehicles) if args.vehicles else list(range(1, N + 1))
     if indices[-1] > N:
-        raise ParameterError("vehicles", f"must lie in 1..N = {N}, got {args.vehicles}")
+        raise ParameterError("vehicles", f"must lie in 1..{N} (the run's vehicles, those that enter too), got {args.vehicles}")
     processes = args.processes if args.processes is not None else min(len(indices), 2)
     if not 1 <= processes <= len(indices):
         raise ParameterError("processes", f"must be in 1..{len(indices)} (the vehicles started), got {processes}")
@@ -182,13 +181,13 @@ def write_params(parser: argparse.ArgumentParser, args: argparse.Namespace, conf
         parser.error(f"argument --{error.name}: {error.reason}")
     flags = " ".join(sys.argv[1:]) if sys.argv[1:] else "..."
     key = {"key_command": new_key_command("run.key"), "key_variable": KEY_FILE_VARIABLE}
-    header = PARAMS_HEADER.format(flags=flags, file=target.name, N=config.params.N, **key)
+    header = PARAMS_HEADER.format(flags=flags, file=target.name, N=config.vehicles, **key)
     try:
         target.write_text(header + params_yaml(run_parameters(args, config, bag)))
     except OSError as error:
         parser.error(f"argument --write-params: cannot write {target}: {error.strerror}")
     if not args.quiet:
-        print(f"wrote the parameters of run {config.run_id} ({config.params.N} vehicles) to {target}")
+        print(f"wrote the parameters of run {config.run_id} ({config.vehicles} vehicles) to {target}")
     return 0
 
 
@@ -198,7 +197,7 @@ def main(argv: list[str] | None = None, launched: float | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         config = run_config(args)
-        layout = check_layout(args, config.params.N)
+        layout = check_layout(args, config.vehicles)  # every vehicle node of the run, those that enter too
     except ParameterError as error:
         parser.error(environment.describe(error) if error.name in environment.VARIABLES else f"argument --{error.name}: {error.reason}")
     bag = Path(args.out) / config.name

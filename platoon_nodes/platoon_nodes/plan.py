@@ -38,7 +38,11 @@ def run_parameters(args: argparse.Namespace, config: RunConfig, bag: Path) -> di
 
 
 class _ParamsDumper(yaml.SafeDumper):
-    """Quotes every string: rcl's params parser would read an unquoted ``6953719e167`` (a run ID) as a double."""
+    """Quotes every string: rcl's params parser would read an unquoted ``6953719e167`` (a run ID) as a double. Writes
+    a value that several nodes share in full for each: rcl's parser refuses YAML aliases."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 def _quoted(dumper: yaml.SafeDumper, value: str) -> yaml.ScalarNode:

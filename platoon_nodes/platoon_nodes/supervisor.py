@@ -55,7 +55,7 @@ class Supervisor:
         self.rivals = Rivals(self.node, topics.config_topic(namespace))
         self.endpoints = SupervisorEndpoints(self.node, c, namespace, self.on_config, self.on_state, self.on_diagnostics)
         self.recorder = Recorder(
-            p["bag"], custom, bag_topics(c.contract, namespace), (N, namespace), int(p["foxglove_port"]), not self.realtime
+            p["bag"], custom, bag_topics(c.contract, namespace), (c.vehicles, namespace), int(p["foxglove_port"]), not self.realtime
         )
         self.bag = self.recorder.bag
         self._reject = Rejections(self.node.get_logger())
@@ -191,7 +191,7 @@ class Supervisor:
 
     def _check_completed(self) -> None:
         if self.scheduler.completed:
-            self.finish(Status.COMPLETED, f"all {self.config.params.N} vehicles reached step {self.config.num_steps}", drain=2.0)
+            self.finish(Status.COMPLETED, completion_message(self.config), drain=2.0)
 
     def on_diagnostics(self, data: bytes) -> None:
         """Record vehicle diagnostics of this run; keep each node's latest (the final one ends its drain)."""
@@ -255,10 +255,18 @@ class Supervisor:
         """The run has ended and the final diagnostics are in (or did not come in time)."""
         if self.status is None:
             return False
-        if self.reports.finals < self.config.params.N and time.monotonic() < self.drain_until:
+        if self.reports.finals < self.config.vehicles and time.monotonic() < self.drain_until:
             return False
         self.close()
         return True
+
+
+def completion_message(config: RunConfig) -> str:
+    """How a completed run says so: every vehicle reached the last step, or, where the platoon changed, its own."""
+    K, roster = config.num_steps, config.roster
+    if roster is None:
+        return f"all {config.params.N} vehicles reached step {K}"
+    return f"all {roster.size} vehicles reached their last step: step {K} for the {len(roster.stages[-1].order)} in the platoon at the end"
 
 
 def host_supervisor(args: argparse.Namespace) -> Hosted:

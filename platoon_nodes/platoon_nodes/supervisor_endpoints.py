@@ -13,6 +13,7 @@ from rosgraph_msgs.msg import Clock
 
 from platoon_core.graph.contract import run_topics
 from platoon_core.protocol.input_scheduler import Channel
+from platoon_core.protocol.vehicle_stepper import subscribed
 from platoon_core.run.config import RunConfig
 from platoon_msgs.msg import Disturbance, PlatoonConfig, VehicleState
 from platoon_nodes import diagnostics, topics
@@ -34,14 +35,14 @@ class SupervisorEndpoints:
         on_diagnostics: OnBytes,
     ) -> None:
         self.node = node
-        N = config.params.N
+        N = config.vehicles  # every vehicle of the run, those that enter too
         # every topic of the run is recorded: the contract's list, the same the reference bag writer uses
         self.graph = {topic.name: topic for topic in run_topics(config.contract, namespace)}
         self.config_topic = topics.config_topic(namespace)
         self.config_pub = self.publisher(PlatoonConfig, self.config_topic)
         self.subscribe(PlatoonConfig, self.config_topic, on_config)
         self.leader_pub = self.publisher(VehicleState, topics.state_topic(0, namespace))
-        self.leader_readers = config.topology.readers(N)[0]  # the vehicles that read the leader (the topology's)
+        self.leader_readers = sum(0 in read for read in subscribed(config))  # the vehicles that read the leader
         self.disturbance_pubs = [self.publisher(Disturbance, topics.disturbance_topic(i, namespace)) for i in range(1, N + 1)]
         self.state_topics = [topics.state_topic(i, namespace) for i in range(1, N + 1)]
         self.state_subscriptions = [

@@ -40,6 +40,9 @@ from platoon_nodes.rejections import Rejections
 
 #: How long a process whose vehicles are all finished waits for the supervisor to end the run [s].
 RUN_END_WAIT = 30.0
+#: How long a process whose vehicles have all left the platoon stays once the supervisor has their last states, for
+#: their final diagnostics (published just before) to be taken too [s].
+LEAVE_GRACE = 1.0
 
 
 class VehicleNode:
@@ -92,7 +95,7 @@ class VehicleNode:
     def send(self, states: list[Outgoing]) -> None:
         """Publish the stepper's states; the final report goes out before the final state, which ends the run."""
         for step, data in states:
-            if step == self.settings.num_steps:
+            if step == self.stepper.last_step:  # the run's last, or the step it leaves the platoon at
                 self.report()
             self.publisher.publish(data)
 
@@ -256,11 +259,20 @@ def host_vehicles(args: argparse.Namespace) -> Hosted:
     def flush_all() -> None:
         for vehicle in vehicles:
             vehicle.flush()
+        if all(vehicle.stepper.leaves for vehicle in vehicles):  # they have left, and the supervisor has their states
+            time.sleep(LEAVE_GRACE)
+            return
         deadline = time.monotonic() + RUN_END_WAIT
         while supervisor_watch.get_publisher_count() > 0 and time.monotonic() < deadline:
             time.sleep(0.1)
 
-    return Hosted([v.node for v in vehicles], done=lambda: all(v.finished for v in vehicles), drain=flush_all, workers=loops)
+    def done() -> bool:
+        """Every vehicle has published its last state; one that leaves the platoon has seen it taken (or the run end)."""
+        if not all(vehicle.finished for vehicle in vehicles):
+            return False
+        return all(not v.stepper.leaves or v.stepper.departed for v in vehicles) or supervisor_watch.get_publisher_count() == 0
+
+    return Hosted([v.node for v in vehicles], done=done, drain=flush_all, workers=loops)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -80,11 +80,11 @@ class Watchdog:
         elif self.gap is not None and self.gap[0] == now:
             self.node.get_logger().warning(f"the supervisor's checks were {self.gap[1]:.1f} s apart: its executor was held up")
         self.last_check = now
-        last_steps = self.scheduler.last_step
+        last_steps, final_steps = self.scheduler.last_step, self.scheduler.final_steps
         for i, topic in enumerate(self.state_topics):
             if self.node.count_publishers(topic) > 0:
                 self.seen_publishers[i] = True
-            elif self.seen_publishers[i] and last_steps[i] < self.scheduler.config.num_steps:
+            elif self.seen_publishers[i] and last_steps[i] < final_steps[i]:  # one that left the platoon is not lost
                 gone = f"vehicle {i + 1} is not alive: its publisher is gone (last step {last_steps[i]})"
                 return self.lost(now) or (Status.VEHICLE_LOST, gone)
         limit = self.clock.expired(self.scheduler.inputs_started, self.scheduler.complete, now)
@@ -104,11 +104,11 @@ class Watchdog:
 
     def stall_message(self, limit: float, now: float) -> str:
         """Why the run stopped moving: discovery, or the lagging vehicle (see :func:`stall_diagnosis`)."""
-        other_key = another_key(self.scheduler.untagged, self.scheduler.last_step)
+        other_key = another_key(self.scheduler.untagged, self.scheduler.reported)
         if other_key is not None:
             return other_key
         if not self.scheduler.inputs_started:
             return f"the run could not start: in {limit:.0f} s discovery did not match {', '.join(self.unmatched())}"
-        last_steps = self.scheduler.last_step
-        report = self.reports.get(f"{self.node.get_namespace()}/vehicle_{int(np.argmin(last_steps)) + 1}")
-        return stall_diagnosis(last_steps, limit, report, self.clock.last_advance, now)
+        lagging = self.scheduler.lagging()
+        report = self.reports.get(f"{self.node.get_namespace()}/vehicle_{lagging}")
+        return stall_diagnosis(self.scheduler.last_step, limit, report, self.clock.last_advance, now, lagging)

@@ -116,7 +116,6 @@ def test_spawn_platoon_names_the_bad_argument(tmp_path: Path, flags: list[str], 
         ("theory.py", ["sigma-min", "--N", "0"], "--N"),
         ("topic.py", ["echo"], "topic"),
         ("simulate.py", ["--N", "3", "--manoeuvre", "leave:at=1,vehicle=4"], "argument --manoeuvre: leave: vehicle=4: no such vehicle"),
-        ("sweep.py", ["--engine", "ros", "--manoeuvre", "leave:at=1,vehicle=2"], "argument --manoeuvre: the distributed platoon"),
         (
             "simulate.py",
             ["--N", "3", "--manoeuvre", "leave:at=1,vehicle=2", "--integrator", "continuous"],

@@ -261,7 +261,8 @@ def test_an_unstable_configuration_stops_early_with_a_clear_message(tmp_path: Pa
         (["--discovery", "multicast"], "--discovery"),
         (["--mode", "fast"], "--mode"),
         (["--params", "/nonexistent.yaml"], "--params"),
-        (["--N", "3", "--manoeuvre", "leave:at=1,vehicle=2"], "--manoeuvre"),  # the reference engine's, so far
+        (["--N", "3", "--mode", "realtime", "--manoeuvre", "leave:at=1,vehicle=2"], "--manoeuvre"),  # lockstep's only
+        (["--N", "3", "--vehicles", "5", "--manoeuvre", "join:at=1,gap=3"], "--vehicles"),  # vehicles 1..4
     ],
 )
 def test_bad_arguments_exit_2_naming_the_argument(tmp_path: Path, args: list[str], name: str) -> None:

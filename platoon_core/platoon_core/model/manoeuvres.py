@@ -12,8 +12,12 @@ A vehicle that enters is modelled on the vehicle next to it (cut-in: the one it 
 it takes that vehicle's parameters (r, a, m, spacing, its own vehicle-model options) and its speed and
 acceleration, ``gap`` metres ahead of it (cut-in) or behind the last (join); it publishes that vehicle's force with
 its first state, and a law's controller state starts from what that force commands
-(:meth:`~platoon_core.model.laws.base.Law.entering_controller_state`), as a vehicle node can (it reads that state). Disturbances act on vehicles
-1..N by their numbers; a vehicle that has left feels none, and one that entered feels none.
+(:meth:`~platoon_core.model.laws.base.Law.entering_controller_state`), as a vehicle node can (it reads that state).
+Disturbances act on vehicles 1..N by their numbers; a vehicle that has left feels none, and one that entered feels none.
+
+On the network every vehicle of the roster has its node from the start; one that enters publishes its first state at
+the step it enters at, once it has that of the vehicle it enters beside, and one that leaves publishes up to the step
+it leaves at and then nothing (:class:`~platoon_core.protocol.vehicle_stepper.VehicleStepper`).
 """
 
 from __future__ import annotations

@@ -63,6 +63,7 @@ SUPERVISOR_PARAMETERS: dict[str, Any] = {
     "fallback": "",
     "fallback_after": DEFAULT_AFTER,
     "on_collision": "continue",
+    "manoeuvres": "",  # the recorded form: ";"-joined
     "bag": "",
     "liveness_timeout": 10.0,
     "startup_timeout": 120.0,
@@ -129,8 +130,9 @@ class InputScheduler:
         self._present = None if roster is None else roster.recorded()
         self.expected = [N] * (K + 1) if self._present is None else self._present.sum(axis=1).tolist()
         self.expected.append(N + 1)  # after the last step: never complete
-        # last step received from each vehicle (a list: read and written for every state); its last step
+        # last step received from each vehicle (a list: read and written for every state), before its first; its last
         self._last_steps = [-1] * N if self._present is None else (self._present.argmax(axis=0) - 1).tolist()
+        self._before_first = list(self._last_steps)
         self._final_steps = [K] * N if self._present is None else (K - self._present[::-1].argmax(axis=0)).tolist()
         self.untagged = [0] * N  # states of the run's ID refused for their tag, by vehicle: another host's key?
         self._leader_positions = self.leader_states[:, 0].tolist()  # the divergence check's reference, as Python floats
@@ -158,6 +160,24 @@ class InputScheduler:
     def last_step(self) -> npt.NDArray[np.int64]:
         """The last step received from each vehicle."""
         return np.array(self._last_steps, dtype=np.int64)
+
+    @property
+    def final_steps(self) -> list[int]:
+        """Each vehicle's last step: the run's, or the step it leaves the platoon at."""
+        return self._final_steps
+
+    @property
+    def reported(self) -> list[bool]:
+        """Whether each vehicle has sent a state of this run (one that enters: from the step it enters at)."""
+        return [last > before for last, before in zip(self._last_steps, self._before_first, strict=True)]
+
+    def lagging(self) -> int:
+        """The vehicle that holds the run up: the first one in the platoon at the next step that has not reported it."""
+        k = self.complete + 1
+        for i, last in enumerate(self._last_steps):
+            if last < k and (self._present is None or (k < len(self._present) and self._present[k, i])):
+                return i + 1
+        return int(np.argmin(self._last_steps)) + 1
 
     def now_ns(self) -> int:
         """The run's clock: simulated time in lockstep (as on /clock), the wall clock in realtime mode."""
@@ -351,9 +371,9 @@ class InputScheduler:
         ]
 
 
-def another_key(untagged: list[int], last_steps: list[int] | npt.NDArray[np.int64]) -> str | None:
+def another_key(untagged: list[int], reported: list[bool]) -> str | None:
     """Why vehicles never reported, where each of their states was refused for its tag: another host's key."""
-    vehicles = [i + 1 for i, (n, last) in enumerate(zip(untagged, last_steps, strict=True)) if n and last < 0]
+    vehicles = [i + 1 for i, (n, seen) in enumerate(zip(untagged, reported, strict=True)) if n and not seen]
     if not vehicles:
         return None
     named = f"vehicle {vehicles[0]}" if len(vehicles) == 1 else f"vehicles {vehicles[0]}..{vehicles[-1]}"
@@ -386,14 +406,20 @@ class StallClock:
 
 
 def stall_diagnosis(
-    last_steps: npt.NDArray[np.int64], limit: float, report: tuple[float, dict[str, str]] | None, last_advance: float, now: float
+    last_steps: npt.NDArray[np.int64],
+    limit: float,
+    report: tuple[float, dict[str, str]] | None,
+    last_advance: float,
+    now: float,
+    lagging: int | None = None,
 ) -> str:
     """Who holds a lockstep platoon up, and, from its latest diagnostics, why: dead (silent) or waiting for an input.
 
     ``report`` is the (monotonic arrival, values) of the lagging vehicle's latest diagnostics, if any came;
-    ``last_advance`` is when the slowest vehicle last moved on.
+    ``last_advance`` is when the slowest vehicle last moved on; ``lagging`` the vehicle that holds it up
+    (:meth:`InputScheduler.lagging`), by default the one with the fewest steps.
     """
-    lagging = int(np.argmin(last_steps)) + 1
+    lagging = int(np.argmin(last_steps)) + 1 if lagging is None else lagging
     stalled = f"no step after {last_steps[lagging - 1]} for {limit:.0f} s"
     arrival, values = report or (-math.inf, {})
     # it reports once a second: a report since the platoon stopped, and a recent one, is a vehicle alive and stuck

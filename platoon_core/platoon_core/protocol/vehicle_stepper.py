@@ -257,12 +257,7 @@ class VehicleSettings:
         """The vehicles that read this vehicle's state (subscribe to it)."""
         if self.roster is None or self.platoon is None:
             return self.topology.readers(self.num_vehicles)[self.index]
-        roster, platoon = self.roster, self.platoon
-        return sum(
-            self.index in _read_by(roster.vehicle_stages(j, platoon, self.topology), roster.entry_of(j))
-            for j in range(1, roster.size + 1)
-            if j != self.index
-        )
+        return sum(self.index in read for read in _subscribed(self.topology, self.roster, self.platoon))
 
     @property
     def contract(self) -> StreamContract:
@@ -277,6 +272,18 @@ def _platoon(values: dict[str, Any], num_vehicles: int) -> PlatoonParams:
         return PlatoonParams.create(num_vehicles, values["hp"], values["hd"], **lists, warn=False)
     except ParameterError as error:
         raise ParameterError(f"platoon_{error.name}", error.reason) from None
+
+
+def subscribed(config: RunConfig) -> list[tuple[int, ...]]:
+    """The vehicles each vehicle of ``config``'s run subscribes to (vehicle 1's first; 0 is the leader): those its
+    law reads, in every stage it is in, and the one it enters beside (:attr:`VehicleSettings.neighbours`)."""
+    if config.roster is None:
+        return [config.topology.neighbours(i, config.params.N) for i in range(1, config.params.N + 1)]
+    return _subscribed(config.topology, config.roster, config.params)
+
+
+def _subscribed(topology: Topology, roster: Roster, platoon: PlatoonParams) -> list[tuple[int, ...]]:
+    return [_read_by(roster.vehicle_stages(j, platoon, topology), roster.entry_of(j)) for j in range(1, roster.size + 1)]
 
 
 def _read_by(stages: Sequence[VehicleStage], entry: Entry | None) -> tuple[int, ...]:
@@ -429,6 +436,7 @@ class VehicleStepper:
         # where the platoon changes: the steps at which each subscription is read (a state of another is not needed)
         whole = len(self._stages) == 1 and (self.step, self._end) == (0, s.num_steps)
         self._read_at = None if whole else tuple(self._read_steps(j) for j in self.neighbours)
+        self.heard = -1  # where the platoon changes: the latest step of a state it got but does not read
         self.latest_force = 0.0  # realtime: the disturbance last received
         self.held = (0.0, 0.0, 0.0)  # force, disturbance and spacing error of the last control period
         self.last_callback = 0.0  # realtime: monotonic time of the last control period
@@ -490,9 +498,27 @@ class VehicleStepper:
             self._carried_from = before
 
     @property
+    def last_step(self) -> int:
+        """The step of its last state: the run's last, or the step it leaves at."""
+        return self._end
+
+    @property
     def finished(self) -> bool:
-        """The last state has been returned for publication (where the vehicle leaves: that of the step it leaves at)."""
+        """The last state has been returned for publication."""
         return self.step >= self._end
+
+    @property
+    def leaves(self) -> bool:
+        """It leaves the platoon before the run ends."""
+        return self._end < self.settings.num_steps
+
+    @property
+    def departed(self) -> bool:
+        """It has left, and the supervisor has taken its last state: a neighbour has a state of step k + window + 2
+        or later, k the step it left at, so the supervisor has had every state of step k (it sends the leader's state
+        of step j once every vehicle has reported step j - window, and a vehicle's state of step j + 1 follows from
+        the leader's of step j through the vehicles it reads). Its node may go."""
+        return self.leaves and self.finished and self.heard >= self._end + self.settings.window + 2
 
     # ------------------------------------------------------------------ input
 
@@ -586,6 +612,7 @@ class VehicleStepper:
             return []
         step = state.step
         if self._read_at is not None and not any(first <= step < end for first, end in self._read_at[slot]):
+            self.heard = max(self.heard, step)
             return []  # a step at which it does not read that vehicle (the platoon has changed, or not yet)
         row = self.rows.get(step)
         if step < self.step or step > self.step + self._lead or (row is not None and row[slot] is not None):

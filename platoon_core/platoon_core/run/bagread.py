@@ -73,6 +73,10 @@ class RecordedRun:
         s = self.states
         x, v = s["position"].T, s["velocity"].T
         roster = self.config.roster
+        inputs = {name: s[name][1:, 1:].T for name in ("control_force", "disturbance", "spacing_error")}
+        if roster is not None:  # a vehicle's first state after it entered carries the force of the one it entered beside
+            inside = roster.members()[: x.shape[0] - 1]
+            inputs = {name: np.where(inside, values, np.nan) for name, values in inputs.items()}
         return Trajectory(
             params=self.config.params if roster is None else roster.params(self.config.params),
             dt=self.config.dt,
@@ -80,9 +84,9 @@ class RecordedRun:
             leader=np.stack((x[:, 0], v[:, 0], s["acceleration"][0]), axis=1),
             position=x[:, 1:],
             velocity=v[:, 1:],
-            force=s["control_force"][1:, 1:].T,
-            disturbance=s["disturbance"][1:, 1:].T,
-            spacing_error=s["spacing_error"][1:, 1:].T,
+            force=inputs["control_force"],
+            disturbance=inputs["disturbance"],
+            spacing_error=inputs["spacing_error"],
             # a bag from before the link fields (NaN) does not say; a run with perfect links and no fallback need not
             link_age=None if not np.nanmax(s["link_age"][1:, 1:], initial=0.0) > 0 else np.nan_to_num(s["link_age"][1:, 1:].T),
             fallback=None if self.config.fallback is None else s["law_in_use"][1:, 1:].T == 1,

@@ -25,6 +25,7 @@ from platoon_core.graph.contract import (
     state_topic,
 )
 from platoon_core.graph.streams import pose_steps
+from platoon_core.model.manoeuvres import Roster
 from platoon_core.model.trajectory import Trajectory
 from platoon_core.run.config import RunConfig, segment_array
 from platoon_core.run.simulate import Model, simulate_continuous, simulate_roster, simulate_sampled
@@ -80,6 +81,19 @@ def write_trajectory_bag(
     return bag
 
 
+def _entered(states: np.ndarray, roster: Roster, K: int) -> None:
+    """The first state of each vehicle that entered, as its node publishes it: the acceleration and force of the
+    vehicle it entered beside (what its followers' laws read), no disturbance, no spacing error, a fresh link."""
+    for stage in roster.stages:
+        if stage.entry is None or stage.first > K:
+            continue
+        k, vehicle, beside = stage.first, stage.entry.vehicle, stage.entry.beside
+        for name in ("acceleration", "control_force"):
+            states[name][k, vehicle] = states[name][k, beside]
+        for name in ("disturbance", "spacing_error", "link_age", "law_in_use"):
+            states[name][k, vehicle] = 0
+
+
 def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory, interrupt: Callable[[], None]) -> None:
     N, K = config.vehicles, trajectory.num_steps
     bag.custom.update(
@@ -109,6 +123,8 @@ def _write_trajectory(bag: BagWriter, config: RunConfig, trajectory: Trajectory,
         states["link_age"][1:, 1:] = trajectory.link_age
     if trajectory.fallback is not None:
         states["law_in_use"][1:, 1:] = trajectory.fallback
+    if config.roster is not None:
+        _entered(states, config.roster, K)
     clock = empty(CLOCK_DTYPE, K + 1, "")
     set_stamp(clock, times)
     pose_at = pose_steps(config.dt, 0, K)
