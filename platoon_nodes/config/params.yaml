@@ -80,6 +80,7 @@
     "fallback": ""
     "fallback_after": 0.5
     "seed": 0
+    "manoeuvres": ""
     "num_vehicles": 5
     "dynamics": "double-integrator"
     "r": 1.0
@@ -117,6 +118,7 @@
     "fallback": ""
     "fallback_after": 0.5
     "seed": 0
+    "manoeuvres": ""
     "num_vehicles": 5
     "dynamics": "double-integrator"
     "r": 1.0
@@ -154,6 +156,7 @@
     "fallback": ""
     "fallback_after": 0.5
     "seed": 0
+    "manoeuvres": ""
     "num_vehicles": 5
     "dynamics": "double-integrator"
     "r": 1.0
@@ -191,6 +194,7 @@
     "fallback": ""
     "fallback_after": 0.5
     "seed": 0
+    "manoeuvres": ""
     "num_vehicles": 5
     "dynamics": "double-integrator"
     "r": 1.0
@@ -228,6 +232,7 @@
     "fallback": ""
     "fallback_after": 0.5
     "seed": 0
+    "manoeuvres": ""
     "num_vehicles": 5
     "dynamics": "double-integrator"
     "r": 1.0

@@ -32,7 +32,8 @@ def nodes(context: LaunchContext) -> list[Node]:
     namespace = LaunchConfiguration("namespace").perform(context)
     processes = int(LaunchConfiguration("processes").perform(context))
     sections = load_yaml(params_file.read_text())  # a key given twice is refused, as by the other tools
-    num_vehicles = int(sections[f"{namespace}/supervisor"]["ros__parameters"]["num_vehicles"])
+    # a node section per vehicle of the run: the N it starts with, and those that enter (--manoeuvre)
+    num_vehicles = sum(1 for name in sections if name.startswith(f"{namespace}/vehicle_"))
     plan = launch_plan(namespace, list(range(1, num_vehicles + 1)), min(processes, num_vehicles))
     middleware_env = middleware.added(os.environ)  # the platoon's Fast DDS profiles, unless the environment names some
     middleware_env[KEY_FILE_VARIABLE] = str(key_file(LaunchConfiguration("run_key").perform(context)))

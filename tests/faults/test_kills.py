@@ -184,3 +184,40 @@ def test_a_recorder_stopped_while_realtime_vehicles_run_on_says_so(tmp_path: Pat
     assert run.status == "supervisor_lost" and said is not None, run.metadata["custom_data"]
     assert int(said[1]) <= whole < 160, "what it says the vehicles' states hold, the bag holds; and the run is not whole"
     assert_readable_by_rosbags_and_mcap(tmp_path / "run")
+
+
+#: A long run whose platoon changes: vehicle 2 leaves at step 100 of 6000, each vehicle in a process of its own.
+LEAVING = ["--N", "4", "--spacing", "5", "--dt", "0.05", "--duration", "300", "--manoeuvre", "leave:at=5,vehicle=2", "--processes", "4"]
+
+
+def test_a_vehicle_that_leaves_ends_its_process_while_the_run_goes_on_and_is_not_lost(tmp_path: Path) -> None:
+    """Its node publishes up to the step it leaves at and its process ends once the supervisor has that state; the
+    supervisor sees its publisher go and the run completes, every state of the platoon as it stands recorded once."""
+    spawn = start_spawn(tmp_path, "run", *LEAVING)
+    wait_for_steps(tmp_path / "run", 1)
+    children = children_of(spawn.pid)
+    (leaving,) = [pid for pid in children if "--indices 2-2" in cmdline(pid)]
+    (supervisor,) = [pid for pid in children if "platoon_nodes.supervisor" in cmdline(pid)]
+    while alive(leaving) and spawn.poll() is None:
+        time.sleep(0.05)
+    assert alive(supervisor), "the process of the vehicle that left ended while the run went on"
+    out, err = finished(spawn)
+    assert spawn.returncode == 0, out + err
+    run = read_run(tmp_path / "run")
+    assert run.status == "completed" and (run.counts == run.expected).all()
+    assert run.diagnostics()["/platoon/vehicle_2"]["final"] == "True"
+    assert not [pid for pid in children if alive(pid)]
+
+
+def test_a_killed_vehicle_of_a_platoon_that_changes_is_still_lost(tmp_path: Path) -> None:
+    spawn = start_spawn(tmp_path, "run", *LEAVING, "--liveness-timeout", "4")
+    wait_for_steps(tmp_path / "run", 300)  # after vehicle 2 has left
+    children = children_of(spawn.pid)
+    (victim,) = [pid for pid in children if "--indices 3-3" in cmdline(pid)]
+    os.kill(victim, signal.SIGKILL)
+    out, err = finished(spawn)
+    assert spawn.returncode == 4, out + err
+    run = read_run(tmp_path / "run")
+    assert run.status == "vehicle_lost" and "vehicle 3 is not alive" in run.metadata["custom_data"]["message"]
+    assert_readable_by_rosbags_and_mcap(tmp_path / "run")
+    assert not [pid for pid in children if alive(pid)]

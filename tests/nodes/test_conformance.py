@@ -20,7 +20,19 @@ from platoon_core.model.links import LinkPlan
 from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import ROOT, relative_error, run_script, simulate_here
-from tests.scenarios import HETEROGENEOUS, MOVING, SCENARIOS, SOURCE_FLAGS, STEPS, TIME_VARYING, TIMING, heterogeneous, scenario_flags
+from tests.scenarios import (
+    EVERY_KIND,
+    HETEROGENEOUS,
+    MOVING,
+    SCENARIOS,
+    SOURCE_FLAGS,
+    STEPS,
+    TIME_VARYING,
+    TIMING,
+    heterogeneous,
+    manoeuvre_flags,
+    scenario_flags,
+)
 
 assert STEPS > 2 * DISTURBANCE_HORIZON
 
@@ -228,3 +240,50 @@ def test_a_run_stopped_at_a_collision_stops_where_the_reference_does(tmp_path: P
     assert (ros.counts[:, : step + 1] == 1).all(), "the network's bag holds every state up to the collision"
     for name in ref.states:
         assert relative_error(ros.states[name][:, : step + 1], ref.states[name][:, : step + 1]) <= 1e-9, name
+
+
+#: Five different vehicles under a moving leader and a disturbance on every vehicle, which every kind of manoeuvre
+#: changes (60 steps of 0.1 s): a car cuts in ahead of vehicle 3 at step 20, vehicle 2 leaves at 30, one joins at 40.
+MANOEUVRED = [
+    *HETEROGENEOUS,
+    *("--dt", "0.1", "--duration", "6", "--leader", MOVING, "--disturbance", "sine:vehicle=0,amplitude=0.3"),
+    *manoeuvre_flags(EVERY_KIND),
+]
+#: The laws and links a change carries over: Ploeg's controller state on saturating brakes over bursts of loss with
+#: a fallback; PATH's over links 3 steps late and lossy, with noisy radars; the paper's law.
+MANOEUVRE_CASES = {
+    "ploeg-bursts-fallback": [
+        *("--law", "ploeg", "--dynamics", "lag:tau=0.3,accel_min=-1", "--link", "ge:p=0.2,r=0.3,loss_good=0,loss_bad=0.8"),
+        *("--fallback", "acc", "--fallback-after", "0.2"),
+    ],
+    "path-late-lossy-noisy": [
+        *("--law", "path", "--dynamics", "lag:tau=0.5", "--delay-steps", "3", "--link", "iid:p=0.3"),
+        *("--sensor-noise", "gauss:position=0.1,speed=0.05"),
+    ],
+    "paper": [],
+}
+
+
+@pytest.mark.parametrize(("case", "processes"), [("ploeg-bursts-fallback", "2"), ("path-late-lossy-noisy", "7"), ("paper", "1")])
+def test_every_manoeuvre_equals_the_reference_over_two_processes_and_a_process_per_vehicle(
+    tmp_path: Path, case: str, processes: str
+) -> None:
+    """The vehicle nodes of a roster: one that enters publishes from the step it enters at, one that leaves up to the
+    step it leaves at; each vehicle reads the platoon as it stands. Every state equals the reference's, recorded once
+    from the step its vehicle enters to the step it leaves, and every vehicle's final report is in."""
+    common = [*MANOEUVRED, *MANOEUVRE_CASES[case], "--seed", "11", "--out", str(tmp_path)]
+    network = run_script("spawn_platoon.py", *common, "--processes", processes, "--name", "ros", "--quiet")
+    assert network.returncode == 0, network.stdout + network.stderr
+    assert simulate_here(*common, "--name", "ref") == 0
+    ros, ref = read_run(tmp_path / "ros"), read_run(tmp_path / "ref")
+    assert ros.status == "completed" and ros.config.roster == ref.config.roster and ros.config.vehicles == 7
+    assert (ros.counts == ros.expected).all(), "every state once while its vehicle is in the platoon, none outside"
+    assert ros.metadata["custom_data"]["rejected_messages"] == "0"
+    for name in ref.states:
+        assert relative_error(ros.states[name], ref.states[name]) <= 1e-9, name
+    reports = ros.diagnostics()
+    assert sorted(reports) == [f"/platoon/vehicle_{i}" for i in range(1, 8)]
+    assert all(report["final"] == "True" for report in reports.values())
+    assert reports["/platoon/vehicle_2"]["step"] == "30", "it left at step 30"
+    if case == "ploeg-bursts-fallback":
+        assert ref.trajectory().fallback is not None and ref.trajectory().fallback.any(), "the fallback was used"

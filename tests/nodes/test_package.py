@@ -96,8 +96,10 @@ def test_the_example_params_file_is_what_write_params_writes(tmp_path: Path) -> 
 
 
 def test_a_run_started_node_by_node_from_a_written_params_file_equals_the_reference(tmp_path: Path) -> None:
-    """What ``ros2 launch platoon_nodes platoon.launch.py params_file:=FILE`` starts, started by hand."""
+    """What ``ros2 launch platoon_nodes platoon.launch.py params_file:=FILE`` starts, started by hand: a platoon
+    that changes too (vehicle 2 leaves, a fifth joins), whose vehicles are the params file's vehicle sections."""
     flags = ["--N", "4", "--hp", "0.4", "--disturbance", "pulse:vehicle=2,force=1,start=0.2,width=0.3", "--duration", "2"]
+    flags += ["--manoeuvre", "leave:at=1,vehicle=2", "--manoeuvre", "join:at=1.5,gap=4"]
     params = tmp_path / "params.yaml"
     written = run_script("spawn_platoon.py", *flags, "--out", str(tmp_path), "--name", "installed", "--write-params", str(params))
     assert written.returncode == 0, written.stderr
@@ -105,7 +107,9 @@ def test_a_run_started_node_by_node_from_a_written_params_file_equals_the_refere
     sections = yaml.safe_load(params.read_text())
     from platoon_nodes.plan import launch_plan
 
-    plan = launch_plan("/platoon", list(range(1, sections["/platoon/supervisor"]["ros__parameters"]["num_vehicles"] + 1)), 2)
+    vehicles = [name for name in sections if name.startswith("/platoon/vehicle_")]  # as the launch file counts them
+    assert vehicles == [f"/platoon/vehicle_{i}" for i in range(1, 6)]
+    plan = launch_plan("/platoon", list(range(1, len(vehicles) + 1)), 2)
     # as the params file's header says: every node of the run reads the one key file
     env = {**os.environ, KEY_FILE_VARIABLE: key_file(tmp_path)}
     alone = [sys.executable, "-m", "platoon_nodes.supervisor", "--ros-args", "--params-file", str(params)]
@@ -130,7 +134,7 @@ def test_a_run_started_node_by_node_from_a_written_params_file_equals_the_refere
                 process.wait()
     assert run_script("simulate.py", *flags, "--out", str(tmp_path), "--name", "ref").returncode == 0
     installed, reference = read_run(tmp_path / "installed"), read_run(tmp_path / "ref")
-    assert installed.status == "completed" and (installed.counts == 1).all()
+    assert installed.status == "completed" and (installed.counts == installed.expected).all()
     for field in installed.states:
         assert relative_error(installed.states[field], reference.states[field]) <= 1e-9, field
 
