@@ -44,11 +44,15 @@ def finished(spawn: subprocess.Popen[str], timeout: float = 90) -> tuple[str, st
             spawn.wait()
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_kill_9_of_a_vehicle_process_at_a_random_step(tmp_path: Path, seed: int) -> None:
+@pytest.mark.parametrize(
+    ("seed", "flags"),
+    [(1, []), (2, []), (3, ["--manoeuvre", "leave:at=5,vehicle=2"])],  # a platoon that has changed: a kill is still a loss
+    ids=["1", "2", "3-after-a-leave"],
+)
+def test_kill_9_of_a_vehicle_process_at_a_random_step(tmp_path: Path, seed: int, flags: list[str]) -> None:
     rng = random.Random(seed)
     # a lost vehicle is named after --liveness-timeout (10 s by default): 4 s, enough for a step under load
-    spawn = start_spawn(tmp_path, "run", "--N", "6", "--processes", "3", "--liveness-timeout", "4", *LONG_RUN)
+    spawn = start_spawn(tmp_path, "run", "--N", "6", "--processes", "3", "--liveness-timeout", "4", *LONG_RUN, *flags)
     wait_for_steps(tmp_path / "run", rng.randrange(200, 1500))
     vehicles = [pid for pid in children_of(spawn.pid) if "platoon_nodes.vehicle" in cmdline(pid)]
     victim = rng.choice(vehicles)
@@ -206,18 +210,4 @@ def test_a_vehicle_that_leaves_ends_its_process_while_the_run_goes_on_and_is_not
     run = read_run(tmp_path / "run")
     assert run.status == "completed" and (run.counts == run.expected).all()
     assert run.diagnostics()["/platoon/vehicle_2"]["final"] == "True"
-    assert not [pid for pid in children if alive(pid)]
-
-
-def test_a_killed_vehicle_of_a_platoon_that_changes_is_still_lost(tmp_path: Path) -> None:
-    spawn = start_spawn(tmp_path, "run", *LEAVING, "--liveness-timeout", "4")
-    wait_for_steps(tmp_path / "run", 300)  # after vehicle 2 has left
-    children = children_of(spawn.pid)
-    (victim,) = [pid for pid in children if "--indices 3-3" in cmdline(pid)]
-    os.kill(victim, signal.SIGKILL)
-    out, err = finished(spawn)
-    assert spawn.returncode == 4, out + err
-    run = read_run(tmp_path / "run")
-    assert run.status == "vehicle_lost" and "vehicle 3 is not alive" in run.metadata["custom_data"]["message"]
-    assert_readable_by_rosbags_and_mcap(tmp_path / "run")
     assert not [pid for pid in children if alive(pid)]
