@@ -123,8 +123,8 @@ class InputScheduler:
         # not at the first block, where it would stop the run's callbacks (and the watchdog's clock) mid-run
         c.disturbance.prepare()
         self.blocks = dict(c.disturbance_blocks())  # lockstep: first step -> end (exclusive) of each block
-        # which vehicles have a state at each step (where manoeuvres change the platoon, from the step a vehicle
-        # enters to the step it leaves), how many that is, and in which order they stand at each state's step
+        # where manoeuvres change the platoon: who is in it over each step's inputs, who has a state at each step (from
+        # the step a vehicle enters to the step it leaves); how many states make a step complete
         roster = c.roster
         self._members = None if roster is None else roster.members()
         self._present = None if roster is None else roster.recorded()
@@ -218,7 +218,7 @@ class InputScheduler:
         if self._positions is not None:
             row = self._positions.get(k)
             if row is None:
-                row = self._positions[k] = np.full(c.vehicles, np.nan)
+                row = self._positions[k] = self._row()
             row[i] = position
         if not self.realtime:
             if c.disturbance.state_dependent:
@@ -226,7 +226,7 @@ class InputScheduler:
             if self._is_pose_step(k):
                 row = self.pose_positions.get(k)
                 if row is None:
-                    row = self.pose_positions[k] = np.full(c.vehicles, np.nan)  # those outside the platoon: none
+                    row = self.pose_positions[k] = self._row()
                 row[i] = position
         self.step_counts[k] += 1
         expected = self.expected
@@ -240,6 +240,11 @@ class InputScheduler:
         if self.realtime:
             return []
         return self._completed_poses(before + 1, self.complete) + self.due()
+
+    def _row(self) -> FloatArray:
+        """A row of every vehicle's positions at one step, to fill: NaN for those outside the platoon, where it changes."""
+        N = self.config.vehicles
+        return np.zeros(N) if self._present is None else np.full(N, np.nan)  # zeros: 0.1 µs, full: 0.8
 
     def _collision(self, k: int) -> bool:
         """--on-collision stop: judge complete step k as the reference engine does (:func:`first_collision`)."""
