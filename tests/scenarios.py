@@ -67,3 +67,12 @@ EVERY_KIND = ["cut-in:at=2,ahead-of=3,gap=2.5", "leave:at=3,vehicle=2", "join:at
 def manoeuvre_flags(texts: list[str]) -> list[str]:
     """The ``--manoeuvre`` flags of these specs."""
     return [flag for text in texts for flag in ("--manoeuvre", text)]
+
+
+#: Five different vehicles under a moving leader and a disturbance on every vehicle, which every kind of manoeuvre
+#: changes (60 steps of 0.1 s): the one that leaves feels the disturbance until it leaves, the ones that enter never.
+MANOEUVRED = [
+    *HETEROGENEOUS,
+    *("--dt", "0.1", "--duration", "6", "--leader", MOVING, "--disturbance", "sine:vehicle=0,amplitude=0.3"),
+    *manoeuvre_flags(EVERY_KIND),
+]

@@ -21,8 +21,8 @@ from platoon_core.model.topologies import parse_topology
 from platoon_core.run.bagread import RecordedRun, read_run
 from tests.helpers import ROOT, relative_error, run_script, simulate_here
 from tests.scenarios import (
-    EVERY_KIND,
     HETEROGENEOUS,
+    MANOEUVRED,
     MOVING,
     SCENARIOS,
     SOURCE_FLAGS,
@@ -30,7 +30,6 @@ from tests.scenarios import (
     TIME_VARYING,
     TIMING,
     heterogeneous,
-    manoeuvre_flags,
     scenario_flags,
 )
 
@@ -242,13 +241,6 @@ def test_a_run_stopped_at_a_collision_stops_where_the_reference_does(tmp_path: P
         assert relative_error(ros.states[name][:, : step + 1], ref.states[name][:, : step + 1]) <= 1e-9, name
 
 
-#: Five different vehicles under a moving leader and a disturbance on every vehicle, which every kind of manoeuvre
-#: changes (60 steps of 0.1 s): a car cuts in ahead of vehicle 3 at step 20, vehicle 2 leaves at 30, one joins at 40.
-MANOEUVRED = [
-    *HETEROGENEOUS,
-    *("--dt", "0.1", "--duration", "6", "--leader", MOVING, "--disturbance", "sine:vehicle=0,amplitude=0.3"),
-    *manoeuvre_flags(EVERY_KIND),
-]
 #: The laws and links a change carries over: Ploeg's controller state on saturating brakes over bursts of loss with
 #: a fallback; PATH's over links 3 steps late and lossy, with noisy radars; the paper's law.
 MANOEUVRE_CASES = {

@@ -303,14 +303,15 @@ class StringLink:
             return now
         current = gather(now, self.table)
         fresh = None
-        if self.before is not None and self.held is None:  # the first step after a change
-            kept = self._kept()
-            for values, steps in self.before.past:  # the samples in flight go on
+        before = self.before if self.held is None else None  # the links before a change, at the first step after it
+        kept = {} if before is None else self._kept()
+        if before is not None:
+            for values, steps in before.past:  # the samples in flight go on
                 self.past.append(self._relinked(kept, values, steps, current, self.step))
         self.past.append((current, np.full(self.held_step.shape, self.step, dtype=np.int64)))
         offered, offered_step = self.past[0]
-        if self.held is None and self.before is not None and self.before.held is not None:
-            self.held, self.held_step = self._relinked(self._kept(), self.before.held, self.before.held_step, offered, -1)
+        if before is not None and before.held is not None:
+            self.held, self.held_step = self._relinked(kept, before.held, before.held_step, offered, -1)
             fresh = self.held_step < 0  # a new link: it delivers what it is offered
             self.held_step = np.where(fresh, offered_step, self.held_step)
         if self.held is None:

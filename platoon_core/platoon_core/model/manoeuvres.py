@@ -256,10 +256,14 @@ class Roster:
         }
         return dataclasses.replace(dynamics, **own) if own else dynamics
 
+    def standing(self, step: int) -> tuple[int, ...]:
+        """The platoon at the state of step ``step`` >= 1, front to back: as it stood over the step that led to it,
+        as the reference engine and the supervisor judge a collision."""
+        return next(stage.order for stage in self.stages if stage.first < step <= stage.end)
+
     def ahead_of(self, vehicle: int, step: int) -> int:
-        """The vehicle ahead of ``vehicle`` at the state of step ``step`` >= 1 (0: the leader): in the platoon as it
-        stood over the step that led to it, as the reference engine and the supervisor judge a collision."""
-        order = next(stage.order for stage in self.stages if stage.first < step <= stage.end)
+        """The vehicle ahead of ``vehicle`` at the state of step ``step`` >= 1 (0: the leader)."""
+        order = self.standing(step)
         place = order.index(vehicle)
         return order[place - 1] if place else 0
 

@@ -253,7 +253,7 @@ class InputScheduler:
         if roster is None or k == 0:
             vehicle = first_collision(self._leader_positions[k], positions[: self.config.params.N])
         else:  # the platoon as it stood over the step that led to this state
-            order = next(stage.order for stage in roster.stages if stage.first < k <= stage.end)
+            order = roster.standing(k)
             place = first_collision(self._leader_positions[k], positions[np.asarray(order) - 1])
             vehicle = order[place - 1] if place else 0
         if vehicle and k > 0:

@@ -227,7 +227,7 @@ class VehicleSettings:
             fallback=Fallback.parse(str(values["fallback"]), values["fallback_after"], num_vehicles, dynamics),
             seed=int(values["seed"]),
             law=law,
-            dynamics=dynamics if roster is not None else dynamics.of_vehicle(index),  # a roster's: its own already
+            dynamics=dynamics.of_vehicle(index if roster is None else roster.model[index - 1]),  # its own, or its model's
             topology=topology,
             roster=roster,
             platoon=platoon,
@@ -681,8 +681,9 @@ class VehicleStepper:
         assert entry is not None
         self._entry = None
         self.position, self.velocity, self.acceleration = beside.position + entry.offset, beside.velocity, beside.acceleration
+        stage = self._stages[self._stage]
         controller_state = s.law.entering_controller_state(beside.control_force, s.gains.m)
-        self._bind(self._stages[self._stage], controller_state)
+        self._control = s.law.resumed_vehicle_form(stage.gains, stage.place, stage.places, s.dt, controller_state)
         return self._state(beside.acceleration, beside.control_force, 0.0, 0.0)
 
     def _received(self, states: Sequence[NeighbourState]) -> list[NeighbourState]:

@@ -27,7 +27,7 @@ from platoon_core.run.record import reference_run, sampled_run
 from platoon_core.run.simulate import DIVERGENCE_LIMIT
 from tests.fuzzing import budget
 from tests.protocol_platoon import ProtocolPlatoon, Reader, config_of
-from tests.scenarios import EVERY_KIND, HETEROGENEOUS, SCENARIOS, SOURCE_FLAGS, TIMING, heterogeneous, manoeuvre_flags, scenario_flags
+from tests.scenarios import HETEROGENEOUS, MANOEUVRED, SCENARIOS, SOURCE_FLAGS, TIMING, heterogeneous, scenario_flags
 
 #: Every reader of a five-vehicle platoon: the recorder, and each vehicle's inputs.
 READERS: list[Reader] = [
@@ -306,13 +306,6 @@ def test_the_demo_size_equals_the_reference() -> None:
 
 # ---------------------------------------------------------------------------------------------------- manoeuvres
 
-#: Five different vehicles that every kind of manoeuvre changes (60 steps of 0.1 s), under a moving leader and a
-#: disturbance on every vehicle: the one that leaves feels it until it leaves, the ones that enter never.
-MANOEUVRED = [
-    *HETEROGENEOUS,
-    *("--dt", "0.1", "--duration", "6", "--leader", "sine:speed=1,amplitude=0.5,frequency=0.3"),
-    *("--disturbance", "sine:vehicle=0,amplitude=0.3", *manoeuvre_flags(EVERY_KIND)),
-]
 #: How the links may err over a change: each carries what it holds, a new one delivers its first sample.
 LINKS = {
     "perfect": [],

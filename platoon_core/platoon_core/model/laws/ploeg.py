@@ -103,7 +103,7 @@ class Ploeg(Law):
         return control.desired.copy() if isinstance(control, _PloegString) else None
 
     def vehicle_form(self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float) -> VehicleControl:
-        return _PloegVehicle(self.filter(dt), gains, index == 1, 0.0)
+        return self.resumed_vehicle_form(gains, index, neighbours, dt, None)
 
     def resumed_vehicle_form(
         self, gains: LocalGains, index: int, neighbours: tuple[int, ...], dt: float, controller_state: float | None
